@@ -1,0 +1,448 @@
+"""Activity Equalisation Vector quantisation (AEV), with plain WTA and FSCL."""
+
+import math
+from numbers import Integral, Real
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClusterMixin, TransformerMixin, _fit_context
+from sklearn.utils import check_random_state
+from sklearn.utils._param_validation import Interval, StrOptions
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from . import _kernels
+from ._common import argmin_random_ties, span_coordinates, squared_distances
+
+_EMPTY = np.empty(0)
+
+
+class _Nodes:
+    """Node state of one quantiser run: ``w_i = B^T C_i + res_scale_i R_i``.
+
+    ``B`` (rows orthonormal, spanning the training data) is ``None`` when the
+    nodes live directly in feature space; then ``C`` are the nodes and there
+    is no residual.  The residual ``R_i`` is the part of node ``i`` outside the
+    data span, which the WTA update only shrinks, never turns.
+    """
+
+    def __init__(self, W, B):
+        self.B = B
+        if B is None:
+            self.C = np.ascontiguousarray(W, dtype=np.float64)
+            self.R = None
+            self.res_norm2 = np.zeros(len(W))
+        else:
+            self.C = W @ B.T
+            self.R = W - self.C @ B
+            self.res_norm2 = np.einsum("ij,ij->i", self.R, self.R)
+        self.res_scale = np.ones(len(W))
+
+    def place(self, i, w):
+        """Put node ``i`` at the full-space point ``w``."""
+        if self.B is None:
+            self.C[i] = w
+            return
+        self.C[i] = self.B @ w
+        self.R[i] = w - self.B.T @ self.C[i]
+        self.res_norm2[i] = self.R[i] @ self.R[i]
+        self.res_scale[i] = 1.0
+
+    def split(self, i, m, radius, rng):
+        """Put node ``i`` at a random point at distance ``~radius`` from node ``m``.
+
+        The jump is drawn isotropically within the span of the data (in
+        feature space when there is no basis): a jump out of the span would
+        only add the same distance to every sample.
+        """
+        dim = self.C.shape[1]
+        self.C[i] = self.C[m] + rng.standard_normal(dim) * (radius / math.sqrt(dim))
+        if self.R is not None:
+            self.R[i] = self.R[m]
+            self.res_norm2[i] = self.res_norm2[m]
+            self.res_scale[i] = self.res_scale[m]
+
+    def centroid(self, i, z_mean):
+        """Move node ``i`` to the in-span point with coordinates ``z_mean``."""
+        self.C[i] = z_mean
+        self.res_scale[i] = 0.0
+
+    def squared_distances(self, Z):
+        d = squared_distances(Z, self.C)
+        d += (self.res_scale**2 * self.res_norm2)[None, :]
+        return d
+
+    def full_space(self):
+        if self.B is None:
+            return self.C.copy()
+        return self.C @ self.B + self.res_scale[:, None] * self.R
+
+
+class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
+    """Vector quantisation by winner-takes-all learning with activity equalisation.
+
+    AEV (Heidemann & Ritter, 2001) is winner-takes-all (WTA) learning that
+    watches the average activity of every node over a training interval and
+    re-positions the nodes that are under-used, so that the whole codebook is
+    used even in high dimension, starting from nothing but the bounding box of
+    the data.  VPL uses it for its reference vectors and for the centres of
+    its Local Linear Map experts.
+
+    **This is a reconstruction.**  Only the abstract of the AEV paper could be
+    obtained; the rule below is one implementable reading of it, and every
+    choice in it is ours (see Notes).  ``algorithm="wta"`` and
+    ``algorithm="fscl"`` run plain WTA and frequency-sensitive competitive
+    learning with the same schedule, so the equalisation can be compared.
+
+    Parameters
+    ----------
+    n_nodes : int, default=10
+        Number of nodes (reference vectors) to start with.  Nodes that end up
+        winning no training sample are removed; more nodes than distinct
+        samples are never trained.  The number kept is ``n_nodes_``.
+    algorithm : {"aev", "wta", "fscl"}, default="aev"
+        ``"aev"``: WTA with activity supervision and re-positioning;
+        ``"wta"``: plain WTA; ``"fscl"``: frequency-sensitive competitive
+        learning (Ahalt et al., 1990), the winner minimising
+        ``u_i ||x - w_i||^2`` with ``u_i`` the node's running win count.
+    n_intervals : int, default=50
+        Maximum number of training intervals ``C``.
+    interval_epochs : int, default=2
+        Length ``T`` of an interval in passes over the data (each pass a fresh
+        random permutation, so activities are exact counts of the cells).
+    learning_rate : tuple of (float, float), default=(0.5, 0.01)
+        WTA learning rate in the first and the last interval, decayed
+        geometrically in between.
+    threshold : float, default=0.5
+        A node is under-used when its average activity is below
+        ``threshold / n_nodes`` (the ideal being ``1 / n_nodes``).
+    split_scale : float, default=0.1
+        Length ``s`` of the jump that splits a crowded cell, in units of the
+        cell's RMS radius.
+    explore_rate : float, default=0.5
+        Probability ``p`` in the first interval that an under-used node is
+        re-placed uniformly in the bounding box (exploration) instead of
+        splitting the most crowded cell; it falls linearly to 0 at half of
+        ``n_intervals``.
+    patience : int, default=3
+        AEV stops when no node has been under-used for this many intervals
+        in a row.
+    refine : bool, default=True
+        Finish with batch centroid steps (k-means / Lloyd iterations) from the
+        learned codebook, until the assignment no longer changes (at most 20).
+    random_state : int, RandomState instance or None, default=None
+        Seeds the initialisation, the presentation order, the re-positioning
+        and the random breaking of exact ties in :meth:`predict`.
+
+    Attributes
+    ----------
+    cluster_centers_ : ndarray of shape (n_nodes_, n_features)
+        The reference vectors.
+    win_frequencies_ : ndarray of shape (n_nodes_,)
+        Fraction of the training samples each node wins (ideal: ``1 / n_nodes_``).
+    labels_ : ndarray of shape (n_samples,)
+        Best-match node of every training sample.
+    inertia_ : float
+        Sum of squared distances of the training samples to their best match.
+    n_nodes_ : int
+        Number of nodes kept.
+    n_iter_ : int
+        Number of training intervals run.
+    n_features_in_ : int
+        Number of features seen during :meth:`fit`.
+
+    Notes
+    -----
+    The rule as implemented (``N`` nodes, data ``x``, bounding box ``[l, h]``)::
+
+        w_i ~ Uniform([l, h])                              i = 1..N
+        for interval c = 1..C:
+            eps_c = eps_0 (eps_C / eps_0)^((c-1)/(C-1));  p_c = p (1 - 2(c-1)/C)^+
+            T draws (interval_epochs shuffled passes):
+                k = argmin_i ||x - w_i||;  w_k += eps_c (x - w_k);  a_k += 1
+            L = nodes with a_i / T < threshold / N, lowest first, at most ceil(N/4)
+            for i in L:   with prob. p_c:  w_i ~ Uniform([l, h])       (exploration)
+                          else:  m = next most active node,
+                                 w_i = w_m + s * rms_m * xi,  (split)
+                                 xi a random unit direction in the data span
+            stop when L has been empty for `patience` intervals
+        refine: Lloyd iterations;  remove nodes that win no sample
+
+    ``rms_m`` is the RMS distance of the samples node ``m`` won in the
+    interval to it (the cell's radius), so the jump is ``s`` cell radii.
+
+    With fewer samples than features the rule runs, exactly, in coordinates of
+    the span of the data: a node is ``w = B^T c + r`` with ``r`` orthogonal to
+    the data; a win moves ``c`` towards the sample and shrinks ``r`` by
+    ``1 - eps``, and ``||x - w||^2 = ||z - c||^2 + ||r||^2``.
+
+    References
+    ----------
+    G. Heidemann and H. Ritter, "Efficient Vector Quantization Using the
+    WTA-Rule with Activity Equalization", Neural Processing Letters 13(1),
+    17-30, 2001.
+
+    S. C. Ahalt, A. K. Krishnamurthy, P. Chen and D. E. Melton, "Competitive
+    learning algorithms for vector quantization", Neural Networks 3, 277-290,
+    1990.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from vplnet import AEVQuantizer
+    >>> X = np.r_[np.zeros((20, 2)), np.ones((20, 2))]
+    >>> vq = AEVQuantizer(n_nodes=2, random_state=0).fit(X)
+    >>> sorted(vq.win_frequencies_.tolist())
+    [0.5, 0.5]
+    """
+
+    _parameter_constraints = {
+        "n_nodes": [Interval(Integral, 1, None, closed="left")],
+        "algorithm": [StrOptions({"aev", "wta", "fscl"})],
+        "n_intervals": [Interval(Integral, 1, None, closed="left")],
+        "interval_epochs": [Interval(Integral, 1, None, closed="left")],
+        "learning_rate": [tuple],
+        "threshold": [Interval(Real, 0, 1, closed="neither")],
+        "split_scale": [Interval(Real, 0, None, closed="left")],
+        "explore_rate": [Interval(Real, 0, 1, closed="both")],
+        "patience": [Interval(Integral, 1, None, closed="left")],
+        "refine": ["boolean"],
+        "random_state": ["random_state"],
+    }
+
+    def __init__(
+        self,
+        n_nodes=10,
+        *,
+        algorithm="aev",
+        n_intervals=50,
+        interval_epochs=2,
+        learning_rate=(0.5, 0.01),
+        threshold=0.5,
+        split_scale=0.1,
+        explore_rate=0.5,
+        patience=3,
+        refine=True,
+        random_state=None,
+    ):
+        self.n_nodes = n_nodes
+        self.algorithm = algorithm
+        self.n_intervals = n_intervals
+        self.interval_epochs = interval_epochs
+        self.learning_rate = learning_rate
+        self.threshold = threshold
+        self.split_scale = split_scale
+        self.explore_rate = explore_rate
+        self.patience = patience
+        self.refine = refine
+        self.random_state = random_state
+
+    # -- training -----------------------------------------------------------
+
+    def _learning_rates(self):
+        lr = self.learning_rate
+        if len(lr) != 2 or not all(isinstance(v, Real) and 0 < v <= 1 for v in lr):
+            raise ValueError(
+                f"learning_rate={lr!r} should be a pair (start, end) of floats in (0, 1]."
+            )
+        return float(lr[0]), float(lr[1])
+
+    def _interval(self, nodes, Z, order, lr, explore_p, lo, hi, rng, conscience):
+        """Run one interval; return the number of under-used nodes re-positioned."""
+        n_nodes = len(nodes.C)
+        wins = np.zeros(n_nodes, dtype=np.int64)
+        dist_sum = np.zeros(n_nodes)
+        _kernels.wta_pass(
+            Z, nodes.C, nodes.res_scale, nodes.res_norm2, order, lr, wins, dist_sum, conscience
+        )
+        if self.algorithm != "aev":
+            return wins, 0
+        activity = wins / len(order)
+        under = np.flatnonzero(activity < self.threshold / n_nodes)
+        under = under[np.argsort(activity[under], kind="stable")][: math.ceil(n_nodes / 4)]
+        if len(under) == 0:
+            return wins, 0
+        donors = np.setdiff1d(np.argsort(-activity, kind="stable"), under, assume_unique=True)
+        donors = donors[np.argsort(-activity[donors], kind="stable")]
+        for j, i in enumerate(under):
+            if rng.random() < explore_p or len(donors) == 0:
+                nodes.place(i, rng.uniform(lo, hi))
+            else:
+                m = donors[j % len(donors)]
+                radius = math.sqrt(dist_sum[m] / max(wins[m], 1))
+                nodes.split(i, m, self.split_scale * radius, rng)
+        return wins, len(under)
+
+    def _check_fit_data(self, X):
+        X = validate_data(self, X, dtype=[np.float64, np.float32])
+        return X
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, X, y=None):
+        """Train the codebook on ``X`` from a bounding-box start.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        y : ignored
+
+        Returns
+        -------
+        self : AEVQuantizer
+        """
+        X = self._check_fit_data(X)
+        lr0, lr1 = self._learning_rates()
+        rng = np.random.default_rng(check_random_state(self.random_state).randint(2**31))
+        Xf = np.asarray(X, dtype=np.float64)
+        n_samples, n_features = Xf.shape
+        n_nodes = min(self.n_nodes, n_samples)
+        if n_nodes > 1 and n_samples <= 10 * n_nodes:
+            n_nodes = min(n_nodes, len(np.unique(Xf, axis=0)))
+        lo, hi = Xf.min(axis=0), Xf.max(axis=0)
+
+        if n_samples < n_features:
+            Z, B = span_coordinates(Xf)
+        else:
+            Z, B = np.ascontiguousarray(Xf), None
+        nodes = _Nodes(rng.uniform(lo, hi, size=(n_nodes, n_features)), B)
+        conscience = np.ones(n_nodes) if self.algorithm == "fscl" else _EMPTY
+
+        calm = 0
+        n_iter = 0
+        for c in range(self.n_intervals):
+            frac = c / (self.n_intervals - 1) if self.n_intervals > 1 else 1.0
+            lr = lr0 * (lr1 / lr0) ** frac
+            explore_p = self.explore_rate * max(0.0, 1.0 - 2.0 * c / self.n_intervals)
+            order = np.concatenate([rng.permutation(n_samples) for _ in range(self.interval_epochs)])
+            _, n_moved = self._interval(nodes, Z, order, lr, explore_p, lo, hi, rng, conscience)
+            n_iter = c + 1
+            calm = calm + 1 if n_moved == 0 else 0
+            if self.algorithm == "aev" and calm >= self.patience:
+                break
+
+        labels = np.argmin(nodes.squared_distances(Z), axis=1)
+        if self.refine:
+            for _ in range(20):
+                for i in np.unique(labels):
+                    nodes.centroid(i, Z[labels == i].mean(axis=0))
+                new = np.argmin(nodes.squared_distances(Z), axis=1)
+                if np.array_equal(new, labels):
+                    break
+                labels = new
+
+        used = np.unique(labels)
+        centres = nodes.full_space()[used]
+        self.cluster_centers_ = centres.astype(X.dtype)
+        remap = np.full(n_nodes, -1)
+        remap[used] = np.arange(len(used))
+        self.labels_ = remap[labels]
+        counts = np.bincount(self.labels_, minlength=len(used))
+        self.win_frequencies_ = counts / n_samples
+        d = squared_distances(Xf, centres)
+        self.inertia_ = float(d[np.arange(n_samples), self.labels_].sum())
+        self.n_nodes_ = len(used)
+        self.n_iter_ = n_iter
+        self._tie_seed = int(rng.integers(2**31))
+        return self
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def partial_fit(self, X, y=None):
+        """Run one training interval on the batch ``X`` (streaming training).
+
+        The first call places ``n_nodes`` nodes uniformly in the batch's
+        bounding box; later calls widen the box with each batch.  Each call is
+        one interval of the rule in the class docstring: the learning rate and
+        the exploration probability decay with the number of calls as they do
+        with the interval index in :meth:`fit`.  No node is removed while
+        streaming (an unused node is re-positioned instead), so
+        ``n_nodes_ == n_nodes`` and ``win_frequencies_`` counts all batches.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        y : ignored
+
+        Returns
+        -------
+        self : AEVQuantizer
+        """
+        first = not hasattr(self, "_stream")
+        X = validate_data(self, X, dtype=[np.float64, np.float32], reset=first)
+        lr0, lr1 = self._learning_rates()
+        Xf = np.ascontiguousarray(X, dtype=np.float64)
+        if first:
+            rng = np.random.default_rng(check_random_state(self.random_state).randint(2**31))
+            lo, hi = Xf.min(axis=0), Xf.max(axis=0)
+            nodes = _Nodes(rng.uniform(lo, hi, size=(self.n_nodes, Xf.shape[1])), None)
+            conscience = np.ones(self.n_nodes) if self.algorithm == "fscl" else _EMPTY
+            self._stream = {"rng": rng, "lo": lo, "hi": hi, "nodes": nodes,
+                            "conscience": conscience, "wins": np.zeros(self.n_nodes, np.int64)}
+            self.n_iter_ = 0
+        s = self._stream
+        s["lo"] = np.minimum(s["lo"], Xf.min(axis=0))
+        s["hi"] = np.maximum(s["hi"], Xf.max(axis=0))
+        c = self.n_iter_
+        frac = min(1.0, c / max(self.n_intervals - 1, 1))
+        lr = lr0 * (lr1 / lr0) ** frac
+        explore_p = self.explore_rate * max(0.0, 1.0 - 2.0 * c / self.n_intervals)
+        order = s["rng"].permutation(len(Xf))
+        wins, _ = self._interval(
+            s["nodes"], Xf, order, lr, explore_p, s["lo"], s["hi"], s["rng"], s["conscience"]
+        )
+        s["wins"] += wins
+        self.n_iter_ = c + 1
+        self.cluster_centers_ = s["nodes"].full_space().astype(X.dtype)
+        self.win_frequencies_ = s["wins"] / s["wins"].sum()
+        self.n_nodes_ = self.n_nodes
+        self._tie_seed = int(s["rng"].integers(2**31))
+        self.labels_ = self._predict(X)
+        return self
+
+    # -- inference ------------------------------------------------------------
+
+    def _predict(self, X):
+        d = squared_distances(X, self.cluster_centers_)
+        return argmin_random_ties(d, np.random.default_rng(self._tie_seed))
+
+    def predict(self, X):
+        """Index of the best-match node of every sample; an exact tie is broken by chance.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        labels : ndarray of shape (n_samples,)
+        """
+        check_is_fitted(self)
+        X = validate_data(self, X, dtype=[np.float64, np.float32], reset=False)
+        return self._predict(X)
+
+    def transform(self, X):
+        """Euclidean distance of every sample to every node.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        distances : ndarray of shape (n_samples, n_nodes_)
+        """
+        check_is_fitted(self)
+        X = validate_data(self, X, dtype=[np.float64, np.float32], reset=False)
+        return np.sqrt(squared_distances(X, self.cluster_centers_))
+
+    def fit_predict(self, X, y=None):
+        """Fit and return the best-match node of every training sample."""
+        return self.fit(X).labels_
+
+    def quantization_error(self, X):
+        """Mean squared distance of the samples in ``X`` to their best match."""
+        check_is_fitted(self)
+        X = validate_data(self, X, dtype=[np.float64, np.float32], reset=False)
+        return float(squared_distances(X, self.cluster_centers_).min(axis=1).mean())
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.transformer_tags.preserves_dtype = ["float64", "float32"]
+        return tags

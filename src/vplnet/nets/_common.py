@@ -1,0 +1,61 @@
+"""Small numerical helpers shared by the nets.  Prior validation is assumed."""
+
+import numpy as np
+import scipy.linalg
+
+
+def squared_distances(X, centres, centres_sq=None):
+    """Squared Euclidean distances, shape (n_samples, n_centres), in X's dtype.
+
+    Computed as ``||c||^2 - 2 x.c + ||x||^2`` with one matrix product, clipped
+    at 0 against round-off.
+    """
+    centres = centres.astype(X.dtype, copy=False)
+    if centres_sq is None:
+        centres_sq = np.einsum("ij,ij->i", centres, centres)
+    d = X @ centres.T
+    d *= -2.0
+    d += centres_sq.astype(X.dtype, copy=False)
+    d += np.einsum("ij,ij->i", X, X)[:, None]
+    np.maximum(d, 0.0, out=d)
+    return d
+
+
+def argmin_random_ties(d, rng):
+    """Row-wise argmin of ``d``, an exact tie broken by chance (the paper's rule).
+
+    Parameters
+    ----------
+    d : ndarray of shape (n_samples, n_centres)
+    rng : numpy.random.Generator
+    """
+    best = np.argmin(d, axis=1)
+    if d.shape[1] < 2 or d.shape[0] == 0:
+        return best
+    is_min = d == d[np.arange(d.shape[0]), best][:, None]
+    tied = np.flatnonzero(is_min.sum(axis=1) > 1)
+    for row in tied:  # exact ties are extremely rare: a Python loop is fine
+        best[row] = rng.choice(np.flatnonzero(is_min[row]))
+    return best
+
+
+def span_coordinates(X, rtol=1e-12):
+    """An orthonormal basis of the row span of ``X`` and the coordinates in it.
+
+    Returns ``(Z, B)`` with ``X ~= Z @ B``, ``B`` of shape (r, n_features)
+    with orthonormal rows and ``Z`` of shape (n_samples, r).  Computed from the
+    Gram matrix ``X X^T = U L U^T`` (``Z = U L^(1/2)``, ``B = L^(-1/2) U^T X``,
+    directions with ``L < rtol * L_max`` dropped) -- an n x n problem, ~20x
+    faster than a QR decomposition of ``X^T`` for 190 windows of 4779 pixels.
+    Used when ``n_samples < n_features``: every online rule of VPL moves its
+    weights only within the span of the data it sees, so running it on ``Z``
+    is the same arithmetic as on ``X``, at ``r / n_features`` of the cost.
+    """
+    X = np.asarray(X, dtype=np.float64)
+    evals, U = scipy.linalg.eigh(X @ X.T, check_finite=False)
+    keep = evals > rtol * max(evals[-1], np.finfo(np.float64).tiny)
+    evals, U = evals[keep][::-1], U[:, keep][:, ::-1]
+    root = np.sqrt(evals)
+    Z = U * root
+    B = (U.T @ X) / root[:, None]
+    return np.ascontiguousarray(Z), np.ascontiguousarray(B)

@@ -1,0 +1,199 @@
+"""Compiled inner loops of the sequential learning rules.
+
+The three online rules of VPL -- winner-takes-all vector quantisation, Sanger's
+rule and the Local Linear Map output rule -- update the model after every
+single sample, so they cannot be vectorised over samples.  A per-sample numpy
+loop costs about 100 us per step on 4779-pixel windows (measured in
+``benchmarks/bench_training.py``, which also times these kernels), which puts a
+paper-scale leave-one-out at many minutes; these numba kernels run the same
+arithmetic at a few microseconds per step.  Each kernel is tested against a
+plain numpy "gold" loop in ``tests/nets/test_kernels.py``.
+
+Prior validation of all arguments is assumed: C-contiguous float64 arrays,
+indices in range.  The kernels update their array arguments in place.
+"""
+
+import numba
+import numpy as np
+
+_jit = numba.njit(cache=True, nogil=True)
+
+
+@_jit
+def wta_pass(Z, C, res_scale, res_norm2, order, lr, wins, dist_sum, conscience):
+    """One pass of winner-takes-all learning over ``Z[order]``.
+
+    Nodes live in full space as ``w_i = B^T C_i + res_scale_i * r_i`` where the
+    rows of ``B`` span the data and ``r_i`` is orthogonal to them (see
+    ``_aev.py``); only ``C`` and the scalar residual scale change here:
+    ``||x - w_i||^2 = ||z - C_i||^2 + res_scale_i^2 ||r_i||^2``.
+
+    Parameters
+    ----------
+    Z : ndarray of shape (n_samples, n_coords)
+        Data in span coordinates.
+    C : ndarray of shape (n_nodes, n_coords)
+        Node coordinates, updated in place: ``C_k += lr (z - C_k)``.
+    res_scale : ndarray of shape (n_nodes,)
+        Scale of each node's out-of-span residual, multiplied by ``1 - lr``
+        whenever the node wins (the residual shrinks with the move towards z).
+    res_norm2 : ndarray of shape (n_nodes,)
+        Squared norm of each unscaled residual.
+    order : ndarray of shape (n_steps,) of int64
+        Sample indices in presentation order.
+    lr : float
+        Learning rate of this pass.
+    wins : ndarray of shape (n_nodes,) of int64
+        Win counts, incremented in place.
+    dist_sum : ndarray of shape (n_nodes,)
+        Sum of squared winner distances (before the update), in place.
+    conscience : ndarray of shape (n_nodes,)
+        FSCL conscience factors ``u_i``; empty for plain WTA.  With FSCL the
+        winner minimises ``u_i ||x - w_i||^2`` and ``u_k += 1``.
+    """
+    n_nodes, n_coords = C.shape
+    use_conscience = conscience.shape[0] == n_nodes
+    for s in range(order.shape[0]):
+        z = Z[order[s]]
+        best = 0
+        best_score = np.inf
+        best_dist = 0.0
+        for i in range(n_nodes):
+            d = res_scale[i] * res_scale[i] * res_norm2[i]
+            for j in range(n_coords):
+                t = z[j] - C[i, j]
+                d += t * t
+            score = d * conscience[i] if use_conscience else d
+            if score < best_score:
+                best_score = score
+                best_dist = d
+                best = i
+        wins[best] += 1
+        dist_sum[best] += best_dist
+        if use_conscience:
+            conscience[best] += 1.0
+        for j in range(n_coords):
+            C[best, j] += lr * (z[j] - C[best, j])
+        res_scale[best] *= 1.0 - lr
+
+
+@_jit
+def gha_pass(Z, W, order, eta0, t0, tau):
+    """One pass of Sanger's rule (GHA) over centred samples ``Z[order]``.
+
+    ``dW = eta_t (y x^T - LT[y y^T] W)`` with ``y = W x``, written row by row
+    as ``dW_j = eta_t y_j (x - sum_{k<=j} y_k W_k)`` with the old rows, and
+    ``eta_t = eta0 / (1 + t / tau)`` for the global sample counter ``t``
+    starting at ``t0``.  Returns the counter after the pass.
+    """
+    q, d = W.shape
+    y = np.empty(q)
+    r = np.empty(d)
+    t = t0
+    for s in range(order.shape[0]):
+        x = Z[order[s]]
+        eta = eta0 / (1.0 + t / tau)
+        for i in range(q):
+            acc = 0.0
+            for j in range(d):
+                acc += W[i, j] * x[j]
+            y[i] = acc
+        for j in range(d):
+            r[j] = x[j]
+        for i in range(q):
+            yi = y[i]
+            for j in range(d):
+                r[j] -= yi * W[i, j]
+            g = eta * yi
+            for j in range(d):
+                W[i, j] += g * r[j]
+        t += 1
+    return t
+
+
+@_jit
+def llm_wta_pass(X, Y, centres, outputs, jacobians, order, eps_out, eps_a):
+    """One pass of the winner-take-all LLM output rule with fixed centres.
+
+    For the nearest centre k: ``e = y* - (w_k^out + A_k (x - w_k^in))``,
+    ``w_k^out += eps_out e`` and ``A_k += eps_a e (x - w_k^in)^T / ||x - w_k^in||^2``.
+    """
+    n_nodes, d = centres.shape
+    n_out = outputs.shape[1]
+    dx = np.empty(d)
+    e = np.empty(n_out)
+    for s in range(order.shape[0]):
+        x = X[order[s]]
+        k = 0
+        best = np.inf
+        for i in range(n_nodes):
+            dd = 0.0
+            for j in range(d):
+                t = x[j] - centres[i, j]
+                dd += t * t
+            if dd < best:
+                best = dd
+                k = i
+        for j in range(d):
+            dx[j] = x[j] - centres[k, j]
+        for c in range(n_out):
+            acc = outputs[k, c]
+            for j in range(d):
+                acc += jacobians[k, c, j] * dx[j]
+            e[c] = Y[order[s], c] - acc
+        for c in range(n_out):
+            outputs[k, c] += eps_out * e[c]
+        if best > 0.0:
+            g = eps_a / best
+            for c in range(n_out):
+                for j in range(d):
+                    jacobians[k, c, j] += g * e[c] * dx[j]
+
+
+@_jit
+def llm_soft_pass(X, Y, centres, outputs, jacobians, order, eps_out, eps_a, sigma):
+    """One pass of the soft-max LLM output rule with fixed centres.
+
+    ``y(x) = sum_i g_i(x) (w_i^out + A_i (x - w_i^in))`` with Gaussian soft-max
+    gates of width ``sigma``; every node learns in proportion to its gate.
+    """
+    n_nodes, d = centres.shape
+    n_out = outputs.shape[1]
+    dx = np.empty((n_nodes, d))
+    d2 = np.empty(n_nodes)
+    g = np.empty(n_nodes)
+    e = np.empty(n_out)
+    inv = 1.0 / (2.0 * sigma * sigma)
+    for s in range(order.shape[0]):
+        x = X[order[s]]
+        for i in range(n_nodes):
+            dd = 0.0
+            for j in range(d):
+                t = x[j] - centres[i, j]
+                dx[i, j] = t
+                dd += t * t
+            d2[i] = dd
+        m = d2.min()
+        total = 0.0
+        for i in range(n_nodes):
+            g[i] = np.exp(-(d2[i] - m) * inv)
+            total += g[i]
+        for i in range(n_nodes):
+            g[i] /= total
+        for c in range(n_out):
+            acc = 0.0
+            for i in range(n_nodes):
+                yi = outputs[i, c]
+                for j in range(d):
+                    yi += jacobians[i, c, j] * dx[i, j]
+                acc += g[i] * yi
+            e[c] = Y[order[s], c] - acc
+        for i in range(n_nodes):
+            gi = g[i]
+            for c in range(n_out):
+                outputs[i, c] += eps_out * gi * e[c]
+            if d2[i] > 0.0:
+                h = eps_a * gi / d2[i]
+                for c in range(n_out):
+                    for j in range(d):
+                        jacobians[i, c, j] += h * e[c] * dx[i, j]

@@ -1,0 +1,357 @@
+"""Principal component analysis by Sanger's rule (GHA), with an exact solver."""
+
+from numbers import Integral, Real
+
+import numpy as np
+import scipy.linalg
+from sklearn.base import (
+    BaseEstimator,
+    ClassNamePrefixFeaturesOutMixin,
+    TransformerMixin,
+    _fit_context,
+)
+from sklearn.utils import check_random_state
+from sklearn.utils._param_validation import Interval, StrOptions
+from sklearn.utils.extmath import svd_flip
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from . import _kernels
+from ._common import span_coordinates
+
+
+def _top_eigenvalue(Xc, rng, n_iter=20):
+    """Largest eigenvalue of the covariance of centred ``Xc`` by power iteration."""
+    v = rng.standard_normal(Xc.shape[1])
+    lam = 0.0
+    for _ in range(n_iter):
+        w = Xc.T @ (Xc @ v) / max(len(Xc), 1)
+        lam = float(np.linalg.norm(w))
+        if lam == 0.0:
+            return 0.0
+        v = w / lam
+    return lam
+
+
+def _orient(W):
+    """Fix the sign of every row so its largest-magnitude entry is positive."""
+    W = np.asarray(W)
+    if W.size == 0:
+        return W
+    signs = np.sign(W[np.arange(len(W)), np.argmax(np.abs(W), axis=1)])
+    signs[signs == 0] = 1
+    return W * signs[:, None]
+
+
+class SangerPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator):
+    """Principal components by Sanger's rule (the Generalized Hebbian Algorithm).
+
+    The PCA nets of VPL are single-layer linear networks trained by Sanger's
+    rule; ``solver="exact"`` gives the same components from a singular value
+    decomposition, for reference and speed.
+
+    Parameters
+    ----------
+    n_components : int, default=8
+        Number of leading components ``q``; at most
+        ``min(n_samples, n_features)``.
+    solver : {"gha", "exact"}, default="gha"
+        ``"gha"``: Sanger's rule, sample by sample over shuffled epochs;
+        ``"exact"``: SVD of the centred data.
+    max_iter : int, default=1000
+        Maximum number of epochs of the ``"gha"`` solver.
+    tol : float, default=1e-7
+        The ``"gha"`` solver stops when an epoch changes the weights by less
+        than ``tol`` relative to their norm.
+    learning_rate : float, default=0.1
+        ``eta_0 * lambda_1``: the initial rate relative to the inverse leading
+        eigenvalue ``lambda_1`` of the data (estimated by power iteration), so
+        the schedule scales with the data and needs no tuning; capped so that
+        ``eta_0 max ||x||^2 <= 1`` (larger steps diverge).
+    decay_epochs : float, default=100
+        ``tau`` of ``eta_t = eta_0 / (1 + t / tau)``, in epochs.  The defaults
+        were chosen on COIL-20 (72 poses of each object, 1024 pixels, 8
+        components): all 8 components within ``|cos| >= 0.99`` of the SVD
+        for 18 of the 20 objects; the other two have leading eigenvalues
+        within a few percent of each other, where GHA converges slowly.
+    random_state : int, RandomState instance or None, default=None
+        Seeds the initial weights and the presentation order.
+
+    Attributes
+    ----------
+    components_ : ndarray of shape (n_components, n_features)
+        The learned weight rows, ordered by eigenvalue (GHA's deflation orders
+        them; the sign of each is fixed so its largest entry is positive).
+    explained_variance_ : ndarray of shape (n_components,)
+        Variance of the training data along each component.
+    mean_ : ndarray of shape (n_features,)
+        Mean of the training data, subtracted before projection.
+    n_components_ : int
+        Number of components.
+    n_iter_ : int
+        Epochs run by the ``"gha"`` solver (0 for ``"exact"``).
+    n_samples_seen_ : int
+        Number of samples the model has learned from.
+    n_features_in_ : int
+        Number of features seen during :meth:`fit`.
+
+    Notes
+    -----
+    For centred input ``x``, weights ``W`` of shape (q, n_features) and
+    ``y = W x``, Sanger's rule is::
+
+        dW = eta_t (y x^T - LT[y y^T] W),   LT = lower triangle incl. diagonal
+        eta_t = eta_0 / (1 + t / tau),      eta_0 = learning_rate / lambda_1
+
+    With distinct eigenvalues and a decaying rate, the rows converge to the
+    leading eigenvectors of the covariance, in order.  When
+    ``n_samples < n_features`` the rule runs, exactly, in coordinates of the
+    span of the centred data (GHA's updates never leave it when the initial
+    weights lie in it), which makes a VPL cell of 16 windows of 4779 pixels
+    cost 16-dimensional arithmetic.  :meth:`partial_fit` runs the rule in
+    feature space on a running mean.
+
+    References
+    ----------
+    T. D. Sanger, "Optimal unsupervised learning in a single-layer linear
+    feedforward neural network", Neural Networks 2, 459-473, 1989.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from vplnet import SangerPCA
+    >>> X = np.random.default_rng(0).normal(size=(200, 5)) * [5, 3, 1, .5, .1]
+    >>> pca = SangerPCA(n_components=2, random_state=0).fit(X)
+    >>> np.round(np.abs(pca.components_), 2)[:, :3]
+    array([[1.  , 0.01, 0.  ],
+           [0.01, 1.  , 0.  ]])
+    """
+
+    _parameter_constraints = {
+        "n_components": [Interval(Integral, 1, None, closed="left")],
+        "solver": [StrOptions({"gha", "exact"})],
+        "max_iter": [Interval(Integral, 1, None, closed="left")],
+        "tol": [Interval(Real, 0, None, closed="left")],
+        "learning_rate": [Interval(Real, 0, 2, closed="neither")],
+        "decay_epochs": [Interval(Real, 0, None, closed="neither")],
+        "random_state": ["random_state"],
+    }
+
+    def __init__(
+        self,
+        n_components=8,
+        *,
+        solver="gha",
+        max_iter=1000,
+        tol=1e-7,
+        learning_rate=0.1,
+        decay_epochs=100.0,
+        random_state=None,
+    ):
+        self.n_components = n_components
+        self.solver = solver
+        self.max_iter = max_iter
+        self.tol = tol
+        self.learning_rate = learning_rate
+        self.decay_epochs = decay_epochs
+        self.random_state = random_state
+
+    def _check_n_components(self, n_samples, n_features):
+        limit = min(n_samples, n_features)
+        if self.n_components > limit:
+            raise ValueError(
+                f"n_components={self.n_components} should be <= min(n_samples, n_features)"
+                f"={limit} (n_samples={n_samples}, n_features={n_features})."
+            )
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, X, y=None):
+        """Learn the leading principal components of ``X``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        y : ignored
+
+        Returns
+        -------
+        self : SangerPCA
+        """
+        X = validate_data(self, X, dtype=[np.float64, np.float32])
+        n_samples, n_features = X.shape
+        self._check_n_components(n_samples, n_features)
+        rng = np.random.default_rng(check_random_state(self.random_state).randint(2**31))
+        Xf = np.asarray(X, dtype=np.float64)
+        mean = Xf.mean(axis=0)
+        Xc = Xf - mean
+        q = self.n_components
+        if self.solver == "exact":
+            W = self._exact(Xc, q)
+            self.n_iter_ = 0
+        else:
+            W, self.n_iter_ = self._gha(Xc, q, rng)
+        W = _orient(W)
+        self.components_ = W.astype(X.dtype)
+        self.mean_ = mean.astype(X.dtype)
+        proj = Xc @ W.T
+        self.explained_variance_ = (proj**2).sum(axis=0) / max(n_samples - 1, 1)
+        self.n_components_ = q
+        self.n_samples_seen_ = n_samples
+        return self
+
+    @staticmethod
+    def _exact(Xc, q):
+        n_samples, n_features = Xc.shape
+        if n_samples < n_features:
+            # Murase-Nayar: eigenvectors of the n x n Gram matrix
+            evals, U = scipy.linalg.eigh(Xc @ Xc.T, check_finite=False)
+            order = np.argsort(evals)[::-1][:q]
+            evals, U = np.maximum(evals[order], 0.0), U[:, order]
+            W = U.T @ Xc
+            norms = np.sqrt(evals)
+            norms[norms == 0] = 1.0
+            W /= norms[:, None]
+            # exact null directions (rank < q): orthonormal completion
+            short = evals <= 1e-12 * max(evals[0], 1e-300)
+            if short.any():
+                _, _, Vt = scipy.linalg.svd(Xc, full_matrices=True, check_finite=False)
+                W[short] = Vt[np.flatnonzero(short)]
+            return W
+        U, S, Vt = scipy.linalg.svd(Xc, full_matrices=False, check_finite=False)
+        U, Vt = svd_flip(U, Vt)
+        return Vt[:q]
+
+    def _rate(self, lam1, max_norm2):
+        if lam1 <= 0.0:
+            return 0.0
+        # eta * ||x||^2 near 1 diverges (algorithms.md): cap it there
+        return min(self.learning_rate / lam1, 1.0 / max(max_norm2, 1e-300))
+
+    def _gha(self, Xc, q, rng):
+        n_samples, n_features = Xc.shape
+        if n_samples < n_features:
+            Z, B = span_coordinates(Xc)
+        else:
+            Z, B = np.ascontiguousarray(Xc), None
+        dim = Z.shape[1]
+        eta0 = self._rate(_top_eigenvalue(Z, rng), float((Z**2).sum(axis=1).max()))
+        tau = self.decay_epochs * n_samples
+        # initial weights in the span: random unit rows
+        W = rng.standard_normal((q, dim))
+        W /= np.linalg.norm(W, axis=1, keepdims=True)
+        t = 0
+        n_iter = 0
+        for epoch in range(self.max_iter):
+            W_old = W.copy()
+            t = _kernels.gha_pass(Z, W, rng.permutation(n_samples), eta0, t, tau)
+            n_iter = epoch + 1
+            if np.linalg.norm(W - W_old) <= self.tol * max(np.linalg.norm(W_old), 1e-300):
+                break
+        if B is not None:
+            W = W @ B
+        if dim < q:  # fewer span directions than components: complete with
+            W = np.vstack([W, np.zeros((q - dim, n_features))])  # pragma: no cover
+        return W, n_iter
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def partial_fit(self, X, y=None):
+        """Run one epoch of Sanger's rule on the batch ``X`` (``solver="gha"`` only).
+
+        The mean is a running mean over all batches seen; each batch is
+        centred with the mean including it.  The learning rate is set from the
+        first batch and decays with the number of samples seen.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        y : ignored
+
+        Returns
+        -------
+        self : SangerPCA
+        """
+        if self.solver != "gha":
+            raise ValueError(
+                f"partial_fit needs solver='gha' (a streaming rule); got solver={self.solver!r}."
+            )
+        first = not hasattr(self, "_stream")
+        X = validate_data(self, X, dtype=[np.float64, np.float32], reset=first)
+        Xf = np.asarray(X, dtype=np.float64)
+        n_batch, n_features = Xf.shape
+        if first:
+            self._check_n_components(n_batch, n_features)
+            rng = np.random.default_rng(check_random_state(self.random_state).randint(2**31))
+            mean = Xf.mean(axis=0)
+            Xc = Xf - mean
+            eta0 = self._rate(_top_eigenvalue(Xc, rng), float((Xc**2).sum(axis=1).max()))
+            W = rng.standard_normal((self.n_components, n_features))
+            W /= np.linalg.norm(W, axis=1, keepdims=True)
+            self._stream = {"rng": rng, "W": W, "t": 0, "eta0": eta0,
+                            "tau": self.decay_epochs * n_batch, "sq": np.zeros(self.n_components)}
+            self.n_samples_seen_ = 0
+            self.mean_ = np.zeros(n_features)
+            self.n_iter_ = 0
+        s = self._stream
+        n_seen = self.n_samples_seen_ + n_batch
+        mean = np.asarray(self.mean_, dtype=np.float64)
+        mean = mean + (Xf.sum(axis=0) - n_batch * mean) / n_seen
+        Xc = np.ascontiguousarray(Xf - mean)
+        s["t"] = _kernels.gha_pass(Xc, s["W"], s["rng"].permutation(n_batch), s["eta0"], s["t"], s["tau"])
+        W = _orient(s["W"])
+        s["sq"] += ((Xc @ W.T) ** 2).sum(axis=0)
+        self.components_ = W.astype(X.dtype)
+        self.mean_ = mean.astype(X.dtype)
+        self.explained_variance_ = s["sq"] / max(n_seen - 1, 1)
+        self.n_components_ = self.n_components
+        self.n_samples_seen_ = n_seen
+        self.n_iter_ += 1
+        return self
+
+    def transform(self, X):
+        """Project ``X`` on the components: ``(X - mean_) @ components_.T``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        X_new : ndarray of shape (n_samples, n_components_)
+        """
+        check_is_fitted(self)
+        X = validate_data(self, X, dtype=[np.float64, np.float32], reset=False)
+        W = self.components_.astype(X.dtype, copy=False)
+        return X @ W.T - (self.mean_.astype(X.dtype, copy=False) @ W.T)
+
+    def inverse_transform(self, X):
+        """Map projections back to feature space: ``X @ components_ + mean_``."""
+        check_is_fitted(self)
+        X = np.asarray(X)
+        if X.ndim != 2 or X.shape[1] != self.n_components_:
+            raise ValueError(
+                f"X has shape {X.shape}; expected (n_samples, {self.n_components_}) projections."
+            )
+        return X @ self.components_ + self.mean_
+
+    def reconstruction_error(self, X):
+        """Squared distance of every sample to its reconstruction from the components.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        error : ndarray of shape (n_samples,)
+        """
+        P = self.transform(X)
+        R = self.inverse_transform(P) - np.asarray(X, dtype=P.dtype)
+        return np.einsum("ij,ij->i", R, R)
+
+    @property
+    def _n_features_out(self):
+        return self.n_components_
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.transformer_tags.preserves_dtype = ["float64", "float32"]
+        return tags

@@ -1,0 +1,362 @@
+"""The VPL classifier: Vector quantisation -> local PCA -> Local Linear Map experts."""
+
+from numbers import Integral, Real
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
+from sklearn.preprocessing import LabelEncoder
+from sklearn.utils import check_random_state
+from sklearn.utils._param_validation import Interval, StrOptions
+from sklearn.utils.multiclass import check_classification_targets
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from ._aev import AEVQuantizer
+from ._common import argmin_random_ties
+from ._llm import LocalLinearMap, llm_evaluate
+from ._sanger import SangerPCA
+
+
+class _Packed:
+    """The trained VPL as flat arrays, in one dtype, for fast inference.
+
+    Cells are padded to ``n_pca`` components and ``L`` LLM nodes: padded
+    components are zero rows (their features are 0), padded nodes sit at
+    infinity so they never win and get no gate mass.
+    """
+
+    def __init__(self, refs, means, comps, centres, outputs, jacobians, sigmas, dtype):
+        cast = lambda a: np.ascontiguousarray(a, dtype=dtype)  # noqa: E731
+        self.refs = cast(refs)
+        self.refs_sq = cast(np.einsum("ij,ij->i", refs, refs))
+        self.means = cast(means)  # (n_cells, n_features)
+        self.comps = cast(comps)  # (n_cells, n_pca, n_features)
+        self.bias = cast(np.einsum("cqd,cd->cq", comps, means))  # comps @ mean per cell
+        self.centres = [cast(c) for c in centres]
+        self.outputs = [cast(o) for o in outputs]
+        self.jacobians = [cast(j) for j in jacobians]
+        self.sigmas = sigmas
+
+
+class _BaseVPL(BaseEstimator):
+    """Shared parameters, stage-wise training and inference of the VPL nets.
+
+    Only this class knows the stage order: the VQ picks a cell, the cell's PCA
+    net makes the features, the cell's LLM net maps them to the channels.
+    """
+
+    _parameter_constraints = {
+        "n_vq": [Interval(Integral, 1, None, closed="left")],
+        "n_pca": [Interval(Integral, 1, None, closed="left")],
+        "n_llm": [Interval(Integral, 1, None, closed="left")],
+        "vq_algorithm": [StrOptions({"aev", "wta", "fscl"})],
+        "pca_solver": [StrOptions({"exact", "gha"})],
+        "llm_solver": [StrOptions({"lstsq", "online"})],
+        "llm_mode": [StrOptions({"wta", "soft"})],
+        "llm_alpha": [Interval(Real, 0, None, closed="left")],
+        "random_state": ["random_state"],
+    }
+
+    def __init__(
+        self,
+        n_vq=12,
+        n_pca=8,
+        n_llm=20,
+        *,
+        vq_algorithm="aev",
+        pca_solver="exact",
+        llm_solver="lstsq",
+        llm_mode="wta",
+        llm_alpha=1e-3,
+        random_state=None,
+    ):
+        self.n_vq = n_vq
+        self.n_pca = n_pca
+        self.n_llm = n_llm
+        self.vq_algorithm = vq_algorithm
+        self.pca_solver = pca_solver
+        self.llm_solver = llm_solver
+        self.llm_mode = llm_mode
+        self.llm_alpha = llm_alpha
+        self.random_state = random_state
+
+    # -- training -------------------------------------------------------------
+
+    def _fit_vpl(self, X, Y):
+        """Train the three stages on windows ``X`` and channel targets ``Y`` (n, C)."""
+        n_samples, n_features = X.shape
+        if self.n_vq > n_samples:
+            raise ValueError(
+                f"n_vq={self.n_vq} should be <= n_samples={n_samples}: every reference "
+                "vector needs training windows. Lower n_vq or add windows."
+            )
+        rs = check_random_state(self.random_state)
+        Xf = np.asarray(X, dtype=np.float64)
+        Y = np.asarray(Y, dtype=np.float64)
+
+        # 1. VQ on the raw windows (unsupervised)
+        vq = AEVQuantizer(self.n_vq, algorithm=self.vq_algorithm, random_state=rs.randint(2**31))
+        labels = vq.fit(Xf).labels_
+        n_cells = vq.n_nodes_
+        q_max = min(self.n_pca, n_features)
+        means = np.zeros((n_cells, n_features))
+        comps = np.zeros((n_cells, q_max, n_features))
+        pca_nets, llm_nets = [], []
+        centres, outputs, jacobians, sigmas = [], [], [], []
+        for c in range(n_cells):
+            Xc, Yc = Xf[labels == c], Y[labels == c]
+            # 2. the cell's PCA net (unsupervised); a cell of n windows has rank n - 1
+            q = min(q_max, len(Xc) - 1)
+            means[c] = Xc.mean(axis=0)
+            if q > 0:
+                pca = SangerPCA(q, solver=self.pca_solver, random_state=rs.randint(2**31)).fit(Xc)
+                comps[c, :q] = pca.components_
+                P = np.zeros((len(Xc), q_max))
+                P[:, :q] = pca.transform(Xc)
+            else:
+                pca = None
+                P = np.zeros((len(Xc), q_max))
+            pca_nets.append(pca)
+            # 3. the cell's LLM expert (supervised)
+            llm = LocalLinearMap(
+                self.n_llm, mode=self.llm_mode, solver=self.llm_solver, alpha=self.llm_alpha,
+                random_state=rs.randint(2**31),
+            ).fit(P, Yc)
+            llm_nets.append(llm)
+            centres.append(llm.centers_)
+            outputs.append(llm.outputs_)
+            jacobians.append(llm.jacobians_)
+            sigmas.append(llm.sigma_)
+
+        self.quantizer_ = vq
+        self.pca_nets_ = pca_nets
+        self.llm_nets_ = llm_nets
+        self.reference_vectors_ = vq.cluster_centers_.astype(X.dtype)
+        self.n_cells_ = n_cells
+        self.cell_sizes_ = np.bincount(labels, minlength=n_cells)
+        args = (vq.cluster_centers_, means, comps, centres, outputs, jacobians, sigmas)
+        self._packed = {np.dtype(np.float64): _Packed(*args, np.float64),
+                        np.dtype(np.float32): _Packed(*args, np.float32)}
+        self._tie_seed = int(rs.randint(2**31))
+
+    # -- inference ------------------------------------------------------------
+
+    def _validate_windows(self, X):
+        check_is_fitted(self)
+        return validate_data(self, X, dtype=[np.float64, np.float32], reset=False)
+
+    def _cells(self, X):
+        """Best-match reference vector of every window (the N_VQ filter operations)."""
+        pk = self._packed[X.dtype]
+        d = X @ pk.refs.T
+        d *= -2.0
+        d += pk.refs_sq
+        return argmin_random_ties(d, np.random.default_rng(self._tie_seed))
+
+    def _project(self, X, cells):
+        """Local PCA features of every window in its cell (the N_PCA filter operations)."""
+        pk = self._packed[X.dtype]
+        P = np.empty((len(X), pk.comps.shape[1]), dtype=X.dtype)
+        for c, idx in _groups(cells):
+            P[idx] = X[idx] @ pk.comps[c].T
+            P[idx] -= pk.bias[c]
+        return P
+
+    def _channels(self, X):
+        """Channel outputs, shape (n_samples, n_channels); ``X`` validated, float32/64."""
+        pk = self._packed[X.dtype]
+        cells = self._cells(X)
+        P = self._project(X, cells)
+        Y = np.empty((len(X), pk.outputs[0].shape[1]), dtype=X.dtype)
+        for c, idx in _groups(cells):
+            Y[idx] = llm_evaluate(
+                P[idx], pk.centres[c], pk.outputs[c], pk.jacobians[c], self.llm_mode, pk.sigmas[c]
+            )
+        return Y
+
+    def features(self, X):
+        """Best-match cell and local PCA features of every window.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        cells : ndarray of shape (n_samples,)
+            Index of the best-match reference vector.
+        P : ndarray of shape (n_samples, n_pca)
+            Projection on the cell's principal components (zero-padded).
+        """
+        X = self._validate_windows(X)
+        cells = self._cells(X)
+        return cells, self._project(X, cells)
+
+    def reconstruction_error(self, X):
+        """Squared distance of every window to its reconstruction by its cell's PCs.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        error : ndarray of shape (n_samples,)
+        """
+        X = self._validate_windows(X)
+        pk = self._packed[X.dtype]
+        cells = self._cells(X)
+        P = self._project(X, cells)
+        err = np.empty(len(X), dtype=X.dtype)
+        for c, idx in _groups(cells):
+            R = X[idx] - pk.means[c] - P[idx] @ pk.comps[c]
+            err[idx] = np.einsum("ij,ij->i", R, R)
+        return err
+
+
+def _groups(cells):
+    """``(cell, indices)`` for every cell that occurs, one pass of a stable sort."""
+    order = np.argsort(cells, kind="stable")
+    bounds = np.flatnonzero(np.diff(cells[order])) + 1
+    for idx in np.split(order, bounds):
+        if len(idx):
+            yield int(cells[idx[0]]), idx
+
+
+class VPLClassifier(ClassifierMixin, _BaseVPL):
+    """The VPL classifier: best match -> the cell's PCA net -> the cell's LLM expert.
+
+    A window ``x`` is assigned to its best-match reference vector ``r_n(x)``
+    (vector quantisation by :class:`AEVQuantizer`), projected on the
+    ``n_pca`` principal components of that cell (a :class:`SangerPCA` net),
+    and mapped by the cell's :class:`LocalLinearMap` expert to one output
+    channel per class; the class is the channel with the largest output.  The
+    stages are trained one after the other: VQ and PCA unsupervised, then the
+    LLM nets on one-hot targets.  ``n_vq=1`` is the paper's plain-PCA
+    baseline.  A classification costs ``n_vq + n_pca`` filter operations
+    (scalar products with a window), whatever ``n_vq * n_pca`` detectors were
+    learned.
+
+    Parameters
+    ----------
+    n_vq : int, default=12
+        Number of reference vectors (VQ cells).  Cells that win no training
+        window are removed (``n_cells_``).  Must not exceed the number of
+        training windows.
+    n_pca : int, default=8
+        Principal components per cell (fewer in a cell of ``n_pca`` windows or
+        less, whose data have lower rank).
+    n_llm : int, default=20
+        Nodes per LLM expert (pruned to the nodes that win training data).
+    vq_algorithm : {"aev", "wta", "fscl"}, default="aev"
+        Quantiser of the first stage (the paper: AEV).
+    pca_solver : {"exact", "gha"}, default="exact"
+        ``"gha"`` is the paper's Sanger's rule; ``"exact"`` the SVD it
+        converges to.  The default is exact: it gives the converged nets,
+        faster (see ``benchmarks/bench_training.py``).
+    llm_solver : {"lstsq", "online"}, default="lstsq"
+        ``"online"`` is the LLM learning rule; ``"lstsq"`` the ridge
+        least-squares solution it approaches, faster and exact.
+    llm_mode : {"wta", "soft"}, default="wta"
+        Winner-take-all LLM (the paper's reading) or soft-max gating.
+    llm_alpha : float, default=1e-3
+        Relative ridge penalty of the LLM matrices (see :class:`LocalLinearMap`).
+    random_state : int, RandomState instance or None, default=None
+
+    Attributes
+    ----------
+    classes_ : ndarray of shape (n_classes,)
+        Class labels, in channel order.
+    reference_vectors_ : ndarray of shape (n_cells_, n_features)
+        The VQ reference vectors.
+    quantizer_ : AEVQuantizer
+    pca_nets_ : list of SangerPCA or None
+        The PCA net of each cell (``None`` for a cell of one window).
+    llm_nets_ : list of LocalLinearMap
+        The LLM expert of each cell.
+    n_cells_ : int
+        Number of cells kept.
+    cell_sizes_ : ndarray of shape (n_cells_,)
+        Training windows per cell.
+    n_features_in_ : int
+
+    References
+    ----------
+    G. Heidemann and H. Ritter, "Learning to Recognise Objects and Situations
+    to Control a Robot End-Effector", Kuenstliche Intelligenz 2, 24-29, 2003.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from vplnet import VPLClassifier
+    >>> rng = np.random.default_rng(0)
+    >>> X = np.r_[rng.normal(0, 1, (40, 6)), rng.normal(4, 1, (40, 6))]
+    >>> y = np.r_[np.zeros(40), np.ones(40)]
+    >>> clf = VPLClassifier(n_vq=2, n_pca=2, n_llm=4, random_state=0).fit(X, y)
+    >>> clf.score(X, y)
+    1.0
+    """
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, X, y):
+        """Train the VQ, the PCA nets and the LLM experts on windows ``X``, labels ``y``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        y : array-like of shape (n_samples,)
+
+        Returns
+        -------
+        self : VPLClassifier
+        """
+        X, y = validate_data(self, X, y, dtype=[np.float64, np.float32])
+        check_classification_targets(y)
+        enc = LabelEncoder().fit(y)
+        self.classes_ = enc.classes_
+        codes = enc.transform(y)
+        Y = np.zeros((len(y), len(self.classes_)))
+        Y[np.arange(len(y)), codes] = 1.0
+        self._fit_vpl(X, Y)
+        return self
+
+    def channel_outputs(self, X):
+        """The output channels, one per class (in ``classes_`` order).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        Y : ndarray of shape (n_samples, n_classes)
+        """
+        return self._channels(self._validate_windows(X))
+
+    def decision_function(self, X):
+        """The channel outputs; for two classes, channel 1 minus channel 0 (scikit-learn's form).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        scores : ndarray of shape (n_samples, n_classes) or (n_samples,)
+        """
+        Y = self.channel_outputs(X)
+        if len(self.classes_) == 2:
+            return Y[:, 1] - Y[:, 0]
+        return Y
+
+    def predict(self, X):
+        """The class of the channel with the largest output.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        y : ndarray of shape (n_samples,)
+        """
+        return self.classes_[np.argmax(self.channel_outputs(X), axis=1)]

@@ -3,6 +3,23 @@
 from ._aev import AEVQuantizer
 from ._llm import LocalLinearMap
 from ._sanger import SangerPCA
+from ._tasks import (
+    HandCameraClassifier,
+    Recognition,
+    parse_targets,
+    scene_accuracy,
+    stability_accuracy,
+)
 from ._vpl import VPLClassifier
 
-__all__ = ["AEVQuantizer", "LocalLinearMap", "SangerPCA", "VPLClassifier"]
+__all__ = [
+    "AEVQuantizer",
+    "HandCameraClassifier",
+    "LocalLinearMap",
+    "Recognition",
+    "SangerPCA",
+    "VPLClassifier",
+    "parse_targets",
+    "scene_accuracy",
+    "stability_accuracy",
+]

@@ -110,7 +110,7 @@ class LocalLinearMap(MultiOutputMixin, RegressorMixin, BaseEstimator):
     quantizer_ : AEVQuantizer
         The quantiser that placed the centres.
     n_iter_ : int
-        Epochs of the online solver (0 for ``"lstsq"``).
+        Epochs of the online solver (1 for ``"lstsq"``: one solve).
     n_features_in_ : int
 
     Notes
@@ -214,7 +214,7 @@ class LocalLinearMap(MultiOutputMixin, RegressorMixin, BaseEstimator):
         self.centers_ = centres
         self.quantizer_ = vq
         self.n_nodes_ = len(centres)
-        self.n_iter_ = self.max_iter if self.solver == "online" else 0
+        self.n_iter_ = self.max_iter if self.solver == "online" else 1
         return self
 
     def predict(self, X):

@@ -13,6 +13,7 @@ from sklearn.base import (
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.extmath import svd_flip
+from sklearn.utils.metaestimators import available_if
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _kernels
@@ -88,7 +89,7 @@ class SangerPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator
     n_components_ : int
         Number of components.
     n_iter_ : int
-        Epochs run by the ``"gha"`` solver (0 for ``"exact"``).
+        Epochs run by the ``"gha"`` solver (1 for ``"exact"``: one decomposition).
     n_samples_seen_ : int
         Number of samples the model has learned from.
     n_features_in_ : int
@@ -120,10 +121,10 @@ class SangerPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator
     >>> import numpy as np
     >>> from vplnet import SangerPCA
     >>> X = np.random.default_rng(0).normal(size=(200, 5)) * [5, 3, 1, .5, .1]
-    >>> pca = SangerPCA(n_components=2, random_state=0).fit(X)
-    >>> np.round(np.abs(pca.components_), 2)[:, :3]
-    array([[1.  , 0.01, 0.  ],
-           [0.01, 1.  , 0.  ]])
+    >>> gha = SangerPCA(n_components=2, random_state=0).fit(X)
+    >>> svd = SangerPCA(n_components=2, solver="exact").fit(X)
+    >>> np.abs(np.sum(gha.components_ * svd.components_, axis=1)).round(2)
+    array([1., 1.])
     """
 
     _parameter_constraints = {
@@ -186,7 +187,7 @@ class SangerPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator
         q = self.n_components
         if self.solver == "exact":
             W = self._exact(Xc, q)
-            self.n_iter_ = 0
+            self.n_iter_ = 1
         else:
             W, self.n_iter_ = self._gha(Xc, q, rng)
         W = _orient(W)
@@ -252,9 +253,13 @@ class SangerPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator
             W = np.vstack([W, np.zeros((q - dim, n_features))])  # pragma: no cover
         return W, n_iter
 
+    @available_if(lambda self: self.solver == "gha")
     @_fit_context(prefer_skip_nested_validation=True)
     def partial_fit(self, X, y=None):
-        """Run one epoch of Sanger's rule on the batch ``X`` (``solver="gha"`` only).
+        """Run one epoch of Sanger's rule on the batch ``X``.
+
+        Only with ``solver="gha"`` (the streaming rule); with ``"exact"`` the
+        method does not exist.
 
         The mean is a running mean over all batches seen; each batch is
         centred with the mean including it.  The learning rate is set from the
@@ -269,10 +274,6 @@ class SangerPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator
         -------
         self : SangerPCA
         """
-        if self.solver != "gha":
-            raise ValueError(
-                f"partial_fit needs solver='gha' (a streaming rule); got solver={self.solver!r}."
-            )
         first = not hasattr(self, "_stream")
         X = validate_data(self, X, dtype=[np.float64, np.float32], reset=first)
         Xf = np.asarray(X, dtype=np.float64)

@@ -359,4 +359,5 @@ class VPLClassifier(ClassifierMixin, _BaseVPL):
         -------
         y : ndarray of shape (n_samples,)
         """
-        return self.classes_[np.argmax(self.channel_outputs(X), axis=1)]
+        channels = self.channel_outputs(X)
+        return self.classes_[np.argmax(channels, axis=1)]

@@ -1,0 +1,700 @@
+"""A small built-in synthetic hand-camera image set, generated in code.
+
+The scenes imitate the end-effector camera of Heidemann & Ritter (2003): a camera in the palm
+of a three-fingered robot hand looks down between the fingers at a homogeneous table under
+diffuse light.  Two qualitatively different domains share the same window:
+
+* **gesture windows** -- the instructor's hand held under the open (stretched) robot hand,
+  pointing *left*, *right*, *come* (towards the user) or *away* (from the user); *up* and
+  *down* are symbolic, as in the paper: a finger pointing up at the camera is foreshortened to
+  a stub and looks similar to *come*, a finger pointing down at the table is hardly visible;
+* **object windows** -- one of five Baufix-like parts (cube with a hole, bolt, slotted bar,
+  hexagon nut, rhomb plate) held by the three closed fingers, whose tips reach in from the
+  image borders and touch the part.  The grasp is *stable*, *semi-stable* or *unstable*
+  depending on how far the part sits off the grip centre and how much it is tilted.
+
+Everything is drawn with numpy only, as anti-aliased signed-distance fields (capsules,
+ellipses, rounded boxes, polygons), with soft shading, soft shadows, vignetting, a little
+lighting jitter, Gaussian sensor noise and 8-bit quantisation.
+
+This is a stand-in until the simulated scenario exists; it is deliberately small (the
+paper's 190 windows are generated in a fraction of a second) and deliberately not rigged:
+every class varies in position, rotation, pose, size and lighting, and the symbolic gestures
+*come*, *up* and *down* are genuinely similar.
+"""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "GESTURE_CLASSES",
+    "OBJECT_CLASSES",
+    "STABILITY_CLASSES",
+    "SyntheticSet",
+    "make_hand_camera_set",
+]
+
+#: Gesture classes in channel order (paper, Fig. 3).
+GESTURE_CLASSES: tuple[str, ...] = ("left", "right", "come", "away", "up", "down")
+#: Object classes of the synthetic set, Baufix-like parts.
+OBJECT_CLASSES: tuple[str, ...] = ("cube", "bolt", "bar", "nut", "rhomb")
+#: Grasp stability classes, shared by all objects (paper, section 4).
+STABILITY_CLASSES: tuple[str, ...] = ("stable", "semi-stable", "unstable")
+
+# The scene is laid out in the pixel units of the paper's 81 x 59 window ("reference
+# pixels"); other window sizes sample the same scene on a finer or coarser grid.
+_REF_W, _REF_H = 81, 59
+_CX, _CY = (_REF_W - 1) / 2.0, (_REF_H - 1) / 2.0
+
+# Directions (image coordinates, y down, degrees) of the three robot fingers seen from the
+# palm camera: an equilateral triangle, one finger at the top, two at the lower corners.
+_FINGER_DIRECTIONS = (-90.0, 30.0, 150.0)
+
+# Grey values (albedo) of the materials.
+_TABLE = 0.50
+_SKIN = 0.70
+_SLEEVE = 0.27
+_ROBOT = 0.22
+_OBJECT_ALBEDO = {"cube": 0.82, "bolt": 0.30, "bar": 0.72, "nut": 0.24, "rhomb": 0.36}
+
+# Stability rule: instability q = offset / _OFFSET_REF + tilt / _TILT_REF.
+_OFFSET_REF = 6.0  # reference pixels
+_TILT_REF = 30.0  # degrees
+_STABILITY_BOUNDS = ((0.0, 0.5), (0.5, 1.0), (1.0, 1.6))
+
+_NOISE_SIGMA = 0.012
+
+
+@dataclass(frozen=True)
+class SyntheticSet:
+    """A synthetic two-domain hand-camera image set.
+
+    Attributes
+    ----------
+    images : ndarray of shape (n_images, height, width), dtype float32
+        Grey windows in [0, 1], rows top to bottom (59 x 81 for the paper's window).
+    X : ndarray of shape (n_images, height * width), dtype float32
+        The same pixels flattened row-major: a reshape *view* of `images` (no copy).
+    targets : ndarray of shape (n_images, 3), dtype object
+        Columns ``gesture``, ``object``, ``stability`` as str; ``""`` where a column does not
+        apply (gesture rows have no object and no stability; object rows have no gesture).
+    params : tuple of dict
+        Per-image scene parameters (domain, class, pose, lighting, for object windows the
+        offset, tilt and instability score ``q`` that decided the stability label, the
+        fingertip contact points, ...), all plain Python values.
+    """
+
+    images: np.ndarray
+    X: np.ndarray
+    targets: np.ndarray
+    params: tuple[dict[str, Any], ...]
+
+    def __len__(self) -> int:
+        return int(self.images.shape[0])
+
+
+# ----------------------------------------------------------------------------------------
+# signed distance fields (negative inside), vectorised over arrays of points
+
+
+def _norm(a, b):
+    # sqrt(a^2 + b^2): several times faster than np.hypot, and safe at these magnitudes
+    return np.sqrt(a * a + b * b)
+
+
+def _rot(x, y, ox, oy, angle_deg):
+    """Coordinates of (x, y) in a frame at (ox, oy) whose u axis points at `angle_deg`."""
+    a = np.deg2rad(angle_deg)
+    c, s = np.cos(a), np.sin(a)
+    dx, dy = x - ox, y - oy
+    return dx * c + dy * s, -dx * s + dy * c
+
+
+def _sd_circle(u, v, r):
+    return _norm(u, v) - r
+
+
+def _sd_ellipse(u, v, a, b):
+    # Quilez's first-order approximation, exact on the boundary.
+    k0 = _norm(u / a, v / b)
+    k1 = _norm(u / (a * a), v / (b * b)) + 1e-9
+    return k0 * (k0 - 1.0) / k1
+
+
+def _sd_box(u, v, hu, hv, r=0.0):
+    qu = np.abs(u) - hu + r
+    qv = np.abs(v) - hv + r
+    outside = _norm(np.maximum(qu, 0.0), np.maximum(qv, 0.0))
+    return outside + np.minimum(np.maximum(qu, qv), 0.0) - r
+
+
+def _sd_capsule(x, y, ax, ay, bx, by, r0, r1=None):
+    """Capsule from a (radius r0) to b (radius r1); a tapered one if r1 differs."""
+    r1 = r0 if r1 is None else r1
+    pax, pay = x - ax, y - ay
+    bax, bay = bx - ax, by - ay
+    h = np.clip((pax * bax + pay * bay) / (bax * bax + bay * bay), 0.0, 1.0)
+    return _norm(pax - bax * h, pay - bay * h) - (r0 + (r1 - r0) * h)
+
+
+def _sd_polygon(u, v, verts):
+    """Exact signed distance to a simple polygon (Quilez)."""
+    verts = np.asarray(verts, dtype=float)
+    d = (u - verts[0, 0]) ** 2 + (v - verts[0, 1]) ** 2
+    sign = np.ones_like(u)
+    n = len(verts)
+    for i in range(n):
+        (xi, yi), (xj, yj) = verts[i], verts[i - 1]
+        ex, ey = xj - xi, yj - yi
+        wx, wy = u - xi, v - yi
+        h = np.clip((wx * ex + wy * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+        d = np.minimum(d, (wx - ex * h) ** 2 + (wy - ey * h) ** 2)
+        c1 = v >= yi
+        c2 = v < yj
+        c3 = ex * wy > ey * wx
+        flip = (c1 & c2 & c3) | (~c1 & ~c2 & ~c3)
+        sign = np.where(flip, -sign, sign)
+    return sign * np.sqrt(d)
+
+
+def _regular_polygon(n, r, phase_deg=0.0):
+    a = np.deg2rad(phase_deg) + 2.0 * np.pi * np.arange(n) / n
+    return np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+
+
+def _unit(angle_deg):
+    a = np.deg2rad(angle_deg)
+    return float(np.cos(a)), float(np.sin(a))
+
+
+# ----------------------------------------------------------------------------------------
+# painting
+
+
+class _Canvas:
+    """Pixel-centre grid of one window size, in reference-pixel coordinates."""
+
+    def __init__(self, width: int, height: int):
+        sx, sy = _REF_W / width, _REF_H / height
+        xs = (np.arange(width) + 0.5) * sx - 0.5
+        ys = (np.arange(height) + 0.5) * sy - 0.5
+        self.x, self.y = np.meshgrid(xs, ys)
+        self.shape = (height, width)
+        # width of the anti-aliased edge: one output pixel, in reference pixels
+        self.aa = float(max(sx, sy))
+        xn = (self.x - _CX) / (_REF_W / 2.0)
+        yn = (self.y - _CY) / (_REF_H / 2.0)
+        self.xn, self.yn = xn, yn
+        self.vignette = 1.0 - 0.16 * (xn * xn + yn * yn) / 2.0
+
+    def coverage(self, d, soft=0.0):
+        """Anti-aliased coverage of the shape ``d <= 0``; `soft` widens the edge."""
+        w = self.aa + soft
+        return np.clip(0.5 - d / w, 0.0, 1.0)
+
+
+def _paint(img, cover, colour):
+    img += (colour - img) * cover
+
+
+def _rim(d, colour, depth=0.3, width=1.6):
+    """Darken `colour` towards the inside edge of a shape: reads as an outline / crease."""
+    return colour * (1.0 - depth * np.exp(-((d / width) ** 2)))
+
+
+def _illumination(cv, rng):
+    """Diffuse light: gain jitter, a soft gradient from the upper left, lens vignetting."""
+    gain = rng.uniform(0.95, 1.05)
+    light_dir = rng.normal(-135.0, 10.0)  # the light comes from the upper left
+    lx, ly = _unit(light_dir)
+    grad = 1.0 + 0.08 * (cv.xn * lx + cv.yn * ly)
+    return gain * grad * cv.vignette, {"light_gain": float(gain), "light_dir_deg": float(light_dir)}
+
+
+def _finish(cv, albedo, light, rng):
+    img = albedo * light + rng.normal(0.0, _NOISE_SIGMA, size=cv.shape)
+    img = np.clip(img, 0.0, 1.0)
+    return (np.round(img * 255.0) / 255.0).astype(np.float32)
+
+
+def _robot_finger(cv, albedo, direction_deg, r_tip, rng, tip_radius=4.6):
+    """One robot finger seen from the palm camera: a tapered bar from the border inwards."""
+    ux, uy = _unit(direction_deg)
+    tx, ty = _CX + r_tip * ux, _CY + r_tip * uy
+    bx, by = _CX + 70.0 * ux, _CY + 70.0 * uy
+    d = _sd_capsule(cv.x, cv.y, tx, ty, bx, by, tip_radius, tip_radius + 5.0)
+    # cylinder shading across the bar with a metallic highlight along its axis
+    across = np.abs((cv.x - tx) * -uy + (cv.y - ty) * ux)
+    half = tip_radius + 5.0 * np.clip(((cv.x - tx) * ux + (cv.y - ty) * uy) / 70.0, 0, 1)
+    t = np.clip(across / half, 0.0, 1.0)
+    shade = _ROBOT * (0.75 + 0.55 * np.exp(-((t / 0.35) ** 2)))
+    # the rubber fingertip pad is darker
+    pad = np.clip(1.0 - _norm(cv.x - tx, cv.y - ty) / (tip_radius + 1.5), 0.0, 1.0)
+    shade = shade * (1.0 - 0.35 * pad)
+    _paint(albedo, cv.coverage(d), shade)
+    return float(tx), float(ty)
+
+
+# ----------------------------------------------------------------------------------------
+# gesture windows
+
+
+def _hand_layers(gesture, rng):
+    """Parameters of the instructor's hand for one gesture window (reference pixels)."""
+    s = rng.uniform(0.9, 1.1)  # size +-10 %
+    # forward direction of the hand (knuckles); the forearm leaves towards the user (bottom)
+    heading = {"left": 180.0, "right": 0.0}.get(gesture, -90.0)
+    heading += rng.normal(0.0, 10.0)
+    centre = (_CX + rng.uniform(-5.0, 5.0), _CY + rng.uniform(-4.0, 4.0))
+    p = {
+        "scale": float(s),
+        "heading_deg": float(heading),
+        "centre": (float(centre[0]), float(centre[1])),
+        "finger_dev_deg": float(rng.normal(0.0, 8.0)),
+        "finger_len": float(rng.uniform(0.9, 1.1)),
+        "thumb_pose": float(rng.uniform(0.0, 1.0)),
+        "curl": float(rng.uniform(-1.5, 1.5)),
+        "sleeve_at": float(rng.uniform(14.0, 26.0)),
+        "skin": float(_SKIN + rng.normal(0.0, 0.02)),
+        # up: how far the stub leans towards the user; down: how much of the tip shows
+        "stub_lean_deg": float(rng.normal(180.0, 30.0)),
+        "stub_len": float(rng.uniform(0.0, 1.0)),
+    }
+    return p
+
+
+def _draw_hand(cv, albedo, gesture, p, shadow=None):
+    """Draw the hand (or, with `shadow`, accumulate its silhouette distance)."""
+    s = p["scale"]
+    hx, hy = _unit(p["heading_deg"])
+    # keep the whole hand (fist plus a pointing finger) near the centre
+    cx, cy = p["centre"]
+    shift = 5.0 * s if gesture in ("left", "right", "away") else -2.0 * s
+    cx, cy = cx - shift * hx, cy - shift * hy
+    vx, vy = -hy, hx  # across the hand; negative v is the thumb side of a right hand
+    x, y = cv.x, cv.y
+    skin = p["skin"]
+    parts = []  # (distance field, colour field or None for shadow-only)
+
+    # forearm: from the wrist straight back, then bending towards the user (bottom border)
+    wx, wy = cx - 9.0 * s * hx, cy - 9.0 * s * hy
+    ex, ey = wx - 9.0 * s * hx, wy - 9.0 * s * hy + 4.0 * s
+    bx, by = ex - 12.0 * s * hx, _REF_H + 30.0
+    d_forearm = np.minimum(
+        _sd_capsule(x, y, cx, cy, wx, wy, 7.5 * s),
+        _sd_capsule(x, y, wx, wy, ex, ey, 7.5 * s, 8.5 * s))
+    d_forearm = np.minimum(d_forearm, _sd_capsule(x, y, ex, ey, bx, by, 8.5 * s, 10.5 * s))
+    # the sleeve starts some way up the forearm (an anti-aliased cuff)
+    if shadow is None:
+        cuff = np.clip((_norm(x - wx, y - wy) - p["sleeve_at"] * s) / cv.aa + 0.5, 0, 1)
+        arm_colour = _rim(d_forearm, skin + (_SLEEVE - skin) * cuff, 0.2, 2.0 * s)
+    else:
+        arm_colour = None
+    parts.append((d_forearm, arm_colour))
+
+    # back of the fist
+    u, v = _rot(x, y, cx, cy, p["heading_deg"])
+    d_fist = _sd_box(u, v, 10.0 * s, 11.0 * s, 6.0 * s)
+    dome = 0.88 + 0.12 * np.clip(-d_fist / (6.0 * s), 0.0, 1.0)
+    parts.append((d_fist, _rim(d_fist, skin * dome, 0.25, 1.5 * s)))
+
+    # curled fingers: four rolls across the front of the fist (the index one too unless it
+    # is extended); the little finger is shorter
+    for k, vk in enumerate((-7.5, -2.5, 2.5, 7.0)):
+        if k == 0 and gesture in ("left", "right", "away"):
+            continue
+        front = (9.0 + p["curl"] * (0.3 + 0.2 * k) - (1.5 if k == 3 else 0.0)) * s
+        ax, ay = cx + (2.0 * s) * hx + vk * s * vx, cy + (2.0 * s) * hy + vk * s * vy
+        bx, by = cx + front * hx + vk * s * vx, cy + front * hy + vk * s * vy
+        d = _sd_capsule(x, y, ax, ay, bx, by, 2.7 * s)
+        parts.append((d, _rim(d, skin * 0.97, 0.35, 1.2 * s)))
+
+    # thumb: from the thumb side of the palm, tucked in front or spread out sideways
+    t = p["thumb_pose"]
+    tbx, tby = cx - 3.0 * s * hx - 10.0 * s * vx, cy - 3.0 * s * hy - 10.0 * s * vy
+    tu, tv = 5.0 + 2.0 * t, -6.0 - 9.0 * t
+    ttx, tty = cx + tu * s * hx + tv * s * vx, cy + tu * s * hy + tv * s * vy
+    d_thumb = _sd_capsule(x, y, tbx, tby, ttx, tty, 3.4 * s, 3.0 * s)
+    parts.append((d_thumb, _rim(d_thumb, skin, 0.35, 1.3 * s)))
+
+    # the index finger (knuckle at the thumb-side front corner)
+    kx, ky = cx + 7.0 * s * hx - 7.5 * s * vx, cy + 7.0 * s * hy - 7.5 * s * vy
+    full = 20.0 * s * p["finger_len"]
+    if gesture in ("left", "right", "away"):
+        fx, fy = _unit(p["heading_deg"] + p["finger_dev_deg"])
+        tipx, tipy = kx + full * fx, ky + full * fy
+        d = _sd_capsule(x, y, kx, ky, tipx, tipy, 3.4 * s, 3.0 * s)
+        parts.append((d, _rim(d, skin, 0.35, 1.3 * s)))
+        nail = _sd_ellipse(*_rot(x, y, tipx - 2.2 * s * fx, tipy - 2.2 * s * fy,
+                                 p["heading_deg"] + p["finger_dev_deg"]), 2.2 * s, 1.9 * s)
+        parts.append((nail, skin * 1.08))
+    elif gesture == "come":
+        # the finger is bent back towards the user and lies over the back of the fist
+        fdir = p["heading_deg"] + 180.0 + 0.5 * p["finger_dev_deg"]
+        fx, fy = _unit(fdir)
+        length = 0.6 * full
+        ax, ay = kx + 2.0 * s * hx, ky + 2.0 * s * hy
+        tipx, tipy = ax + length * fx, ay + length * fy
+        d = _sd_capsule(x, y, ax, ay, tipx, tipy, 3.4 * s, 3.1 * s)
+        parts.append((d, _rim(d, skin * 1.06, 0.5, 1.4 * s)))
+        nail = _sd_ellipse(*_rot(x, y, tipx - 1.8 * s * fx, tipy - 1.8 * s * fy, fdir),
+                           2.0 * s, 1.8 * s)
+        parts.append((nail, skin * 1.12))
+    elif gesture == "up":
+        # pointing up at the camera: foreshortened to a stub whose tip is near and large,
+        # leaning towards the user -- it looks similar to *come*
+        fx, fy = _unit(p["heading_deg"] + p["stub_lean_deg"])
+        length = (0.15 + 0.25 * p["stub_len"]) * full
+        ax, ay = kx + 2.0 * s * hx, ky + 2.0 * s * hy
+        tipx, tipy = ax + length * fx, ay + length * fy
+        d = _sd_capsule(x, y, ax, ay, tipx, tipy, 3.6 * s, 4.4 * s)
+        parts.append((d, _rim(d, skin * 1.08, 0.5, 1.6 * s)))
+    elif gesture == "down":
+        # pointing down at the table: at most the tip peeks out in front of the fist
+        reach = (10.0 + 4.0 * p["stub_len"]) * s
+        tipx, tipy = cx + reach * hx - 7.5 * s * vx, cy + reach * hy - 7.5 * s * vy
+        d = _sd_capsule(x, y, kx, ky, tipx, tipy, 2.6 * s, 2.2 * s)
+        parts.insert(1, (d, None if shadow is not None else _rim(d, skin * 0.8, 0.3, 1.0)))
+
+    if shadow is not None:
+        d_all = parts[0][0]
+        for d, _ in parts[1:]:
+            d_all = np.minimum(d_all, d)
+        return d_all
+    for d, colour in parts:
+        _paint(albedo, cv.coverage(d), colour)
+    return None
+
+
+def _render_gesture(cv, gesture, rng):
+    light, lp = _illumination(cv, rng)
+    albedo = np.full(cv.shape, _TABLE)
+    p = _hand_layers(gesture, rng)
+    # soft shadow of the hand on the table, far below it: shifted and blurred
+    shadow_dx, shadow_dy = rng.normal(7.0, 1.0), rng.normal(6.0, 1.0)
+    shifted = SimpleNamespace(x=cv.x - shadow_dx, y=cv.y - shadow_dy)
+    d_sh = _draw_hand(shifted, None, gesture, p, shadow=True)
+    albedo *= 1.0 - 0.30 * cv.coverage(d_sh, soft=6.0)
+    _draw_hand(cv, albedo, gesture, p)
+    # the robot hand is stretched: only the tips of its three fingers show at the borders
+    tips = []
+    for k, direction in enumerate(_FINGER_DIRECTIONS):
+        r_tip = (26.5 if k == 0 else 44.5) + rng.uniform(-1.0, 1.0)
+        tips.append(_robot_finger(cv, albedo, direction, r_tip, rng))
+    p.update(lp)
+    p.update({"domain": "gesture", "gesture": gesture, "fingertips": tuple(tips)})
+    return _finish(cv, albedo, light, rng), p
+
+
+# ----------------------------------------------------------------------------------------
+# object windows
+
+
+def _object_shape(name, pose):
+    """Top-face distance field, holes and height of one part, in its own frame (u, v).
+
+    Returns ``(outline, holes, height, hole_kind)`` where `outline(u, v)` and `holes(u, v)`
+    are signed distances (``holes`` may be None) and `hole_kind` is ``"blind"`` (dark) or
+    ``"through"`` (the table shows through, shadowed).
+    """
+    if name == "cube":
+        # Baufix cube: a wooden cube with a threaded hole in every face
+        outline = lambda u, v: _sd_box(u, v, 12.0, 12.0, 2.0)  # noqa: E731
+        holes = lambda u, v: _sd_circle(u, v, 4.3)  # noqa: E731
+        return outline, holes, 24.0, "blind"
+    if name == "bolt":
+        # Baufix bolt lying in the grip: a flat head and a threaded shaft
+        side = 1.0 if pose == 0 else -1.0
+
+        def outline(u, v):
+            us = side * u
+            head = _sd_box(us + 13.0, v, 3.5, 7.5, 2.0)
+            shaft = _sd_capsule(us, v, -10.0, 0.0, 16.0, 0.0, 3.6)
+            return np.minimum(head, shaft)
+
+        def holes(u, v):  # the screw thread: shallow dark grooves across the shaft
+            us = side * u
+            groove = np.abs(((us + 20.0) % 2.6) - 1.3) - 0.45
+            in_shaft = _sd_capsule(us, v, -8.5, 0.0, 15.0, 0.0, 2.6)
+            return np.maximum(groove, in_shaft)
+
+        return outline, holes, 7.0, "groove"
+    if name == "bar":
+        # Baufix slotted bar with three holes
+        outline = lambda u, v: _sd_box(u, v, 18.0, 5.2, 5.2)  # noqa: E731
+        holes = lambda u, v: np.minimum(  # noqa: E731
+            _sd_circle(np.abs(u) - 12.0, v, 2.6), _sd_circle(u, v, 2.6))
+        return outline, holes, 4.0, "through"
+    if name == "nut":
+        hexagon = _regular_polygon(6, 10.0, 30.0 * pose)
+        outline = lambda u, v: _sd_polygon(u, v, hexagon)  # noqa: E731
+        holes = lambda u, v: _sd_circle(u, v, 4.2)  # noqa: E731
+        return outline, holes, 9.0, "blind"
+    if name == "rhomb":
+        rhomb = np.array([[17.0, 0.0], [0.0, 11.0], [-17.0, 0.0], [0.0, -11.0]])
+
+        def holes(u, v):
+            d = _sd_circle(u, v, 2.2)
+            d = np.minimum(d, _sd_circle(np.abs(u) - 8.5, v, 2.0))
+            return np.minimum(d, _sd_circle(u, np.abs(v) - 5.0, 1.8))
+
+        return (lambda u, v: _sd_polygon(u, v, rhomb)), holes, 3.0, "through"
+    raise AssertionError(name)  # pragma: no cover
+
+
+# canonical in-plane orientation of each part in the grip: the robot hand is turned into the
+# optimal grasping position for the recognised object type (paper, section 2)
+_GRASP_ORIENTATION = {"cube": 0.0, "bolt": 0.0, "bar": 0.0, "nut": 0.0, "rhomb": 0.0}
+_N_POSES = {"cube": 1, "bolt": 2, "bar": 1, "nut": 2, "rhomb": 1}
+
+
+def _object_frame(ox, oy, rot_deg, tilt_deg, tilt_dir_deg):
+    """Map image points to the part's frame: shift, turn, undo the tilt's foreshortening."""
+    a = np.deg2rad(tilt_dir_deg)
+    nx, ny = np.cos(a), np.sin(a)
+    squash = 1.0 / np.cos(np.deg2rad(tilt_deg))
+
+    def to_local(x, y):
+        dx, dy = x - ox, y - oy
+        along = dx * nx + dy * ny
+        extra = along * (squash - 1.0)
+        return _rot(dx + extra * nx, dy + extra * ny, 0.0, 0.0, rot_deg)
+
+    return to_local
+
+
+def _contact_radius(sdf_xy, direction_deg, tip_radius, r_min=6.0, r_max=40.0):
+    """Close a finger along its ray until its tip touches the part (or fully closes)."""
+    ux, uy = _unit(direction_deg)
+    r = np.arange(r_max, r_min - 1e-9, -0.25)
+    d = sdf_xy(_CX + r * ux, _CY + r * uy)
+    touching = np.nonzero(d <= tip_radius - 0.6)[0]  # the rubber pad is pressed a little
+    return float(r[touching[0]]) if touching.size else float(r_min)
+
+
+def _render_grasp(cv, name, stability, rng):
+    light, lp = _illumination(cv, rng)
+    albedo = np.full(cv.shape, _TABLE)
+    k = STABILITY_CLASSES.index(stability)
+    lo, hi = _STABILITY_BOUNDS[k]
+    q = rng.uniform(lo, hi)
+    w = rng.uniform(0.0, 1.0)  # how the instability splits into offset and tilt
+    offset = w * q * _OFFSET_REF
+    tilt = (1.0 - w) * q * _TILT_REF
+    off_dir = rng.uniform(-180.0, 180.0)
+    ox = _CX + offset * np.cos(np.deg2rad(off_dir)) + rng.normal(0.0, 0.7)
+    oy = _CY + offset * np.sin(np.deg2rad(off_dir)) + rng.normal(0.0, 0.7)
+    pose = int(rng.integers(_N_POSES[name]))
+    rot = _GRASP_ORIENTATION[name] + rng.normal(0.0, 6.0)
+    tilt_dir = rng.uniform(-180.0, 180.0)
+    outline, holes, height, hole_kind = _object_shape(name, pose)
+    to_local = _object_frame(ox, oy, rot, tilt, tilt_dir)
+
+    def sdf_xy(x, y):
+        return outline(*to_local(x, y))
+
+    base = _OBJECT_ALBEDO[name] * rng.uniform(0.96, 1.04)
+    d_top = sdf_xy(cv.x, cv.y)
+    # visible side face: the top face swept towards the tilt direction
+    lift = height * np.sin(np.deg2rad(tilt))
+    nx, ny = _unit(tilt_dir)
+    d_side = d_top
+    for f in (0.33, 0.66, 1.0):
+        d_side = np.minimum(d_side, sdf_xy(cv.x - f * lift * nx, cv.y - f * lift * ny))
+    # soft contact shadow to the lower right
+    sx, sy = 2.0 + 0.15 * height * 0.3, 2.5 + 0.15 * height * 0.3
+    d_sh = np.minimum(d_side, sdf_xy(cv.x - sx, cv.y - sy))
+    albedo *= 1.0 - 0.35 * cv.coverage(d_sh, soft=2.5)
+    _paint(albedo, cv.coverage(d_side), base * 0.62)
+    # top face: a tilt towards the light brightens it, away from it darkens it
+    # (the top face turns away from the visible side face, i.e. towards -n)
+    lx, ly = _unit(-135.0)  # towards the light
+    facing = 1.0 - 0.9 * np.sin(np.deg2rad(tilt)) * (nx * lx + ny * ly)
+    u, v = to_local(cv.x, cv.y)
+    top = _rim(d_top, base * facing * (1.0 + 0.05 * (u / 15.0)), 0.18, 1.2)
+    if holes is not None:
+        d_h = holes(u, v)
+        cover_h = cv.coverage(d_h)
+        if hole_kind == "blind":
+            top = top + (0.10 - top) * cover_h
+        elif hole_kind == "through":
+            top = top + (_TABLE * 0.45 - top) * cover_h
+        else:  # groove
+            top = top * (1.0 - 0.35 * cover_h)
+    _paint(albedo, cv.coverage(d_top), top)
+    # the three closed fingers
+    contacts = []
+    for direction in _FINGER_DIRECTIONS:
+        direction = direction + rng.normal(0.0, 2.5)
+        tip_r = 4.6
+        r_c = _contact_radius(sdf_xy, direction, tip_r)
+        contacts.append(_robot_finger(cv, albedo, direction, r_c, rng, tip_radius=tip_r))
+    p = {
+        "domain": "object",
+        "object": name,
+        "stability": stability,
+        "pose": pose,
+        "centre": (float(ox), float(oy)),
+        "rotation_deg": float(rot),
+        "offset_px": float(offset),
+        "offset_dir_deg": float(off_dir),
+        "tilt_deg": float(tilt),
+        "tilt_dir_deg": float(tilt_dir),
+        "instability": float(q),
+        "fingertips": tuple(contacts),
+    }
+    p.update(lp)
+    return _finish(cv, albedo, light, rng), p
+
+
+# ----------------------------------------------------------------------------------------
+# public entry point
+
+
+def _check_count(name, value, minimum, extra=""):
+    if (not isinstance(value, numbers.Integral) or isinstance(value, bool)
+            or (value != 0 and value < minimum) or value < 0):
+        raise ValueError(
+            f"{name}={value!r} should be 0 or an integer >= {minimum}{extra}.")
+    return int(value)
+
+
+def _as_generator(random_state):
+    if isinstance(random_state, np.random.RandomState):
+        return np.random.default_rng(random_state.randint(0, 2**31 - 1))
+    try:
+        return np.random.default_rng(random_state)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(
+            f"random_state={random_state!r} should be None, a non-negative int, a "
+            f"numpy Generator, RandomState or SeedSequence ({exc}).") from None
+
+
+def make_hand_camera_set(
+    n_gestures: int = 130,
+    n_grasps: int = 60,
+    *,
+    n_objects: int = 5,
+    window: tuple[int, int] = (81, 59),
+    random_state: int | np.random.Generator | None = None,
+) -> SyntheticSet:
+    """Generate a synthetic two-domain hand-camera image set (gestures and grasps).
+
+    The defaults give the size of the paper's experiment: 130 gesture windows and 60 windows
+    of objects in the grip, 190 in all, at 81 x 59 pixels.
+
+    Parameters
+    ----------
+    n_gestures : int, default=130
+        Number of gesture windows, 0 or >= 6.  Window ``i`` shows gesture
+        ``GESTURE_CLASSES[i % 6]``, so the classes are as even as `n_gestures` allows.
+    n_grasps : int, default=60
+        Number of object windows, 0 or >= max(3, n_objects).  Window ``j`` holds object
+        ``OBJECT_CLASSES[j % n_objects]`` and its stability cycles per object, so grasps are
+        spread evenly over the objects and over stable / semi-stable / unstable (each
+        (object, stability) pair occurs once `n_grasps` >= 3 * n_objects).
+    n_objects : int, default=5
+        How many of the five parts (cube, bolt, bar, nut, rhomb, in that order) are used.
+    window : (int, int), default=(81, 59)
+        Window size as (width, height) in pixels.  The scene is laid out in the units of the
+        81 x 59 window; other sizes sample the same scene more finely or coarsely.
+    random_state : int, numpy Generator, RandomState, SeedSequence or None, default=None
+        Seed.  The same int gives a bit-identical set (on the same platform); every window is
+        drawn from its own child stream, so a smaller set with the same seed is a prefix of a
+        larger one in each domain.
+
+    Returns
+    -------
+    SyntheticSet
+        ``images`` (n, height, width) float32 in [0, 1]; ``X`` (n, height * width), a view of
+        ``images``; ``targets`` (n, 3) object array of str (gesture, object, stability; ``""``
+        where not applicable); ``params`` per-image scene parameters.  Gesture windows come
+        first, then object windows.
+
+    Notes
+    -----
+    Camera and scene.  The camera sits in the palm of the robot hand and looks down between
+    the three fingers, which stand in an equilateral triangle (one finger at the top of the
+    image, two at the lower corners).  The table is homogeneous grey under diffuse light
+    from the upper left (gain +-5 %, direction +-10 deg), with lens vignetting, Gaussian
+    sensor noise (sigma 0.012) and 8-bit quantisation.
+
+    Gesture windows.  The hand is stretched, so only its fingertips show at the image
+    borders.  The instructor's right hand, back up, is held under it, roughly centred (+-5 px)
+    and of the trained size (+-10 %); the forearm (skin, then a sleeve) leaves towards the user
+    at the bottom.  *left*, *right*, *away*: the index finger is extended in that direction
+    (hand heading +-10 deg, finger +-8 deg).  *come*: the index finger is bent back towards
+    the user over the fist.  *up*: the index points up at the camera and is seen as a short,
+    foreshortened stub with a large near tip, leaning towards the user -- similar to *come*.
+    *down*: the index points down at the table; at most its tip peeks out in front of the
+    fist.  Thumb pose, the curl of the other fingers, sleeve position and skin tone vary.
+
+    Object windows and the stability rule.  The hand is closed on the part, which is held in
+    the canonical grasping orientation for its type (+-6 deg; the bolt and the nut have two
+    poses each).  Each finger closes along its ray until the tip touches the part, so the
+    finger bars reach in from the borders to the part's outline.  The part sits off the
+    grip centre by an offset ``rho`` (pixels) and is tilted out of the image plane by ``tau``
+    (degrees), which foreshortens its top face, shows a side face and changes its shading.
+    With the instability score ``q = rho / 6 + tau / 30`` the grasp is *stable* for
+    ``q < 0.5``, *semi-stable* for ``0.5 <= q < 1`` and *unstable* for ``q >= 1`` (up to 1.6).
+    ``q`` is drawn uniformly within the label's band and split at random between offset and
+    tilt, so grasps near a band edge are genuinely ambiguous, as in the paper's Fig. 7.
+
+    Examples
+    --------
+    >>> from vplnet.data import make_hand_camera_set
+    >>> data = make_hand_camera_set(random_state=0)
+    >>> data.X.shape, data.images.shape
+    ((190, 4779), (190, 59, 81))
+    >>> tuple(data.targets[0]), tuple(data.targets[130])
+    (('left', '', ''), ('', 'cube', 'stable'))
+    """
+    n_gestures = _check_count("n_gestures", n_gestures, len(GESTURE_CLASSES))
+    if (not isinstance(n_objects, numbers.Integral) or isinstance(n_objects, bool)
+            or not 1 <= n_objects <= len(OBJECT_CLASSES)):
+        raise ValueError(
+            f"n_objects={n_objects!r} should be an integer in [1, {len(OBJECT_CLASSES)}].")
+    n_objects = int(n_objects)
+    n_grasps = _check_count(
+        "n_grasps", n_grasps, max(len(STABILITY_CLASSES), n_objects),
+        f" (max(3, n_objects={n_objects}))")
+    if n_gestures + n_grasps == 0:
+        raise ValueError("n_gestures=0 and n_grasps=0: the set would be empty; ask for at "
+                         "least 6 gestures or 3 grasps.")
+    try:
+        width, height = (int(w) for w in window)
+        ok = width == window[0] and height == window[1] and min(width, height) >= 8
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValueError(
+            f"window={window!r} should be (width, height), two integers >= 8, such as "
+            "(81, 59).")
+    rng = _as_generator(random_state)
+    gesture_stream, grasp_stream = rng.spawn(2)
+    cv = _Canvas(width, height)
+    n = n_gestures + n_grasps
+    images = np.empty((n, height, width), dtype=np.float32)
+    targets = np.full((n, 3), "", dtype=object)
+    params: list[dict[str, Any]] = []
+    for i, child in enumerate(gesture_stream.spawn(n_gestures) if n_gestures else []):
+        gesture = GESTURE_CLASSES[i % len(GESTURE_CLASSES)]
+        images[i], p = _render_gesture(cv, gesture, child)
+        targets[i, 0] = gesture
+        params.append(p)
+    objects = OBJECT_CLASSES[:n_objects]
+    for j, child in enumerate(grasp_stream.spawn(n_grasps) if n_grasps else []):
+        o, r = j % n_objects, j // n_objects
+        name, stability = objects[o], STABILITY_CLASSES[(o + r) % 3]
+        images[n_gestures + j], p = _render_grasp(cv, name, stability, child)
+        targets[n_gestures + j, 1:] = name, stability
+        params.append(p)
+    X = images.reshape(n, height * width)
+    return SyntheticSet(images=images, X=X, targets=targets, params=tuple(params))
+

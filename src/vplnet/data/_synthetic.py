@@ -25,6 +25,7 @@ every class varies in position, rotation, pose, size and lighting, and the symbo
 
 from __future__ import annotations
 
+import math
 import numbers
 from dataclasses import dataclass
 from types import SimpleNamespace
@@ -57,18 +58,26 @@ _CX, _CY = (_REF_W - 1) / 2.0, (_REF_H - 1) / 2.0
 _FINGER_DIRECTIONS = (-90.0, 30.0, 150.0)
 
 # Grey values (albedo) of the materials.
-_TABLE = 0.50
+_TABLE = 0.44
 _SKIN = 0.70
 _SLEEVE = 0.27
 _ROBOT = 0.22
-_OBJECT_ALBEDO = {"cube": 0.82, "bolt": 0.30, "bar": 0.72, "nut": 0.24, "rhomb": 0.36}
+_OBJECT_ALBEDO = {"cube": 0.86, "bolt": 0.28, "bar": 0.70, "nut": 0.15, "rhomb": 0.60}
 
 # Stability rule: instability q = offset / _OFFSET_REF + tilt / _TILT_REF.
-_OFFSET_REF = 6.0  # reference pixels
-_TILT_REF = 30.0  # degrees
+_OFFSET_REF = 8.0  # reference pixels
+_TILT_REF = 36.0  # degrees
 _STABILITY_BOUNDS = ((0.0, 0.5), (0.5, 1.0), (1.0, 1.6))
 
 _NOISE_SIGMA = 0.012
+
+# Nuisance variation of the gesture windows: the hand is held roughly centred under the
+# camera (uniform shift, reference pixels), turned a little (normal, degrees).
+_HAND_SHIFT = (3.5, 2.5)
+_HAND_TURN_SD = 7.0
+_FINGER_TURN_SD = 5.0
+# distance of the open hand's fingertips from the image centre: just inside the borders
+_STRETCHED_TIP_RADII = (26.5, 44.5, 44.5)
 
 
 @dataclass(frozen=True)
@@ -110,8 +119,7 @@ def _norm(a, b):
 
 def _rot(x, y, ox, oy, angle_deg):
     """Coordinates of (x, y) in a frame at (ox, oy) whose u axis points at `angle_deg`."""
-    a = np.deg2rad(angle_deg)
-    c, s = np.cos(a), np.sin(a)
+    c, s = _unit(angle_deg)
     dx, dy = x - ox, y - oy
     return dx * c + dy * s, -dx * s + dy * c
 
@@ -145,8 +153,8 @@ def _sd_capsule(x, y, ax, ay, bx, by, r0, r1=None):
 
 def _sd_polygon(u, v, verts):
     """Exact signed distance to a simple polygon (Quilez)."""
-    verts = np.asarray(verts, dtype=float)
-    d = (u - verts[0, 0]) ** 2 + (v - verts[0, 1]) ** 2
+    verts = [(float(a), float(b)) for a, b in verts]
+    d = (u - verts[0][0]) ** 2 + (v - verts[0][1]) ** 2
     sign = np.ones_like(u)
     n = len(verts)
     for i in range(n):
@@ -169,8 +177,9 @@ def _regular_polygon(n, r, phase_deg=0.0):
 
 
 def _unit(angle_deg):
-    a = np.deg2rad(angle_deg)
-    return float(np.cos(a)), float(np.sin(a))
+    # Python floats, so that float32 fields stay float32 (NEP 50)
+    a = math.radians(angle_deg)
+    return math.cos(a), math.sin(a)
 
 
 # ----------------------------------------------------------------------------------------
@@ -184,14 +193,41 @@ class _Canvas:
         sx, sy = _REF_W / width, _REF_H / height
         xs = (np.arange(width) + 0.5) * sx - 0.5
         ys = (np.arange(height) + 0.5) * sy - 0.5
-        self.x, self.y = np.meshgrid(xs, ys)
+        # float32 halves the memory traffic of every field evaluation
+        self.x, self.y = (g.astype(np.float32) for g in np.meshgrid(xs, ys))
         self.shape = (height, width)
+        self.scale = (sx, sy)
         # width of the anti-aliased edge: one output pixel, in reference pixels
         self.aa = float(max(sx, sy))
         xn = (self.x - _CX) / (_REF_W / 2.0)
         yn = (self.y - _CY) / (_REF_H / 2.0)
         self.xn, self.yn = xn, yn
         self.vignette = 1.0 - 0.16 * (xn * xn + yn * yn) / 2.0
+        self._stretched = None
+
+    def stretched_fingertips(self):
+        """Cover and colour of the open robot hand's fingertips (fixed in the camera frame)."""
+        if self._stretched is None:
+            cover = np.zeros(self.shape, np.float32)
+            colour = np.zeros(self.shape, np.float32)
+            tips = []
+            for direction, r_tip in zip(_FINGER_DIRECTIONS, _STRETCHED_TIP_RADII):
+                d, c, tip = _robot_finger(self, direction, r_tip)
+                a = self.coverage(d)
+                colour += (c - colour) * a
+                cover += (1.0 - cover) * a
+                tips.append(tip)
+            self._stretched = (cover, colour, tuple(tips))
+        return self._stretched
+
+    def shift(self, a, dx, dy):
+        """`a` moved by (dx, dy) reference pixels, rounded to whole output pixels."""
+        jx = int(round(dx / self.scale[0]))
+        jy = int(round(dy / self.scale[1]))
+        h, w = self.shape
+        padded = np.pad(a, ((max(jy, 0), max(-jy, 0)), (max(jx, 0), max(-jx, 0))), mode="edge")
+        y0, x0 = max(-jy, 0), max(-jx, 0)
+        return padded[y0:y0 + h, x0:x0 + w]
 
     def coverage(self, d, soft=0.0):
         """Anti-aliased coverage of the shape ``d <= 0``; `soft` widens the edge."""
@@ -218,27 +254,29 @@ def _illumination(cv, rng):
 
 
 def _finish(cv, albedo, light, rng):
-    img = albedo * light + rng.normal(0.0, _NOISE_SIGMA, size=cv.shape)
-    img = np.clip(img, 0.0, 1.0)
-    return (np.round(img * 255.0) / 255.0).astype(np.float32)
+    img = albedo * light + rng.normal(0.0, _NOISE_SIGMA, size=cv.shape).astype(np.float32)
+    # 8-bit camera: clip and quantise to 256 grey levels
+    return np.round(np.clip(img, 0.0, 1.0) * 255.0) / np.float32(255.0)
 
 
-def _robot_finger(cv, albedo, direction_deg, r_tip, rng, tip_radius=4.6):
-    """One robot finger seen from the palm camera: a tapered bar from the border inwards."""
+def _robot_finger(cv, direction_deg, r_tip, tip_radius=4.6):
+    """One robot finger seen from the palm camera: a tapered bar from the border inwards.
+
+    Returns its distance field, its colour field and the tip centre.
+    """
     ux, uy = _unit(direction_deg)
     tx, ty = _CX + r_tip * ux, _CY + r_tip * uy
     bx, by = _CX + 70.0 * ux, _CY + 70.0 * uy
     d = _sd_capsule(cv.x, cv.y, tx, ty, bx, by, tip_radius, tip_radius + 5.0)
     # cylinder shading across the bar with a metallic highlight along its axis
-    across = np.abs((cv.x - tx) * -uy + (cv.y - ty) * ux)
-    half = tip_radius + 5.0 * np.clip(((cv.x - tx) * ux + (cv.y - ty) * uy) / 70.0, 0, 1)
-    t = np.clip(across / half, 0.0, 1.0)
+    rx, ry = cv.x - tx, cv.y - ty
+    across = np.abs(rx * -uy + ry * ux)
+    half = tip_radius + 5.0 * np.clip((rx * ux + ry * uy) / 70.0, 0.0, 1.0)
+    t = across / half
     shade = _ROBOT * (0.75 + 0.55 * np.exp(-((t / 0.35) ** 2)))
     # the rubber fingertip pad is darker
-    pad = np.clip(1.0 - _norm(cv.x - tx, cv.y - ty) / (tip_radius + 1.5), 0.0, 1.0)
-    shade = shade * (1.0 - 0.35 * pad)
-    _paint(albedo, cv.coverage(d), shade)
-    return float(tx), float(ty)
+    pad = np.clip(1.0 - _norm(rx, ry) / (tip_radius + 1.5), 0.0, 1.0)
+    return d, shade * (1.0 - 0.35 * pad), (float(tx), float(ty))
 
 
 # ----------------------------------------------------------------------------------------
@@ -250,16 +288,17 @@ def _hand_layers(gesture, rng):
     s = rng.uniform(0.9, 1.1)  # size +-10 %
     # forward direction of the hand (knuckles); the forearm leaves towards the user (bottom)
     heading = {"left": 180.0, "right": 0.0}.get(gesture, -90.0)
-    heading += rng.normal(0.0, 10.0)
-    centre = (_CX + rng.uniform(-5.0, 5.0), _CY + rng.uniform(-4.0, 4.0))
+    heading += rng.normal(0.0, _HAND_TURN_SD)
+    centre = (_CX + rng.uniform(-_HAND_SHIFT[0], _HAND_SHIFT[0]),
+              _CY + rng.uniform(-_HAND_SHIFT[1], _HAND_SHIFT[1]))
     p = {
         "scale": float(s),
         "heading_deg": float(heading),
         "centre": (float(centre[0]), float(centre[1])),
-        "finger_dev_deg": float(rng.normal(0.0, 8.0)),
+        "finger_dev_deg": float(rng.normal(0.0, _FINGER_TURN_SD)),
         "finger_len": float(rng.uniform(0.9, 1.1)),
-        "thumb_pose": float(rng.uniform(0.0, 1.0)),
-        "curl": float(rng.uniform(-1.5, 1.5)),
+        "thumb_pose": float(rng.uniform(0.0, 0.7)),
+        "curl": float(rng.uniform(-1.0, 1.0)),
         "sleeve_at": float(rng.uniform(14.0, 26.0)),
         "skin": float(_SKIN + rng.normal(0.0, 0.02)),
         # up: how far the stub leans towards the user; down: how much of the tip shows
@@ -269,8 +308,8 @@ def _hand_layers(gesture, rng):
     return p
 
 
-def _draw_hand(cv, albedo, gesture, p, shadow=None):
-    """Draw the hand (or, with `shadow`, accumulate its silhouette distance)."""
+def _hand_parts(cv, gesture, p):
+    """The hand as a list of (distance field, colour field), in painting order."""
     s = p["scale"]
     hx, hy = _unit(p["heading_deg"])
     # keep the whole hand (fist plus a pointing finger) near the centre
@@ -280,7 +319,7 @@ def _draw_hand(cv, albedo, gesture, p, shadow=None):
     vx, vy = -hy, hx  # across the hand; negative v is the thumb side of a right hand
     x, y = cv.x, cv.y
     skin = p["skin"]
-    parts = []  # (distance field, colour field or None for shadow-only)
+    parts = []  # (distance field, colour field)
 
     # forearm: from the wrist straight back, then bending towards the user (bottom border)
     wx, wy = cx - 9.0 * s * hx, cy - 9.0 * s * hy
@@ -291,12 +330,8 @@ def _draw_hand(cv, albedo, gesture, p, shadow=None):
         _sd_capsule(x, y, wx, wy, ex, ey, 7.5 * s, 8.5 * s))
     d_forearm = np.minimum(d_forearm, _sd_capsule(x, y, ex, ey, bx, by, 8.5 * s, 10.5 * s))
     # the sleeve starts some way up the forearm (an anti-aliased cuff)
-    if shadow is None:
-        cuff = np.clip((_norm(x - wx, y - wy) - p["sleeve_at"] * s) / cv.aa + 0.5, 0, 1)
-        arm_colour = _rim(d_forearm, skin + (_SLEEVE - skin) * cuff, 0.2, 2.0 * s)
-    else:
-        arm_colour = None
-    parts.append((d_forearm, arm_colour))
+    cuff = np.clip((_norm(x - wx, y - wy) - p["sleeve_at"] * s) / cv.aa + 0.5, 0.0, 1.0)
+    parts.append((d_forearm, _rim(d_forearm, skin + (_SLEEVE - skin) * cuff, 0.2, 2.0 * s)))
 
     # back of the fist
     u, v = _rot(x, y, cx, cy, p["heading_deg"])
@@ -304,11 +339,10 @@ def _draw_hand(cv, albedo, gesture, p, shadow=None):
     dome = 0.88 + 0.12 * np.clip(-d_fist / (6.0 * s), 0.0, 1.0)
     parts.append((d_fist, _rim(d_fist, skin * dome, 0.25, 1.5 * s)))
 
-    # curled fingers: four rolls across the front of the fist (the index one too unless it
-    # is extended); the little finger is shorter
+    # curled fingers: rolls across the front of the fist; the little finger is shorter
     for k, vk in enumerate((-7.5, -2.5, 2.5, 7.0)):
-        if k == 0 and gesture in ("left", "right", "away"):
-            continue
+        if k == 0 and gesture != "up":
+            continue  # the index finger is extended (or, for *down*, hidden under the hand)
         front = (9.0 + p["curl"] * (0.3 + 0.2 * k) - (1.5 if k == 3 else 0.0)) * s
         ax, ay = cx + (2.0 * s) * hx + vk * s * vx, cy + (2.0 * s) * hy + vk * s * vy
         bx, by = cx + front * hx + vk * s * vx, cy + front * hy + vk * s * vy
@@ -335,11 +369,12 @@ def _draw_hand(cv, albedo, gesture, p, shadow=None):
                                  p["heading_deg"] + p["finger_dev_deg"]), 2.2 * s, 1.9 * s)
         parts.append((nail, skin * 1.08))
     elif gesture == "come":
-        # the finger is bent back towards the user and lies over the back of the fist
+        # the finger is bent back towards the user: it lies over the back of the fist and
+        # reaches onto the wrist
         fdir = p["heading_deg"] + 180.0 + 0.5 * p["finger_dev_deg"]
         fx, fy = _unit(fdir)
-        length = 0.6 * full
-        ax, ay = kx + 2.0 * s * hx, ky + 2.0 * s * hy
+        length = 0.8 * full
+        ax, ay = kx + 3.0 * s * hx, ky + 3.0 * s * hy
         tipx, tipy = ax + length * fx, ay + length * fy
         d = _sd_capsule(x, y, ax, ay, tipx, tipy, 3.4 * s, 3.1 * s)
         parts.append((d, _rim(d, skin * 1.06, 0.5, 1.4 * s)))
@@ -347,48 +382,45 @@ def _draw_hand(cv, albedo, gesture, p, shadow=None):
                            2.0 * s, 1.8 * s)
         parts.append((nail, skin * 1.12))
     elif gesture == "up":
-        # pointing up at the camera: foreshortened to a stub whose tip is near and large,
-        # leaning towards the user -- it looks similar to *come*
+        # pointing up at the camera: foreshortened to a stub over the front of the fist whose
+        # tip is near and large, leaning towards the user -- it looks similar to *come*
         fx, fy = _unit(p["heading_deg"] + p["stub_lean_deg"])
         length = (0.15 + 0.25 * p["stub_len"]) * full
-        ax, ay = kx + 2.0 * s * hx, ky + 2.0 * s * hy
+        ax, ay = kx + 3.0 * s * hx, ky + 3.0 * s * hy
         tipx, tipy = ax + length * fx, ay + length * fy
-        d = _sd_capsule(x, y, ax, ay, tipx, tipy, 3.6 * s, 4.4 * s)
-        parts.append((d, _rim(d, skin * 1.08, 0.5, 1.6 * s)))
+        d = _sd_capsule(x, y, ax, ay, tipx, tipy, 4.0 * s, 5.0 * s)
+        parts.append((d, _rim(d, skin * 1.1, 0.5, 1.6 * s)))
+        nail = _sd_ellipse(*_rot(x, y, tipx, tipy, p["heading_deg"]), 2.6 * s, 2.3 * s)
+        parts.append((nail, skin * 1.16))
     elif gesture == "down":
-        # pointing down at the table: at most the tip peeks out in front of the fist
-        reach = (10.0 + 4.0 * p["stub_len"]) * s
+        # pointing down at the table: hidden under the hand, at most the tip peeks out in
+        # front of the fist
+        reach = (9.0 + 4.0 * p["stub_len"]) * s
         tipx, tipy = cx + reach * hx - 7.5 * s * vx, cy + reach * hy - 7.5 * s * vy
         d = _sd_capsule(x, y, kx, ky, tipx, tipy, 2.6 * s, 2.2 * s)
-        parts.insert(1, (d, None if shadow is not None else _rim(d, skin * 0.8, 0.3, 1.0)))
-
-    if shadow is not None:
-        d_all = parts[0][0]
-        for d, _ in parts[1:]:
-            d_all = np.minimum(d_all, d)
-        return d_all
-    for d, colour in parts:
-        _paint(albedo, cv.coverage(d), colour)
-    return None
+        parts.insert(1, (d, _rim(d, skin * 0.8, 0.3, 1.0)))
+    return parts
 
 
 def _render_gesture(cv, gesture, rng):
     light, lp = _illumination(cv, rng)
-    albedo = np.full(cv.shape, _TABLE)
+    albedo = np.full(cv.shape, _TABLE, dtype=np.float32)
     p = _hand_layers(gesture, rng)
-    # soft shadow of the hand on the table, far below it: shifted and blurred
+    parts = _hand_parts(cv, gesture, p)
+    # soft shadow of the hand on the table far below it: its silhouette shifted and blurred
     shadow_dx, shadow_dy = rng.normal(7.0, 1.0), rng.normal(6.0, 1.0)
-    shifted = SimpleNamespace(x=cv.x - shadow_dx, y=cv.y - shadow_dy)
-    d_sh = _draw_hand(shifted, None, gesture, p, shadow=True)
-    albedo *= 1.0 - 0.30 * cv.coverage(d_sh, soft=6.0)
-    _draw_hand(cv, albedo, gesture, p)
-    # the robot hand is stretched: only the tips of its three fingers show at the borders
-    tips = []
-    for k, direction in enumerate(_FINGER_DIRECTIONS):
-        r_tip = (26.5 if k == 0 else 44.5) + rng.uniform(-1.0, 1.0)
-        tips.append(_robot_finger(cv, albedo, direction, r_tip, rng))
+    silhouette = parts[0][0]
+    for d, _ in parts[1:]:
+        silhouette = np.minimum(silhouette, d)
+    albedo *= 1.0 - 0.30 * cv.coverage(cv.shift(silhouette, shadow_dx, shadow_dy), soft=6.0)
+    for d, colour in parts:
+        _paint(albedo, cv.coverage(d), colour)
+    # the robot hand is open: only the tips of its three fingers show at the borders
+    cover, colour, tips = cv.stretched_fingertips()
+    _paint(albedo, cover, colour)
     p.update(lp)
-    p.update({"domain": "gesture", "gesture": gesture, "fingertips": tuple(tips)})
+    p.update({"domain": "gesture", "gesture": gesture, "fingertips": tips,
+              "shadow_offset": (float(shadow_dx), float(shadow_dy))})
     return _finish(cv, albedo, light, rng), p
 
 
@@ -456,9 +488,8 @@ _N_POSES = {"cube": 1, "bolt": 2, "bar": 1, "nut": 2, "rhomb": 1}
 
 def _object_frame(ox, oy, rot_deg, tilt_deg, tilt_dir_deg):
     """Map image points to the part's frame: shift, turn, undo the tilt's foreshortening."""
-    a = np.deg2rad(tilt_dir_deg)
-    nx, ny = np.cos(a), np.sin(a)
-    squash = 1.0 / np.cos(np.deg2rad(tilt_deg))
+    nx, ny = _unit(tilt_dir_deg)
+    squash = 1.0 / math.cos(math.radians(tilt_deg))
 
     def to_local(x, y):
         dx, dy = x - ox, y - oy
@@ -480,19 +511,25 @@ def _contact_radius(sdf_xy, direction_deg, tip_radius, r_min=6.0, r_max=40.0):
 
 def _render_grasp(cv, name, stability, rng):
     light, lp = _illumination(cv, rng)
-    albedo = np.full(cv.shape, _TABLE)
+    albedo = np.full(cv.shape, _TABLE, dtype=np.float32)
     k = STABILITY_CLASSES.index(stability)
     lo, hi = _STABILITY_BOUNDS[k]
     q = rng.uniform(lo, hi)
-    w = rng.uniform(0.0, 1.0)  # how the instability splits into offset and tilt
+    # one finger (`pusher`) presses harder than the others: the part is pushed away from it,
+    # off the grip centre, and tilts away from it
+    # mostly the lone finger at the top, which works against the pair at the bottom
+    pusher = 0 if rng.uniform() < 0.75 else int(rng.integers(1, 3))
+    away = _FINGER_DIRECTIONS[pusher] + 180.0
+    w = rng.uniform(0.3, 0.7)  # how the instability splits into offset and tilt
     offset = w * q * _OFFSET_REF
     tilt = (1.0 - w) * q * _TILT_REF
-    off_dir = rng.uniform(-180.0, 180.0)
-    ox = _CX + offset * np.cos(np.deg2rad(off_dir)) + rng.normal(0.0, 0.7)
-    oy = _CY + offset * np.sin(np.deg2rad(off_dir)) + rng.normal(0.0, 0.7)
+    off_dir = away + rng.normal(0.0, 15.0)
+    tilt_dir = away + rng.normal(0.0, 15.0)
+    ux, uy = _unit(off_dir)
+    ox = _CX + offset * ux + rng.normal(0.0, 0.5)
+    oy = _CY + offset * uy + rng.normal(0.0, 0.5)
     pose = int(rng.integers(_N_POSES[name]))
-    rot = _GRASP_ORIENTATION[name] + rng.normal(0.0, 6.0)
-    tilt_dir = rng.uniform(-180.0, 180.0)
+    rot = _GRASP_ORIENTATION[name] + rng.normal(0.0, 4.0)
     outline, holes, height, hole_kind = _object_shape(name, pose)
     to_local = _object_frame(ox, oy, rot, tilt, tilt_dir)
 
@@ -502,7 +539,7 @@ def _render_grasp(cv, name, stability, rng):
     base = _OBJECT_ALBEDO[name] * rng.uniform(0.96, 1.04)
     d_top = sdf_xy(cv.x, cv.y)
     # visible side face: the top face swept towards the tilt direction
-    lift = height * np.sin(np.deg2rad(tilt))
+    lift = height * math.sin(math.radians(tilt))
     nx, ny = _unit(tilt_dir)
     d_side = d_top
     for f in (0.33, 0.66, 1.0):
@@ -515,7 +552,7 @@ def _render_grasp(cv, name, stability, rng):
     # top face: a tilt towards the light brightens it, away from it darkens it
     # (the top face turns away from the visible side face, i.e. towards -n)
     lx, ly = _unit(-135.0)  # towards the light
-    facing = 1.0 - 0.9 * np.sin(np.deg2rad(tilt)) * (nx * lx + ny * ly)
+    facing = 1.0 - 0.45 * math.sin(math.radians(tilt)) * (nx * lx + ny * ly)
     u, v = to_local(cv.x, cv.y)
     top = _rim(d_top, base * facing * (1.0 + 0.05 * (u / 15.0)), 0.18, 1.2)
     if holes is not None:
@@ -534,7 +571,9 @@ def _render_grasp(cv, name, stability, rng):
         direction = direction + rng.normal(0.0, 2.5)
         tip_r = 4.6
         r_c = _contact_radius(sdf_xy, direction, tip_r)
-        contacts.append(_robot_finger(cv, albedo, direction, r_c, rng, tip_radius=tip_r))
+        d, colour, tip = _robot_finger(cv, direction, r_c, tip_radius=tip_r)
+        _paint(albedo, cv.coverage(d), colour)
+        contacts.append(tip)
     p = {
         "domain": "object",
         "object": name,
@@ -547,6 +586,7 @@ def _render_grasp(cv, name, stability, rng):
         "tilt_deg": float(tilt),
         "tilt_dir_deg": float(tilt_dir),
         "instability": float(q),
+        "pusher": pusher,
         "fingertips": tuple(contacts),
     }
     p.update(lp)

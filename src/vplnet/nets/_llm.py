@@ -81,8 +81,9 @@ class LocalLinearMap(MultiOutputMixin, RegressorMixin, BaseEstimator):
         sample by sample over shuffled epochs.
     alpha : float, default=1e-3
         Ridge penalty on the matrices ``A_i``, relative to the number of
-        samples and the mean feature variance of the training data (so it is
-        scale-free).  ``alpha=0`` gives the minimum-norm least-squares fit.
+        samples and their mean squared offset per feature from the centre
+        (the node's own samples for ``"wta"``, all for ``"soft"``), so it is
+        scale-free.  ``alpha=0`` gives the minimum-norm least-squares fit.
     sigma : float or None, default=None
         Gate width of ``mode="soft"``; ``None`` takes the median distance from
         a centre to its nearest other centre.
@@ -256,7 +257,8 @@ def fit_llm_outputs(X, Y, centres, labels, *, mode, solver, alpha, sigma, max_it
     """
     n_samples, n_features = X.shape
     n_nodes, n_out = len(centres), Y.shape[1]
-    scale = float(X.var(axis=0).mean()) if n_samples > 1 else 0.0
+    # ridge scale: the mean squared offset per feature from the winning centre
+    scale = float(np.mean((X - centres[labels]) ** 2))
     outputs = np.zeros((n_nodes, n_out))
     jacobians = np.zeros((n_nodes, n_out, n_features))
     # per-node local least squares: the exact WTA solution, and the online start
@@ -268,7 +270,8 @@ def fit_llm_outputs(X, Y, centres, labels, *, mode, solver, alpha, sigma, max_it
             continue
         mx, my = Xk.mean(axis=0), Yk.mean(axis=0)
         if len(Xk) > 1 and solver == "lstsq" and mode == "wta":
-            jacobians[k] = _ridge(Xk - mx, Yk - my, alpha * len(Xk) * scale)
+            Xkc = Xk - mx
+            jacobians[k] = _ridge(Xkc, Yk - my, alpha * float(np.mean(Xkc**2)) * len(Xk))
         outputs[k] = my + jacobians[k] @ (centres[k] - mx)
     if solver == "lstsq" and mode == "soft":
         outputs, jacobians = _soft_lstsq(X, Y, centres, sigma, alpha * n_samples * scale)

@@ -1,0 +1,44 @@
+"""Shared fixtures: the real image data in ../shared/data, and a per-run seed.
+
+Tests that need the data skip when the folder is absent, and fail instead when
+``VPLNET_REQUIRE_DATA=1`` (as CI sets it).  The seed is printed in the test
+header; reproduce a run with ``VPLNET_SEED=<seed> pytest``.
+"""
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+DATA_DIR = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+_SEED = int(os.environ.get("VPLNET_SEED", np.random.SeedSequence().entropy % 10_000))
+
+
+def pytest_report_header(config):
+    return f"vplnet: random seed {_SEED} (reproduce with VPLNET_SEED={_SEED}); data {DATA_DIR}"
+
+
+@pytest.fixture
+def seed():
+    """A seed for this run; tests must pass for any seed."""
+    return _SEED
+
+
+def _require(path):
+    if not path.exists():
+        message = f"real image data not found at {path} (see ../shared/data/README.md)"
+        if os.environ.get("VPLNET_REQUIRE_DATA") == "1":
+            pytest.fail(message + " and VPLNET_REQUIRE_DATA=1")
+        pytest.skip(message)
+    return path
+
+
+@pytest.fixture(scope="session")
+def coil20():
+    """COIL-20 at 32x32: images (1440, 32, 32) float32 in [0, 1], object 1..20, pose 0..71."""
+    path = _require(DATA_DIR / "coil20" / "coil20_32x32.npz")
+    with np.load(path) as d:
+        images = d["images"].astype(np.float32) / 255.0
+        return {"images": images, "X": images.reshape(len(images), -1),
+                "object": d["object"].astype(int), "pose": d["pose"].astype(int)}

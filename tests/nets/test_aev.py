@@ -1,0 +1,121 @@
+"""AEVQuantizer: no dead nodes from a bounding-box start, equalised activity, WTA/FSCL."""
+
+import numpy as np
+import pytest
+
+from vplnet import AEVQuantizer
+from vplnet.nets._common import argmin_random_ties
+
+
+def squares(seed, per_cluster=40):
+    """15 square clusters on a 5 x 3 grid in 2-D (the check in algorithms.md)."""
+    rng = np.random.default_rng(seed)
+    centres = np.array([(i, j) for i in range(5) for j in range(3)], dtype=float) * 3
+    return np.concatenate([c + rng.uniform(-0.5, 0.5, (per_cluster, 2)) for c in centres])
+
+
+def test_aev_has_no_dead_nodes_and_equalised_activity_where_wta_has_dead_nodes(seed):
+    n = 30
+    dead_wta, dist_aev, dist_wta = [], [], []
+    for s in range(seed, seed + 5):
+        X = squares(s)
+        aev = AEVQuantizer(n, random_state=s).fit(X)
+        wta = AEVQuantizer(n, algorithm="wta", random_state=s).fit(X)
+        assert aev.n_nodes_ == n, "AEV left dead nodes"
+        # band: every node wins between 0.4/N and 2/N of the data (ideal 1/N;
+        # measured over seeds 0-19: 0.45/N .. 2.0/N)
+        assert aev.win_frequencies_.min() >= 0.4 / n
+        assert aev.win_frequencies_.max() <= 2.0 / n + 1e-12
+        np.testing.assert_allclose(aev.win_frequencies_.sum(), 1.0)
+        dead_wta.append(n - wta.n_nodes_)
+        dist_aev.append(aev.inertia_ / len(X))
+        dist_wta.append(wta.inertia_ / len(X))
+    # plain WTA from the same start leaves nodes dead (6.9 of 30 on average, seeds 0-19)
+    assert np.mean(dead_wta) >= 3
+    # and AEV's distortion is not worse
+    assert np.mean(dist_aev) <= np.mean(dist_wta)
+
+
+def test_fscl_uses_all_nodes(seed):
+    X = squares(seed)
+    fscl = AEVQuantizer(30, algorithm="fscl", random_state=seed).fit(X)
+    assert fscl.n_nodes_ == 30
+
+
+def test_aev_on_real_windows_keeps_every_reference_vector(coil20, seed):
+    # 6 objects x 18 poses of 1024 pixels: high dimension, fewer samples than pixels
+    sel = np.isin(coil20["object"], [1, 4, 7, 10, 13, 16]) & (coil20["pose"] % 4 == 0)
+    X = coil20["X"][sel]
+    aev = AEVQuantizer(12, random_state=seed).fit(X)
+    wta = AEVQuantizer(12, algorithm="wta", refine=False, random_state=seed).fit(X)
+    assert aev.n_nodes_ == 12
+    assert aev.win_frequencies_.min() > 0
+    # from a bounding-box start in 1024-D, plain WTA lets one node take almost everything
+    assert wta.n_nodes_ < 12
+    assert aev.quantization_error(X) <= wta.quantization_error(X)
+
+
+def test_deterministic_per_seed(seed):
+    X = squares(seed)
+    a = AEVQuantizer(10, random_state=seed).fit(X)
+    b = AEVQuantizer(10, random_state=seed).fit(X)
+    c = AEVQuantizer(10, random_state=seed + 1).fit(X)
+    np.testing.assert_array_equal(a.cluster_centers_, b.cluster_centers_)
+    np.testing.assert_array_equal(a.labels_, b.labels_)
+    assert not np.array_equal(a.cluster_centers_, c.cluster_centers_)
+
+
+def test_predict_transform_and_labels_agree(seed):
+    X = squares(seed)
+    vq = AEVQuantizer(15, random_state=seed).fit(X)
+    np.testing.assert_array_equal(vq.predict(X), vq.labels_)
+    D = vq.transform(X)
+    assert D.shape == (len(X), vq.n_nodes_)
+    np.testing.assert_allclose(D[np.arange(len(X)), vq.labels_] ** 2,
+                               ((X - vq.cluster_centers_[vq.labels_]) ** 2).sum(axis=1), atol=1e-9)
+    np.testing.assert_allclose(vq.inertia_, (D.min(axis=1) ** 2).sum(), rtol=1e-9)
+
+
+def test_nodes_beyond_the_distinct_samples_are_removed():
+    X = np.repeat(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), 5, axis=0)
+    vq = AEVQuantizer(10, random_state=0).fit(X)
+    assert vq.n_nodes_ == 3
+    np.testing.assert_allclose(np.sort(vq.win_frequencies_), [1 / 3] * 3)
+
+
+def test_exact_ties_are_broken_by_chance():
+    d = np.zeros((2000, 3))
+    d[:, 2] = 1.0  # nodes 0 and 1 tie for every sample, node 2 never wins
+    picks = argmin_random_ties(d, np.random.default_rng(0))
+    counts = np.bincount(picks, minlength=3)
+    assert counts[2] == 0
+    assert 800 < counts[0] < 1200 and 800 < counts[1] < 1200
+    d2 = np.array([[0.0, 1.0], [2.0, 1.0]])
+    np.testing.assert_array_equal(argmin_random_ties(d2, np.random.default_rng(0)), [0, 1])
+
+
+def test_partial_fit_streams_to_a_good_codebook(seed):
+    X = squares(seed)
+    rng = np.random.default_rng(seed)
+    vq = AEVQuantizer(15, random_state=seed, n_intervals=30)
+    for _ in range(30):
+        vq.partial_fit(X[rng.permutation(len(X))[:200]])
+    batch = AEVQuantizer(15, random_state=seed).fit(X)
+    assert vq.n_iter_ == 30
+    assert vq.cluster_centers_.shape == (15, 2)
+    assert vq.quantization_error(X) <= 3 * batch.quantization_error(X)
+    # streaming keeps every node in use
+    assert np.all(np.bincount(vq.predict(X), minlength=15) > 0)
+
+
+def test_float32_in_float32_out(seed):
+    X = squares(seed).astype(np.float32)
+    vq = AEVQuantizer(5, random_state=seed).fit(X)
+    assert vq.cluster_centers_.dtype == np.float32
+    assert vq.transform(X).dtype == np.float32
+
+
+@pytest.mark.parametrize("bad", [(0.5,), (0.0, 0.1), (0.5, 2.0)])
+def test_bad_learning_rate_is_named(bad):
+    with pytest.raises(ValueError, match="learning_rate"):
+        AEVQuantizer(3, learning_rate=bad).fit(squares(0))

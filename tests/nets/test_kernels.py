@@ -1,0 +1,160 @@
+"""The compiled kernels against slow, readable per-sample numpy loops ("gold" loops).
+
+Each gold loop is the learning rule exactly as written in algorithms.md, in
+full feature space; the kernels run the same rule, partly in coordinates of the
+data span, and must give the same weights.
+"""
+
+import numpy as np
+import pytest
+
+from vplnet.nets import _kernels
+from vplnet.nets._aev import _Nodes
+from vplnet.nets._common import span_coordinates
+
+EMPTY = np.empty(0)
+
+
+def gold_wta(X, W, order, lr):
+    W = W.copy()
+    wins = np.zeros(len(W), dtype=int)
+    for s in order:
+        x = X[s]
+        k = int(np.argmin(((x - W) ** 2).sum(axis=1)))
+        W[k] += lr * (x - W[k])
+        wins[k] += 1
+    return W, wins
+
+
+def gold_gha(X, W, order, eta0, tau):
+    W = W.copy()
+    for t, s in enumerate(order):
+        x = X[s]
+        y = W @ x
+        eta = eta0 / (1.0 + t / tau)
+        W += eta * (np.outer(y, x) - np.tril(np.outer(y, y)) @ W)
+    return W
+
+
+def gold_llm(X, Y, centres, outputs, jacobians, order, eps, mode, sigma):
+    out, A = outputs.copy(), jacobians.copy()
+    for s in order:
+        x, target = X[s], Y[s]
+        dx = x - centres
+        d2 = (dx**2).sum(axis=1)
+        if mode == "wta":
+            g = np.zeros(len(centres))
+            g[np.argmin(d2)] = 1.0
+        else:
+            g = np.exp(-(d2 - d2.min()) / (2 * sigma**2))
+            g /= g.sum()
+        y = sum(g[i] * (out[i] + A[i] @ dx[i]) for i in range(len(centres)))
+        e = target - y
+        for i in range(len(centres)):
+            if g[i] == 0:
+                continue
+            out[i] += eps * g[i] * e
+            if d2[i] > 0:
+                A[i] += eps * g[i] * np.outer(e, dx[i]) / d2[i]
+    return out, A
+
+
+@pytest.fixture
+def windows(coil20):
+    """40 real 32x32 windows of two objects (1024 pixels > 40 samples: span coordinates)."""
+    sel = np.isin(coil20["object"], [3, 11]) & (coil20["pose"] % 4 == 0)
+    return coil20["X"][sel].astype(np.float64)
+
+
+def test_wta_pass_in_span_coordinates_equals_full_space_loop(windows, seed):
+    rng = np.random.default_rng(seed)
+    X = windows
+    W0 = rng.uniform(X.min(axis=0), X.max(axis=0), size=(6, X.shape[1]))
+    order = np.concatenate([rng.permutation(len(X)) for _ in range(3)])
+    W_gold, wins_gold = gold_wta(X, W0, order, 0.2)
+
+    Z, B = span_coordinates(X)
+    nodes = _Nodes(W0, B)
+    wins = np.zeros(6, dtype=np.int64)
+    _kernels.wta_pass(Z, nodes.C, nodes.res_scale, nodes.res_norm2, order, 0.2, wins,
+                      np.zeros(6), EMPTY)
+    np.testing.assert_array_equal(wins, wins_gold)
+    np.testing.assert_allclose(nodes.full_space(), W_gold, atol=1e-9)
+
+
+def test_fscl_pass_uses_the_conscience(seed):
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(50, 3))
+    W0 = rng.normal(size=(4, 3))
+    order = rng.permutation(50)
+    # gold FSCL: k = argmin u_i ||x - w_i||^2, u_k += 1
+    W, u = W0.copy(), np.ones(4)
+    for s in order:
+        k = int(np.argmin(u * ((X[s] - W) ** 2).sum(axis=1)))
+        W[k] += 0.1 * (X[s] - W[k])
+        u[k] += 1
+    C, conscience = W0.copy(), np.ones(4)
+    _kernels.wta_pass(X, C, np.ones(4), np.zeros(4), order, 0.1, np.zeros(4, np.int64),
+                      np.zeros(4), conscience)
+    np.testing.assert_allclose(C, W, atol=1e-12)
+    np.testing.assert_array_equal(conscience, u)
+
+
+def test_gha_kernel_in_span_coordinates_equals_full_space_gold_loop(windows, seed):
+    rng = np.random.default_rng(seed)
+    Xc = windows - windows.mean(axis=0)
+    Z, B = span_coordinates(Xc)
+    C0 = rng.standard_normal((5, Z.shape[1]))
+    C0 /= np.linalg.norm(C0, axis=1, keepdims=True)
+    W0 = C0 @ B  # initial weights within the data span
+    order = np.concatenate([rng.permutation(len(Xc)) for _ in range(20)])
+    lam1 = np.linalg.eigvalsh(Xc.T @ Xc / len(Xc))[-1]
+    eta0, tau = 0.1 / lam1, 10.0 * len(Xc)
+
+    W_gold = gold_gha(Xc, W0, order, eta0, tau)
+    C = C0.copy()
+    t = _kernels.gha_pass(Z, C, order, eta0, 0, tau)
+    assert t == len(order)
+    np.testing.assert_allclose(C @ B, W_gold, atol=1e-8)
+    # and the same kernel in full feature space
+    W = W0.copy()
+    _kernels.gha_pass(np.ascontiguousarray(Xc), W, order, eta0, 0, tau)
+    np.testing.assert_allclose(W, W_gold, atol=1e-8)
+
+
+def test_gha_kernel_continues_the_rate_schedule(seed):
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(30, 4))
+    W0 = rng.normal(size=(2, 4)) * 0.5
+    order = rng.permutation(30)
+    whole = W0.copy()
+    _kernels.gha_pass(X, whole, np.r_[order, order], 0.05, 0, 7.0)
+    parts = W0.copy()
+    t = _kernels.gha_pass(X, parts, order, 0.05, 0, 7.0)
+    _kernels.gha_pass(X, parts, order, 0.05, t, 7.0)
+    np.testing.assert_allclose(parts, whole, atol=1e-13)
+
+
+@pytest.mark.parametrize("mode", ["wta", "soft"])
+def test_llm_kernels_equal_gold_loop(mode, seed):
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(60, 3))
+    Y = rng.normal(size=(60, 2))
+    centres = rng.normal(size=(5, 3))
+    outputs = rng.normal(size=(5, 2))
+    jac = rng.normal(size=(5, 2, 3)) * 0.1
+    order = np.concatenate([rng.permutation(60) for _ in range(3)])
+    out_gold, A_gold = gold_llm(X, Y, centres, outputs, jac, order, 0.3, mode, 0.8)
+    out, A = outputs.copy(), jac.copy()
+    if mode == "wta":
+        _kernels.llm_wta_pass(X, Y, centres, out, A, order, 0.3, 0.3)
+    else:
+        _kernels.llm_soft_pass(X, Y, centres, out, A, order, 0.3, 0.3, 0.8)
+    np.testing.assert_allclose(out, out_gold, atol=1e-10)
+    np.testing.assert_allclose(A, A_gold, atol=1e-10)
+
+
+def test_span_coordinates_are_an_isometry(windows):
+    Z, B = span_coordinates(windows)
+    np.testing.assert_allclose(B @ B.T, np.eye(len(B)), atol=1e-8)
+    np.testing.assert_allclose(Z @ B, windows, atol=1e-8)

@@ -1,0 +1,124 @@
+"""VPLClassifier: local PCA beats global PCA on an inhomogeneous domain; COIL-20; plumbing."""
+
+import tracemalloc
+
+import numpy as np
+import pytest
+from sklearn.base import clone
+from sklearn.model_selection import GridSearchCV
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import FunctionTransformer
+
+from vplnet import SangerPCA, VPLClassifier
+
+
+def inhomogeneous(seed, n_domains=8, n_classes=3, per_class=20, n_test=20, dim=200):
+    """Clustered classes in an inhomogeneous domain, like hands and objects in one camera.
+
+    Each domain (a far-apart cluster) has its classes in its own 6-D subspace,
+    under isotropic pixel noise; a global PCA spends its components on the
+    between-domain directions, a local PCA finds each domain's class subspace.
+    """
+    rng = np.random.default_rng(seed)
+    X, y, Xt, yt = [], [], [], []
+    for d in range(n_domains):
+        centre = rng.normal(0, 5, dim)
+        basis = np.linalg.qr(rng.normal(size=(dim, 6)))[0].T
+        for c in range(n_classes):
+            class_centre = centre + rng.normal(0, 1.5, 6) @ basis
+            for xs, ys, n in ((X, y, per_class), (Xt, yt, n_test)):
+                xs.append(class_centre + rng.normal(0, 0.6, (n, 6)) @ basis
+                          + rng.normal(0, 0.3, (n, dim)))
+                ys += [d * n_classes + c] * n
+    return np.vstack(X), np.array(y), np.vstack(Xt), np.array(yt)
+
+
+def test_local_pca_beats_plain_pca_on_an_inhomogeneous_domain(seed):
+    gains, local = [], []
+    for s in range(seed, seed + 3):
+        X, y, Xt, yt = inhomogeneous(s)
+        plain = VPLClassifier(n_vq=1, random_state=s).fit(X, y).score(Xt, yt)
+        vpl = VPLClassifier(n_vq=12, random_state=s).fit(X, y).score(Xt, yt)
+        gains.append(vpl - plain)
+        local.append(vpl)
+    # measured on seeds 0-5: plain 0.77-0.88, VPL(12) 0.97-0.99, gain 0.11-0.20
+    assert np.mean(gains) >= 0.10, gains
+    assert min(local) >= 0.93, local
+
+
+@pytest.mark.parametrize("solvers", [{}, {"pca_solver": "gha", "llm_solver": "online"}],
+                         ids=["exact", "paper"])
+def test_coil20_sparse_view_split(coil20, solvers, seed):
+    # train on every 4th pose (20 degrees apart), test on the 3 poses between
+    X, y, pose = coil20["X"], coil20["object"], coil20["pose"]
+    train = pose % 4 == 0
+    clf = VPLClassifier(12, 8, 20, random_state=seed, **solvers).fit(X[train], y[train])
+    # measured 0.97 (exact) and 0.97 (gha + online) with random_state=0
+    assert clf.score(X[~train], y[~train]) >= 0.94
+
+
+def test_n_vq_1_is_plain_pca(coil20):
+    sel = coil20["pose"] % 6 == 0
+    X, y = coil20["X"][sel], coil20["object"][sel]
+    clf = VPLClassifier(n_vq=1, n_pca=8, random_state=0).fit(X, y)
+    assert clf.n_cells_ == 1
+    cells, P = clf.features(X)
+    np.testing.assert_array_equal(cells, 0)
+    pca = SangerPCA(8, solver="exact").fit(X)
+    np.testing.assert_allclose(P, pca.transform(X), atol=1e-4)
+    np.testing.assert_allclose(clf.reference_vectors_[0], X.mean(axis=0), atol=1e-6)
+
+
+def test_stages_are_trained_in_order_vq_and_pca_without_labels(seed):
+    X, y, _, _ = inhomogeneous(seed, n_domains=4)
+    a = VPLClassifier(n_vq=6, random_state=seed).fit(X, y)
+    b = VPLClassifier(n_vq=6, random_state=seed).fit(X, np.random.default_rng(seed).permutation(y))
+    np.testing.assert_array_equal(a.reference_vectors_, b.reference_vectors_)
+    for pa, pb in zip(a.pca_nets_, b.pca_nets_):
+        np.testing.assert_array_equal(pa.components_, pb.components_)
+    # one LLM expert per cell, one output channel per class
+    assert len(a.llm_nets_) == a.n_cells_
+    assert a.channel_outputs(X).shape == (len(X), len(a.classes_))
+
+
+def test_decision_is_the_argmax_channel_and_one_hot_training(seed):
+    X, y, _, _ = inhomogeneous(seed, n_domains=4)
+    clf = VPLClassifier(n_vq=4, random_state=seed).fit(X, y)
+    ch = clf.channel_outputs(X)
+    np.testing.assert_array_equal(clf.predict(X), clf.classes_[ch.argmax(axis=1)])
+    np.testing.assert_array_equal(clf.decision_function(X), ch)
+    # LLM experts trained on one-hot targets: channel sums near 1 on training data
+    np.testing.assert_allclose(ch.sum(axis=1), 1.0, atol=0.05)
+
+
+def test_cost_is_n_vq_plus_n_pca_filters():
+    X, y, _, _ = inhomogeneous(0, n_domains=4)
+    clf = VPLClassifier(n_vq=4, n_pca=8).fit(X, y)
+    pk = clf._packed[np.dtype(np.float64)]
+    assert pk.refs.shape == (clf.n_cells_, X.shape[1])
+    assert pk.comps.shape == (clf.n_cells_, 8, X.shape[1])  # n_vq * n_pca detectors stored
+
+
+def test_float32_windows_are_not_copied_to_float64(coil20):
+    X = np.ascontiguousarray(np.tile(coil20["X"], (2, 1)))  # 2880 x 1024 float32
+    clf = VPLClassifier(n_vq=6, random_state=0).fit(X[::8], np.tile(coil20["object"], 2)[::8])
+    clf.predict(X[:10])
+    tracemalloc.start()
+    pred = clf.channel_outputs(X)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert pred.dtype == np.float32
+    assert peak < 1.5 * X.nbytes, (peak, X.nbytes)  # a float64 copy alone is 2 * X.nbytes
+    np.testing.assert_array_equal(
+        clf.predict(X[:500]), clf.predict(X[:500].astype(np.float64))
+    )
+
+
+def test_pipeline_clone_and_grid_search(seed):
+    X, y, Xt, yt = inhomogeneous(seed)
+    pipe = make_pipeline(FunctionTransformer(), VPLClassifier(random_state=seed))
+    search = GridSearchCV(pipe, {"vplclassifier__n_vq": [1, 8]}, cv=3).fit(X, y)
+    assert search.best_params_ == {"vplclassifier__n_vq": 8}
+    assert search.score(Xt, yt) >= 0.9
+    c = clone(VPLClassifier(n_vq=5, llm_mode="soft"))
+    assert c.get_params()["n_vq"] == 5 and not hasattr(c, "classes_")

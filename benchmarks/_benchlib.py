@@ -1,0 +1,227 @@
+"""Shared helpers of the benchmark scripts: data, timing, tables, machine info.
+
+Not part of the package.  The scripts import it as a sibling module (they are
+run as ``python benchmarks/bench_X.py``, which puts this folder on sys.path).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import datetime
+import gc
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+DATA_DIR = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+COIL20 = DATA_DIR / "coil20" / "coil20_32x32.npz"
+
+WINDOW_SHAPE = (59, 81)  # height x width: 81 x 59 pixels as in the paper, 4779 in all
+N_PIXELS = WINDOW_SHAPE[0] * WINDOW_SHAPE[1]
+
+# The paper-scale training set: 10 COIL-20 objects x 19 poses = 190 windows
+PAPER_OBJECTS = np.arange(1, 11)
+PAPER_POSES = np.arange(19) * 72 // 19  # 19 of the 72 turntable poses, ~19 deg apart
+
+
+# -- data -----------------------------------------------------------------------
+
+
+def load_coil20_windows():
+    """All 1440 COIL-20 images resized to 59 x 81 windows, float32 in [0, 1].
+
+    Returns ``(X, obj, pose)`` with ``X`` of shape (1440, 4779).  Bilinear
+    interpolation (``scipy.ndimage.zoom(order=1)``) from 32 x 32.  Exits with
+    a clear message when the data folder is missing.
+    """
+    import scipy.ndimage as ndi
+
+    if not COIL20.exists():
+        sys.exit(
+            f"benchmark data not found: {COIL20.resolve()}\n"
+            "The benchmarks read COIL-20 from ../shared/data relative to the repository "
+            "(see ../shared/data/README.md); put coil20/coil20_32x32.npz there."
+        )
+    with np.load(COIL20) as d:
+        images = d["images"].astype(np.float32) / np.float32(255.0)
+        obj = d["object"].astype(int)
+        pose = d["pose"].astype(int)
+    zoom = (1.0, WINDOW_SHAPE[0] / images.shape[1], WINDOW_SHAPE[1] / images.shape[2])
+    windows = ndi.zoom(images, zoom, order=1, prefilter=False)
+    assert windows.shape[1:] == WINDOW_SHAPE, windows.shape
+    np.clip(windows, 0.0, 1.0, out=windows)
+    return np.ascontiguousarray(windows.reshape(len(windows), -1), dtype=np.float32), obj, pose
+
+
+def paper_scale_set(X, obj, pose):
+    """The 190 training windows: objects 1-10 x the 19 poses ``PAPER_POSES``."""
+    sel = np.flatnonzero(np.isin(obj, PAPER_OBJECTS) & np.isin(pose, PAPER_POSES))
+    assert len(sel) == 190, len(sel)
+    return np.ascontiguousarray(X[sel]), obj[sel]
+
+
+def jittered_batch(X, y, n, rng):
+    """``n`` windows resampled from ``X`` with jitter: shift, gain, offset, noise.
+
+    Each window is a random row of ``X`` shifted by up to +-2 pixels in each
+    direction (zero fill: the background is black), multiplied by a gain in
+    [0.9, 1.1], offset by [-0.03, 0.03], plus Gaussian noise of sigma 0.02,
+    clipped to [0, 1]; float32, C-contiguous.
+    """
+    h, w = WINDOW_SHAPE
+    pick = rng.integers(len(X), size=n)
+    out = np.empty((n, N_PIXELS), dtype=np.float32)
+    img = X.reshape(len(X), h, w)
+    shifts = rng.integers(-2, 3, size=(n, 2))
+    for k in range(n):
+        src = img[pick[k]]
+        dy, dx = shifts[k]
+        dst = np.zeros((h, w), dtype=np.float32)
+        ys, yd = (slice(0, h - dy), slice(dy, h)) if dy >= 0 else (slice(-dy, h), slice(0, h + dy))
+        xs, xd = (slice(0, w - dx), slice(dx, w)) if dx >= 0 else (slice(-dx, w), slice(0, w + dx))
+        dst[yd, xd] = src[ys, xs]
+        out[k] = dst.ravel()
+    out *= rng.uniform(0.9, 1.1, size=(n, 1)).astype(np.float32)
+    out += rng.uniform(-0.03, 0.03, size=(n, 1)).astype(np.float32)
+    out += rng.normal(0.0, 0.02, size=out.shape).astype(np.float32)
+    np.clip(out, 0.0, 1.0, out=out)
+    return out, y[pick]
+
+
+# -- timing ---------------------------------------------------------------------
+
+
+def time_repeats(fn, repeats, warmup=1):
+    """Wall-clock seconds of ``repeats`` calls of ``fn()`` after ``warmup`` untimed calls."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        gc.collect()
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return times
+
+
+def median(xs):
+    return statistics.median(xs)
+
+
+def spread(xs):
+    """``min..max`` of a list of seconds, for the tables."""
+    return f"{fmt_s(min(xs))}..{fmt_s(max(xs))}"
+
+
+def fmt_s(t):
+    if t >= 100:
+        return f"{t:.0f} s"
+    if t >= 1:
+        return f"{t:.2f} s"
+    if t >= 1e-3:
+        return f"{t * 1e3:.2f} ms"
+    return f"{t * 1e6:.1f} us"
+
+
+# -- report ---------------------------------------------------------------------
+
+
+def table(header, rows):
+    """Print a GitHub-markdown table (so it can be pasted into docs/benchmarks.md)."""
+    cols = [list(map(str, c)) for c in zip(header, *rows)]
+    widths = [max(len(v) for v in c) for c in cols]
+    line = lambda vals: "| " + " | ".join(str(v).ljust(w) for v, w in zip(vals, widths)) + " |"  # noqa: E731
+    print(line(header))
+    print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
+    for r in rows:
+        print(line(r))
+    print()
+
+
+def goal(name, ok, detail):
+    """Print one PASS/FAIL line against a goal; never raises (benchmarks do not fail CI)."""
+    print(f"GOAL {'PASS' if ok else 'FAIL'}: {name} -- {detail}")
+    return ok
+
+
+def blas_info():
+    try:
+        from threadpoolctl import threadpool_info
+    except ImportError:  # pragma: no cover
+        return "threadpoolctl not installed"
+    parts = [f"{p.get('internal_api')} {p.get('version')} ({p.get('user_api')}), "
+             f"{p.get('num_threads')} threads" for p in threadpool_info()]
+    return "; ".join(parts) or "no BLAS thread pool found"
+
+
+@contextlib.contextmanager
+def blas_threads(n):
+    """Limit the BLAS threads to ``n`` (no-op for ``None`` or without threadpoolctl)."""
+    if n is None:
+        yield
+        return
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover
+        print("threadpoolctl not installed: --blas-threads ignored")
+        yield
+        return
+    with threadpool_limits(limits=n, user_api="blas"):
+        yield
+
+
+def cpu_model():
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def print_header(title, args):
+    import numba
+    import scipy
+    import sklearn
+
+    import vplnet
+
+    print(f"# {title}")
+    print(f"command : python {' '.join([os.path.relpath(sys.argv[0])] + sys.argv[1:])}")
+    print(f"date    : {datetime.datetime.now().astimezone().isoformat(timespec='seconds')}")
+    load = os.getloadavg() if hasattr(os, "getloadavg") else ("?",)
+    print(f"machine : {os.cpu_count()} cores, {cpu_model()}, {platform.system()} "
+          f"{platform.release()}; load average at start {load[0]:.2f}")
+    print(f"software: Python {platform.python_version()}, numpy {np.__version__}, scipy "
+          f"{scipy.__version__}, scikit-learn {sklearn.__version__}, numba {numba.__version__}, "
+          f"vplnet {vplnet.__version__}")
+    print(f"BLAS    : {blas_info()}")
+    print(f"mode    : {'quick' if args.quick else 'full'}, repeats={args.repeats}")
+    print()
+
+
+def parser(description, default_repeats):
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--quick", action="store_true",
+                   help="small sizes and few repeats (a smoke run; figures are not the goal's)")
+    p.add_argument("--repeats", type=int, default=None,
+                   help=f"timed repeats per figure (default {default_repeats}, 2 with --quick)")
+    p.add_argument("--blas-threads", type=int, default=None,
+                   help="limit the BLAS thread pool (threadpoolctl); default: leave it as is")
+    p.add_argument("--seed", type=int, default=0, help="seed of data jitter and models")
+    return p
+
+
+def finish_args(args, default_repeats):
+    if args.repeats is None:
+        args.repeats = 2 if args.quick else default_repeats
+    if args.repeats < 1:
+        sys.exit("--repeats must be >= 1")
+    return args

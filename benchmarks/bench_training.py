@@ -1,0 +1,360 @@
+"""Training speed of VPLClassifier(12, 8, 20) at the paper's scale (190 windows of 81 x 59).
+
+Sections (``--sections``, default all; medians over ``--repeats``, same run):
+
+``kernels``
+    The numba kernels of ``vplnet.nets._kernels`` against a per-sample numpy
+    loop of the same arithmetic, for one WTA pass (12 nodes, 2 epochs) and one
+    GHA pass (8 components, 1 epoch) over the 190 windows, in full 4779-D
+    and in the 190-D span coordinates the library actually runs them in.
+``breakdown``
+    One fit split into its stages -- VQ, the cells' PCA nets, the cells' LLM
+    experts -- by timing the public estimators (``AEVQuantizer``,
+    ``SangerPCA``, ``LocalLinearMap``) on the same cells, with the seeds
+    ``VPLClassifier`` derives; plus a cProfile of one whole fit.
+``fit``
+    One fit, exact solvers (``pca_solver="exact", llm_solver="lstsq"``, the
+    defaults) and paper-faithful ones (``"gha"``, ``"online"``), against a
+    scikit-learn ``PCA(50) + SVC`` fit.
+``loo``
+    A whole leave-one-out (190 fits + predictions, ``cross_val_score`` with
+    ``LeaveOneOut``, sequential) of the same three.  Goals: exact-solver LOO
+    within 3x of the PCA(50)+SVC LOO; GHA LOO within 3 minutes on 2 cores.
+    ``--quick`` runs 19 folds and extrapolates to 190.
+
+Data: COIL-20 objects 1-10 x 19 poses (0, 3, 7, ..., 68 of 72), resized to
+59 x 81, float32 in [0, 1].
+
+    python benchmarks/bench_training.py [--quick] [--repeats N] [--loo-repeats N]
+                                        [--sections kernels,breakdown,fit,loo]
+"""
+
+from __future__ import annotations
+
+import cProfile
+import io
+import math
+import pstats
+import time
+
+import numpy as np
+from sklearn.decomposition import PCA
+from sklearn.model_selection import LeaveOneOut, cross_val_score
+from sklearn.pipeline import make_pipeline
+from sklearn.svm import SVC
+from sklearn.utils import check_random_state
+
+import _benchlib as bl
+from vplnet import AEVQuantizer, LocalLinearMap, SangerPCA, VPLClassifier
+from vplnet.nets import _kernels
+
+N_VQ, N_PCA, N_LLM = 12, 8, 20
+SOLVERS = {
+    "exact": dict(pca_solver="exact", llm_solver="lstsq"),
+    "gha": dict(pca_solver="gha", llm_solver="online"),
+}
+LOO_GOAL_RATIO = 3.0
+GHA_LOO_GOAL_S = 180.0
+
+
+def vpl(kind, seed):
+    return VPLClassifier(N_VQ, N_PCA, N_LLM, random_state=seed, **SOLVERS[kind])
+
+
+def sk_pipeline(seed):
+    return make_pipeline(PCA(50, random_state=seed), SVC())
+
+
+# -- kernels ----------------------------------------------------------------------
+
+
+def wta_numpy(Z, C, res_scale, res_norm2, order, lr, wins, dist_sum):
+    """Per-sample numpy loop of ``_kernels.wta_pass`` (plain WTA, no conscience)."""
+    for s in order:
+        z = Z[s]
+        diff = C - z
+        d = np.einsum("ij,ij->i", diff, diff) + res_scale * res_scale * res_norm2
+        k = int(np.argmin(d))
+        wins[k] += 1
+        dist_sum[k] += d[k]
+        C[k] += lr * (z - C[k])
+        res_scale[k] *= 1.0 - lr
+
+
+def gha_numpy(Z, W, order, eta0, t0, tau):
+    """Per-sample numpy loop of ``_kernels.gha_pass``: dW = eta (y x^T - LT[y y^T] W)."""
+    t = t0
+    for s in order:
+        x = Z[s]
+        eta = eta0 / (1.0 + t / tau)
+        y = W @ x
+        W += eta * (np.outer(y, x) - np.tril(np.outer(y, y)) @ W)
+        t += 1
+    return t
+
+
+def _timed(fn, make_state, repeats):
+    """Median seconds of ``fn(*state)`` with a fresh state each time (state set-up untimed)."""
+    fn(*make_state())  # warm-up: numba compiles (or loads its cache) on the first call
+    times = []
+    for _ in range(repeats):
+        state = make_state()
+        t0 = time.perf_counter()
+        fn(*state)
+        times.append(time.perf_counter() - t0)
+    return times
+
+
+def section_kernels(X, args):
+    rng = np.random.default_rng(args.seed)
+    X = X.astype(np.float64)
+    n, dim = X.shape
+    # span coordinates of the data (what the library runs the kernels on): X = Z B
+    U, S, Vt = np.linalg.svd(X, full_matrices=False)
+    Zspan = np.ascontiguousarray(U * S)
+    Xc = X - X.mean(axis=0)
+    U2, S2, _ = np.linalg.svd(Xc, full_matrices=False)
+    Zc_span = np.ascontiguousarray(U2 * S2)
+    lam1 = S2[0] ** 2 / n
+    eta0 = min(0.1 / lam1, 1.0 / float((Xc**2).sum(axis=1).max()))
+    tau = 100.0 * n
+    order_wta = np.concatenate([rng.permutation(n) for _ in range(2)]).astype(np.int64)
+    order_gha = rng.permutation(n).astype(np.int64)
+    lo, hi = X.min(axis=0), X.max(axis=0)
+    C0 = rng.uniform(lo, hi, size=(N_VQ, dim))
+    W0 = rng.standard_normal((N_PCA, dim))
+    W0 /= np.linalg.norm(W0, axis=1, keepdims=True)
+    empty = np.empty(0)
+    reps = max(args.repeats, 3)
+    rows, checks = [], []
+    for space, Zw, Zg, C_init, W_init in [
+        ("full 4779-D", np.ascontiguousarray(X), np.ascontiguousarray(Xc), C0, W0),
+        (f"span {Zspan.shape[1]}-D", Zspan, Zc_span, C0 @ Vt.T, W0 @ Vt.T),
+    ]:
+        def wta_state(C_init=C_init, Zw=Zw):
+            C = np.ascontiguousarray(C_init.copy())
+            if Zw.shape[1] == dim:
+                res = np.zeros(N_VQ)
+            else:  # the nodes' out-of-span part: its squared norm enters every distance
+                res = np.einsum("ij,ij->i", C0, C0) - np.einsum("ij,ij->i", C, C)
+            return (Zw, C, np.ones(N_VQ), np.maximum(res, 0.0), order_wta, 0.1,
+                    np.zeros(N_VQ, np.int64), np.zeros(N_VQ))
+
+        def gha_state(W_init=W_init, Zg=Zg):
+            return (Zg, np.ascontiguousarray(W_init.copy()), order_gha, eta0, 0, tau)
+
+        # same results?  (kernel vs numpy loop, from the same state)
+        a, b = wta_state(), wta_state()
+        _kernels.wta_pass(*a, empty)
+        wta_numpy(*b)
+        checks.append((f"WTA {space}", np.array_equal(a[6], b[6]) and np.allclose(a[1], b[1])))
+        a, b = gha_state(), gha_state()
+        _kernels.gha_pass(*a)
+        gha_numpy(*b)
+        checks.append((f"GHA {space}", np.allclose(a[1], b[1], rtol=1e-6, atol=1e-9)))
+
+        for name, kern, gold, state, steps in [
+            ("WTA pass (12 nodes, 380 steps)", lambda *s: _kernels.wta_pass(*s, empty),
+             wta_numpy, wta_state, len(order_wta)),
+            ("GHA pass (8 comps, 190 steps)", _kernels.gha_pass, gha_numpy, gha_state,
+             len(order_gha)),
+        ]:
+            tk, tn = [], []
+            for _ in range(reps):  # interleaved
+                tk += _timed(kern, state, 1)
+                tn += _timed(gold, state, 1)
+            mk, mn = bl.median(tk), bl.median(tn)
+            rows.append([name, space, bl.fmt_s(mk), bl.fmt_s(mk / steps), bl.fmt_s(mn),
+                         bl.fmt_s(mn / steps), f"{mn / mk:.0f}x"])
+    print(f"## Compiled kernels vs a per-sample numpy loop (median of {reps})\n")
+    bl.table(["pass", "space", "numba", "numba/step", "numpy loop", "numpy/step",
+              "numpy / numba"], rows)
+    for name, ok in checks:
+        print(f"check: {name}: numba kernel == numpy loop: {'yes' if ok else 'NO'}")
+    print()
+
+
+# -- breakdown ----------------------------------------------------------------------
+
+
+def staged_fit(X, y, kind, seed):
+    """Re-run ``VPLClassifier.fit``'s three stages with the public estimators; seconds per stage.
+
+    Seeds are drawn as ``VPLClassifier._fit_vpl`` draws them, so the cells are
+    the same as in the whole fit (checked by the caller through ``cell_sizes_``).
+    """
+    cfg = SOLVERS[kind]
+    classes, codes = np.unique(y, return_inverse=True)
+    Y = np.zeros((len(y), len(classes)))
+    Y[np.arange(len(y)), codes] = 1.0
+    Xf = np.asarray(X, dtype=np.float64)
+    rs = check_random_state(seed)
+    t = {"VQ": 0.0, "PCA": 0.0, "LLM": 0.0}
+    t0 = time.perf_counter()
+    vq = AEVQuantizer(N_VQ, random_state=rs.randint(2**31)).fit(Xf)
+    t["VQ"] = time.perf_counter() - t0
+    labels = vq.labels_
+    sizes = []
+    for c in range(vq.n_nodes_):
+        Xc, Yc = Xf[labels == c], Y[labels == c]
+        sizes.append(len(Xc))
+        q = min(N_PCA, len(Xc) - 1)
+        t0 = time.perf_counter()
+        P = np.zeros((len(Xc), N_PCA))
+        if q > 0:
+            pca = SangerPCA(q, solver=cfg["pca_solver"], random_state=rs.randint(2**31)).fit(Xc)
+            P[:, :q] = pca.transform(Xc)
+        t1 = time.perf_counter()
+        LocalLinearMap(N_LLM, solver=cfg["llm_solver"], random_state=rs.randint(2**31)).fit(P, Yc)
+        t2 = time.perf_counter()
+        t["PCA"] += t1 - t0
+        t["LLM"] += t2 - t1
+    return t, sorted(sizes)
+
+
+def section_breakdown(X, y, args):
+    print(f"## Time breakdown of one fit (median of {args.repeats})\n")
+    rows = []
+    for kind in SOLVERS:
+        staged_fit(X, y, kind, args.seed)  # warm-up
+        stages = {"VQ": [], "PCA": [], "LLM": [], "sum": [], "whole": []}
+        same = True
+        for r in range(args.repeats):
+            seed = args.seed + r
+            t, sizes = staged_fit(X, y, kind, seed)
+            for k, v in t.items():
+                stages[k].append(v)
+            stages["sum"].append(sum(t.values()))
+            t0 = time.perf_counter()
+            clf = vpl(kind, seed).fit(X, y)
+            stages["whole"].append(time.perf_counter() - t0)
+            same &= sorted(clf.cell_sizes_.tolist()) == sizes
+        whole = bl.median(stages["whole"])
+        for k in ["VQ", "PCA", "LLM"]:
+            m = bl.median(stages[k])
+            rows.append([kind, k, bl.fmt_s(m), f"{m / whole:.0%}"])
+        rows.append([kind, "sum of stages", bl.fmt_s(bl.median(stages["sum"])),
+                     f"{bl.median(stages['sum']) / whole:.0%}"])
+        rows.append([kind, "VPLClassifier.fit (whole)", bl.fmt_s(whole), "100%"])
+        print(f"check: {kind}: staged cells == VPLClassifier cells in every repeat: "
+              f"{'yes' if same else 'NO (library changed its seeding; stages still comparable)'}")
+    print()
+    bl.table(["solvers", "stage", "median", "share of whole fit"], rows)
+
+    for kind in SOLVERS:
+        pr = cProfile.Profile()
+        pr.enable()
+        vpl(kind, args.seed).fit(X, y)
+        pr.disable()
+        s = io.StringIO()
+        pstats.Stats(pr, stream=s).sort_stats("tottime").print_stats(12)
+        body = s.getvalue()
+        body = body[body.find("ncalls") - 3:] if "ncalls" in body else body
+        total = pstats.Stats(pr).total_tt
+        print(f"### cProfile of one {kind} fit ({total:.2f} s under the profiler), by own time\n")
+        print("```\n" + body.rstrip() + "\n```\n")
+
+
+# -- fit / loo --------------------------------------------------------------------------
+
+
+def _estimators(seed):
+    return {
+        "PCA(50)+SVC": lambda: sk_pipeline(seed),
+        "VPL exact (exact/lstsq)": lambda: vpl("exact", seed),
+        "VPL paper (gha/online)": lambda: vpl("gha", seed),
+    }
+
+
+def section_fit(X, y, args):
+    ests = _estimators(args.seed)
+    for make in ests.values():  # warm-up: numba, BLAS
+        make().fit(X, y)
+    times = {k: [] for k in ests}
+    cpu = {k: [] for k in ests}
+    for _ in range(args.repeats):
+        for k, make in ests.items():
+            est = make()
+            c0, t0 = time.process_time(), time.perf_counter()
+            est.fit(X, y)
+            times[k].append(time.perf_counter() - t0)
+            cpu[k].append(time.process_time() - c0)
+    base = bl.median(times["PCA(50)+SVC"])
+    print(f"## One fit on 190 windows of 4779 px (median of {args.repeats})\n")
+    rows = [[k, bl.fmt_s(bl.median(v)), bl.spread(v), bl.fmt_s(bl.median(cpu[k])),
+             f"{bl.median(v) / base:.2f}"] for k, v in times.items()]
+    bl.table(["estimator", "wall median", "min..max", "CPU median", "x PCA(50)+SVC"], rows)
+
+
+def section_loo(X, y, args):
+    n_folds = 19 if args.quick else len(X)
+    scale = len(X) / n_folds
+    folds = list(LeaveOneOut().split(X))[:n_folds]
+    ests = _estimators(args.seed)
+    for make in ests.values():
+        make().fit(X[:-1], y[:-1])  # warm-up
+    times = {k: [] for k in ests}
+    cpu = {k: [] for k in ests}
+    acc = {}
+    for r in range(args.loo_repeats):
+        for k, make in ests.items():
+            c0, t0 = time.process_time(), time.perf_counter()
+            scores = cross_val_score(make(), X, y, cv=folds)
+            times[k].append((time.perf_counter() - t0) * scale)
+            cpu[k].append((time.process_time() - c0) * scale)
+            acc[k] = float(np.mean(scores))
+            print(f"  repeat {r + 1}/{args.loo_repeats}: {k}: {times[k][-1]:.1f} s"
+                  f"{' (extrapolated)' if scale != 1 else ''}, accuracy {acc[k]:.3f}", flush=True)
+    base = bl.median(times["PCA(50)+SVC"])
+    what = f"{n_folds} of 190 folds, x{scale:.0f} extrapolated" if scale != 1 else "190 fits"
+    print(f"\n## Leave-one-out over 190 windows ({what}; median of {args.loo_repeats})\n")
+    rows = [[k, bl.fmt_s(bl.median(v)), bl.spread(v), bl.fmt_s(bl.median(cpu[k])),
+             bl.fmt_s(bl.median(v) / len(X)), f"{bl.median(v) / base:.2f}", f"{acc[k]:.3f}"]
+            for k, v in times.items()]
+    bl.table(["estimator", "wall median", "min..max", "CPU median", "per fold",
+              "x PCA(50)+SVC", "LOO accuracy"], rows)
+    ex = bl.median(times["VPL exact (exact/lstsq)"])
+    gha = bl.median(times["VPL paper (gha/online)"])
+    tag = " (quick: extrapolated)" if scale != 1 else ""
+    bl.goal(f"exact-solver LOO <= {LOO_GOAL_RATIO:.0f}x PCA(50)+SVC LOO{tag}",
+            ex <= LOO_GOAL_RATIO * base,
+            f"{ex:.1f} s vs {base:.1f} s = {ex / base:.2f}x")
+    bl.goal(f"GHA LOO <= {GHA_LOO_GOAL_S:.0f} s on 2 cores{tag}", gha <= GHA_LOO_GOAL_S,
+            f"{gha:.1f} s = {gha / 60:.2f} min")
+
+
+def main():
+    p = bl.parser(__doc__.splitlines()[0], default_repeats=7)
+    p.add_argument("--loo-repeats", type=int, default=None,
+                   help="repeats of each whole leave-one-out (default 3, 1 with --quick)")
+    p.add_argument("--sections", default="kernels,breakdown,fit,loo",
+                   help="comma-separated subset of kernels,breakdown,fit,loo")
+    args = bl.finish_args(p.parse_args(), default_repeats=7)
+    if args.loo_repeats is None:
+        args.loo_repeats = 1 if args.quick else 3
+    sections = [s.strip() for s in args.sections.split(",") if s.strip()]
+    unknown = set(sections) - {"kernels", "breakdown", "fit", "loo"}
+    if unknown:
+        p.error(f"unknown sections {sorted(unknown)}")
+    bl.print_header("VPL training benchmark", args)
+    print(f"loo repeats: {args.loo_repeats}; sections: {', '.join(sections)}\n")
+    X_all, obj, pose = bl.load_coil20_windows()
+    X, y = bl.paper_scale_set(X_all, obj, pose)
+    print(f"data: {X.shape[0]} windows of {X.shape[1]} px, COIL-20 objects 1-10 x poses "
+          f"{bl.PAPER_POSES.tolist()}, {X.dtype}\n")
+    t_start = time.perf_counter()
+    with bl.blas_threads(args.blas_threads):
+        if args.blas_threads is not None:
+            print(f"BLAS limited to {args.blas_threads} threads: {bl.blas_info()}\n")
+        for s in sections:
+            t0 = time.perf_counter()
+            {"kernels": lambda: section_kernels(X, args),
+             "breakdown": lambda: section_breakdown(X, y, args),
+             "fit": lambda: section_fit(X, y, args),
+             "loo": lambda: section_loo(X, y, args)}[s]()
+            print(f"(section {s}: {time.perf_counter() - t0:.0f} s)\n")
+    print(f"total {math.ceil(time.perf_counter() - t_start)} s")
+
+
+if __name__ == "__main__":
+    main()

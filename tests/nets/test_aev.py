@@ -22,10 +22,10 @@ def test_aev_has_no_dead_nodes_and_equalised_activity_where_wta_has_dead_nodes(s
         aev = AEVQuantizer(n, random_state=s).fit(X)
         wta = AEVQuantizer(n, algorithm="wta", random_state=s).fit(X)
         assert aev.n_nodes_ == n, "AEV left dead nodes"
-        # band: every node wins between 0.4/N and 2/N of the data (ideal 1/N;
-        # measured over seeds 0-19: 0.45/N .. 2.0/N)
-        assert aev.win_frequencies_.min() >= 0.4 / n
-        assert aev.win_frequencies_.max() <= 2.0 / n + 1e-12
+        # band: every node wins between 0.5/N and 1.6/N of the data (ideal 1/N;
+        # measured over seeds 0-19: 0.55/N .. 1.45/N; plain WTA reaches 2/N)
+        assert aev.win_frequencies_.min() >= 0.5 / n
+        assert aev.win_frequencies_.max() <= 1.6 / n
         np.testing.assert_allclose(aev.win_frequencies_.sum(), 1.0)
         dead_wta.append(n - wta.n_nodes_)
         dist_aev.append(aev.inertia_ / len(X))
@@ -101,8 +101,9 @@ def test_partial_fit_streams_to_a_good_codebook(seed):
     for _ in range(30):
         vq.partial_fit(X[rng.permutation(len(X))[:200]])
     batch = AEVQuantizer(15, random_state=seed).fit(X)
-    assert vq.n_iter_ == 30
+    assert vq.n_iter_ == 15  # an interval is 2 batches of 200 (interval_epochs * 200 samples)
     assert vq.cluster_centers_.shape == (15, 2)
+    # measured over seeds 0-11: 1.02-1.04 x the batch fit's error, once 2.55 x
     assert vq.quantization_error(X) <= 3 * batch.quantization_error(X)
     # streaming keeps every node in use
     assert np.all(np.bincount(vq.predict(X), minlength=15) > 0)

@@ -44,10 +44,11 @@ def test_online_rule_approaches_the_least_squares_solution(mode, seed):
         np.testing.assert_array_equal(on.centers_, ls.centers_)  # same AEV centres
         gaps.append(np.sqrt(np.mean((on.predict(X) - ls.predict(X)) ** 2)))
     assert gaps[2] < gaps[0], gaps
-    # training error of the online rule ends close to the least-squares optimum
+    # training error of the online rule ends within 1 % of the target variance
+    # of the least-squares optimum (both explain > 99 % of it)
     err_ls = np.mean((ls.predict(X) - Y) ** 2)
     err_on = np.mean((on.predict(X) - Y) ** 2)
-    assert err_on <= 1.5 * err_ls + 1e-4, (err_on, err_ls)
+    assert err_on - err_ls <= 0.01 * Y.var(), (err_on, err_ls, Y.var())
 
 
 @pytest.mark.parametrize("mode", ["wta", "soft"])

@@ -113,7 +113,8 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         geometrically in between.
     threshold : float, default=0.5
         A node is under-used when its average activity is below
-        ``threshold / n_nodes`` (the ideal being ``1 / n_nodes``).
+        ``threshold / n_nodes`` (the ideal being ``1 / n_nodes``); a cell is
+        crowded above ``(2 - threshold) / n_nodes``.
     split_scale : float, default=0.1
         Length ``s`` of the jump that splits a crowded cell, in units of the
         cell's RMS radius.
@@ -158,7 +159,9 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
             eps_c = eps_0 (eps_C / eps_0)^((c-1)/(C-1));  p_c = p (1 - 2(c-1)/C)^+
             T draws (interval_epochs shuffled passes):
                 k = argmin_i ||x - w_i||;  w_k += eps_c (x - w_k);  a_k += 1
-            L = nodes with a_i / T < threshold / N, lowest first, at most ceil(N/4)
+            L = nodes with a_i / T < threshold / N, lowest first, at most ceil(N/4);
+                if L is empty but some a_i / T > (2 - threshold) / N (a crowded
+                cell): L = {the least active node}
             for i in L:   with prob. p_c:  w_i ~ Uniform([l, h])       (exploration)
                           else:  m = next most active node,
                                  w_i = w_m + s * rms_m * xi,  (split)
@@ -245,21 +248,26 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
             )
         return float(lr[0]), float(lr[1])
 
-    def _interval(self, nodes, Z, order, lr, explore_p, lo, hi, rng, conscience):
-        """Run one interval; return the number of under-used nodes re-positioned."""
-        n_nodes = len(nodes.C)
-        wins = np.zeros(n_nodes, dtype=np.int64)
-        dist_sum = np.zeros(n_nodes)
-        _kernels.wta_pass(
-            Z, nodes.C, nodes.res_scale, nodes.res_norm2, order, lr, wins, dist_sum, conscience
-        )
+    def _schedule(self, c):
+        """Learning rate and exploration probability of interval ``c`` (0-based)."""
+        lr0, lr1 = self._learning_rates()
+        frac = min(1.0, c / (self.n_intervals - 1)) if self.n_intervals > 1 else 1.0
+        explore_p = self.explore_rate * max(0.0, 1.0 - 2.0 * c / self.n_intervals)
+        return lr0 * (lr1 / lr0) ** frac, explore_p
+
+    def _supervise(self, nodes, wins, dist_sum, explore_p, lo, hi, rng):
+        """Activity supervision at the end of an interval; return the number of nodes moved."""
         if self.algorithm != "aev":
-            return wins, 0
-        activity = wins / len(order)
+            return 0
+        n_nodes = len(nodes.C)
+        activity = wins / max(wins.sum(), 1)
         under = np.flatnonzero(activity < self.threshold / n_nodes)
+        if len(under) == 0 and activity.max() > (2.0 - self.threshold) / n_nodes:
+            # a crowded cell and no idle node: the least active node splits it
+            under = np.array([int(np.argmin(activity))])
         under = under[np.argsort(activity[under], kind="stable")][: math.ceil(n_nodes / 4)]
         if len(under) == 0:
-            return wins, 0
+            return 0
         donors = np.setdiff1d(np.argsort(-activity, kind="stable"), under, assume_unique=True)
         donors = donors[np.argsort(-activity[donors], kind="stable")]
         for j, i in enumerate(under):
@@ -269,7 +277,7 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
                 m = donors[j % len(donors)]
                 radius = math.sqrt(dist_sum[m] / max(wins[m], 1))
                 nodes.split(i, m, self.split_scale * radius, rng)
-        return wins, len(under)
+        return len(under)
 
     def _check_fit_data(self, X):
         X = validate_data(self, X, dtype=[np.float64, np.float32])
@@ -308,11 +316,13 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         calm = 0
         n_iter = 0
         for c in range(self.n_intervals):
-            frac = c / (self.n_intervals - 1) if self.n_intervals > 1 else 1.0
-            lr = lr0 * (lr1 / lr0) ** frac
-            explore_p = self.explore_rate * max(0.0, 1.0 - 2.0 * c / self.n_intervals)
+            lr, explore_p = self._schedule(c)
             order = np.concatenate([rng.permutation(n_samples) for _ in range(self.interval_epochs)])
-            _, n_moved = self._interval(nodes, Z, order, lr, explore_p, lo, hi, rng, conscience)
+            wins = np.zeros(n_nodes, dtype=np.int64)
+            dist_sum = np.zeros(n_nodes)
+            _kernels.wta_pass(Z, nodes.C, nodes.res_scale, nodes.res_norm2, order, lr, wins,
+                              dist_sum, conscience)
+            n_moved = self._supervise(nodes, wins, dist_sum, explore_p, lo, hi, rng)
             n_iter = c + 1
             calm = calm + 1 if n_moved == 0 else 0
             if self.algorithm == "aev" and calm >= self.patience:
@@ -345,14 +355,17 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
 
     @_fit_context(prefer_skip_nested_validation=True)
     def partial_fit(self, X, y=None):
-        """Run one training interval on the batch ``X`` (streaming training).
+        """Learn from the batch ``X`` (streaming training).
 
         The first call places ``n_nodes`` nodes uniformly in the batch's
-        bounding box; later calls widen the box with each batch.  Each call is
-        one interval of the rule in the class docstring: the learning rate and
-        the exploration probability decay with the number of calls as they do
-        with the interval index in :meth:`fit`.  No node is removed while
-        streaming (an unused node is re-positioned instead), so
+        bounding box; later calls widen the box with each batch.  Every call
+        runs one WTA pass over its batch; an interval of the rule in the class
+        docstring ends once ``max(interval_epochs * len(first batch),
+        20 * n_nodes)`` samples have been seen since the last one (so the
+        activities are counts over enough samples), and then the activity
+        supervision runs.  The learning rate and exploration probability decay
+        with the number of intervals as in :meth:`fit`.  No node is removed
+        while streaming (an unused node is re-positioned instead), so
         ``n_nodes_ == n_nodes`` and ``win_frequencies_`` counts all batches.
 
         Parameters
@@ -366,32 +379,41 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         """
         first = not hasattr(self, "_stream")
         X = validate_data(self, X, dtype=[np.float64, np.float32], reset=first)
-        lr0, lr1 = self._learning_rates()
+        self._learning_rates()
         Xf = np.ascontiguousarray(X, dtype=np.float64)
+        n_nodes = self.n_nodes
         if first:
             rng = np.random.default_rng(check_random_state(self.random_state).randint(2**31))
             lo, hi = Xf.min(axis=0), Xf.max(axis=0)
-            nodes = _Nodes(rng.uniform(lo, hi, size=(self.n_nodes, Xf.shape[1])), None)
-            conscience = np.ones(self.n_nodes) if self.algorithm == "fscl" else _EMPTY
-            self._stream = {"rng": rng, "lo": lo, "hi": hi, "nodes": nodes,
-                            "conscience": conscience, "wins": np.zeros(self.n_nodes, np.int64)}
+            self._stream = {
+                "rng": rng, "lo": lo, "hi": hi,
+                "nodes": _Nodes(rng.uniform(lo, hi, size=(n_nodes, Xf.shape[1])), None),
+                "conscience": np.ones(n_nodes) if self.algorithm == "fscl" else _EMPTY,
+                "wins": np.zeros(n_nodes, np.int64),  # all batches
+                "interval_wins": np.zeros(n_nodes, np.int64),
+                "interval_dist": np.zeros(n_nodes),
+                "interval_length": max(self.interval_epochs * len(Xf), 20 * n_nodes),
+            }
             self.n_iter_ = 0
         s = self._stream
         s["lo"] = np.minimum(s["lo"], Xf.min(axis=0))
         s["hi"] = np.maximum(s["hi"], Xf.max(axis=0))
-        c = self.n_iter_
-        frac = min(1.0, c / max(self.n_intervals - 1, 1))
-        lr = lr0 * (lr1 / lr0) ** frac
-        explore_p = self.explore_rate * max(0.0, 1.0 - 2.0 * c / self.n_intervals)
-        order = s["rng"].permutation(len(Xf))
-        wins, _ = self._interval(
-            s["nodes"], Xf, order, lr, explore_p, s["lo"], s["hi"], s["rng"], s["conscience"]
-        )
-        s["wins"] += wins
-        self.n_iter_ = c + 1
-        self.cluster_centers_ = s["nodes"].full_space().astype(X.dtype)
-        self.win_frequencies_ = s["wins"] / s["wins"].sum()
-        self.n_nodes_ = self.n_nodes
+        lr, explore_p = self._schedule(self.n_iter_)
+        nodes = s["nodes"]
+        _kernels.wta_pass(Xf, nodes.C, nodes.res_scale, nodes.res_norm2,
+                          s["rng"].permutation(len(Xf)), lr, s["interval_wins"],
+                          s["interval_dist"], s["conscience"])
+        if s["interval_wins"].sum() >= s["interval_length"]:
+            self._supervise(nodes, s["interval_wins"], s["interval_dist"], explore_p,
+                            s["lo"], s["hi"], s["rng"])
+            s["wins"] += s["interval_wins"]
+            s["interval_wins"][:] = 0
+            s["interval_dist"][:] = 0.0
+            self.n_iter_ += 1
+        self.cluster_centers_ = nodes.full_space().astype(X.dtype)
+        total = s["wins"] + s["interval_wins"]
+        self.win_frequencies_ = total / total.sum()
+        self.n_nodes_ = n_nodes
         self._tie_seed = int(s["rng"].integers(2**31))
         self.labels_ = self._predict(X)
         return self

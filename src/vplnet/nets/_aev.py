@@ -20,30 +20,31 @@ class _Nodes:
 
     ``B`` (rows orthonormal, spanning the training data) is ``None`` when the
     nodes live directly in feature space; then ``C`` are the nodes and there
-    is no residual.  The residual ``R_i`` is the part of node ``i`` outside the
-    data span, which the WTA update only shrinks, never turns.
+    is no residual.  The residual ``R_i = P_perp origin_i`` is the part of the
+    point where node ``i`` was last placed that lies outside the data span;
+    the WTA update only shrinks it, never turns it.  It is kept implicitly
+    (the placement point and the squared norm), and formed only at the end.
     """
 
     def __init__(self, W, B):
         self.B = B
+        self.res_scale = np.ones(len(W))
         if B is None:
             self.C = np.ascontiguousarray(W, dtype=np.float64)
-            self.R = None
             self.res_norm2 = np.zeros(len(W))
-        else:
-            self.C = W @ B.T
-            self.R = W - self.C @ B
-            self.res_norm2 = np.einsum("ij,ij->i", self.R, self.R)
-        self.res_scale = np.ones(len(W))
+            return
+        self.origin = np.array(W, dtype=np.float64)
+        self.C = W @ B.T
+        self.res_norm2 = np.maximum(np.einsum("ij,ij->i", W, W) - np.einsum("ij,ij->i", self.C, self.C), 0.0)
 
     def place(self, i, w):
         """Put node ``i`` at the full-space point ``w``."""
         if self.B is None:
             self.C[i] = w
             return
+        self.origin[i] = w
         self.C[i] = self.B @ w
-        self.R[i] = w - self.B.T @ self.C[i]
-        self.res_norm2[i] = self.R[i] @ self.R[i]
+        self.res_norm2[i] = max(float(w @ w - self.C[i] @ self.C[i]), 0.0)
         self.res_scale[i] = 1.0
 
     def split(self, i, m, radius, rng):
@@ -55,8 +56,8 @@ class _Nodes:
         """
         dim = self.C.shape[1]
         self.C[i] = self.C[m] + rng.standard_normal(dim) * (radius / math.sqrt(dim))
-        if self.R is not None:
-            self.R[i] = self.R[m]
+        if self.B is not None:
+            self.origin[i] = self.origin[m]
             self.res_norm2[i] = self.res_norm2[m]
             self.res_scale[i] = self.res_scale[m]
 
@@ -73,7 +74,12 @@ class _Nodes:
     def full_space(self):
         if self.B is None:
             return self.C.copy()
-        return self.C @ self.B + self.res_scale[:, None] * self.R
+        W = self.C @ self.B
+        off = np.flatnonzero(self.res_scale != 0)
+        if len(off):
+            R = self.origin[off] - (self.origin[off] @ self.B.T) @ self.B
+            W[off] += self.res_scale[off, None] * R
+        return W
 
 
 class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):

@@ -62,19 +62,19 @@ _TABLE = 0.44
 _SKIN = 0.70
 _SLEEVE = 0.27
 _ROBOT = 0.22
-_OBJECT_ALBEDO = {"cube": 0.86, "bolt": 0.28, "bar": 0.70, "nut": 0.15, "rhomb": 0.60}
+_OBJECT_ALBEDO = {"cube": 0.86, "bolt": 0.28, "bar": 0.70, "nut": 0.15, "rhomb": 0.55}
 
 # Stability rule: instability q = offset / _OFFSET_REF + tilt / _TILT_REF.
-_OFFSET_REF = 8.0  # reference pixels
-_TILT_REF = 36.0  # degrees
+_OFFSET_REF = 10.0  # reference pixels
+_TILT_REF = 40.0  # degrees
 _STABILITY_BOUNDS = ((0.0, 0.5), (0.5, 1.0), (1.0, 1.6))
 
 _NOISE_SIGMA = 0.012
 
 # Nuisance variation of the gesture windows: the hand is held roughly centred under the
 # camera (uniform shift, reference pixels), turned a little (normal, degrees).
-_HAND_SHIFT = (3.5, 2.5)
-_HAND_TURN_SD = 7.0
+_HAND_SHIFT = (3.0, 2.0)
+_HAND_TURN_SD = 6.0
 _FINGER_TURN_SD = 5.0
 # distance of the open hand's fingertips from the image centre: just inside the borders
 _STRETCHED_TIP_RADII = (26.5, 44.5, 44.5)
@@ -469,12 +469,12 @@ def _object_shape(name, pose):
         holes = lambda u, v: _sd_circle(u, v, 4.2)  # noqa: E731
         return outline, holes, 9.0, "blind"
     if name == "rhomb":
-        rhomb = np.array([[17.0, 0.0], [0.0, 11.0], [-17.0, 0.0], [0.0, -11.0]])
+        rhomb = np.array([[16.0, 0.0], [0.0, 13.0], [-16.0, 0.0], [0.0, -13.0]])
 
         def holes(u, v):
             d = _sd_circle(u, v, 2.2)
-            d = np.minimum(d, _sd_circle(np.abs(u) - 8.5, v, 2.0))
-            return np.minimum(d, _sd_circle(u, np.abs(v) - 5.0, 1.8))
+            d = np.minimum(d, _sd_circle(np.abs(u) - 8.0, v, 2.0))
+            return np.minimum(d, _sd_circle(u, np.abs(v) - 6.5, 2.0))
 
         return (lambda u, v: _sd_polygon(u, v, rhomb)), holes, 3.0, "through"
     raise AssertionError(name)  # pragma: no cover
@@ -483,7 +483,7 @@ def _object_shape(name, pose):
 # canonical in-plane orientation of each part in the grip: the robot hand is turned into the
 # optimal grasping position for the recognised object type (paper, section 2)
 _GRASP_ORIENTATION = {"cube": 0.0, "bolt": 0.0, "bar": 0.0, "nut": 0.0, "rhomb": 0.0}
-_N_POSES = {"cube": 1, "bolt": 2, "bar": 1, "nut": 2, "rhomb": 1}
+_N_POSES = {"cube": 1, "bolt": 2, "bar": 1, "nut": 1, "rhomb": 1}
 
 
 def _object_frame(ox, oy, rot_deg, tilt_deg, tilt_dir_deg):
@@ -518,18 +518,18 @@ def _render_grasp(cv, name, stability, rng):
     # one finger (`pusher`) presses harder than the others: the part is pushed away from it,
     # off the grip centre, and tilts away from it
     # mostly the lone finger at the top, which works against the pair at the bottom
-    pusher = 0 if rng.uniform() < 0.75 else int(rng.integers(1, 3))
+    pusher = 0 if rng.uniform() < 0.85 else int(rng.integers(1, 3))
     away = _FINGER_DIRECTIONS[pusher] + 180.0
-    w = rng.uniform(0.3, 0.7)  # how the instability splits into offset and tilt
+    w = rng.uniform(0.35, 0.65)  # how the instability splits into offset and tilt
     offset = w * q * _OFFSET_REF
     tilt = (1.0 - w) * q * _TILT_REF
     off_dir = away + rng.normal(0.0, 15.0)
     tilt_dir = away + rng.normal(0.0, 15.0)
     ux, uy = _unit(off_dir)
-    ox = _CX + offset * ux + rng.normal(0.0, 0.5)
-    oy = _CY + offset * uy + rng.normal(0.0, 0.5)
+    ox = _CX + offset * ux + rng.normal(0.0, 0.4)
+    oy = _CY + offset * uy + rng.normal(0.0, 0.4)
     pose = int(rng.integers(_N_POSES[name]))
-    rot = _GRASP_ORIENTATION[name] + rng.normal(0.0, 4.0)
+    rot = _GRASP_ORIENTATION[name] + rng.normal(0.0, 2.5)
     outline, holes, height, hole_kind = _object_shape(name, pose)
     to_local = _object_frame(ox, oy, rot, tilt, tilt_dir)
 

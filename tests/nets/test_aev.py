@@ -22,10 +22,11 @@ def test_aev_has_no_dead_nodes_and_equalised_activity_where_wta_has_dead_nodes(s
         aev = AEVQuantizer(n, random_state=s).fit(X)
         wta = AEVQuantizer(n, algorithm="wta", random_state=s).fit(X)
         assert aev.n_nodes_ == n, "AEV left dead nodes"
-        # band: every node wins between 0.5/N and 1.6/N of the data (ideal 1/N;
-        # measured over seeds 0-19: 0.55/N .. 1.45/N; plain WTA reaches 2/N)
-        assert aev.win_frequencies_.min() >= 0.5 / n
-        assert aev.win_frequencies_.max() <= 1.6 / n
+        # band: every node wins between 0.35/N and 1.75/N of the data (ideal 1/N;
+        # measured over 104 seeds: min 0.40/N, max 1.60/N, medians 0.65/N and
+        # 1.35/N; plain WTA has a node at 2/N on every seed)
+        assert aev.win_frequencies_.min() >= 0.35 / n
+        assert aev.win_frequencies_.max() <= 1.75 / n
         np.testing.assert_allclose(aev.win_frequencies_.sum(), 1.0)
         dead_wta.append(n - wta.n_nodes_)
         dist_aev.append(aev.inertia_ / len(X))

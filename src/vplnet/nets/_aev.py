@@ -102,8 +102,9 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
     ----------
     n_nodes : int, default=10
         Number of nodes (reference vectors) to start with.  Nodes that end up
-        winning no training sample are removed; more nodes than distinct
-        samples are never trained.  The number kept is ``n_nodes_``.
+        winning no training sample are removed; with at least as many nodes as
+        distinct samples, the codebook is the distinct samples (no training:
+        that is where the rule converges).  The number kept is ``n_nodes_``.
     algorithm : {"aev", "wta", "fscl"}, default="aev"
         ``"aev"``: WTA with activity supervision and re-positioning;
         ``"wta"``: plain WTA; ``"fscl"``: frequency-sensitive competitive
@@ -152,7 +153,7 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
     n_nodes_ : int
         Number of nodes kept.
     n_iter_ : int
-        Number of training intervals run.
+        Number of training intervals run (0 when the codebook is the samples).
     n_features_in_ : int
         Number of features seen during :meth:`fit`.
 
@@ -309,7 +310,12 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         n_samples, n_features = Xf.shape
         n_nodes = min(self.n_nodes, n_samples)
         if n_nodes > 1 and n_samples <= 10 * n_nodes:
-            n_nodes = min(n_nodes, len(np.unique(Xf, axis=0)))
+            distinct, inverse = np.unique(Xf, axis=0, return_inverse=True)
+            if self.n_nodes >= len(distinct):
+                # as many nodes as distinct samples: the codebook is the samples
+                # themselves (zero distortion, every node used once), which is
+                # where the rule converges -- skip the training
+                return self._set_codebook(X, Xf, distinct, inverse.ravel(), 0, rng)
         lo, hi = Xf.min(axis=0), Xf.max(axis=0)
 
         if n_samples < n_features:
@@ -345,16 +351,19 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
                 labels = new
 
         used = np.unique(labels)
-        centres = nodes.full_space()[used]
-        self.cluster_centers_ = centres.astype(X.dtype)
         remap = np.full(n_nodes, -1)
         remap[used] = np.arange(len(used))
-        self.labels_ = remap[labels]
-        counts = np.bincount(self.labels_, minlength=len(used))
-        self.win_frequencies_ = counts / n_samples
+        return self._set_codebook(X, Xf, nodes.full_space()[used], remap[labels], n_iter, rng)
+
+    def _set_codebook(self, X, Xf, centres, labels, n_iter, rng):
+        """Store the trained codebook (every node wins a sample) and its statistics."""
+        n_samples = len(Xf)
+        self.cluster_centers_ = centres.astype(X.dtype)
+        self.labels_ = labels
+        self.win_frequencies_ = np.bincount(labels, minlength=len(centres)) / n_samples
         d = squared_distances(Xf, centres)
-        self.inertia_ = float(d[np.arange(n_samples), self.labels_].sum())
-        self.n_nodes_ = len(used)
+        self.inertia_ = float(d[np.arange(n_samples), labels].sum())
+        self.n_nodes_ = len(centres)
         self.n_iter_ = n_iter
         self._tie_seed = int(rng.integers(2**31))
         return self

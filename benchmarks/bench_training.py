@@ -17,10 +17,10 @@ Sections (``--sections``, default all; medians over ``--repeats``, same run):
     defaults) and paper-faithful ones (``"gha"``, ``"online"``), against a
     scikit-learn ``PCA(50) + SVC`` fit.
 ``loo``
-    A whole leave-one-out (190 fits + predictions, ``cross_val_score`` with
-    ``LeaveOneOut``, sequential) of the same three.  Goals: exact-solver LOO
+    A whole leave-one-out (190 fits + predictions, sequential) of the same
+    three, interleaved fold by fold so load bursts hit all three alike.  Goals: exact-solver LOO
     within 3x of the PCA(50)+SVC LOO; GHA LOO within 3 minutes on 2 cores.
-    ``--quick`` runs 19 folds and extrapolates to 190.
+    ``--quick`` runs every 10th fold (19) and extrapolates to 190.
 
 Data: COIL-20 objects 1-10 x 19 poses (0, 3, 7, ..., 68 of 72), resized to
 59 x 81, float32 in [0, 1].
@@ -34,12 +34,13 @@ from __future__ import annotations
 import cProfile
 import io
 import math
+import os
 import pstats
 import time
 
 import numpy as np
 from sklearn.decomposition import PCA
-from sklearn.model_selection import LeaveOneOut, cross_val_score
+from sklearn.model_selection import LeaveOneOut
 from sklearn.pipeline import make_pipeline
 from sklearn.svm import SVC
 from sklearn.utils import check_random_state
@@ -287,34 +288,55 @@ def section_fit(X, y, args):
 
 
 def section_loo(X, y, args):
-    n_folds = 19 if args.quick else len(X)
+    step = 10 if args.quick else 1  # quick: every 10th fold (all objects), 19 in all
+    folds = list(LeaveOneOut().split(X))[::step]
+    n_folds = len(folds)
     scale = len(X) / n_folds
-    folds = list(LeaveOneOut().split(X))[:n_folds]
     ests = _estimators(args.seed)
+    names = list(ests)
     for make in ests.values():
         make().fit(X[:-1], y[:-1])  # warm-up
-    times = {k: [] for k in ests}
+    # Interleaved per fold (the three estimators fit the same fold one after the
+    # other, in rotating order), so a burst of load on this shared machine hits
+    # all three alike and the ratios stay meaningful; totals are sums over folds.
+    totals = {k: [] for k in ests}
     cpu = {k: [] for k in ests}
+    fold_med = {k: [] for k in ests}
     acc = {}
     for r in range(args.loo_repeats):
-        for k, make in ests.items():
-            c0, t0 = time.process_time(), time.perf_counter()
-            scores = cross_val_score(make(), X, y, cv=folds)
-            times[k].append((time.perf_counter() - t0) * scale)
-            cpu[k].append((time.process_time() - c0) * scale)
-            acc[k] = float(np.mean(scores))
-            print(f"  repeat {r + 1}/{args.loo_repeats}: {k}: {times[k][-1]:.1f} s"
-                  f"{' (extrapolated)' if scale != 1 else ''}, accuracy {acc[k]:.3f}", flush=True)
-    base = bl.median(times["PCA(50)+SVC"])
+        wall = {k: [] for k in ests}
+        proc = {k: 0.0 for k in ests}
+        correct = {k: 0 for k in ests}
+        for f, (train, test) in enumerate(folds):
+            for k in names[f % 3:] + names[: f % 3]:
+                est = ests[k]()
+                c0, t0 = time.process_time(), time.perf_counter()
+                est.fit(X[train], y[train])
+                pred = est.predict(X[test])
+                wall[k].append(time.perf_counter() - t0)
+                proc[k] += time.process_time() - c0
+                correct[k] += int(pred[0] == y[test][0])
+        for k in names:
+            totals[k].append(sum(wall[k]) * scale)
+            cpu[k].append(proc[k] * scale)
+            fold_med[k].append(bl.median(wall[k]))
+            acc[k] = correct[k] / n_folds
+        print(f"  repeat {r + 1}/{args.loo_repeats}: " + "; ".join(
+            f"{k} {totals[k][-1]:.1f} s" for k in names)
+            + (" (extrapolated)" if scale != 1 else "")
+            + f"; load average {os.getloadavg()[0]:.2f}", flush=True)
+    base = bl.median(totals["PCA(50)+SVC"])
+    base_fold = bl.median(fold_med["PCA(50)+SVC"])
     what = f"{n_folds} of 190 folds, x{scale:.0f} extrapolated" if scale != 1 else "190 fits"
     print(f"\n## Leave-one-out over 190 windows ({what}; median of {args.loo_repeats})\n")
     rows = [[k, bl.fmt_s(bl.median(v)), bl.spread(v), bl.fmt_s(bl.median(cpu[k])),
-             bl.fmt_s(bl.median(v) / len(X)), f"{bl.median(v) / base:.2f}", f"{acc[k]:.3f}"]
-            for k, v in times.items()]
-    bl.table(["estimator", "wall median", "min..max", "CPU median", "per fold",
-              "x PCA(50)+SVC", "LOO accuracy"], rows)
-    ex = bl.median(times["VPL exact (exact/lstsq)"])
-    gha = bl.median(times["VPL paper (gha/online)"])
+             f"{bl.median(v) / base:.2f}", bl.fmt_s(bl.median(fold_med[k])),
+             f"{bl.median(fold_med[k]) / base_fold:.2f}", f"{acc[k]:.3f}"]
+            for k, v in totals.items()]
+    bl.table(["estimator", "LOO wall (sum)", "min..max", "CPU", "x PCA(50)+SVC",
+              "median fold", "x PCA(50)+SVC", "LOO accuracy"], rows)
+    ex = bl.median(totals["VPL exact (exact/lstsq)"])
+    gha = bl.median(totals["VPL paper (gha/online)"])
     tag = " (quick: extrapolated)" if scale != 1 else ""
     bl.goal(f"exact-solver LOO <= {LOO_GOAL_RATIO:.0f}x PCA(50)+SVC LOO{tag}",
             ex <= LOO_GOAL_RATIO * base,

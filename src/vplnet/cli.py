@@ -20,7 +20,7 @@ _PROG = "vplnet"
 
 # The demo's set sizes: the paper's 130 gestures + 60 grasps, or a small one for tests.
 _FULL_SET = {"n_gestures": 130, "n_grasps": 60}
-_QUICK_SET = {"n_gestures": 30, "n_grasps": 15}
+_QUICK_SET = {"n_gestures": 36, "n_grasps": 30}
 _DEFAULT_N_JOBS = 2
 
 

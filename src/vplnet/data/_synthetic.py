@@ -5,9 +5,10 @@ of a three-fingered robot hand looks down between the fingers at a homogeneous t
 diffuse light.  Two qualitatively different domains share the same window:
 
 * **gesture windows** -- the instructor's hand held under the open (stretched) robot hand,
-  pointing *left*, *right*, *come* (towards the user) or *away* (from the user); *up* and
-  *down* are symbolic, as in the paper: a finger pointing up at the camera is foreshortened to
-  a stub and looks similar to *come*, a finger pointing down at the table is hardly visible;
+  pointing *left*, *right* or *away* (from the user), or beckoning *come* (towards the
+  user); *up* and *down* are symbolic, as in the paper: a finger pointing up at the camera is
+  foreshortened to a stub and looks similar to *come*, a finger pointing down at the table is
+  hardly visible;
 * **object windows** -- one of five Baufix-like parts (cube with a hole, bolt, slotted bar,
   hexagon nut, rhomb plate) held by the three closed fingers, whose tips reach in from the
   image borders and touch the part.  The grasp is *stable*, *semi-stable* or *unstable*
@@ -19,8 +20,9 @@ lighting jitter, Gaussian sensor noise and 8-bit quantisation.
 
 This is a stand-in until the simulated scenario exists; it is deliberately small (the
 paper's 190 windows are generated in a fraction of a second) and deliberately not rigged:
-every class varies in position, rotation, pose, size and lighting, and the symbolic gestures
-*come*, *up* and *down* are genuinely similar.
+every class varies in position, rotation, pose, size and lighting, the symbolic gestures
+*come*, *up* and *down* are genuinely similar, and stability is a continuous score cut into
+three bands, so grasps near a band edge are ambiguous.
 """
 
 from __future__ import annotations
@@ -28,7 +30,6 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -62,20 +63,29 @@ _TABLE = 0.44
 _SKIN = 0.70
 _SLEEVE = 0.27
 _ROBOT = 0.22
-_OBJECT_ALBEDO = {"cube": 0.86, "bolt": 0.28, "bar": 0.70, "nut": 0.15, "rhomb": 0.55}
+_OBJECT_ALBEDO = {"cube": 0.86, "bolt": 0.24, "bar": 0.70, "nut": 0.13, "rhomb": 0.36}
 
 # Stability rule: instability q = offset / _OFFSET_REF + tilt / _TILT_REF.
 _OFFSET_REF = 10.0  # reference pixels
-_TILT_REF = 40.0  # degrees
+_TILT_REF = 32.0  # degrees
 _STABILITY_BOUNDS = ((0.0, 0.5), (0.5, 1.0), (1.0, 1.6))
 
 _NOISE_SIGMA = 0.012
 
 # Nuisance variation of the gesture windows: the hand is held roughly centred under the
 # camera (uniform shift, reference pixels), turned a little (normal, degrees).
-_HAND_SHIFT = (3.0, 2.0)
-_HAND_TURN_SD = 6.0
+_HAND_SHIFT = (3.5, 2.5)
+_HAND_TURN_SD = 7.0
 _FINGER_TURN_SD = 5.0
+
+# Nuisance variation of the object windows: the part's turn in the grip (degrees) and shift
+# (pixels) besides the stability offset; the chance that the lone top finger is the one that
+# pushes; the range of the offset share of the instability; the scatter of the push and
+# tilt directions (degrees); the part's albedo (relative); the fingers' play (degrees).
+_GRASP_JITTER = {"turn_sd": 1.0, "shift_sd": 0.25, "pusher_top": 0.9, "split": (0.3, 0.45),
+                 "push_turn_sd": 8.0, "albedo": 0.04, "finger_turn_sd": 1.0}
+# Lighting jitter between windows: relative gain, direction of the gradient (degrees).
+_LIGHT_JITTER = {"gain": 0.05, "turn_sd": 10.0}
 # distance of the open hand's fingertips from the image centre: just inside the borders
 _STRETCHED_TIP_RADII = (26.5, 44.5, 44.5)
 
@@ -246,11 +256,12 @@ def _rim(d, colour, depth=0.3, width=1.6):
 
 def _illumination(cv, rng):
     """Diffuse light: gain jitter, a soft gradient from the upper left, lens vignetting."""
-    gain = rng.uniform(0.95, 1.05)
-    light_dir = rng.normal(-135.0, 10.0)  # the light comes from the upper left
+    gain = 1.0 + rng.uniform(-_LIGHT_JITTER["gain"], _LIGHT_JITTER["gain"])
+    light_dir = rng.normal(-135.0, _LIGHT_JITTER["turn_sd"])  # from the upper left
     lx, ly = _unit(light_dir)
     grad = 1.0 + 0.08 * (cv.xn * lx + cv.yn * ly)
-    return gain * grad * cv.vignette, {"light_gain": float(gain), "light_dir_deg": float(light_dir)}
+    params = {"light_gain": float(gain), "light_dir_deg": float(light_dir)}
+    return gain * grad * cv.vignette, params
 
 
 def _finish(cv, albedo, light, rng):
@@ -291,39 +302,48 @@ def _hand_layers(gesture, rng):
     heading += rng.normal(0.0, _HAND_TURN_SD)
     centre = (_CX + rng.uniform(-_HAND_SHIFT[0], _HAND_SHIFT[0]),
               _CY + rng.uniform(-_HAND_SHIFT[1], _HAND_SHIFT[1]))
-    p = {
+    return {
         "scale": float(s),
         "heading_deg": float(heading),
         "centre": (float(centre[0]), float(centre[1])),
+        "palm_up": gesture == "come",
         "finger_dev_deg": float(rng.normal(0.0, _FINGER_TURN_SD)),
         "finger_len": float(rng.uniform(0.9, 1.1)),
         "thumb_pose": float(rng.uniform(0.0, 0.7)),
         "curl": float(rng.uniform(-1.0, 1.0)),
-        "sleeve_at": float(rng.uniform(14.0, 26.0)),
+        "sleeve_at": float(rng.uniform(17.0, 23.0)),
         "skin": float(_SKIN + rng.normal(0.0, 0.02)),
-        # up: how far the stub leans towards the user; down: how much of the tip shows
-        "stub_lean_deg": float(rng.normal(180.0, 30.0)),
+        # come / up / down: how much of the bent or foreshortened index finger shows
         "stub_len": float(rng.uniform(0.0, 1.0)),
     }
-    return p
 
 
 def _hand_parts(cv, gesture, p):
-    """The hand as a list of (distance field, colour field), in painting order."""
+    """The hand as a list of (distance field, colour field), in painting order.
+
+    Records the image position of the index fingertip in ``p["index_tip"]``.
+
+    The hand frame has u along the heading (wrist to knuckles) and v across it; the thumb of
+    the right hand is on the -v side with the back of the hand up, on the +v side palm up.
+    """
     s = p["scale"]
     hx, hy = _unit(p["heading_deg"])
     # keep the whole hand (fist plus a pointing finger) near the centre
     cx, cy = p["centre"]
-    shift = 5.0 * s if gesture in ("left", "right", "away") else -2.0 * s
+    shift = 5.0 * s if gesture in ("left", "right", "away") else -1.0 * s
     cx, cy = cx - shift * hx, cy - shift * hy
-    vx, vy = -hy, hx  # across the hand; negative v is the thumb side of a right hand
+    vx, vy = -hy, hx
+    thumb_side = 1.0 if p["palm_up"] else -1.0
     x, y = cv.x, cv.y
     skin = p["skin"]
     parts = []  # (distance field, colour field)
 
+    def at(u_, v_):  # hand frame -> image
+        return cx + u_ * s * hx + v_ * s * vx, cy + u_ * s * hy + v_ * s * vy
+
     # forearm: from the wrist straight back, then bending towards the user (bottom border)
-    wx, wy = cx - 9.0 * s * hx, cy - 9.0 * s * hy
-    ex, ey = wx - 9.0 * s * hx, wy - 9.0 * s * hy + 4.0 * s
+    wx, wy = at(-9.0, 0.0)
+    ex, ey = cx - 18.0 * s * hx, cy - 18.0 * s * hy + 4.0 * s
     bx, by = ex - 12.0 * s * hx, _REF_H + 30.0
     d_forearm = np.minimum(
         _sd_capsule(x, y, cx, cy, wx, wy, 7.5 * s),
@@ -333,72 +353,86 @@ def _hand_parts(cv, gesture, p):
     cuff = np.clip((_norm(x - wx, y - wy) - p["sleeve_at"] * s) / cv.aa + 0.5, 0.0, 1.0)
     parts.append((d_forearm, _rim(d_forearm, skin + (_SLEEVE - skin) * cuff, 0.2, 2.0 * s)))
 
-    # back of the fist
+    # the index finger's knuckle, at the thumb-side front corner
+    kx, ky = at(7.0, 7.5 * thumb_side)
+    full = 20.0 * s * p["finger_len"]
+    if gesture == "down":
+        # pointing down at the table: hidden under the hand, at most its tip peeks out in
+        # front of the fist (drawn first: the fist covers the rest)
+        tipx, tipy = at(9.5 + 3.5 * p["stub_len"], -7.0)
+        d = _sd_capsule(x, y, kx, ky, tipx, tipy, 2.7 * s, 2.3 * s)
+        parts.append((d, _rim(d, skin * 0.82, 0.3, 1.0)))
+        p["index_tip"] = (float(tipx), float(tipy))
+
     u, v = _rot(x, y, cx, cy, p["heading_deg"])
     d_fist = _sd_box(u, v, 10.0 * s, 11.0 * s, 6.0 * s)
-    dome = 0.88 + 0.12 * np.clip(-d_fist / (6.0 * s), 0.0, 1.0)
-    parts.append((d_fist, _rim(d_fist, skin * dome, 0.25, 1.5 * s)))
+    if p["palm_up"]:
+        # the open palm, lighter in the middle, with two creases
+        dome = 0.92 + 0.14 * np.clip(-d_fist / (7.0 * s), 0.0, 1.0)
+        colour = _rim(d_fist, skin * dome, 0.25, 1.5 * s)
+        for du, a_, b_ in ((1.0, 7.0 * s, 9.5 * s), (-3.0, 6.0 * s, 8.0 * s)):
+            crease = np.abs(_sd_ellipse(u - du * s - 6.0 * s, v, a_, b_)) - 0.5
+            colour = colour * (1.0 - 0.18 * cv.coverage(np.maximum(crease, d_fist + 3.0 * s)))
+        parts.append((d_fist, colour))
+    else:
+        # the back of the fist
+        dome = 0.88 + 0.12 * np.clip(-d_fist / (6.0 * s), 0.0, 1.0)
+        parts.append((d_fist, _rim(d_fist, skin * dome, 0.25, 1.5 * s)))
 
-    # curled fingers: rolls across the front of the fist; the little finger is shorter
-    for k, vk in enumerate((-7.5, -2.5, 2.5, 7.0)):
+    # the other fingers, curled: rolls across the front of the fist (palm up: the curled
+    # fingertips, seen as pads); the little finger is shorter
+    for k, vk in enumerate((7.5, 2.5, -2.5, -7.0)):
         if k == 0 and gesture != "up":
-            continue  # the index finger is extended (or, for *down*, hidden under the hand)
-        front = (9.0 + p["curl"] * (0.3 + 0.2 * k) - (1.5 if k == 3 else 0.0)) * s
-        ax, ay = cx + (2.0 * s) * hx + vk * s * vx, cy + (2.0 * s) * hy + vk * s * vy
-        bx, by = cx + front * hx + vk * s * vx, cy + front * hy + vk * s * vy
-        d = _sd_capsule(x, y, ax, ay, bx, by, 2.7 * s)
-        parts.append((d, _rim(d, skin * 0.97, 0.35, 1.2 * s)))
+            continue  # the index finger is extended, bent, or hidden under the hand
+        front = (9.0 + p["curl"] * (0.3 + 0.2 * k) - (1.5 if k == 3 else 0.0))
+        if p["palm_up"]:
+            px_, py_ = at(front - 2.5, -vk * thumb_side)
+            d = _sd_circle(x - px_, y - py_, 2.9 * s)
+            parts.append((d, _rim(d, skin * 1.02, 0.35, 1.2 * s)))
+        else:
+            ax, ay = at(2.0, -vk * thumb_side)
+            bx, by = at(front, -vk * thumb_side)
+            d = _sd_capsule(x, y, ax, ay, bx, by, 2.7 * s)
+            parts.append((d, _rim(d, skin * 0.97, 0.35, 1.2 * s)))
 
     # thumb: from the thumb side of the palm, tucked in front or spread out sideways
     t = p["thumb_pose"]
-    tbx, tby = cx - 3.0 * s * hx - 10.0 * s * vx, cy - 3.0 * s * hy - 10.0 * s * vy
-    tu, tv = 5.0 + 2.0 * t, -6.0 - 9.0 * t
-    ttx, tty = cx + tu * s * hx + tv * s * vx, cy + tu * s * hy + tv * s * vy
+    tbx, tby = at(-3.0, 10.0 * thumb_side)
+    ttx, tty = at(5.0 + 2.0 * t, (6.0 + 9.0 * t) * thumb_side)
     d_thumb = _sd_capsule(x, y, tbx, tby, ttx, tty, 3.4 * s, 3.0 * s)
     parts.append((d_thumb, _rim(d_thumb, skin, 0.35, 1.3 * s)))
 
-    # the index finger (knuckle at the thumb-side front corner)
-    kx, ky = cx + 7.0 * s * hx - 7.5 * s * vx, cy + 7.0 * s * hy - 7.5 * s * vy
-    full = 20.0 * s * p["finger_len"]
+    fdir = p["heading_deg"] + p["finger_dev_deg"]
+    fx, fy = _unit(fdir)
     if gesture in ("left", "right", "away"):
-        fx, fy = _unit(p["heading_deg"] + p["finger_dev_deg"])
+        # pointing: the index finger extended in the direction
         tipx, tipy = kx + full * fx, ky + full * fy
         d = _sd_capsule(x, y, kx, ky, tipx, tipy, 3.4 * s, 3.0 * s)
         parts.append((d, _rim(d, skin, 0.35, 1.3 * s)))
-        nail = _sd_ellipse(*_rot(x, y, tipx - 2.2 * s * fx, tipy - 2.2 * s * fy,
-                                 p["heading_deg"] + p["finger_dev_deg"]), 2.2 * s, 1.9 * s)
+        nail = _sd_ellipse(*_rot(x, y, tipx - 2.2 * s * fx, tipy - 2.2 * s * fy, fdir),
+                           2.2 * s, 1.9 * s)
         parts.append((nail, skin * 1.08))
+        p["index_tip"] = (float(tipx), float(tipy))
     elif gesture == "come":
-        # the finger is bent back towards the user: it lies over the back of the fist and
-        # reaches onto the wrist
-        fdir = p["heading_deg"] + 180.0 + 0.5 * p["finger_dev_deg"]
-        fx, fy = _unit(fdir)
-        length = 0.8 * full
-        ax, ay = kx + 3.0 * s * hx, ky + 3.0 * s * hy
-        tipx, tipy = ax + length * fx, ay + length * fy
-        d = _sd_capsule(x, y, ax, ay, tipx, tipy, 3.4 * s, 3.1 * s)
-        parts.append((d, _rim(d, skin * 1.06, 0.5, 1.4 * s)))
-        nail = _sd_ellipse(*_rot(x, y, tipx - 1.8 * s * fx, tipy - 1.8 * s * fy, fdir),
-                           2.0 * s, 1.8 * s)
-        parts.append((nail, skin * 1.12))
+        # beckoning, palm up: the index finger is hooked up and back towards the user, seen
+        # as a short bent stub beyond the front of the palm
+        length = (0.35 + 0.2 * p["stub_len"]) * full
+        tipx, tipy = kx + length * fx, ky + length * fy
+        d = _sd_capsule(x, y, kx, ky, tipx, tipy, 3.4 * s, 3.9 * s)
+        parts.append((d, _rim(d, skin * 1.04, 0.5, 1.5 * s)))
+        pad = _sd_circle(x - tipx, y - tipy, 2.6 * s)
+        parts.append((pad, _rim(pad, skin * 1.1, 0.3, 1.0 * s)))
+        p["index_tip"] = (float(tipx), float(tipy))
     elif gesture == "up":
-        # pointing up at the camera: foreshortened to a stub over the front of the fist whose
-        # tip is near and large, leaning towards the user -- it looks similar to *come*
-        fx, fy = _unit(p["heading_deg"] + p["stub_lean_deg"])
-        length = (0.15 + 0.25 * p["stub_len"]) * full
-        ax, ay = kx + 3.0 * s * hx, ky + 3.0 * s * hy
-        tipx, tipy = ax + length * fx, ay + length * fy
-        d = _sd_capsule(x, y, ax, ay, tipx, tipy, 4.0 * s, 5.0 * s)
-        parts.append((d, _rim(d, skin * 1.1, 0.5, 1.6 * s)))
-        nail = _sd_ellipse(*_rot(x, y, tipx, tipy, p["heading_deg"]), 2.6 * s, 2.3 * s)
+        # pointing up at the camera: foreshortened to a stub beyond the front of the fist,
+        # its tip near the camera and large -- it looks similar to *come*
+        length = (0.3 + 0.2 * p["stub_len"]) * full
+        tipx, tipy = kx + length * fx, ky + length * fy
+        d = _sd_capsule(x, y, kx, ky, tipx, tipy, 3.8 * s, 4.8 * s)
+        parts.append((d, _rim(d, skin * 1.08, 0.5, 1.6 * s)))
+        nail = _sd_ellipse(*_rot(x, y, tipx, tipy, fdir), 2.8 * s, 2.5 * s)
         parts.append((nail, skin * 1.16))
-    elif gesture == "down":
-        # pointing down at the table: hidden under the hand, at most the tip peeks out in
-        # front of the fist
-        reach = (9.0 + 4.0 * p["stub_len"]) * s
-        tipx, tipy = cx + reach * hx - 7.5 * s * vx, cy + reach * hy - 7.5 * s * vy
-        d = _sd_capsule(x, y, kx, ky, tipx, tipy, 2.6 * s, 2.2 * s)
-        parts.insert(1, (d, _rim(d, skin * 0.8, 0.3, 1.0)))
+        p["index_tip"] = (float(tipx), float(tipy))
     return parts
 
 
@@ -467,7 +501,7 @@ def _object_shape(name, pose):
         hexagon = _regular_polygon(6, 10.0, 30.0 * pose)
         outline = lambda u, v: _sd_polygon(u, v, hexagon)  # noqa: E731
         holes = lambda u, v: _sd_circle(u, v, 4.2)  # noqa: E731
-        return outline, holes, 9.0, "blind"
+        return outline, holes, 9.0, "through"
     if name == "rhomb":
         rhomb = np.array([[16.0, 0.0], [0.0, 13.0], [-16.0, 0.0], [0.0, -13.0]])
 
@@ -518,25 +552,26 @@ def _render_grasp(cv, name, stability, rng):
     # one finger (`pusher`) presses harder than the others: the part is pushed away from it,
     # off the grip centre, and tilts away from it
     # mostly the lone finger at the top, which works against the pair at the bottom
-    pusher = 0 if rng.uniform() < 0.85 else int(rng.integers(1, 3))
+    pusher = 0 if rng.uniform() < _GRASP_JITTER["pusher_top"] else int(rng.integers(1, 3))
     away = _FINGER_DIRECTIONS[pusher] + 180.0
-    w = rng.uniform(0.35, 0.65)  # how the instability splits into offset and tilt
+    w = rng.uniform(*_GRASP_JITTER["split"])  # how q splits into offset and tilt
     offset = w * q * _OFFSET_REF
     tilt = (1.0 - w) * q * _TILT_REF
-    off_dir = away + rng.normal(0.0, 15.0)
-    tilt_dir = away + rng.normal(0.0, 15.0)
+    off_dir = away + rng.normal(0.0, _GRASP_JITTER["push_turn_sd"])
+    tilt_dir = away + rng.normal(0.0, _GRASP_JITTER["push_turn_sd"])
     ux, uy = _unit(off_dir)
-    ox = _CX + offset * ux + rng.normal(0.0, 0.4)
-    oy = _CY + offset * uy + rng.normal(0.0, 0.4)
+    ox = _CX + offset * ux + rng.normal(0.0, _GRASP_JITTER["shift_sd"])
+    oy = _CY + offset * uy + rng.normal(0.0, _GRASP_JITTER["shift_sd"])
     pose = int(rng.integers(_N_POSES[name]))
-    rot = _GRASP_ORIENTATION[name] + rng.normal(0.0, 2.5)
+    rot = _GRASP_ORIENTATION[name] + rng.normal(0.0, _GRASP_JITTER["turn_sd"])
     outline, holes, height, hole_kind = _object_shape(name, pose)
     to_local = _object_frame(ox, oy, rot, tilt, tilt_dir)
 
     def sdf_xy(x, y):
         return outline(*to_local(x, y))
 
-    base = _OBJECT_ALBEDO[name] * rng.uniform(0.96, 1.04)
+    base = _OBJECT_ALBEDO[name] * (1.0 + rng.uniform(-_GRASP_JITTER["albedo"],
+                                                     _GRASP_JITTER["albedo"]))
     d_top = sdf_xy(cv.x, cv.y)
     # visible side face: the top face swept towards the tilt direction
     lift = height * math.sin(math.radians(tilt))
@@ -568,7 +603,7 @@ def _render_grasp(cv, name, stability, rng):
     # the three closed fingers
     contacts = []
     for direction in _FINGER_DIRECTIONS:
-        direction = direction + rng.normal(0.0, 2.5)
+        direction = direction + rng.normal(0.0, _GRASP_JITTER["finger_turn_sd"])
         tip_r = 4.6
         r_c = _contact_radius(sdf_xy, direction, tip_r)
         d, colour, tip = _robot_finger(cv, direction, r_c, tip_radius=tip_r)
@@ -665,26 +700,43 @@ def make_hand_camera_set(
     from the upper left (gain +-5 %, direction +-10 deg), with lens vignetting, Gaussian
     sensor noise (sigma 0.012) and 8-bit quantisation.
 
-    Gesture windows.  The hand is stretched, so only its fingertips show at the image
-    borders.  The instructor's right hand, back up, is held under it, roughly centred (+-5 px)
-    and of the trained size (+-10 %); the forearm (skin, then a sleeve) leaves towards the user
-    at the bottom.  *left*, *right*, *away*: the index finger is extended in that direction
-    (hand heading +-10 deg, finger +-8 deg).  *come*: the index finger is bent back towards
-    the user over the fist.  *up*: the index points up at the camera and is seen as a short,
-    foreshortened stub with a large near tip, leaning towards the user -- similar to *come*.
-    *down*: the index points down at the table; at most its tip peeks out in front of the
-    fist.  Thumb pose, the curl of the other fingers, sleeve position and skin tone vary.
+    Gesture windows.  The robot hand is open (stretched), so only its three fingertips show,
+    at fixed places on the image borders.  The instructor's right hand is held under it,
+    roughly centred (+-3.5 px sideways, +-2.5 px up or down), of the trained size (+-10 %)
+    and turned by a few degrees (sd 7 deg); the forearm (skin, then a sleeve) leaves towards
+    the user at the bottom of the image.  *left*, *right*, *away*: back of the hand up, the
+    index finger extended in that direction (finger sd 5 deg).  *come*: beckoning, palm up
+    (so the thumb is on the other side, the palm shows its creases and the curled
+    fingertips), the index hooked towards the user and seen as a short bent stub.  *up*: back
+    up, the index points up at the camera and is seen as a short, foreshortened stub with a
+    large near tip -- it looks similar to *come*.  *down*: back up, the index points down at
+    the table and is hidden under the hand; at most its tip peeks out in front of the fist.
+    Thumb pose, the curl of the other fingers, finger length, sleeve position, skin tone and
+    the hand's shadow vary.
 
-    Object windows and the stability rule.  The hand is closed on the part, which is held in
-    the canonical grasping orientation for its type (+-6 deg; the bolt and the nut have two
-    poses each).  Each finger closes along its ray until the tip touches the part, so the
-    finger bars reach in from the borders to the part's outline.  The part sits off the
-    grip centre by an offset ``rho`` (pixels) and is tilted out of the image plane by ``tau``
-    (degrees), which foreshortens its top face, shows a side face and changes its shading.
-    With the instability score ``q = rho / 6 + tau / 30`` the grasp is *stable* for
-    ``q < 0.5``, *semi-stable* for ``0.5 <= q < 1`` and *unstable* for ``q >= 1`` (up to 1.6).
-    ``q`` is drawn uniformly within the label's band and split at random between offset and
-    tilt, so grasps near a band edge are genuinely ambiguous, as in the paper's Fig. 7.
+    Object windows and the stability rule.  The robot hand is turned into the grasping
+    position for the part's type and closed on it, so the part lies in a canonical
+    orientation (sd 1 deg; the bolt lies head left or head right).  Each finger closes along
+    its ray until its tip touches the part, so the finger bars reach in from the image
+    borders to the part's outline.  One finger (nine times in ten the lone top finger, which
+    works against the pair at the bottom) presses harder and pushes the part off the grip
+    centre by ``rho`` pixels and tilts it by ``tau`` degrees, both away from that finger (sd 8
+    deg); the tilt foreshortens the top face, shows a side face (clearly for the tall cube,
+    hardly for the thin plates) and changes the shading.  With the instability score::
+
+        q = rho / 10 + tau / 32
+
+    a grasp is *stable* for ``q < 0.5``, *semi-stable* for ``0.5 <= q < 1`` and *unstable*
+    for ``q >= 1`` (up to 1.6).  ``q`` is drawn uniformly within the label's band and split
+    between offset (30-45 %) and tilt, so grasps near a band edge are genuinely ambiguous,
+    as the paper says of its Fig. 7.  ``params`` records ``rho`` (``offset_px``), ``tau``
+    (``tilt_deg``), ``q`` (``instability``) and the pushing finger (``pusher``).
+
+    The nuisance magnitudes were set so that the set is neither trivial nor hopeless: over
+    seeds 0-2, leave-one-out gave 85-89 % gesture + object and 70-87 % stability for
+    ``HandCameraClassifier(12, 8, 20)``, 72-83 % and 52-67 % for plain PCA (N_VQ = 1), and
+    94-98 % for an RBF-SVM on 50 principal components; most errors are among the symbolic
+    gestures *come*, *up* and *down*.  At this size the seed matters: one window is 0.5 %.
 
     Examples
     --------

@@ -1,0 +1,73 @@
+"""The ``vplnet`` command line: the demo runs and prints the paper's table; bad usage is
+exit 2 with a message, a failed run exit 1, never a traceback."""
+
+import re
+
+import pytest
+
+import vplnet.evaluation
+from vplnet.cli import main
+
+
+def test_demo_quick_prints_the_table_next_to_the_papers_numbers(capsys):
+    assert main(["demo", "--quick", "--seed", "3"]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    vpl = next(line for line in lines if line.startswith("VPL (N_VQ=12 N_PCA=8 N_LLM=20)"))
+    pca = next(line for line in lines if line.startswith("plain PCA (N_VQ=1 N_PCA=8 N_LLM=20)"))
+    # ours, then the paper's: gesture + object, then stability
+    rates = re.findall(r"(\d+(?:\.\d)?) %", vpl)
+    assert rates[1] == "91" and rates[3] == "84"
+    rates_pca = re.findall(r"(\d+(?:\.\d)?) %", pca)
+    assert rates_pca[1] == "86" and rates_pca[3] == "78"
+    for ours in (rates[0], rates[2], rates_pca[0], rates_pca[2]):
+        assert 0.0 <= float(ours) <= 100.0
+    assert "66 windows of 81 x 59 pixels" in out and "seed 3" in out
+    assert "HandCameraClassifier(" in out and "n_vq=12" in out and "n_vq=1," in out
+    assert re.search(r"wall time: \d+\.\d s", out)
+
+
+def test_help_exits_0(capsys):
+    assert main(["--help"]) == 0
+    assert "demo" in capsys.readouterr().out
+    assert main(["demo", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "--seed" in out and "--n-jobs" in out and "--quick" in out and "91 %" in out
+
+
+def test_version(capsys):
+    assert main(["--version"]) == 0
+    assert re.match(r"vplnet \d+\.\d+\.\d+", capsys.readouterr().out)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        ([], "required: COMMAND"),
+        (["fly"], "invalid choice: 'fly'"),
+        (["demo", "--seed", "x"], "argument --seed: 'x' is not an integer"),
+        (["demo", "--seed", "-1"], "argument --seed: -1 should be in [0, 2**32)"),
+        (["demo", "--seed"], "argument --seed: expected one argument"),
+        (["demo", "--n-jobs", "0"], "argument --n-jobs: 0 should be a positive number"),
+        (["demo", "--n-jobs", "two"], "argument --n-jobs: 'two' is not an integer"),
+        (["demo", "--fast"], "unrecognized arguments: --fast"),
+    ],
+)
+def test_bad_usage_is_exit_2_with_a_message(capsys, argv, message):
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert message in captured.err
+    assert "usage: vplnet" in captured.err
+    assert "Traceback" not in captured.err + captured.out
+
+
+def test_a_failed_run_is_exit_1_with_one_line(capsys, monkeypatch):
+    def broken(*args, **kwargs):
+        raise RuntimeError("the classifier fell over")
+
+    monkeypatch.setattr(vplnet.evaluation, "paper_table", broken)
+    monkeypatch.delenv("VPLNET_TRACEBACK", raising=False)
+    assert main(["demo", "--quick"]) == 1
+    err = capsys.readouterr().err
+    assert "vplnet demo: error: RuntimeError: the classifier fell over" in err
+    assert "Traceback" not in err

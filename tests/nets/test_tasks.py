@@ -176,3 +176,20 @@ def test_unknown_label_at_scoring(seed):
                        labels={"stability": ["stable", "unstable"]})
     with pytest.raises(ValueError, match="y_true has 2 rows but y_pred has 1"):
         scene_accuracy([["left"], ["right"]], [["left"]])
+
+
+def test_grid_search_and_pipeline_with_a_target_table(seed):
+    from sklearn.model_selection import GridSearchCV, KFold
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import FunctionTransformer
+
+    X, Y = scene_data(seed)
+    pipe = make_pipeline(FunctionTransformer(),
+                         HandCameraClassifier(n_pca=2, n_llm=2, random_state=seed))
+    search = GridSearchCV(pipe, {"handcameraclassifier__n_vq": [1, 6]},
+                          cv=KFold(3, shuffle=True, random_state=seed)).fit(X, Y)
+    scores = dict(zip([p["handcameraclassifier__n_vq"] for p in search.cv_results_["params"]],
+                      search.cv_results_["mean_test_score"]))
+    assert scores[6] == 1.0  # 6 cells for 6 clustered table rows: every fold right
+    assert search.best_score_ == 1.0
+    assert search.predict(X).tolist() == Y.tolist()

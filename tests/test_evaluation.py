@@ -52,6 +52,24 @@ def test_leave_one_out_keeps_the_three_column_layout():
     assert P[2].tolist() == ["", "cube", "unstable"] and P[3].tolist() == ["", "cube", "stable"]
 
 
+def test_leave_one_out_runs_each_fold_with_one_blas_thread():
+    class _Probe(BaseEstimator):
+        def fit(self, X, y):
+            from threadpoolctl import threadpool_info
+
+            self.threads_ = [i["num_threads"] for i in threadpool_info()
+                             if i["user_api"] == "blas"]
+            return self
+
+        def predict(self, X):
+            return np.array([max(self.threads_, default=1)] * len(X))
+
+    X, y = np.arange(4.0)[:, None], np.arange(4)
+    assert leave_one_out_predict(_Probe(), X, y).tolist() == [1, 1, 1, 1]
+    with pytest.raises(ValueError, match="blas_threads=0 should be a positive int or None"):
+        leave_one_out_predict(_Probe(), X, y, blas_threads=0)
+
+
 def test_leave_one_out_rejects_mismatched_rows():
     with pytest.raises(ValueError, match="X has 3 rows but Y has 2"):
         leave_one_out_predict(KNeighborsClassifier(1), [[0], [1], [2]], ["a", "b"])

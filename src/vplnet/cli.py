@@ -70,8 +70,9 @@ def _add_demo(subparsers) -> None:
     p.add_argument("--seed", type=_seed, default=0, metavar="N",
                    help="seed of the synthetic set and of the classifiers (default: 0)")
     p.add_argument("--n-jobs", type=_n_jobs, default=_DEFAULT_N_JOBS, metavar="N",
-                   help=("leave-one-out folds fitted in parallel; -1 uses all cores; the "
-                         f"rates do not depend on it (default: {_DEFAULT_N_JOBS})"))
+                   help=("leave-one-out folds fitted in parallel (one BLAS thread each); -1 "
+                         "uses all cores; the rates do not depend on it "
+                         f"(default: {_DEFAULT_N_JOBS})"))
     p.add_argument("--quick", action="store_true",
                    help=(f"a small set ({_QUICK_SET['n_gestures']} gestures, "
                          f"{_QUICK_SET['n_grasps']} grasps) for a fast check; its rates "
@@ -110,7 +111,9 @@ def _run_demo(args) -> int:
     print(format_table(rows))
     print()
     print("gesture+object: windows whose gesture or object is recognised; stability: on the "
-          "object windows recognised as an object.")
+          "object windows recognised as an object;")
+    print("gestures, objects: windows of each domain recognised (the paper: errors mostly on "
+          "gestures).")
     print("paper: Heidemann & Ritter (2003), leave-one-out on 130 gesture and 60 object "
           "camera images; ours are synthetic, so compare the pattern, not the decimals.")
     if args.quick:

@@ -3,19 +3,47 @@
 from __future__ import annotations
 
 import numpy as np
+from sklearn.base import BaseEstimator, clone
 
 __all__ = ["leave_one_out_predict"]
 
 
-def leave_one_out_predict(estimator, X, Y, *, n_jobs=None):
+class _LimitedBlas(BaseEstimator):
+    """Fit and predict `estimator` with at most `threads` BLAS threads.
+
+    A fold of leave-one-out is a small problem (a few hundred windows); multi-threaded BLAS
+    gains nothing there, can slow it down many times over when the threads compete for the
+    cores, and changes the floating-point summation order -- and so, rarely, a prediction --
+    with the thread count.  One thread per fit, in the main process or in a joblib worker
+    alike, makes the result independent of ``n_jobs``.
+    """
+
+    def __init__(self, estimator, threads=1):
+        self.estimator = estimator
+        self.threads = threads
+
+    def fit(self, X, Y):
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=self.threads, user_api="blas"):
+            self.estimator_ = clone(self.estimator).fit(X, Y)
+        return self
+
+    def predict(self, X):
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=self.threads, user_api="blas"):
+            return self.estimator_.predict(X)
+
+
+def leave_one_out_predict(estimator, X, Y, *, n_jobs=None, blas_threads=1):
     """Predict every window with a model trained on all the other windows.
 
     This is the paper's "leaving one out" protocol (Heidemann & Ritter 2003, section 4.2):
     ``n`` fits, each on ``n - 1`` windows, each predicting the one left out.  It is
     scikit-learn's :func:`~sklearn.model_selection.cross_val_predict` with
     :class:`~sklearn.model_selection.LeaveOneOut`; every fold fits a fresh
-    :func:`~sklearn.base.clone` of `estimator`, so with a fixed ``random_state`` the result
-    does not depend on `n_jobs`.
+    :func:`~sklearn.base.clone` of `estimator`.
 
     Parameters
     ----------
@@ -29,6 +57,10 @@ def leave_one_out_predict(estimator, X, Y, *, n_jobs=None):
         :func:`vplnet.data.make_hand_camera_set`.
     n_jobs : int or None, default=None
         Folds fitted in parallel (joblib); None means 1, -1 all cores.
+    blas_threads : int or None, default=1
+        BLAS threads per fold.  With the default, and a fixed ``random_state`` in
+        `estimator`, the predictions do not depend on `n_jobs`, and small folds do not
+        oversubscribe the cores; None leaves the BLAS libraries' own setting.
 
     Returns
     -------
@@ -52,4 +84,10 @@ def leave_one_out_predict(estimator, X, Y, *, n_jobs=None):
             "window.")
     if n_x < 2:
         raise ValueError(f"leave-one-out needs at least 2 windows, got n_samples={n_x}.")
+    if blas_threads is not None:
+        if isinstance(blas_threads, bool) or not isinstance(blas_threads, int) \
+                or blas_threads < 1:
+            raise ValueError(
+                f"blas_threads={blas_threads!r} should be a positive int or None.")
+        estimator = _LimitedBlas(estimator, threads=blas_threads)
     return cross_val_predict(estimator, X, Y, cv=LeaveOneOut(), n_jobs=n_jobs)

@@ -294,7 +294,7 @@ def _robot_finger(cv, direction_deg, r_tip, tip_radius=4.6):
 # gesture windows
 
 
-def _hand_layers(gesture, rng):
+def _hand_params(gesture, rng):
     """Parameters of the instructor's hand for one gesture window (reference pixels)."""
     s = rng.uniform(0.9, 1.1)  # size +-10 %
     # forward direction of the hand (knuckles); the forearm leaves towards the user (bottom)
@@ -439,7 +439,7 @@ def _hand_parts(cv, gesture, p):
 def _render_gesture(cv, gesture, rng):
     light, lp = _illumination(cv, rng)
     albedo = np.full(cv.shape, _TABLE, dtype=np.float32)
-    p = _hand_layers(gesture, rng)
+    p = _hand_params(gesture, rng)
     parts = _hand_parts(cv, gesture, p)
     # soft shadow of the hand on the table far below it: its silhouette shifted and blurred
     shadow_dx, shadow_dy = rng.normal(7.0, 1.0), rng.normal(6.0, 1.0)
@@ -466,8 +466,8 @@ def _object_shape(name, pose):
     """Top-face distance field, holes and height of one part, in its own frame (u, v).
 
     Returns ``(outline, holes, height, hole_kind)`` where `outline(u, v)` and `holes(u, v)`
-    are signed distances (``holes`` may be None) and `hole_kind` is ``"blind"`` (dark) or
-    ``"through"`` (the table shows through, shadowed).
+    are signed distances and `hole_kind` is ``"blind"`` (dark), ``"through"`` (the table
+    shows through, shadowed) or ``"groove"`` (a shallow darkening: the bolt's thread).
     """
     if name == "cube":
         # Baufix cube: a wooden cube with a threaded hole in every face
@@ -549,9 +549,9 @@ def _render_grasp(cv, name, stability, rng):
     k = STABILITY_CLASSES.index(stability)
     lo, hi = _STABILITY_BOUNDS[k]
     q = rng.uniform(lo, hi)
-    # one finger (`pusher`) presses harder than the others: the part is pushed away from it,
-    # off the grip centre, and tilts away from it
-    # mostly the lone finger at the top, which works against the pair at the bottom
+    # one finger (`pusher`; mostly the lone one at the top, which works against the pair at
+    # the bottom) presses harder than the others: the part is pushed off the grip centre,
+    # away from it, and tilts away from it
     pusher = 0 if rng.uniform() < _GRASP_JITTER["pusher_top"] else int(rng.integers(1, 3))
     away = _FINGER_DIRECTIONS[pusher] + 180.0
     w = rng.uniform(*_GRASP_JITTER["split"])  # how q splits into offset and tilt
@@ -579,8 +579,8 @@ def _render_grasp(cv, name, stability, rng):
     d_side = d_top
     for f in (0.33, 0.66, 1.0):
         d_side = np.minimum(d_side, sdf_xy(cv.x - f * lift * nx, cv.y - f * lift * ny))
-    # soft contact shadow to the lower right
-    sx, sy = 2.0 + 0.15 * height * 0.3, 2.5 + 0.15 * height * 0.3
+    # soft contact shadow to the lower right, longer for taller parts
+    sx, sy = 2.0 + 0.05 * height, 2.5 + 0.05 * height
     d_sh = np.minimum(d_side, sdf_xy(cv.x - sx, cv.y - sy))
     albedo *= 1.0 - 0.35 * cv.coverage(d_sh, soft=2.5)
     _paint(albedo, cv.coverage(d_side), base * 0.62)
@@ -590,15 +590,13 @@ def _render_grasp(cv, name, stability, rng):
     facing = 1.0 - 0.45 * math.sin(math.radians(tilt)) * (nx * lx + ny * ly)
     u, v = to_local(cv.x, cv.y)
     top = _rim(d_top, base * facing * (1.0 + 0.05 * (u / 15.0)), 0.18, 1.2)
-    if holes is not None:
-        d_h = holes(u, v)
-        cover_h = cv.coverage(d_h)
-        if hole_kind == "blind":
-            top = top + (0.10 - top) * cover_h
-        elif hole_kind == "through":
-            top = top + (_TABLE * 0.45 - top) * cover_h
-        else:  # groove
-            top = top * (1.0 - 0.35 * cover_h)
+    cover_h = cv.coverage(holes(u, v))
+    if hole_kind == "blind":
+        top = top + (0.10 - top) * cover_h
+    elif hole_kind == "through":
+        top = top + (_TABLE * 0.45 - top) * cover_h
+    else:  # groove
+        top = top * (1.0 - 0.35 * cover_h)
     _paint(albedo, cv.coverage(d_top), top)
     # the three closed fingers
     contacts = []

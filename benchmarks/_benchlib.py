@@ -186,6 +186,21 @@ def cpu_model():
     return platform.processor() or "unknown CPU"
 
 
+def git_revision():
+    """Short commit of the checkout, with ``+dirty`` when src/ has uncommitted changes."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root,
+                             capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "src"], cwd=root,
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown (not a git checkout)"
+    return rev + (" +dirty src/" if dirty else "")
+
+
 def print_header(title, args):
     import numba
     import scipy
@@ -196,15 +211,21 @@ def print_header(title, args):
     print(f"# {title}")
     print(f"command : python {' '.join([os.path.relpath(sys.argv[0])] + sys.argv[1:])}")
     print(f"date    : {datetime.datetime.now().astimezone().isoformat(timespec='seconds')}")
-    load = os.getloadavg() if hasattr(os, "getloadavg") else ("?",)
+    load = f"{os.getloadavg()[0]:.2f}" if hasattr(os, "getloadavg") else "?"
     print(f"machine : {os.cpu_count()} cores, {cpu_model()}, {platform.system()} "
-          f"{platform.release()}; load average at start {load[0]:.2f}")
+          f"{platform.release()}; load average at start {load}")
+    print(f"code    : vplnet commit {git_revision()}")
     print(f"software: Python {platform.python_version()}, numpy {np.__version__}, scipy "
           f"{scipy.__version__}, scikit-learn {sklearn.__version__}, numba {numba.__version__}, "
           f"vplnet {vplnet.__version__}")
     print(f"BLAS    : {blas_info()}")
     print(f"mode    : {'quick' if args.quick else 'full'}, repeats={args.repeats}")
     print()
+
+
+def print_footer(t_start):
+    load = f"{os.getloadavg()[0]:.2f}" if hasattr(os, "getloadavg") else "?"
+    print(f"\ntotal {time.perf_counter() - t_start:.0f} s; load average at end {load}")
 
 
 def parser(description, default_repeats):

@@ -43,11 +43,13 @@ def main():
     args = bl.finish_args(p.parse_args(), default_repeats=15)
     batch = args.batch or (2000 if args.quick else 10_000)
     calls = args.calls or (200 if args.quick else 2000)
+    t_start = time.perf_counter()
     bl.print_header("VPL inference benchmark", args)
     with bl.blas_threads(args.blas_threads):
         if args.blas_threads is not None:
             print(f"BLAS limited to {args.blas_threads} threads: {bl.blas_info()}\n")
         run(args, batch, calls)
+    bl.print_footer(t_start)
 
 
 def run(args, batch, calls):

@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import cProfile
 import io
-import math
 import os
 import pstats
 import time
@@ -375,7 +374,7 @@ def main():
              "fit": lambda: section_fit(X, y, args),
              "loo": lambda: section_loo(X, y, args)}[s]()
             print(f"(section {s}: {time.perf_counter() - t0:.0f} s)\n")
-    print(f"total {math.ceil(time.perf_counter() - t_start)} s")
+    bl.print_footer(t_start)
 
 
 if __name__ == "__main__":

@@ -731,10 +731,11 @@ def make_hand_camera_set(
     (``tilt_deg``), ``q`` (``instability``) and the pushing finger (``pusher``).
 
     The nuisance magnitudes were set so that the set is neither trivial nor hopeless: over
-    seeds 0-2, leave-one-out gave 85-89 % gesture + object and 70-87 % stability for
-    ``HandCameraClassifier(12, 8, 20)``, 72-83 % and 52-67 % for plain PCA (N_VQ = 1), and
-    94-98 % for an RBF-SVM on 50 principal components; most errors are among the symbolic
-    gestures *come*, *up* and *down*.  At this size the seed matters: one window is 0.5 %.
+    seeds 0-2, leave-one-out gave 85-90 % gesture + object and 70-87 % stability for
+    ``HandCameraClassifier(12, 8, 20)``, 73-83 % and 52-65 % for plain PCA (N_VQ = 1), and
+    about 94-98 % gesture + object for an RBF-SVM on 50 principal components (vplnet 0.1.0,
+    scikit-learn 1.9); most errors are among the symbolic gestures *come*, *up* and *down*.
+    At this size the seed matters: one window is 0.5 %.
 
     Examples
     --------

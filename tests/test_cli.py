@@ -32,7 +32,8 @@ def test_help_exits_0(capsys):
     assert "demo" in capsys.readouterr().out
     assert main(["demo", "--help"]) == 0
     out = capsys.readouterr().out
-    assert "--seed" in out and "--n-jobs" in out and "--quick" in out and "91 %" in out
+    assert "--seed" in out and "--n-jobs" in out and "--quick" in out
+    assert "VPL 91 % / 84 %" in out and "%%" not in out
 
 
 def test_version(capsys):

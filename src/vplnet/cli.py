@@ -67,7 +67,7 @@ def _add_demo(subparsers) -> None:
             "windows of 81 x 59 pixels, made in code, no download), run leave-one-out for "
             "the VPL classifier (N_VQ=12, N_PCA=8, N_LLM=20) and for plain PCA (N_VQ=1), "
             "and print the recognition rates next to Heidemann & Ritter (2003): "
-            "VPL 91 %% / 84 %%, plain PCA 86 %% / 78 %% (gesture + object / stability)."),
+            "VPL 91 % / 84 %, plain PCA 86 % / 78 % (gesture + object / stability)."),
     )
     p.add_argument("--seed", type=_seed, default=0, metavar="N",
                    help="seed of the synthetic set and of the classifiers (default: 0)")

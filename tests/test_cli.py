@@ -33,7 +33,7 @@ def test_help_exits_0(capsys):
     assert main(["demo", "--help"]) == 0
     out = capsys.readouterr().out
     assert "--seed" in out and "--n-jobs" in out and "--quick" in out
-    assert "VPL 91 % / 84 %" in out and "%%" not in out
+    assert "VPL 91 % / 84 %" in " ".join(out.split()) and "%%" not in out
 
 
 def test_version(capsys):

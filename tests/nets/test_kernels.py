@@ -36,7 +36,7 @@ def gold_gha(X, W, order, eta0, tau):
     return W
 
 
-def gold_llm(X, Y, centres, outputs, jacobians, order, eps, mode, sigma):
+def gold_llm(X, Y, centres, outputs, jacobians, order, eps, mode, sigma, delta):
     out, A = outputs.copy(), jacobians.copy()
     for s in order:
         x, target = X[s], Y[s]
@@ -54,8 +54,7 @@ def gold_llm(X, Y, centres, outputs, jacobians, order, eps, mode, sigma):
             if g[i] == 0:
                 continue
             out[i] += eps * g[i] * e
-            if d2[i] > 0:
-                A[i] += eps * g[i] * np.outer(e, dx[i]) / d2[i]
+            A[i] += eps * g[i] * np.outer(e, dx[i]) / (d2[i] + delta)
     return out, A
 
 
@@ -144,12 +143,12 @@ def test_llm_kernels_equal_gold_loop(mode, seed):
     outputs = rng.normal(size=(5, 2))
     jac = rng.normal(size=(5, 2, 3)) * 0.1
     order = np.concatenate([rng.permutation(60) for _ in range(3)])
-    out_gold, A_gold = gold_llm(X, Y, centres, outputs, jac, order, 0.3, mode, 0.8)
+    out_gold, A_gold = gold_llm(X, Y, centres, outputs, jac, order, 0.3, mode, 0.8, 0.5)
     out, A = outputs.copy(), jac.copy()
     if mode == "wta":
-        _kernels.llm_wta_pass(X, Y, centres, out, A, order, 0.3, 0.3)
+        _kernels.llm_wta_pass(X, Y, centres, out, A, order, 0.3, 0.3, 0.5)
     else:
-        _kernels.llm_soft_pass(X, Y, centres, out, A, order, 0.3, 0.3, 0.8)
+        _kernels.llm_soft_pass(X, Y, centres, out, A, order, 0.3, 0.3, 0.8, 0.5)
     np.testing.assert_allclose(out, out_gold, atol=1e-10)
     np.testing.assert_allclose(A, A_gold, atol=1e-10)
 

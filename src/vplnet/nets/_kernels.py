@@ -112,11 +112,12 @@ def gha_pass(Z, W, order, eta0, t0, tau):
 
 
 @_jit
-def llm_wta_pass(X, Y, centres, outputs, jacobians, order, eps_out, eps_a):
+def llm_wta_pass(X, Y, centres, outputs, jacobians, order, eps_out, eps_a, delta):
     """One pass of the winner-take-all LLM output rule with fixed centres.
 
     For the nearest centre k: ``e = y* - (w_k^out + A_k (x - w_k^in))``,
-    ``w_k^out += eps_out e`` and ``A_k += eps_a e (x - w_k^in)^T / ||x - w_k^in||^2``.
+    ``w_k^out += eps_out e`` and
+    ``A_k += eps_a e (x - w_k^in)^T / (||x - w_k^in||^2 + delta)``.
     """
     n_nodes, d = centres.shape
     n_out = outputs.shape[1]
@@ -143,19 +144,20 @@ def llm_wta_pass(X, Y, centres, outputs, jacobians, order, eps_out, eps_a):
             e[c] = Y[order[s], c] - acc
         for c in range(n_out):
             outputs[k, c] += eps_out * e[c]
-        if best > 0.0:
-            g = eps_a / best
+        if best + delta > 0.0:
+            g = eps_a / (best + delta)
             for c in range(n_out):
                 for j in range(d):
                     jacobians[k, c, j] += g * e[c] * dx[j]
 
 
 @_jit
-def llm_soft_pass(X, Y, centres, outputs, jacobians, order, eps_out, eps_a, sigma):
+def llm_soft_pass(X, Y, centres, outputs, jacobians, order, eps_out, eps_a, sigma, delta):
     """One pass of the soft-max LLM output rule with fixed centres.
 
     ``y(x) = sum_i g_i(x) (w_i^out + A_i (x - w_i^in))`` with Gaussian soft-max
-    gates of width ``sigma``; every node learns in proportion to its gate.
+    gates of width ``sigma``; every node learns in proportion to its gate,
+    the matrices with the step normalised by ``||x - w_i^in||^2 + delta``.
     """
     n_nodes, d = centres.shape
     n_out = outputs.shape[1]
@@ -192,8 +194,8 @@ def llm_soft_pass(X, Y, centres, outputs, jacobians, order, eps_out, eps_a, sigm
             gi = g[i]
             for c in range(n_out):
                 outputs[i, c] += eps_out * gi * e[c]
-            if d2[i] > 0.0:
-                h = eps_a * gi / d2[i]
+            if d2[i] + delta > 0.0:
+                h = eps_a * gi / (d2[i] + delta)
                 for c in range(n_out):
                     for j in range(d):
                         jacobians[i, c, j] += h * e[c] * dx[i, j]

@@ -123,7 +123,13 @@ class LocalLinearMap(MultiOutputMixin, RegressorMixin, BaseEstimator):
                g_i(x) = softmax_i(-||x - w_i^in||^2 / 2 sigma^2)
         online rule for (x, y*), centres fixed (eps_in = 0; wta: g_k = 1, else 0):
                w_i^out += eps_out g_i (y* - y(x))
-               A_i     += eps_A   g_i (y* - y(x)) (x - w_i^in)^T / ||x - w_i^in||^2
+               A_i     += eps_A   g_i (y* - y(x)) (x - w_i^in)^T / (||x - w_i^in||^2 + delta)
+
+    ``delta`` is the mean squared distance of the training samples to their
+    best-match centre.  The published rule has ``delta = 0``; then a sample
+    that lies next to a centre makes an unbounded step of ``A`` (we saw the
+    online fit diverge so), which ``delta`` bounds while keeping the rule's
+    normalisation for samples at the typical distance.
 
     References
     ----------
@@ -278,13 +284,17 @@ def fit_llm_outputs(X, Y, centres, labels, *, mode, solver, alpha, sigma, max_it
     elif solver == "online":
         jacobians[:] = 0.0
         lr0, lr1 = learning_rate
+        # the matrix step is normalised by ||x - w||^2 + delta: the plain
+        # normalisation makes unbounded steps for samples next to a centre
+        delta = scale * n_features
         for epoch in range(max_iter):
             eps = lr0 * (lr1 / lr0) ** (epoch / max(max_iter - 1, 1))
             order = rng.permutation(n_samples)
             if mode == "wta":
-                _kernels.llm_wta_pass(X, Y, centres, outputs, jacobians, order, eps, eps)
+                _kernels.llm_wta_pass(X, Y, centres, outputs, jacobians, order, eps, eps, delta)
             else:
-                _kernels.llm_soft_pass(X, Y, centres, outputs, jacobians, order, eps, eps, sigma)
+                _kernels.llm_soft_pass(X, Y, centres, outputs, jacobians, order, eps, eps, sigma,
+                                       delta)
     return outputs, jacobians
 
 

@@ -82,13 +82,19 @@ def run(args, batch, calls):
         for k, fn in fns.items():
             times[k] += bl.time_repeats(fn, 1, warmup=0)
     med = {k: bl.median(v) for k, v in times.items()}
-    roof = med["roofline X @ W (20 cols)"]
+    roof_name = "roofline X @ W (20 cols)"
+    roof = med[roof_name]
+    # paired ratio: each repeat's roofline against the call right after it, then the
+    # median -- robust to the load of this shared machine changing between repeats
+    paired = {k: bl.median([r / t for r, t in zip(times[roof_name], v)]) for k, v in times.items()}
     rows = []
     for k, v in times.items():
         rows.append([k, bl.fmt_s(med[k]), bl.spread(v), f"{batch / med[k]:,.0f}",
-                     f"{roof / med[k]:.3f}", f"{Xb.nbytes / med[k] / 1e9:.1f}"])
+                     f"{paired[k]:.3f}", f"{roof / med[k]:.3f}", f"{min(times[roof_name]) / min(v):.3f}",
+                     f"{Xb.nbytes / med[k] / 1e9:.1f}"])
     print(f"## Batch of {batch} windows (median of {args.repeats})\n")
-    bl.table(["what", "median", "min..max", "windows/s", "x roofline", "GB/s of X"], rows)
+    bl.table(["what", "median", "min..max", "windows/s", "x roofline (paired)",
+              "x roofline (medians)", "x roofline (minima)", "GB/s of X"], rows)
 
     # single-window latency
     singles = [np.ascontiguousarray(Xb[i : i + 1]) for i in range(min(calls, batch))]
@@ -109,10 +115,10 @@ def run(args, batch, calls):
             for k, v in lat.items()]
     bl.table(["what", "median", "p90", "x VPL"], rows)
 
-    ratio = roof / med["VPLClassifier.predict"]
-    bl.goal("VPL batch throughput >= 0.5 x roofline", ratio >= 0.5,
-            f"{batch / med['VPLClassifier.predict']:,.0f} windows/s = {ratio:.3f} x roofline "
-            f"({batch / roof:,.0f} windows/s)")
+    ratio = paired["VPLClassifier.predict"]
+    bl.goal("VPL batch throughput >= 0.5 x roofline (paired ratio)", ratio >= 0.5,
+            f"{batch / med['VPLClassifier.predict']:,.0f} windows/s; {ratio:.3f} x roofline "
+            f"(roofline {batch / roof:,.0f} windows/s)")
     print(f"info: VPL is {med['PCA(50)+SVC predict'] / med['VPLClassifier.predict']:.1f}x the "
           f"throughput of PCA(50)+SVC; single-window VPL latency "
           f"{bl.fmt_s(bl.median(lat['VPLClassifier.predict']))}")

@@ -42,3 +42,15 @@ def coil20():
         images = d["images"].astype(np.float32) / 255.0
         return {"images": images, "X": images.reshape(len(images), -1),
                 "object": d["object"].astype(int), "pose": d["pose"].astype(int)}
+
+
+@pytest.fixture(scope="session")
+def lsa16_dir():
+    """The LSA16 handshape folder (images/ + labels.csv: file, class, class_name, subject, ...)."""
+    return _require(DATA_DIR / "lsa16" / "labels.csv").parent
+
+
+@pytest.fixture(scope="session")
+def coil100_a_dir():
+    """The COIL-100 objects 2-50 folder (images/ + labels.csv: file, object, angle_deg)."""
+    return _require(DATA_DIR / "coil100_a" / "labels.csv").parent

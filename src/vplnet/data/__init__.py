@@ -1,9 +1,12 @@
 """Data: images in, windows out.
 
-For now this holds the built-in synthetic hand-camera set (:func:`make_hand_camera_set`),
-a small two-domain stand-in for the paper's 190 images until the simulated scenario exists.
+The built-in synthetic hand-camera set (:func:`make_hand_camera_set`), a small two-domain
+stand-in for the paper's 190 images until the simulated scenario exists; labelled image sets
+read from folders (:func:`load_image_set`, :class:`ImageSet`); and the processing window
+(:class:`Window`) that turns a frame into the classifier's input vector.
 """
 
+from vplnet.data._imageset import ImageSet, SkippedImage, load_image_set
 from vplnet.data._synthetic import (
     GESTURE_CLASSES,
     OBJECT_CLASSES,
@@ -11,11 +14,16 @@ from vplnet.data._synthetic import (
     SyntheticSet,
     make_hand_camera_set,
 )
+from vplnet.data._window import Window
 
 __all__ = [
     "GESTURE_CLASSES",
+    "ImageSet",
     "OBJECT_CLASSES",
     "STABILITY_CLASSES",
+    "SkippedImage",
     "SyntheticSet",
+    "Window",
+    "load_image_set",
     "make_hand_camera_set",
 ]

@@ -1,0 +1,443 @@
+"""Labelled image sets: a folder of images plus a label table.
+
+The native layout is a folder with ``labels.csv``::
+
+    file,gesture,object,stability,group
+    img/0001.png,left,,,anna
+    img/0002.png,,cube,stable,anna
+
+``file`` is relative to the folder; ``gesture``, ``object``, ``stability`` follow the rules of
+:func:`vplnet.parse_targets` (a row is a gesture *or* an object; stability only on object rows,
+for all object rows or none) and are empty where a task does not apply; the optional
+``group`` says who or which session took the image (for grouped cross-validation).  Other
+CSV layouts are read by naming their columns (``columns={"gesture": "class_name", "group":
+"subject"}``), and a class-per-subfolder layout with ``layout="folders"``.
+
+Every image is read with Pillow (``Image.open`` then ``load()``, which catches truncated
+files) and converted to 8-bit grey with ``convert("L")`` (ITU-R 601-2 luma, alpha and palette
+transparency ignored), so a set that mixes grey, RGB, RGBA and palette files is read
+consistently.  Modes that ``convert("L")`` would clip (16/32-bit integer ``I``/``I;16`` and
+float ``F``) are rejected as bad images.
+
+Windows are computed lazily: :meth:`ImageSet.windows` decodes the files when called, and
+:meth:`ImageSet.iter_batches` streams ``(X_chunk, Y_chunk)`` batches for sets that do not fit
+in memory.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+from PIL import Image
+
+from vplnet.nets._tasks import TASKS, parse_targets
+
+from ._window import Window
+
+_OUR_COLUMNS = ("file",) + TASKS + ("group",)
+_IMAGE_SUFFIXES = frozenset(
+    {".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff", ".pgm", ".ppm", ".pbm",
+     ".pnm", ".webp"})
+_WIDE_MODES = ("I", "F")
+
+
+class SkippedImage(NamedTuple):
+    """One entry that ``skip_bad=True`` left out: the file, its CSV line (0: none), why."""
+
+    file: str
+    line: int
+    reason: str
+
+
+def _where(labels_path, line, file):
+    if labels_path is not None and line:
+        return f"{labels_path} line {line} (file {file!r})"
+    return f"file {file!r}"
+
+
+def _read_grey(path):
+    """Decode one image file to an 8-bit grey array of shape (H, W); OSError/ValueError if bad."""
+    with Image.open(path) as im:
+        im.load()
+        if im.mode in _WIDE_MODES or im.mode.startswith("I;"):
+            raise ValueError(
+                f"image mode {im.mode!r} is not 8 bit per channel; expected L, RGB, RGBA, P, "
+                "LA, 1 or CMYK (convert 16-bit or float images to 8 bit first)")
+        grey = im if im.mode == "L" else im.convert("L")
+        return np.array(grey, dtype=np.uint8)
+
+
+def _decode_error(e):
+    if isinstance(e, FileNotFoundError):
+        return "the file is missing"
+    return f"cannot read the image ({type(e).__name__}: {e})"
+
+
+@dataclass(frozen=True, eq=False)
+class ImageSet:
+    """A labelled image set: files, their targets and groups; windows on demand.
+
+    Attributes
+    ----------
+    root : pathlib.Path
+        The folder that ``files`` are relative to.
+    files : ndarray of shape (n_images,) of str
+        Image paths as listed (relative to ``root`` unless absolute).
+    targets : ndarray of shape (n_images, 3) of object
+        Columns gesture, object, stability; ``""`` where a task does not apply (a target
+        table for :class:`~vplnet.HandCameraClassifier`).
+    groups : ndarray of shape (n_images,) of str, or None
+        Who or which session took each image; ``None`` without a group column.
+    lines : ndarray of shape (n_images,) of int
+        The CSV line of each image (the header is line 1); 0 for the folders layout.
+    labels_path : pathlib.Path or None
+        The label CSV, ``None`` for the folders layout.
+    skipped : tuple of SkippedImage
+        What ``skip_bad=True`` left out, with the reason.
+    """
+
+    root: Path
+    files: np.ndarray
+    targets: np.ndarray
+    groups: np.ndarray | None = None
+    lines: np.ndarray | None = None
+    labels_path: Path | None = None
+    skipped: tuple = field(default=())
+
+    def __len__(self):
+        return len(self.files)
+
+    @property
+    def paths(self):
+        """Full paths of the images, a list of :class:`pathlib.Path`."""
+        return [self.root / f for f in self.files]
+
+    @property
+    def n_skipped(self):
+        """How many entries ``skip_bad=True`` left out."""
+        return len(self.skipped)
+
+    def class_counts(self):
+        """Images per label and task.
+
+        Returns
+        -------
+        counts : dict of str to dict of str to int
+            ``{"gesture": {"left": 12, ...}, "object": {...}, "stability": {...}}``, labels
+            sorted; a task without labels maps to ``{}``.
+        """
+        return {task: dict(sorted(Counter(c for c in self.targets[:, j] if c != "").items()))
+                for j, task in enumerate(TASKS)}
+
+    def select(self, index):
+        """A subset as a new :class:`ImageSet` (``index``: boolean mask or integer indices)."""
+        index = np.asarray(index)
+        if index.dtype == np.bool_ and index.shape != (len(self),):
+            raise ValueError(f"select: boolean mask has shape {index.shape}; expected "
+                             f"({len(self)},).")
+        lines = self.lines if self.lines is not None else np.zeros(len(self), dtype=int)
+        return ImageSet(root=self.root, files=self.files[index], targets=self.targets[index],
+                        groups=None if self.groups is None else self.groups[index],
+                        lines=lines[index], labels_path=self.labels_path,
+                        skipped=self.skipped)
+
+    def _window_row(self, i, window):
+        file = self.files[i]
+        line = int(self.lines[i]) if self.lines is not None else 0
+        try:
+            grey = _read_grey(self.root / file)
+        except Exception as e:  # any decoder failure is a bad image
+            raise ValueError(f"{_where(self.labels_path, line, file)}: {_decode_error(e)}."
+                             ) from None
+        return window.apply(grey).ravel()
+
+    def windows(self, window=None):
+        """Decode every image and apply ``window``.
+
+        Parameters
+        ----------
+        window : Window, optional
+            The preprocessing; default ``Window()`` (81 x 59, letterbox).
+
+        Returns
+        -------
+        X : ndarray of shape (n_images, width * height), float32
+            Row ``i`` is the window of ``files[i]``.
+
+        Raises
+        ------
+        ValueError
+            An image that cannot be read (named with its CSV line).
+        """
+        window = Window() if window is None else window
+        X = np.empty((len(self), window.n_features), dtype=np.float32)
+        for i in range(len(self)):
+            X[i] = self._window_row(i, window)
+        return X
+
+    def iter_batches(self, window=None, batch_size=256):
+        """Stream the set in chunks, for sets too large to hold as one matrix.
+
+        Parameters
+        ----------
+        window : Window, optional
+            Default ``Window()``.
+        batch_size : int, default 256
+
+        Yields
+        ------
+        X_chunk : ndarray of shape (b, width * height), float32
+        Y_chunk : ndarray of shape (b, 3) of object
+            The matching rows of ``targets``; ``b <= batch_size`` (only the last is smaller).
+        """
+        if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) \
+                or batch_size < 1:
+            raise ValueError(f"batch_size={batch_size!r}; expected a positive integer.")
+        window = Window() if window is None else window
+        for start in range(0, len(self), int(batch_size)):
+            stop = min(len(self), start + int(batch_size))
+            X = np.empty((stop - start, window.n_features), dtype=np.float32)
+            for k, i in enumerate(range(start, stop)):
+                X[k] = self._window_row(i, window)
+            yield X, self.targets[start:stop].copy()
+
+
+def _check_columns(columns, header, labels_path):
+    if columns is None:
+        unknown = [c for c in header if c not in _OUR_COLUMNS]
+        if unknown:
+            raise ValueError(
+                f"{labels_path} line 1: unknown column(s) {unknown}; expected some of "
+                f"{list(_OUR_COLUMNS)} (name other layouts' columns with columns=, e.g. "
+                "columns={'gesture': 'class_name'}).")
+        mapping = {k: k for k in _OUR_COLUMNS if k in header}
+    else:
+        if not hasattr(columns, "items"):
+            raise ValueError(f"columns={columns!r}; expected a mapping of our names "
+                             f"{list(_OUR_COLUMNS)} to CSV column names.")
+        bad = sorted(str(k) for k in columns if k not in _OUR_COLUMNS)
+        if bad:
+            raise ValueError(f"columns: unknown name(s) {bad}; expected some of "
+                             f"{list(_OUR_COLUMNS)} as keys, CSV column names as values.")
+        mapping = {k: k for k in _OUR_COLUMNS if k in header}
+        mapping.update({k: str(v) for k, v in columns.items()})
+        missing = sorted(v for v in mapping.values() if v not in header)
+        if missing:
+            raise ValueError(f"{labels_path} line 1: no column(s) {missing}; the CSV has "
+                             f"{header}.")
+        used = list(mapping.values())
+        twice = sorted({v for v in used if used.count(v) > 1})
+        if twice:
+            raise ValueError(f"columns: CSV column(s) {twice} mapped to more than one of our "
+                             f"names ({mapping}).")
+    if "file" not in mapping:
+        raise ValueError(f"{labels_path} line 1: no 'file' column; the CSV has {header} "
+                         "(name it with columns={'file': ...}).")
+    if not any(t in mapping for t in TASKS):
+        raise ValueError(f"{labels_path} line 1: no label column; expected one of "
+                         f"{list(TASKS)} (or name them with columns=); the CSV has {header}.")
+    return mapping
+
+
+def _read_csv(labels_path, columns):
+    try:
+        fh = open(labels_path, newline="", encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise ValueError(f"label file {labels_path} is missing.") from None
+    except OSError as e:
+        raise ValueError(f"label file {labels_path} cannot be read: {e}.") from None
+    with fh:
+        reader = csv.reader(fh)
+        try:
+            header = [h.strip() for h in next(reader)]
+        except StopIteration:
+            raise ValueError(f"label file {labels_path} is empty; expected a header line "
+                             f"with columns {list(_OUR_COLUMNS)}.") from None
+        except (csv.Error, UnicodeDecodeError) as e:
+            raise ValueError(f"{labels_path} line 1: not a readable CSV ({e}).") from None
+        dup = sorted({h for h in header if header.count(h) > 1})
+        if dup:
+            raise ValueError(f"{labels_path} line 1: duplicate column(s) {dup}.")
+        mapping = _check_columns(columns, header, labels_path)
+        index = {k: header.index(v) for k, v in mapping.items()}
+        rows = []
+        try:
+            for rec in reader:
+                line = reader.line_num
+                if not any(c.strip() for c in rec):
+                    continue  # blank line
+                if len(rec) != len(header):
+                    raise ValueError(f"{labels_path} line {line}: {len(rec)} field(s), but the "
+                                     f"header has {len(header)}.")
+                rows.append((line, {k: rec[j].strip() for k, j in index.items()}))
+        except (csv.Error, UnicodeDecodeError) as e:
+            raise ValueError(f"{labels_path} line {reader.line_num + 1}: not a readable CSV "
+                             f"({e}).") from None
+    return rows, "group" in mapping
+
+
+def _row_problem(g, o, s, where):
+    """parse_targets' row rules for one row, as a message naming ``where``; None if fine."""
+    name = "__row__"
+    try:
+        parse_targets(np.array([[g, o, s]], dtype=object), name=name)
+    except ValueError as e:
+        msg = str(e).replace(f"{name} row 0", where, 1).replace(" (1 such row(s))", "")
+        return msg.replace(name, where)
+    return None
+
+
+def _folder_entries(folder, folders_as):
+    rows, empty = [], []
+    subdirs = sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith("."))
+    if not subdirs:
+        raise ValueError(f"{folder}: no class subfolders; layout='folders' expects "
+                         "<folder>/<class>/<image files>.")
+    for d in subdirs:
+        files = sorted(p for p in d.iterdir() if p.is_file() and not p.name.startswith(".")
+                       and p.suffix.lower() in _IMAGE_SUFFIXES)
+        if not files:
+            empty.append(d)
+        for p in files:
+            label = {"file": p.relative_to(folder).as_posix(), "gesture": "", "object": "",
+                     "stability": ""}
+            label[folders_as] = d.name
+            rows.append((0, label))
+    return rows, empty
+
+
+def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
+                   folders_as="gesture", skip_bad=False, verify=True):
+    """Read a labelled image set.
+
+    Parameters
+    ----------
+    folder : str or path
+        The set's folder; image paths are relative to it.
+    labels : str or path, default "labels.csv"
+        The label CSV, relative to ``folder`` (or absolute); ignored for
+        ``layout="folders"``.
+    columns : mapping, optional
+        Our names (``file``, ``gesture``, ``object``, ``stability``, ``group``) to the CSV's
+        column names, e.g. ``{"gesture": "class_name", "group": "subject"}``.  Unnamed ones
+        are taken from a CSV column of the same name if there is one, and other CSV columns
+        are ignored.  Without ``columns`` every CSV column must be one of ours (so a typo
+        such as ``stabilty`` is an error, not silently dropped).
+    layout : {"csv", "folders"}, default "csv"
+        ``"folders"``: ``<folder>/<class>/<image>``, one subfolder per class, the class
+        being the subfolder name; images are files with a usual image suffix (png, jpg,
+        jpeg, bmp, gif, tif, tiff, pgm, ppm, pbm, pnm, webp); others are ignored.
+    folders_as : {"gesture", "object"}, default "gesture"
+        Which task the subfolder names label (``layout="folders"`` only).
+    skip_bad : bool, default False
+        Leave out bad entries (a missing or unreadable image, a row that breaks the label
+        rules, an empty class folder) instead of raising; they are listed in
+        ``ImageSet.skipped``.
+    verify : bool, default True
+        Decode every image once now (catches truncated and unreadable files, so that
+        ``skip_bad`` can leave them out).  ``False`` only checks that the files exist, for
+        huge sets; an unreadable image then raises when its window is computed.
+
+    Returns
+    -------
+    image_set : ImageSet
+
+    Raises
+    ------
+    ValueError
+        A bad label file (missing, unknown column, a row breaking the rules of
+        :func:`vplnet.parse_targets`), a listed file that is missing or unreadable, a file
+        listed twice, an empty class folder, or no images at all -- each naming the file and
+        CSV line.  With ``skip_bad=True`` only problems of the whole table raise.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ValueError(f"image set folder {folder} does not exist or is not a folder.")
+    if layout not in ("csv", "folders"):
+        raise ValueError(f"layout={layout!r}; expected 'csv' or 'folders'.")
+    skipped = []
+
+    def bad(file, line, reason, message):
+        if not skip_bad:
+            raise ValueError(message)
+        skipped.append(SkippedImage(file, line, reason))
+
+    if layout == "folders":
+        if folders_as not in ("gesture", "object"):
+            raise ValueError(f"folders_as={folders_as!r}; expected 'gesture' or 'object'.")
+        labels_path = None
+        rows, empty = _folder_entries(folder, folders_as)
+        has_group = False
+        for d in empty:
+            bad(d.name + "/", 0, "empty class folder",
+                f"{d}: class folder {d.name!r} holds no images; remove it or add images.")
+    else:
+        labels_path = Path(labels) if Path(labels).is_absolute() else folder / labels
+        rows, has_group = _read_csv(labels_path, columns)
+
+    kept, seen = [], {}
+    for line, rec in rows:
+        file = rec["file"]
+        where = _where(labels_path, line, file)
+        if not file:
+            bad(file, line, "empty file name",
+                f"{labels_path} line {line}: the file cell is empty.")
+            continue
+        if file in seen:
+            bad(file, line, f"listed twice (first at line {seen[file]})",
+                f"{where}: listed twice (first at line {seen[file]}).")
+            continue
+        seen[file] = line
+        g, o, s = (rec.get(t, "") for t in TASKS)
+        problem = _row_problem(g, o, s, where)
+        if problem is not None:
+            bad(file, line, problem.replace(where, "label row").strip(), problem)
+            continue
+        path = folder / file
+        if not path.is_file():
+            bad(file, line, "the file is missing", f"{where}: the file is missing ({path}).")
+            continue
+        if verify:
+            try:
+                _read_grey(path)
+            except Exception as e:  # any decoder failure is a bad image
+                bad(file, line, _decode_error(e), f"{where}: {_decode_error(e)}.")
+                continue
+        kept.append((line, file, (g, o, s), rec.get("group", "")))
+
+    # The whole-table rule (stability on all object rows or none), with the line named.
+    while True:
+        table = np.array([k[2] for k in kept], dtype=object).reshape(len(kept), 3)
+        try:
+            parse_targets(table, name="labels")
+            break
+        except ValueError as e:
+            m = re.match(r"labels row (\d+) ", str(e))
+            if m is None or not kept:
+                raise ValueError(f"{labels_path or folder}: {e}") from None
+            i = int(m.group(1))
+            line, file = kept[i][0], kept[i][1]
+            reason = str(e)[m.end():]
+            bad(file, line, reason, f"{_where(labels_path, line, file)} {reason}")
+            del kept[i]
+    if not kept:
+        raise ValueError(
+            f"{labels_path or folder}: no images"
+            + (f"; all {len(skipped)} entries were skipped as bad, the first "
+               f"({skipped[0].file!r}, line {skipped[0].line}): {skipped[0].reason}"
+               if skipped else "."))
+    return ImageSet(
+        root=folder,
+        files=np.array([k[1] for k in kept], dtype=object),
+        targets=table,
+        groups=np.array([k[3] for k in kept], dtype=object) if has_group else None,
+        lines=np.array([k[0] for k in kept], dtype=int),
+        labels_path=labels_path,
+        skipped=tuple(skipped),
+    )

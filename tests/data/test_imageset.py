@@ -176,6 +176,12 @@ def test_other_table_problems(tmp_path):
         next(load_image_set(tmp_path).iter_batches(batch_size=0))
 
 
+def test_window_problem_names_the_file(tmp_path):
+    write_set(tmp_path, GOOD, ["a.png", "b.png", "c.png", "d.png"])  # 40 x 30 images
+    with pytest.raises(ValueError, match=r"line 2 \(file 'a.png'\): Window rect=.*outside"):
+        load_image_set(tmp_path).windows(Window(rect=(0, 0, 50, 10)))
+
+
 def test_wide_mode_is_rejected(tmp_path):
     Image.fromarray(np.full((10, 10), 1000, dtype=np.uint16)).save(tmp_path / "a.png")
     (tmp_path / "labels.csv").write_text("file,object\na.png,cube\n")

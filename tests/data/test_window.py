@@ -165,3 +165,15 @@ def test_pixel_rect_outside_image():
         Window(rect=(10, 10, 45, 20)).apply(np.zeros((40, 50)))
     with pytest.raises(ValueError, match=r"images\[1\]"):
         Window().apply_many([np.zeros((5, 5)), np.zeros((5, 5, 2))])
+
+
+def test_pil_images_are_converted_like_files():
+    rng = np.random.default_rng(4)
+    rgb = rng.integers(0, 256, (30, 40, 3), dtype=np.uint8)
+    win = Window(size=(40, 30))
+    np.testing.assert_array_equal(win.apply(Image.fromarray(rgb)), win.apply(rgb))
+    pal = Image.fromarray(rgb).convert("P")  # palette indices must not be taken as grey
+    np.testing.assert_array_equal(win.apply(pal),
+                                  np.asarray(pal.convert("L"), dtype=np.float32) / 255)
+    with pytest.raises(ValueError, match="not 8 bit"):
+        win.apply(Image.fromarray(np.zeros((4, 4), dtype=np.float32)))

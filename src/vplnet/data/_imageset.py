@@ -155,7 +155,10 @@ class ImageSet:
         except Exception as e:  # any decoder failure is a bad image
             raise ValueError(f"{_where(self.labels_path, line, file)}: {_decode_error(e)}."
                              ) from None
-        return window.apply(grey).ravel()
+        try:
+            return window.apply(grey).ravel()
+        except ValueError as e:
+            raise ValueError(f"{_where(self.labels_path, line, file)}: {e}") from None
 
     def windows(self, window=None):
         """Decode every image and apply ``window``.

@@ -190,6 +190,11 @@ class Window:
 
     # -- processing -----------------------------------------------------------------------
     def _grey(self, image):
+        if isinstance(image, Image.Image):  # as files are read: Pillow's 8-bit grey
+            if image.mode in ("I", "F") or image.mode.startswith("I;"):
+                raise ValueError(f"PIL image mode {image.mode!r} is not 8 bit per channel; "
+                                 "pass it as a numpy array (uint16 or float in [0, 1]).")
+            image = image if image.mode == "L" else image.convert("L")
         a = np.asarray(image)
         if a.ndim == 3 and a.shape[2] == 1:
             a = a[:, :, 0]
@@ -247,9 +252,10 @@ class Window:
 
         Parameters
         ----------
-        image : array-like of shape (H, W), (H, W, 3) or (H, W, 4)
-            Grey, RGB or RGBA; ``uint8``, ``uint16``, ``bool`` or float in [0, 1].  It is
-            not changed.
+        image : array-like of shape (H, W), (H, W, 3) or (H, W, 4), or PIL.Image.Image
+            Grey, RGB or RGBA; ``uint8``, ``uint16``, ``bool`` or float in [0, 1].  A PIL
+            image (any 8-bit mode, palette included) is converted with ``convert("L")``.
+            It is not changed.
 
         Returns
         -------

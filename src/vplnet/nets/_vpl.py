@@ -141,15 +141,43 @@ class _BaseVPL(BaseEstimator):
     # -- inference ------------------------------------------------------------
 
     def _validate_windows(self, X):
+        """Validated windows; the finiteness check is left to :meth:`_cells`.
+
+        A plain C-contiguous float32/float64 array (the live loop's case) skips
+        scikit-learn's conversion machinery, which costs more than a whole
+        single-window classification.
+        """
         check_is_fitted(self)
-        return validate_data(self, X, dtype=[np.float64, np.float32], reset=False)
+        if (type(X) is np.ndarray and X.ndim == 2 and len(X) > 0
+                and X.dtype in (np.float32, np.float64) and X.flags.c_contiguous
+                and not hasattr(self, "feature_names_in_")):
+            if X.shape[1] != self.n_features_in_:
+                raise ValueError(
+                    f"X has {X.shape[1]} features, but {type(self).__name__} is expecting "
+                    f"{self.n_features_in_} features as input."
+                )
+            return X
+        return validate_data(
+            self, X, dtype=[np.float64, np.float32], reset=False, ensure_all_finite=False
+        )
 
     def _cells(self, X):
-        """Best-match reference vector of every window (the N_VQ filter operations)."""
+        """Best-match reference vector of every window (the N_VQ filter operations).
+
+        Also the finiteness check of the input: the reference vectors are
+        finite, so a window with a NaN or an infinity has a non-finite
+        distance -- checked on the (n, n_vq) distances instead of all pixels.
+        """
         pk = self._packed[X.dtype]
         d = X @ pk.refs.T
         d *= -2.0
         d += pk.refs_sq
+        if not np.isfinite(d).all():
+            bad = np.flatnonzero(~np.isfinite(d).all(axis=1))
+            raise ValueError(
+                f"Input X contains NaN or infinity (in {len(bad)} window(s), the first at "
+                f"row {int(bad[0])}); windows must be finite grey values."
+            )
         return argmin_random_ties(d, np.random.default_rng(self._tie_seed))
 
     def _project(self, X, cells):
@@ -161,16 +189,29 @@ class _BaseVPL(BaseEstimator):
             P[idx] -= pk.bias[c]
         return P
 
+    def _blocks(self, X):
+        """``(rows, X_block, cells, P)`` in blocks of rows.
+
+        A block of ``_BLOCK`` windows stays in cache from the distance product
+        to the gather of its rows by cell and their projection, so the
+        windows are read from memory about once.
+        """
+        for start in range(0, len(X), _BLOCK):
+            Xb = X[start:start + _BLOCK]
+            cells = self._cells(Xb)
+            yield slice(start, start + len(Xb)), Xb, cells, self._project(Xb, cells)
+
     def _channels(self, X):
         """Channel outputs, shape (n_samples, n_channels); ``X`` validated, float32/64."""
         pk = self._packed[X.dtype]
-        cells = self._cells(X)
-        P = self._project(X, cells)
         Y = np.empty((len(X), pk.outputs[0].shape[1]), dtype=X.dtype)
-        for c, idx in _groups(cells):
-            Y[idx] = llm_evaluate(
-                P[idx], pk.centres[c], pk.outputs[c], pk.jacobians[c], self.llm_mode, pk.sigmas[c]
-            )
+        for rows, _, cells, P in self._blocks(X):
+            Yb = Y[rows]
+            for c, idx in _groups(cells):
+                Yb[idx] = llm_evaluate(
+                    P[idx], pk.centres[c], pk.outputs[c], pk.jacobians[c], self.llm_mode,
+                    pk.sigmas[c],
+                )
         return Y
 
     def features(self, X):
@@ -188,8 +229,11 @@ class _BaseVPL(BaseEstimator):
             Projection on the cell's principal components (zero-padded).
         """
         X = self._validate_windows(X)
-        cells = self._cells(X)
-        return cells, self._project(X, cells)
+        cells = np.empty(len(X), dtype=np.intp)
+        P = np.empty((len(X), self._packed[X.dtype].comps.shape[1]), dtype=X.dtype)
+        for rows, _, cells_b, P_b in self._blocks(X):
+            cells[rows], P[rows] = cells_b, P_b
+        return cells, P
 
     def reconstruction_error(self, X):
         """Squared distance of every window to its reconstruction by its cell's PCs.
@@ -204,13 +248,16 @@ class _BaseVPL(BaseEstimator):
         """
         X = self._validate_windows(X)
         pk = self._packed[X.dtype]
-        cells = self._cells(X)
-        P = self._project(X, cells)
         err = np.empty(len(X), dtype=X.dtype)
-        for c, idx in _groups(cells):
-            R = X[idx] - pk.means[c] - P[idx] @ pk.comps[c]
-            err[idx] = np.einsum("ij,ij->i", R, R)
+        for rows, Xb, cells, P in self._blocks(X):
+            eb = err[rows]
+            for c, idx in _groups(cells):
+                R = Xb[idx] - pk.means[c] - P[idx] @ pk.comps[c]
+                eb[idx] = np.einsum("ij,ij->i", R, R)
         return err
+
+
+_BLOCK = 512  # windows per block: 512 x 4779 float32 is ~10 MB
 
 
 def _groups(cells):

@@ -257,7 +257,7 @@ class _BaseVPL(BaseEstimator):
         return err
 
 
-_BLOCK = 512  # windows per block: 512 x 4779 float32 is ~10 MB
+_BLOCK = 1024  # windows per block: measured best of 128..2048 (bench_inference.py)
 
 
 def _groups(cells):

@@ -4,6 +4,7 @@ from numbers import Integral, Real
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
+from threadpoolctl import threadpool_limits
 from sklearn.preprocessing import LabelEncoder
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
@@ -82,7 +83,20 @@ class _BaseVPL(BaseEstimator):
     # -- training -------------------------------------------------------------
 
     def _fit_vpl(self, X, Y):
-        """Train the three stages on windows ``X`` and channel targets ``Y`` (n, C)."""
+        """Train the three stages on windows ``X`` and channel targets ``Y`` (n, C).
+
+        Up to ``_ONE_THREAD_UP_TO`` windows the fit runs with one BLAS thread:
+        its linear algebra is a few hundred small problems, where a second
+        thread costs more than it brings (one paper-scale fit: 164 ms with 2
+        threads, 79 ms with 1, benchmarks/bench_training.py), and the result
+        then does not depend on the machine's thread count.
+        """
+        if len(X) <= _ONE_THREAD_UP_TO:
+            with threadpool_limits(limits=1, user_api="blas"):
+                return self._fit_stages(X, Y)
+        return self._fit_stages(X, Y)
+
+    def _fit_stages(self, X, Y):
         n_samples, n_features = X.shape
         if self.n_vq > n_samples:
             raise ValueError(
@@ -257,6 +271,7 @@ class _BaseVPL(BaseEstimator):
         return err
 
 
+_ONE_THREAD_UP_TO = 5000  # training windows
 _BLOCK = 1024  # windows per block: measured best of 128..2048 (bench_inference.py)
 
 

@@ -157,3 +157,27 @@ def test_span_coordinates_are_an_isometry(windows):
     Z, B = span_coordinates(windows)
     np.testing.assert_allclose(B @ B.T, np.eye(len(B)), atol=1e-8)
     np.testing.assert_allclose(Z @ B, windows, atol=1e-8)
+
+
+def test_gha_epochs_equals_repeated_passes_and_stops_at_tol(seed):
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(25, 4)) * [3, 2, 1, 0.5]
+    W0 = rng.normal(size=(2, 4)) * 0.5
+    orders = np.stack([rng.permutation(25) for _ in range(30)])
+    W = W0.copy()
+    t, ran, converged = _kernels.gha_epochs(X, W, orders, 0.01, 0, 50.0, 0.0)
+    assert (t, ran, converged) == (30 * 25, 30, False)
+    ref = W0.copy()
+    t_ref = 0
+    changes = []
+    for order in orders:
+        before = ref.copy()
+        t_ref = _kernels.gha_pass(X, ref, order, 0.01, t_ref, 50.0)
+        changes.append(np.linalg.norm(ref - before) / np.linalg.norm(before))
+    np.testing.assert_allclose(W, ref, atol=1e-13)
+    # with a tolerance it stops after the first epoch whose relative change is below it
+    tol = float(np.median(changes))
+    first = int(np.argmax(np.array(changes) <= tol)) + 1
+    W = W0.copy()
+    _, ran, converged = _kernels.gha_epochs(X, W, orders, 0.01, 0, 50.0, tol)
+    assert converged and ran == first

@@ -199,3 +199,29 @@ def llm_soft_pass(X, Y, centres, outputs, jacobians, order, eps_out, eps_a, sigm
                 for c in range(n_out):
                     for j in range(d):
                         jacobians[i, c, j] += h * e[c] * dx[i, j]
+
+
+@_jit
+def gha_epochs(Z, W, orders, eta0, t0, tau, tol):
+    """Epochs of Sanger's rule, one per row of ``orders``, until the weights settle.
+
+    Runs :func:`gha_pass` over ``Z[orders[e]]`` for each epoch ``e`` and stops
+    after the first epoch that changes ``W`` by at most ``tol * ||W||``
+    (Frobenius norms).  Returns ``(t, epochs_run, converged)``.
+    """
+    q, d = W.shape
+    W_old = np.empty_like(W)
+    t = t0
+    for e in range(orders.shape[0]):
+        W_old[:, :] = W
+        t = gha_pass(Z, W, orders[e], eta0, t, tau)
+        change = 0.0
+        norm = 0.0
+        for i in range(q):
+            for j in range(d):
+                diff = W[i, j] - W_old[i, j]
+                change += diff * diff
+                norm += W_old[i, j] * W_old[i, j]
+        if change <= tol * tol * norm:
+            return t, e + 1, True
+    return t, orders.shape[0], False

@@ -20,6 +20,9 @@ from . import _kernels
 from ._common import span_coordinates
 
 
+_EPOCH_BLOCK = 50  # GHA epochs per kernel call
+
+
 def _top_eigenvalue(Xc, rng, n_iter=20):
     """Largest eigenvalue of the covariance of centred ``Xc`` by power iteration."""
     v = rng.standard_normal(Xc.shape[1])
@@ -241,11 +244,12 @@ class SangerPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator
         W /= np.linalg.norm(W, axis=1, keepdims=True)
         t = 0
         n_iter = 0
-        for epoch in range(self.max_iter):
-            W_old = W.copy()
-            t = _kernels.gha_pass(Z, W, rng.permutation(n_samples), eta0, t, tau)
-            n_iter = epoch + 1
-            if np.linalg.norm(W - W_old) <= self.tol * max(np.linalg.norm(W_old), 1e-300):
+        while n_iter < self.max_iter:  # epochs in blocks: one kernel call per block
+            block = min(_EPOCH_BLOCK, self.max_iter - n_iter)
+            orders = np.stack([rng.permutation(n_samples) for _ in range(block)])
+            t, ran, converged = _kernels.gha_epochs(Z, W, orders, eta0, t, tau, self.tol)
+            n_iter += ran
+            if converged:
                 break
         if B is not None:
             W = W @ B

@@ -2,12 +2,13 @@
 
 The three online rules of VPL -- winner-takes-all vector quantisation, Sanger's
 rule and the Local Linear Map output rule -- update the model after every
-single sample, so they cannot be vectorised over samples.  A per-sample numpy
-loop costs about 100 us per step on 4779-pixel windows (measured in
-``benchmarks/bench_training.py``, which also times these kernels), which puts a
-paper-scale leave-one-out at many minutes; these numba kernels run the same
-arithmetic at a few microseconds per step.  Each kernel is tested against a
-plain numpy "gold" loop in ``tests/nets/test_kernels.py``.
+single sample, so they cannot be vectorised over samples.  Per step, a numpy
+loop costs 57 us (WTA) and 70 us (GHA) on 4779-pixel windows and 9-15 us in
+the 190-dimensional span coordinates the nets actually use; these kernels take
+35-39 us and 1.1 us (``benchmarks/bench_training.py``, section kernels): 8-13x
+where the nets spend their time.
+Each kernel is tested against a plain numpy "gold" loop in
+``tests/nets/test_kernels.py``.
 
 Prior validation of all arguments is assumed: C-contiguous float64 arrays,
 indices in range.  The kernels update their array arguments in place.

@@ -1,0 +1,756 @@
+"""Model files: a fitted VPL as numpy arrays plus JSON metadata, in one zip (``.npz``).
+
+The layout (format ``"vplnet-model"``, version 1):
+
+* ``metadata.json`` -- a plain zip member of UTF-8 JSON: format name and version, the
+  vplnet version that wrote it, the estimator class and its ``get_params()``, the classes /
+  channel names and their layout, ``n_features_in``, the processing window
+  (:meth:`~vplnet.data.Window.to_dict` or null), the training data's checksum (sha256 hex
+  or null), the creation time, and the name, dtype, shape and sha256 of every array;
+* ``<name>.npy`` -- one member per array, in numpy's ``.npy`` format, never an object
+  array.
+
+So the file is an ordinary ``.npz``: ``np.load(path, allow_pickle=False)`` reads every array
+(and ``["metadata.json"]`` gives the JSON bytes), and ``zipfile`` reads the metadata alone.
+The members are stored uncompressed: the arrays are dense float64 that deflate shrinks by a
+few per cent only, while stored members load at disk speed; zip's CRC-32 and the per-array
+sha256 in the metadata still detect a damaged file.
+
+Loading executes no code from the file: JSON is parsed, ``.npy`` headers are checked
+before any data is read, and a member whose dtype needs pickle is refused without
+unpickling.  The estimator is rebuilt from the arrays, so its inference (``predict``,
+``decision_function``, ``channel_outputs``, ``recognise``, ``features``,
+``reconstruction_error``) gives bit-identical results.  The nested estimators are restored
+in a reduced form, enough for their inference (``predict`` / ``transform`` /
+``reconstruction_error``): ``quantizer_`` has no ``labels_``; each of ``llm_nets_`` has
+``quantizer_ = None`` (its node placement on the training data is not kept).
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import io
+import json
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["ModelFileError", "data_checksum", "load_model", "model_info", "save_model"]
+
+FORMAT = "vplnet-model"
+FORMAT_VERSION = 1
+_METADATA = "metadata.json"
+_ESTIMATORS = ("HandCameraClassifier", "VPLClassifier")
+_MAX_METADATA = 64 * 2**20  # bytes; a larger metadata member is not ours
+
+
+class ModelFileError(ValueError):
+    """A model file that cannot be written or read; the message names the file.
+
+    Attributes
+    ----------
+    path : str
+        The file.
+    """
+
+    def __init__(self, path, message):
+        self.path = str(path)
+        super().__init__(f"{path}: {message}")
+
+
+# ----------------------------------------------------------------------------------------
+# checksum
+
+
+def data_checksum(X, y=None):
+    """sha256 of training data: the bytes, shape and dtype of ``X`` (and ``y``).
+
+    Parameters
+    ----------
+    X : array-like
+        The windows.
+    y : array-like, optional
+        The labels or target table; object arrays (e.g. tables of str) are hashed as
+        their ``str`` values.
+
+    Returns
+    -------
+    checksum : str
+        64 hexadecimal digits.  The same data in the same dtype and shape gives the same
+        checksum, in any memory layout.
+    """
+    h = hashlib.sha256(b"vplnet-data-checksum-1\n")
+    for name, a in (("X", X), ("y", y)):
+        if a is None:
+            h.update(f"{name}:none\n".encode())
+            continue
+        a = np.asarray(a)
+        if a.dtype.hasobject:
+            a = np.vectorize(lambda v: "" if v is None else str(v), otypes=[str])(a) \
+                if a.size else a.astype(str)
+        a = np.ascontiguousarray(a)
+        h.update(f"{name}:{a.dtype.str}:{list(a.shape)}\n".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+# ----------------------------------------------------------------------------------------
+# saving
+
+
+def _classes():
+    from vplnet.nets import HandCameraClassifier, VPLClassifier
+
+    return {"HandCameraClassifier": HandCameraClassifier, "VPLClassifier": VPLClassifier}
+
+
+def _jsonable(v):
+    """``v`` as JSON (tuples as lists), or raise TypeError."""
+    if v is None or isinstance(v, (bool, str)):
+        return v
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v)
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    raise TypeError(type(v).__name__)
+
+
+def _params(est):
+    """``(params, not_stored)``: JSON-able ``get_params(deep=False)``; others become None."""
+    out, skipped = {}, []
+    for k, v in sorted(est.get_params(deep=False).items()):
+        try:
+            out[k] = _jsonable(v)
+        except TypeError:
+            out[k], skipped = None, skipped + [k]
+    return out, skipped
+
+
+def _str_list(a):
+    return [str(v) for v in a]
+
+
+def _order(a):
+    """The memory order of ``a`` (``"F"`` or ``"C"``): a product's rounding depends on it."""
+    return "F" if a.flags.f_contiguous and not a.flags.c_contiguous else "C"
+
+
+def _state(model, path):
+    """``(metadata_part, arrays)`` of a fitted VPL."""
+    pk = model._packed[np.dtype(np.float64)]
+    n_cells, n_features = pk.means.shape
+    pca, llm = model.pca_nets_, model.llm_nets_
+    q_max = pk.comps.shape[1]
+    ev = np.zeros((n_cells, q_max))
+    for c, p in enumerate(pca):
+        if p is not None:
+            ev[c, :p.n_components_] = p.explained_variance_
+    vq = model.quantizer_
+    arrays = {
+        "cell_sizes": np.asarray(model.cell_sizes_, dtype=np.int64),
+        "vq/centres": pk.refs,
+        "vq/centres_sq": pk.refs_sq,
+        "vq/win_frequencies": np.asarray(vq.win_frequencies_, dtype=np.float64),
+        "pca/means": pk.means,
+        "pca/components": pk.comps,
+        "pca/bias": pk.bias,
+        "pca/n_components": np.array([0 if p is None else p.n_components_ for p in pca],
+                                     dtype=np.int64),
+        "pca/explained_variance": ev,
+        "llm/n_nodes": np.array([len(c) for c in pk.centres], dtype=np.int64),
+        "llm/centres": np.concatenate(pk.centres),
+        "llm/outputs": np.concatenate(pk.outputs),
+        "llm/jacobians": np.concatenate(pk.jacobians),
+        "llm/sigmas": np.asarray(pk.sigmas, dtype=np.float64),
+    }
+    state = {
+        "fit_dtype": model.reference_vectors_.dtype.name,
+        "tie_seed": int(model._tie_seed),
+        "quantizer": {"params": _params(vq)[0], "tie_seed": int(vq._tie_seed),
+                      "inertia": float(vq.inertia_), "n_iter": int(vq.n_iter_)},
+        "pca": [None if p is None else {"params": _params(p)[0], "n_iter": int(p.n_iter_),
+                                        "components_order": _order(p.components_)}
+                for p in pca],
+        "llm": [{"params": _params(m)[0], "n_iter": int(m.n_iter_)} for m in llm],
+    }
+    meta = {"n_cells": int(n_cells), "q_max": int(q_max)}
+    if type(model).__name__ == "VPLClassifier":
+        classes = np.asarray(model.classes_)
+        kind = classes.dtype.kind
+        if kind == "O":
+            if not all(isinstance(v, str) for v in classes):
+                raise ModelFileError(
+                    path, f"classes_ of {type(model).__name__} hold non-str objects "
+                          f"({sorted({type(v).__name__ for v in classes})}); only numbers, "
+                          "bools and str can be stored without pickle.")
+            arrays["classes"] = classes.astype(str)
+        elif kind in "biufUS":
+            arrays["classes"] = classes
+        else:
+            raise ModelFileError(
+                path, f"classes_ have dtype {classes.dtype}; expected numbers, bools or str.")
+        state["classes_dtype"] = "object" if kind == "O" else arrays["classes"].dtype.str
+        meta["classes"] = classes.tolist() if kind in "biufO" else _str_list(classes)
+        meta["channels"] = {"names": _str_list(classes), "groups": None}
+    else:
+        meta["classes"] = None
+        meta["channels"] = {
+            "names": _str_list(model.channel_names_),
+            "groups": {"gesture": _str_list(model.gesture_classes_),
+                       "object": _str_list(model.object_classes_),
+                       "stability": _str_list(model.stability_classes_)},
+        }
+    meta["n_channels"] = len(meta["channels"]["names"])
+    meta["state"] = state
+    return meta, arrays
+
+
+def _check_model(model, path):
+    from sklearn.exceptions import NotFittedError
+    from sklearn.utils.validation import check_is_fitted
+
+    classes = _classes()
+    name = type(model).__name__
+    if classes.get(name) is not type(model):
+        raise ModelFileError(
+            path, f"cannot save a {name}; expected a fitted VPLClassifier or "
+                  "HandCameraClassifier.")
+    try:
+        check_is_fitted(model)
+    except NotFittedError:
+        raise ModelFileError(
+            path, f"the {name} is not fitted (no fitted attributes); call fit before "
+                  "save_model.") from None
+    if not hasattr(model, "_packed"):
+        raise ModelFileError(path, f"the {name} is not fitted (no trained nets); call fit "
+                                   "before save_model.")
+
+
+def save_model(model, path, *, window=None, data_checksum=None):
+    """Write a fitted classifier to ``path`` atomically (no pickle).
+
+    The file is written to a temporary file in the same folder, flushed to disk and moved
+    onto ``path`` with :func:`os.replace`; on any error the temporary file is removed and
+    a file already at ``path`` is left as it was.
+
+    Parameters
+    ----------
+    model : VPLClassifier or HandCameraClassifier
+        Fitted.  It is not changed.
+    path : str or path-like
+        The file, written exactly there (no suffix is added; ``.npz`` is customary).
+    window : Window, optional
+        The preprocessing that made the model's input windows; stored so that a later
+        ``predict`` can use the same steps.  Its ``n_features`` must equal the model's.
+    data_checksum : str, optional
+        sha256 hex digest of the training data (see :func:`data_checksum`).
+
+    Returns
+    -------
+    path : pathlib.Path
+
+    Raises
+    ------
+    ModelFileError
+        An unfitted or unsupported model, a bad ``window`` or ``data_checksum``, a folder
+        that does not exist; the message names the file.
+    """
+    from vplnet import __version__
+    from vplnet.data import Window
+
+    path = Path(os.fspath(path))
+    _check_model(model, path)
+    if window is not None:
+        if not isinstance(window, Window):
+            raise ModelFileError(
+                path, f"window={window!r} is not a vplnet.data.Window; expected a Window "
+                      "or None.")
+        if window.n_features != model.n_features_in_:
+            raise ModelFileError(
+                path, f"window {window.size[0]} x {window.size[1]} makes "
+                      f"{window.n_features} features, but the model was fitted on "
+                      f"{model.n_features_in_}; expected the window that made its input.")
+    if data_checksum is not None:
+        ok = isinstance(data_checksum, str) and len(data_checksum) == 64 and all(
+            ch in "0123456789abcdef" for ch in data_checksum)
+        if not ok:
+            raise ModelFileError(
+                path, f"data_checksum={data_checksum!r} is not a sha256 hex digest; expected "
+                      "64 lower-case hexadecimal digits (see vplnet.io.data_checksum) or "
+                      "None.")
+    folder = path.parent
+    if not folder.is_dir():
+        raise ModelFileError(path, f"folder {str(folder)!r} does not exist; create it first.")
+    if path.is_dir():
+        raise ModelFileError(path, "is a folder; expected a file name.")
+
+    part, arrays = _state(model, path)
+    params, not_stored = _params(model)
+    meta = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "vplnet_version": __version__,
+        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "estimator": type(model).__name__,
+        "params": params,
+        "params_not_stored": not_stored,
+        "n_features_in": int(model.n_features_in_),
+        "feature_names_in": (_str_list(model.feature_names_in_)
+                             if hasattr(model, "feature_names_in_") else None),
+        "window": None if window is None else window.to_dict(),
+        "data_checksum": data_checksum,
+        **{k: v for k, v in part.items() if k != "state"},
+        "n_training_windows": int(np.sum(model.cell_sizes_)),
+        "state": part["state"],
+    }
+    blobs = {}
+    entries = {}
+    for name, a in arrays.items():
+        a = np.ascontiguousarray(a)
+        buf = io.BytesIO()
+        np.lib.format.write_array(buf, a, allow_pickle=False)
+        blobs[name + ".npy"] = buf.getvalue()
+        entries[name] = {"dtype": a.dtype.str, "shape": list(a.shape),
+                         "sha256": hashlib.sha256(a.tobytes()).hexdigest()}
+    meta["arrays"] = entries
+    text = json.dumps(meta, indent=1, allow_nan=False, ensure_ascii=False).encode("utf-8")
+
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            with zipfile.ZipFile(f, "w", compression=zipfile.ZIP_STORED) as zf:
+                zf.writestr(_METADATA, text)
+                for member, blob in blobs.items():
+                    zf.writestr(member, blob)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    _fsync_folder(folder)
+    return path
+
+
+def _fsync_folder(folder):
+    """Make the rename durable where the platform allows it (best effort)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+# ----------------------------------------------------------------------------------------
+# reading
+
+
+def _open(path):
+    """The zip archive at ``path``, or a ModelFileError saying what the file is."""
+    path = Path(os.fspath(path))
+    if not path.exists():
+        raise ModelFileError(path, "no such file.")
+    if path.is_dir():
+        raise ModelFileError(path, "is a folder; expected a vplnet model file.")
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4)
+    except OSError as e:
+        raise ModelFileError(path, f"cannot be read ({e.strerror or e}).") from None
+    try:
+        return zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as e:
+        if head == b"PK\x03\x04":
+            raise ModelFileError(
+                path, f"is a damaged or truncated zip archive ({e}); expected a complete "
+                      "vplnet model file (write it again).") from None
+        raise ModelFileError(
+            path, f"is not a vplnet model file: not a zip/npz archive (starts with "
+                  f"{head!r}); expected a file written by vplnet.io.save_model.") from None
+
+
+def _read_metadata(zf, path):
+    try:
+        info = zf.getinfo(_METADATA)
+    except KeyError:
+        raise ModelFileError(
+            path, f"is not a vplnet model file: the archive has no {_METADATA} member "
+                  f"(members: {sorted(zf.namelist())[:5]}); expected a file written by "
+                  "vplnet.io.save_model.") from None
+    if info.file_size > _MAX_METADATA:
+        raise ModelFileError(path, f"{_METADATA} is {info.file_size} bytes; expected at "
+                                   f"most {_MAX_METADATA}.")
+    try:
+        raw = zf.read(_METADATA)
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as e:
+        raise ModelFileError(path, f"{_METADATA} is damaged ({e}).") from None
+    try:
+        meta = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as e:
+        raise ModelFileError(path, f"{_METADATA} is not valid UTF-8 JSON ({e}).") from None
+    if not isinstance(meta, dict):
+        raise ModelFileError(path, f"{_METADATA} holds a {type(meta).__name__}; expected a "
+                                   "JSON object.")
+    fmt = meta.get("format")
+    if fmt != FORMAT:
+        raise ModelFileError(
+            path, f"field 'format' is {fmt!r}; expected {FORMAT!r} (not a vplnet model "
+                  "file).")
+    version = meta.get("format_version")
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise ModelFileError(
+            path, f"field 'format_version' is {version!r}; expected a positive integer.")
+    if version > FORMAT_VERSION:
+        from vplnet import __version__
+
+        raise ModelFileError(
+            path, f"field 'format_version' is {version}: written by a newer vplnet "
+                  f"{meta.get('vplnet_version', '?')}; this vplnet {__version__} reads "
+                  f"format version {FORMAT_VERSION} and older; upgrade vplnet.")
+    name = meta.get("estimator")
+    if name not in _ESTIMATORS:
+        raise ModelFileError(
+            path, f"field 'estimator' is {name!r}; expected one of {list(_ESTIMATORS)}.")
+    if meta.get("window") is not None:
+        from vplnet.data import Window
+
+        try:
+            Window.from_dict(meta["window"])
+        except (ValueError, TypeError) as e:
+            raise ModelFileError(path, f"field 'window' is {meta['window']!r}: {e}") from None
+    return meta
+
+
+def model_info(path):
+    """The metadata of a model file, without loading its arrays.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    info : dict
+        The parsed ``metadata.json`` (see the module notes) plus ``"path"`` and
+        ``"file_size"`` (bytes).
+
+    Raises
+    ------
+    ModelFileError
+        Not a model file, damaged or truncated, or of a newer format version.
+    """
+    path = Path(os.fspath(path))
+    with _open(path) as zf:
+        meta = _read_metadata(zf, path)
+    meta["path"] = str(path)
+    meta["file_size"] = path.stat().st_size
+    return meta
+
+
+def _field(meta, path, key, kind, what):
+    v = meta.get(key)
+    if kind is int:
+        ok = isinstance(v, int) and not isinstance(v, bool) and v >= 0
+    else:
+        ok = isinstance(v, kind)
+    if not ok:
+        raise ModelFileError(path, f"field {key!r} is {v!r}; expected {what}.")
+    return v
+
+
+def _expected_shapes(meta, path):
+    n_cells = _field(meta, path, "n_cells", int, "the number of cells (an integer >= 1)")
+    d = _field(meta, path, "n_features_in", int, "the number of input features")
+    q = _field(meta, path, "q_max", int, "the padded number of components")
+    C = _field(meta, path, "n_channels", int, "the number of channels")
+    if n_cells < 1 or d < 1 or C < 1:
+        raise ModelFileError(path, f"fields n_cells={n_cells}, n_features_in={d}, "
+                                   f"n_channels={C}; expected each >= 1.")
+    L = None  # total LLM nodes, known from llm/n_nodes
+    shapes = {
+        "cell_sizes": ("i", (n_cells,)),
+        "vq/centres": ("f", (n_cells, d)),
+        "vq/centres_sq": ("f", (n_cells,)),
+        "vq/win_frequencies": ("f", (n_cells,)),
+        "pca/means": ("f", (n_cells, d)),
+        "pca/components": ("f", (n_cells, q, d)),
+        "pca/bias": ("f", (n_cells, q)),
+        "pca/n_components": ("i", (n_cells,)),
+        "pca/explained_variance": ("f", (n_cells, q)),
+        "llm/n_nodes": ("i", (n_cells,)),
+        "llm/centres": ("f", (L, q)),
+        "llm/outputs": ("f", (L, C)),
+        "llm/jacobians": ("f", (L, C, q)),
+        "llm/sigmas": ("f", (n_cells,)),
+    }
+    if meta["estimator"] == "VPLClassifier":
+        shapes["classes"] = (None, (C,))
+    return shapes
+
+
+def _read_array(zf, path, name, entry):
+    member = name + ".npy"
+    try:
+        blob = zf.read(member)
+    except KeyError:
+        raise ModelFileError(path, f"array {name!r} is missing (no member {member!r}); "
+                                   "the file is incomplete.") from None
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as e:
+        raise ModelFileError(path, f"array {name!r} is damaged ({e}).") from None
+    buf = io.BytesIO(blob)
+    try:
+        dtype = _npy_dtype(buf)
+        if dtype.hasobject:
+            raise ModelFileError(
+                path, f"array {name!r} has dtype {dtype} which needs pickle to load; "
+                      "refused (vplnet model files hold plain numeric and str arrays "
+                      "only).")
+        buf.seek(0)
+        a = np.lib.format.read_array(buf, allow_pickle=False)
+    except ModelFileError:
+        raise
+    except Exception as e:  # noqa: BLE001 -- any header/data error is a damaged file
+        raise ModelFileError(path, f"array {name!r} is damaged ({e}).") from None
+    if entry is not None:
+        want = (entry.get("dtype"), entry.get("shape"))
+        if (a.dtype.str, list(a.shape)) != want:
+            raise ModelFileError(
+                path, f"array {name!r} has dtype {a.dtype.str} and shape {list(a.shape)}; "
+                      f"the metadata says {want[0]} and {want[1]}.")
+        digest = hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()
+        if digest != entry.get("sha256"):
+            raise ModelFileError(
+                path, f"array {name!r} is corrupted: its sha256 is {digest[:12]}..., the "
+                      f"metadata says {str(entry.get('sha256'))[:12]}...")
+    return a
+
+
+def _npy_dtype(buf):
+    major, _ = np.lib.format.read_magic(buf)
+    if major == 1:
+        _, _, dtype = np.lib.format.read_array_header_1_0(buf)
+    elif major == 2:
+        _, _, dtype = np.lib.format.read_array_header_2_0(buf)
+    else:
+        raise ValueError(f"unsupported .npy version {major}")
+    return dtype
+
+
+def _refuse_pickles(zf, path):
+    """Refuse the file if any ``.npy`` member's dtype needs pickle (headers only)."""
+    for info in zf.infolist():
+        if not info.filename.endswith(".npy"):
+            continue
+        try:
+            with zf.open(info) as f:
+                dtype = _npy_dtype(io.BytesIO(f.read(min(info.file_size, 1 << 16))))
+        except Exception:  # noqa: BLE001 -- a damaged header is reported when read
+            continue
+        if dtype.hasobject:
+            raise ModelFileError(
+                path, f"member {info.filename!r} holds an object array (dtype {dtype}), "
+                      "which needs pickle to load; refused (vplnet model files hold "
+                      "plain numeric and str arrays only).")
+
+
+def _read_arrays(zf, path, meta):
+    shapes = _expected_shapes(meta, path)
+    entries = meta.get("arrays")
+    if not isinstance(entries, dict):
+        raise ModelFileError(path, f"field 'arrays' is {entries!r}; expected a mapping of "
+                                   "array names to dtype, shape and sha256.")
+    arrays = {}
+    for name, (kind, shape) in shapes.items():
+        if name not in entries or not isinstance(entries[name], dict):
+            raise ModelFileError(path, f"field 'arrays' has no entry for {name!r}; the "
+                                       "file is incomplete.")
+        a = _read_array(zf, path, name, entries[name])
+        if kind is not None and a.dtype.kind not in (kind + "u" if kind == "i" else kind):
+            raise ModelFileError(path, f"array {name!r} has dtype {a.dtype}; expected "
+                                       f"{'integers' if kind == 'i' else 'floats'}.")
+        arrays[name] = a
+    n_nodes = arrays["llm/n_nodes"]
+    if (n_nodes < 1).any():
+        raise ModelFileError(path, f"array 'llm/n_nodes' is {n_nodes.tolist()}; expected "
+                                   "at least one node per cell.")
+    shapes = {k: (s[0], tuple(int(n_nodes.sum()) if v is None else v for v in s[1]))
+              for k, s in shapes.items()}
+    for name, (_, shape) in shapes.items():
+        if arrays[name].shape != shape:
+            raise ModelFileError(
+                path, f"array {name!r} has shape {arrays[name].shape}; expected {shape} "
+                      f"from the metadata (n_cells, n_features_in, q_max, n_channels).")
+        if arrays[name].dtype.kind == "f" and not np.isfinite(arrays[name]).all():
+            raise ModelFileError(path, f"array {name!r} has NaN or infinite values; "
+                                       "expected finite numbers.")
+    q = arrays["pca/n_components"]
+    if (q < 0).any() or (q > meta["q_max"]).any():
+        raise ModelFileError(path, f"array 'pca/n_components' is {q.tolist()}; expected "
+                                   f"values in [0, {meta['q_max']}].")
+    return arrays
+
+
+def _tuples(params):
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
+
+
+def _build(meta, arrays, path):
+    from sklearn.utils._param_validation import InvalidParameterError
+
+    from vplnet.nets import AEVQuantizer, LocalLinearMap, SangerPCA
+    from vplnet.nets._vpl import _Packed
+
+    cls = _classes()[meta["estimator"]]
+    state = _field(meta, path, "state", dict, "a JSON object with the fitted state")
+    try:
+        model = cls(**_tuples(_field(meta, path, "params", dict, "a JSON object")))
+        model._validate_params()
+        fit_dtype = np.dtype(state["fit_dtype"])
+        n_cells, d, q_max = meta["n_cells"], meta["n_features_in"], meta["q_max"]
+        if q_max != min(model.n_pca, d):
+            raise ValueError(f"q_max={q_max} but min(n_pca, n_features_in) = "
+                             f"{min(model.n_pca, d)}")
+        names = meta["channels"]["names"]
+        if len(names) != meta["n_channels"]:
+            raise ValueError(f"{len(names)} channel names for n_channels="
+                             f"{meta['n_channels']}")
+        model.n_features_in_ = d
+        if meta.get("feature_names_in") is not None:
+            model.feature_names_in_ = np.array(meta["feature_names_in"], dtype=object)
+        if cls.__name__ == "VPLClassifier":
+            classes = arrays["classes"]
+            if state["classes_dtype"] == "object":
+                classes = classes.astype(object)
+            model.classes_ = classes
+        else:
+            g = meta["channels"]["groups"]
+            model.gesture_classes_ = np.array(g["gesture"], dtype=object)
+            model.object_classes_ = np.array(g["object"], dtype=object)
+            model.stability_classes_ = np.array(g["stability"], dtype=object)
+            model.channel_names_ = np.array(
+                [f"gesture:{v}" for v in g["gesture"]] + [f"object:{v}" for v in g["object"]]
+                + [f"stability:{v}" for v in g["stability"]], dtype=object)
+            if model.channel_names_.tolist() != names:
+                raise ValueError("channel names do not match the channel groups")
+
+        refs = arrays["vq/centres"]
+        sizes = arrays["cell_sizes"].astype(np.intp)
+        vq_state = state["quantizer"]
+        vq = AEVQuantizer(**_tuples(vq_state["params"]))
+        vq.cluster_centers_ = refs.copy()
+        vq.n_features_in_ = d
+        vq.n_nodes_ = n_cells
+        vq.win_frequencies_ = arrays["vq/win_frequencies"]
+        vq.inertia_ = float(vq_state["inertia"])
+        vq.n_iter_ = int(vq_state["n_iter"])
+        vq._tie_seed = int(vq_state["tie_seed"])
+
+        if len(state["pca"]) != n_cells or len(state["llm"]) != n_cells:
+            raise ValueError(f"state has {len(state['pca'])} PCA and {len(state['llm'])} "
+                             f"LLM nets for n_cells={n_cells}")
+        means, comps = arrays["pca/means"], arrays["pca/components"]
+        bounds = np.concatenate([[0], np.cumsum(arrays["llm/n_nodes"])])
+        centres, outputs, jacobians, sigmas = [], [], [], []
+        pca_nets, llm_nets = [], []
+        for c in range(n_cells):
+            q = int(arrays["pca/n_components"][c])
+            ps = state["pca"][c]
+            if (ps is None) != (q == 0):
+                raise ValueError(f"cell {c}: PCA net state {ps!r} for {q} components")
+            if ps is None:
+                pca_nets.append(None)
+            else:
+                p = SangerPCA(**_tuples(ps["params"]))
+                p.components_ = comps[c, :q].copy(order=ps.get("components_order", "C"))
+                p.mean_ = means[c].copy()
+                p.explained_variance_ = arrays["pca/explained_variance"][c, :q].copy()
+                p.n_components_ = q
+                p.n_samples_seen_ = int(sizes[c])
+                p.n_features_in_ = d
+                p.n_iter_ = int(ps["n_iter"])
+                pca_nets.append(p)
+            rows = slice(int(bounds[c]), int(bounds[c + 1]))
+            centres.append(arrays["llm/centres"][rows])
+            outputs.append(arrays["llm/outputs"][rows])
+            jacobians.append(arrays["llm/jacobians"][rows])
+            sigmas.append(float(arrays["llm/sigmas"][c]))
+            ls = state["llm"][c]
+            m = LocalLinearMap(**_tuples(ls["params"]))
+            m.centers_ = centres[-1].copy()
+            m.outputs_ = outputs[-1].copy()
+            m.jacobians_ = jacobians[-1].copy()
+            m.sigma_ = sigmas[-1]
+            m.quantizer_ = None
+            m.n_nodes_ = len(m.centers_)
+            m.n_features_in_ = q_max
+            m.n_iter_ = int(ls["n_iter"])
+            m._single_output = False
+            llm_nets.append(m)
+
+        model.quantizer_ = vq
+        model.pca_nets_ = pca_nets
+        model.llm_nets_ = llm_nets
+        model.reference_vectors_ = refs.astype(fit_dtype)
+        model.n_cells_ = n_cells
+        model.cell_sizes_ = sizes
+        args = (refs, means, comps, centres, outputs, jacobians, sigmas)
+        model._packed = {}
+        for dt in (np.float64, np.float32):
+            pk = _Packed(*args, dt)
+            # the stored derived arrays, so that inference is bit-identical whatever the
+            # summation order of einsum on this machine
+            pk.refs_sq = np.ascontiguousarray(arrays["vq/centres_sq"], dtype=dt)
+            pk.bias = np.ascontiguousarray(arrays["pca/bias"], dtype=dt)
+            model._packed[np.dtype(dt)] = pk
+        model._tie_seed = int(state["tie_seed"])
+    except ModelFileError:
+        raise
+    except (InvalidParameterError, KeyError, TypeError, ValueError, AttributeError) as e:
+        what = f"missing field {e}" if isinstance(e, KeyError) else str(e)
+        raise ModelFileError(
+            path, f"the fitted state in the metadata is inconsistent ({what}); expected a "
+                  f"{meta['estimator']} as written by vplnet.io.save_model.") from None
+    return model
+
+
+def load_model(path):
+    """Read a classifier written by :func:`save_model` (no pickle, no code executed).
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    model : VPLClassifier or HandCameraClassifier
+        Fitted; its inference gives the same results as the saved model's, bit for bit.
+        The window and data checksum it was saved with are in :func:`model_info`
+        (``Window.from_dict(model_info(path)["window"])``).
+
+    Raises
+    ------
+    ModelFileError
+        Not a model file (foreign), damaged, truncated or corrupted, of a newer format
+        version, with a member that needs pickle, with missing or inconsistent arrays, or
+        of an unknown estimator class; the message names the file and the field.
+    """
+    path = Path(os.fspath(path))
+    with _open(path) as zf:
+        meta = _read_metadata(zf, path)
+        _refuse_pickles(zf, path)
+        arrays = _read_arrays(zf, path, meta)
+    return _build(meta, arrays, path)

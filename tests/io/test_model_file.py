@@ -407,3 +407,14 @@ def test_cli_inspect_a_foreign_file_is_exit_1_with_one_line(tmp_path, capsys):
     assert len(lines) == 1 and lines[0].startswith("vplnet inspect: error: ")
     assert "photo.png: is not a vplnet model file" in lines[0]
     assert "Traceback" not in captured.err
+
+
+@pytest.mark.parametrize("n_vq", [1, 24], ids=["plain-pca", "one-window-cells"])
+def test_round_trip_of_one_cell_and_of_cells_without_a_pca_net(tmp_path, seed, n_vq):
+    X, y = blobs(seed, per_class=8)  # 24 windows: n_vq=24 gives one window per cell
+    clf = VPLClassifier(n_vq=n_vq, n_pca=3, n_llm=2, random_state=seed).fit(X, y)
+    back = load_model(save_model(clf, tmp_path / "m.npz"))
+    assert_same_inference(clf, back, X, seed)
+    assert [p is None for p in back.pca_nets_] == [p is None for p in clf.pca_nets_]
+    if n_vq > 1:
+        assert all(p is None for p in back.pca_nets_)

@@ -96,18 +96,23 @@ def test_exact_ties_are_broken_by_chance():
 
 
 def test_partial_fit_streams_to_a_good_codebook(seed):
-    X = squares(seed)
-    rng = np.random.default_rng(seed)
-    vq = AEVQuantizer(15, random_state=seed, n_intervals=30)
-    for _ in range(30):
-        vq.partial_fit(X[rng.permutation(len(X))[:200]])
-    batch = AEVQuantizer(15, random_state=seed).fit(X)
-    assert vq.n_iter_ == 15  # an interval is 2 batches of 200 (interval_epochs * 200 samples)
-    assert vq.cluster_centers_.shape == (15, 2)
-    # measured over seeds 0-11: 1.02-1.04 x the batch fit's error, once 2.55 x
-    assert vq.quantization_error(X) <= 3 * batch.quantization_error(X)
-    # streaming keeps every node in use
-    assert np.all(np.bincount(vq.predict(X), minlength=15) > 0)
+    ratios = []
+    for s in range(seed, seed + 5):
+        X = squares(s)
+        rng = np.random.default_rng(s)
+        vq = AEVQuantizer(15, random_state=s, n_intervals=30)
+        for _ in range(30):
+            vq.partial_fit(X[rng.permutation(len(X))[:200]])
+        assert vq.n_iter_ == 15  # an interval is 2 batches of 200 (interval_epochs * 200)
+        assert vq.cluster_centers_.shape == (15, 2)
+        # streaming keeps every node in use
+        assert np.all(np.bincount(vq.predict(X), minlength=15) > 0)
+        batch = AEVQuantizer(15, random_state=s).fit(X)
+        ratios.append(vq.quantization_error(X) / batch.quantization_error(X))
+    # measured over 74 seeds: median 1.03 x the batch fit's error, 95 % <= 1.04 x;
+    # 2.7 % of runs keep two clusters under one node (up to 3.11 x)
+    assert np.median(ratios) <= 1.2, ratios
+    assert max(ratios) <= 4.0, ratios
 
 
 def test_float32_in_float32_out(seed):

@@ -3,9 +3,23 @@
 :func:`leave_one_out_predict` is the paper's leave-one-out protocol; :func:`paper_table`
 runs it for the paper's two configurations (VPL with N_VQ = 12 and plain PCA, N_VQ = 1) and
 :func:`format_table` prints the result next to the figures of Heidemann & Ritter (2003).
+
+:func:`make_splitter` and :func:`cross_validate_predict` add stratified k-fold, group
+k-fold and a view split on scikit-learn's splitters; :func:`task_report` scores a
+prediction per task, per class and per error kind; :func:`baselines` gives plain PCA,
+eigenspace 1-NN, raw-pixel 1-NN and PCA + SVM as estimators of the same target table
+(:class:`TableClassifier`).
 """
 
+from vplnet.evaluation._baselines import TableClassifier, baselines
+from vplnet.evaluation._metrics import TaskReport, scene_labels, task_report
 from vplnet.evaluation._protocols import leave_one_out_predict
+from vplnet.evaluation._splits import (
+    PROTOCOLS,
+    SceneStratifiedKFold,
+    cross_validate_predict,
+    make_splitter,
+)
 from vplnet.evaluation._table import (
     PAPER_RESULTS,
     PaperResult,
@@ -18,11 +32,20 @@ from vplnet.evaluation._table import (
 
 __all__ = [
     "PAPER_RESULTS",
+    "PROTOCOLS",
     "PaperResult",
+    "SceneStratifiedKFold",
+    "TableClassifier",
     "TableRow",
+    "TaskReport",
+    "baselines",
+    "cross_validate_predict",
     "format_table",
     "leave_one_out_predict",
+    "make_splitter",
     "paper_estimators",
     "paper_table",
+    "scene_labels",
     "table_row",
+    "task_report",
 ]

@@ -1,0 +1,208 @@
+"""Evaluation protocols on scikit-learn's splitters: leave-one-out, k-fold, groups, views."""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+from sklearn.base import clone
+from sklearn.model_selection import (
+    GroupKFold,
+    LeaveOneOut,
+    PredefinedSplit,
+    StratifiedKFold,
+    cross_val_predict,
+)
+
+from vplnet.evaluation._metrics import _scene
+from vplnet.evaluation._protocols import _LimitedBlas
+from vplnet.nets._tasks import parse_targets
+
+__all__ = ["PROTOCOLS", "SceneStratifiedKFold", "cross_validate_predict", "make_splitter"]
+
+#: The protocols :func:`make_splitter` knows.
+PROTOCOLS = ("loo", "stratified", "group", "view")
+
+
+def _table(Y, name="Y"):
+    return np.column_stack(parse_targets(Y, name=name)).astype(object)
+
+
+class SceneStratifiedKFold(StratifiedKFold):
+    """:class:`~sklearn.model_selection.StratifiedKFold` on the scene label of a target table.
+
+    ``split(X, Y)`` stratifies on ``"gesture:<g>"`` / ``"object:<o>"`` of each row of the
+    table `Y` (see :func:`scene_labels`); a 1-D `Y` of labels is used as it is.  Unlike
+    scikit-learn, which only warns, it raises ``ValueError`` when a class has fewer
+    members than `n_splits` (some fold would not see that class in its test part).
+
+    Parameters
+    ----------
+    n_splits, shuffle, random_state
+        As in :class:`~sklearn.model_selection.StratifiedKFold`.
+    """
+
+    def split(self, X, y, groups=None):
+        y = np.asarray(y, dtype=object)
+        labels = y if y.ndim == 1 else _scene(*parse_targets(y)[:2])
+        classes, counts = np.unique(labels.astype(str), return_counts=True)
+        if counts.min() < self.n_splits:
+            few = [f"{c!r} ({k})" for c, k in zip(classes, counts) if k < self.n_splits]
+            raise ValueError(
+                f"stratified protocol with n_splits={self.n_splits} needs at least "
+                f"{self.n_splits} windows per scene class, but {len(few)} class(es) have "
+                f"fewer: {', '.join(few[:5])}{' ...' if len(few) > 5 else ''}; lower "
+                "n_splits or use protocol='loo'.")
+        return super().split(X, labels.astype(str), groups)
+
+
+def _check_int(name, value, low):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+        raise ValueError(f"{name}={value!r} should be an int >= {low}.")
+    return int(value)
+
+
+def make_splitter(protocol, *, n_splits=5, groups=None, poses=None, every=4,
+                  random_state=None):
+    """The cross-validation splitter of a protocol, for :func:`~sklearn.model_selection.cross_val_predict`.
+
+    Parameters
+    ----------
+    protocol : {"loo", "stratified", "group", "view"}
+        ``"loo"``: leave-one-out, the paper's protocol
+        (:class:`~sklearn.model_selection.LeaveOneOut`).
+        ``"stratified"``: `n_splits`-fold stratified on the scene label of the table
+        (:class:`SceneStratifiedKFold`, shuffled when `random_state` is given).
+        ``"group"``: `n_splits`-fold with whole groups held out
+        (:class:`~sklearn.model_selection.GroupKFold`, e.g. by recording session).
+        ``"view"``: train on the windows whose pose index is a multiple of `every`, test
+        on the rest (:class:`~sklearn.model_selection.PredefinedSplit`, one split).
+    n_splits : int, default=5
+        Folds of ``"stratified"`` and ``"group"``.
+    groups : array-like of shape (n_samples,), optional
+        Group of every window; required for ``"group"``.
+    poses : array-like of int of shape (n_samples,), optional
+        Pose index of every window (e.g. COIL's 0..71); required for ``"view"``.
+    every : int, default=4
+        ``"view"``: every `every`-th pose is a training view.
+    random_state : int, RandomState or None, default=None
+        ``"stratified"``: seed of the shuffle; None keeps the order (no shuffle).
+
+    Returns
+    -------
+    cv : splitter or list of (train, test)
+        For ``"group"`` the list of index pairs of
+        :class:`~sklearn.model_selection.GroupKFold` over `groups` (so that it needs no
+        `groups` argument later); else a scikit-learn splitter object.
+
+    Raises
+    ------
+    ValueError
+        An unknown protocol, ``"group"`` without `groups` or with fewer than `n_splits`
+        groups, ``"view"`` without `poses` or with an empty training or test part, or a
+        bad `n_splits` / `every`.
+
+    Examples
+    --------
+    >>> from vplnet.evaluation import make_splitter
+    >>> cv = make_splitter("view", poses=[0, 1, 2, 3, 4, 5], every=2)
+    >>> [(tr.tolist(), te.tolist()) for tr, te in cv.split()]
+    [([0, 2, 4], [1, 3, 5])]
+    """
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"protocol={protocol!r} is unknown; expected one of {list(PROTOCOLS)}.")
+    if protocol == "loo":
+        return LeaveOneOut()
+    if protocol == "stratified":
+        n_splits = _check_int("n_splits", n_splits, 2)
+        return SceneStratifiedKFold(n_splits=n_splits, shuffle=random_state is not None,
+                                    random_state=random_state)
+    if protocol == "group":
+        n_splits = _check_int("n_splits", n_splits, 2)
+        if groups is None:
+            raise ValueError(
+                "protocol='group' needs groups=<the group of every window>, got groups=None.")
+        groups = np.asarray(groups)
+        if groups.ndim != 1:
+            raise ValueError(f"groups has shape {groups.shape}; expected (n_samples,).")
+        n_groups = len(np.unique(groups))
+        if n_groups < n_splits:
+            raise ValueError(
+                f"protocol='group' with n_splits={n_splits} needs at least {n_splits} "
+                f"distinct groups, got {n_groups}.")
+        return list(GroupKFold(n_splits=n_splits).split(groups, groups=groups))
+    # view
+    every = _check_int("every", every, 2)
+    if poses is None:
+        raise ValueError(
+            "protocol='view' needs poses=<the pose index of every window>, got poses=None.")
+    poses = np.asarray(poses)
+    if poses.ndim != 1 or not np.issubdtype(poses.dtype, np.integer):
+        raise ValueError(
+            f"poses should be a 1-D array of int pose indices, got shape {poses.shape} "
+            f"and dtype {poses.dtype}.")
+    train = poses % every == 0
+    if train.all() or not train.any():
+        raise ValueError(
+            f"protocol='view' with every={every}: {'all' if train.any() else 'none'} of the "
+            f"{len(poses)} poses are multiples of {every}, so the "
+            f"{'test' if train.any() else 'training'} part would be empty.")
+    return PredefinedSplit(np.where(train, -1, 0))
+
+
+def cross_validate_predict(estimator, X, Y, *, protocol="loo", n_splits=5, groups=None,
+                           poses=None, every=4, random_state=None, n_jobs=None,
+                           blas_threads=1):
+    """Predict the target table under a protocol; every fold fits a fresh clone.
+
+    Parameters
+    ----------
+    estimator : estimator object
+        Unfitted estimator that fits and predicts a target table, e.g.
+        :class:`vplnet.HandCameraClassifier` or :class:`TableClassifier`.
+    X : array-like of shape (n_samples, n_features)
+    Y : table
+        Target table (gesture, object, stability), as accepted by
+        :func:`vplnet.parse_targets`; it is passed on as an (n_samples, 3) array.
+    protocol, n_splits, groups, poses, every, random_state
+        See :func:`make_splitter`.
+    n_jobs : int or None, default=None
+        Folds fitted in parallel (joblib).
+    blas_threads : int or None, default=1
+        BLAS threads per fit (see :func:`leave_one_out_predict`); None leaves them.
+
+    Returns
+    -------
+    Y_pred : ndarray of shape (n_samples, 3)
+        For ``"loo"``, ``"stratified"`` and ``"group"``, where every window is tested
+        exactly once: the prediction of every window by the model that did not see it.
+    (Y_pred, test_index) : tuple
+        For ``"view"``: the predictions of the test windows only, shape (n_test, 3), and
+        their row indices into `X`.
+
+    Raises
+    ------
+    ValueError
+        As :func:`make_splitter`; also `X` and `Y` of different lengths, or a
+        ``"stratified"`` protocol with a scene class of fewer than `n_splits` windows.
+    """
+    Y = _table(Y)
+    n = np.shape(X)[0]
+    if n != len(Y):
+        raise ValueError(f"X has {n} rows but Y has {len(Y)}; one target row per window.")
+    for name, v in (("groups", groups), ("poses", poses)):
+        if v is not None and len(v) != n:
+            raise ValueError(f"{name} has {len(v)} entries but X has {n} rows.")
+    cv = make_splitter(protocol, n_splits=n_splits, groups=groups, poses=poses, every=every,
+                       random_state=random_state)
+    if blas_threads is not None:
+        _check_int("blas_threads", blas_threads, 1)
+        estimator = _LimitedBlas(estimator, threads=blas_threads)
+    if protocol == "view":
+        (train, test), = cv.split()
+        X = np.asarray(X)
+        model = clone(estimator).fit(X[train], Y[train])
+        return np.asarray(model.predict(X[test]), dtype=object), test
+    if protocol == "stratified":
+        cv = list(cv.split(X, Y))  # checks the class counts before any fit
+    return np.asarray(cross_val_predict(estimator, X, Y, cv=cv, n_jobs=n_jobs), dtype=object)

@@ -82,3 +82,16 @@ def test_coil20_view_split_raw_1nn(coil20):
     # measured: 1068 / 1080 = 0.98889 (COIL-20 32x32, raw-pixel 1-NN, every 4th pose)
     assert r.scene >= 0.98
     assert r.n_objects == 1080 and r.gesture_as_object == r.object_as_gesture == 0
+
+
+# 11 classes in 21 training windows: sklearn warns that y might be a regression target.
+@pytest.mark.filterwarnings("ignore:The number of unique classes:UserWarning")
+def test_baselines_run_in_the_paper_table():
+    from vplnet.evaluation import format_table, paper_table
+
+    s = make_hand_camera_set(12, 10, random_state=0)
+    rows = paper_table(s.X, s.targets, estimators=baselines(random_state=0).items())
+    assert [r.label for r in rows] == list(baselines())
+    assert all(0.0 <= r.scene <= 1.0 and r.n_gestures == 12 for r in rows)
+    text = format_table(rows)
+    assert "raw-pixel 1-NN" in text and "N_VQ=1" in text

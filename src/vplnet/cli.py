@@ -30,6 +30,10 @@ class _UsageError(Exception):
     """A mistake in the command line found after parsing (exit code 2)."""
 
 
+class _RunError(Exception):
+    """A run that failed for a reason the message says in full (exit code 1)."""
+
+
 def _seed(text: str) -> int:
     try:
         value = int(text, 10)
@@ -189,6 +193,335 @@ def _run_inspect(args) -> int:
 
 
 # ----------------------------------------------------------------------------------------
+# shared by train / evaluate: the data set and the model options
+
+_SOLVERS = {"exact": {"pca_solver": "exact", "llm_solver": "lstsq"},
+            "paper": {"pca_solver": "gha", "llm_solver": "online"}}
+# vplnet.evaluation.PROTOCOLS, spelt out so that the parser imports no scikit-learn
+_PROTOCOLS = ("loo", "stratified", "group", "view")
+_COLUMN_NAMES = ("file", "gesture", "object", "stability", "group")
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} should be a positive integer")
+    return value
+
+
+def _columns(text: str) -> dict:
+    """``gesture=class_name,group=subject`` -> ``{"gesture": "class_name", ...}``."""
+    out = {}
+    for part in text.split(","):
+        ours, eq, theirs = part.partition("=")
+        ours, theirs = ours.strip(), theirs.strip()
+        if not eq or not ours or not theirs:
+            raise argparse.ArgumentTypeError(
+                f"{part.strip()!r} is not OURS=CSV_COLUMN; write e.g. "
+                "gesture=class_name,group=subject")
+        if ours not in _COLUMN_NAMES:
+            raise argparse.ArgumentTypeError(
+                f"{ours!r} is not one of {', '.join(_COLUMN_NAMES)}")
+        if ours in out:
+            raise argparse.ArgumentTypeError(f"{ours!r} is named twice")
+        out[ours] = theirs
+    return out
+
+
+def _add_data_options(p) -> None:
+    p.add_argument("dataset", metavar="DATASET",
+                   help="the image set's folder (labels.csv, or one subfolder per class)")
+    p.add_argument("--layout", choices=("csv", "folders"), default="csv",
+                   help="csv: DATASET/labels.csv lists the files and labels; folders: "
+                        "DATASET/<class>/<image>, the class being a gesture (default: csv)")
+    p.add_argument("--columns", type=_columns, default=None, metavar="OURS=CSV,...",
+                   help="name the CSV's columns, e.g. gesture=class_name,group=subject "
+                        f"(ours: {', '.join(_COLUMN_NAMES)})")
+
+
+def _add_model_options(p) -> None:
+    p.add_argument("--n-vq", type=_positive, default=12, metavar="N",
+                   help="cells of the vector quantiser (default: 12)")
+    p.add_argument("--n-pca", type=_positive, default=8, metavar="N",
+                   help="principal components per cell (default: 8)")
+    p.add_argument("--n-llm", type=_positive, default=20, metavar="N",
+                   help="LLM nodes per cell (default: 20)")
+    p.add_argument("--solvers", choices=tuple(_SOLVERS), default="exact",
+                   help="exact: SVD PCA and least-squares LLM; paper: Sanger's rule and "
+                        "online LLM training, as in the paper (default: exact)")
+    p.add_argument("--seed", type=_seed, default=0, metavar="N",
+                   help="seed of the classifier (default: 0)")
+
+
+def _load_set(args):
+    """The image set and its windows; a missing folder is bad usage, a bad set a failed run."""
+    from pathlib import Path
+
+    from vplnet.data import Window, load_image_set
+
+    if not Path(args.dataset).is_dir():
+        raise _UsageError(f"DATASET {args.dataset} does not exist or is not a folder")
+    if args.layout == "folders" and args.columns is not None:
+        raise _UsageError("--columns applies to --layout csv only")
+    try:
+        image_set = load_image_set(args.dataset, columns=args.columns, layout=args.layout)
+        window = Window()
+        X = image_set.windows(window)
+    except ValueError as exc:
+        raise _RunError(str(exc)) from None
+    return image_set, window, X
+
+
+def _classifier(args):
+    from vplnet import HandCameraClassifier
+
+    return HandCameraClassifier(n_vq=args.n_vq, n_pca=args.n_pca, n_llm=args.n_llm,
+                                random_state=args.seed, **_SOLVERS[args.solvers])
+
+
+def _set_summary(image_set) -> str:
+    counts = image_set.class_counts()
+    n_g = sum(counts["gesture"].values())
+    n_o = sum(counts["object"].values())
+    return (f"{len(image_set)} windows: {n_g} gestures ({len(counts['gesture'])} classes), "
+            f"{n_o} objects ({len(counts['object'])} classes, {len(counts['stability'])} "
+            "stability classes)")
+
+
+# ----------------------------------------------------------------------------------------
+# vplnet train
+
+
+def _add_train(subparsers) -> None:
+    p = subparsers.add_parser(
+        "train",
+        help="fit the classifier on a labelled image set and write a model file",
+        description=(
+            "Read a labelled image set, cut every image to the default 81 x 59 window "
+            "(letterbox), fit a HandCameraClassifier (gesture, object and grasp stability "
+            "on one VPL) and write it with its window and the data's checksum to MODEL."),
+    )
+    _add_data_options(p)
+    p.add_argument("--out", required=True, metavar="MODEL",
+                   help="the model file to write (.npz; replaced atomically)")
+    _add_model_options(p)
+    p.set_defaults(func=_run_train)
+
+
+def _run_train(args) -> int:
+    from vplnet.io import data_checksum, save_model
+
+    image_set, window, X = _load_set(args)
+    clf = _classifier(args)
+    t0 = time.perf_counter()
+    try:
+        clf.fit(X, image_set.targets)
+    except ValueError as exc:
+        raise _RunError(f"cannot fit {args.dataset}: {exc}") from None
+    seconds = time.perf_counter() - t0
+    checksum = data_checksum(X, image_set.targets)
+    try:
+        path = save_model(clf, args.out, window=window, data_checksum=checksum)
+    except (ValueError, OSError) as exc:
+        raise _RunError(f"cannot write {args.out}: {exc}") from None
+    w, h = window.size
+    print(f"trained HandCameraClassifier(n_vq={args.n_vq}, n_pca={args.n_pca}, "
+          f"n_llm={args.n_llm}, solvers={args.solvers}, seed={args.seed}) on "
+          f"{_set_summary(image_set)}, {w} x {h} pixels each, from {args.dataset}; "
+          f"{clf.n_cells_} cells; training took {seconds:.2f} s; model written to {path}.")
+    return 0
+
+
+# ----------------------------------------------------------------------------------------
+# vplnet evaluate
+
+
+def _add_evaluate(subparsers) -> None:
+    p = subparsers.add_parser(
+        "evaluate",
+        help="cross-validate the classifier on a labelled image set",
+        description=(
+            "Cross-validated predictions of a HandCameraClassifier on a labelled image set "
+            "(every window predicted by a model that did not see it), scored as in "
+            "Heidemann & Ritter (2003): gesture + object and stability rates, and the "
+            "split of the errors."),
+    )
+    _add_data_options(p)
+    p.add_argument("--protocol", choices=_PROTOCOLS, default="loo",
+                   help="loo: leave-one-out (the paper's); stratified: k-fold stratified "
+                        "on the scene; group: k-fold holding out whole groups (needs a "
+                        "group column); view (needs pose indices, which image sets do not "
+                        "carry) (default: loo)")
+    p.add_argument("--n-splits", type=_positive, default=5, metavar="K",
+                   help="folds of stratified and group (default: 5)")
+    p.add_argument("--n-jobs", type=_n_jobs, default=_DEFAULT_N_JOBS, metavar="N",
+                   help=f"folds fitted in parallel; -1 uses all cores (default: "
+                        f"{_DEFAULT_N_JOBS})")
+    _add_model_options(p)
+    p.set_defaults(func=_run_evaluate)
+
+
+def _run_evaluate(args) -> int:
+    from vplnet.evaluation import cross_validate_predict, task_report
+
+    if args.protocol == "view":
+        raise _UsageError("--protocol view needs pose indices, which an image set does not "
+                          "carry; use loo, stratified or group")
+    if args.protocol in ("stratified", "group") and args.n_splits < 2:
+        raise _UsageError(f"--n-splits {args.n_splits}: {args.protocol} needs at least 2")
+    image_set, _, X = _load_set(args)
+    if args.protocol == "group" and image_set.groups is None:
+        raise _UsageError(f"--protocol group: {args.dataset} has no group column (name it "
+                          "with --columns group=<column>)")
+    t0 = time.perf_counter()
+    try:
+        Y_pred = cross_validate_predict(
+            _classifier(args), X, image_set.targets, protocol=args.protocol,
+            n_splits=args.n_splits, groups=image_set.groups,
+            random_state=args.seed if args.protocol == "stratified" else None,
+            n_jobs=args.n_jobs)
+    except ValueError as exc:
+        raise _RunError(f"--protocol {args.protocol} on {args.dataset}: {exc}") from None
+    seconds = time.perf_counter() - t0
+    r = task_report(image_set.targets, Y_pred)
+    folds = "" if args.protocol == "loo" else f", {args.n_splits} folds"
+    print(f"{_PROG} evaluate: {args.protocol}{folds} on {args.dataset}: "
+          f"{_set_summary(image_set)}")
+    print(f"HandCameraClassifier(n_vq={args.n_vq}, n_pca={args.n_pca}, n_llm={args.n_llm}, "
+          f"solvers={args.solvers}, seed={args.seed})")
+    print(f"gesture+object: {100 * r.scene:.1f} % (paper: 91 %)")
+    stab = "n/a (no object recognised)" if r.stability != r.stability \
+        else f"{100 * r.stability:.1f} %"
+    print(f"stability: {stab} on {r.n_stability} recognised object windows (paper: 84 %)")
+    print(f"errors: {r.scene_errors} of {len(image_set)} windows: {r.gesture_errors} "
+          f"gestures ({r.gesture_as_object} taken for an object), {r.object_errors} objects "
+          f"({r.object_as_gesture} taken for a gesture); {r.cross_domain_errors} across "
+          "the domains")
+    print(f"wall time: {seconds:.1f} s")
+    return 0
+
+
+# ----------------------------------------------------------------------------------------
+# vplnet predict
+
+
+def _add_predict(subparsers) -> None:
+    p = subparsers.add_parser(
+        "predict",
+        help="recognise image files with a model file",
+        description=(
+            "Load a model written by 'vplnet train', cut every image to the window stored "
+            "in the model and print its kind (gesture / object), label, stability and "
+            "margin (best minus second-best scene channel)."),
+    )
+    p.add_argument("model", metavar="MODEL", help="the model file (.npz)")
+    p.add_argument("images", metavar="IMAGE_OR_FOLDER",
+                   help="an image file, or a folder whose image files are all predicted")
+    p.add_argument("--csv", metavar="OUT", default=None,
+                   help="also write the results as CSV (file,kind,label,stability,margin)")
+    p.set_defaults(func=_run_predict)
+
+
+def _image_files(target):
+    from pathlib import Path
+
+    from vplnet.data._imageset import _IMAGE_SUFFIXES
+
+    target = Path(target)
+    if target.is_file():
+        return [target]
+    if target.is_dir():
+        files = sorted(p for p in target.iterdir() if p.is_file()
+                       and not p.name.startswith(".") and p.suffix.lower() in _IMAGE_SUFFIXES)
+        if not files:
+            raise _RunError(f"{target} holds no image files")
+        return files
+    raise _UsageError(f"IMAGE_OR_FOLDER {target} does not exist")
+
+
+def _write_csv_atomically(path, rows) -> None:
+    import csv
+    import tempfile
+    from pathlib import Path
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
+                               dir=path.parent if str(path.parent) else ".")
+    try:
+        with os.fdopen(fd, "w", newline="", encoding="utf-8") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(["file", "kind", "label", "stability", "margin"])
+            writer.writerows(rows)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def _run_predict(args) -> int:
+    from pathlib import Path
+
+    import numpy as np
+
+    from vplnet.data import Window
+    from vplnet.data._imageset import _read_grey
+    from vplnet.io import ModelFileError, load_model, model_info
+
+    if not Path(args.model).is_file():
+        raise _UsageError(f"MODEL {args.model} does not exist or is not a file")
+    if args.csv is not None and not Path(args.csv).parent.is_dir():
+        raise _UsageError(f"--csv {args.csv}: the folder {Path(args.csv).parent} does not "
+                          "exist")
+    files = _image_files(args.images)
+    try:
+        info = model_info(args.model)
+        model = load_model(args.model)
+    except ModelFileError as exc:
+        raise _RunError(str(exc)) from None
+    if not hasattr(model, "recognise"):
+        raise _RunError(f"{args.model} holds a {type(model).__name__}; predict needs a "
+                        "HandCameraClassifier model (from 'vplnet train')")
+    if info.get("window") is None:
+        print(f"{_PROG} predict: note: {args.model} stores no window; using the default "
+              "81 x 59 letterbox", file=sys.stderr)
+        window = Window()
+    else:
+        try:
+            window = Window.from_dict(info["window"])
+        except ValueError as exc:
+            raise _RunError(f"{args.model}: bad window: {exc}") from None
+    X = np.empty((len(files), window.n_features), dtype=np.float32)
+    for i, f in enumerate(files):
+        try:
+            X[i] = window.apply(_read_grey(f)).ravel()
+        except Exception as exc:  # noqa: BLE001 -- any decoder failure: name the file
+            raise _RunError(f"{f}: cannot read the image ({type(exc).__name__}: {exc})"
+                            ) from None
+    result = model.recognise(X)
+    rows = []
+    for f, kind, label, stab, margin in zip(files, result.kind, result.label,
+                                            result.stability, result.margin):
+        rows.append([str(f), str(kind), str(label), str(stab), f"{float(margin):.6g}"])
+        print(f"{f}: {kind} {label}" + (f", {stab}" if stab else "")
+              + f" (margin {float(margin):.3f})")
+    if args.csv is not None:
+        try:
+            _write_csv_atomically(args.csv, rows)
+        except OSError as exc:
+            raise _RunError(f"cannot write --csv {args.csv}: {exc}") from None
+        print(f"{_PROG} predict: {len(rows)} rows written to {args.csv}", file=sys.stderr)
+    return 0
+
+
+# ----------------------------------------------------------------------------------------
 # the entry point
 
 
@@ -205,6 +538,9 @@ def _build_parser() -> argparse.ArgumentParser:
                                        required=True)
     _add_demo(subparsers)
     _add_inspect(subparsers)
+    _add_train(subparsers)
+    _add_evaluate(subparsers)
+    _add_predict(subparsers)
     return parser
 
 
@@ -231,6 +567,9 @@ def main(argv: list[str] | None = None) -> int:
     except _UsageError as exc:
         print(f"{_PROG} {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except _RunError as exc:
+        print(f"{_PROG} {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"{_PROG} {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -181,3 +181,24 @@ def test_gha_epochs_equals_repeated_passes_and_stops_at_tol(seed):
     W = W0.copy()
     _, ran, converged = _kernels.gha_epochs(X, W, orders, 0.01, 0, 50.0, tol)
     assert converged and ran == first
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_vq_project_equals_the_plain_computation(coil20, dtype, seed):
+    rng = np.random.default_rng(seed)
+    X = np.ascontiguousarray(coil20["X"][rng.permutation(1440)[:203]], dtype=dtype)  # not 4k
+    refs = np.ascontiguousarray(coil20["X"][rng.permutation(1440)[:7]], dtype=dtype)
+    comps = rng.normal(size=(7, 3, X.shape[1])).astype(dtype)
+    bias = rng.normal(size=(7, 3)).astype(dtype)
+    refs_sq = (refs.astype(np.float64) ** 2).sum(axis=1).astype(dtype)
+    D = np.empty((len(X), 7), dtype)
+    cells = np.empty(len(X), np.intp)
+    P = np.empty((len(X), 3), dtype)
+    _kernels.vq_project(X, refs, refs_sq, comps, bias, dtype(0), D, cells, P)
+    X64 = X.astype(np.float64)
+    D_ref = refs_sq.astype(np.float64) - 2 * X64 @ refs.astype(np.float64).T
+    tol = 1e-3 if dtype == np.float32 else 1e-9
+    np.testing.assert_allclose(D, D_ref, rtol=tol, atol=tol * np.abs(D_ref).max())
+    np.testing.assert_array_equal(cells, np.argmin(D, axis=1))
+    P_ref = np.einsum("nd,nqd->nq", X64, comps[cells].astype(np.float64)) - bias[cells]
+    np.testing.assert_allclose(P, P_ref, rtol=tol, atol=tol * np.abs(P_ref).max())

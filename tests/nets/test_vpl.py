@@ -122,3 +122,18 @@ def test_pipeline_clone_and_grid_search(seed):
     assert search.score(Xt, yt) >= 0.9
     c = clone(VPLClassifier(n_vq=5, llm_mode="soft"))
     assert c.get_params()["n_vq"] == 5 and not hasattr(c, "classes_")
+
+
+def test_exact_ties_between_reference_vectors_are_broken_by_chance():
+    X, y, _, _ = inhomogeneous(0, n_domains=2)
+    clf = VPLClassifier(n_vq=2, random_state=0).fit(X, y)
+    # put both reference vectors at the same point: every window is an exact tie
+    for pk in clf._packed.values():
+        pk.refs[1] = pk.refs[0]
+        pk.refs_sq[1] = pk.refs_sq[0]
+    cells, P = clf.features(X)
+    counts = np.bincount(cells, minlength=2)
+    assert counts.min() > 0.3 * len(X)  # both cells chosen
+    pk = clf._packed[np.dtype(np.float64)]
+    np.testing.assert_allclose(P, np.einsum("nd,nqd->nq", X, pk.comps[cells]) - pk.bias[cells],
+                               atol=1e-8)

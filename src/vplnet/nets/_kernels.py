@@ -226,3 +226,64 @@ def gha_epochs(Z, W, orders, eta0, t0, tau, tol):
         if change <= tol * tol * norm:
             return t, e + 1, True
     return t, orders.shape[0], False
+
+
+@numba.njit(cache=True, nogil=True, parallel=True, fastmath=True)
+def vq_project(X, refs, refs_sq, comps, bias, zero, D, cells, P):
+    """Distances to the reference vectors, best match and local PCA features, one read of ``X``.
+
+    For every row ``x``: ``D[i, c] = ||r_c||^2 - 2 x.r_c`` (the squared
+    distance up to the row's own norm), ``cells[i] = argmin_c D[i, c]`` (the
+    first of exact ties; the caller breaks ties by chance), and
+    ``P[i] = comps[cells[i]] x - bias[cells[i]]``.  Rows go in tiles of four
+    that share every load of a reference vector, tiles in parallel.  Compiled
+    with fast-math, so a NaN in ``X`` gives an undefined ``cells``: the caller
+    checks ``D`` for finiteness.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n, n_features)
+    refs : ndarray of shape (n_cells, n_features)
+    refs_sq : ndarray of shape (n_cells,)
+    comps : ndarray of shape (n_cells, q, n_features)
+    bias : ndarray of shape (n_cells, q)
+    zero : scalar of X's dtype (the accumulators' type)
+    D : ndarray of shape (n, n_cells), output
+    cells : ndarray of shape (n,) of intp, output
+    P : ndarray of shape (n, q), output
+    """
+    n, n_features = X.shape
+    n_cells = refs.shape[0]
+    q = comps.shape[1]
+    n_tiles = (n + 3) // 4
+    for t in numba.prange(n_tiles):
+        i0 = 4 * t
+        i1, i2, i3 = min(i0 + 1, n - 1), min(i0 + 2, n - 1), min(i0 + 3, n - 1)
+        x0, x1, x2, x3 = X[i0], X[i1], X[i2], X[i3]
+        for c in range(n_cells):
+            w = refs[c]
+            a0 = a1 = a2 = a3 = zero
+            for j in range(n_features):
+                wj = w[j]
+                a0 += x0[j] * wj
+                a1 += x1[j] * wj
+                a2 += x2[j] * wj
+                a3 += x3[j] * wj
+            s = refs_sq[c]
+            D[i0, c] = s - 2 * a0
+            D[i1, c] = s - 2 * a1
+            D[i2, c] = s - 2 * a2
+            D[i3, c] = s - 2 * a3
+        for i in range(i0, min(i0 + 4, n)):
+            best = 0
+            for c in range(1, n_cells):
+                if D[i, c] < D[i, best]:
+                    best = c
+            cells[i] = best
+            x = X[i]
+            for k in range(q):
+                w = comps[best, k]
+                a = zero
+                for j in range(n_features):
+                    a += x[j] * w[j]
+                P[i, k] = a - bias[best, k]

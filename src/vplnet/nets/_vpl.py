@@ -11,6 +11,7 @@ from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from . import _kernels
 from ._aev import AEVQuantizer
 from ._common import argmin_random_ties
 from ._llm import LocalLinearMap, llm_evaluate
@@ -155,7 +156,7 @@ class _BaseVPL(BaseEstimator):
     # -- inference ------------------------------------------------------------
 
     def _validate_windows(self, X):
-        """Validated windows; the finiteness check is left to :meth:`_cells`.
+        """Validated windows; the finiteness check is left to :meth:`_cells_features`.
 
         A plain C-contiguous float32/float64 array (the live loop's case) skips
         scikit-learn's conversion machinery, which costs more than a whole
@@ -175,57 +176,46 @@ class _BaseVPL(BaseEstimator):
             self, X, dtype=[np.float64, np.float32], reset=False, ensure_all_finite=False
         )
 
-    def _cells(self, X):
-        """Best-match reference vector of every window (the N_VQ filter operations).
+    def _cells_features(self, X):
+        """Best-match cell and local PCA features of every window, in one pass over ``X``.
 
-        Also the finiteness check of the input: the reference vectors are
-        finite, so a window with a NaN or an infinity has a non-finite
-        distance -- checked on the (n, n_vq) distances instead of all pixels.
+        The N_VQ + N_PCA filter operations of the paper, in the compiled kernel
+        :func:`~vplnet.nets._kernels.vq_project` (tiles of rows share each load
+        of a reference vector).  Also the finiteness check of the input: the
+        reference vectors are finite, so a window with a NaN or an infinity
+        has a non-finite distance -- checked on the (n, n_vq) distances
+        instead of all pixels.  An exact tie for the best match is broken by
+        chance, as the paper says.
         """
         pk = self._packed[X.dtype]
-        d = X @ pk.refs.T
-        d *= -2.0
-        d += pk.refs_sq
-        if not np.isfinite(d).all():
-            bad = np.flatnonzero(~np.isfinite(d).all(axis=1))
+        n = len(X)
+        D = np.empty((n, len(pk.refs)), dtype=X.dtype)
+        cells = np.empty(n, dtype=np.intp)
+        P = np.empty((n, pk.comps.shape[1]), dtype=X.dtype)
+        _kernels.vq_project(X, pk.refs, pk.refs_sq, pk.comps, pk.bias, X.dtype.type(0), D, cells, P)
+        if not np.isfinite(D).all():
+            bad = np.flatnonzero(~np.isfinite(D).all(axis=1))
             raise ValueError(
                 f"Input X contains NaN or infinity (in {len(bad)} window(s), the first at "
                 f"row {int(bad[0])}); windows must be finite grey values."
             )
-        return argmin_random_ties(d, np.random.default_rng(self._tie_seed))
-
-    def _project(self, X, cells):
-        """Local PCA features of every window in its cell (the N_PCA filter operations)."""
-        pk = self._packed[X.dtype]
-        P = np.empty((len(X), pk.comps.shape[1]), dtype=X.dtype)
-        for c, idx in _groups(cells):
-            P[idx] = X[idx] @ pk.comps[c].T
-            P[idx] -= pk.bias[c]
-        return P
-
-    def _blocks(self, X):
-        """``(rows, X_block, cells, P)`` in blocks of rows.
-
-        A block of ``_BLOCK`` windows stays in cache from the distance product
-        to the gather of its rows by cell and their projection, so the
-        windows are read from memory about once.
-        """
-        for start in range(0, len(X), _BLOCK):
-            Xb = X[start:start + _BLOCK]
-            cells = self._cells(Xb)
-            yield slice(start, start + len(Xb)), Xb, cells, self._project(Xb, cells)
+        tied = np.flatnonzero((D == D[np.arange(n), cells][:, None]).sum(axis=1) > 1)
+        if len(tied):
+            rng = np.random.default_rng(self._tie_seed)
+            cells[tied] = argmin_random_ties(D[tied], rng)
+            for i in tied:
+                P[i] = pk.comps[cells[i]] @ X[i] - pk.bias[cells[i]]
+        return cells, P
 
     def _channels(self, X):
         """Channel outputs, shape (n_samples, n_channels); ``X`` validated, float32/64."""
         pk = self._packed[X.dtype]
+        cells, P = self._cells_features(X)
         Y = np.empty((len(X), pk.outputs[0].shape[1]), dtype=X.dtype)
-        for rows, _, cells, P in self._blocks(X):
-            Yb = Y[rows]
-            for c, idx in _groups(cells):
-                Yb[idx] = llm_evaluate(
-                    P[idx], pk.centres[c], pk.outputs[c], pk.jacobians[c], self.llm_mode,
-                    pk.sigmas[c],
-                )
+        for c, idx in _groups(cells):
+            Y[idx] = llm_evaluate(
+                P[idx], pk.centres[c], pk.outputs[c], pk.jacobians[c], self.llm_mode, pk.sigmas[c]
+            )
         return Y
 
     def features(self, X):
@@ -242,12 +232,7 @@ class _BaseVPL(BaseEstimator):
         P : ndarray of shape (n_samples, n_pca)
             Projection on the cell's principal components (zero-padded).
         """
-        X = self._validate_windows(X)
-        cells = np.empty(len(X), dtype=np.intp)
-        P = np.empty((len(X), self._packed[X.dtype].comps.shape[1]), dtype=X.dtype)
-        for rows, _, cells_b, P_b in self._blocks(X):
-            cells[rows], P[rows] = cells_b, P_b
-        return cells, P
+        return self._cells_features(self._validate_windows(X))
 
     def reconstruction_error(self, X):
         """Squared distance of every window to its reconstruction by its cell's PCs.
@@ -262,17 +247,15 @@ class _BaseVPL(BaseEstimator):
         """
         X = self._validate_windows(X)
         pk = self._packed[X.dtype]
+        cells, P = self._cells_features(X)
         err = np.empty(len(X), dtype=X.dtype)
-        for rows, Xb, cells, P in self._blocks(X):
-            eb = err[rows]
-            for c, idx in _groups(cells):
-                R = Xb[idx] - pk.means[c] - P[idx] @ pk.comps[c]
-                eb[idx] = np.einsum("ij,ij->i", R, R)
+        for c, idx in _groups(cells):
+            R = X[idx] - pk.means[c] - P[idx] @ pk.comps[c]
+            err[idx] = np.einsum("ij,ij->i", R, R)
         return err
 
 
-_ONE_THREAD_UP_TO = 5000  # training windows
-_BLOCK = 1024  # windows per block: measured best of 128..2048 (bench_inference.py)
+_ONE_THREAD_UP_TO = 5000  # training windows fitted with one BLAS thread
 
 
 def _groups(cells):

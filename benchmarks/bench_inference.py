@@ -96,6 +96,19 @@ def run(args, batch, calls):
     bl.table(["what", "median", "min..max", "windows/s", "x roofline (paired)",
               "x roofline (medians)", "x roofline (minima)", "GB/s of X"], rows)
 
+    # back to back: each one's calls in a row, as a user's loop over batches runs them.
+    # Interleaving puts OpenBLAS's threads, which spin for a while after X @ W, and the
+    # compiled kernel's parallel threads on the same two cores.
+    b2b = {}
+    for k, fn in fns.items():
+        fn()
+        fn()
+        b2b[k] = bl.median(bl.time_repeats(fn, args.repeats, warmup=0))
+    print(f"## Batch of {batch} windows, each run back to back (median of {args.repeats})\n")
+    bl.table(["what", "median", "windows/s", "x roofline"],
+             [[k, bl.fmt_s(v), f"{batch / v:,.0f}", f"{b2b[roof_name] / v:.3f}"]
+              for k, v in b2b.items()])
+
     # single-window latency
     singles = [np.ascontiguousarray(Xb[i : i + 1]) for i in range(min(calls, batch))]
     lat = {}
@@ -116,9 +129,13 @@ def run(args, batch, calls):
     bl.table(["what", "median", "p90", "x VPL"], rows)
 
     ratio = paired["VPLClassifier.predict"]
-    bl.goal("VPL batch throughput >= 0.5 x roofline (paired ratio)", ratio >= 0.5,
+    bl.goal("VPL batch throughput >= 0.5 x roofline (interleaved, paired ratio)", ratio >= 0.5,
             f"{batch / med['VPLClassifier.predict']:,.0f} windows/s; {ratio:.3f} x roofline "
             f"(roofline {batch / roof:,.0f} windows/s)")
+    ratio_b2b = b2b[roof_name] / b2b["VPLClassifier.predict"]
+    bl.goal("VPL batch throughput >= 0.5 x roofline (back to back)", ratio_b2b >= 0.5,
+            f"{batch / b2b['VPLClassifier.predict']:,.0f} windows/s; {ratio_b2b:.3f} x roofline "
+            f"(roofline {batch / b2b[roof_name]:,.0f} windows/s)")
     print(f"info: VPL is {med['PCA(50)+SVC predict'] / med['VPLClassifier.predict']:.1f}x the "
           f"throughput of PCA(50)+SVC; single-window VPL latency "
           f"{bl.fmt_s(bl.median(lat['VPLClassifier.predict']))}")

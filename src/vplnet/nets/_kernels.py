@@ -235,7 +235,7 @@ def vq_project(X, refs, refs_sq, comps, bias, zero, D, cells, P):
     For every row ``x``: ``D[i, c] = ||r_c||^2 - 2 x.r_c`` (the squared
     distance up to the row's own norm), ``cells[i] = argmin_c D[i, c]`` (the
     first of exact ties; the caller breaks ties by chance), and
-    ``P[i] = comps[cells[i]] x - bias[cells[i]]``.  Rows go in tiles of four
+    ``P[i] = comps[cells[i]] x - bias[cells[i]]``.  Rows go in tiles of eight
     that share every load of a reference vector, tiles in parallel.  Compiled
     with fast-math, so a NaN in ``X`` gives an undefined ``cells``: the caller
     checks ``D`` for finiteness.
@@ -255,26 +255,35 @@ def vq_project(X, refs, refs_sq, comps, bias, zero, D, cells, P):
     n, n_features = X.shape
     n_cells = refs.shape[0]
     q = comps.shape[1]
-    n_tiles = (n + 3) // 4
+    n_tiles = (n + 7) // 8
     for t in numba.prange(n_tiles):
-        i0 = 4 * t
-        i1, i2, i3 = min(i0 + 1, n - 1), min(i0 + 2, n - 1), min(i0 + 3, n - 1)
-        x0, x1, x2, x3 = X[i0], X[i1], X[i2], X[i3]
+        i0 = 8 * t
+        r = [min(i0 + k, n - 1) for k in range(8)]  # the tile's rows (the last repeated)
+        x0, x1, x2, x3 = X[r[0]], X[r[1]], X[r[2]], X[r[3]]
+        x4, x5, x6, x7 = X[r[4]], X[r[5]], X[r[6]], X[r[7]]
         for c in range(n_cells):
             w = refs[c]
-            a0 = a1 = a2 = a3 = zero
+            a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = zero
             for j in range(n_features):
                 wj = w[j]
                 a0 += x0[j] * wj
                 a1 += x1[j] * wj
                 a2 += x2[j] * wj
                 a3 += x3[j] * wj
+                a4 += x4[j] * wj
+                a5 += x5[j] * wj
+                a6 += x6[j] * wj
+                a7 += x7[j] * wj
             s = refs_sq[c]
-            D[i0, c] = s - 2 * a0
-            D[i1, c] = s - 2 * a1
-            D[i2, c] = s - 2 * a2
-            D[i3, c] = s - 2 * a3
-        for i in range(i0, min(i0 + 4, n)):
+            D[r[0], c] = s - 2 * a0
+            D[r[1], c] = s - 2 * a1
+            D[r[2], c] = s - 2 * a2
+            D[r[3], c] = s - 2 * a3
+            D[r[4], c] = s - 2 * a4
+            D[r[5], c] = s - 2 * a5
+            D[r[6], c] = s - 2 * a6
+            D[r[7], c] = s - 2 * a7
+        for i in range(i0, min(i0 + 8, n)):
             best = 0
             for c in range(1, n_cells):
                 if D[i, c] < D[i, best]:

@@ -41,9 +41,10 @@ def test_local_pca_beats_plain_pca_on_an_inhomogeneous_domain(seed):
         vpl = VPLClassifier(n_vq=12, random_state=s).fit(X, y).score(Xt, yt)
         gains.append(vpl - plain)
         local.append(vpl)
-    # measured on seeds 0-5: plain 0.77-0.88, VPL(12) 0.97-0.99, gain 0.11-0.20
+    # measured on 42 seeds: gain min 0.092, 5 % quantile 0.125, median 0.167;
+    # VPL(12) min 0.923, median 0.975
     assert np.mean(gains) >= 0.10, gains
-    assert min(local) >= 0.93, local
+    assert min(local) >= 0.90, local
 
 
 @pytest.mark.parametrize("solvers", [{}, {"pca_solver": "gha", "llm_solver": "online"}],

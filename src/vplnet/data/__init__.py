@@ -7,6 +7,7 @@ read from folders (:func:`load_image_set`, :class:`ImageSet`); and the processin
 """
 
 from vplnet.data._imageset import ImageSet, SkippedImage, load_image_set
+from vplnet.data._mix import mix_image_sets, write_image_set
 from vplnet.data._synthetic import (
     GESTURE_CLASSES,
     OBJECT_CLASSES,
@@ -26,4 +27,6 @@ __all__ = [
     "Window",
     "load_image_set",
     "make_hand_camera_set",
+    "mix_image_sets",
+    "write_image_set",
 ]

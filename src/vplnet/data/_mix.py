@@ -1,0 +1,139 @@
+"""Combining labelled image sets into one, and writing a set as a folder + labels.csv."""
+
+import csv
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from vplnet.data._imageset import ImageSet
+from vplnet.nets._tasks import parse_targets
+
+
+def _scene_labels(targets):
+    return np.where(targets[:, 0] != "", "gesture:" + targets[:, 0].astype(str),
+                    "object:" + targets[:, 1].astype(str))
+
+
+def mix_image_sets(sets, *, per_class=None, random_state=None):
+    """One labelled set from several, e.g. LSA16 handshapes as gestures plus COIL objects.
+
+    The paper-like mixed domain of ``../shared/data/README.md``: choose the classes of each
+    part with :meth:`ImageSet.select`, then mix.  Files keep pointing at their original
+    images (absolute paths); nothing is copied or changed.
+
+    Parameters
+    ----------
+    sets : sequence of ImageSet
+    per_class : int, optional
+        Keep at most this many images of every scene class (gesture or object), drawn
+        without replacement with ``random_state`` and kept in their original order.
+    random_state : int or None
+
+    Returns
+    -------
+    mixed : ImageSet
+        ``groups`` is ``None`` when no part has groups; otherwise a part without groups
+        gets ``"set<i>"`` as the group of its images.
+
+    Raises
+    ------
+    ValueError
+        No sets, ``per_class < 1``, or a mixed table that breaks the target rules (e.g.
+        only some object rows with a stability label), naming the problem.
+    """
+    sets = list(sets)
+    if not sets:
+        raise ValueError("mix_image_sets: sets is empty; give at least one ImageSet.")
+    if per_class is not None and (int(per_class) != per_class or per_class < 1):
+        raise ValueError(f"per_class={per_class!r} should be a positive integer or None.")
+    files = np.concatenate([np.array([str(p.resolve()) for p in s.paths], dtype=object)
+                            for s in sets])
+    targets = np.concatenate([s.targets for s in sets])
+    any_groups = any(s.groups is not None for s in sets)
+    groups = None
+    if any_groups:
+        groups = np.concatenate([
+            s.groups.astype(object) if s.groups is not None
+            else np.full(len(s), f"set{i}", dtype=object) for i, s in enumerate(sets)])
+    parse_targets(targets, name="the mixed table")  # the rules hold across the parts too
+    keep = np.arange(len(files))
+    if per_class is not None:
+        rng = np.random.default_rng(random_state)
+        scene = _scene_labels(targets)
+        chosen = []
+        for label in sorted(set(scene)):
+            idx = np.flatnonzero(scene == label)
+            if len(idx) > per_class:
+                idx = np.sort(rng.choice(idx, size=int(per_class), replace=False))
+            chosen.append(idx)
+        keep = np.sort(np.concatenate(chosen))
+    return ImageSet(root=Path("/"), files=files[keep], targets=targets[keep],
+                    groups=None if groups is None else groups[keep],
+                    lines=np.zeros(len(keep), dtype=int), labels_path=None)
+
+
+def write_image_set(image_set, folder, *, copy=False, overwrite=False):
+    """Write ``image_set`` as ``folder/labels.csv`` (+ the images with ``copy=True``).
+
+    Parameters
+    ----------
+    image_set : ImageSet
+    folder : str or path
+        Created if missing.  An existing non-empty folder is refused unless
+        ``overwrite=True`` (then only ``labels.csv`` and ``images/`` are replaced).
+    copy : bool, default False
+        Copy the images into ``folder/images/`` (the set is then self-contained);
+        otherwise ``labels.csv`` refers to the original files by relative path.
+
+    Returns
+    -------
+    labels_path : pathlib.Path
+
+    Notes
+    -----
+    ``labels.csv`` is written to a temporary file and moved into place, so a failed
+    write leaves no half-written file; the input images are never changed.
+    """
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{folder}: exists and is not a folder.")
+    if folder.exists() and any(folder.iterdir()) and not overwrite:
+        raise ValueError(f"{folder}: folder is not empty; choose an empty one or pass "
+                         "overwrite=True.")
+    folder.mkdir(parents=True, exist_ok=True)
+    folder_abs = folder.resolve()
+    paths = [p.resolve() for p in image_set.paths]
+    if copy:
+        images = folder / "images"
+        if images.exists():
+            shutil.rmtree(images)
+        images.mkdir()
+        names = []
+        for i, p in enumerate(paths):
+            name = f"{i:06d}_{p.name}"
+            shutil.copy2(p, images / name)
+            names.append(f"images/{name}")
+    else:
+        names = [os.path.relpath(p, folder_abs) for p in paths]
+    header = ["file", "gesture", "object", "stability"]
+    if image_set.groups is not None:
+        header.append("group")
+    fd, tmp = tempfile.mkstemp(prefix=".labels-", suffix=".csv", dir=folder)
+    try:
+        with os.fdopen(fd, "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            for i, name in enumerate(names):
+                row = [name, *image_set.targets[i]]
+                if image_set.groups is not None:
+                    row.append(image_set.groups[i])
+                w.writerow(row)
+        os.replace(tmp, folder / "labels.csv")
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return folder / "labels.csv"

@@ -1,0 +1,60 @@
+"""Mixing image sets: LSA16 handshapes as gestures plus COIL-100 objects, written and read back."""
+
+import numpy as np
+import pytest
+
+from vplnet.data import Window, load_image_set, mix_image_sets, write_image_set
+
+
+@pytest.fixture
+def parts(lsa16_dir, coil100_a_dir):
+    hands = load_image_set(lsa16_dir, columns={"gesture": "class_name", "group": "subject"},
+                           verify=False)
+    hands = hands.select(np.isin(hands.targets[:, 0], ["five", "fist"]))
+    objects = load_image_set(coil100_a_dir, columns={"object": "object"}, verify=False)
+    objects = objects.select(np.isin(objects.targets[:, 1], ["2", "7"]))
+    return hands, objects
+
+
+def test_mix_subsamples_per_class_with_a_seed(parts, seed):
+    hands, objects = parts
+    mixed = mix_image_sets([hands, objects], per_class=6, random_state=seed)
+    counts = mixed.class_counts()
+    assert counts["gesture"] == {"fist": 6, "five": 6}
+    assert counts["object"] == {"2": 6, "7": 6}
+    assert len(mixed) == 24
+    # objects have no group in COIL: they get the part's name
+    assert set(mixed.groups[mixed.targets[:, 1] != ""]) == {"set1"}
+    assert set(mixed.groups[mixed.targets[:, 0] != ""]) <= {str(s) for s in range(1, 11)}
+    again = mix_image_sets([hands, objects], per_class=6, random_state=seed)
+    assert again.files.tolist() == mixed.files.tolist()
+    other = mix_image_sets([hands, objects], per_class=6, random_state=seed + 1)
+    assert other.files.tolist() != mixed.files.tolist()
+    # without per_class, everything is kept
+    assert len(mix_image_sets([hands, objects])) == len(hands) + len(objects)
+
+
+@pytest.mark.parametrize("copy", [False, True])
+def test_written_set_reads_back_identically(parts, tmp_path, copy):
+    hands, objects = parts
+    mixed = mix_image_sets([hands, objects], per_class=3, random_state=0)
+    labels = write_image_set(mixed, tmp_path / "mixed", copy=copy)
+    back = load_image_set(labels.parent)
+    assert back.targets.tolist() == mixed.targets.tolist()
+    assert back.groups.tolist() == mixed.groups.tolist()
+    np.testing.assert_array_equal(back.windows(Window()), mixed.windows(Window()))
+    if copy:
+        assert len(list((tmp_path / "mixed" / "images").iterdir())) == len(mixed)
+    assert not list((tmp_path / "mixed").glob(".labels-*"))  # no temp file left
+
+
+def test_refuses_a_non_empty_folder_and_bad_arguments(parts, tmp_path):
+    hands, _ = parts
+    (tmp_path / "x.txt").write_text("keep me")
+    with pytest.raises(ValueError, match="folder is not empty"):
+        write_image_set(hands, tmp_path)
+    assert (tmp_path / "x.txt").read_text() == "keep me"
+    with pytest.raises(ValueError, match="per_class=0 should be a positive integer"):
+        mix_image_sets([hands], per_class=0)
+    with pytest.raises(ValueError, match="sets is empty"):
+        mix_image_sets([])

@@ -1,0 +1,34 @@
+"""`vplnet data mix`: LSA16 handshapes + COIL-100 objects into one labelled set."""
+
+from vplnet.cli import main
+from vplnet.data import load_image_set
+
+
+def test_data_mix_writes_a_readable_mixed_set(lsa16_dir, coil100_a_dir, tmp_path, capsys):
+    out = tmp_path / "mixed"
+    code = main(["data", "mix", "--gestures", str(lsa16_dir),
+                 "--gesture-columns", "gesture=class_name,group=subject",
+                 "--gesture-classes", "five,fist", "--objects", str(coil100_a_dir),
+                 "--object-columns", "object=object", "--object-classes", "2,7",
+                 "--per-class", "4", "--seed", "3", "--out", str(out)])
+    assert code == 0
+    assert "16 windows: 8 gestures (2 classes), 8 objects (2 classes" in capsys.readouterr().out
+    mixed = load_image_set(out)
+    assert mixed.class_counts()["gesture"] == {"fist": 4, "five": 4}
+    assert mixed.class_counts()["object"] == {"2": 4, "7": 4}
+
+
+def test_data_mix_bad_usage(lsa16_dir, tmp_path, capsys):
+    assert main(["data", "mix", "--out", str(tmp_path / "o")]) == 2
+    assert "give --gestures DIR and/or --objects DIR" in capsys.readouterr().err
+    assert main(["data", "mix", "--gestures", str(lsa16_dir), "--gesture-columns",
+                 "gesture=class_name", "--gesture-classes", "five,nope",
+                 "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "--gesture-classes: ['nope'] not in" in err and "Traceback" not in err
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "keep.txt").write_text("x")
+    assert main(["data", "mix", "--gestures", str(lsa16_dir), "--gesture-columns",
+                 "gesture=class_name", "--gesture-classes", "five",
+                 "--out", str(tmp_path / "full")]) == 1
+    assert "folder is not empty" in capsys.readouterr().err

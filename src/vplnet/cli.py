@@ -393,9 +393,12 @@ def _run_evaluate(args) -> int:
     print(f"HandCameraClassifier(n_vq={args.n_vq}, n_pca={args.n_pca}, n_llm={args.n_llm}, "
           f"solvers={args.solvers}, seed={args.seed})")
     print(f"gesture+object: {100 * r.scene:.1f} % (paper: 91 %)")
-    stab = "n/a (no object recognised)" if r.stability != r.stability \
-        else f"{100 * r.stability:.1f} %"
-    print(f"stability: {stab} on {r.n_stability} recognised object windows (paper: 84 %)")
+    if not (image_set.targets[:, 2] != "").any():
+        print("stability: n/a (the set has no stability labels) (paper: 84 %)")
+    else:
+        stab = "n/a (no object recognised)" if r.stability != r.stability \
+            else f"{100 * r.stability:.1f} %"
+        print(f"stability: {stab} on {r.n_stability} recognised object windows (paper: 84 %)")
     print(f"errors: {r.scene_errors} of {len(image_set)} windows: {r.gesture_errors} "
           f"gestures ({r.gesture_as_object} taken for an object), {r.object_errors} objects "
           f"({r.object_as_gesture} taken for a gesture); {r.cross_domain_errors} across "

@@ -9,12 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from vplnet.data._imageset import ImageSet
-from vplnet.nets._tasks import parse_targets
-
-
-def _scene_labels(targets):
-    return np.where(targets[:, 0] != "", "gesture:" + targets[:, 0].astype(str),
-                    "object:" + targets[:, 1].astype(str))
+from vplnet.evaluation._metrics import scene_labels
 
 
 def mix_image_sets(sets, *, per_class=None, random_state=None):
@@ -58,11 +53,11 @@ def mix_image_sets(sets, *, per_class=None, random_state=None):
         groups = np.concatenate([
             s.groups.astype(object) if s.groups is not None
             else np.full(len(s), f"set{i}", dtype=object) for i, s in enumerate(sets)])
-    parse_targets(targets, name="the mixed table")  # the rules hold across the parts too
+    # validates the mixed table too: the target rules must hold across the parts
+    scene = scene_labels(targets, name="the mixed table")
     keep = np.arange(len(files))
     if per_class is not None:
         rng = np.random.default_rng(random_state)
-        scene = _scene_labels(targets)
         chosen = []
         for label in sorted(set(scene)):
             idx = np.flatnonzero(scene == label)

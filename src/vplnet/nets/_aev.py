@@ -286,10 +286,6 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
                 nodes.split(i, m, self.split_scale * radius, rng)
         return len(under)
 
-    def _check_fit_data(self, X):
-        X = validate_data(self, X, dtype=[np.float64, np.float32])
-        return X
-
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y=None):
         """Train the codebook on ``X`` from a bounding-box start.
@@ -303,7 +299,7 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         -------
         self : AEVQuantizer
         """
-        X = self._check_fit_data(X)
+        X = validate_data(self, X, dtype=[np.float64, np.float32])
         lr0, lr1 = self._learning_rates()
         rng = np.random.default_rng(check_random_state(self.random_state).randint(2**31))
         Xf = np.asarray(X, dtype=np.float64)

@@ -1,0 +1,7 @@
+"""``python -m vplnet``: the command line."""
+
+import sys
+
+from vplnet.cli import main
+
+sys.exit(main())

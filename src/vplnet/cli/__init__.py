@@ -1,0 +1,89 @@
+"""The ``vplnet`` command line: a thin layer that parses, calls the library and prints.
+
+Each subcommand is one module of this package with ``add(subparsers)``, which declares its
+arguments and sets ``func``, and ``run(args) -> int``; heavy imports happen inside ``run``,
+so ``vplnet --help`` stays fast.  What the commands share (errors, argument types, the data
+set and model options) is in ``_common``.  Exit codes: 0 success, 1 a failed run, 2 bad
+usage (argparse's convention), 130 interrupted.  A failed run prints one line; set the
+environment variable ``VPLNET_TRACEBACK=1`` to see the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+
+from vplnet.cli._common import PROG, PROTOCOLS, RunError, UsageError
+
+__all__ = ["main"]
+
+# the subcommands in the order ``vplnet --help`` lists them; each is a module of this package
+_COMMANDS = ("demo", "train", "evaluate", "sweep", "report", "predict", "inspect", "data")
+
+# kept for the test that checks the parser's protocol names against the library's
+_PROTOCOLS = PROTOCOLS
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    from vplnet._version import __version__
+
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description=("View-based recognition for a robot hand camera: the VPL classifier "
+                     "of Heidemann & Ritter (2003)."),
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    subparsers = parser.add_subparsers(title="commands", dest="command", metavar="COMMAND",
+                                       required=True)
+    for name in _COMMANDS:
+        try:
+            module = importlib.import_module(f"vplnet.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"vplnet.cli.{name}":
+                raise
+            continue  # a command still being written
+        module.add(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``vplnet`` command line.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments without the program name; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        Exit code: 0 success, 1 the run failed, 2 bad usage, 130 interrupted.
+    """
+    parser = _build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help / --version (0) or a usage error (2)
+        return exc.code if isinstance(exc.code, int) else 2
+    try:
+        return int(args.func(args))
+    except UsageError as exc:
+        print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except RunError as exc:
+        print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{PROG} {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a failed run: one line, no traceback unless asked for
+        if os.environ.get("VPLNET_TRACEBACK"):
+            raise
+        print(f"{PROG} {args.command}: error: {type(exc).__name__}: {exc} "
+              "(set VPLNET_TRACEBACK=1 for the traceback)", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

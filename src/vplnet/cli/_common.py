@@ -1,0 +1,169 @@
+"""What the subcommands share: the errors that set the exit code, argument types, the data
+set and model options, and small output helpers."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+PROG = "vplnet"
+
+# The demo's set sizes: the paper's 130 gestures + 60 grasps, or a small one for tests.
+FULL_SET = {"n_gestures": 130, "n_grasps": 60}
+QUICK_SET = {"n_gestures": 36, "n_grasps": 30}
+# Two workers: on the 2-core development machine the full demo took 25.0 s with 2 and
+# 25.4 s with 1 (the quick one 5.0 s and 6.1 s); the rates are the same for any value.
+DEFAULT_N_JOBS = 2
+
+
+class UsageError(Exception):
+    """A mistake in the command line found after parsing (exit code 2)."""
+
+
+class RunError(Exception):
+    """A run that failed for a reason the message says in full (exit code 1)."""
+
+
+def seed(text: str) -> int:
+    try:
+        value = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not an integer; give a seed such as 0") from None
+    if not 0 <= value < 2**32:
+        raise argparse.ArgumentTypeError(f"{value} should be in [0, 2**32)")
+    return value
+
+
+def n_jobs(text: str) -> int:
+    try:
+        value = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not an integer; give a number of processes, or -1 for all "
+            "cores") from None
+    if value == 0 or value < -1:
+        raise argparse.ArgumentTypeError(
+            f"{value} should be a positive number of processes, or -1 for all cores")
+    return value
+
+
+SOLVERS = {"exact": {"pca_solver": "exact", "llm_solver": "lstsq"},
+            "paper": {"pca_solver": "gha", "llm_solver": "online"}}
+# vplnet.evaluation.PROTOCOLS, spelt out so that the parser imports no scikit-learn
+PROTOCOLS = ("loo", "stratified", "group", "view")
+COLUMN_NAMES = ("file", "gesture", "object", "stability", "group")
+
+
+def positive(text: str) -> int:
+    try:
+        value = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} should be a positive integer")
+    return value
+
+
+def columns(text: str) -> dict:
+    """``gesture=class_name,group=subject`` -> ``{"gesture": "class_name", ...}``."""
+    out = {}
+    for part in text.split(","):
+        ours, eq, theirs = part.partition("=")
+        ours, theirs = ours.strip(), theirs.strip()
+        if not eq or not ours or not theirs:
+            raise argparse.ArgumentTypeError(
+                f"{part.strip()!r} is not OURS=CSV_COLUMN; write e.g. "
+                "gesture=class_name,group=subject")
+        if ours not in COLUMN_NAMES:
+            raise argparse.ArgumentTypeError(
+                f"{ours!r} is not one of {', '.join(COLUMN_NAMES)}")
+        if ours in out:
+            raise argparse.ArgumentTypeError(f"{ours!r} is named twice")
+        out[ours] = theirs
+    return out
+
+
+def add_data_options(p) -> None:
+    p.add_argument("dataset", metavar="DATASET",
+                   help="the image set's folder (labels.csv, or one subfolder per class)")
+    p.add_argument("--layout", choices=("csv", "folders"), default="csv",
+                   help="csv: DATASET/labels.csv lists the files and labels; folders: "
+                        "DATASET/<class>/<image>, the class being a gesture (default: csv)")
+    p.add_argument("--columns", type=columns, default=None, metavar="OURS=CSV,...",
+                   help="name the CSV's columns, e.g. gesture=class_name,group=subject "
+                        f"(ours: {', '.join(COLUMN_NAMES)})")
+
+
+def add_model_options(p) -> None:
+    p.add_argument("--n-vq", type=positive, default=12, metavar="N",
+                   help="cells of the vector quantiser (default: 12)")
+    p.add_argument("--n-pca", type=positive, default=8, metavar="N",
+                   help="principal components per cell (default: 8)")
+    p.add_argument("--n-llm", type=positive, default=20, metavar="N",
+                   help="LLM nodes per cell (default: 20)")
+    p.add_argument("--solvers", choices=tuple(SOLVERS), default="exact",
+                   help="exact: SVD PCA and least-squares LLM; paper: Sanger's rule and "
+                        "online LLM training, as in the paper (default: exact)")
+    p.add_argument("--seed", type=seed, default=0, metavar="N",
+                   help="seed of the classifier (default: 0)")
+
+
+def load_set(args):
+    """The image set and its windows; a missing folder is bad usage, a bad set a failed run."""
+    from pathlib import Path
+
+    from vplnet.data import Window, load_image_set
+
+    if not Path(args.dataset).is_dir():
+        raise UsageError(f"DATASET {args.dataset} does not exist or is not a folder")
+    if args.layout == "folders" and args.columns is not None:
+        raise UsageError("--columns applies to --layout csv only")
+    try:
+        image_set = load_image_set(args.dataset, columns=args.columns, layout=args.layout)
+        window = Window()
+        X = image_set.windows(window)
+    except ValueError as exc:
+        raise RunError(str(exc)) from None
+    return image_set, window, X
+
+
+def classifier(args):
+    from vplnet import HandCameraClassifier
+
+    return HandCameraClassifier(n_vq=args.n_vq, n_pca=args.n_pca, n_llm=args.n_llm,
+                                random_state=args.seed, **SOLVERS[args.solvers])
+
+
+def set_summary(image_set) -> str:
+    counts = image_set.class_counts()
+    n_g = sum(counts["gesture"].values())
+    n_o = sum(counts["object"].values())
+    return (f"{len(image_set)} windows: {n_g} gestures ({len(counts['gesture'])} classes), "
+            f"{n_o} objects ({len(counts['object'])} classes, {len(counts['stability'])} "
+            "stability classes)")
+
+
+def write_csv_atomically(path, header, rows) -> None:
+    """Write ``header`` and ``rows`` to ``path`` through a temporary file and a rename."""
+    import csv
+    import tempfile
+    from pathlib import Path
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
+                               dir=path.parent if str(path.parent) else ".")
+    try:
+        with os.fdopen(fd, "w", newline="", encoding="utf-8") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(header)
+            writer.writerows(rows)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise

@@ -1,0 +1,88 @@
+"""``vplnet evaluate``: cross-validated recognition rates on an image set."""
+
+from __future__ import annotations
+
+import time
+
+from vplnet.cli._common import (
+    DEFAULT_N_JOBS,
+    PROG,
+    PROTOCOLS,
+    RunError,
+    UsageError,
+    add_data_options,
+    add_model_options,
+    classifier,
+    load_set,
+    n_jobs,
+    positive,
+    set_summary,
+)
+
+
+def add(subparsers) -> None:
+    p = subparsers.add_parser(
+        "evaluate",
+        help="cross-validate the classifier on a labelled image set",
+        description=(
+            "Cross-validated predictions of a HandCameraClassifier on a labelled image set "
+            "(every window predicted by a model that did not see it), scored as in "
+            "Heidemann & Ritter (2003): gesture + object and stability rates, and the "
+            "split of the errors."),
+    )
+    add_data_options(p)
+    p.add_argument("--protocol", choices=PROTOCOLS, default="loo",
+                   help="loo: leave-one-out (the paper's); stratified: k-fold stratified "
+                        "on the scene; group: k-fold holding out whole groups (needs a "
+                        "group column); view (needs pose indices, which image sets do not "
+                        "carry) (default: loo)")
+    p.add_argument("--n-splits", type=positive, default=5, metavar="K",
+                   help="folds of stratified and group (default: 5)")
+    p.add_argument("--n-jobs", type=n_jobs, default=DEFAULT_N_JOBS, metavar="N",
+                   help=f"folds fitted in parallel; -1 uses all cores (default: "
+                        f"{DEFAULT_N_JOBS})")
+    add_model_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from vplnet.evaluation import cross_validate_predict, task_report
+
+    if args.protocol == "view":
+        raise UsageError("--protocol view needs pose indices, which an image set does not "
+                          "carry; use loo, stratified or group")
+    if args.protocol in ("stratified", "group") and args.n_splits < 2:
+        raise UsageError(f"--n-splits {args.n_splits}: {args.protocol} needs at least 2")
+    image_set, _, X = load_set(args)
+    if args.protocol == "group" and image_set.groups is None:
+        raise UsageError(f"--protocol group: {args.dataset} has no group column (name it "
+                          "with --columns group=<column>)")
+    t0 = time.perf_counter()
+    try:
+        Y_pred = cross_validate_predict(
+            classifier(args), X, image_set.targets, protocol=args.protocol,
+            n_splits=args.n_splits, groups=image_set.groups,
+            random_state=args.seed if args.protocol == "stratified" else None,
+            n_jobs=args.n_jobs)
+    except ValueError as exc:
+        raise RunError(f"--protocol {args.protocol} on {args.dataset}: {exc}") from None
+    seconds = time.perf_counter() - t0
+    r = task_report(image_set.targets, Y_pred)
+    folds = "" if args.protocol == "loo" else f", {args.n_splits} folds"
+    print(f"{PROG} evaluate: {args.protocol}{folds} on {args.dataset}: "
+          f"{set_summary(image_set)}")
+    print(f"HandCameraClassifier(n_vq={args.n_vq}, n_pca={args.n_pca}, n_llm={args.n_llm}, "
+          f"solvers={args.solvers}, seed={args.seed})")
+    print(f"gesture+object: {100 * r.scene:.1f} % (paper: 91 %)")
+    if not (image_set.targets[:, 2] != "").any():
+        print("stability: n/a (the set has no stability labels) (paper: 84 %)")
+    else:
+        stab = "n/a (no object recognised)" if r.stability != r.stability \
+            else f"{100 * r.stability:.1f} %"
+        print(f"stability: {stab} on {r.n_stability} recognised object windows (paper: 84 %)")
+    print(f"errors: {r.scene_errors} of {len(image_set)} windows: {r.gesture_errors} "
+          f"gestures ({r.gesture_as_object} taken for an object), {r.object_errors} objects "
+          f"({r.object_as_gesture} taken for a gesture); {r.cross_domain_errors} across "
+          "the domains")
+    print(f"wall time: {seconds:.1f} s")
+    return 0

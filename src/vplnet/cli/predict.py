@@ -1,0 +1,96 @@
+"""``vplnet predict``: recognise image files with a model file."""
+
+from __future__ import annotations
+
+import sys
+
+from vplnet.cli._common import PROG, RunError, UsageError, write_csv_atomically
+
+
+def add(subparsers) -> None:
+    p = subparsers.add_parser(
+        "predict",
+        help="recognise image files with a model file",
+        description=(
+            "Load a model written by 'vplnet train', cut every image to the window stored "
+            "in the model and print its kind (gesture / object), label, stability and "
+            "margin (best minus second-best scene channel)."),
+    )
+    p.add_argument("model", metavar="MODEL", help="the model file (.npz)")
+    p.add_argument("images", metavar="IMAGE_OR_FOLDER",
+                   help="an image file, or a folder whose image files are all predicted")
+    p.add_argument("--csv", metavar="OUT", default=None,
+                   help="also write the results as CSV (file,kind,label,stability,margin)")
+    p.set_defaults(func=run)
+
+
+def _image_files(target):
+    from pathlib import Path
+
+    from vplnet.data._imageset import _IMAGE_SUFFIXES
+
+    target = Path(target)
+    if target.is_file():
+        return [target]
+    if target.is_dir():
+        files = sorted(p for p in target.iterdir() if p.is_file()
+                       and not p.name.startswith(".") and p.suffix.lower() in _IMAGE_SUFFIXES)
+        if not files:
+            raise RunError(f"{target} holds no image files")
+        return files
+    raise UsageError(f"IMAGE_OR_FOLDER {target} does not exist")
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    import numpy as np
+
+    from vplnet.data import Window
+    from vplnet.data._imageset import _read_grey
+    from vplnet.io import ModelFileError, load_model, model_info
+
+    if not Path(args.model).is_file():
+        raise UsageError(f"MODEL {args.model} does not exist or is not a file")
+    if args.csv is not None and not Path(args.csv).parent.is_dir():
+        raise UsageError(f"--csv {args.csv}: the folder {Path(args.csv).parent} does not "
+                          "exist")
+    files = _image_files(args.images)
+    try:
+        info = model_info(args.model)
+        model = load_model(args.model)
+    except ModelFileError as exc:
+        raise RunError(str(exc)) from None
+    if not hasattr(model, "recognise"):
+        raise RunError(f"{args.model} holds a {type(model).__name__}; predict needs a "
+                        "HandCameraClassifier model (from 'vplnet train')")
+    if info.get("window") is None:
+        print(f"{PROG} predict: note: {args.model} stores no window; using the default "
+              "81 x 59 letterbox", file=sys.stderr)
+        window = Window()
+    else:
+        try:
+            window = Window.from_dict(info["window"])
+        except ValueError as exc:
+            raise RunError(f"{args.model}: bad window: {exc}") from None
+    X = np.empty((len(files), window.n_features), dtype=np.float32)
+    for i, f in enumerate(files):
+        try:
+            X[i] = window.apply(_read_grey(f)).ravel()
+        except Exception as exc:  # noqa: BLE001 -- any decoder failure: name the file
+            raise RunError(f"{f}: cannot read the image ({type(exc).__name__}: {exc})"
+                            ) from None
+    result = model.recognise(X)
+    rows = []
+    for f, kind, label, stab, margin in zip(files, result.kind, result.label,
+                                            result.stability, result.margin):
+        rows.append([str(f), str(kind), str(label), str(stab), f"{float(margin):.6g}"])
+        print(f"{f}: {kind} {label}" + (f", {stab}" if stab else "")
+              + f" (margin {float(margin):.3f})")
+    if args.csv is not None:
+        try:
+            write_csv_atomically(args.csv, ["file", "kind", "label", "stability", "margin"], rows)
+        except OSError as exc:
+            raise RunError(f"cannot write --csv {args.csv}: {exc}") from None
+        print(f"{PROG} predict: {len(rows)} rows written to {args.csv}", file=sys.stderr)
+    return 0

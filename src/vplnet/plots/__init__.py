@@ -1,0 +1,19 @@
+"""Pictures of a fitted VPL and of its predictions, as scikit-learn-style Display objects.
+
+Each Display has ``from_estimator`` / ``from_predictions`` class methods and ``plot(ax=None)``
+returning itself, with the matplotlib ``figure_`` and ``ax_`` / ``axes_`` as attributes (like
+:class:`sklearn.metrics.ConfusionMatrixDisplay`).  Matplotlib is imported only when a picture
+is drawn (``pip install "vplnet[plot]"``).
+"""
+
+from vplnet.plots._codebook import CodebookDisplay, CodebookUseDisplay, LocalComponentsDisplay
+from vplnet.plots._confusion import TaskConfusionDisplay
+from vplnet.plots._errors import ErrorExamplesDisplay
+
+__all__ = [
+    "CodebookDisplay",
+    "CodebookUseDisplay",
+    "ErrorExamplesDisplay",
+    "LocalComponentsDisplay",
+    "TaskConfusionDisplay",
+]

@@ -1,0 +1,117 @@
+"""What the Displays share: the lazy matplotlib import, the model and its window shape,
+and the label of every row of a target."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+_EXTRA = 'pip install "vplnet[plot]"'
+
+
+def pyplot():
+    """``matplotlib.pyplot``, imported on first use, with a message naming the extra."""
+    try:
+        import matplotlib.pyplot as plt
+    except ImportError as exc:  # pragma: no cover - matplotlib is in the test extra
+        raise ImportError(
+            f"vplnet.plots needs matplotlib, which is not installed; {_EXTRA}") from exc
+    return plt
+
+
+def model_and_window(estimator):
+    """A fitted VPL and the :class:`~vplnet.data.Window` it was saved with (or None).
+
+    `estimator` is a fitted :class:`~vplnet.VPLClassifier` /
+    :class:`~vplnet.HandCameraClassifier`, or the path of a model file written by
+    :func:`vplnet.io.save_model` (then its stored window gives the image shape).
+    """
+    from sklearn.utils.validation import check_is_fitted
+
+    window = None
+    if isinstance(estimator, (str, os.PathLike)):
+        from vplnet.data import Window
+        from vplnet.io import load_model, model_info
+
+        info = model_info(estimator)
+        window = Window.from_dict(info["window"]) if info.get("window") else None
+        estimator = load_model(estimator)
+    if not hasattr(estimator, "pca_nets_") and not hasattr(estimator, "reference_vectors_"):
+        check_is_fitted(estimator)  # raises NotFittedError for an unfitted VPL
+        raise TypeError(
+            f"estimator is a {type(estimator).__name__}; expected a fitted VPLClassifier or "
+            "HandCameraClassifier, or the path of a model file.")
+    check_is_fitted(estimator, "reference_vectors_")
+    return estimator, window
+
+
+def resolve_shape(n_features, image_shape=None, window=None):
+    """The (height, width) that windows of `n_features` pixels are reshaped to.
+
+    Order: `image_shape` if given, else the stored `window`'s, else the paper's 59 x 81
+    when `n_features` is 4779.  Raises ``ValueError`` when none fits.
+    """
+    if image_shape is not None:
+        try:
+            shape = tuple(int(v) for v in image_shape)
+        except (TypeError, ValueError):
+            raise ValueError(f"image_shape={image_shape!r} should be (height, width).") from None
+        if len(shape) != 2 or min(shape) < 1:
+            raise ValueError(f"image_shape={image_shape!r} should be (height, width) of "
+                             "positive ints.")
+        if shape[0] * shape[1] != n_features:
+            raise ValueError(
+                f"image_shape={shape} holds {shape[0] * shape[1]} pixels, but the windows have "
+                f"{n_features} features; expected (height, width) with height * width == "
+                f"{n_features}, e.g. (59, 81) for the paper's window.")
+        return shape
+    if window is not None and window.n_features == n_features:
+        return tuple(window.shape)
+    if n_features == 59 * 81:
+        return (59, 81)
+    raise ValueError(
+        f"the windows have {n_features} features, which is not the default 81 x 59 window; "
+        "pass image_shape=(height, width) (or a model file saved with its window).")
+
+
+def row_labels(y):
+    """One readable label per row: a target table gives ``"left"`` or ``"cube/stable"``,
+    a 1-D array of class labels gives ``str`` of each."""
+    A = np.asarray(y, dtype=object)
+    if A.ndim == 2:
+        from vplnet.nets._tasks import parse_targets
+
+        g, o, s = parse_targets(A)
+        return np.array([gi if gi else (f"{oi}/{si}" if si else oi)
+                         for gi, oi, si in zip(g, o, s)], dtype=object)
+    if A.ndim != 1:
+        raise ValueError(f"y has shape {A.shape}; expected (n_samples,) labels or an "
+                         "(n_samples, 3) target table.")
+    return np.array([str(v) for v in A], dtype=object)
+
+
+def scene_of(y):
+    """The scene class of every row (``"gesture:<g>"`` / ``"object:<o>"`` for a target table;
+    the label itself for 1-D labels)."""
+    A = np.asarray(y, dtype=object)
+    if A.ndim == 2:
+        from vplnet.evaluation import scene_labels
+
+        return scene_labels(A)
+    return np.array([str(v) for v in A], dtype=object)
+
+
+def grid(n, n_cols):
+    n_cols = max(1, min(int(n_cols), n))
+    return int(np.ceil(n / n_cols)), n_cols
+
+
+def hide_unused(axes, n):
+    for ax in np.ravel(axes)[n:]:
+        ax.set_visible(False)
+
+
+def image_axes(ax):
+    ax.set_xticks([])
+    ax.set_yticks([])

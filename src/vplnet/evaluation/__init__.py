@@ -20,6 +20,7 @@ from vplnet.evaluation._splits import (
     cross_validate_predict,
     make_splitter,
 )
+from vplnet.evaluation._sweep import FIG8_GRID, SweepProgress, SweepResult, SweepRow, sweep
 from vplnet.evaluation._table import (
     PAPER_RESULTS,
     PaperResult,
@@ -31,10 +32,14 @@ from vplnet.evaluation._table import (
 )
 
 __all__ = [
+    "FIG8_GRID",
     "PAPER_RESULTS",
     "PROTOCOLS",
     "PaperResult",
     "SceneStratifiedKFold",
+    "SweepProgress",
+    "SweepResult",
+    "SweepRow",
     "TableClassifier",
     "TableRow",
     "TaskReport",
@@ -46,6 +51,7 @@ __all__ = [
     "paper_estimators",
     "paper_table",
     "scene_labels",
+    "sweep",
     "table_row",
     "task_report",
 ]

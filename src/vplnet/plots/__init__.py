@@ -9,11 +9,13 @@ is drawn (``pip install "vplnet[plot]"``).
 from vplnet.plots._codebook import CodebookDisplay, CodebookUseDisplay, LocalComponentsDisplay
 from vplnet.plots._confusion import TaskConfusionDisplay
 from vplnet.plots._errors import ErrorExamplesDisplay
+from vplnet.plots._sweep import SweepDisplay
 
 __all__ = [
     "CodebookDisplay",
     "CodebookUseDisplay",
     "ErrorExamplesDisplay",
     "LocalComponentsDisplay",
+    "SweepDisplay",
     "TaskConfusionDisplay",
 ]

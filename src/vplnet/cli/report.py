@@ -1,0 +1,172 @@
+"""``vplnet report``: one HTML (or Markdown + PNG) report of a labelled image set."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from vplnet.cli._common import (
+    COLUMN_NAMES,
+    DEFAULT_N_JOBS,
+    FULL_SET,
+    PROG,
+    RunError,
+    UsageError,
+    add_model_options,
+    classifier,
+    columns,
+    load_set,
+    n_jobs,
+    positive,
+)
+
+# the protocols a report can run (each window predicted exactly once)
+_PROTOCOLS = ("loo", "stratified", "group")
+
+
+def _sizes(text: str) -> dict:
+    """``130,60`` -> ``{"n_gestures": 130, "n_grasps": 60}``."""
+    g, sep, o = text.partition(",")
+    try:
+        n_g, n_o = int(g, 10), int(o, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not N_GESTURES,N_GRASPS; write e.g. 130,60") from None
+    if not sep or n_g < 0 or n_o < 0 or n_g + n_o == 0:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} should be two counts >= 0, not both 0, e.g. 130,60")
+    return {"n_gestures": n_g, "n_grasps": n_o}
+
+
+def add(subparsers) -> None:
+    p = subparsers.add_parser(
+        "report",
+        help="write an HTML (or Markdown + PNG) report: the paper's figures, recall, "
+             "confusions, codebook pictures",
+        description=(
+            "Cross-validate the VPL (and the baselines) on a labelled image set and write "
+            "one report a person can open: the paper's table with the baselines, per-task "
+            "and per-class recall, where the errors fall, the confusion matrices, the "
+            "reference vectors and local principal components of a VPL fitted on the whole "
+            "set as 81 x 59 images, its codebook use, examples of errors and, with --sweep, "
+            "the results of vplnet sweep (the paper's Fig. 8)."),
+    )
+    p.add_argument("dataset", metavar="DATASET", nargs="?", default=None,
+                   help="the image set's folder (labels.csv, or one subfolder per class); "
+                        "or leave it out and give --synthetic")
+    p.add_argument("--synthetic", type=_sizes, nargs="?", const=dict(FULL_SET), default=None,
+                   metavar="G,O",
+                   help="report on the built-in synthetic set instead (seeded by --seed): "
+                        f"G gesture and O grasp windows (default "
+                        f"{FULL_SET['n_gestures']},{FULL_SET['n_grasps']}, the paper's size)")
+    p.add_argument("--layout", choices=("csv", "folders"), default="csv",
+                   help="csv: DATASET/labels.csv lists the files and labels; folders: "
+                        "DATASET/<class>/<image>, the class being a gesture (default: csv)")
+    p.add_argument("--columns", type=columns, default=None, metavar="OURS=CSV,...",
+                   help="name the CSV's columns, e.g. gesture=class_name,group=subject "
+                        f"(ours: {', '.join(COLUMN_NAMES)})")
+    p.add_argument("--out", required=True, metavar="PATH",
+                   help="html: the report file (e.g. report.html); md: a folder for "
+                        "report.md and its PNG files")
+    p.add_argument("--format", choices=("html", "md"), default="html",
+                   help="html: one self-contained file, pictures embedded; md: Markdown + "
+                        "PNG files in the folder PATH (default: html)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing non-empty PATH (refused otherwise)")
+    p.add_argument("--protocol", choices=_PROTOCOLS, default="loo",
+                   help="loo: leave-one-out (the paper's); stratified: k-fold stratified on "
+                        "the scene; group: k-fold holding out whole groups (needs a group "
+                        "column) (default: loo)")
+    p.add_argument("--n-splits", type=positive, default=5, metavar="K",
+                   help="folds of stratified and group (default: 5)")
+    p.add_argument("--sweep", metavar="RESULTS", default=None,
+                   help="a results file of vplnet sweep (CSV or JSON; or a CSV with columns "
+                        "model, n_vq, n_pca, n_llm, scene, stability) to show as Fig. 8")
+    p.add_argument("--no-baselines", action="store_true",
+                   help="leave out the baselines (eigenspace 1-NN, raw-pixel 1-NN, PCA + "
+                        "SVM); plain PCA (N_VQ=1), the paper's second row, stays")
+    p.add_argument("--max-errors", type=positive, default=24, metavar="N",
+                   help="misrecognised windows shown (default: 24)")
+    p.add_argument("--n-jobs", type=n_jobs, default=DEFAULT_N_JOBS, metavar="N",
+                   help=f"folds fitted in parallel; -1 uses all cores (default: "
+                        f"{DEFAULT_N_JOBS})")
+    add_model_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    if (args.dataset is None) == (args.synthetic is None):
+        raise UsageError("give either DATASET or --synthetic (the built-in set), not "
+                         + ("both" if args.dataset is not None else "neither"))
+    if args.synthetic is not None and (args.columns is not None or args.layout != "csv"):
+        raise UsageError("--layout and --columns apply to a DATASET, not to --synthetic")
+    if args.protocol in ("stratified", "group") and args.n_splits < 2:
+        raise UsageError(f"--n-splits {args.n_splits}: {args.protocol} needs at least 2")
+    if args.sweep is not None and not Path(args.sweep).is_file():
+        raise UsageError(f"--sweep {args.sweep} does not exist or is not a file")
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from vplnet.report import build_report, check_target, write_report
+
+    try:  # before the long part: a target that would be refused fails at once
+        check_target(args.out, args.format, overwrite=args.overwrite)
+    except ValueError as exc:
+        raise UsageError(f"--out {exc}") from None
+    groups = None
+    if args.synthetic is not None:
+        from vplnet.data import make_hand_camera_set
+
+        data = make_hand_camera_set(**args.synthetic, random_state=args.seed)
+        X, Y = data.X, data.targets
+        source = (f"built-in synthetic set ({args.synthetic['n_gestures']} gestures, "
+                  f"{args.synthetic['n_grasps']} grasps, seed {args.seed})")
+        if args.protocol == "group":
+            raise UsageError("--protocol group: the synthetic set has no groups; use loo or "
+                             "stratified")
+    else:
+        image_set, _, X = load_set(args)
+        Y, groups, source = image_set.targets, image_set.groups, str(args.dataset)
+        if args.protocol == "group" and groups is None:
+            raise UsageError(f"--protocol group: {args.dataset} has no group column (name "
+                             "it with --columns group=<column>)")
+
+    def progress(line):
+        print(f"{PROG} report: {line}", file=sys.stderr, flush=True)
+
+    try:
+        report = build_report(
+            X, Y, estimator=classifier(args), protocol=args.protocol,
+            n_splits=args.n_splits, groups=groups, random_state=args.seed,
+            baselines=not args.no_baselines, sweep=args.sweep, n_jobs=args.n_jobs,
+            dataset=source, title=f"vplnet report: {source}",
+            max_errors=args.max_errors, callback=progress)
+    except ValueError as exc:
+        raise RunError(f"{source}: {exc}") from None
+    try:
+        path = write_report(report, args.out, format=args.format, overwrite=args.overwrite)
+    except ValueError as exc:
+        raise UsageError(f"--out {exc}") from None
+    except OSError as exc:
+        raise RunError(f"cannot write {args.out}: {exc}") from None
+
+    v = report.vpl
+    folds = "leave-one-out" if args.protocol == "loo" else \
+        f"{args.protocol}, {args.n_splits} folds"
+    print(f"{PROG} report: wrote {path} ({args.format}, {len(report.figures)} pictures, "
+          f"{len(report.rows)} classifiers; {folds} on {report.summary})")
+    for r in report.rows:
+        s = r.scores
+        stab = "n/a" if s.stability != s.stability else f"{100 * s.stability:.1f} %"
+        paper = (f" (paper: {100 * r.paper.scene:.0f} % / {100 * r.paper.stability:.0f} %)"
+                 if r.paper else "")
+        print(f"  {r.label}: gesture+object {100 * s.scene:.1f} %, stability {stab}{paper}")
+    print(f"errors (VPL): {v.scene_errors} of {len(report.y_true)} windows: "
+          f"{v.gesture_errors} gestures ({v.gesture_as_object} taken for an object), "
+          f"{v.object_errors} objects ({v.object_as_gesture} taken for a gesture)")
+    for note in report.notes:
+        print(f"note: {note}")
+    return 0

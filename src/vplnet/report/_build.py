@@ -1,0 +1,454 @@
+"""Everything a report shows, computed once: cross-validated predictions of the VPL and the
+baselines, their scores, a model fitted on the whole set, and the pictures as PNG bytes."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import io
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+from sklearn.base import BaseEstimator, clone
+
+__all__ = ["Report", "ReportFigure", "ReportRow", "build_report", "read_sweep"]
+
+# protocols a report can run: every window must be predicted exactly once
+REPORT_PROTOCOLS = ("loo", "stratified", "group")
+_PLAIN_PCA = "plain PCA (VPL N_VQ=1)"
+_SWEEP_COLUMNS = ("model", "n_vq", "n_pca", "n_llm", "scene", "stability")
+
+
+@dataclass(frozen=True)
+class ReportRow:
+    """One classifier of the report's table.
+
+    Attributes
+    ----------
+    label : str
+        ``"VPL"``, ``"plain PCA (VPL N_VQ=1)"`` or a baseline's name.
+    config : str
+        ``"N_VQ=12 N_PCA=8 N_LLM=20"`` for a VPL, else ``""``.
+    scores : vplnet.evaluation.TaskReport
+        Its cross-validated scores.
+    paper : vplnet.evaluation.PaperResult or None
+        The paper's figures for this configuration (VPL 12/8/20 and plain PCA).
+    seconds : float
+        Wall time of its cross-validation.
+    """
+
+    label: str
+    config: str
+    scores: Any
+    paper: Any
+    seconds: float
+
+
+@dataclass(frozen=True)
+class ReportFigure:
+    """One picture: a file name, a title, a caption and the PNG bytes."""
+
+    name: str
+    title: str
+    caption: str
+    png: bytes
+
+
+@dataclass
+class Report:
+    """What :func:`write_report` writes.
+
+    Attributes
+    ----------
+    title, dataset, summary : str
+        Heading, where the data came from, and what the set holds.
+    protocol : str
+        ``"loo"``, ``"stratified"`` or ``"group"``.
+    n_splits : int or None
+        Folds (None for leave-one-out).
+    rows : list of ReportRow
+        The VPL first, then plain PCA and the other baselines.
+    y_true, y_pred : ndarray of shape (n_samples, 3)
+        The target table and the VPL's cross-validated prediction.
+    margins : ndarray of shape (n_samples,)
+        The VPL's scene margin of every cross-validated prediction.
+    codebook : list of dict
+        Per cell of the model fitted on the whole set: ``cell``, ``won``, ``frequency``,
+        ``majority``, ``share``, ``n_components``, ``explained`` (fraction of the cell's
+        variance in its components).
+    sweep : list of dict or None
+        Rows of the sweep results file (``label, model, n_vq, n_pca, n_llm, scene,
+        stability``), if one was given.
+    figures : list of ReportFigure
+    notes : list of str
+        Remarks shown at the end (e.g. a Fig. 8 plot that could not be drawn).
+    meta : dict
+        vplnet version, creation time (UTC), parameters, wall time.
+    """
+
+    title: str
+    dataset: str
+    summary: str
+    protocol: str
+    n_splits: int | None
+    rows: list
+    y_true: np.ndarray
+    y_pred: np.ndarray
+    margins: np.ndarray
+    codebook: list
+    sweep: list | None
+    figures: list
+    notes: list = field(default_factory=list)
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def vpl(self):
+        """The VPL's :class:`~vplnet.evaluation.TaskReport` (the first row's)."""
+        return self.rows[0].scores
+
+
+class _WithMargin(BaseEstimator):
+    """An estimator of the target table whose ``predict`` appends the scene margin as a
+    fourth column, so that one cross-validation gives the prediction and the margin."""
+
+    def __init__(self, estimator):
+        self.estimator = estimator
+
+    def fit(self, X, y):
+        self.estimator_ = clone(self.estimator).fit(X, y)
+        return self
+
+    def predict(self, X):
+        r = self.estimator_.recognise(X)
+        out = np.empty((len(X), 4), dtype=object)
+        out[:, :3] = r.table()
+        out[:, 3] = r.margin.astype(float)
+        return out
+
+
+def _config(est):
+    p = est.get_params(deep=False) if hasattr(est, "get_params") else {}
+    if all(k in p for k in ("n_vq", "n_pca", "n_llm")):
+        return f"N_VQ={p['n_vq']} N_PCA={p['n_pca']} N_LLM={p['n_llm']}"
+    return ""
+
+
+def _paper_of(est):
+    from vplnet.evaluation import PAPER_RESULTS
+
+    p = est.get_params(deep=False) if hasattr(est, "get_params") else {}
+    for r in PAPER_RESULTS:
+        if all(p.get(k) == v for k, v in r.params.items()):
+            return r
+    return None
+
+
+def read_sweep(path):
+    """The rows of a sweep results file, as dicts.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A file written by ``vplnet sweep`` (:class:`vplnet.evaluation.SweepResult`, CSV or
+        JSON), or any CSV with the columns ``model, n_vq, n_pca, n_llm, scene,
+        stability`` (rates in [0, 1]; empty ``n_*`` cells for a baseline).
+
+    Returns
+    -------
+    rows : list of dict
+        Keys ``label, model, n_vq, n_pca, n_llm, scene, stability`` (None / NaN where a
+        file leaves them out).
+    result : SweepResult or None
+        The parsed result where the sweep module read the file.
+
+    Raises
+    ------
+    ValueError
+        A missing or unreadable file, missing columns, or a bad value, naming the file,
+        the line and the column.
+    """
+    import csv
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"sweep results file {path} does not exist or is not a file")
+    SweepResult = _sweep_result_type()
+    first_error = None
+    if SweepResult is not None:
+        try:
+            result = SweepResult.from_file(path)
+        except ValueError as exc:  # not its format: try the plain CSV below
+            first_error = exc
+        else:
+            return [{"label": r.label, "model": r.model, "n_vq": r.n_vq, "n_pca": r.n_pca,
+                     "n_llm": r.n_llm, "scene": r.scene, "stability": r.stability}
+                    for r in result.rows], result
+    if path.suffix.lower() == ".json":
+        raise ValueError(str(first_error) if first_error else
+                         f"{path}: reading JSON sweep files needs vplnet.evaluation's "
+                         "sweep module; give a CSV with columns " + ", ".join(_SWEEP_COLUMNS))
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"{path} is not a sweep results file (not UTF-8 text)") from None
+    reader = csv.DictReader(io.StringIO(text, newline=""))
+    missing = [c for c in _SWEEP_COLUMNS if c not in (reader.fieldnames or ())]
+    if missing:
+        raise ValueError(f"{path} is not a sweep results file: it lacks the column(s) "
+                         f"{', '.join(missing)} (expected {', '.join(_SWEEP_COLUMNS)})")
+    rows = []
+    for line, d in enumerate(reader, start=2):
+        row = {"label": (d.get("label") or d["model"]).strip(), "model": d["model"].strip()}
+        for k in ("n_vq", "n_pca", "n_llm"):
+            v = (d[k] or "").strip()
+            try:
+                row[k] = None if v == "" else int(v)
+            except ValueError:
+                raise ValueError(f"{path}, line {line}, column {k}: {v!r} is not an "
+                                 "integer") from None
+        for k in ("scene", "stability"):
+            v = (d[k] or "").strip()
+            try:
+                row[k] = float("nan") if v == "" else float(v)
+            except ValueError:
+                raise ValueError(f"{path}, line {line}, column {k}: {v!r} is not a "
+                                 "number") from None
+            if not (math.isnan(row[k]) or 0.0 <= row[k] <= 1.0):
+                raise ValueError(f"{path}, line {line}, column {k}: {row[k]} is not a rate "
+                                 "in [0, 1]")
+        rows.append(row)
+    if not rows:
+        raise ValueError(f"{path}: the sweep results file has no rows")
+    return rows, None
+
+
+def _sweep_result_type():
+    try:
+        from vplnet.evaluation import SweepResult
+    except ImportError:
+        try:
+            from vplnet.evaluation._sweep import SweepResult
+        except ImportError:
+            return None
+    return SweepResult
+
+
+def _sweep_figure(result, rows, path):
+    """The Fig. 8 picture through the sweep engineer's ``SweepDisplay``, or None and why."""
+    try:
+        from vplnet.plots import SweepDisplay
+    except ImportError:
+        return None, ("the Fig. 8 curves need vplnet.plots.SweepDisplay, which this vplnet "
+                      "does not have; the sweep is shown as a table")
+    for name, arg in (("from_result", result), ("from_file", path)):
+        make = getattr(SweepDisplay, name, None)
+        if make is not None and arg is not None:
+            return make(arg), None
+    return None, ("vplnet.plots.SweepDisplay has neither from_result nor from_file; the sweep "
+                  "is shown as a table")
+
+
+def _png(fig, dpi):
+    """The figure as PNG bytes, reduced to a 256-colour palette (a third of the size for
+    the noisy component images; the colour maps lose nothing visible); closes `fig`."""
+    from PIL import Image
+
+    from vplnet.plots._common import pyplot
+
+    buf = io.BytesIO()
+    try:
+        fig.savefig(buf, format="png", dpi=dpi)
+    finally:
+        pyplot().close(fig)
+    buf.seek(0)
+    with Image.open(buf) as im:
+        small = im.convert("RGB").quantize(256)
+    out = io.BytesIO()
+    small.save(out, format="PNG", optimize=True)
+    return out.getvalue()
+
+
+def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_splits=5,
+                 groups=None, random_state=0, baselines=True, sweep=None, n_jobs=None,
+                 dataset="", title="vplnet report", max_errors=24, dpi=90,
+                 callback: Callable[[str], None] | None = None) -> Report:
+    """Cross-validate the VPL and the baselines on a set and draw the pictures.
+
+    Parameters
+    ----------
+    X : array-like of shape (n_samples, n_features)
+        The windows (e.g. ``ImageSet.windows(Window())``).
+    Y : table
+        The target table (gesture, object, stability).
+    image_shape : (int, int), optional
+        (height, width) of a window; default (59, 81) for 4779 pixels.
+    estimator : HandCameraClassifier, optional
+        The VPL to report on (unfitted); default ``HandCameraClassifier(12, 8, 20,
+        random_state=random_state)``.
+    protocol : {"loo", "stratified", "group"}, default="loo"
+        How the cross-validated predictions are made (see
+        :func:`vplnet.evaluation.cross_validate_predict`).
+    n_splits : int, default=5
+        Folds of ``"stratified"`` and ``"group"``.
+    groups : array-like of shape (n_samples,), optional
+        Needed for ``"group"``.
+    random_state : int or None, default=0
+        Seed of the default estimator, the baselines and the stratified shuffle.
+    baselines : bool, default=True
+        Also cross-validate the baselines of :func:`vplnet.evaluation.baselines` (plain
+        PCA, eigenspace 1-NN, raw-pixel 1-NN, PCA + SVM).  False keeps only plain PCA
+        (VPL with N_VQ = 1), the paper's second row.
+    sweep : str or path-like, optional
+        A sweep results file (see :func:`read_sweep`): shown as a table and, where
+        ``vplnet.plots.SweepDisplay`` exists, as the Fig. 8 curves.
+    n_jobs : int or None, default=None
+        Folds fitted in parallel.
+    dataset, title : str
+        Where the data came from, and the heading.
+    max_errors : int, default=24
+        Misrecognised windows shown.
+    dpi : int, default=90
+        Resolution of the PNG pictures.
+    callback : callable, optional
+        Called with a line of progress before each step.
+
+    Returns
+    -------
+    Report
+
+    Raises
+    ------
+    ValueError
+        Bad arguments or data (an unknown protocol, a stratified protocol with a class of
+        fewer than `n_splits` windows, a bad sweep file, ...), with the reason.
+    """
+    from vplnet import HandCameraClassifier
+    from vplnet._version import __version__
+    from vplnet.evaluation import baselines as make_baselines
+    from vplnet.evaluation import cross_validate_predict, task_report
+    from vplnet.evaluation._splits import _table
+    from vplnet.plots import (
+        CodebookDisplay,
+        CodebookUseDisplay,
+        ErrorExamplesDisplay,
+        LocalComponentsDisplay,
+        TaskConfusionDisplay,
+    )
+    from vplnet.plots._common import resolve_shape
+
+    say = callback or (lambda line: None)
+    t_start = time.perf_counter()
+    if protocol not in REPORT_PROTOCOLS:
+        raise ValueError(f"protocol={protocol!r} is not one a report can run; expected one of "
+                         f"{list(REPORT_PROTOCOLS)} (each window predicted once).")
+    X = np.asarray(X)
+    Y = _table(Y)
+    if X.ndim != 2 or len(X) != len(Y):
+        raise ValueError(f"X has shape {X.shape} and Y {len(Y)} rows; expected (n_samples, "
+                         "n_features) windows and one target row per window.")
+    shape = resolve_shape(X.shape[1], image_shape)
+    sweep_rows = sweep_result = None
+    if sweep is not None:  # read it first: a bad file should fail before the long part
+        sweep_rows, sweep_result = read_sweep(sweep)
+    if estimator is None:
+        estimator = HandCameraClassifier(12, 8, 20, random_state=random_state)
+    if not hasattr(estimator, "recognise"):
+        raise ValueError(f"estimator is a {type(estimator).__name__}; expected a "
+                         "HandCameraClassifier (the report needs recognise() margins).")
+    cv = {"protocol": protocol, "n_splits": n_splits, "groups": groups,
+          "random_state": random_state if protocol == "stratified" else None,
+          "n_jobs": n_jobs}
+    p = estimator.get_params(deep=False)
+    others = make_baselines(random_state, n_pca=p["n_pca"], n_llm=p["n_llm"])
+    if not baselines:
+        others = {_PLAIN_PCA: others[_PLAIN_PCA]}
+
+    rows = []
+    say(f"cross-validating VPL ({_config(estimator)}) ...")
+    t0 = time.perf_counter()
+    out = cross_validate_predict(_WithMargin(estimator), X, Y, **cv)
+    y_pred, margins = out[:, :3], out[:, 3].astype(float)
+    rows.append(ReportRow("VPL", _config(estimator), task_report(Y, y_pred),
+                          _paper_of(estimator), time.perf_counter() - t0))
+    for label, est in others.items():
+        say(f"cross-validating {label} ...")
+        t0 = time.perf_counter()
+        pred = cross_validate_predict(est, X, Y, **cv)
+        rows.append(ReportRow(label, _config(est), task_report(Y, pred), _paper_of(est),
+                              time.perf_counter() - t0))
+
+    say("fitting the VPL on the whole set for the codebook pictures ...")
+    model = clone(estimator).fit(X, Y)
+    cells = model.features(X)[0]
+    Xf = X.astype(np.float64)
+    codebook_d = CodebookDisplay.from_estimator(model, X, Y, image_shape=shape)
+    codebook = []
+    for c in range(model.n_cells_):
+        pca = model.pca_nets_[c]
+        Xc = Xf[cells == c]
+        total = float(Xc.var(axis=0, ddof=1).sum()) if len(Xc) > 1 else 0.0
+        kept = float(np.sum(pca.explained_variance_)) if pca is not None else 0.0
+        codebook.append({"cell": c, "won": int(codebook_d.counts[c]),
+                         "frequency": float(codebook_d.counts[c]) / len(X),
+                         "majority": codebook_d.majority[c],
+                         "share": float(codebook_d.majority_share[c]),
+                         "n_components": 0 if pca is None else int(pca.n_components_),
+                         "explained": kept / total if total > 0 else float("nan")})
+
+    say("drawing the pictures ...")
+    figures = [ReportFigure(
+        "confusion.png", "Confusion matrices (VPL, cross-validated)",
+        "Scene: all gesture and object classes, so gesture <-> object confusions show off "
+        "the diagonal blocks; gestures and objects: the windows recognised within their "
+        "domain; stability: object windows recognised as an object.",
+        _png(TaskConfusionDisplay.from_predictions(Y, y_pred).figure_, dpi))]
+    figures.append(ReportFigure(
+        "codebook.png", "Reference vectors of the VQ (VPL fitted on the whole set)",
+        "One 81 x 59 grey image per cell (one grey scale for all), with the windows it "
+        "wins and its majority class.", _png(codebook_d.figure_, dpi)))
+    figures.append(ReportFigure(
+        "codebook_use.png", "Codebook use: win frequency per cell",
+        "Fraction of the windows each cell wins, stacked by class; AEV aims at the uniform "
+        "1/N (dashed).",
+        _png(CodebookUseDisplay.from_estimator(model, X, Y).figure_, dpi)))
+    figures.append(ReportFigure(
+        "local_components.png", "Local principal components of every cell",
+        "Per cell: its mean, then its principal components (red positive, blue negative), "
+        "each captioned with the share of the cell's variance it explains.",
+        _png(LocalComponentsDisplay.from_estimator(model, X, image_shape=shape).figure_,
+             min(dpi, 72))))
+    errors = ErrorExamplesDisplay.from_predictions(X, Y, y_pred, margin=margins,
+                                                   image_shape=shape, max_examples=max_errors)
+    figures.append(ReportFigure(
+        "errors.png", "Examples of errors (VPL, cross-validated)",
+        f"{len(errors.indices)} misrecognised windows (scene wrong, or an object's stability "
+        f"wrong), {len(errors.shown_)} shown: row, true -> predicted, and the margin m (best "
+        "minus second-best scene channel).", _png(errors.figure_, dpi)))
+    notes = []
+    if sweep_rows is not None:
+        disp, why = _sweep_figure(sweep_result, sweep_rows, sweep)
+        if disp is not None:
+            figures.append(ReportFigure(
+                "sweep.png", "Recognition rate against N_VQ (the paper's Fig. 8)",
+                f"From {sweep}.", _png(disp.figure_, dpi)))
+        else:
+            notes.append(why)
+
+    g, o, s = (Y[:, k] != "" for k in range(3))
+    summary = (f"{len(Y)} windows of {shape[1]} x {shape[0]} pixels: {int(g.sum())} gestures "
+               f"({len(set(Y[g, 0]))} classes), {int(o.sum())} objects "
+               f"({len(set(Y[o, 1]))} classes), "
+               + (f"{len(set(Y[s, 2]))} stability classes" if s.any()
+                  else "no stability labels"))
+    meta = {"vplnet": __version__,
+            "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+            "params": {k: v for k, v in p.items()},
+            "random_state": random_state,
+            "seconds": time.perf_counter() - t_start}
+    return Report(title=title, dataset=str(dataset), summary=summary, protocol=protocol,
+                  n_splits=None if protocol == "loo" else int(n_splits), rows=rows,
+                  y_true=Y, y_pred=y_pred, margins=margins, codebook=codebook,
+                  sweep=sweep_rows, figures=figures, notes=notes, meta=meta)

@@ -1,0 +1,349 @@
+"""A :class:`Report` as one self-contained HTML file or as Markdown + PNG files in a folder,
+written atomically (built next to the target, then renamed into place)."""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+__all__ = ["FORMATS", "check_target", "render", "write_report"]
+
+FORMATS = ("html", "md")
+MARKDOWN_NAME = "report.md"
+
+
+def _pct(v, digits=1):
+    return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) \
+        else f"{100.0 * v:.{digits}f} %"
+
+
+def _balanced(scores, prefix):
+    vals = [v for k, v in scores.recall.items() if k.startswith(prefix) and not math.isnan(v)]
+    return sum(vals) / len(vals) if vals else float("nan")
+
+
+# -- the content, once, for both formats ---------------------------------------------------
+
+class _Table:
+    def __init__(self, head, rows, numeric_from=1):
+        self.head, self.rows, self.numeric_from = list(head), [list(r) for r in rows], numeric_from
+
+
+class _Figure:
+    def __init__(self, fig):
+        self.fig = fig
+
+
+def _sections(report):
+    """``[(heading, [str | _Table | _Figure, ...]), ...]``."""
+    rows = report.rows
+    vpl = report.vpl
+    folds = "leave-one-out" if report.protocol == "loo" else \
+        f"{report.protocol}, {report.n_splits} folds"
+    out = []
+
+    out.append(("Set and protocol", [
+        f"Data: {report.dataset}" if report.dataset else "Data: (in memory)",
+        f"{report.summary}.",
+        f"Protocol: {folds}; every window is predicted by a model that did not see it. "
+        f"Seed {report.meta.get('random_state')}; vplnet {report.meta.get('vplnet')}; "
+        f"{report.meta.get('created')}; {report.meta.get('seconds', float('nan')):.1f} s.",
+    ]))
+
+    table = _Table(("classifier", "configuration", "gesture + object", "paper", "stability",
+                    "paper", "gesture windows right", "object windows right", "time"),
+                   [], numeric_from=2)
+    for r in rows:
+        s = r.scores
+        table.rows.append([
+            r.label, r.config or "-", _pct(s.scene),
+            _pct(r.paper.scene, 0) if r.paper else "-", _pct(s.stability),
+            _pct(r.paper.stability, 0) if r.paper else "-",
+            f"{s.n_gestures - s.gesture_errors}/{s.n_gestures}",
+            f"{s.n_objects - s.object_errors}/{s.n_objects}", f"{r.seconds:.1f} s"])
+    out.append(("Recognition rates (the paper's table)", [
+        "The paper's two figures (Heidemann & Ritter 2003, leave-one-out on 130 gesture and "
+        "60 object camera images): gesture + object, the windows whose gesture or object is "
+        "recognised; stability, on the object windows recognised as an object. VPL "
+        "91 % / 84 %, plain PCA (N_VQ = 1) 86 % / 78 %.", table]))
+
+    table = _Table(("classifier", "errors", "gesture errors", "gestures taken for an object",
+                    "object errors", "objects taken for a gesture", "across the domains",
+                    "within a domain"), [])
+    for r in rows:
+        s = r.scores
+        table.rows.append([r.label, s.scene_errors, s.gesture_errors, s.gesture_as_object,
+                           s.object_errors, s.object_as_gesture, s.cross_domain_errors,
+                           s.scene_errors - s.cross_domain_errors])
+    out.append(("Where the errors fall", [
+        "Scene errors split by the true domain (the paper: errors mostly on gestures), and "
+        "by whether they cross the gesture / object divide.", table]))
+
+    labels = [r.label for r in rows]
+    table = _Table(["task", "windows (VPL)"] + labels, [], numeric_from=1)
+    table.rows.append(["gesture windows: accuracy", vpl.n_gestures]
+                      + [_pct(r.scores.gesture) for r in rows])
+    table.rows.append(["gestures: mean per-class recall", vpl.n_gestures]
+                      + [_pct(_balanced(r.scores, "gesture:")) for r in rows])
+    table.rows.append(["object windows: accuracy", vpl.n_objects]
+                      + [_pct(r.scores.object) for r in rows])
+    table.rows.append(["objects: mean per-class recall", vpl.n_objects]
+                      + [_pct(_balanced(r.scores, "object:")) for r in rows])
+    table.rows.append(["stability (objects recognised): accuracy", vpl.n_stability]
+                      + [_pct(r.scores.stability) for r in rows])
+    table.rows.append(["stability: mean per-class recall", vpl.n_stability]
+                      + [_pct(_balanced(r.scores, "stability:")) for r in rows])
+    out.append(("Per-task recall", [table]))
+
+    support = dict(zip(vpl.scene_labels, vpl.scene_confusion.sum(axis=1).tolist()))
+    support.update({f"stability:{k}": n for k, n in
+                    zip(vpl.stability_labels, vpl.stability_confusion.sum(axis=1).tolist())})
+    classes = list(dict.fromkeys(k for r in rows for k in r.scores.recall))
+    order = {"gesture": 0, "object": 1, "stability": 2}
+    classes.sort(key=lambda k: (order.get(k.partition(":")[0], 3),))
+    table = _Table(["class", "task", "windows (VPL)"] + labels, [], numeric_from=2)
+    for k in classes:
+        task, _, name = k.partition(":")
+        table.rows.append([name, task, support.get(k, 0)]
+                          + [_pct(r.scores.recall.get(k, float("nan"))) for r in rows])
+    out.append(("Per-class recall", [
+        "Recall of every class: gesture and object classes on the scene (a window taken "
+        "for another class or for the other domain is a miss); stability classes on the "
+        "object windows recognised as an object (the VPL's count given).", table]))
+
+    figs = {f.name: f for f in report.figures}
+    blocks = [_Figure(figs["confusion.png"])] if "confusion.png" in figs else []
+    table = _Table(["true \\ predicted"] + list(vpl.scene_labels),
+                   [[lab] + row for lab, row in zip(vpl.scene_labels,
+                                                    vpl.scene_confusion.tolist())])
+    blocks += ["The VPL's scene confusion matrix in numbers (rows: true, columns: "
+               "predicted):", table]
+    out.append(("Confusion matrices", blocks))
+
+    blocks = [_Figure(figs[n]) for n in ("codebook.png", "codebook_use.png",
+                                         "local_components.png") if n in figs]
+    table = _Table(("cell", "windows won", "win frequency", "majority class", "its share",
+                    "PCs", "variance in its PCs"), [])
+    for c in report.codebook:
+        table.rows.append([c["cell"], c["won"], f"{c['frequency']:.3f}", c["majority"] or "-",
+                           _pct(c["share"], 0), c["n_components"], _pct(c["explained"])])
+    n_cells = len(report.codebook)
+    blocks.append(f"The VPL fitted on all {len(report.y_true)} windows; uniform use would be "
+                  f"1/{n_cells} = {1 / max(n_cells, 1):.3f} per cell.")
+    blocks.append(table)
+    out.append(("The codebook and the local PCA nets", blocks))
+
+    if "errors.png" in figs:
+        out.append(("Examples of errors", [_Figure(figs["errors.png"])]))
+
+    if report.sweep is not None:
+        blocks = [_Figure(figs["sweep.png"])] if "sweep.png" in figs else []
+        table = _Table(("classifier", "model", "N_VQ", "N_PCA", "N_LLM", "gesture + object",
+                        "stability"), [], numeric_from=2)
+        for r in report.sweep:
+            table.rows.append([r["label"], r["model"], *("-" if r[k] is None else r[k]
+                                                         for k in ("n_vq", "n_pca", "n_llm")),
+                               _pct(r["scene"]), _pct(r["stability"])])
+        blocks.append(table)
+        out.append(("Parameter sweep (the paper's Fig. 8)", blocks))
+
+    if report.notes:
+        out.append(("Notes", list(report.notes)))
+    return out
+
+
+# -- HTML ----------------------------------------------------------------------------------
+
+_CSS = """body{font-family:sans-serif;max-width:1400px;margin:1em auto;padding:0 1em;color:#222}
+table{border-collapse:collapse;margin:.5em 0 1.2em;font-size:90%}
+th,td{border:1px solid #bbb;padding:.2em .5em}th{background:#eee}
+td.n{text-align:right}figure{margin:1em 0}img{max-width:100%;height:auto}
+figcaption{font-size:90%;color:#444}"""
+
+
+def _html_table(t):
+    e = html.escape
+    head = "".join(f"<th>{e(str(h))}</th>" for h in t.head)
+    body = []
+    for row in t.rows:
+        cells = "".join(
+            f'<td class="n">{e(str(v))}</td>' if j >= t.numeric_from else f"<td>{e(str(v))}</td>"
+            for j, v in enumerate(row))
+        body.append(f"<tr>{cells}</tr>")
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+
+
+def _html(report):
+    e = html.escape
+    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+             f"<title>{e(report.title)}</title><style>{_CSS}</style></head><body>",
+             f"<h1>{e(report.title)}</h1>"]
+    for heading, blocks in _sections(report):
+        parts.append(f"<h2>{e(heading)}</h2>")
+        for b in blocks:
+            if isinstance(b, _Table):
+                parts.append(_html_table(b))
+            elif isinstance(b, _Figure):
+                data = base64.b64encode(b.fig.png).decode("ascii")
+                parts.append(f'<figure><img alt="{e(b.fig.title)}" '
+                             f'src="data:image/png;base64,{data}">'
+                             f"<figcaption><b>{e(b.fig.title)}.</b> {e(b.fig.caption)}"
+                             "</figcaption></figure>")
+            else:
+                parts.append(f"<p>{e(str(b))}</p>")
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
+
+
+# -- Markdown ------------------------------------------------------------------------------
+
+def _md_escape(text):
+    text = str(text).replace("\\", "\\\\")
+    for ch in "|*_`[]<>#":
+        text = text.replace(ch, "\\" + ch)
+    return text.replace("\n", " ")
+
+
+def _md_table(t):
+    lines = ["| " + " | ".join(_md_escape(h) for h in t.head) + " |",
+             "| " + " | ".join("---:" if j >= t.numeric_from else "---"
+                               for j in range(len(t.head))) + " |"]
+    lines += ["| " + " | ".join(_md_escape(v) for v in row) + " |" for row in t.rows]
+    return "\n".join(lines)
+
+
+def _markdown(report):
+    parts = [f"# {_md_escape(report.title)}"]
+    for heading, blocks in _sections(report):
+        parts.append(f"## {_md_escape(heading)}")
+        for b in blocks:
+            if isinstance(b, _Table):
+                parts.append(_md_table(b))
+            elif isinstance(b, _Figure):
+                parts.append(f"![{_md_escape(b.fig.title)}]({b.fig.name})\n\n"
+                             f"*{_md_escape(b.fig.title)}.* {_md_escape(b.fig.caption)}")
+            else:
+                parts.append(_md_escape(b))
+    return "\n\n".join(parts) + "\n"
+
+
+def render(report, format="html"):
+    """The report as text: an HTML document, or Markdown that references ``<name>.png``."""
+    if format not in FORMATS:
+        raise ValueError(f"format={format!r} is unknown; expected one of {list(FORMATS)}.")
+    return _html(report) if format == "html" else _markdown(report)
+
+
+# -- writing -------------------------------------------------------------------------------
+
+def check_target(path, format="html", *, overwrite=False):
+    """Refuse a target that cannot or must not be written, before any work is done.
+
+    An HTML report is one file: an existing folder there, or an existing non-empty file
+    without `overwrite`, is refused.  A Markdown report is a folder (``report.md`` and the
+    PNG files): an existing file there, or a non-empty folder without `overwrite`, is
+    refused.  The parent folder must exist.
+
+    Raises
+    ------
+    ValueError
+        Naming the path and what is wrong.
+    """
+    if format not in FORMATS:
+        raise ValueError(f"format={format!r} is unknown; expected one of {list(FORMATS)}.")
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise ValueError(f"{path}: the folder {parent} does not exist")
+    if format == "html":
+        if path.is_dir():
+            raise ValueError(f"{path} is a folder; an HTML report is one file (give a file "
+                             "name, or --format md for a folder)")
+        if path.exists() and path.stat().st_size > 0 and not overwrite:
+            raise ValueError(f"{path} exists and is not empty; refusing to replace it "
+                             "(pass --overwrite, or overwrite=True in Python)")
+    else:
+        if path.exists() and not path.is_dir():
+            raise ValueError(f"{path} is a file; a Markdown report is a folder of "
+                             f"{MARKDOWN_NAME} and PNG files (give a folder name)")
+        if path.is_dir() and any(path.iterdir()) and not overwrite:
+            raise ValueError(f"{path} exists and is not empty; refusing to replace it "
+                             "(pass --overwrite, or overwrite=True in Python)")
+
+
+def _fsync(path):
+    with open(path, "rb") as fh:
+        os.fsync(fh.fileno())
+
+
+def write_report(report, path, *, format="html", overwrite=False):
+    """Write `report` atomically; never leave a half-written report.
+
+    Parameters
+    ----------
+    report : Report
+        From :func:`build_report`.
+    path : str or path-like
+        ``format="html"``: the file (PNG pictures embedded as base64 data URIs, no
+        external assets).  ``format="md"``: a folder that gets ``report.md`` and one PNG
+        file per picture.
+    format : {"html", "md"}, default="html"
+    overwrite : bool, default=False
+        Replace an existing non-empty target (see :func:`check_target`).
+
+    Returns
+    -------
+    path : pathlib.Path
+        The HTML file, or the Markdown file inside the folder.
+
+    Raises
+    ------
+    ValueError
+        A target that :func:`check_target` refuses.
+    """
+    check_target(path, format, overwrite=overwrite)
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    text = render(report, format)
+    if format == "html":
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(text)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+            raise
+        return path
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent))
+    old = None
+    try:
+        for f in report.figures:
+            (tmp / f.name).write_bytes(f.png)
+        (tmp / MARKDOWN_NAME).write_text(text, encoding="utf-8")
+        for f in tmp.iterdir():
+            _fsync(f)
+        if path.exists():  # an empty folder, or overwrite: move it aside, then swap
+            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=parent))
+            os.replace(path, old / "previous")
+        os.replace(tmp, path)
+    except BaseException:
+        if old is not None and not path.exists():
+            os.replace(old / "previous", path)  # put the previous report back
+        shutil.rmtree(tmp, ignore_errors=True)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+    return path / MARKDOWN_NAME

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 from vplnet.cli._common import (
@@ -10,6 +9,7 @@ from vplnet.cli._common import (
     DEFAULT_N_JOBS,
     FULL_SET,
     PROG,
+    QUICK_SET,
     RunError,
     UsageError,
     add_model_options,
@@ -22,20 +22,6 @@ from vplnet.cli._common import (
 
 # the protocols a report can run (each window predicted exactly once)
 _PROTOCOLS = ("loo", "stratified", "group")
-
-
-def _sizes(text: str) -> dict:
-    """``130,60`` -> ``{"n_gestures": 130, "n_grasps": 60}``."""
-    g, sep, o = text.partition(",")
-    try:
-        n_g, n_o = int(g, 10), int(o, 10)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not N_GESTURES,N_GRASPS; write e.g. 130,60") from None
-    if not sep or n_g < 0 or n_o < 0 or n_g + n_o == 0:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} should be two counts >= 0, not both 0, e.g. 130,60")
-    return {"n_gestures": n_g, "n_grasps": n_o}
 
 
 def add(subparsers) -> None:
@@ -53,12 +39,14 @@ def add(subparsers) -> None:
     )
     p.add_argument("dataset", metavar="DATASET", nargs="?", default=None,
                    help="the image set's folder (labels.csv, or one subfolder per class); "
-                        "or leave it out and give --synthetic")
-    p.add_argument("--synthetic", type=_sizes, nargs="?", const=dict(FULL_SET), default=None,
-                   metavar="G,O",
-                   help="report on the built-in synthetic set instead (seeded by --seed): "
-                        f"G gesture and O grasp windows (default "
-                        f"{FULL_SET['n_gestures']},{FULL_SET['n_grasps']}, the paper's size)")
+                        "omit it for the built-in synthetic set")
+    p.add_argument("--synthetic", action="store_true",
+                   help=f"report on the built-in synthetic set ({FULL_SET['n_gestures']} "
+                        f"gestures + {FULL_SET['n_grasps']} grasps, the paper's size, "
+                        "seeded by --seed)")
+    p.add_argument("--quick", action="store_true",
+                   help=f"with the synthetic set: the small one ({QUICK_SET['n_gestures']} "
+                        f"+ {QUICK_SET['n_grasps']})")
     p.add_argument("--layout", choices=("csv", "folders"), default="csv",
                    help="csv: DATASET/labels.csv lists the files and labels; folders: "
                         "DATASET/<class>/<image>, the class being a gesture (default: csv)")
@@ -97,11 +85,13 @@ def add(subparsers) -> None:
 def run(args) -> int:
     from pathlib import Path
 
-    if (args.dataset is None) == (args.synthetic is None):
-        raise UsageError("give either DATASET or --synthetic (the built-in set), not "
-                         + ("both" if args.dataset is not None else "neither"))
-    if args.synthetic is not None and (args.columns is not None or args.layout != "csv"):
-        raise UsageError("--layout and --columns apply to a DATASET, not to --synthetic")
+    synthetic = args.dataset is None
+    if args.synthetic and not synthetic:
+        raise UsageError(f"give DATASET ({args.dataset}) or --synthetic, not both")
+    if args.quick and not synthetic:
+        raise UsageError("--quick applies to the built-in synthetic set, not to a DATASET")
+    if synthetic and (args.columns is not None or args.layout != "csv"):
+        raise UsageError("--layout and --columns apply to a DATASET, not to the synthetic set")
     if args.protocol in ("stratified", "group") and args.n_splits < 2:
         raise UsageError(f"--n-splits {args.n_splits}: {args.protocol} needs at least 2")
     if args.sweep is not None and not Path(args.sweep).is_file():
@@ -117,13 +107,14 @@ def run(args) -> int:
     except ValueError as exc:
         raise UsageError(f"--out {exc}") from None
     groups = None
-    if args.synthetic is not None:
+    if synthetic:
         from vplnet.data import make_hand_camera_set
 
-        data = make_hand_camera_set(**args.synthetic, random_state=args.seed)
+        sizes = QUICK_SET if args.quick else FULL_SET
+        data = make_hand_camera_set(**sizes, random_state=args.seed)
         X, Y = data.X, data.targets
-        source = (f"built-in synthetic set ({args.synthetic['n_gestures']} gestures, "
-                  f"{args.synthetic['n_grasps']} grasps, seed {args.seed})")
+        source = (f"built-in synthetic set ({sizes['n_gestures']} gestures, "
+                  f"{sizes['n_grasps']} grasps, seed {args.seed})")
         if args.protocol == "group":
             raise UsageError("--protocol group: the synthetic set has no groups; use loo or "
                              "stratified")

@@ -7,6 +7,7 @@ import datetime as _dt
 import io
 import math
 import time
+from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -170,7 +171,6 @@ def read_sweep(path):
         the line and the column.
     """
     import csv
-    from pathlib import Path
 
     path = Path(path)
     if not path.is_file():
@@ -195,10 +195,13 @@ def read_sweep(path):
     except UnicodeDecodeError:
         raise ValueError(f"{path} is not a sweep results file (not UTF-8 text)") from None
     reader = csv.DictReader(io.StringIO(text, newline=""))
+    if first_error is not None and {"params", "data_checksum"} <= set(reader.fieldnames or ()):
+        raise first_error  # a damaged file of vplnet sweep: its own message says where
     missing = [c for c in _SWEEP_COLUMNS if c not in (reader.fieldnames or ())]
     if missing:
-        raise ValueError(f"{path} is not a sweep results file: it lacks the column(s) "
-                         f"{', '.join(missing)} (expected {', '.join(_SWEEP_COLUMNS)})")
+        raise ValueError(f"{path} is not a sweep results file of vplnet sweep, nor a CSV "
+                         f"with the columns {', '.join(_SWEEP_COLUMNS)} (it lacks "
+                         f"{', '.join(missing)})")
     rows = []
     for line, d in enumerate(reader, start=2):
         row = {"label": (d.get("label") or d["model"]).strip(), "model": d["model"].strip()}
@@ -236,19 +239,42 @@ def _sweep_result_type():
     return SweepResult
 
 
-def _sweep_figure(result, rows, path):
-    """The Fig. 8 picture through the sweep engineer's ``SweepDisplay``, or None and why."""
+def _sweep_figures(result, rows, source):
+    """The Fig. 8 pictures (scene, then stability) through ``vplnet.plots.SweepDisplay``:
+    ``[(metric, display), ...]`` and the notes on what could not be drawn."""
     try:
         from vplnet.plots import SweepDisplay
     except ImportError:
-        return None, ("the Fig. 8 curves need vplnet.plots.SweepDisplay, which this vplnet "
-                      "does not have; the sweep is shown as a table")
-    for name, arg in (("from_result", result), ("from_file", path)):
-        make = getattr(SweepDisplay, name, None)
-        if make is not None and arg is not None:
-            return make(arg), None
-    return None, ("vplnet.plots.SweepDisplay has neither from_result nor from_file; the sweep "
-                  "is shown as a table")
+        return [], ["the Fig. 8 curves need vplnet.plots.SweepDisplay, which this vplnet "
+                    "does not have; the sweep is shown as a table"]
+    out, notes = [], []
+    for metric in ("scene", "stability"):
+        try:
+            if result is not None:
+                disp = SweepDisplay.from_results(result, metric=metric)
+            else:  # a plain CSV: one curve per (N_PCA, N_LLM) of the VPL rows
+                vpl = [r for r in rows if r["model"] == "VPL" and r["n_vq"] is not None
+                       and not math.isnan(r[metric])]
+                if not vpl:
+                    raise ValueError(f"no VPL row with a {metric} rate")
+                keys = sorted({(r["n_pca"], r["n_llm"]) for r in vpl}, key=str)
+                one_llm = len({k[1] for k in keys}) == 1
+                curves = {}
+                for k in keys:
+                    pts = sorted((r for r in vpl if (r["n_pca"], r["n_llm"]) == k),
+                                 key=lambda r: r["n_vq"])
+                    label = f"N_PCA={k[0]}" + ("" if one_llm else f", N_LLM={k[1]}")
+                    curves[label] = ([r["n_vq"] for r in pts], [r[metric] for r in pts])
+                base = {r["label"]: r[metric] for r in rows
+                        if r["model"] != "VPL" and not math.isnan(r[metric])}
+                what = "Fig. 8" if metric == "scene" else "stability rate"
+                disp = SweepDisplay(curves, base, metric=metric,
+                                    title=f"{what}: {Path(source).name}").plot()
+        except ValueError as exc:
+            notes.append(f"sweep {source}: no {metric} curves ({exc})")
+            continue
+        out.append((metric, disp))
+    return out, notes
 
 
 def _png(fig, dpi):
@@ -429,13 +455,16 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
         "minus second-best scene channel).", _png(errors.figure_, dpi)))
     notes = []
     if sweep_rows is not None:
-        disp, why = _sweep_figure(sweep_result, sweep_rows, sweep)
-        if disp is not None:
+        drawn, notes = _sweep_figures(sweep_result, sweep_rows, sweep)
+        for metric, disp in drawn:
+            if metric == "scene":
+                title = "Gesture + object rate against N_VQ (the paper's Fig. 8)"
+            else:
+                title = "Stability rate against N_VQ"
             figures.append(ReportFigure(
-                "sweep.png", "Recognition rate against N_VQ (the paper's Fig. 8)",
-                f"From {sweep}.", _png(disp.figure_, dpi)))
-        else:
-            notes.append(why)
+                f"sweep_{metric}.png", title,
+                f"From {sweep}: one curve per N_PCA, the baselines as horizontal lines, the "
+                "best VPL configuration starred.", _png(disp.figure_, dpi)))
 
     g, o, s = (Y[:, k] != "" for k in range(3))
     summary = (f"{len(Y)} windows of {shape[1]} x {shape[0]} pixels: {int(g.sum())} gestures "

@@ -142,7 +142,8 @@ def _sections(report):
         out.append(("Examples of errors", [_Figure(figs["errors.png"])]))
 
     if report.sweep is not None:
-        blocks = [_Figure(figs["sweep.png"])] if "sweep.png" in figs else []
+        blocks = [_Figure(figs[n]) for n in ("sweep_scene.png", "sweep_stability.png")
+                  if n in figs]
         table = _Table(("classifier", "model", "N_VQ", "N_PCA", "N_LLM", "gesture + object",
                         "stability"), [], numeric_from=2)
         for r in report.sweep:

@@ -1,0 +1,55 @@
+"""The live loop: hand-camera frames to end-effector commands.
+
+Frame sources (:class:`CameraSource`, :class:`VideoSource`, :class:`FolderSource`,
+:class:`ArraySource`; the simulator's camera in :mod:`vplnet.live._sim`) deliver frames; the
+model's :class:`~vplnet.data.Window` cuts each exactly as in training; a :class:`Decider`
+recognises, rejects what the model does not know (low margin, or far from every reference
+vector compared with a :class:`Calibration` of the training windows) and smooths (k of n
+frames, dead-man timer); a :class:`MotionController` turns the active gesture into a
+tool-frame :class:`Twist` within a speed limit and a :class:`Workspace`; a
+:class:`GraspConfig` and a :class:`StabilityPolicy` handle objects and grasps; a
+:class:`Robot` (:class:`JsonlRobot`, :class:`RosRobot`) carries the commands and always
+stops on exit; :class:`CentringSearch` tells the user where to move the hand; a
+:class:`LiveView` shows it all in the browser; :class:`LiveLoop` ties it together.
+``vplnet live`` is the command line.
+"""
+
+from vplnet.live._centring import CentringCue, CentringSearch, crop_box
+from vplnet.live._commands import (
+    GESTURE_DIRECTIONS,
+    GraspConfig,
+    GraspPose,
+    MotionController,
+    StabilityPolicy,
+    Twist,
+    Workspace,
+)
+from vplnet.live._decision import (
+    Calibration,
+    Decider,
+    Decision,
+    calibrate,
+    calibration_path,
+    nearest_reference_distance,
+)
+from vplnet.live._loop import LiveLoop, LoopStats
+from vplnet.live._robots import JsonlRobot, Robot, RobotConnectionError, RosRobot, open_robot
+from vplnet.live._sources import (
+    ArraySource,
+    CameraSource,
+    FolderSource,
+    Frame,
+    FrameSource,
+    VideoSource,
+    open_source,
+)
+from vplnet.live._view import LiveView
+
+__all__ = [
+    "ArraySource", "Calibration", "CameraSource", "CentringCue", "CentringSearch", "Decider",
+    "Decision", "FolderSource", "Frame", "FrameSource", "GESTURE_DIRECTIONS", "GraspConfig",
+    "GraspPose", "JsonlRobot", "LiveLoop", "LiveView", "LoopStats", "MotionController",
+    "Robot", "RobotConnectionError", "RosRobot", "StabilityPolicy", "Twist", "VideoSource",
+    "Workspace", "calibrate", "calibration_path", "crop_box", "nearest_reference_distance",
+    "open_robot", "open_source",
+]

@@ -1,0 +1,361 @@
+"""The live loop: frames in, end-effector commands out.
+
+Per frame: check the frame (a malformed one -- not an array, a dtype or shape the window
+cannot take, or a size other than the first frame's -- is skipped and counted, and votes
+"nothing"), cut the model's window (:meth:`~vplnet.data.Window.apply`, exactly as in
+training), decide (:class:`~vplnet.live.Decider`: recognition, rejection, k-of-n smoothing,
+dead-man), and act:
+
+* **guide**: the active gesture becomes a tool-frame twist (:class:`MotionController`),
+  sent every frame while it lasts; when it ends, one stop;
+* when the active scene is an **object** and a :class:`GraspConfig` is given: stop, grasp
+  with that object's pose, then **judge** the stability over the next frames (the majority
+  of ``judge_frames`` frames recognised as an object), and by the
+  :class:`StabilityPolicy` accept (the loop then *holds*: no more motion), re-grasp
+  (release, grasp again) or abort (release, back to guiding).
+
+The frame-to-command latency of every frame is measured with ``time.perf_counter_ns`` from
+the moment the source delivered the frame, split into preprocessing (the window),
+classification (recognition, rejection and smoothing) and command (the controller and the
+robot call).  A watchdog thread stops the robot when no command has confirmed a motion for
+``deadman_s`` (frames that stop arriving cannot keep it moving).  When the robot's link
+drops, the history is forgotten, so motion resumes only after a fresh k-of-n agreement on
+frames seen after the reconnect.  Ctrl-C stops the robot before :meth:`LiveLoop.run`
+returns (``stats.interrupted``).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from ._commands import STOP, StabilityPolicy
+
+__all__ = ["LiveLoop", "LoopStats"]
+
+STAGES = ("preprocess", "classify", "command", "total")
+
+
+@dataclass
+class LoopStats:
+    """What a run of the loop did.
+
+    Attributes
+    ----------
+    frames, processed, malformed, rejected : int
+        Frames seen; recognised or rejected by the model; skipped as malformed; rejected
+        (low margin or far from the training data).
+    motion_commands, stops : int
+        Moving twists and stops sent.
+    dropped : int
+        Commands the robot dropped (link down).
+    grasps, regrasps, outcome : int, int, str or None
+        Grasp attempts, re-grasps, and ``"accept"`` / ``"abort"`` of the last judgement.
+    stabilities : list of str
+        The judged stability of every grasp attempt, in order.
+    end_reason : str
+    interrupted : bool
+    latency_ns : dict of str to list of int
+        Per processed frame, per stage (``preprocess``, ``classify``, ``command``, ``total``).
+    wall_s : float
+    """
+
+    frames: int = 0
+    processed: int = 0
+    malformed: int = 0
+    rejected: int = 0
+    motion_commands: int = 0
+    stops: int = 0
+    dropped: int = 0
+    grasps: int = 0
+    regrasps: int = 0
+    outcome: str | None = None
+    stabilities: list = field(default_factory=list)
+    end_reason: str = ""
+    interrupted: bool = False
+    latency_ns: dict = field(default_factory=lambda: {s: [] for s in STAGES})
+    wall_s: float = 0.0
+    gestures_commanded: Counter = field(default_factory=Counter)
+
+    @property
+    def fps(self):
+        return self.frames / self.wall_s if self.wall_s > 0 else float("nan")
+
+    def latency_ms(self, stage="total", q=50):
+        v = self.latency_ns[stage]
+        return float(np.percentile(v, q)) / 1e6 if v else float("nan")
+
+    def summary(self):
+        lat = ", ".join(f"{s} {self.latency_ms(s):.2f}" for s in STAGES)
+        return (f"{self.frames} frames ({self.malformed} malformed, {self.rejected} rejected) "
+                f"in {self.wall_s:.2f} s, {self.fps:.1f} frames/s; {self.motion_commands} "
+                f"motion commands, {self.stops} stops, {self.dropped} dropped; median "
+                f"latency ms: {lat}")
+
+
+def _frame_problem(image, first_shape):
+    if not isinstance(image, np.ndarray):
+        return f"not an array ({type(image).__name__})"
+    if image.dtype not in (np.uint8, np.uint16, np.float32, np.float64):
+        return f"dtype {image.dtype} (expected uint8, uint16 or float in [0, 1])"
+    if not (image.ndim == 2 or (image.ndim == 3 and image.shape[2] in (1, 3, 4))):
+        return f"shape {image.shape} (expected (H, W), (H, W, 3) or (H, W, 4))"
+    if first_shape is not None and image.shape != first_shape:
+        return f"shape {image.shape} differs from the first frame's {first_shape}"
+    return None
+
+
+class LiveLoop:
+    """Frames -> decisions -> commands.
+
+    Parameters
+    ----------
+    window : Window
+        The model's window (``Window.from_dict(model_info(path)["window"])``).
+    source : FrameSource
+        Opened by :meth:`run` (a context manager).
+    robot : Robot
+        Entered by the caller (so that its ``__exit__`` stop covers everything).
+    decider : Decider
+    controller : MotionController
+    grasp_config : GraspConfig, optional
+        Without it, objects are reported but not grasped.
+    stability_policy : StabilityPolicy, optional
+    judge_frames : int, default 5
+        Frames recognised as an object over which the stability after closing is judged.
+    centring : CentringSearch, optional
+        Run on every ``centring_every``-th frame while no scene is active; the cue is logged
+        when it changes (with a terminal bell if ``beep``) and shown in the view.
+    view : LiveView, optional
+    log : callable, optional
+        ``log(str)`` for events (default: nothing).
+    max_frames : int, optional
+    on_frame : callable, optional
+        ``on_frame(loop, frame, decision)`` after every processed frame (the scenarios use
+        it to move the world and to end an episode: return True to stop).
+    """
+
+    def __init__(self, window, source, robot, decider, controller, *, grasp_config=None,
+                 stability_policy=None, judge_frames=5, centring=None, centring_every=5,
+                 beep=False, view=None, log=None, max_frames=None, on_frame=None):
+        self.window, self.source, self.robot = window, source, robot
+        self.decider, self.controller = decider, controller
+        self.grasp_config = grasp_config
+        self.policy = stability_policy or StabilityPolicy()
+        self.judge_frames = int(judge_frames)
+        self.centring, self.centring_every, self.beep = centring, int(centring_every), beep
+        self.view = view
+        self.log = log or (lambda msg: None)
+        self.max_frames = max_frames
+        self.on_frame = on_frame
+        self.stats = LoopStats()
+        self.phase = "guide"
+        self.cue = None
+        self._link_events = []
+        self._send_lock = threading.Lock()
+        self._last_motion_ns = None
+        self._moving = False
+        robot.on_connection_change(self._link_event)
+
+    # -- robot side ------------------------------------------------------------------------
+    def _link_event(self, connected):
+        self._link_events.append(bool(connected))
+
+    def _send(self, twist, dt):
+        with self._send_lock:
+            ok = self.robot.send(twist, dt)
+            if not ok:
+                self.stats.dropped += 1
+            if twist.is_zero:
+                self.stats.stops += 1
+                self._moving = False
+            else:
+                self.stats.motion_commands += 1
+                self._moving = True
+                self._last_motion_ns = time.perf_counter_ns()
+        return ok
+
+    def _watchdog(self, stop_event):
+        period = max(self.decider.deadman_s / 4, 0.01)
+        while not stop_event.wait(period):
+            with self._send_lock:
+                late = (self._moving and self._last_motion_ns is not None
+                        and time.perf_counter_ns() - self._last_motion_ns
+                        > self.decider.deadman_s * 1e9)
+            if late:
+                self.log("dead-man: no frame confirmed the motion for "
+                         f"{self.decider.deadman_s:g} s; stopping")
+                self._send(STOP, None)
+
+    def _stop_if_moving(self):
+        if self._moving:
+            self._send(STOP, None)
+
+    # -- the loop --------------------------------------------------------------------------
+    def run(self):
+        """Run until the source ends, ``max_frames``, ``on_frame`` says stop, or Ctrl-C."""
+        stats = self.stats
+        stop_event = threading.Event()
+        dog = threading.Thread(target=self._watchdog, args=(stop_event,), daemon=True,
+                               name="vplnet-deadman")
+        start = time.perf_counter()
+        dog.start()
+        threads = numba.get_num_threads()
+        # one window at a time: numba's parallel tiles only add hand-over costs, and on a
+        # loaded machine a second thread waits for a core (2.0 ms against 0.2 ms measured
+        # for one recognise on the shared 2-core machine)
+        numba.set_num_threads(1)
+        try:
+            with self.source as source:
+                self._run(source)
+                if not stats.end_reason:
+                    stats.end_reason = source.end_reason or "stopped"
+        except KeyboardInterrupt:
+            stats.interrupted = True
+            stats.end_reason = "interrupted (Ctrl-C)"
+        finally:
+            numba.set_num_threads(threads)
+            stop_event.set()
+            try:
+                self._send(STOP, None)  # always leave the robot standing
+            finally:
+                dog.join(1.0)
+                stats.wall_s = time.perf_counter() - start
+        return stats
+
+    def _run(self, source):
+        stats = self.stats
+        first_shape = None
+        prev_t = None
+        for frame in source:
+            stats.frames += 1
+            while self._link_events:
+                up = self._link_events.pop(0)
+                self.decider.reset()
+                if up:
+                    self.log("robot link back: waiting for a fresh gesture")
+                else:
+                    self._moving = False
+                    self.log("robot link lost: motion stopped, reconnecting")
+            t0 = frame.t_ns
+            dt = 1 / 30 if prev_t is None else min(max((t0 - prev_t) / 1e9, 1e-3), 0.5)
+            prev_t = t0
+            problem = _frame_problem(frame.image, first_shape)
+            x = None
+            if problem is None:
+                try:
+                    x = self.window.apply(frame.image).ravel()
+                except ValueError as exc:
+                    problem = str(exc)
+            if problem is not None:
+                stats.malformed += 1
+                if stats.malformed <= 3 or stats.malformed % 100 == 0:
+                    self.log(f"frame {frame.index} skipped: {problem} "
+                             f"({stats.malformed} malformed so far)")
+                d = self.decider.reject(t0, "malformed frame")
+                d.index = frame.index
+                self._act(d, dt)
+                if self._done(frame):
+                    return
+                continue
+            if first_shape is None:
+                first_shape = frame.image.shape
+            t1 = time.perf_counter_ns()
+            d = self.decider.decide(x, t0)
+            d.index = frame.index
+            t2 = time.perf_counter_ns()
+            self._act(d, dt)
+            t3 = time.perf_counter_ns()
+            stats.processed += 1
+            stats.rejected += int(not d.recognised)
+            lat = {"preprocess": t1 - t0, "classify": t2 - t1, "command": t3 - t2,
+                   "total": t3 - t0}
+            d.latency_ns = lat
+            for k, v in lat.items():
+                stats.latency_ns[k].append(v)
+            if (self.centring is not None and d.active is None
+                    and frame.index % max(self.centring_every, 1) == 0):
+                cue = self.centring.search(frame.image)
+                if self.cue is None or cue.text != self.cue.text:
+                    self.log(f"centring: {cue.text}" + ("\a" if self.beep and not cue.centred
+                                                        else ""))
+                self.cue = cue
+            if self.view is not None:
+                self.view.update(frame.image, self, d)
+            if self.on_frame is not None and self.on_frame(self, frame, d):
+                stats.end_reason = stats.end_reason or "the scenario ended"
+                return
+            if self._done(frame):
+                return
+
+    def _done(self, frame):
+        if self.max_frames is not None and self.stats.frames >= self.max_frames:
+            self.stats.end_reason = f"--max-frames {self.max_frames} reached"
+            return True
+        return False
+
+    # -- acting on a decision ----------------------------------------------------------
+    def _act(self, d, dt):
+        if self.phase == "guide":
+            obj = d.object
+            if obj is not None and self.grasp_config is not None:
+                self._stop_if_moving()
+                self._grasp(obj)
+                return
+            g = d.gesture
+            if g is None:
+                self._stop_if_moving()
+                return
+            twist = self.controller.command(g, dt)
+            if twist.is_zero:
+                self._stop_if_moving()
+            else:
+                self.stats.gestures_commanded[g] += 1
+                self._send(twist, dt)
+        elif self.phase == "judge":
+            if d.recognised and d.kind == "object" and d.stability:
+                self._judged.append(d.stability)
+            self._judge_wait += 1
+            if len(self._judged) >= self.judge_frames or self._judge_wait >= 4 * self.judge_frames:
+                self._judge()
+        # phase "hold": the object is held; no motion until the loop ends
+
+    def _grasp(self, obj):
+        self.grasp_object = obj
+        self.grasp_pose = self.grasp_config.pose(obj)
+        self.log(f"object {obj}: grasping with {self.grasp_pose}")
+        self.robot.grasp(obj, self.grasp_pose)
+        self.stats.grasps += 1
+        self.phase = "judge"
+        self._judged, self._judge_wait = [], 0
+        self._attempt_regrasps = 0
+        self.decider.reset()
+
+    def _judge(self):
+        votes = Counter(self._judged)
+        stability = votes.most_common(1)[0][0] if votes else ""
+        self.stats.stabilities.append(stability)
+        action = self.policy.decide(stability, self._attempt_regrasps)
+        self.log(f"grasp of {self.grasp_object}: {stability or 'not recognised'} -> {action}")
+        if action == "accept":
+            self.stats.outcome = "accept"
+            self.phase = "hold"
+        elif action == "regrasp":
+            self.stats.regrasps += 1
+            self._attempt_regrasps += 1
+            self.robot.release()
+            self.robot.grasp(self.grasp_object, self.grasp_pose)
+            self.stats.grasps += 1
+            self._judged, self._judge_wait = [], 0
+            self.decider.reset()
+        else:
+            self.stats.outcome = "abort"
+            self.robot.release()
+            self.phase = "guide"
+            self._attempt_regrasps = 0
+            self.decider.reset()

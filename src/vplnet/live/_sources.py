@@ -1,0 +1,285 @@
+"""Frame sources: a camera, a video file, an image folder, recorded arrays (and the simulator).
+
+Every source is a context manager and an iterator of :class:`Frame` (the image, a
+monotonic timestamp in nanoseconds and a running index).  Iteration ends when the source
+has no more frames; :attr:`FrameSource.end_reason` then says why, in words ("the video
+ended after 120 frames", "the camera stopped delivering frames"), so a loop can stop
+cleanly with a message.
+
+Colour frames are delivered as RGB ``uint8`` arrays of shape ``(H, W, 3)`` (OpenCV's BGR is
+converted); image files are read as :func:`~vplnet.data.load_image_set` reads them (Pillow,
+``convert("L")``), so a model sees live exactly what it saw in training once the model's
+:class:`~vplnet.data.Window` is applied.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["ArraySource", "CameraSource", "Frame", "FolderSource", "FrameSource",
+           "VideoSource", "open_source"]
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".gif")
+
+
+class Frame(NamedTuple):
+    """One frame of a source."""
+
+    image: np.ndarray
+    t_ns: int  # time.perf_counter_ns() when the frame was delivered
+    index: int
+
+
+def _cv2():
+    try:
+        import cv2
+    except ImportError:  # pragma: no cover - the live extra installs it
+        raise ImportError(
+            'camera and video sources need OpenCV; install it with pip install "vplnet[live]"'
+        ) from None
+    return cv2
+
+
+class FrameSource:
+    """Base class: a context manager and an iterator of :class:`Frame`.
+
+    Subclasses implement ``_open()``, ``_read()`` (the next image, or ``None`` at the end;
+    they set ``end_reason`` then) and ``_close()``.
+
+    Attributes
+    ----------
+    name : str
+        What the source is, for messages.
+    frames_read : int
+        Frames delivered so far.
+    end_reason : str or None
+        Why the iteration ended; ``None`` while it runs.
+    """
+
+    name = "source"
+
+    def __init__(self):
+        self.frames_read = 0
+        self.end_reason = None
+        self._is_open = False
+
+    def __enter__(self):
+        if not self._is_open:
+            self._open()
+            self._is_open = True
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def close(self):
+        """Release the device or file (idempotent)."""
+        if self._is_open:
+            self._is_open = False
+            self._close()
+
+    def __iter__(self):
+        if not self._is_open:
+            self.__enter__()
+        while True:
+            image = self._read()
+            if image is None:
+                if self.end_reason is None:
+                    self.end_reason = f"{self.name} ended after {self.frames_read} frames"
+                return
+            frame = Frame(image, time.perf_counter_ns(), self.frames_read)
+            self.frames_read += 1
+            yield frame
+
+    # -- to implement -----------------------------------------------------------------
+    def _open(self):
+        pass
+
+    def _read(self):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _close(self):
+        pass
+
+
+class ArraySource(FrameSource):
+    """Frames from a sequence of arrays (recorded sequences, tests, benchmarks).
+
+    Parameters
+    ----------
+    frames : iterable of ndarray
+        Delivered as they are (a malformed one is the loop's business, not the source's).
+    name : str, default "recorded frames"
+    """
+
+    def __init__(self, frames, *, name="recorded frames"):
+        super().__init__()
+        self._frames = frames
+        self._it = None
+        self.name = name
+
+    def _open(self):
+        self._it = iter(self._frames)
+
+    def _read(self):
+        try:
+            return next(self._it)
+        except StopIteration:
+            return None
+
+
+class _OpenCVSource(FrameSource):
+    def __init__(self):
+        super().__init__()
+        self._cap = None
+
+    def _capture(self):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _open(self):
+        cv2 = _cv2()
+        self._cap = self._capture()
+        if not self._cap.isOpened():
+            self._cap.release()
+            self._cap = None
+            raise OSError(f"cannot open {self.name}")
+        self._cvt = cv2.cvtColor
+        self._bgr2rgb = cv2.COLOR_BGR2RGB
+
+    def _read(self):
+        ok, image = self._cap.read()
+        if not ok or image is None:
+            self.end_reason = self._end_message()
+            return None
+        if image.ndim == 3 and image.shape[2] == 3:
+            image = self._cvt(image, self._bgr2rgb)
+        return image
+
+    def _end_message(self):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _close(self):
+        if self._cap is not None:
+            self._cap.release()
+            self._cap = None
+
+
+class CameraSource(_OpenCVSource):
+    """A camera through OpenCV's ``VideoCapture(index)``.
+
+    Parameters
+    ----------
+    index : int
+        The camera's device index (0 for the first).
+    width, height : int, optional
+        Ask the driver for this frame size.
+    """
+
+    def __init__(self, index=0, *, width=None, height=None):
+        super().__init__()
+        if isinstance(index, bool) or not isinstance(index, int) or index < 0:
+            raise ValueError(f"camera index={index!r} should be a non-negative integer")
+        self.index = index
+        self.width, self.height = width, height
+        self.name = f"camera {index}"
+
+    def _capture(self):
+        cv2 = _cv2()
+        cap = cv2.VideoCapture(self.index)
+        if self.width:
+            cap.set(cv2.CAP_PROP_FRAME_WIDTH, self.width)
+        if self.height:
+            cap.set(cv2.CAP_PROP_FRAME_HEIGHT, self.height)
+        return cap
+
+    def _end_message(self):
+        return f"{self.name} stopped delivering frames after {self.frames_read} frames"
+
+
+class VideoSource(_OpenCVSource):
+    """A video file through OpenCV.
+
+    Parameters
+    ----------
+    path : str or path-like
+    """
+
+    def __init__(self, path):
+        super().__init__()
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"video {self.path} does not exist or is not a file")
+        self.name = f"video {self.path}"
+
+    def _capture(self):
+        return _cv2().VideoCapture(str(self.path))
+
+    def _end_message(self):
+        return f"{self.name} ended after {self.frames_read} frames"
+
+
+class FolderSource(FrameSource):
+    """The images of a folder, in file-name order, read as the image sets are read.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A folder of image files (``.png``, ``.jpg``, ...); other files are ignored.
+    """
+
+    def __init__(self, path):
+        super().__init__()
+        self.path = Path(path)
+        if not self.path.is_dir():
+            raise FileNotFoundError(f"image folder {self.path} does not exist or is not a folder")
+        self.files = sorted(p for p in self.path.iterdir()
+                            if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+        if not self.files:
+            raise ValueError(f"image folder {self.path} has no image files "
+                             f"(expected one of {', '.join(IMAGE_SUFFIXES)})")
+        self.name = f"image folder {self.path}"
+        self._i = 0
+
+    def _read(self):
+        from PIL import Image
+
+        if self._i >= len(self.files):
+            self.end_reason = f"{self.name}: all {len(self.files)} images shown"
+            return None
+        path = self.files[self._i]
+        self._i += 1
+        with Image.open(path) as im:
+            im.load()
+            grey = im if im.mode == "L" else im.convert("L")
+            return np.asarray(grey)
+
+
+def open_source(spec, **kwargs):
+    """A source from a command-line spec: ``camera:INDEX``, ``video:PATH``, ``folder:PATH``.
+
+    ``sim`` is handled by the caller (it needs the scene).
+
+    Raises
+    ------
+    ValueError
+        An unknown kind or a bad index, naming the spec and what is expected.
+    """
+    kind, _, arg = str(spec).partition(":")
+    if kind == "camera":
+        try:
+            index = int(arg or "0", 10)
+        except ValueError:
+            raise ValueError(f"--source {spec!r}: camera index {arg!r} is not an integer; "
+                             "write camera:0") from None
+        return CameraSource(index, **kwargs)
+    if kind == "video" and arg:
+        return VideoSource(arg)
+    if kind == "folder" and arg:
+        return FolderSource(arg)
+    raise ValueError(f"--source {spec!r} is not known; expected camera:INDEX, video:PATH, "
+                     "folder:PATH or sim")

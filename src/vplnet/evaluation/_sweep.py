@@ -156,9 +156,11 @@ class SweepResult:
         One row per configuration: the grid's in grid order, then the baselines, then any
         rows of a resumed file that the grid did not ask for.
     meta : dict
-        ``protocol``, ``n_splits``, ``random_state``, ``data_checksum`` (see
-        :func:`vplnet.io.data_checksum`), ``n_windows_total`` and ``grid`` (the
-        configurations asked for), plus ``data`` (a free-text name of the data set).
+        ``protocol``, ``n_splits``, ``random_state``, ``data_checksum``
+        (:func:`vplnet.io.data_checksum` of the windows and the target table, with the
+        groups or poses as a fourth column under ``"group"`` / ``"view"``),
+        ``n_windows_total`` and ``grid`` (the configurations asked for), plus ``data`` (a
+        free-text name of the data set).
     computed : int
         Configurations computed by this run (the rest came from the results file).
     wall_seconds : float

@@ -149,7 +149,8 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
     labels_ : ndarray of shape (n_samples,)
         Best-match node of every training sample.
     inertia_ : float
-        Sum of squared distances of the training samples to their best match.
+        Sum of squared distances of the training samples to their best match (after
+        :meth:`partial_fit`: of the last batch's samples).
     n_nodes_ : int
         Number of nodes kept.
     n_iter_ : int
@@ -426,7 +427,9 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         self.win_frequencies_ = total / total.sum()
         self.n_nodes_ = n_nodes
         self._tie_seed = int(s["rng"].integers(2**31))
-        self.labels_ = self._predict(X)
+        d = squared_distances(X, self.cluster_centers_)
+        self.labels_ = argmin_random_ties(d, np.random.default_rng(self._tie_seed))
+        self.inertia_ = float(d[np.arange(len(d)), self.labels_].sum())
         return self
 
     # -- inference ------------------------------------------------------------

@@ -250,7 +250,10 @@ def _ridge(Xc, Yc, lam):
     if lam > 0:
         G = Xc.T @ Xc
         G.flat[:: G.shape[0] + 1] += lam
-        return scipy.linalg.solve(G, Xc.T @ Yc, assume_a="pos", check_finite=False).T
+        try:
+            return scipy.linalg.solve(G, Xc.T @ Yc, assume_a="pos", check_finite=False).T
+        except np.linalg.LinAlgError:  # no spread to speak of (repeated windows)
+            pass
     return scipy.linalg.lstsq(Xc, Yc, check_finite=False)[0].T
 
 

@@ -291,30 +291,90 @@ class HandCameraClassifier(_BaseVPL):
         gesture, obj, stab = parse_targets(y)
         X = validate_data(self, X, dtype=[np.float64, np.float32])
         check_consistent_length(X, gesture)
-        self.gesture_classes_ = np.array(sorted(set(gesture[gesture != ""])), dtype=object)
-        self.object_classes_ = np.array(sorted(set(obj[obj != ""])), dtype=object)
-        stab_set = set(stab[stab != ""])
-        if stab_set <= set(STABILITY_ORDER):
-            stab_classes = [s for s in STABILITY_ORDER if s in stab_set]
+        self._set_channels(set(gesture) - {""}, set(obj) - {""}, set(stab) - {""})
+        Y = self._one_hot(gesture, obj, stab)
+        self.__dict__.pop("_online", None)  # a new fit ends any stream
+        self._fit_vpl(X, Y)
+        return self
+
+    def partial_fit(self, X, y, classes=None):
+        """Learn from one batch of windows (streaming; see :mod:`vplnet.nets._online`).
+
+        A set far larger than memory trains batch by batch (e.g. from
+        :meth:`vplnet.data.ImageSet.iter_batches`): the first ``partial_fit_buffer``
+        windows are fitted as by :meth:`fit`; after them the nets stay and every window
+        trains the LLM experts, exactly as least squares on all windows seen.  A model
+        trained by :meth:`fit` goes on the same way.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        y : table
+            As in :meth:`fit`.
+        classes : mapping, optional
+            ``{"gesture": [...], "object": [...], "stability": [...]}``: every label the
+            stream will hold.  The channel layout is fixed by the first call: by
+            ``classes`` when given, else by the labels of the first batch.  A later label
+            outside the layout is an error, so give ``classes`` unless the first batch
+            holds every label.
+
+        Returns
+        -------
+        self : HandCameraClassifier
+        """
+        first = not hasattr(self, "channel_names_")
+        if first:
+            self._validate_params()
+            if classes is not None:
+                if not isinstance(classes, Mapping):
+                    raise ValueError(f"classes should be a mapping of task -> labels; got "
+                                     f"{type(classes).__name__}.")
+                unknown = sorted(set(classes) - set(TASKS))
+                if unknown:
+                    raise ValueError(f"classes: unknown task(s) {unknown}; expected some of "
+                                     f"{list(TASKS)}.")
+        gesture, obj, stab = parse_targets(y)
+        X = validate_data(self, X, dtype=[np.float64, np.float32], reset=first)
+        check_consistent_length(X, gesture)
+        if first:
+            if classes is None:
+                sets = [set(col) - {""} for col in (gesture, obj, stab)]
+            else:
+                sets = [{str(v) for v in classes.get(t, ())} - {""} for t in TASKS]
+                if not sets[0] and not sets[1]:
+                    raise ValueError("classes names no gesture and no object label.")
+            self._set_channels(*sets)
+        self._partial_fit_vpl(X, self._one_hot(gesture, obj, stab))
+        return self
+
+    def _set_channels(self, gestures, objects, stabilities):
+        self.gesture_classes_ = np.array(sorted(gestures), dtype=object)
+        self.object_classes_ = np.array(sorted(objects), dtype=object)
+        if stabilities <= set(STABILITY_ORDER):
+            stab_classes = [s for s in STABILITY_ORDER if s in stabilities]
         else:
-            stab_classes = sorted(stab_set)
+            stab_classes = sorted(stabilities)
         self.stability_classes_ = np.array(stab_classes, dtype=object)
         self.channel_names_ = np.array(
             [f"gesture:{g}" for g in self.gesture_classes_]
             + [f"object:{o}" for o in self.object_classes_]
             + [f"stability:{s}" for s in self.stability_classes_], dtype=object,
         )
+
+    def _one_hot(self, gesture, obj, stab):
+        """The channel targets of a parsed target table (labels known to the layout)."""
+        known = self._known_labels()
+        _check_known((gesture, obj, stab), [known[t] for t in TASKS], "y")
         n_g, n_o = len(self.gesture_classes_), len(self.object_classes_)
-        Y = np.zeros((len(X), len(self.channel_names_)))
-        rows = np.arange(len(X))
+        Y = np.zeros((len(gesture), len(self.channel_names_)))
+        rows = np.arange(len(gesture))
         is_g = gesture != ""
         Y[rows[is_g], np.searchsorted(self.gesture_classes_, gesture[is_g])] = 1.0
         Y[rows[~is_g], n_g + np.searchsorted(self.object_classes_, obj[~is_g])] = 1.0
         has_s = stab != ""
         s_index = {s: i for i, s in enumerate(self.stability_classes_)}
         Y[rows[has_s], n_g + n_o + np.array([s_index[s] for s in stab[has_s]], dtype=int)] = 1.0
-        self._fit_vpl(X, Y)
-        return self
+        return Y
 
     def channel_outputs(self, X):
         """All channel outputs, in ``channel_names_`` order, shape (n_samples, n_channels)."""

@@ -15,6 +15,7 @@ from . import _kernels
 from ._aev import AEVQuantizer
 from ._common import argmin_random_ties
 from ._llm import LocalLinearMap, llm_evaluate
+from ._online import OnlineVPL, llm_statistics
 from ._sanger import SangerPCA
 
 
@@ -55,6 +56,7 @@ class _BaseVPL(BaseEstimator):
         "llm_solver": [StrOptions({"lstsq", "online"})],
         "llm_mode": [StrOptions({"wta", "soft"})],
         "llm_alpha": [Interval(Real, 0, None, closed="left")],
+        "partial_fit_buffer": [Interval(Integral, 1, None, closed="left")],
         "random_state": ["random_state"],
     }
 
@@ -69,6 +71,7 @@ class _BaseVPL(BaseEstimator):
         llm_solver="lstsq",
         llm_mode="wta",
         llm_alpha=1e-3,
+        partial_fit_buffer=2000,
         random_state=None,
     ):
         self.n_vq = n_vq
@@ -79,7 +82,11 @@ class _BaseVPL(BaseEstimator):
         self.llm_solver = llm_solver
         self.llm_mode = llm_mode
         self.llm_alpha = llm_alpha
+        self.partial_fit_buffer = partial_fit_buffer
         self.random_state = random_state
+
+    def __sklearn_is_fitted__(self):
+        return hasattr(self, "_packed")
 
     # -- training -------------------------------------------------------------
 
@@ -115,7 +122,7 @@ class _BaseVPL(BaseEstimator):
         q_max = min(self.n_pca, n_features)
         means = np.zeros((n_cells, n_features))
         comps = np.zeros((n_cells, q_max, n_features))
-        pca_nets, llm_nets = [], []
+        pca_nets, llm_nets, llm_stats = [], [], []
         centres, outputs, jacobians, sigmas = [], [], [], []
         for c in range(n_cells):
             Xc, Yc = Xf[labels == c], Y[labels == c]
@@ -137,6 +144,8 @@ class _BaseVPL(BaseEstimator):
                 random_state=rs.randint(2**31),
             ).fit(P, Yc)
             llm_nets.append(llm)
+            if self.llm_solver == "lstsq":  # what partial_fit needs to go on exactly
+                llm_stats.append(llm_statistics(llm, P, Yc))
             centres.append(llm.centers_)
             outputs.append(llm.outputs_)
             jacobians.append(llm.jacobians_)
@@ -145,6 +154,7 @@ class _BaseVPL(BaseEstimator):
         self.quantizer_ = vq
         self.pca_nets_ = pca_nets
         self.llm_nets_ = llm_nets
+        self._llm_stats = llm_stats
         self.reference_vectors_ = vq.cluster_centers_.astype(X.dtype)
         self.n_cells_ = n_cells
         self.cell_sizes_ = np.bincount(labels, minlength=n_cells)
@@ -152,6 +162,53 @@ class _BaseVPL(BaseEstimator):
         self._packed = {np.dtype(np.float64): _Packed(*args, np.float64),
                         np.dtype(np.float32): _Packed(*args, np.float32)}
         self._tie_seed = int(rs.randint(2**31))
+
+    def _partial_fit_vpl(self, X, Y):
+        """Learn from one batch of windows ``X`` and channel targets ``Y`` (streaming).
+
+        See :mod:`vplnet.nets._online`.  The first call starts the stream; a model trained
+        by :meth:`fit` (or loaded from a file) has no stream to continue.
+        """
+        if not hasattr(self, "_online") and hasattr(self, "quantizer_"):
+            if self.llm_solver == "lstsq" and not hasattr(self, "_llm_stats"):
+                raise ValueError(
+                    f"this {type(self).__name__} was loaded from a model file, which keeps "
+                    "no training statistics, so partial_fit cannot go on from it "
+                    "(llm_solver='lstsq'); train a new estimator (sklearn.base.clone) on the "
+                    "stream.")
+            rs = check_random_state(self.random_state)
+            self._stream_rng = np.random.default_rng(rs.randint(2**31))
+            self._online = OnlineVPL.after_fit(self)
+        if not hasattr(self, "_online"):
+            if self.n_vq > self.partial_fit_buffer:
+                raise ValueError(
+                    f"partial_fit_buffer={self.partial_fit_buffer} should be >= n_vq="
+                    f"{self.n_vq}: the warm start needs windows for every reference vector.")
+            rs = check_random_state(self.random_state)
+            self._stream_rng = np.random.default_rng(rs.randint(2**31))
+            self._online = OnlineVPL(self, X.shape[1], Y.shape[1], self.partial_fit_buffer)
+        on = self._online
+        if not on.streaming and len(on.buffer_X) + len(X) < self.n_vq:
+            on.buffer_X = np.vstack([on.buffer_X, np.asarray(X, np.float32)])
+            on.buffer_Y = np.vstack([on.buffer_Y, Y])
+            on.n_samples_seen += len(X)
+            self.n_samples_seen_ = on.n_samples_seen
+            return  # not enough windows for n_vq cells yet; the model is not fitted
+        with threadpool_limits(limits=1, user_api="blas"):
+            fitted = on.update(X, np.asarray(Y, dtype=np.float64))
+        self.n_samples_seen_ = on.n_samples_seen
+        if fitted:
+            return
+        for m, (outputs, jacobians) in zip(self.llm_nets_, on.llm_arrays()):
+            m.outputs_, m.jacobians_ = outputs, jacobians
+        self.cell_sizes_ = on.cell_sizes.copy()
+        self.quantizer_.win_frequencies_ = self.cell_sizes_ / self.cell_sizes_.sum()
+        pk = self._packed[np.dtype(np.float64)]
+        args = (pk.refs, pk.means, pk.comps, [m.centers_ for m in self.llm_nets_],
+                [m.outputs_ for m in self.llm_nets_], [m.jacobians_ for m in self.llm_nets_],
+                pk.sigmas)
+        self._packed = {np.dtype(np.float64): _Packed(*args, np.float64),
+                        np.dtype(np.float32): _Packed(*args, np.float32)}
 
     # -- inference ------------------------------------------------------------
 
@@ -305,6 +362,10 @@ class VPLClassifier(ClassifierMixin, _BaseVPL):
         Winner-take-all LLM (the paper's reading) or soft-max gating.
     llm_alpha : float, default=1e-3
         Relative ridge penalty of the LLM matrices (see :class:`LocalLinearMap`).
+    partial_fit_buffer : int, default=2000
+        Windows of :meth:`partial_fit`'s warm start: the first ones are kept and
+        fitted as by :meth:`fit`, the rest streamed (see :mod:`vplnet.nets._online`;
+        2000 windows of 81 x 59 are 38 MB).
     random_state : int, RandomState instance or None, default=None
 
     Attributes
@@ -361,7 +422,46 @@ class VPLClassifier(ClassifierMixin, _BaseVPL):
         codes = enc.transform(y)
         Y = np.zeros((len(y), len(self.classes_)))
         Y[np.arange(len(y)), codes] = 1.0
+        self.__dict__.pop("_online", None)  # a new fit ends any stream
         self._fit_vpl(X, Y)
+        return self
+
+    def partial_fit(self, X, y, classes=None):
+        """Learn from one batch of windows (streaming; see :mod:`vplnet.nets._online`).
+
+        The first ``partial_fit_buffer`` windows are fitted as by :meth:`fit`; after
+        them the VQ and PCA nets stay and every window trains the LLM experts, exactly
+        as least squares on all windows seen.  A model trained by :meth:`fit` goes on
+        the same way (one loaded from a file cannot: it keeps no training statistics).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        y : array-like of shape (n_samples,)
+        classes : array-like of shape (n_classes,), required on the first call
+            Every class of the stream (the channels are fixed by it), as in
+            scikit-learn's ``SGDClassifier.partial_fit``.
+
+        Returns
+        -------
+        self : VPLClassifier
+        """
+        first = not hasattr(self, "classes_")
+        if first:
+            self._validate_params()
+            if classes is None:
+                raise ValueError("classes is required on the first call of partial_fit: "
+                                 "every class of the stream (the channels are fixed by it).")
+        X, y = validate_data(self, X, y, dtype=[np.float64, np.float32], reset=first)
+        if first:
+            self.classes_ = np.unique(np.asarray(classes))
+        unknown = np.setdiff1d(y, self.classes_)
+        if len(unknown):
+            raise ValueError(f"y holds label(s) {unknown.tolist()} not in classes "
+                             f"{self.classes_.tolist()}.")
+        Y = np.zeros((len(y), len(self.classes_)))
+        Y[np.arange(len(y)), np.searchsorted(self.classes_, y)] = 1.0
+        self._partial_fit_vpl(X, Y)
         return self
 
     def channel_outputs(self, X):

@@ -107,7 +107,8 @@ class CodebookDisplay:
             Windows (normally the training windows) whose best-match cells are counted;
             without it the training counts ``cell_sizes_`` are shown.
         y : array-like, optional
-            Labels of `X` (a target table or 1-D class labels), for the majority class.
+            Labels of `X` (a target table or 1-D class labels), for the majority class (of
+        tied classes, the first in sorted order).
         image_shape : (int, int), optional
             (height, width); default the model file's window, else (59, 81).
         ax : array of Axes, optional

@@ -37,8 +37,9 @@ def model_and_window(estimator):
         info = model_info(estimator)
         window = Window.from_dict(info["window"]) if info.get("window") else None
         estimator = load_model(estimator)
-    if not hasattr(estimator, "pca_nets_") and not hasattr(estimator, "reference_vectors_"):
-        check_is_fitted(estimator)  # raises NotFittedError for an unfitted VPL
+    from vplnet.nets._vpl import _BaseVPL
+
+    if not isinstance(estimator, _BaseVPL):
         raise TypeError(
             f"estimator is a {type(estimator).__name__}; expected a fitted VPLClassifier or "
             "HandCameraClassifier, or the path of a model file.")

@@ -68,12 +68,11 @@ def nearest_reference_distance(model, X):
     -------
     distance : ndarray of shape (n_samples,), float64
     """
-    X = np.atleast_2d(np.asarray(X))
-    R = model.reference_vectors_.astype(X.dtype if X.dtype == np.float32 else np.float64)
-    Xd = X.astype(R.dtype, copy=False)
+    Xd = np.atleast_2d(np.asarray(X, dtype=np.float64))  # float64: the expansion cancels
+    R = np.asarray(model.reference_vectors_, dtype=np.float64)
     d2 = (np.einsum("ij,ij->i", Xd, Xd)[:, None] - 2.0 * (Xd @ R.T)
           + np.einsum("ij,ij->i", R, R)[None, :])
-    return np.sqrt(np.maximum(d2.min(axis=1).astype(np.float64), 0.0))
+    return np.sqrt(np.maximum(d2.min(axis=1), 0.0))
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,335 @@
+"""``vplnet live``: hand-camera frames to end-effector commands."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from vplnet.cli._common import PROG, RunError, UsageError, positive, seed
+
+_HELP_SOURCE = "camera:INDEX | video:PATH | folder:PATH | sim"
+_HELP_ROBOT = "jsonl | jsonl:PATH | ros:ws://HOST:PORT | sim"
+
+
+def _fraction(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not v >= 0:
+        raise argparse.ArgumentTypeError(f"{v} should be >= 0")
+    return v
+
+
+def _positive_float(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"{v} should be > 0")
+    return v
+
+
+def _port(text):
+    try:
+        v = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 0 <= v < 65536:
+        raise argparse.ArgumentTypeError(f"{v} should be in [0, 65535] (0: any free port)")
+    return v
+
+
+def add(subparsers) -> None:
+    p = subparsers.add_parser(
+        "live",
+        help="run the live loop: camera frames -> recognition -> robot commands",
+        description=(
+            "Read frames from a camera, a video, an image folder or the simulator, cut each "
+            "to the model's window exactly as in training, recognise it (rejecting what the "
+            "model does not know), smooth over frames and send end-effector commands to a "
+            "robot: tool-frame twists for gestures, a grasp for a recognised object, then "
+            "accept, re-grasp or abort by the judged stability.  The robot is always "
+            "stopped on exit (end of input, error or Ctrl-C)."),
+    )
+    p.add_argument("model", metavar="MODEL", nargs="?", default=None,
+                   help="the model file (.npz, from 'vplnet train'); with --scenario it may "
+                        "be left out (a model is trained on simulated frames)")
+    p.add_argument("--source", default=None, metavar="SPEC", help=_HELP_SOURCE)
+    p.add_argument("--robot", default="jsonl", metavar="SPEC",
+                   help=f"{_HELP_ROBOT} (default: jsonl, command lines on stdout)")
+    p.add_argument("--view", nargs="?", const=0, default=None, type=_port, metavar="PORT",
+                   help="serve a live view on http://127.0.0.1:PORT/ (PORT omitted or 0: a "
+                        "free port, printed)")
+    p.add_argument("--max-frames", type=positive, default=None, metavar="N",
+                   help="stop after N frames")
+    g = p.add_argument_group("recognition")
+    g.add_argument("--calibration", default=None, metavar="FILE",
+                   help="rejection thresholds (JSON); default MODEL with .live.json")
+    g.add_argument("--calibrate", default=None, metavar="DATASET",
+                   help="learn the rejection thresholds from the model's training set "
+                        "(labels.csv layout), out-of-fold, and save them beside MODEL")
+    g.add_argument("--columns", default=None, metavar="OURS=CSV,...",
+                   help="column names of --calibrate's labels.csv (as for 'vplnet train')")
+    g.add_argument("--no-reject-unknown", action="store_true",
+                   help="run without the distance / reconstruction-error rejection")
+    g.add_argument("--margin", type=_fraction, default=0.2, metavar="M",
+                   help="reject frames whose margin is below M (default: 0.2)")
+    g.add_argument("--agree", type=positive, nargs=2, default=(3, 5), metavar=("K", "N"),
+                   help="K of the last N frames must agree before the command changes "
+                        "(default: 3 5)")
+    g.add_argument("--deadman", type=_positive_float, default=0.5, metavar="S",
+                   help="stop when no frame confirmed the gesture for S seconds "
+                        "(default: 0.5)")
+    g.add_argument("--centring", action="store_true",
+                   help="print a hand-centring cue when no gesture is recognised")
+    g.add_argument("--beep", action="store_true",
+                   help="with --centring: ring the terminal bell when the hand is off centre")
+    m = p.add_argument_group("motion")
+    m.add_argument("--mode", choices=("velocity", "step"), default="velocity",
+                   help="velocity: move at --speed while a gesture is shown; step: --step "
+                        "metres per frame (default: velocity)")
+    m.add_argument("--speed", type=_positive_float, default=0.02, metavar="M_S",
+                   help="m/s (default: 0.02)")
+    m.add_argument("--step", type=_positive_float, default=0.005, metavar="M",
+                   help="metres per command in step mode (default: 0.005)")
+    m.add_argument("--speed-limit", type=_positive_float, default=0.05, metavar="M_S",
+                   help="no command faster than this (default: 0.05)")
+    m.add_argument("--workspace", default=None, metavar="X0,Y0,Z0,X1,Y1,Z1",
+                   help="keep the tool inside this box (metres, from the start position)")
+    m.add_argument("--grasps", default=None, metavar="FILE",
+                   help="grasp poses per object type (JSON: {\"cube\": {\"offset\": [dx, dy, "
+                        "dz], \"yaw_deg\": 0, \"descend\": 0.05}, ..., \"default\": ...}); "
+                        "without it, objects are not grasped")
+    m.add_argument("--max-regrasps", type=int, default=2, metavar="N",
+                   help="re-grasps before a grasp is aborted (default: 2)")
+    r = p.add_argument_group("ROS (--robot ros:...)")
+    r.add_argument("--ros-topic", default="/vplnet/cmd_vel", metavar="TOPIC",
+                   help="geometry_msgs/TwistStamped topic (default: /vplnet/cmd_vel)")
+    r.add_argument("--ros-frame", default="tool0", metavar="FRAME_ID",
+                   help="header.frame_id of the twists (default: tool0)")
+    r.add_argument("--ros-status-topic", default="/vplnet/status", metavar="TOPIC",
+                   help="status topic to subscribe to (std_msgs/String; default: "
+                        "/vplnet/status)")
+    r.add_argument("--ros2", action="store_true", help="ROS 2 time stamps (sec, nanosec)")
+    s = p.add_argument_group("simulation")
+    s.add_argument("--scenario", choices=("approach",), default=None,
+                   help="approach: a scripted instructor guides the hand to an off-centre "
+                        "object, which is then grasped (needs --source sim --robot sim)")
+    s.add_argument("--episodes", type=positive, default=10, metavar="N",
+                   help="episodes of the scenario (default: 10)")
+    s.add_argument("--seed", type=seed, default=0, metavar="N",
+                   help="seed of the scenario (default: 0)")
+    p.add_argument("--stats-json", default=None, metavar="PATH",
+                   help="also write the run's figures as JSON (atomically)")
+    p.set_defaults(func=run)
+
+
+def _load(args):
+    from pathlib import Path
+
+    from vplnet.data import Window
+    from vplnet.io import ModelFileError, load_model, model_info
+
+    if not Path(args.model).is_file():
+        raise UsageError(f"MODEL {args.model} does not exist or is not a file")
+    try:
+        info = model_info(args.model)
+        model = load_model(args.model)
+    except ModelFileError as exc:
+        raise RunError(str(exc)) from None
+    if not hasattr(model, "gesture_classes_"):
+        raise RunError(f"{args.model} holds a {type(model).__name__}; live needs a "
+                       "HandCameraClassifier model (from 'vplnet train')")
+    if info.get("window") is None:
+        print(f"{PROG} live: note: {args.model} stores no window; using the default 81 x 59 "
+              "letterbox", file=sys.stderr)
+        window = Window()
+    else:
+        try:
+            window = Window.from_dict(info["window"])
+        except ValueError as exc:
+            raise RunError(f"{args.model}: bad window: {exc}") from None
+    return model, window
+
+
+def _calibration(args, model, window):
+    from pathlib import Path
+
+    from vplnet.live import Calibration, calibrate, calibration_path
+
+    if args.no_reject_unknown:
+        if args.calibrate or args.calibration:
+            raise UsageError("--no-reject-unknown contradicts --calibrate / --calibration")
+        print(f"{PROG} live: warning: --no-reject-unknown: windows unlike the training data "
+              "are not rejected", file=sys.stderr)
+        return None
+    if args.calibrate:
+        from vplnet.cli._common import columns as parse_columns
+        from vplnet.data import load_image_set
+
+        if not Path(args.calibrate).is_dir():
+            raise UsageError(f"--calibrate {args.calibrate} does not exist or is not a folder")
+        try:
+            cols = parse_columns(args.columns) if args.columns else None
+        except argparse.ArgumentTypeError as exc:
+            raise UsageError(f"--columns: {exc}") from None
+        try:
+            data = load_image_set(args.calibrate, columns=cols)
+            X = data.windows(window)
+            cal = calibrate(model, X, data.targets)
+        except ValueError as exc:
+            raise RunError(f"--calibrate {args.calibrate}: {exc}") from None
+        out = Path(args.calibration) if args.calibration else calibration_path(args.model)
+        cal.save(out)
+        print(f"{PROG} live: calibration from {len(X)} windows (out-of-fold): distance "
+              f"<= {cal.distance_threshold:.3g}, reconstruction error <= "
+              f"{cal.error_threshold:.3g}; saved to {out}", file=sys.stderr)
+        return cal
+    path = Path(args.calibration) if args.calibration else calibration_path(args.model)
+    if not path.is_file():
+        if args.calibration:
+            raise UsageError(f"--calibration {path} does not exist")
+        raise UsageError(
+            f"no calibration for {args.model} ({path} does not exist): run once with "
+            "--calibrate DATASET (the model's training set), or give --calibration FILE, "
+            "or --no-reject-unknown")
+    try:
+        return Calibration.load(path, model)
+    except ValueError as exc:
+        raise RunError(str(exc)) from None
+
+
+def _robot(args):
+    from vplnet.live import open_robot
+
+    kwargs = {}
+    if args.robot.startswith("ros:"):
+        kwargs = {"topic": args.ros_topic, "frame_id": args.ros_frame,
+                  "status_topic": args.ros_status_topic or None, "ros2": args.ros2}
+    try:
+        return open_robot(args.robot, **kwargs)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _controller(args):
+    from vplnet.live import MotionController, Workspace
+
+    ws = None
+    if args.workspace:
+        try:
+            ws = Workspace.parse(args.workspace)
+        except ValueError as exc:
+            raise UsageError(f"--workspace: {exc}") from None
+    try:
+        return MotionController(mode=args.mode, speed=args.speed, step=args.step,
+                                speed_limit=args.speed_limit, workspace=ws)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _write_json(path, obj):
+    import os
+    import tempfile
+    from pathlib import Path
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
+                               dir=path.parent if str(path.parent) else ".")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(obj, fh, indent=1)
+            fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def stats_dict(stats):
+    return {"frames": stats.frames, "processed": stats.processed,
+            "malformed": stats.malformed, "rejected": stats.rejected,
+            "motion_commands": stats.motion_commands, "stops": stats.stops,
+            "dropped": stats.dropped, "grasps": stats.grasps, "regrasps": stats.regrasps,
+            "outcome": stats.outcome, "stabilities": stats.stabilities,
+            "end_reason": stats.end_reason, "interrupted": stats.interrupted,
+            "wall_s": stats.wall_s, "fps": stats.fps,
+            "latency_ms_median": {k: stats.latency_ms(k) for k in stats.latency_ns},
+            "latency_ms_p90": {k: stats.latency_ms(k, 90) for k in stats.latency_ns}}
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    if args.stats_json is not None and not Path(args.stats_json).parent.is_dir():
+        raise UsageError(f"--stats-json {args.stats_json}: the folder "
+                         f"{Path(args.stats_json).parent} does not exist")
+    if args.beep and not args.centring:
+        raise UsageError("--beep needs --centring")
+    k, n = args.agree
+    if not (k <= n and 2 * k > n):
+        raise UsageError(f"--agree {k} {n}: need K <= N and 2K > N")
+    if args.max_regrasps < 0:
+        raise UsageError(f"--max-regrasps {args.max_regrasps} should be >= 0")
+    if args.scenario is not None:
+        from vplnet.cli._live_scenario import run_scenario
+
+        return run_scenario(args)
+    if args.model is None:
+        raise UsageError("MODEL is required (except with --scenario)")
+    if args.source is None:
+        raise UsageError(f"--source is required: {_HELP_SOURCE}")
+    if args.source == "sim" or args.robot == "sim":
+        raise UsageError("--source sim / --robot sim run with --scenario approach")
+
+    from vplnet.live import (CentringSearch, Decider, GraspConfig, LiveLoop, LiveView,
+                             RobotConnectionError, StabilityPolicy, open_source)
+
+    model, window = _load(args)
+    cal = _calibration(args, model, window)
+    try:
+        source = open_source(args.source)
+    except (ValueError, FileNotFoundError) as exc:
+        raise UsageError(str(exc)) from None
+    grasps = None
+    if args.grasps:
+        if not Path(args.grasps).is_file():
+            raise UsageError(f"--grasps {args.grasps} does not exist")
+        try:
+            grasps = GraspConfig.load(args.grasps)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+    controller = _controller(args)
+    decider = Decider(model, calibration=cal, margin_threshold=args.margin, k=k, n=n,
+                      deadman_s=args.deadman)
+    robot = _robot(args)
+    log = lambda msg: print(f"{PROG} live: {msg}", file=sys.stderr, flush=True)  # noqa: E731
+    view = LiveView(args.view) if args.view is not None else None
+    try:
+        with robot:
+            if view is not None:
+                view.__enter__()
+                log(f"view on {view.url}")
+            loop = LiveLoop(window, source, robot, decider, controller, grasp_config=grasps,
+                            stability_policy=StabilityPolicy(max_regrasps=args.max_regrasps),
+                            centring=CentringSearch(model, window) if args.centring else None,
+                            beep=args.beep, view=view, log=log, max_frames=args.max_frames)
+            stats = loop.run()
+    except RobotConnectionError as exc:
+        raise RunError(str(exc)) from None
+    except OSError as exc:
+        raise RunError(str(exc)) from None
+    finally:
+        if view is not None:
+            view.close()
+    log(f"{stats.end_reason}; robot stopped")
+    log(stats.summary())
+    if args.stats_json:
+        _write_json(args.stats_json, stats_dict(stats))
+    return 130 if stats.interrupted else 0

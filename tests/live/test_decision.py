@@ -1,0 +1,126 @@
+"""Decisions: calibrated rejection, k-of-n smoothing, the dead-man timer, calibration files."""
+
+import json
+
+import numpy as np
+import pytest
+
+from vplnet.live import Calibration, Decider, calibrate, calibration_path, nearest_reference_distance
+
+
+def _x(frame):
+    return (frame.astype(np.float32) / 255).ravel()
+
+
+def test_distance_is_the_vq_best_match_distance(trained):
+    model, X = trained["model"], trained["data"].X[:20]
+    d = nearest_reference_distance(model, X)
+    ref = np.sqrt(((X[:, None, :].astype(np.float64)
+                    - model.reference_vectors_[None].astype(np.float64)) ** 2).sum(-1).min(1))
+    np.testing.assert_allclose(d, ref, rtol=1e-4)
+
+
+def test_calibration_accepts_new_windows_and_rejects_unknown_ones(trained, seed):
+    from vplnet.data import make_hand_camera_set
+
+    model, cal = trained["model"], trained["calibration"]
+    new = make_hand_camera_set(130, 60, random_state=1000 + seed % 1000)
+    d = nearest_reference_distance(model, new.X)
+    e = model.reconstruction_error(new.X)
+    accepted = (d <= cal.distance_threshold) & (e <= cal.error_threshold)
+    # out-of-fold thresholds: new windows of the known classes pass.  Measured over new sets
+    # of seeds 1000-1019: 99.5-100 % accepted (seeds 100-103: 99.0-99.5 %; thresholds from
+    # the training windows themselves accepted only 37-44 % there).
+    assert accepted.mean() >= 0.95
+    rng = np.random.default_rng(seed)
+    unknown = np.vstack([rng.random((20, 4779)), np.zeros((1, 4779)), np.ones((1, 4779))])
+    unknown = unknown.astype(np.float32)
+    du = nearest_reference_distance(model, unknown)
+    eu = model.reconstruction_error(unknown)
+    # noise windows are at distance ~21.5 against a threshold of ~10.8; black and white ~30
+    assert ((du > cal.distance_threshold) | (eu > cal.error_threshold)).all()
+    # and the margin alone would have accepted them: the LLM experts extrapolate
+    assert (model.recognise(unknown).margin > 0.5).mean() > 0.5
+
+
+def test_training_windows_alone_give_too_tight_thresholds(trained):
+    model, data = trained["model"], trained["data"]
+    inside = calibrate(model, data.X)  # no targets: the windows are taken as held out
+    assert inside.error_threshold < 0.5 * trained["calibration"].error_threshold
+
+
+def test_decider_rejects_with_a_reason(trained, blank_frame):
+    dec = Decider(trained["model"], calibration=trained["calibration"])
+    rng = np.random.default_rng(0)
+    d = dec.decide(rng.random(4779).astype(np.float32), 0)
+    assert not d.recognised and "far from the training data" in d.reason and d.active is None
+    high = Decider(trained["model"], calibration=None, margin_threshold=2.0)
+    d = high.decide(_x(blank_frame), 0)
+    assert not d.recognised and d.reason.startswith("low margin")
+
+
+def test_k_of_n_smoothing_on_a_recorded_sequence(trained, held_out):
+    left, right = held_out["gesture:left"], held_out["gesture:right"]
+    noise = np.random.default_rng(1).integers(0, 256, (59, 81), dtype=np.uint8)
+    seq = [left[0], left[1], noise, left[2],            # 3 of 4 -> left at frame 3
+           right[0], right[1],                          # 3 left of last 5 still: left
+           right[2],                                    # 3 right of last 5 -> right
+           noise, noise, noise]                         # 3 nothing -> None at frame 9
+    expect = [None, None, None, "left", "left", "left", "right", "right", "right", None]
+    dec = Decider(trained["model"], calibration=trained["calibration"], k=3, n=5,
+                  deadman_s=10.0)
+    got = [dec.decide(_x(f), i * 33_000_000).gesture for i, f in enumerate(seq)]
+    assert got == expect
+
+
+def test_deadman_drops_the_gesture_when_frames_stop_confirming(trained, held_out):
+    left = held_out["gesture:left"]
+    dec = Decider(trained["model"], calibration=trained["calibration"], k=2, n=3,
+                  deadman_s=0.5)
+    assert dec.decide(_x(left[0]), 0).gesture is None
+    assert dec.decide(_x(left[1]), 100_000_000).gesture == "left"
+    # the next frame comes 0.7 s later and is not a left: the vote still has 2 lefts of 3,
+    # but nothing confirmed "left" for more than 0.5 s
+    rng = np.random.default_rng(2)
+    d = dec.decide(rng.random(4779).astype(np.float32), 800_000_000)
+    assert d.gesture is None
+    assert dec.time_since_confirmed(800_000_000) == float("inf")
+
+
+def test_object_and_its_stability_are_smoothed(trained, held_out):
+    frames = [(f, o, s) for f, o, s in held_out["stability"] if o == "cube"]
+    f, o, s = frames[0]
+    dec = Decider(trained["model"], calibration=trained["calibration"])
+    for i in range(3):
+        d = dec.decide(_x(f), i)
+    assert d.object == "cube" and d.gesture is None and d.active_stability == s
+
+
+def test_bad_parameters_are_named(trained):
+    with pytest.raises(ValueError, match="2k > n"):
+        Decider(trained["model"], k=2, n=4)
+    with pytest.raises(ValueError, match="deadman_s"):
+        Decider(trained["model"], deadman_s=0)
+
+
+def test_calibration_file_round_trip_and_refusals(tmp_path, trained):
+    from vplnet import HandCameraClassifier
+
+    cal = trained["calibration"]
+    path = calibration_path(tmp_path / "hands.npz")
+    assert path.name == "hands.live.json"
+    cal.save(path)
+    assert Calibration.load(path, trained["model"]) == cal
+    assert not list(tmp_path.glob(".*tmp"))  # written through a renamed temporary file
+    data = trained["data"]
+    other = HandCameraClassifier(6, 4, 5, random_state=1).fit(data.X, data.targets)
+    with pytest.raises(ValueError, match="another model"):
+        Calibration.load(path, other)
+    bad = json.loads(path.read_text())
+    bad["error_threshold"] = -1
+    path.write_text(json.dumps(bad))
+    with pytest.raises(ValueError, match=r"hands.live.json: error_threshold=-1"):
+        Calibration.load(path)
+    path.write_text("{not json")
+    with pytest.raises(ValueError, match="cannot be read as JSON"):
+        Calibration.load(path)

@@ -1,0 +1,100 @@
+"""Robots: JSON lines, and ROS through a real rosbridge-speaking WebSocket server."""
+
+import io
+import json
+import time
+
+import pytest
+
+from rosbridge_server import RosbridgeServer, free_port
+from vplnet.live import GraspPose, JsonlRobot, RobotConnectionError, RosRobot, Twist
+
+
+def _lines(buf):
+    return [json.loads(line) for line in buf.getvalue().splitlines()]
+
+
+def test_jsonl_lines_and_the_stop_on_exit_after_an_error():
+    buf = io.StringIO()
+    with pytest.raises(RuntimeError):
+        with JsonlRobot(stream=buf) as r:
+            r.send(Twist((0.01, -0.02, 0.0)), 0.05)
+            r.grasp("cube", GraspPose((0.0, 0.01, 0.0), 15.0, 0.04))
+            raise RuntimeError("boom")
+    lines = _lines(buf)
+    assert [line["type"] for line in lines] == ["twist", "grasp", "stop"]
+    assert lines[0]["linear"] == [0.01, -0.02, 0.0] and lines[0]["frame"] == "tool"
+    assert lines[0]["dt"] == 0.05 and [line["seq"] for line in lines] == [1, 2, 3]
+    assert lines[1]["object"] == "cube" and lines[1]["pose"]["yaw_deg"] == 15.0
+    assert lines[2]["linear"] == [0.0, 0.0, 0.0]
+
+
+def test_jsonl_file(tmp_path):
+    path = tmp_path / "cmds.jsonl"
+    with JsonlRobot(path) as r:
+        r.send(Twist((0.0, 0.0, 0.02)))
+    lines = [json.loads(x) for x in path.read_text().splitlines()]
+    assert [x["type"] for x in lines] == ["twist", "stop"]
+
+
+def _twists(srv, topic="/vplnet/cmd_vel"):
+    return [(c, m["msg"]) for c, m in srv.messages("publish", topic)]
+
+
+def _lin(msg):
+    t = msg["twist"]["linear"]
+    return (t["x"], t["y"], t["z"])
+
+
+def test_ros_publishes_twist_stamped_and_stops_on_exit():
+    with RosbridgeServer() as srv:
+        with RosRobot(srv.url, topic="/arm/cmd", frame_id="palm_link",
+                      status_topic="/arm/status") as r:
+            assert r.send(Twist((0.01, 0.0, -0.02)))
+            assert srv.wait_for(lambda: len(_twists(srv, "/arm/cmd")) >= 2)
+            srv.publish("/arm/status", {"data": "moving"})
+            assert srv.wait_for(lambda: r.status == {"data": "moving"})
+        assert srv.wait_for(lambda: len(_twists(srv, "/arm/cmd")) >= 3)
+        assert srv.advertised["/arm/cmd"] == "geometry_msgs/TwistStamped"
+        subs = srv.messages("subscribe")
+        assert [m["topic"] for _, m in subs] == ["/arm/status"]
+        msgs = [m for _, m in _twists(srv, "/arm/cmd")]
+        # a stop on connecting, the command, the stop on exit
+        assert [_lin(m) for m in msgs] == [(0, 0, 0), (0.01, 0.0, -0.02), (0, 0, 0)]
+        assert all(m["header"]["frame_id"] == "palm_link" for m in msgs)
+        assert all(m["twist"]["angular"] == {"x": 0, "y": 0, "z": 0} for m in msgs)
+        stamp = msgs[1]["header"]["stamp"]
+        assert abs(stamp["secs"] + stamp["nsecs"] / 1e9 - time.time()) < 60
+
+
+def test_ros_link_drop_stops_drops_commands_and_never_replays():
+    with RosbridgeServer() as srv:
+        events = []
+        with RosRobot(srv.url, reconnect_initial=0.2) as r:
+            r.on_connection_change(events.append)
+            r.send(Twist((0.01, 0.0, 0.0)))
+            assert srv.wait_for(lambda: len(_twists(srv)) >= 2)
+            srv.drop(refuse_s=0.6)  # the link goes down and stays down for 0.6 s
+            assert srv.wait_for(lambda: not r.connected, 2)
+            stale = Twist((0.0, 0.03, 0.0))
+            assert r.send(stale) is False and r.dropped == 1
+            assert srv.wait_for(lambda: r.connected, 10), "no reconnection"
+            assert r.reconnects == 1 and r.disconnects == 1 and events == [False, True]
+            assert srv.wait_for(lambda: any(c == 2 for c, _ in _twists(srv)))
+            r.send(Twist((-0.01, 0.0, 0.0)))
+        assert srv.wait_for(lambda: len([1 for c, _ in _twists(srv) if c == 2]) >= 3)
+        first, second = [[_lin(m) for c, m in _twists(srv) if c == k] for k in (1, 2)]
+        assert first == [(0, 0, 0), (0.01, 0, 0)]
+        # after the reconnect: stand still first, then only the new command, then the exit stop
+        assert second == [(0, 0, 0), (-0.01, 0, 0), (0, 0, 0)]
+        assert (0.0, 0.03, 0.0) not in first + second
+        # the topic was advertised again on the new connection
+        assert [c for c, m in srv.messages("advertise", "/vplnet/cmd_vel")] == [1, 2]
+
+
+def test_ros_unreachable_server_is_a_clear_error():
+    port = free_port()
+    with pytest.raises(RobotConnectionError, match=f"ws://127.0.0.1:{port} within 0.5 s"):
+        RosRobot(f"ws://127.0.0.1:{port}", connect_timeout=0.5).connect()
+    with pytest.raises(ValueError, match="ws://HOST:PORT"):
+        RosRobot("127.0.0.1:9090")

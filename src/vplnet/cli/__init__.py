@@ -20,7 +20,7 @@ from vplnet.cli._common import PROG, PROTOCOLS, RunError, UsageError
 __all__ = ["main"]
 
 # the subcommands in the order ``vplnet --help`` lists them; each is a module of this package
-_COMMANDS = ("demo", "train", "evaluate", "sweep", "report", "predict", "inspect", "data")
+_COMMANDS = ("demo", "train", "evaluate", "sweep", "report", "predict", "inspect", "data", "live", "sim")
 
 # kept for the test that checks the parser's protocol names against the library's
 _PROTOCOLS = PROTOCOLS

@@ -182,3 +182,32 @@ def test_a_mislabelled_set_is_exit_1_naming_the_line(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "labels.csv line 2" in captured.err
     _no_traceback(captured)
+
+
+def test_train_stream_equals_partial_fit_and_keeps_the_checksum(image_set, model_path,
+                                                                 tmp_path, capsys):
+    from vplnet import HandCameraClassifier
+
+    path = tmp_path / "streamed.npz"
+    assert main(["train", str(image_set), "--out", str(path), "--n-vq", "6", "--stream",
+                 "--batch-size", "16", "--buffer", "40"]) == 0
+    captured = capsys.readouterr()
+    assert "streamed in batches of 16, warm start 40" in captured.out
+    assert "66/66 windows" in captured.err
+    info = model_info(path)
+    # the checksum of the streamed blocks is that of the whole set
+    assert info["data_checksum"] == model_info(model_path)["data_checksum"]
+    s = load_image_set(image_set)
+    ref = HandCameraClassifier(n_vq=6, partial_fit_buffer=40, random_state=0)
+    classes = {t: sorted(set(s.targets[:, k]) - {""})
+               for k, t in enumerate(("gesture", "object", "stability"))}
+    for Xb, Yb in s.iter_batches(Window(), batch_size=16):
+        ref.partial_fit(Xb, Yb, classes=classes)
+    X = s.windows(Window())
+    np.testing.assert_array_equal(load_model(path).channel_outputs(X), ref.channel_outputs(X))
+    # a warm start holding the whole set is the plain fit
+    whole = tmp_path / "whole.npz"
+    assert main(["train", str(image_set), "--out", str(whole), "--n-vq", "6", "--stream",
+                 "--batch-size", "16"]) == 0
+    np.testing.assert_array_equal(load_model(whole).channel_outputs(X),
+                                  load_model(model_path).channel_outputs(X))

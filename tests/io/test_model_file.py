@@ -418,3 +418,20 @@ def test_round_trip_of_one_cell_and_of_cells_without_a_pca_net(tmp_path, seed, n
     assert [p is None for p in back.pca_nets_] == [p is None for p in clf.pca_nets_]
     if n_vq > 1:
         assert all(p is None for p in back.pca_nets_)
+
+
+def test_data_checksum_of_row_blocks_is_that_of_the_stack():
+    from vplnet.io import data_checksum
+
+    rng = np.random.default_rng(0)
+    X = rng.random((23, 7)).astype(np.float32)
+    y = np.array([["left", "", ""]] * 23, dtype=object)
+    blocks = iter([X[:5], X[5:6], X[6:]])
+    assert data_checksum(blocks, y, n_rows=23) == data_checksum(X, y)
+    assert data_checksum(iter([X]), y, n_rows=23) != data_checksum(X[:22], y[:22])
+    with pytest.raises(ValueError, match="needs n_rows"):
+        data_checksum(iter([X]), y)
+    with pytest.raises(ValueError, match="the blocks hold 23 rows; n_rows=24"):
+        data_checksum(iter([X]), y, n_rows=24)
+    with pytest.raises(ValueError, match="all blocks must match"):
+        data_checksum(iter([X, X.astype(np.float64)]), n_rows=46)

@@ -109,8 +109,9 @@ def add_model_options(p) -> None:
                    help="seed of the classifier (default: 0)")
 
 
-def load_set(args):
-    """The image set and its windows; a missing folder is bad usage, a bad set a failed run."""
+def load_set(args, *, windows=True):
+    """The image set, its window and (with ``windows``) the windows as one matrix (else
+    None); a missing folder is bad usage, a bad set a failed run."""
     from pathlib import Path
 
     from vplnet.data import Window, load_image_set
@@ -122,7 +123,7 @@ def load_set(args):
     try:
         image_set = load_image_set(args.dataset, columns=args.columns, layout=args.layout)
         window = Window()
-        X = image_set.windows(window)
+        X = image_set.windows(window) if windows else None
     except ValueError as exc:
         raise RunError(str(exc)) from None
     return image_set, window, X

@@ -5,11 +5,13 @@ from __future__ import annotations
 import time
 
 from vplnet.cli._common import (
+    PROG,
     RunError,
     add_data_options,
     add_model_options,
     classifier,
     load_set,
+    positive,
     set_summary,
 )
 
@@ -27,21 +29,32 @@ def add(subparsers) -> None:
     p.add_argument("--out", required=True, metavar="MODEL",
                    help="the model file to write (.npz; replaced atomically)")
     add_model_options(p)
+    p.add_argument("--stream", action="store_true",
+                   help="train batch by batch (partial_fit) instead of holding every window "
+                        "in memory: for sets larger than memory; the first --buffer windows "
+                        "are fitted as without --stream, the rest train the LLM experts")
+    p.add_argument("--batch-size", type=positive, default=1000, metavar="N",
+                   help="windows per batch with --stream (default: 1000)")
+    p.add_argument("--buffer", type=positive, default=2000, metavar="N",
+                   help="windows of the warm start with --stream (default: 2000)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from vplnet.io import data_checksum, save_model
 
-    image_set, window, X = load_set(args)
+    image_set, window, X = load_set(args, windows=not args.stream)
     clf = classifier(args)
     t0 = time.perf_counter()
     try:
-        clf.fit(X, image_set.targets)
+        if args.stream:
+            checksum = _stream(clf, image_set, window, args)
+        else:
+            clf.fit(X, image_set.targets)
+            checksum = data_checksum(X, image_set.targets)
     except ValueError as exc:
         raise RunError(f"cannot fit {args.dataset}: {exc}") from None
     seconds = time.perf_counter() - t0
-    checksum = data_checksum(X, image_set.targets)
     try:
         path = save_model(clf, args.out, window=window, data_checksum=checksum)
     except (ValueError, OSError) as exc:
@@ -50,5 +63,33 @@ def run(args) -> int:
     print(f"trained HandCameraClassifier(n_vq={args.n_vq}, n_pca={args.n_pca}, "
           f"n_llm={args.n_llm}, solvers={args.solvers}, seed={args.seed}) on "
           f"{set_summary(image_set)}, {w} x {h} pixels each, from {args.dataset}; "
-          f"{clf.n_cells_} cells; training took {seconds:.2f} s; model written to {path}.")
+          f"{clf.n_cells_} cells; training took {seconds:.2f} s"
+          + (f" (streamed in batches of {args.batch_size}, warm start {args.buffer})"
+             if args.stream else "") + f"; model written to {path}.")
     return 0
+
+
+def _stream(clf, image_set, window, args):
+    """partial_fit over the set's batches; the data checksum of all of them."""
+    import sys
+
+    from vplnet.io import data_checksum
+
+    clf.set_params(partial_fit_buffer=args.buffer)
+    classes = {t: sorted(set(image_set.targets[:, k]) - {""})
+               for k, t in enumerate(("gesture", "object", "stability"))}
+    n = len(image_set)
+    done = 0
+    t0 = time.perf_counter()
+
+    def blocks():
+        nonlocal done
+        for Xb, Yb in image_set.iter_batches(window, batch_size=args.batch_size):
+            clf.partial_fit(Xb, Yb, classes=classes)
+            done += len(Xb)
+            rate = done / max(time.perf_counter() - t0, 1e-9)
+            print(f"{PROG} train: {done:,}/{n:,} windows ({rate:,.0f}/s)", file=sys.stderr,
+                  flush=True)
+            yield Xb
+
+    return data_checksum(blocks(), image_set.targets, n_rows=n)

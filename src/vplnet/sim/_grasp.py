@@ -17,12 +17,14 @@ The label compares the part's pose in the hand's frame before lifting and after 
 
 * **unstable** -- the part is lost: its centre is less than 3 cm above the table at the end
   (a part carried 8 cm up would be at least 8 cm up);
-* **semi-stable** -- held, but it moved in the grip by more than ``SLIP_MM`` = 5 mm or turned
-  by more than ``TILT_DEG`` = 12 deg;
+* **semi-stable** -- held, but it moved in the grip by more than ``SLIP_MM`` = 3 mm or turned
+  by more than ``TILT_DEG`` = 8 deg;
 * **stable** -- held and it stayed put (both below the thresholds).
 
-The thresholds were set after looking at the distribution of slip and tilt over many
-episodes (docs/sim.md): held parts either stay within about 1-2 mm / 3 deg or clearly move.
+The thresholds were set from the distribution of slip and tilt of the held parts (seed 0,
+60 grasps: slip 0.6-3 mm and tilt 1-7 deg for most, a tail up to 22 mm / 55 deg, mostly the
+round bolt rolling in the grip), so that all three classes occur with the default offset
+distribution; see docs/sim.md for the measured label distribution.
 """
 
 from __future__ import annotations
@@ -37,8 +39,8 @@ from vplnet.sim._scene import TIP_DEPTH
 
 __all__ = ["GraspOutcome", "LOST_HEIGHT", "SLIP_MM", "TILT_DEG", "run_grasp", "draw_grasp"]
 
-SLIP_MM = 5.0
-TILT_DEG = 12.0
+SLIP_MM = 3.0
+TILT_DEG = 8.0
 LOST_HEIGHT = 0.03
 LIFT = 0.08
 PRESHAPE_GAP = 0.007  # tips this far outside the part before lowering (m)
@@ -131,11 +133,17 @@ def _contacts(scene):
     return len(touching)
 
 
-def run_grasp(scene, params, *, render=True):
-    """Run one grasp episode on ``scene`` with ``params`` from :func:`draw_grasp`."""
+def run_grasp(scene, params, *, render=True, light_factors=None):
+    """Run one grasp episode on ``scene`` with ``params`` from :func:`draw_grasp`.
+
+    ``light_factors`` (one per light) scale the lights for the picture.  Returns a
+    :class:`GraspOutcome`.
+    """
     name = params["object"]
     spec = OBJECTS[name]
     scene.reset()
+    if light_factors is not None:
+        scene.set_light_factors(light_factors)
     pose_yaw = params["pose_yaw"]
     scene.place_object(name, 0.0, 0.0, pose_yaw)
     a = math.radians(pose_yaw)

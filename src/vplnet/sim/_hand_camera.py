@@ -89,7 +89,8 @@ class HandCameraScene:
         self._h_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in self._h_bodies]
         self._h_base = {"body_pos": m.body_pos[self._h_bodies].copy(),
                         "geom_pos": m.geom_pos[self._h_geoms].copy(),
-                        "geom_size": m.geom_size[self._h_geoms].copy()}
+                        "geom_size": m.geom_size[self._h_geoms].copy(),
+                        "geom_rgba": m.geom_rgba[self._h_geoms].copy()}
         self._sleeve = self._id(ob.mjOBJ_GEOM, "h_sleeve")
         self._palm_geom = self._id(ob.mjOBJ_GEOM, "h_palm")
         self._light_base = m.light_diffuse.copy()
@@ -106,7 +107,13 @@ class HandCameraScene:
         """Back to the start: hand stretched at 0.40 m, no part, no instructor's hand."""
         mj, m, d = self._mj, self.model, self.data
         mj.mj_resetData(m, d)
+        # undo what the last image changed in the model, so that every episode starts from
+        # the same state whatever came before (the physics is then reproducible per image)
         m.light_diffuse[:] = self._light_base
+        m.body_pos[self._h_bodies] = self._h_base["body_pos"]
+        m.geom_pos[self._h_geoms] = self._h_base["geom_pos"]
+        m.geom_size[self._h_geoms] = self._h_base["geom_size"]
+        m.geom_rgba[self._h_geoms] = self._h_base["geom_rgba"]
         self.set_base(0.0, 0.0, 0.40, 0.0)
         self.hide_instructor()
         for k, n in enumerate(OBJECTS):
@@ -330,8 +337,16 @@ class HandCameraScene:
         """Scale each light's intensity by 1 + N(0, conditions.jitter); returns the factors."""
         f = 1.0 + rng.normal(0.0, self.conditions.jitter, size=len(self._light_base))
         f = np.clip(f, 0.5, 1.5)
-        self.model.light_diffuse[:] = self._light_base * f[:, None]
+        self.set_light_factors(f)
         return [float(v) for v in f]
+
+    def set_light_factors(self, factors):
+        """Scale each light's diffuse intensity (one factor per light) from its base value."""
+        f = np.asarray(factors, float)
+        if f.shape != (len(self._light_base),):
+            raise ValueError(f"light factors: {len(f)} given, the scene has "
+                             f"{len(self._light_base)} lights")
+        self.model.light_diffuse[:] = self._light_base * f[:, None]
 
     # -- the camera ---------------------------------------------------------------------------
 

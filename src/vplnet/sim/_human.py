@@ -59,15 +59,15 @@ def _finger_xml(name, base, lengths, r):
     l1, l2, l3 = lengths
     x, y, z = base
     return (
-        f'<body name="h_{name}1" pos="{x} {y} {z}">'
+        f'<body name="h_{name}1" pos="{x} {y} {z}" gravcomp="1">'
         f'<joint name="h_{name}_abd" type="hinge" axis="0 0 1" range="-0.6 0.6"/>'
         f'<joint name="h_{name}_mcp" type="hinge" axis="0 1 0" range="-1.6 1.8"/>'
         f'<geom name="h_{name}_p1" type="capsule" fromto="0 0 0 {l1} 0 0" size="{r}" {SKIN}/>'
-        f'<body name="h_{name}2" pos="{l1} 0 0">'
+        f'<body name="h_{name}2" pos="{l1} 0 0" gravcomp="1">'
         f'<joint name="h_{name}_pip" type="hinge" axis="0 1 0" range="-0.2 2.0"/>'
         f'<geom name="h_{name}_p2" type="capsule" fromto="0 0 0 {l2} 0 0" '
         f'size="{r * 0.92:.4f}" {SKIN}/>'
-        f'<body name="h_{name}3" pos="{l2} 0 0">'
+        f'<body name="h_{name}3" pos="{l2} 0 0" gravcomp="1">'
         f'<joint name="h_{name}_dip" type="hinge" axis="0 1 0" range="-0.2 1.6"/>'
         f'<geom name="h_{name}_p3" type="capsule" fromto="0 0 0 {l3} 0 0" '
         f'size="{r * 0.85:.4f}" {SKIN}/>'
@@ -80,16 +80,16 @@ def human_xml():
     t1, t2, t3 = _THUMB_LENGTHS
     tx, ty, tz = _THUMB_BASE
     thumb = (
-        f'<body name="h_thumb1" pos="{tx} {ty} {tz}" euler="0 0 0.87">'
+        f'<body name="h_thumb1" pos="{tx} {ty} {tz}" euler="0 0 0.87" gravcomp="1">'
         '<joint name="h_thumb_abd" type="hinge" axis="0 0 1" range="-0.8 0.8"/>'
         '<joint name="h_thumb_cmc" type="hinge" axis="1 0 0" range="-1.2 1.2"/>'
         f'<geom name="h_thumb_p1" type="capsule" fromto="0 0 0 {t1} 0 0" size="0.0115" '
         f'{SKIN}/>'
-        f'<body name="h_thumb2" pos="{t1} 0 0">'
+        f'<body name="h_thumb2" pos="{t1} 0 0" gravcomp="1">'
         '<joint name="h_thumb_mcp" type="hinge" axis="0 1 0" range="-0.3 1.4"/>'
         f'<geom name="h_thumb_p2" type="capsule" fromto="0 0 0 {t2} 0 0" size="0.0105" '
         f'{SKIN}/>'
-        f'<body name="h_thumb3" pos="{t2} 0 0">'
+        f'<body name="h_thumb3" pos="{t2} 0 0" gravcomp="1">'
         '<joint name="h_thumb_ip" type="hinge" axis="0 1 0" range="-0.3 1.4"/>'
         f'<geom name="h_thumb_p3" type="capsule" fromto="0 0 0 {t3} 0 0" size="0.0095" '
         f'{SKIN}/>'
@@ -109,7 +109,7 @@ def human_xml():
     return (
         '<body name="instructor" mocap="true" pos="0 -3 -1">'
         f'{forearm}'
-        '<body name="h_palm_body" pos="0 0 0">'
+        '<body name="h_palm_body" pos="0 0 0" gravcomp="1">'
         '<joint name="h_wrist_yaw" type="hinge" axis="0 0 1" range="-1.2 1.2"/>'
         '<joint name="h_wrist_pitch" type="hinge" axis="0 1 0" range="-1.2 1.2"/>'
         '<joint name="h_wrist_roll" type="hinge" axis="1 0 0" range="-3.3 3.3"/>'

@@ -1,0 +1,145 @@
+"""``vplnet sim generate``: a labelled image set from the simulated hand camera (MuJoCo)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from vplnet.cli._common import PROG, RunError, UsageError, seed
+
+SIM_INSTALL = 'pip install "vplnet[sim]"'
+
+
+def _count(text):
+    try:
+        value = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} should be 0 or more")
+    return value
+
+
+def _size(text):
+    w, x, h = text.lower().partition("x")
+    try:
+        size = (int(w, 10), int(h, 10))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not WIDTHxHEIGHT; write e.g. 162x118") from None
+    if not x or not all(32 <= v <= 1024 for v in size):
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: width and height should be in [32, 1024], e.g. 162x118")
+    return size
+
+
+def _jobs(text):
+    try:
+        value = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value == 0 or value < -1:
+        raise argparse.ArgumentTypeError(f"{value} should be a positive number or -1")
+    return value
+
+
+def add(subparsers) -> None:
+    p = subparsers.add_parser(
+        "sim", help="the simulated hand camera (MuJoCo): generate labelled image sets",
+        description="The paper's setup in a physics simulator (needs the extra: "
+                    f"{SIM_INSTALL}).")
+    sub = p.add_subparsers(title="commands", dest="sim_command", metavar="COMMAND",
+                           required=True)
+    g = sub.add_parser(
+        "generate", help="render gestures and simulate grasps into an image set",
+        description=(
+            "Render the instructor's hand gestures under the open robot hand and simulate "
+            "grasps of the five parts (the stability label is the grasp's outcome when "
+            "lifted and shaken); write images/, labels.csv (file, gesture, object, "
+            "stability, group), scene.jsonl (every image's parameters) and meta.json.  "
+            "The same seed gives the same set."))
+    g.add_argument("--out", required=True, metavar="DIR", help="the folder to create")
+    g.add_argument("--gestures", type=_count, default=130, metavar="N",
+                   help="gesture images, 0 or >= 6 (default: 130)")
+    g.add_argument("--grasps", type=_count, default=60, metavar="N",
+                   help="grasp images, 0 or >= 5 (default: 60)")
+    g.add_argument("--seed", type=seed, default=0, metavar="S", help="seed (default: 0)")
+    g.add_argument("--size", type=_size, default=(162, 118), metavar="WxH",
+                   help="image size in pixels (default: 162x118)")
+    g.add_argument("--conditions", default="paper", metavar="SPEC",
+                   help="background and lighting: a preset (paper, dark-table, "
+                        "bright-table, checker, grain, dim, one-light, spot, shadows) "
+                        "and/or key=value,... (table, texture, light, lights, spot, "
+                        "shadows, jitter); default: paper")
+    g.add_argument("--overwrite", action="store_true",
+                   help="replace DIR if it exists and is not empty")
+    g.add_argument("--n-jobs", type=_jobs, default=2, metavar="N",
+                   help="worker processes, -1 for all cores; the files do not depend on "
+                        "it (default: 2)")
+    g.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=run)
+
+
+def progress_printer(label, quiet=False):
+    """A ``progress(done, total)`` that prints a line every 10 % to stderr."""
+    state = {"next": 0, "t0": time.perf_counter()}
+
+    def progress(done, total):
+        if quiet:
+            return
+        pct = 100 * done // total
+        if pct >= state["next"] or done == total:
+            rate = done / max(time.perf_counter() - state["t0"], 1e-9)
+            print(f"{PROG} {label}: {done}/{total} images ({pct} %, {rate:.1f} frames/s)",
+                  file=sys.stderr, flush=True)
+            state["next"] = pct + 10
+
+    return progress
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    try:
+        from vplnet.sim import SimUnavailable, parse_conditions
+        from vplnet.sim._generate import generate_set
+    except ImportError as exc:  # pragma: no cover - the package itself is importable
+        raise RunError(f"{exc}; {SIM_INSTALL}") from None
+    if args.gestures and args.gestures < 6:
+        raise UsageError(f"--gestures {args.gestures}: give 0 or at least 6 (one per class)")
+    if args.grasps and args.grasps < 5:
+        raise UsageError(f"--grasps {args.grasps}: give 0 or at least 5 (one per object)")
+    if args.gestures + args.grasps == 0:
+        raise UsageError("--gestures 0 --grasps 0: the set would be empty")
+    try:
+        conditions = parse_conditions(args.conditions)
+    except ValueError as exc:
+        raise UsageError(f"--conditions {args.conditions!r}: {exc}") from None
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not args.overwrite:
+        raise UsageError(f"--out {out}: folder is not empty; choose another or add "
+                         "--overwrite")
+    try:
+        meta = generate_set(out, args.gestures, args.grasps, seed=args.seed, size=args.size,
+                            conditions=conditions, overwrite=args.overwrite,
+                            n_jobs=args.n_jobs,
+                            progress=progress_printer("sim generate", args.quiet))
+    except SimUnavailable as exc:
+        raise RunError(str(exc)) from None
+    except PermissionError as exc:
+        raise RunError(f"--out {out}: cannot write there ({exc.strerror})") from None
+    except OSError as exc:
+        raise RunError(f"--out {out}: {exc}") from None
+    counts = meta["counts"]
+    n = meta["n_gestures"] + meta["n_grasps"]
+    print(f"wrote {n} images of {args.size[0]} x {args.size[1]} pixels to {out} "
+          f"(labels.csv, scene.jsonl, meta.json)")
+    for task in ("gesture", "object", "stability"):
+        if counts[task]:
+            print(f"  {task}: " + ", ".join(f"{k} {v}" for k, v in counts[task].items()))
+    print(f"  {meta['seconds']:.1f} s, {meta['frames_per_second']:.1f} frames/s "
+          f"({meta['n_jobs']} worker{'s' if meta['n_jobs'] != 1 else ''}); seed {args.seed}")
+    return 0

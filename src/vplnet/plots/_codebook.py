@@ -9,6 +9,7 @@ from vplnet.plots._common import (
     grid,
     hide_unused,
     image_axes,
+    image_grid,
     model_and_window,
     pyplot,
     resolve_shape,
@@ -40,13 +41,11 @@ def _cells_and_labels(model, X, y):
     return cells, labels
 
 
-def _axes(ax, n, n_cols, panel):
+def _axes(ax, n, n_cols, image_shape, title_lines):
     """`ax` as a flat array of at least `n` Axes, or a new figure's grid."""
-    plt = pyplot()
     if ax is None:
         n_rows, n_cols = grid(n, n_cols)
-        fig, axes = plt.subplots(n_rows, n_cols, squeeze=False,
-                                 figsize=(panel[0] * n_cols, panel[1] * n_rows))
+        fig, axes = image_grid(n_rows, n_cols, image_shape, title_lines=title_lines)
         return fig, np.ravel(axes)
     axes = np.ravel(np.asarray(ax, dtype=object))
     if len(axes) < n:
@@ -154,7 +153,8 @@ class CodebookDisplay:
         self : CodebookDisplay
         """
         n = len(self.reference_vectors)
-        fig, axes = _axes(ax, n, n_cols, (2.3, 2.35))
+        fig, axes = _axes(ax, n, n_cols, self.image_shape,
+                          1 if self.majority is None else 2)
         lo, hi = float(np.min(self.reference_vectors)), float(np.max(self.reference_vectors))
         self.images_ = []
         for c in range(n):
@@ -171,7 +171,6 @@ class CodebookDisplay:
         hide_unused(axes, n)
         if ax is None:
             fig.suptitle(f"VQ reference vectors ({n} cells)", fontsize=10)
-            fig.tight_layout()
         self.axes_, self.figure_ = axes, fig
         return self
 
@@ -285,12 +284,11 @@ class LocalComponentsDisplay:
         -------
         self : LocalComponentsDisplay
         """
-        plt = pyplot()
         n_rows = len(self.means)
         n_cols = 1 + max((len(c) for c in self.components), default=0)
         if ax is None:
-            fig, axes = plt.subplots(n_rows, n_cols, squeeze=False,
-                                     figsize=(1.75 * n_cols, 1.6 * n_rows))
+            fig, axes = image_grid(n_rows, n_cols, self.image_shape, title_lines=1,
+                                   panel_width=1.6)
         else:
             axes = np.asarray(ax, dtype=object)
             if axes.ndim != 2 or axes.shape[0] < n_rows or axes.shape[1] < n_cols:
@@ -318,7 +316,6 @@ class LocalComponentsDisplay:
         if ax is None:
             fig.suptitle("Local principal components per cell (red +, blue -, each "
                          "scaled to its largest |weight|)", fontsize=9)
-            fig.tight_layout(rect=(0, 0, 1, 1 - 0.3 / fig.get_figheight()))
         self.axes_, self.figure_ = axes, fig
         return self
 

@@ -113,6 +113,23 @@ def hide_unused(axes, n):
         ax.set_visible(False)
 
 
+def image_grid(n_rows, n_cols, image_shape, *, title_lines=2, panel_width=2.0):
+    """A new figure of ``n_rows x n_cols`` image panels sized to the image's aspect, with
+    room for `title_lines` caption lines over each panel and a suptitle (fixed margins:
+    ``tight_layout`` costs seconds on a hundred Axes).  Returns ``(figure, axes)`` with
+    `axes` of shape (n_rows, n_cols)."""
+    plt = pyplot()
+    gap, caption, head = 0.08, 0.15 * title_lines + 0.06, 0.45  # inches
+    img_h = panel_width * image_shape[0] / image_shape[1]
+    width = n_cols * panel_width + (n_cols - 1) * gap + 2 * gap
+    height = n_rows * (img_h + caption) + head + gap
+    fig, axes = plt.subplots(n_rows, n_cols, squeeze=False, figsize=(width, height))
+    fig.subplots_adjust(left=gap / width, right=1 - gap / width, bottom=gap / height,
+                        top=1 - (head + caption) / height, wspace=gap / panel_width,
+                        hspace=caption / img_h)
+    return fig, axes
+
+
 def image_axes(ax):
     ax.set_xticks([])
     ax.set_yticks([])

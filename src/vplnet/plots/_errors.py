@@ -8,8 +8,8 @@ from vplnet.plots._common import (
     grid,
     hide_unused,
     image_axes,
+    image_grid,
     model_and_window,
-    pyplot,
     resolve_shape,
     row_labels,
 )
@@ -170,12 +170,10 @@ class ErrorExamplesDisplay:
         -------
         self : ErrorExamplesDisplay
         """
-        plt = pyplot()
         n = len(self.windows)
         if ax is None:
             n_rows, cols = grid(max(n, 1), n_cols)
-            fig, axes = plt.subplots(n_rows, cols, squeeze=False,
-                                     figsize=(2.1 * cols, 2.0 * n_rows + 0.4))
+            fig, axes = image_grid(n_rows, cols, self.image_shape, title_lines=2)
             axes = np.ravel(axes)
         else:
             axes = np.ravel(np.asarray(ax, dtype=object))
@@ -206,6 +204,5 @@ class ErrorExamplesDisplay:
             fig.suptitle(f"Misrecognised windows: {len(self.indices)}"
                          + (f" ({n} shown, spread over the true classes)" if more > 0 else "")
                          + "; caption: row, true -> predicted (m: margin)", fontsize=9)
-            fig.tight_layout()
         self.axes_, self.figure_ = axes, fig
         return self

@@ -7,8 +7,8 @@ import datetime as _dt
 import io
 import math
 import time
-from pathlib import Path
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np

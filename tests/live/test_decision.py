@@ -62,11 +62,12 @@ def test_decider_rejects_with_a_reason(trained, blank_frame):
 def test_k_of_n_smoothing_on_a_recorded_sequence(trained, held_out):
     left, right = held_out["gesture:left"], held_out["gesture:right"]
     noise = np.random.default_rng(1).integers(0, 256, (59, 81), dtype=np.uint8)
-    seq = [left[0], left[1], noise, left[2],            # 3 of 4 -> left at frame 3
-           right[0], right[1],                          # 3 left of last 5 still: left
-           right[2],                                    # 3 right of last 5 -> right
-           noise, noise, noise]                         # 3 nothing -> None at frame 9
-    expect = [None, None, None, "left", "left", "left", "right", "right", "right", None]
+    seq = [left[0], left[1], noise, left[2],    # this frame and 2 of the 4 before: left
+           right[0], right[1],                  # not confirmed: stop at once; 2 rights only
+           right[2],                            # 3 rights of the last 5 -> right
+           left[3], noise,                      # a lone left, nothing: None
+           right[3]]                            # rights at frames 5, 6, 9 of 5-9: right
+    expect = [None, None, None, "left", None, None, "right", None, None, "right"]
     dec = Decider(trained["model"], calibration=trained["calibration"], k=3, n=5,
                   deadman_s=10.0)
     got = [dec.decide(_x(f), i * 33_000_000).gesture for i, f in enumerate(seq)]
@@ -76,11 +77,11 @@ def test_k_of_n_smoothing_on_a_recorded_sequence(trained, held_out):
 def test_deadman_drops_the_gesture_when_frames_stop_confirming(trained, held_out):
     left = held_out["gesture:left"]
     dec = Decider(trained["model"], calibration=trained["calibration"], k=2, n=3,
-                  deadman_s=0.5)
+                  deadman_s=0.5, stop_after=3)
     assert dec.decide(_x(left[0]), 0).gesture is None
     assert dec.decide(_x(left[1]), 100_000_000).gesture == "left"
-    # the next frame comes 0.7 s later and is not a left: the vote still has 2 lefts of 3,
-    # but nothing confirmed "left" for more than 0.5 s
+    # the next frame comes 0.7 s later and is not a left: one miss would not drop it
+    # (stop_after=3), but nothing confirmed "left" for more than 0.5 s
     rng = np.random.default_rng(2)
     d = dec.decide(rng.random(4779).astype(np.float32), 800_000_000)
     assert d.gesture is None
@@ -101,6 +102,8 @@ def test_bad_parameters_are_named(trained):
         Decider(trained["model"], k=2, n=4)
     with pytest.raises(ValueError, match="deadman_s"):
         Decider(trained["model"], deadman_s=0)
+    with pytest.raises(ValueError, match="stop_after=0"):
+        Decider(trained["model"], stop_after=0)
 
 
 def test_calibration_file_round_trip_and_refusals(tmp_path, trained):
@@ -124,3 +127,13 @@ def test_calibration_file_round_trip_and_refusals(tmp_path, trained):
     path.write_text("{not json")
     with pytest.raises(ValueError, match="cannot be read as JSON"):
         Calibration.load(path)
+
+
+def test_one_miss_keeps_the_gesture_with_stop_after_2(trained, held_out):
+    left = held_out["gesture:left"]
+    noise = np.random.default_rng(4).integers(0, 256, (59, 81), dtype=np.uint8)
+    dec = Decider(trained["model"], calibration=trained["calibration"], k=3, n=5,
+                  stop_after=2, deadman_s=10.0)
+    got = [dec.decide(_x(f), i).gesture
+           for i, f in enumerate([left[0], left[1], left[2], noise, left[3], noise, noise])]
+    assert got == [None, None, "left", "left", "left", "left", None]

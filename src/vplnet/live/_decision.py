@@ -24,10 +24,12 @@ small JSON, saved next to a model file (``hands.npz`` -> ``hands.live.json``) an
 the model by a checksum of its reference vectors, so a calibration of another model is
 refused.
 
-:class:`Decider` then smooths: the *active* scene (a gesture or an object, or nothing)
-changes only when ``k`` of the last ``n`` frames agree on a new one (rejected frames vote for
-nothing), and a **dead-man timer** drops the active scene when no frame has confirmed it for
-``deadman_s`` seconds, whatever the votes say -- e.g. when frames stop arriving.
+:class:`Decider` then smooths: a scene (a gesture or an object) becomes *active* only when
+the current frame and ``k - 1`` of the ``n - 1`` frames before it agree on it (rejected
+frames vote for nothing); it is dropped as soon as ``stop_after`` (default 1) consecutive
+frames do not confirm it, and a **dead-man timer** drops it when no frame has confirmed it
+for ``deadman_s`` seconds.  (The loop's watchdog also stops the robot when frames stop
+arriving altogether.)
 """
 
 from __future__ import annotations
@@ -301,10 +303,15 @@ class Decider:
         at most one scene can have ``k`` votes).
     deadman_s : float, default 0.5
         No frame confirming the active scene for this long drops it.
+    stop_after : int, default 1
+        The active scene is dropped after this many consecutive frames that do not confirm
+        it: 1 stops at the first frame without the gesture (starting needs ``k`` of ``n``,
+        stopping is immediate: a misread frame costs a short stop, never a motion without a
+        gesture).
     """
 
     def __init__(self, model, *, calibration=None, margin_threshold=0.2, k=3, n=5,
-                 deadman_s=0.5):
+                 deadman_s=0.5, stop_after=1):
         for name, v in (("k", k), ("n", n)):
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"{name}={v!r} should be a positive integer")
@@ -323,6 +330,9 @@ class Decider:
         self.margin_threshold = float(margin_threshold)
         self.k, self.n = k, n
         self.deadman_s = float(deadman_s)
+        if isinstance(stop_after, bool) or not isinstance(stop_after, int) or stop_after < 1:
+            raise ValueError(f"stop_after={stop_after!r} should be a positive integer")
+        self.stop_after = stop_after
         self.channel_names = list(model.channel_names_)
         self.reset()
 
@@ -332,6 +342,7 @@ class Decider:
         self._stab = deque(maxlen=self.n)
         self.active = None
         self._confirmed_ns = None
+        self._misses = 0
 
     def decide(self, x, t_ns):
         """One window (flattened, float32) at time ``t_ns`` -> :class:`Decision`."""
@@ -372,12 +383,18 @@ class Decider:
         self._votes.append(scene)
         self._stab.append((scene, d.stability))
         counts = Counter(self._votes)
-        top, c = counts.most_common(1)[0]
-        if c >= self.k and top != self.active:
-            self.active = top
-            self._confirmed_ns = d.t_ns if top is not None else None
-        if self.active is not None and scene == self.active:
-            self._confirmed_ns = d.t_ns
+        if scene is not None and scene != self.active and counts[scene] >= self.k:
+            self.active = scene  # this frame and k - 1 of the n - 1 before it agree
+            self._misses = 0
+        if self.active is not None:
+            if scene == self.active:
+                self._confirmed_ns = d.t_ns
+                self._misses = 0
+            else:
+                self._misses += 1
+                if self._misses >= self.stop_after:
+                    self.active = None
+                    self._confirmed_ns = None
         if (self.active is not None and self._confirmed_ns is not None
                 and (d.t_ns - self._confirmed_ns) > self.deadman_s * 1e9):
             self.active = None  # dead-man: nothing confirmed the scene for too long

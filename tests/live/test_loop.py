@@ -1,0 +1,148 @@
+"""Sources and the loop: video and folder sources, malformed frames, commands, grasps, Ctrl-C."""
+
+import io
+import json
+
+import numpy as np
+import pytest
+
+from vplnet.data import Window, load_image_set
+from vplnet.live import (ArraySource, Decider, FolderSource, GraspConfig, JsonlRobot, LiveLoop,
+                         MotionController, StabilityPolicy, VideoSource, open_source)
+
+
+def _loop(trained, frames, buf, **kw):
+    dec = Decider(trained["model"], calibration=trained["calibration"], k=3, n=5,
+                  deadman_s=kw.pop("deadman_s", 5.0))
+    robot = JsonlRobot(stream=buf)
+    with robot:
+        loop = LiveLoop(Window(), ArraySource(frames), robot, dec, MotionController(speed=0.02),
+                        **kw)
+        stats = loop.run()
+    return loop, stats, [json.loads(x) for x in buf.getvalue().splitlines()]
+
+
+def test_video_source_ends_cleanly(tmp_path):
+    cv2 = pytest.importorskip("cv2")
+    path = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10, (64, 48))
+    rng = np.random.default_rng(0)
+    for i in range(7):
+        frame = np.zeros((48, 64, 3), np.uint8)
+        frame[:, :, 2] = 200  # red in BGR
+        frame[10:20, 5 * i:5 * i + 10] = rng.integers(0, 255, 3)
+        writer.write(frame)
+    writer.release()
+    with VideoSource(path) as src:
+        frames = list(src)
+    assert len(frames) == 7 and src.end_reason == f"video {path} ended after 7 frames"
+    assert frames[0].image.shape == (48, 64, 3) and frames[0].image.dtype == np.uint8
+    assert frames[0].image[40, 40, 0] > 180 and frames[0].image[40, 40, 2] < 60  # BGR -> RGB
+    assert [f.index for f in frames] == list(range(7))
+    assert all(b.t_ns >= a.t_ns for a, b in zip(frames, frames[1:]))
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        VideoSource(tmp_path / "missing.avi")
+    with pytest.raises(ValueError, match="camera:INDEX, video:PATH"):
+        open_source("webcam")
+
+
+def test_folder_source_reads_as_the_image_sets_do(lsa16_dir):
+    from PIL import Image
+
+    files = sorted((lsa16_dir / "images").iterdir())[:5] if (lsa16_dir / "images").is_dir() \
+        else None
+    if not files:
+        pytest.skip("lsa16 has no images/ folder")
+    src = FolderSource(files[0].parent)
+    w = Window()
+    with src:
+        got = [w.apply(f.image) for _, f in zip(range(5), src)]
+    for f, g in zip(sorted(src.files)[:5], got):
+        with Image.open(f) as im:
+            expect = w.apply(im.convert("L"))
+        np.testing.assert_array_equal(g, expect)
+
+
+def test_gestures_become_commands_and_nothing_means_no_motion(trained, held_out):
+    left, away = held_out["gesture:left"], held_out["gesture:away"]
+    rng = np.random.default_rng(3)
+    noise = [rng.integers(0, 256, (59, 81), dtype=np.uint8) for _ in range(6)]
+    frames = noise[:3] + left[:6] + noise[3:6] + away[:5]
+    buf = io.StringIO()
+    loop, stats, lines = _loop(trained, frames, buf)
+    kinds = [(x["type"], tuple(x["linear"])) for x in lines]
+    moving = [k for k in kinds if k[0] == "twist"]
+    # left needs 3 of 5 frames: frames 3-5 vote, motion from frame 5 to 8 (4 twists +y);
+    # then 3 nothing-frames -> one stop; away from its third frame on (3 twists +x)
+    assert [v for _, v in moving] == [(0, 0.02, 0)] * 4 + [(0.02, 0, 0)] * 3
+    assert kinds[:4] == [("twist", (0, 0.02, 0))] * 4 and kinds[4][0] == "stop"
+    assert kinds[-1] == ("stop", (0, 0, 0))  # the end of the source stops the robot
+    assert stats.rejected == 6 and stats.frames == len(frames)
+    assert stats.end_reason == "recorded frames ended after 17 frames"
+    assert len(stats.latency_ns["total"]) == 17
+
+
+def test_malformed_frames_are_skipped_and_counted(trained, held_out):
+    left = held_out["gesture:left"]
+    frames = [left[0], np.zeros((10, 10), np.uint8), left[1], "not a frame",
+              left[2].astype(np.int64), np.full((59, 81), 2.0), left[3]]
+    buf = io.StringIO()
+    logs = []
+    _, stats, lines = _loop(trained, frames, buf, log=logs.append)
+    assert stats.malformed == 4 and stats.processed == 3 and stats.frames == 7
+    assert sum("skipped" in m for m in logs) == 3  # the first three are logged
+    assert "differs from the first frame's (59, 81)" in logs[0]
+    # malformed frames vote "nothing": 3 lefts never come within 3 of 5 frames' agreement
+    assert all(x["type"] == "stop" for x in lines)
+
+
+def test_object_is_grasped_judged_and_regrasped(trained, held_out):
+    by = {}
+    for f, o, s in held_out["stability"]:
+        by.setdefault((o, s), []).append(f)
+    obj = next(o for (o, s) in by if s == "unstable" and (o, "stable") in by)
+    unstable, stable = by[(obj, "unstable")], by[(obj, "stable")]
+    frames = [stable[0]] * 3 + [unstable[0]] * 5 + [stable[0]] * 5 + [stable[0]] * 2
+    cfg = GraspConfig.from_dict({"default": {"descend": 0.05}})
+    buf = io.StringIO()
+    loop, stats, lines = _loop(trained, frames, buf, grasp_config=cfg, judge_frames=5,
+                               stability_policy=StabilityPolicy(max_regrasps=2))
+    types = [x["type"] for x in lines]
+    assert types[:3] == ["grasp", "release", "grasp"] and set(types[3:]) == {"stop"}, types
+    assert lines[0]["object"] == obj
+    assert stats.stabilities == ["unstable", "stable"] and stats.regrasps == 1
+    assert stats.outcome == "accept" and loop.phase == "hold"
+
+
+def test_ctrl_c_stops_the_robot(trained, held_out):
+    left = held_out["gesture:left"]
+
+    def frames():
+        yield from left[:5]
+        raise KeyboardInterrupt
+
+    buf = io.StringIO()
+    _, stats, lines = _loop(trained, frames(), buf)
+    assert stats.interrupted and stats.end_reason == "interrupted (Ctrl-C)"
+    types = [x["type"] for x in lines]
+    last_twist = max(i for i, t in enumerate(types) if t == "twist")
+    assert last_twist >= 2 and types[last_twist + 1:] and set(types[last_twist + 1:]) == {"stop"}
+
+
+def test_deadman_watchdog_stops_when_frames_stop_arriving(trained, held_out):
+    import time
+
+    left = held_out["gesture:left"]
+
+    def frames():
+        yield from left[:5]
+        time.sleep(0.6)  # the camera hangs
+        yield from left[5:6]
+
+    buf = io.StringIO()
+    logs = []
+    _, stats, lines = _loop(trained, frames(), buf, deadman_s=0.2, log=logs.append)
+    types = [x["type"] for x in lines]
+    # moving after frame 3; the watchdog stops it during the hang, before the next frame
+    assert types[:3] == ["twist", "twist", "twist"] and types[3] == "stop"
+    assert any(m.startswith("dead-man") for m in logs)

@@ -1,0 +1,97 @@
+"""``vplnet live`` end to end: a model file, a folder of frames, commands as JSON lines."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from vplnet.cli import main
+from vplnet.data import Window
+from vplnet.io import save_model
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory, trained, held_out):
+    root = tmp_path_factory.mktemp("live")
+    model_path = root / "hands.npz"
+    save_model(trained["model"], model_path, window=Window())
+    # the training set as an image set, for --calibrate
+    data = trained["data"]
+    train = root / "train"
+    (train / "images").mkdir(parents=True)
+    with open(train / "labels.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["file", "gesture", "object", "stability"])
+        for i, (img, t) in enumerate(zip(data.images, data.targets)):
+            name = f"images/{i:03d}.png"
+            Image.fromarray(np.round(img * 255).astype(np.uint8)).save(train / name)
+            w.writerow([name, *t])
+    # frames: 2 noise, 5 rights, 3 noise
+    frames = root / "frames"
+    frames.mkdir()
+    rng = np.random.default_rng(5)
+    seq = ([rng.integers(0, 256, (59, 81), dtype=np.uint8) for _ in range(2)]
+           + held_out["gesture:right"][:5]
+           + [rng.integers(0, 256, (59, 81), dtype=np.uint8) for _ in range(3)])
+    for i, f in enumerate(seq):
+        Image.fromarray(f).save(frames / f"f{i:02d}.png")
+    return {"model": model_path, "train": train, "frames": frames, "root": root}
+
+
+def test_live_on_a_folder_writes_commands_and_stats(files, capsys):
+    out = files["root"] / "cmds.jsonl"
+    stats = files["root"] / "stats.json"
+    rc = main(["live", str(files["model"]), "--source", f"folder:{files['frames']}",
+               "--robot", f"jsonl:{out}", "--calibrate", str(files["train"]),
+               "--stats-json", str(stats), "--centring"])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    assert "calibration from 190 windows (out-of-fold)" in err
+    assert (files["model"].parent / "hands.live.json").is_file()
+    lines = [json.loads(x) for x in out.read_text().splitlines()]
+    moving = [x["linear"] for x in lines if x["type"] == "twist"]
+    # right from its third frame (frames 4, 5, 6), stop at the first noise frame
+    assert moving == [[0.0, -0.02, 0.0]] * 3
+    assert lines[-1]["type"] == "stop"
+    s = json.loads(stats.read_text())
+    assert s["frames"] == 10 and s["rejected"] == 5 and s["malformed"] == 0
+    assert s["latency_ms_median"]["total"] > 0
+    assert "all 10 images shown; robot stopped" in err
+    # a second run finds the saved calibration; --max-frames stops early
+    rc = main(["live", str(files["model"]), "--source", f"folder:{files['frames']}",
+               "--robot", f"jsonl:{out}", "--max-frames", "4"])
+    assert rc == 0 and "--max-frames 4 reached" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--source", "webcam"], "--source 'webcam' is not known"),
+    (["--source", "folder:/nonexistent/x"], "does not exist"),
+    (["--source", "folder:F", "--robot", "serial"], "--robot 'serial' is not known"),
+    (["--source", "folder:F", "--agree", "2", "4"], "need K <= N and 2K > N"),
+    (["--source", "folder:F", "--workspace", "1,2"], "six numbers"),
+    (["--source", "folder:F", "--calibration", "/nonexistent.json"], "does not exist"),
+    (["--source", "folder:F", "--beep"], "--beep needs --centring"),
+])
+def test_bad_usage_exits_2_with_one_line(files, capsys, argv, message):
+    argv = [a.replace("folder:F", f"folder:{files['frames']}") for a in argv]
+    rc = main(["live", str(files["model"]), *argv])
+    err = capsys.readouterr().err
+    assert rc == 2 and message in err and "Traceback" not in err, err
+
+
+def test_no_calibration_is_bad_usage(tmp_path, trained, files, capsys):
+    path = tmp_path / "other.npz"
+    save_model(trained["model"], path, window=Window())
+    rc = main(["live", str(path), "--source", f"folder:{files['frames']}"])
+    assert rc == 2 and "run once with --calibrate DATASET" in capsys.readouterr().err
+
+
+def test_unreachable_ros_is_a_failed_run(files, capsys):
+    from rosbridge_server import free_port
+
+    rc = main(["live", str(files["model"]), "--source", f"folder:{files['frames']}",
+               "--robot", f"ros:ws://127.0.0.1:{free_port()}"])
+    err = capsys.readouterr().err
+    assert rc == 1 and "cannot reach the rosbridge server" in err

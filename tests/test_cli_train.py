@@ -148,7 +148,6 @@ def test_evaluate_protocol_choices_match_the_library():
         (["train", "{set}", "--out", "{tmp}/no/such/m.npz"], 1, "cannot write"),
         (["evaluate", "{set}", "--protocol", "kfold"], 2,
          "argument --protocol: invalid choice: 'kfold'"),
-        (["evaluate", "{set}", "--protocol", "view"], 2, "--protocol view needs pose"),
         (["evaluate", "{set}", "--protocol", "group"], 2, "has no group column"),
         (["evaluate", "{missing}"], 2, "DATASET {missing} does not exist"),
         (["predict", "{tmp}/none.npz", "{set}/img"], 2, "MODEL {tmp}/none.npz does not exist"),
@@ -211,3 +210,27 @@ def test_train_stream_equals_partial_fit_and_keeps_the_checksum(image_set, model
                  "--batch-size", "16"]) == 0
     np.testing.assert_array_equal(load_model(whole).channel_outputs(X),
                                   load_model(model_path).channel_outputs(X))
+
+
+def test_evaluate_view_protocol_on_coil100_angles(coil100_a_dir, capsys):
+    from vplnet import HandCameraClassifier
+    from vplnet.evaluation import cross_validate_predict, task_report
+
+    argv = ["evaluate", str(coil100_a_dir), "--columns", "object=object,pose=angle_deg",
+            "--protocol", "view", "--every", "6", "--n-vq", "4", "--n-pca", "4",
+            "--n-llm", "4"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    s = load_image_set(coil100_a_dir, columns={"object": "object", "pose": "angle_deg"})
+    Y_pred, test = cross_validate_predict(
+        HandCameraClassifier(4, 4, 4, random_state=0), s.windows(Window()), s.targets,
+        protocol="view", poses=s.pose_indices(), every=6)
+    r = task_report(s.targets[test], Y_pred)
+    assert len(test) == int((s.pose_indices() % 6 != 0).sum())
+    assert f"tested on {len(test)} windows" in out
+    assert f"gesture+object: {100 * r.scene:.1f} %" in out
+
+
+def test_evaluate_view_needs_every_two(image_set, capsys):
+    assert main(["evaluate", str(image_set), "--protocol", "view", "--every", "1"]) == 2
+    assert "--every 1" in capsys.readouterr().err

@@ -219,3 +219,47 @@ def test_coil100_a(coil100_a_dir):
     assert X.shape == (64, 4779) and (Y[:, 1] == "2").all()
     # 128 x 128 frames are letterboxed: 59 x 59 in the middle, black columns at the sides
     assert X.reshape(64, 59, 81)[:, :, :11].max() == 0.0
+
+
+def test_pose_column_and_pose_indices(tmp_path):
+    from vplnet.data import write_image_set
+
+    text = ("file,gesture,object,stability,pose\n"
+            "a.png,left,,,\n"
+            "b.png,left,,,\n"
+            "c.png,,cube,,90\n"
+            "d.png,,cube,,0\n"
+            "e.png,,cube,,45.5\n"
+            "f.png,,bolt,,10\n"
+            "g.png,,cube,,\n")
+    s = load_image_set(write_set(tmp_path, text, [f"{c}.png" for c in "abcdefg"]))
+    np.testing.assert_array_equal(s.poses, [np.nan, np.nan, 90, 0, 45.5, 10, np.nan])
+    # ranked within each class; images without a pose follow in file order
+    assert s.pose_indices().tolist() == [0, 1, 2, 0, 1, 0, 3]
+    assert s.select([2, 3]).poses.tolist() == [90.0, 0.0]
+    out = write_image_set(s, tmp_path / "copy")
+    again = load_image_set(out.parent)
+    np.testing.assert_array_equal(again.poses, s.poses)
+    assert "pose" in out.read_text().splitlines()[0]
+
+
+def test_bad_pose_names_the_line(tmp_path):
+    text = "file,object,pose\na.png,cube,0\nb.png,cube,left\n"
+    root = write_set(tmp_path, text, ["a.png", "b.png"])
+    with pytest.raises(ValueError, match=r"line 3 \(file 'b.png'\): pose 'left' is not a "
+                                         "number"):
+        load_image_set(root)
+    s = load_image_set(root, skip_bad=True)
+    assert len(s) == 1 and "is not a number" in s.skipped[0].reason
+
+
+def test_coil100_angles_as_poses(coil100_a_dir):
+    s = load_image_set(coil100_a_dir, columns={"object": "object", "pose": "angle_deg"})
+    idx = s.pose_indices()
+    # views 5 degrees apart (a few missing in this part of COIL-100): the index is the rank
+    # of the angle among the object's angles
+    for o in np.unique(s.targets[:, 1]):
+        rows = s.targets[:, 1] == o
+        angles = np.sort(s.poses[rows])
+        np.testing.assert_array_equal(idx[rows], np.searchsorted(angles, s.poses[rows]))
+    assert idx.max() == 71

@@ -52,7 +52,7 @@ SOLVERS = {"exact": {"pca_solver": "exact", "llm_solver": "lstsq"},
             "paper": {"pca_solver": "gha", "llm_solver": "online"}}
 # vplnet.evaluation.PROTOCOLS, spelt out so that the parser imports no scikit-learn
 PROTOCOLS = ("loo", "stratified", "group", "view")
-COLUMN_NAMES = ("file", "gesture", "object", "stability", "group")
+COLUMN_NAMES = ("file", "gesture", "object", "stability", "group", "pose")
 
 
 def positive(text: str) -> int:

@@ -9,7 +9,9 @@ The native layout is a folder with ``labels.csv``::
 ``file`` is relative to the folder; ``gesture``, ``object``, ``stability`` follow the rules of
 :func:`vplnet.parse_targets` (a row is a gesture *or* an object; stability only on object rows,
 for all object rows or none) and are empty where a task does not apply; the optional
-``group`` says who or which session took the image (for grouped cross-validation).  Other
+``group`` says who or which session took the image (for grouped cross-validation), and the
+optional ``pose`` is a number giving the view (a turntable angle, a frame index: for the view
+protocol, which trains on every k-th pose).  Other
 CSV layouts are read by naming their columns (``columns={"gesture": "class_name", "group":
 "subject"}``), and a class-per-subfolder layout with ``layout="folders"``.
 
@@ -40,7 +42,7 @@ from vplnet.nets._tasks import TASKS, parse_targets
 
 from ._window import Window
 
-_OUR_COLUMNS = ("file",) + TASKS + ("group",)
+_OUR_COLUMNS = ("file",) + TASKS + ("group", "pose")
 _IMAGE_SUFFIXES = frozenset(
     {".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff", ".pgm", ".ppm", ".pbm",
      ".pnm", ".webp"})
@@ -94,6 +96,9 @@ class ImageSet:
         table for :class:`~vplnet.HandCameraClassifier`).
     groups : ndarray of shape (n_images,) of str, or None
         Who or which session took each image; ``None`` without a group column.
+    poses : ndarray of shape (n_images,) of float, or None
+        The view of each image (e.g. a turntable angle); NaN where the cell is empty,
+        ``None`` without a pose column.  See :meth:`pose_indices`.
     lines : ndarray of shape (n_images,) of int
         The CSV line of each image (the header is line 1); 0 for the folders layout.
     labels_path : pathlib.Path or None
@@ -107,6 +112,7 @@ class ImageSet:
     targets: np.ndarray
     groups: np.ndarray | None = None
     lines: np.ndarray | None = None
+    poses: np.ndarray | None = None
     labels_path: Path | None = None
     skipped: tuple = field(default=())
 
@@ -145,7 +151,35 @@ class ImageSet:
         return ImageSet(root=self.root, files=self.files[index], targets=self.targets[index],
                         groups=None if self.groups is None else self.groups[index],
                         lines=lines[index], labels_path=self.labels_path,
-                        skipped=self.skipped)
+                        skipped=self.skipped,
+                        poses=None if self.poses is None else self.poses[index])
+
+    def pose_indices(self):
+        """The pose index of every image within its scene class, for the view protocol.
+
+        Within each scene class (a gesture or an object), the distinct ``poses`` values
+        are ranked from 0 in increasing order (COIL-100's angles 0, 5, ..., 355 become
+        0 ... 71), so ``index % k == 0`` picks every k-th view of each object.  Images
+        without a pose (no pose column, or an empty cell) are numbered in file order
+        within their class after the ranked ones.
+
+        Returns
+        -------
+        indices : ndarray of shape (n_images,) of int
+        """
+        from vplnet.evaluation._metrics import scene_labels
+
+        scene = scene_labels(self.targets)
+        poses = np.full(len(self), np.nan) if self.poses is None else self.poses
+        out = np.empty(len(self), dtype=int)
+        for label in np.unique(scene):
+            idx = np.flatnonzero(scene == label)
+            p = poses[idx]
+            has = ~np.isnan(p)
+            values = np.unique(p[has])
+            out[idx[has]] = np.searchsorted(values, p[has])
+            out[idx[~has]] = len(values) + np.arange(int((~has).sum()))
+        return out
 
     def _window_row(self, i, window):
         file = self.files[i]
@@ -282,7 +316,21 @@ def _read_csv(labels_path, columns):
         except (csv.Error, UnicodeDecodeError) as e:
             raise ValueError(f"{labels_path} line {reader.line_num + 1}: not a readable CSV "
                              f"({e}).") from None
-    return rows, "group" in mapping
+    return rows, "group" in mapping, "pose" in mapping
+
+
+def _pose_value(text, where):
+    """A pose cell as a float (NaN when empty)."""
+    if not text:
+        return np.nan
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"{where}: pose {text!r} is not a number; expected e.g. an angle "
+                         "in degrees or a frame index.") from None
+    if not np.isfinite(value):
+        raise ValueError(f"{where}: pose {text!r} is not a finite number.")
+    return value
 
 
 def _row_problem(g, o, s, where):
@@ -327,8 +375,9 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
         The label CSV, relative to ``folder`` (or absolute); ignored for
         ``layout="folders"``.
     columns : mapping, optional
-        Our names (``file``, ``gesture``, ``object``, ``stability``, ``group``) to the CSV's
-        column names, e.g. ``{"gesture": "class_name", "group": "subject"}``.  Unnamed ones
+        Our names (``file``, ``gesture``, ``object``, ``stability``, ``group``, ``pose``) to
+        the CSV's column names, e.g. ``{"gesture": "class_name", "group": "subject"}`` or
+        ``{"object": "object", "pose": "angle_deg"}``.  Unnamed ones
         are taken from a CSV column of the same name if there is one, and other CSV columns
         are ignored.  Without ``columns`` every CSV column must be one of ours (so a typo
         such as ``stabilty`` is an error, not silently dropped).
@@ -376,13 +425,13 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
             raise ValueError(f"folders_as={folders_as!r}; expected 'gesture' or 'object'.")
         labels_path = None
         rows, empty = _folder_entries(folder, folders_as)
-        has_group = False
+        has_group = has_pose = False
         for d in empty:
             bad(d.name + "/", 0, "empty class folder",
                 f"{d}: class folder {d.name!r} holds no images; remove it or add images.")
     else:
         labels_path = Path(labels) if Path(labels).is_absolute() else folder / labels
-        rows, has_group = _read_csv(labels_path, columns)
+        rows, has_group, has_pose = _read_csv(labels_path, columns)
 
     kept, seen = [], {}
     for line, rec in rows:
@@ -402,6 +451,11 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
         if problem is not None:
             bad(file, line, problem.replace(where, "label row").strip(), problem)
             continue
+        try:
+            pose = _pose_value(rec.get("pose", ""), where)
+        except ValueError as e:
+            bad(file, line, str(e).replace(where + ": ", ""), str(e))
+            continue
         path = folder / file
         if not path.is_file():
             bad(file, line, "the file is missing", f"{where}: the file is missing ({path}).")
@@ -412,7 +466,7 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
             except Exception as e:  # any decoder failure is a bad image
                 bad(file, line, _decode_error(e), f"{where}: {_decode_error(e)}.")
                 continue
-        kept.append((line, file, (g, o, s), rec.get("group", "")))
+        kept.append((line, file, (g, o, s), rec.get("group", ""), pose))
 
     # The whole-table rule (stability on all object rows or none), with the line named.
     while True:
@@ -443,4 +497,5 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
         lines=np.array([k[0] for k in kept], dtype=int),
         labels_path=labels_path,
         skipped=tuple(skipped),
+        poses=np.array([k[4] for k in kept], dtype=float) if has_pose else None,
     )

@@ -53,6 +53,10 @@ def mix_image_sets(sets, *, per_class=None, random_state=None):
         groups = np.concatenate([
             s.groups.astype(object) if s.groups is not None
             else np.full(len(s), f"set{i}", dtype=object) for i, s in enumerate(sets)])
+    poses = None
+    if any(s.poses is not None for s in sets):
+        poses = np.concatenate([s.poses if s.poses is not None else np.full(len(s), np.nan)
+                                for s in sets])
     # validates the mixed table too: the target rules must hold across the parts
     scene = scene_labels(targets, name="the mixed table")
     keep = np.arange(len(files))
@@ -67,7 +71,8 @@ def mix_image_sets(sets, *, per_class=None, random_state=None):
         keep = np.sort(np.concatenate(chosen))
     return ImageSet(root=Path("/"), files=files[keep], targets=targets[keep],
                     groups=None if groups is None else groups[keep],
-                    lines=np.zeros(len(keep), dtype=int), labels_path=None)
+                    lines=np.zeros(len(keep), dtype=int), labels_path=None,
+                    poses=None if poses is None else poses[keep])
 
 
 def write_image_set(image_set, folder, *, copy=False, overwrite=False):
@@ -116,6 +121,8 @@ def write_image_set(image_set, folder, *, copy=False, overwrite=False):
     header = ["file", "gesture", "object", "stability"]
     if image_set.groups is not None:
         header.append("group")
+    if image_set.poses is not None:
+        header.append("pose")
     fd, tmp = tempfile.mkstemp(prefix=".labels-", suffix=".csv", dir=folder)
     try:
         with os.fdopen(fd, "w", newline="", encoding="utf-8") as fh:
@@ -125,6 +132,9 @@ def write_image_set(image_set, folder, *, copy=False, overwrite=False):
                 row = [name, *image_set.targets[i]]
                 if image_set.groups is not None:
                     row.append(image_set.groups[i])
+                if image_set.poses is not None:
+                    p = image_set.poses[i]
+                    row.append("" if np.isnan(p) else f"{p:g}")
                 w.writerow(row)
         os.replace(tmp, folder / "labels.csv")
     except BaseException:

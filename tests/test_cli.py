@@ -9,8 +9,15 @@ import vplnet.evaluation
 from vplnet.cli import main
 
 
+@pytest.fixture(autouse=True)
+def _private_cache(tmp_path, monkeypatch):
+    """The demo caches its simulated set: never in the real user cache from the tests."""
+    monkeypatch.setenv("VPLNET_CACHE_DIR", str(tmp_path / "vplnet-cache"))
+
+
 def test_demo_quick_prints_the_table_next_to_the_papers_numbers(capsys):
-    assert main(["demo", "--quick", "--seed", "3"]) == 0
+    # the simulated default scenario is tested in tests/sim/test_generate.py
+    assert main(["demo", "--quick", "--scene", "synthetic", "--seed", "3"]) == 0
     out = capsys.readouterr().out
     lines = out.splitlines()
     vpl = next(line for line in lines if line.startswith("VPL (N_VQ=12 N_PCA=8 N_LLM=20)"))
@@ -68,7 +75,7 @@ def test_a_failed_run_is_exit_1_with_one_line(capsys, monkeypatch):
 
     monkeypatch.setattr(vplnet.evaluation, "paper_table", broken)
     monkeypatch.delenv("VPLNET_TRACEBACK", raising=False)
-    assert main(["demo", "--quick"]) == 1
+    assert main(["demo", "--quick", "--scene", "synthetic"]) == 1
     err = capsys.readouterr().err
     assert "vplnet demo: error: RuntimeError: the classifier fell over" in err
     assert "Traceback" not in err

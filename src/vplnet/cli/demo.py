@@ -1,4 +1,11 @@
-"""``vplnet demo``: leave-one-out on the built-in set, next to the paper's table."""
+"""``vplnet demo``: leave-one-out on the built-in scenario, next to the paper's table.
+
+The default scenario is the simulated hand camera (``vplnet.sim``, MuJoCo): the paper-sized
+set (130 gestures + 60 grasps of 5 parts) is generated once and cached in the user cache
+directory (``$VPLNET_CACHE_DIR``, else ``$XDG_CACHE_HOME/vplnet``, else ``~/.cache/vplnet``),
+in a folder named after the generator version and the parameters.  ``--scene synthetic``
+runs the old 2-D procedural set (``make_hand_camera_set``), which needs no MuJoCo.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +18,8 @@ from vplnet.cli._common import (
     FULL_SET,
     PROG,
     QUICK_SET,
+    RunError,
+    UsageError,
     n_jobs,
     seed,
 )
@@ -19,14 +28,25 @@ from vplnet.cli._common import (
 def add(subparsers) -> None:
     p = subparsers.add_parser(
         "demo",
-        help="leave-one-out on a built-in synthetic set, next to the paper's table",
+        help="leave-one-out on the simulated hand camera, next to the paper's table",
         description=(
-            "Generate the built-in synthetic hand-camera set (130 gesture and 60 grasp "
-            "windows of 81 x 59 pixels, made in code, no download), run leave-one-out for "
-            "the VPL classifier (N_VQ=12, N_PCA=8, N_LLM=20) and for plain PCA (N_VQ=1), "
-            "and print the recognition rates next to Heidemann & Ritter (2003): "
+            "Generate (once; cached) the simulated hand-camera scenario (MuJoCo: 130 "
+            "gesture images and 60 grasps of 5 parts whose stability is the grasp's "
+            "physical outcome), run leave-one-out on its 81 x 59 windows for the VPL "
+            "classifier (N_VQ=12, N_PCA=8, N_LLM=20) and for plain PCA (N_VQ=1), and print "
+            "the recognition rates next to Heidemann & Ritter (2003): "
             "VPL 91 % / 84 %, plain PCA 86 % / 78 % (gesture + object / stability)."),
     )
+    p.add_argument("--scene", choices=("sim", "synthetic"), default="sim",
+                   help="sim: the simulated hand camera (needs the extra: pip install "
+                        "\"vplnet[sim]\"); synthetic: the 2-D procedural set made with "
+                        "numpy (default: sim)")
+    p.add_argument("--regenerate", action="store_true",
+                   help="generate the simulated set again even if it is in the cache")
+    p.add_argument("--plot", metavar="FILE", default=None,
+                   help="also run the Fig. 8 sweep (N_VQ 1..14 x N_PCA 4, 6, 8, 12; "
+                        "stratified 5-fold, not leave-one-out, to keep it to minutes) and "
+                        "write its plot to FILE (.png, .pdf, .svg; needs matplotlib)")
     p.add_argument("--seed", type=seed, default=0, metavar="N",
                    help="seed of the synthetic set and of the classifiers (default: 0)")
     p.add_argument("--n-jobs", type=n_jobs, default=DEFAULT_N_JOBS, metavar="N",
@@ -40,6 +60,64 @@ def add(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def cache_dir():
+    """The user cache folder of vplnet (not created)."""
+    from pathlib import Path
+
+    if os.environ.get("VPLNET_CACHE_DIR"):
+        return Path(os.environ["VPLNET_CACHE_DIR"])
+    if os.environ.get("XDG_CACHE_HOME"):
+        return Path(os.environ["XDG_CACHE_HOME"]) / "vplnet"
+    return Path.home() / ".cache" / "vplnet"
+
+
+def _sim_set(sizes, seed, regenerate, n_jobs):
+    """The simulated set from the cache, generated first if missing; (set, X, note)."""
+    from vplnet.cli.sim import SIM_INSTALL, progress_printer
+    from vplnet.data import Window, load_image_set
+
+    try:
+        from vplnet.sim import SimUnavailable
+        from vplnet.sim._generate import GENERATOR_VERSION, generate_set
+        from vplnet.sim._render import import_mujoco
+
+        mujoco = import_mujoco()
+    except ImportError as exc:  # pragma: no cover - vplnet.sim is part of the package
+        raise RunError(f"{exc}; {SIM_INSTALL}") from None
+    except SimUnavailable as exc:
+        raise RunError(f"{exc} (or run the demo with --scene synthetic)") from None
+    size = (162, 118)
+    key = (f"sim-v{GENERATOR_VERSION}-mujoco{mujoco.__version__}-g{sizes['n_gestures']}"
+           f"-o{sizes['n_grasps']}-s{seed}-{size[0]}x{size[1]}-paper")
+    folder = cache_dir() / key
+    complete = (folder / "labels.csv").is_file() and (folder / "meta.json").is_file()
+    t0 = time.perf_counter()
+    if regenerate or not complete:
+        print(f"{PROG} demo: generating the simulated set into {folder} (once; it is "
+              "cached) ...", file=sys.stderr, flush=True)
+        try:
+            folder.parent.mkdir(parents=True, exist_ok=True)
+            meta = generate_set(folder, sizes["n_gestures"], sizes["n_grasps"], seed=seed,
+                                size=size, overwrite=True, n_jobs=n_jobs,
+                                progress=progress_printer("demo"))
+        except SimUnavailable as exc:
+            raise RunError(f"{exc} (or run the demo with --scene synthetic)") from None
+        except OSError as exc:
+            raise RunError(f"cannot write the cache folder {folder} ({exc}); set "
+                           "VPLNET_CACHE_DIR to a writable folder") from None
+        note = (f"generated in {time.perf_counter() - t0:.1f} s "
+                f"({meta['frames_per_second']:.1f} frames/s), cached in {folder}")
+    else:
+        note = f"read from the cache {folder}"
+    try:
+        image_set = load_image_set(folder)
+        X = image_set.windows(Window())
+    except ValueError as exc:
+        raise RunError(f"{exc} (the cache may be damaged: run again with --regenerate)"
+                       ) from None
+    return image_set, X, note
+
+
 def run(args) -> int:
     import numpy as np
     import sklearn
@@ -49,24 +127,46 @@ def run(args) -> int:
     from vplnet.evaluation import format_table, paper_table
 
     sizes = QUICK_SET if args.quick else FULL_SET
+    if args.plot is not None:
+        _check_plot_path(args.plot)
     t0 = time.perf_counter()
-    data = make_hand_camera_set(**sizes, random_state=args.seed)
-    t_data = time.perf_counter() - t0
-    n, (height, width) = len(data), data.images.shape[1:]
+    if args.scene == "sim":
+        image_set, X, note = _sim_set(sizes, args.seed, args.regenerate, args.n_jobs)
+        targets = image_set.targets
+        n, (height, width) = len(image_set), (59, 81)
+        scene_name = "the simulated hand camera (MuJoCo)"
+        data_line = (f"  data: vplnet.sim generate_set(n_gestures={sizes['n_gestures']}, "
+                     f"n_grasps={sizes['n_grasps']}, seed={args.seed}), 162 x 118 frames "
+                     f"-> Window() 81 x 59; {note}")
+    else:
+        data = make_hand_camera_set(**sizes, random_state=args.seed)
+        X, targets = data.X, data.targets
+        n, (height, width) = len(data), data.images.shape[1:]
+        scene_name = "the built-in synthetic hand-camera set"
+        data_line = (f"  data: make_hand_camera_set(n_gestures={sizes['n_gestures']}, "
+                     f"n_grasps={sizes['n_grasps']}, random_state={args.seed}), made in "
+                     f"{time.perf_counter() - t0:.2f} s")
 
     def progress(label, n_fits):
         print(f"{PROG} demo: leave-one-out for {label} ({n_fits} fits) ...",
               file=sys.stderr, flush=True)
 
-    rows = paper_table(data.X, data.targets, n_jobs=args.n_jobs, random_state=args.seed,
+    rows = paper_table(X, targets, n_jobs=args.n_jobs, random_state=args.seed,
                        callback=progress)
+    plot_line = None
+    if args.plot is not None:
+        plot_line = _fig8(X, targets, args.plot, args.n_jobs, args.seed)
     wall = time.perf_counter() - t0
 
-    print(f"vplnet {__version__} demo: leave-one-out on the built-in synthetic hand-camera "
-          f"set{' (--quick)' if args.quick else ''}")
+    counts = {}
+    for s in targets[:, 2]:
+        if s:
+            counts[s] = counts.get(s, 0) + 1
+    stab = ", ".join(f"{counts.get(k, 0)} {k}" for k in ("stable", "semi-stable", "unstable"))
+    print(f"vplnet {__version__} demo: leave-one-out on {scene_name}"
+          f"{' (--quick)' if args.quick else ''}")
     print(f"{n} windows of {width} x {height} pixels: {sizes['n_gestures']} gestures "
-          f"(6 classes), {sizes['n_grasps']} grasps (5 objects x stable / semi-stable / "
-          f"unstable); seed {args.seed}")
+          f"(6 classes), {sizes['n_grasps']} grasps (5 objects; {stab}); seed {args.seed}")
     print()
     print(format_table(rows))
     print()
@@ -75,7 +175,10 @@ def run(args) -> int:
     print("gestures, objects: windows of each domain recognised (the paper: errors mostly on "
           "gestures).")
     print("paper: Heidemann & Ritter (2003), leave-one-out on 130 gesture and 60 object "
-          "camera images; ours are synthetic, so compare the pattern, not the decimals.")
+          "camera images; ours are simulated" if args.scene == "sim" else
+          "paper: Heidemann & Ritter (2003), leave-one-out on 130 gesture and 60 object "
+          "camera images; ours are synthetic", end="")
+    print(", so compare the pattern, not the decimals.")
     if args.quick:
         print(f"note: --quick uses {n} windows; run without --quick for the paper's 190.")
     print()
@@ -83,11 +186,54 @@ def run(args) -> int:
     for r in rows:
         params = ", ".join(f"{k}={v!r}" for k, v in sorted(r.params.items()))
         print(f"  {r.label}: HandCameraClassifier({params})")
-    print(f"  data: make_hand_camera_set(n_gestures={sizes['n_gestures']}, "
-          f"n_grasps={sizes['n_grasps']}, random_state={args.seed}), made in {t_data:.2f} s")
+    print(data_line)
+    if plot_line:
+        print(plot_line)
     print(f"  protocol: sklearn LeaveOneOut + cross_val_predict, n_jobs={args.n_jobs}, "
           f"one BLAS thread per fold ({os.cpu_count()} CPUs)")
     print(f"  versions: vplnet {__version__}, numpy {np.__version__}, scikit-learn "
           f"{sklearn.__version__}, Python {sys.version.split()[0]}")
     print(f"wall time: {wall:.1f} s")
     return 0
+
+
+def _check_plot_path(path):
+    from pathlib import Path
+
+    p = Path(path)
+    if p.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise UsageError(f"--plot {path}: give a .png, .pdf or .svg file")
+    if not p.resolve().parent.is_dir():
+        raise UsageError(f"--plot {path}: the folder {p.resolve().parent} does not exist")
+
+
+def _fig8(X, targets, path, n_jobs, seed):
+    """Run the Fig. 8 grid (stratified 5-fold) and save its plot; returns a summary line."""
+    import tempfile
+    from pathlib import Path
+
+    try:
+        from vplnet.evaluation import FIG8_GRID, sweep
+        from vplnet.plots import SweepDisplay
+    except ImportError as exc:
+        raise RunError(f"--plot needs matplotlib: pip install \"vplnet[plot]\" ({exc})"
+                       ) from None
+    print(f"{PROG} demo: Fig. 8 sweep (N_VQ 1..14 x N_PCA 4, 6, 8, 12, stratified 5-fold) "
+          "...", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    result = sweep(X, targets, grid=FIG8_GRID, protocol="stratified", n_splits=5,
+                   n_jobs=n_jobs, random_state=seed)
+    disp = SweepDisplay.from_results(result)
+    target = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix,
+                               dir=target.resolve().parent)
+    os.close(fd)
+    try:
+        disp.figure_.savefig(tmp, dpi=120, bbox_inches="tight")
+        os.replace(tmp, target)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return (f"  Fig. 8: {target} (stratified 5-fold sweep, "
+            f"{time.perf_counter() - t0:.1f} s)")

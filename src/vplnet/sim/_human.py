@@ -18,9 +18,10 @@ The gestures, seen by the palm camera from above with the user at the bottom of 
 * ``down``: the index points down at the table, hidden under the hand (hardly visible).
 
 Variation per image (drawn from the image's generator, see :func:`gesture_pose`): position
-near the centre (+-12 mm each way), yaw (sd 8 deg), tilt (sd 4 deg), finger pose (each joint
-sd 0.12 rad), size (the instructor's +- the image's 3 %, within +-10 % overall), distance
-(sd 6 mm) and the skin tone of the instructor.
+near the centre (uniform +-8 mm each way, about +-3 pixels of the 81 x 59 window), yaw (sd
+5 deg), tilt (sd 3 deg), finger pose (each joint sd 0.08 rad, the wrist half that), size
+(the instructor's, 0.92-1.07, times 1 + N(0, 3 %), within +-10 % overall), distance (sd
+4 mm), the skin tone (the instructor's, sd 0.02) and the light intensities (sd 8 %).
 """
 
 from __future__ import annotations
@@ -165,7 +166,7 @@ def gesture_pose(gesture, rng, instructor=0):
     yaw0, wyaw, wpitch, wroll, index, others, thumb = _template(gesture)
     size, skin, sleeve = INSTRUCTORS[instructor % len(INSTRUCTORS)]
     scale = float(np.clip(size * (1.0 + rng.normal(0.0, 0.03)), 0.9, 1.1))
-    jit = lambda: float(rng.normal(0.0, 0.12))  # noqa: E731
+    jit = lambda: float(rng.normal(0.0, 0.08))  # noqa: E731
     joints = {"h_wrist_yaw": wyaw + jit() * 0.5, "h_wrist_pitch": wpitch + jit() * 0.5,
               "h_wrist_roll": wroll + jit() * 0.5}
     for name, _, _, _ in _FINGERS:
@@ -180,11 +181,11 @@ def gesture_pose(gesture, rng, instructor=0):
     return {
         "gesture": gesture,
         "instructor": int(instructor % len(INSTRUCTORS)),
-        "dx": float(rng.uniform(-0.012, 0.012)),
-        "dy": float(rng.uniform(-0.012, 0.012)),
-        "dz": float(rng.normal(0.0, 0.006)),
-        "yaw": yaw0 + float(rng.normal(0.0, 8.0)),
-        "tilt": float(rng.normal(0.0, 4.0)),
+        "dx": float(rng.uniform(-0.008, 0.008)),
+        "dy": float(rng.uniform(-0.008, 0.008)),
+        "dz": float(rng.normal(0.0, 0.004)),
+        "yaw": yaw0 + float(rng.normal(0.0, 5.0)),
+        "tilt": float(rng.normal(0.0, 3.0)),
         "scale": scale,
         "joints": joints,
         "skin": tuple(float(np.clip(c + tone, 0, 1)) for c in skin),

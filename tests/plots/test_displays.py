@@ -75,7 +75,7 @@ def test_codebook_images_are_the_reference_vectors(mixed, fitted):
         count = Counter(scene[cells == c])
         n_top = max(count.values())
         top = min(k for k, n in count.items() if n == n_top)  # a tie: the first in order
-        assert d.majority[c] == top.partition(":")[2]
+        assert d.majority[c] == top
         assert d.majority_share[c] == pytest.approx(n_top / np.sum(cells == c))
         assert d.axes_[c].get_title().startswith(f"cell {c}: {np.sum(cells == c)} won\n")
     np.testing.assert_array_equal(d.counts, np.bincount(cells, minlength=6))

@@ -19,12 +19,6 @@ from vplnet.plots._common import (
 __all__ = ["CodebookDisplay", "CodebookUseDisplay", "LocalComponentsDisplay"]
 
 
-def _short(label):
-    """``"gesture:left"`` -> ``"left"``; other labels unchanged."""
-    kind, sep, rest = str(label).partition(":")
-    return rest if sep and kind in ("gesture", "object") else str(label)
-
-
 def _cells_and_labels(model, X, y):
     """Cell of every window of ``X`` (None without X) and the scene label of each (or None)."""
     if X is None:
@@ -134,7 +128,7 @@ class CodebookDisplay:
                     majority.append("")
                     continue
                 values, k = np.unique(lab.astype(str), return_counts=True)
-                majority.append(_short(values[np.argmax(k)]))
+                majority.append(str(values[np.argmax(k)]))
                 share[c] = k.max() / len(lab)
         return cls(refs, shape, counts, majority, share).plot(ax=ax, n_cols=n_cols)
 
@@ -386,7 +380,7 @@ class CodebookUseDisplay:
         classes = sorted(set(labels.astype(str)))
         by_class = np.array([np.bincount(cells[labels == k], minlength=n) for k in classes],
                             dtype=float) / len(cells)
-        return cls(freq, by_class, [_short(k) for k in classes]).plot(ax=ax)
+        return cls(freq, by_class, classes).plot(ax=ax)
 
     def plot(self, *, ax=None, cmap="tab20"):
         """Draw the bar chart.
@@ -419,6 +413,7 @@ class CodebookUseDisplay:
                                          color=colours(i % colours.N)))
                 bottom += row
         ax.axhline(1.0 / n, color="k", ls="--", lw=1, label=f"uniform 1/N = 1/{n}")
+        ax.set_ylim(0, 1.08 * max(float(self.frequencies.max(initial=0.0)), 1.0 / n))
         ax.set_xticks(x)
         ax.set_xlabel("cell")
         ax.set_ylabel("win frequency")

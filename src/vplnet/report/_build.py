@@ -448,14 +448,28 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
              min(dpi, 72))))
     errors = ErrorExamplesDisplay.from_predictions(X, Y, y_pred, margin=margins,
                                                    image_shape=shape, max_examples=max_errors)
-    figures.append(ReportFigure(
-        "errors.png", "Examples of errors (VPL, cross-validated)",
-        f"{len(errors.indices)} misrecognised windows (scene wrong, or an object's stability "
-        f"wrong), {len(errors.shown_)} shown: row, true -> predicted, and the margin m (best "
-        "minus second-best scene channel).", _png(errors.figure_, dpi)))
+    caption = (f"{len(errors.indices)} misrecognised windows (scene wrong, or an object's "
+               f"stability wrong), {len(errors.shown_)} shown: row, true -> predicted, and the "
+               "margin m (best minus second-best scene channel).")
     notes = []
+    values, counts = np.unique(margins, return_counts=True)
+    if len(values) and counts.max() >= 0.5 * len(margins):
+        # one value for most windows: the LLM nodes have degenerated to constant outputs
+        v, k = values[np.argmax(counts)], int(counts.max())
+        flat = f"{k} of {len(margins)} cross-validated margins are exactly {v:.2f}"
+        one = sum(len(m.centers_) == n for m, n in zip(model.llm_nets_, model.cell_sizes_))
+        if one >= 0.5 * model.n_cells_:
+            flat += (f": with N_LLM = {p['n_llm']} and {int(np.median(model.cell_sizes_))} "
+                     f"windows in a median cell, in {one} of {model.n_cells_} cells every "
+                     "LLM node holds one training window and outputs its one-hot target, "
+                     "so the margin carries little confidence here")
+        caption += f" {flat}."
+        notes.append(flat + ".")
+    figures.append(ReportFigure("errors.png", "Examples of errors (VPL, cross-validated)",
+                                caption, _png(errors.figure_, dpi)))
     if sweep_rows is not None:
-        drawn, notes = _sweep_figures(sweep_result, sweep_rows, sweep)
+        drawn, sweep_notes = _sweep_figures(sweep_result, sweep_rows, sweep)
+        notes += sweep_notes
         for metric, disp in drawn:
             if metric == "scene":
                 title = "Gesture + object rate against N_VQ (the paper's Fig. 8)"

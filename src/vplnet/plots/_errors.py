@@ -203,6 +203,7 @@ class ErrorExamplesDisplay:
             more = len(self.indices) - n
             fig.suptitle(f"Misrecognised windows: {len(self.indices)}"
                          + (f" ({n} shown, spread over the true classes)" if more > 0 else "")
-                         + "; caption: row, true -> predicted (m: margin)", fontsize=9)
+                         + "; caption: row, true -> predicted"
+                         + (" (m: margin)" if self.margins is not None else ""), fontsize=9)
         self.axes_, self.figure_ = axes, fig
         return self

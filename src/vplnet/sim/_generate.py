@@ -33,7 +33,7 @@ import numpy as np
 __all__ = ["GENERATOR_VERSION", "generate_set", "plan"]
 
 #: bumped whenever the scene, the episode or the sampling changes (keys the demo's cache)
-GENERATOR_VERSION = "2"
+GENERATOR_VERSION = "3"
 
 N_INSTRUCTORS = 5
 N_SESSIONS = 4

@@ -93,6 +93,7 @@ class HandCameraScene:
                         "geom_rgba": m.geom_rgba[self._h_geoms].copy()}
         self._sleeve = self._id(ob.mjOBJ_GEOM, "h_sleeve")
         self._palm_geom = self._id(ob.mjOBJ_GEOM, "h_palm")
+        self._knuckles_geom = self._id(ob.mjOBJ_GEOM, "h_palm_knuckles")
         self._light_base = m.light_diffuse.copy()
         self._joint_qadr = {mujoco.mj_id2name(m, ob.mjOBJ_JOINT, j): m.jnt_qposadr[j]
                             for j in range(m.njnt)}
@@ -321,10 +322,11 @@ class HandCameraScene:
         q = np.empty(4)
         mj.mju_mulQuat(q, qy, qt)
         d.mocap_quat[self._human_mocap] = q
-        # put the palm's centre (not the wrist) under the camera, offset by (dx, dy)
+        # put the hand's centre (between the palm's centre and the knuckles, so that a
+        # pointing finger shows well) under the camera, offset by (dx, dy)
         d.mocap_pos[self._human_mocap] = (cx, cy, hz)
         mj.mj_kinematics(m, d)
-        palm = d.geom_xpos[self._palm_geom]
+        palm = 0.4 * d.geom_xpos[self._palm_geom] + 0.6 * d.geom_xpos[self._knuckles_geom]
         d.mocap_pos[self._human_mocap] = (2 * cx - palm[0] + pose["dx"],
                                          2 * cy - palm[1] + pose["dy"],
                                          hz + (hz - palm[2]))

@@ -37,10 +37,10 @@ GESTURES = ("left", "right", "come", "away", "up", "down")
 # instructors: (size factor, skin rgb, sleeve rgb); the group of a gesture image
 INSTRUCTORS = (
     (1.00, (0.87, 0.67, 0.54), (0.20, 0.25, 0.45)),
-    (0.92, (0.95, 0.78, 0.66), (0.55, 0.10, 0.12)),
-    (1.07, (0.72, 0.52, 0.38), (0.15, 0.15, 0.15)),
-    (0.96, (0.82, 0.60, 0.47), (0.30, 0.45, 0.30)),
-    (1.03, (0.90, 0.72, 0.60), (0.60, 0.60, 0.62)),
+    (0.92, (0.92, 0.74, 0.62), (0.55, 0.10, 0.12)),
+    (1.07, (0.76, 0.56, 0.42), (0.15, 0.15, 0.15)),
+    (0.96, (0.83, 0.62, 0.49), (0.30, 0.45, 0.30)),
+    (1.03, (0.89, 0.70, 0.58), (0.60, 0.60, 0.62)),
 )
 
 # finger: (name, base (x, y, z) in the palm frame, phalanx lengths, radius)
@@ -126,8 +126,8 @@ _THUMB_TUCKED = {"abd": 0.5, "cmc": 0.5, "mcp": 0.7, "ip": 0.6}
 
 def _template(gesture):
     """(forearm yaw deg, wrist yaw, wrist pitch, wrist roll, index pose, others, thumb)."""
-    if gesture == "away":
-        return 90.0, 0.0, 0.0, 0.0, _POINT, _CURLED, _THUMB_TUCKED
+    if gesture == "away":  # a little to the left, past the robot's lone fingertip
+        return 90.0, 0.3, 0.0, 0.0, _POINT, _CURLED, _THUMB_TUCKED
     if gesture == "left":
         return 125.0, 0.75, 0.0, 0.0, _POINT, _CURLED, _THUMB_TUCKED
     if gesture == "right":

@@ -196,7 +196,7 @@ def _lights_xml(c):
     for k, (x, y) in enumerate(((-0.6, 0.5), (0.6, 0.5), (-0.5, -0.6), (0.55, -0.5))):
         if k >= c.lights:
             break
-        d = 0.34 * s
+        d = 0.25 * s
         shadow = str(c.shadows and k < 2).lower()
         out.append(
             f'<light name="light{k}" pos="{x} {y} 1.6" dir="{-x:.2f} {-y:.2f} -1.6" '
@@ -223,7 +223,7 @@ def scene_xml(conditions=None):
     else:
         texture = (f'<material name="table_mat" rgba="{g} {g} {g} 1" specular="0.05" '
                    'shininess="0.1"/>')
-    ambient = 0.22 * c.light if not c.spot else 0.08 * c.light
+    ambient = 0.25 * c.light if not c.spot else 0.08 * c.light
     fingers = "".join(_finger_xml(i, a) for i, a in enumerate(FINGER_ANGLES_DEG))
     actuators = "".join(
         f'<position name="f{i}_base_act" joint="f{i}_base" kp="4.0" kv="0.04" '

@@ -87,7 +87,7 @@ class TaskConfusionDisplay:
         labels = {"scene": list(r.scene_labels), "stability": list(r.stability_labels)}
         notes = {"scene": f"{r.scene_errors} errors, {r.cross_domain_errors} across the "
                           "domains (off the diagonal blocks)",
-                 "stability": f"{r.n_stability} object windows recognised as an object"}
+                 "stability": f"on {r.n_stability} windows"}
         for task, t, p, other, n_cross in (("gesture", tg, pg, "an object", r.gesture_as_object),
                                            ("object", to, po, "a gesture", r.object_as_gesture)):
             classes = sorted(set(t[t != ""]) | set(p[p != ""]))
@@ -132,12 +132,18 @@ class TaskConfusionDisplay:
 
         plt = pyplot()
         if ax is None:
-            n_s = len(self.labels.get("scene", ()))
-            side = max(5.0, 0.42 * n_s + 2.5)
-            fig, axd = plt.subplot_mosaic([["scene", "gesture"], ["scene", "object"],
-                                           ["scene", "stability"]],
-                                          width_ratios=[2.4, 1.0],
-                                          figsize=(side * 1.55 + 1.0, side * 1.05 + 0.5))
+            # the scene matrix on top; the three task matrices below, each as wide as its
+            # number of classes asks; constrained layout keeps the long tick labels inside
+            k = {t: max(3, len(self.labels.get(t, ()))) for t in TASK_PANELS}
+            cell = 0.42  # inches per matrix cell
+            top = cell * k["scene"] + 2.6
+            bottom = cell * max(k["gesture"], k["object"], k["stability"]) + 2.4
+            width = max(top + 1.0, sum(cell * k[t] + 2.2 for t in TASK_PANELS[1:]))
+            fig, axd = plt.subplot_mosaic(
+                [["scene"] * 3, ["gesture", "object", "stability"]],
+                width_ratios=[cell * k[t] + 2.2 for t in TASK_PANELS[1:]],
+                height_ratios=[top, bottom], figsize=(width, top + bottom),
+                layout="constrained")
         else:
             missing = [k for k in TASK_PANELS if k not in ax]
             if missing:
@@ -169,7 +175,5 @@ class TaskConfusionDisplay:
                         for f in (a.axhline, a.axvline):
                             f(n_g - 0.5, color="crimson", lw=1.2)
             a.set_title(title, fontsize=9)
-        if ax is None:
-            fig.tight_layout()
         self.axes_, self.figure_ = dict(axd), fig
         return self

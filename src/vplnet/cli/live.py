@@ -278,9 +278,7 @@ def run(args) -> int:
     if args.max_regrasps < 0:
         raise UsageError(f"--max-regrasps {args.max_regrasps} should be >= 0")
     if args.scenario is not None:
-        from vplnet.cli._live_scenario import run_scenario
-
-        return run_scenario(args)
+        return _run_scenario(args)
     if args.model is None:
         raise UsageError("MODEL is required (except with --scenario)")
     if args.source is None:
@@ -333,3 +331,50 @@ def run(args) -> int:
     if args.stats_json:
         _write_json(args.stats_json, stats_dict(stats))
     return 130 if stats.interrupted else 0
+
+
+def _run_scenario(args) -> int:
+    if args.source not in (None, "sim") or args.robot not in ("sim", "jsonl"):
+        raise UsageError("--scenario approach runs on the simulator: --source sim --robot sim")
+    log = lambda msg: print(f"{PROG} live: {msg}", file=sys.stderr, flush=True)  # noqa: E731
+    try:
+        from vplnet.live._scenario import run_approach, train_scenario_model
+        from vplnet.sim import SimUnavailable
+    except ImportError as exc:
+        raise RunError(f"the simulated scenario needs vplnet.sim and MuJoCo ({exc}); "
+                       'pip install "vplnet[sim]"') from None
+    from vplnet.live import LiveView
+
+    try:
+        if args.model is None:
+            log("training a model on simulated frames (no MODEL given)")
+            model, window, cal = train_scenario_model(seed=args.seed, log=log)
+        else:
+            model, window = _load(args)
+            cal = _calibration(args, model, window)
+        view = LiveView(args.view) if args.view is not None else None
+        try:
+            if view is not None:
+                view.__enter__()
+                log(f"view on {view.url}")
+            report = run_approach(model, window, cal, episodes=args.episodes, seed=args.seed,
+                                  view=view, log=log, max_regrasps=args.max_regrasps)
+        finally:
+            if view is not None:
+                view.close()
+    except SimUnavailable as exc:
+        raise RunError(str(exc)) from None
+    s = report.summary()
+    print(f"approach scenario, {s['episodes']} episodes (seed {args.seed}):")
+    print(f"  success rate                     {100 * s['success_rate']:.0f} %  (goal >= 90 %)")
+    print(f"  mean time to success             {s['mean_time_s']:.2f} s (simulated)")
+    print(f"  motions                          {s['motions']}")
+    print(f"  motions in a wrong direction     {s['motions_wrong_direction']}")
+    print(f"  motions without a gesture        {s['motions_without_gesture']}  (goal 0)")
+    print(f"  object identified                {100 * s['object_identified_rate']:.0f} %")
+    print(f"  grasps, re-grasps                {s['grasps']}, {s['regrasps']}")
+    print(f"  re-grasps unstable -> stable     {s['regrasps_unstable_to_stable']}")
+    print(f"  hand off the part at the grasp   {s['final_error_mm_median']:.1f} mm (median)")
+    if args.stats_json:
+        _write_json(args.stats_json, {"summary": s, "episodes": report.episodes})
+    return 0

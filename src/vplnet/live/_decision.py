@@ -303,6 +303,9 @@ class Decider:
         at most one scene can have ``k`` votes).
     deadman_s : float, default 0.5
         No frame confirming the active scene for this long drops it.
+    idle_gestures : tuple of str, default ("none",)
+        Gesture classes that mean "no gesture shown" (a class trained on views without the
+        instructor's hand): recognised, but they vote for nothing and never move the robot.
     stop_after : int, default 1
         The active scene is dropped after this many consecutive frames that do not confirm
         it: 1 stops at the first frame without the gesture (starting needs ``k`` of ``n``,
@@ -311,7 +314,7 @@ class Decider:
     """
 
     def __init__(self, model, *, calibration=None, margin_threshold=0.2, k=3, n=5,
-                 deadman_s=0.5, stop_after=1):
+                 deadman_s=0.5, stop_after=1, idle_gestures=("none",)):
         for name, v in (("k", k), ("n", n)):
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"{name}={v!r} should be a positive integer")
@@ -333,6 +336,7 @@ class Decider:
         if isinstance(stop_after, bool) or not isinstance(stop_after, int) or stop_after < 1:
             raise ValueError(f"stop_after={stop_after!r} should be a positive integer")
         self.stop_after = stop_after
+        self.idle = {f"gesture:{g}" for g in idle_gestures}
         self.channel_names = list(model.channel_names_)
         self.reset()
 
@@ -380,6 +384,8 @@ class Decider:
 
     def _update(self, d):
         scene = d.scene
+        if scene in self.idle:
+            scene = None
         self._votes.append(scene)
         self._stab.append((scene, d.stability))
         counts = Counter(self._votes)

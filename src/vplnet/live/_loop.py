@@ -15,7 +15,7 @@ dead-man), and act:
   (release, grasp again) or abort (release, back to guiding).
 
 The frame-to-command latency of every frame is measured with ``time.perf_counter_ns`` from
-the moment the source delivered the frame, split into preprocessing (the window),
+the moment the loop received the frame from the source, split into preprocessing (the window),
 classification (recognition, rejection and smoothing) and command (the controller and the
 robot call).  A watchdog thread stops the robot when no command has confirmed a motion for
 ``deadman_s`` (frames that stop arriving cannot keep it moving).  When the robot's link
@@ -56,8 +56,8 @@ class LoopStats:
         Commands the robot dropped (link down).
     grasps, regrasps, outcome : int, int, str or None
         Grasp attempts, re-grasps, and ``"accept"`` / ``"abort"`` of the last judgement.
-    stabilities : list of str
-        The judged stability of every grasp attempt, in order.
+    stabilities, objects : list of str
+        The judged stability and object of every grasp attempt, in order.
     end_reason : str
     interrupted : bool
     latency_ns : dict of str to list of int
@@ -76,6 +76,7 @@ class LoopStats:
     regrasps: int = 0
     outcome: str | None = None
     stabilities: list = field(default_factory=list)
+    objects: list = field(default_factory=list)
     end_reason: str = ""
     interrupted: bool = False
     latency_ns: dict = field(default_factory=lambda: {s: [] for s in STAGES})
@@ -233,6 +234,7 @@ class LiveLoop:
         first_shape = None
         prev_t = None
         for frame in source:
+            t0 = time.perf_counter_ns()  # latency from here; decisions use frame.t_ns
             stats.frames += 1
             while self._link_events:
                 up = self._link_events.pop(0)
@@ -242,9 +244,9 @@ class LiveLoop:
                 else:
                     self._moving = False
                     self.log("robot link lost: motion stopped, reconnecting")
-            t0 = frame.t_ns
-            dt = 1 / 30 if prev_t is None else min(max((t0 - prev_t) / 1e9, 1e-3), 0.5)
-            prev_t = t0
+            tf = frame.t_ns
+            dt = 1 / 30 if prev_t is None else min(max((tf - prev_t) / 1e9, 1e-3), 0.5)
+            prev_t = tf
             problem = _frame_problem(frame.image, first_shape)
             x = None
             if problem is None:
@@ -257,7 +259,7 @@ class LiveLoop:
                 if stats.malformed <= 3 or stats.malformed % 100 == 0:
                     self.log(f"frame {frame.index} skipped: {problem} "
                              f"({stats.malformed} malformed so far)")
-                d = self.decider.reject(t0, "malformed frame")
+                d = self.decider.reject(tf, "malformed frame")
                 d.index = frame.index
                 self._act(d, dt)
                 if self._done(frame):
@@ -266,7 +268,7 @@ class LiveLoop:
             if first_shape is None:
                 first_shape = frame.image.shape
             t1 = time.perf_counter_ns()
-            d = self.decider.decide(x, t0)
+            d = self.decider.decide(x, tf)
             d.index = frame.index
             t2 = time.perf_counter_ns()
             self._act(d, dt)
@@ -320,6 +322,7 @@ class LiveLoop:
         elif self.phase == "judge":
             if d.recognised and d.kind == "object" and d.stability:
                 self._judged.append(d.stability)
+                self._judged_objects.append(d.label)
             self._judge_wait += 1
             if len(self._judged) >= self.judge_frames or self._judge_wait >= 4 * self.judge_frames:
                 self._judge()
@@ -332,14 +335,37 @@ class LiveLoop:
         self.robot.grasp(obj, self.grasp_pose)
         self.stats.grasps += 1
         self.phase = "judge"
-        self._judged, self._judge_wait = [], 0
+        self._judged, self._judged_objects, self._judge_wait = [], [], 0
         self._attempt_regrasps = 0
         self.decider.reset()
+
+    def request_grasp(self):
+        """Grasp now, with the ``"default"`` pose, where the object is not known yet.
+
+        For a robot whose camera recognises objects only in the grip (the simulated
+        scenario): the object is then identified on the frames after closing, and a
+        re-grasp uses the identified object's pose.
+        """
+        if self.phase != "guide" or self.grasp_config is None:
+            return False
+        self._stop_if_moving()
+        self._grasp("default")
+        self.grasp_object = None
+        return True
 
     def _judge(self):
         votes = Counter(self._judged)
         stability = votes.most_common(1)[0][0] if votes else ""
         self.stats.stabilities.append(stability)
+        objects = Counter(self._judged_objects)
+        if objects:
+            seen = objects.most_common(1)[0][0]
+            self.stats.objects.append(seen)
+            if self.grasp_object is None:  # identified in the grip: its pose from now on
+                self.grasp_object = seen
+                self.grasp_pose = self.grasp_config.pose(seen)
+        else:
+            self.stats.objects.append("")
         action = self.policy.decide(stability, self._attempt_regrasps)
         self.log(f"grasp of {self.grasp_object}: {stability or 'not recognised'} -> {action}")
         if action == "accept":
@@ -351,7 +377,7 @@ class LiveLoop:
             self.robot.release()
             self.robot.grasp(self.grasp_object, self.grasp_pose)
             self.stats.grasps += 1
-            self._judged, self._judge_wait = [], 0
+            self._judged, self._judged_objects, self._judge_wait = [], [], 0
             self.decider.reset()
         else:
             self.stats.outcome = "abort"

@@ -30,7 +30,7 @@ class Frame(NamedTuple):
     """One frame of a source."""
 
     image: np.ndarray
-    t_ns: int  # time.perf_counter_ns() when the frame was delivered
+    t_ns: int  # when the frame was delivered: time.perf_counter_ns(), or the sim's clock
     index: int
 
 
@@ -92,11 +92,16 @@ class FrameSource:
                 if self.end_reason is None:
                     self.end_reason = f"{self.name} ended after {self.frames_read} frames"
                 return
-            frame = Frame(image, time.perf_counter_ns(), self.frames_read)
+            frame = Frame(image, self._timestamp(), self.frames_read)
             self.frames_read += 1
             yield frame
 
     # -- to implement -----------------------------------------------------------------
+    def _timestamp(self):
+        """The frame's time stamp (ns): ``time.perf_counter_ns()``; the simulator's clock
+        for :class:`~vplnet.live._sim.SimSource`."""
+        return time.perf_counter_ns()
+
     def _open(self):
         pass
 

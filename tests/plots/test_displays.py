@@ -262,3 +262,32 @@ def test_missing_matplotlib_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "matplotlib.pyplot", None)
     with pytest.raises(ImportError, match=r'pip install "vplnet\[plot\]"'):
         pyplot()
+
+
+def test_labels_with_dollars_are_drawn_as_text_and_axes_can_be_given():
+    """A class named like mathtext is escaped (drawing it would fail otherwise); each
+    Display draws into Axes it is given."""
+    import io
+
+    rng = np.random.default_rng(0)
+    X = np.r_[rng.normal(0.2, 0.05, (12, 4779)), rng.normal(0.7, 0.05, (12, 4779))]
+    Y = np.array([["$x^$", "", ""]] * 6 + [["b", "", ""]] * 6 + [["", "c$1$", "s$"]] * 6
+                 + [["", "c$1$", "t"]] * 6, dtype=object)
+    clf = HandCameraClassifier(n_vq=2, n_pca=2, n_llm=2, random_state=0).fit(X, Y)
+    P = Y[::-1]
+    conf = TaskConfusionDisplay.from_predictions(Y, P)
+    assert list(conf.displays_["scene"].display_labels) == [r"gesture:\$x^\$", "gesture:b",
+                                                             r"object:c\$1\$"]
+    err = ErrorExamplesDisplay.from_predictions(X, Y, P)
+    assert err.axes_[0].get_title() == "#0: \\$x^\\$\n-> c\\$1\\$/t"
+    fig, axes = plt.subplots(1, 3)
+    use = CodebookUseDisplay.from_estimator(clf, X, Y, ax=axes[0])
+    book = CodebookDisplay.from_estimator(clf, X, Y, ax=axes[1:])
+    assert use.ax_ is axes[0] and list(book.axes_) == list(axes[1:])
+    assert use.figure_ is book.figure_ is fig
+    for f in (conf.figure_, err.figure_, fig):
+        f.savefig(io.BytesIO(), format="png")  # mathtext would raise here
+    with pytest.raises(ValueError, match="ax has 1 Axes but 2 panels"):
+        CodebookDisplay.from_estimator(clf, ax=axes[:1])
+    with pytest.raises(ValueError, match=r"ax lacks Axes for \['gesture', 'object'"):
+        TaskConfusionDisplay.from_predictions(Y, P, ax={"scene": axes[0]})

@@ -11,6 +11,7 @@ from vplnet.plots._common import (
     image_axes,
     image_grid,
     model_and_window,
+    plain,
     pyplot,
     resolve_shape,
     scene_of,
@@ -158,7 +159,8 @@ class CodebookDisplay:
             image_axes(a)
             caption = f"cell {c}: {int(self.counts[c])} won"
             if self.majority is not None:
-                caption += (f"\n{self.majority[c]} ({100 * self.majority_share[c]:.0f} %)"
+                caption += (f"\n{plain(self.majority[c])} "
+                            f"({100 * self.majority_share[c]:.0f} %)"
                             if self.majority[c] else "\n(none)")
             a.set_title(caption, fontsize=8)
             self.images_.append(im)
@@ -409,7 +411,7 @@ class CodebookUseDisplay:
             colours = plt.get_cmap(cmap)
             bottom = np.zeros(n)
             for i, (row, label) in enumerate(zip(self.by_class, self.classes)):
-                self.bars_.append(ax.bar(x, row, bottom=bottom, label=label,
+                self.bars_.append(ax.bar(x, row, bottom=bottom, label=plain(label),
                                          color=colours(i % colours.N)))
                 bottom += row
         ax.axhline(1.0 / n, color="k", ls="--", lw=1, label=f"uniform 1/N = 1/{n}")

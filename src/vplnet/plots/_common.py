@@ -76,6 +76,12 @@ def resolve_shape(n_features, image_shape=None, window=None):
         "pass image_shape=(height, width) (or a model file saved with its window).")
 
 
+def plain(text):
+    """`text` for a matplotlib label, drawn as it is: ``$`` escaped, so that a class name
+    with dollar signs is not parsed as mathtext (which could fail when drawing)."""
+    return str(text).replace("$", r"\$")
+
+
 def row_labels(y):
     """One readable label per row: a target table gives ``"left"`` or ``"cube/stable"``,
     a 1-D array of class labels gives ``str`` of each."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vplnet.plots._common import pyplot
+from vplnet.plots._common import plain, pyplot
 
 __all__ = ["TaskConfusionDisplay"]
 
@@ -164,7 +164,8 @@ class TaskConfusionDisplay:
                 a.set_xticks([])
                 a.set_yticks([])
             else:
-                d = ConfusionMatrixDisplay(cm, display_labels=self.labels[task])
+                d = ConfusionMatrixDisplay(cm, display_labels=[plain(v) for v in
+                                                               self.labels[task]])
                 d.plot(ax=a, cmap=cmap, colorbar=False, values_format="d",
                        xticks_rotation="vertical", text_kw={"fontsize": 7})
                 a.tick_params(labelsize=7)

@@ -10,6 +10,7 @@ from vplnet.plots._common import (
     image_axes,
     image_grid,
     model_and_window,
+    plain,
     resolve_shape,
     row_labels,
 )
@@ -188,7 +189,8 @@ class ErrorExamplesDisplay:
             self.images_.append(a.imshow(self.windows[k].reshape(self.image_shape), cmap=cmap,
                                          vmin=lo, vmax=hi, interpolation="nearest"))
             image_axes(a)
-            caption = f"#{self.shown_[k]}: {self.true_labels[k]}\n-> {self.pred_labels[k]}"
+            caption = (f"#{self.shown_[k]}: {plain(self.true_labels[k])}\n-> "
+                       f"{plain(self.pred_labels[k])}")
             if self.margins is not None and np.isfinite(self.margins[k]):
                 caption += f" (m {self.margins[k]:.2f})"
             a.set_title(caption, fontsize=7)

@@ -141,7 +141,12 @@ def _sections(report):
     if "errors.png" in figs:
         out.append(("Examples of errors", [_Figure(figs["errors.png"])]))
 
-    if report.sweep is not None:
+    if report.sweep is None:
+        out.append(("Parameter sweep (the paper's Fig. 8)", [
+            "No sweep was given. `vplnet sweep DATASET --out results.csv` runs the paper's "
+            "Fig. 8 grid (N_VQ = 1..14 x N_PCA = 4, 6, 8, 12); `vplnet report ... --sweep "
+            "results.csv` then adds the curves here."]))
+    else:
         blocks = [_Figure(figs[n]) for n in ("sweep_scene.png", "sweep_stability.png")
                   if n in figs]
         table = _Table(("classifier", "model", "N_VQ", "N_PCA", "N_LLM", "gesture + object",

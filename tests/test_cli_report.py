@@ -355,3 +355,12 @@ def test_build_report_margins_are_those_of_each_fold_model():
     assert [f.name for f in report.figures] == [
         "confusion.png", "codebook.png", "codebook_use.png", "local_components.png",
         "errors.png"]
+
+
+def test_without_matplotlib_the_report_names_the_extra(tmp_path, capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    assert main(["report", "--quick", "--out", str(tmp_path / "r.html")]) == 1
+    assert 'pip install "vplnet[plot]"' in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []

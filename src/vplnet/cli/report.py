@@ -97,8 +97,11 @@ def run(args) -> int:
     if args.sweep is not None and not Path(args.sweep).is_file():
         raise UsageError(f"--sweep {args.sweep} does not exist or is not a file")
 
-    import matplotlib
-
+    try:
+        import matplotlib
+    except ImportError:
+        raise RunError('the report draws its pictures with matplotlib, which is not '
+                       'installed; pip install "vplnet[plot]"') from None
     matplotlib.use("Agg")
     from vplnet.report import build_report, check_target, write_report
 

@@ -129,7 +129,9 @@ def test_metadata(tmp_path, seed):
     assert info["format"] == "vplnet-model" and info["format_version"] == 1
     assert info["vplnet_version"] == __import__("vplnet").__version__
     assert info["estimator"] == "HandCameraClassifier"
-    assert info["params"] == clf.get_params()
+    # JSON keeps tuples (window_shape) as lists
+    params = {k: tuple(v) if isinstance(v, list) else v for k, v in info["params"].items()}
+    assert params == clf.get_params()
     assert info["n_features_in"] == 20 and info["n_channels"] == 7
     assert info["channels"]["names"] == list(clf.channel_names_)
     assert info["channels"]["groups"]["stability"] == ["stable", "semi-stable", "unstable"]

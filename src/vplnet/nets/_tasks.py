@@ -246,7 +246,9 @@ class HandCameraClassifier(_BaseVPL):
 
     Parameters
     ----------
-    n_vq, n_pca, n_llm, vq_algorithm, pca_solver, llm_solver, llm_mode, llm_alpha, random_state
+    n_vq, n_pca, n_llm, vq_algorithm, pca_solver, llm_solver, llm_mode, llm_alpha
+        As in :class:`VPLClassifier`.
+    partial_fit_buffer, train_shifts, window_shape, random_state
         As in :class:`VPLClassifier`.
 
     Attributes

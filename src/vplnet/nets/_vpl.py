@@ -57,6 +57,8 @@ class _BaseVPL(BaseEstimator):
         "llm_mode": [StrOptions({"wta", "soft"})],
         "llm_alpha": [Interval(Real, 0, None, closed="left")],
         "partial_fit_buffer": [Interval(Integral, 1, None, closed="left")],
+        "train_shifts": [Interval(Integral, 0, None, closed="left")],
+        "window_shape": [tuple],
         "random_state": ["random_state"],
     }
 
@@ -72,6 +74,8 @@ class _BaseVPL(BaseEstimator):
         llm_mode="wta",
         llm_alpha=1e-3,
         partial_fit_buffer=2000,
+        train_shifts=0,
+        window_shape=(59, 81),
         random_state=None,
     ):
         self.n_vq = n_vq
@@ -83,6 +87,8 @@ class _BaseVPL(BaseEstimator):
         self.llm_mode = llm_mode
         self.llm_alpha = llm_alpha
         self.partial_fit_buffer = partial_fit_buffer
+        self.train_shifts = train_shifts
+        self.window_shape = window_shape
         self.random_state = random_state
 
     def __sklearn_is_fitted__(self):
@@ -99,10 +105,31 @@ class _BaseVPL(BaseEstimator):
         threads, 79 ms with 1, benchmarks/bench_training.py), and the result
         then does not depend on the machine's thread count.
         """
+        X, Y = self._with_shifts(X, Y)
         if len(X) <= _ONE_THREAD_UP_TO:
             with threadpool_limits(limits=1, user_api="blas"):
                 return self._fit_stages(X, Y)
         return self._fit_stages(X, Y)
+
+    def _with_shifts(self, X, Y):
+        """The training windows plus their copies shifted by 1..train_shifts pixels along
+        each axis (edge pixels repeated), with the same targets."""
+        s = self.train_shifts
+        if not s:
+            return X, Y
+        shape = tuple(self.window_shape)
+        if len(shape) != 2 or shape[0] * shape[1] != X.shape[1]:
+            raise ValueError(
+                f"window_shape={self.window_shape!r} should be (height, width) with height * "
+                f"width = {X.shape[1]} (the window size), for train_shifts={s}.")
+        h, w = shape
+        imgs = np.asarray(X).reshape(len(X), h, w)
+        padded = np.pad(imgs, ((0, 0), (s, s), (s, s)), mode="edge")
+        parts = [np.asarray(X)]
+        for d in range(1, s + 1):
+            for dy, dx in ((d, 0), (-d, 0), (0, d), (0, -d)):
+                parts.append(padded[:, s + dy:s + dy + h, s + dx:s + dx + w].reshape(len(X), -1))
+        return np.concatenate(parts), np.concatenate([Y] * len(parts))
 
     def _fit_stages(self, X, Y):
         n_samples, n_features = X.shape
@@ -366,6 +393,14 @@ class VPLClassifier(ClassifierMixin, _BaseVPL):
         Windows of :meth:`partial_fit`'s warm start: the first ones are kept and
         fitted as by :meth:`fit`, the rest streamed (see :mod:`vplnet.nets._online`;
         2000 windows of 81 x 59 are 38 MB).
+    train_shifts : int, default=0
+        Beyond the paper: also train on every window shifted by 1 to ``train_shifts``
+        pixels up, down, left and right (``4 * train_shifts`` copies, edge pixels
+        repeated), since a hand or an object is never centred exactly in the window.
+        ``cell_sizes_`` count the copies.  See docs/benchmarks.md for what it brings.
+    window_shape : tuple of int, default=(59, 81)
+        Height and width of a window (81 x 59 pixels as in the paper); used by
+        ``train_shifts`` only.
     random_state : int, RandomState instance or None, default=None
 
     Attributes

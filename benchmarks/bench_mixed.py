@@ -1,0 +1,114 @@
+"""The paper-like mixed domain: VPL against its baselines, leave-one-out and grouped folds.
+
+The domain of ../shared/data/README.md: 6 LSA16 handshapes (the classes numbered 1-6: five,
+four, horns, curve, fingers_together, double) x 50 images as the gestures, and 5 COIL-100
+objects (2, 7, 12, 17, 22) x 12 poses 30 degrees apart as the objects in the grip -- 360
+windows of 81 x 59 (letterbox), no stability labels (no public set has them).
+
+Protocols:
+- ``loo``: leave-one-out, the paper's protocol;
+- ``group``: 5-fold GroupKFold with the gestures grouped by LSA16 subject (10 signers) and
+  the objects by quarter of the turntable (4 groups of 3 poses), so every test window is
+  of a person, or a range of views, that the model never saw.
+
+Rows: VPL (12, 8, 20) with the default solvers; the paper-faithful solvers (Sanger's rule,
+online LLM); VPL with N_VQ = 1 (plain PCA, the paper's baseline); the improvements on
+offer (soft LLM, more components); and the scikit-learn baselines (eigenspace 1-NN,
+raw-pixel 1-NN, PCA + RBF-SVM).  Each is cross-validated with the same folds.
+
+    python benchmarks/bench_mixed.py [--protocol loo group] [--n-jobs 2] [--only NAME ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+import time
+
+import numpy as np
+
+import _benchlib as bl
+from vplnet import HandCameraClassifier
+from vplnet.data import Window, load_image_set, mix_image_sets
+from vplnet.evaluation import baselines, cross_validate_predict, task_report
+
+GESTURES = ("five", "four", "horns", "curve", "fingers_together", "double")
+OBJECTS = ("2", "7", "12", "17", "22")
+
+
+def mixed_set():
+    """The ImageSet of the domain, with groups (subject / turntable quarter)."""
+    lsa = bl.DATA_DIR / "lsa16"
+    coil = bl.DATA_DIR / "coil100_a"
+    for d in (lsa, coil):
+        if not (d / "labels.csv").exists():
+            sys.exit(f"benchmark data not found: {d.resolve()} (see ../shared/data/README.md)")
+    g = load_image_set(lsa, columns={"gesture": "class_name", "group": "subject"})
+    g = g.select(np.isin(g.targets[:, 0], GESTURES))
+    g = dataclasses.replace(g, groups=np.array([f"subject {v}" for v in g.groups], object))
+    o = load_image_set(coil, columns={"object": "object", "pose": "angle_deg"})
+    o = o.select(np.isin(o.targets[:, 1], OBJECTS) & (o.poses % 30 == 0))
+    quarter = (o.poses // 90 * 90).astype(int)
+    o = dataclasses.replace(o, groups=np.array([f"views {q}-{q + 89} deg" for q in quarter],
+                                               dtype=object))
+    return mix_image_sets([g, o])
+
+
+def estimators(seed):
+    vpl = dict(n_vq=12, n_pca=8, n_llm=20, random_state=seed)
+    rows = {
+        "VPL (12, 8, 20)": HandCameraClassifier(**vpl),
+        "VPL (12, 8, 20), paper solvers": HandCameraClassifier(
+            **vpl, pca_solver="gha", llm_solver="online"),
+        "VPL (12, 8, 20), soft LLM": HandCameraClassifier(**vpl, llm_mode="soft"),
+        "VPL (12, 16, 20)": HandCameraClassifier(**{**vpl, "n_pca": 16}),
+        "VPL (6, 16, 20)": HandCameraClassifier(**{**vpl, "n_vq": 6, "n_pca": 16}),
+    }
+    rows.update(baselines(seed))
+    return rows
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--protocol", nargs="+", default=["loo", "group"],
+                   choices=("loo", "group", "stratified"))
+    p.add_argument("--n-jobs", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--only", nargs="+", default=None, help="rows whose name starts so")
+    args = p.parse_args(argv)
+    s = mixed_set()
+    X = s.windows(Window())
+    counts = s.class_counts()
+    print(f"mixed domain: {len(s)} windows of 81 x 59: "
+          f"{sum(counts['gesture'].values())} gestures ({len(counts['gesture'])} LSA16 "
+          f"handshapes), {sum(counts['object'].values())} objects ({len(counts['object'])} "
+          f"COIL-100 objects x 12 poses); {bl.cpu_model()}, {os.cpu_count()} CPUs, "
+          f"n_jobs={args.n_jobs}, seed {args.seed}")
+    for protocol in args.protocol:
+        rows = []
+        for name, est in estimators(args.seed).items():
+            if args.only and not any(name.startswith(o) for o in args.only):
+                continue
+            t0 = time.perf_counter()
+            Y = cross_validate_predict(est, X, s.targets, protocol=protocol, n_splits=5,
+                                       groups=s.groups, random_state=args.seed,
+                                       n_jobs=args.n_jobs)
+            seconds = time.perf_counter() - t0
+            r = task_report(s.targets, Y)
+            rows.append([name, f"{100 * r.scene:.1f} %", f"{100 * r.gesture:.1f} %",
+                         f"{100 * r.object:.1f} %", f"{r.gesture_errors} / {r.object_errors}"
+                         f" / {r.cross_domain_errors}", f"{seconds:.0f} s"])
+            print(f"  {protocol}: {name}: {100 * r.scene:.1f} % ({seconds:.0f} s)",
+                  file=sys.stderr, flush=True)
+        title = {"loo": "leave-one-out (360 folds)",
+                 "group": "5-fold GroupKFold (subjects / turntable quarters)",
+                 "stratified": "5-fold stratified"}[protocol]
+        print(f"\n{title}")
+        bl.table(["model", "gesture+object", "gestures", "objects",
+                  "errors: gesture / object / across", "wall"], rows)
+
+
+if __name__ == "__main__":
+    main()

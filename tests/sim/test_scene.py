@@ -113,9 +113,8 @@ def test_a_centred_cube_grasp_is_stable_more_often_than_a_far_off_one(scene):
     def stable(offset):
         k = 0
         for ang in (0.0, np.pi / 2, np.pi, 3 * np.pi / 2):
-            out = run_grasp(scene, {"object": "cube", "dx": offset * np.cos(ang),
-                                    "dy": offset * np.sin(ang), "yaw_error": 0.0,
-                                    "pose_yaw": 0.0}, render=False)
+            out = scene.grasp("cube", dx=offset * np.cos(ang), dy=offset * np.sin(ang),
+                              yaw_error=0.0, pose_yaw=0.0, render=False)
             k += out.label == "stable"
         return k
 
@@ -139,3 +138,14 @@ def test_a_dark_table_changes_the_background(scene):
     bright = scene.render().mean()
     with HandCameraScene(conditions="dark-table") as dark:
         assert dark.render().mean() < 0.5 * bright
+
+
+def test_grasp_draws_its_parameters_and_refuses_unknown_ones(scene):
+    a = scene.grasp("nut", np.random.default_rng(4), render=False)
+    b = scene.grasp("nut", np.random.default_rng(4), render=False)
+    assert a.params == b.params and a.label == b.label and a.slip_mm == b.slip_mm
+    assert a.label in ("stable", "semi-stable", "unstable") and a.image is None
+    with pytest.raises(TypeError, match="unknown parameters"):
+        scene.grasp("nut", offset=0.01)
+    with pytest.raises(ValueError, match="object 'wheel' is not one of cube"):
+        scene.grasp("wheel")

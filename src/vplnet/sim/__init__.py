@@ -1,5 +1,14 @@
 """The simulated hand camera (MuJoCo): scene, grasps, the instructor's hand, image sets.
 
+* :class:`HandCameraScene` -- the scene, usable step by step (``reset``, ``set_base``,
+  ``move_base``, ``render``, ``segmentation``, ``place_object``, ``show_gesture``,
+  ``grasp``);
+* :func:`draw_grasp`, :func:`run_grasp`, :class:`GraspOutcome` -- one grasp episode and its
+  stability label (thresholds :data:`SLIP_MM`, :data:`TILT_DEG`, :data:`LOST_HEIGHT`);
+* :func:`generate_set` -- a labelled image set (``vplnet sim generate``);
+* :class:`Conditions`, :func:`parse_conditions`, :data:`CONDITION_PRESETS` -- background and
+  lighting.  See docs/sim.md.
+
 Importing this package sets ``MUJOCO_GL=egl`` (headless OpenGL) unless ``MUJOCO_GL`` is
 already set or :mod:`mujoco` is already imported; MuJoCo itself is imported lazily.
 """
@@ -10,11 +19,15 @@ import sys as _sys
 if "mujoco" not in _sys.modules:
     _os.environ.setdefault("MUJOCO_GL", "egl")
 
+from vplnet.sim._generate import GENERATOR_VERSION, generate_set
+from vplnet.sim._grasp import LOST_HEIGHT, SLIP_MM, TILT_DEG, GraspOutcome, draw_grasp, run_grasp
 from vplnet.sim._hand_camera import HandCameraScene
 from vplnet.sim._human import GESTURES, INSTRUCTORS
 from vplnet.sim._objects import OBJECTS
 from vplnet.sim._render import SimUnavailable
 from vplnet.sim._scene import CONDITION_PRESETS, Conditions, parse_conditions
 
-__all__ = ["CONDITION_PRESETS", "Conditions", "GESTURES", "HandCameraScene", "INSTRUCTORS",
-           "OBJECTS", "SimUnavailable", "parse_conditions"]
+__all__ = ["CONDITION_PRESETS", "Conditions", "GENERATOR_VERSION", "GESTURES", "GraspOutcome",
+           "HandCameraScene", "INSTRUCTORS", "LOST_HEIGHT", "OBJECTS", "SLIP_MM",
+           "SimUnavailable", "TILT_DEG", "draw_grasp", "generate_set", "parse_conditions",
+           "run_grasp"]

@@ -333,6 +333,32 @@ class HandCameraScene:
         mj.mj_forward(m, d)
         return pose
 
+    # -- grasps ------------------------------------------------------------------------------
+
+    def grasp(self, name, rng=None, *, render=True, **params):
+        """Run one grasp episode of part ``name`` and return its outcome.
+
+        The offset, yaw error and pose are drawn from ``rng`` (see
+        :func:`vplnet.sim.draw_grasp`) unless given as keywords ``dx``, ``dy`` (m, in the
+        part's frame), ``yaw_error`` and ``pose_yaw`` (deg).  The episode resets the scene.
+
+        Returns
+        -------
+        GraspOutcome
+            ``label`` (stable / semi-stable / unstable), ``image`` (the camera after
+            closing, before lifting), ``slip_mm``, ``tilt_deg``, ``height``, ``contacts``,
+            ``params``.
+        """
+        from vplnet.sim._grasp import draw_grasp, run_grasp
+
+        unknown = set(params) - {"dx", "dy", "yaw_error", "pose_yaw"}
+        if unknown:
+            raise TypeError(f"grasp() got unknown parameters {sorted(unknown)}; expected dx, "
+                            "dy, yaw_error, pose_yaw")
+        drawn = draw_grasp(name, np.random.default_rng(0) if rng is None else rng)
+        drawn.update({k: float(v) for k, v in params.items()})
+        return run_grasp(self, drawn, render=render)
+
     # -- lights -----------------------------------------------------------------------------
 
     def jitter_lights(self, rng):

@@ -65,6 +65,7 @@ def estimators(seed):
         "VPL (12, 8, 20), soft LLM": HandCameraClassifier(**vpl, llm_mode="soft"),
         "VPL (12, 16, 20)": HandCameraClassifier(**{**vpl, "n_pca": 16}),
         "VPL (6, 16, 20)": HandCameraClassifier(**{**vpl, "n_vq": 6, "n_pca": 16}),
+        "VPL (12, 8, 20), train shifts 2": HandCameraClassifier(**vpl, train_shifts=2),
     }
     rows.update(baselines(seed))
     return rows

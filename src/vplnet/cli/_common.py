@@ -105,6 +105,12 @@ def add_model_options(p) -> None:
     p.add_argument("--solvers", choices=tuple(SOLVERS), default="exact",
                    help="exact: SVD PCA and least-squares LLM; paper: Sanger's rule and "
                         "online LLM training, as in the paper (default: exact)")
+    p.add_argument("--llm-mode", choices=("wta", "soft"), default="wta",
+                   help="wta: each LLM node answers for its own region (the paper's "
+                        "reading); soft: soft-max blend of the nodes (default: wta)")
+    p.add_argument("--train-shifts", type=int, default=0, metavar="S",
+                   help="also train on every window shifted by 1..S pixels up, down, left "
+                        "and right (beyond the paper; see docs/benchmarks.md) (default: 0)")
     p.add_argument("--seed", type=seed, default=0, metavar="N",
                    help="seed of the classifier (default: 0)")
 
@@ -132,7 +138,11 @@ def load_set(args, *, windows=True):
 def classifier(args):
     from vplnet import HandCameraClassifier
 
+    shifts = getattr(args, "train_shifts", 0)
+    if shifts < 0:
+        raise UsageError(f"--train-shifts {shifts}: expected 0 or a positive number of pixels")
     return HandCameraClassifier(n_vq=args.n_vq, n_pca=args.n_pca, n_llm=args.n_llm,
+                                llm_mode=getattr(args, "llm_mode", "wta"), train_shifts=shifts,
                                 random_state=args.seed, **SOLVERS[args.solvers])
 
 

@@ -131,7 +131,9 @@ def run(args) -> int:
         _check_plot_path(args.plot)
     t0 = time.perf_counter()
     if args.scene == "sim":
-        image_set, X, note = _sim_set(sizes, args.seed, args.regenerate, args.n_jobs)
+        # one generating process: on 2 cores a second worker's start-up costs more than it
+        # saves (190 images: 8.3-10.0 s with 1 worker, 12.3-16.3 s with 2, loaded machine)
+        image_set, X, note = _sim_set(sizes, args.seed, args.regenerate, 1)
         targets = image_set.targets
         n, (height, width) = len(image_set), (59, 81)
         scene_name = "the simulated hand camera (MuJoCo)"

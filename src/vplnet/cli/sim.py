@@ -74,9 +74,11 @@ def add(subparsers) -> None:
                         "shadows, jitter); default: paper")
     g.add_argument("--overwrite", action="store_true",
                    help="replace DIR if it exists and is not empty")
-    g.add_argument("--n-jobs", type=_jobs, default=2, metavar="N",
+    g.add_argument("--n-jobs", type=_jobs, default=1, metavar="N",
                    help="worker processes, -1 for all cores; the files do not depend on "
-                        "it (default: 2)")
+                        "it.  Each worker starts its own Python and OpenGL context (a few "
+                        "seconds), so more than one pays off only for large sets on more "
+                        "than two cores (default: 1)")
     g.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
 

@@ -4,9 +4,9 @@ A HandCameraClassifier(12, 8, 20) is trained on the built-in synthetic set (130 
 60 grasps) seen through 640 x 480 RGB frames (each window stretched to the frame, then cut
 back by ``Window(fit="stretch")``, the preprocessing stored in a model file), calibrated
 out-of-fold; the loop then runs over ``--frames`` frames of a second synthetic set (seed 1),
-each view held for 10 frames, with rejection, 3-of-5 smoothing, the motion controller and a JSON-lines robot writing to
-``os.devnull``.  Figures per frame, from the moment the source delivered the frame
-(``time.perf_counter_ns``):
+each view held for 10 frames, with rejection, 3-of-5 smoothing, the motion controller and a
+JSON-lines robot writing to ``os.devnull``.  Figures per frame, from the moment the loop
+received the frame (``time.perf_counter_ns``):
 
 * preprocessing: ``Window.apply`` (grey conversion, crop, BOX resampling to 81 x 59);
 * classification: ``recognise`` + distance and reconstruction error (rejection) +

@@ -92,6 +92,6 @@ def test_unreachable_ros_is_a_failed_run(files, capsys):
     from rosbridge_server import free_port
 
     rc = main(["live", str(files["model"]), "--source", f"folder:{files['frames']}",
-               "--robot", f"ros:ws://127.0.0.1:{free_port()}"])
+               "--robot", f"ros:ws://127.0.0.1:{free_port()}", "--ros-timeout", "0.5"])
     err = capsys.readouterr().err
     assert rc == 1 and "cannot reach the rosbridge server" in err

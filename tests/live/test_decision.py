@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from vplnet.live import Calibration, Decider, calibrate, calibration_path, nearest_reference_distance
+from vplnet.live import (Calibration, Decider, calibrate, calibration_path,
+                         nearest_reference_distance)
 
 
 def _x(frame):

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from vplnet.data import Window, load_image_set
+from vplnet.data import Window
 from vplnet.live import (ArraySource, Decider, FolderSource, GraspConfig, JsonlRobot, LiveLoop,
                          MotionController, StabilityPolicy, VideoSource, open_source)
 

@@ -1,6 +1,5 @@
 """The live loop on the simulated hand camera: source, robot, and the approach scenario."""
 
-import numpy as np
 import pytest
 
 from vplnet.live import Twist

@@ -114,6 +114,8 @@ def add(subparsers) -> None:
                    help="status topic to subscribe to (std_msgs/String; default: "
                         "/vplnet/status)")
     r.add_argument("--ros2", action="store_true", help="ROS 2 time stamps (sec, nanosec)")
+    r.add_argument("--ros-timeout", type=_positive_float, default=5.0, metavar="S",
+                   help="seconds to wait for the first connection (default: 5)")
     s = p.add_argument_group("simulation")
     s.add_argument("--scenario", choices=("approach",), default=None,
                    help="approach: a scripted instructor guides the hand to an off-centre "
@@ -208,7 +210,8 @@ def _robot(args):
     kwargs = {}
     if args.robot.startswith("ros:"):
         kwargs = {"topic": args.ros_topic, "frame_id": args.ros_frame,
-                  "status_topic": args.ros_status_topic or None, "ros2": args.ros2}
+                  "status_topic": args.ros_status_topic or None, "ros2": args.ros2,
+                  "connect_timeout": args.ros_timeout}
     try:
         return open_robot(args.robot, **kwargs)
     except ValueError as exc:

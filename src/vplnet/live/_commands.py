@@ -104,7 +104,8 @@ class Workspace:
 
     def contains(self, p, tol=1e-9):
         p = np.asarray(p, float)
-        return bool((p >= np.asarray(self.lo) - tol).all() and (p <= np.asarray(self.hi) + tol).all())
+        lo, hi = np.asarray(self.lo), np.asarray(self.hi)
+        return bool((p >= lo - tol).all() and (p <= hi + tol).all())
 
 
 class MotionController:

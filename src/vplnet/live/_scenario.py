@@ -1,18 +1,18 @@
 """The closed-loop ``approach`` scenario on the simulated hand camera.
 
-Per episode: a part (cube, bolt, bar, nut or rhomb, drawn at random) lies on the table
-off centre (3-6 cm in both x and y, random signs); the hand starts above the table centre at
-the gesture height.  A scripted **instructor** sees where the hand is and holds a gesture
-under the camera that points towards the part -- along the axis with the larger error:
+Per episode: a part (cube, bolt, bar, nut or rhomb, drawn at random) lies on the table off
+centre (3-6 cm in both x and y, random signs); the hand starts above the table centre at the
+gesture height. A scripted **instructor** sees where the hand is and holds a gesture under
+the camera that points towards the part -- along the axis with the larger error:
 *left*/*right* across, *come*/*away* along -- re-judging every ``reaction`` frames (a
 human's reaction time) and presenting the hand afresh each time (a new draw of the
 simulator's pose variation: position, turn, scale); it withdraws the hand when the hand is
-within ``tol`` of the part.  The system sees only the hand-camera frames: the loop
-recognises the gestures and moves the hand (:class:`~vplnet.live._sim.SimRobot`); when the
-instructor has withdrawn and the hand has stood still for ``settle`` frames, the robot grasps (lower, close: the picture, then
-lift and shake -- the simulator's grasp episode), the loop identifies the part and judges
-the stability on the frames of the closed grip, and accepts, re-grasps (the robot
-re-centring on the part) or aborts.
+within ``tol`` of the part. The system sees only the hand-camera frames: the loop recognises
+the gestures and moves the hand (:class:`~vplnet.live._sim.SimRobot`); when the instructor
+has withdrawn and the hand has stood still for ``settle`` frames, the robot grasps (lower,
+close: the picture, then lift and shake -- the simulator's grasp episode), the loop
+identifies the part and judges the stability on the frames of the closed grip, and accepts,
+re-grasps (the robot re-centring on the part) or aborts.
 
 An episode **succeeds** when a grasp is accepted and the part is truly held (the episode's
 outcome is stable or semi-stable) within ``time_limit`` simulated seconds.  Over all

@@ -146,3 +146,21 @@ def test_deadman_watchdog_stops_when_frames_stop_arriving(trained, held_out):
     # moving after frame 3; the watchdog stops it during the hang, before the next frame
     assert types[:3] == ["twist", "twist", "twist"] and types[3] == "stop"
     assert any(m.startswith("dead-man") for m in logs)
+
+
+def test_the_loop_feeds_the_view(trained, held_out):
+    from vplnet.live import CentringSearch, LiveView
+
+    left = held_out["gesture:left"]
+    buf = io.StringIO()
+    with LiveView() as view:
+        _loop(trained, left[:4], buf, view=view,
+              centring=CentringSearch(trained["model"], Window()), centring_every=1)
+        s = view.state()
+    assert s["n"] == 3 and s["label"] == "gesture: left" and s["rect"] == [0, 0, 81, 59]
+    names = [c["name"] for c in s["channels"]]
+    assert names == list(trained["model"].channel_names_)
+    winners = [c["name"] for c in s["channels"] if c["winner"]]
+    assert winners == ["gesture:left"]
+    assert s["command"] == "v = (+0.000, +0.020, +0.000) m/s, tool frame"
+    assert s["cue"]  # the centring search ran while nothing was active (the first frames)

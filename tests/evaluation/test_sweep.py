@@ -76,8 +76,9 @@ def _sweep_checksum(X, Y):
     return data_checksum(X, np.asarray(Y, dtype=object))
 
 
-def test_leave_one_out_row_equals_direct_run(data):
-    X, Y = data
+def test_leave_one_out_row_equals_direct_run():
+    d = make_hand_camera_set(12, 10, random_state=5)
+    X, Y = d.X, d.targets
     r = sweep(X, Y, grid={"n_vq": [4], "n_pca": [5], "n_llm": [8]}, protocol="loo",
               baselines=False, n_jobs=2)
     (row,) = r.rows

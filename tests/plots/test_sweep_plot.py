@@ -50,7 +50,7 @@ def test_curves_per_n_pca_with_the_rates_in_percent(result):
     assert "best VPL: N_VQ=2, N_PCA=8: 85.0 %" in legend
     assert disp.ax_.get_xlabel().startswith("N_VQ")
     assert disp.ax_.get_ylabel() == "gesture + object recognition rate (%)"
-    assert disp.ax_.get_title() == "Fig. 8: 10-fold stratified on test set (190 windows)"
+    assert disp.ax_.get_title() == "Fig. 8: 10-fold stratified\ntest set (190 windows)"
     assert disp.figure_ is disp.ax_.figure
 
 

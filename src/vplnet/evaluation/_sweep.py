@@ -389,6 +389,9 @@ def _write_atomically(path, text):
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
                                dir=path.parent if str(path.parent) else ".")
     try:
+        mask = os.umask(0)  # mkstemp makes 0600; give the mode a plain open would
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
             fh.write(text)
             fh.flush()
@@ -484,13 +487,20 @@ class _Config:
         return _key(self.label, self.n_vq, self.n_pca, self.n_llm, self.params)
 
 
-def _json_value(name, v):
+def _json_value(name, v, *, strict=True):
+    """`v` as a JSON value (tuples as lists); else ValueError, or with ``strict=False``
+    its ``repr`` (a parameter of the base estimator that JSON cannot hold)."""
     if isinstance(v, np.generic):
         v = v.item()
     if v is None or isinstance(v, (bool, int, float, str)):
         return v
+    if isinstance(v, (list, tuple)):
+        return [_json_value(name, x, strict=strict) for x in v]
+    if not strict:
+        return repr(v)
     raise ValueError(f"grid parameter {name!r}: value {v!r} is a {type(v).__name__}; a "
-                     "sweep takes int, float, str, bool or None values (stored as JSON).")
+                     "sweep takes int, float, str, bool, None or lists of them (stored as "
+                     "JSON).")
 
 
 def _grid_points(grid):
@@ -511,7 +521,9 @@ def _grid_points(grid):
             v = g[k]
             if isinstance(v, (str, bytes)) or not hasattr(v, "__iter__"):
                 raise ValueError(f"grid parameter {k!r}: {v!r} should be a list of values.")
-            v = [_json_value(k, x) for x in v]
+            v = list(v)
+            for x in v:
+                _json_value(k, x)
             if not v:
                 raise ValueError(f"grid parameter {k!r} has no values.")
             values.append(v)
@@ -537,12 +549,15 @@ def _plan(estimator, grid, baselines, random_state):
                 f"{type(estimator).__name__}; expected some of {sorted(base)}.")
     if baselines:
         # plain PCA (N_VQ = 1) for every curve that lacks it, as the paper's Fig. 8 has it
-        have = {json.dumps({k: v for k, v in p.items() if k != "n_vq"}, sort_keys=True)
-                for p in points if p.get("n_vq", base.get("n_vq")) == 1}
+        def rest_key(p):
+            return json.dumps({k: _json_value(k, v) for k, v in p.items() if k != "n_vq"},
+                              sort_keys=True)
+
+        have = {rest_key(p) for p in points if p.get("n_vq", base.get("n_vq")) == 1}
         extra = []
         for p in points:
             rest = {k: v for k, v in p.items() if k != "n_vq"}
-            s = json.dumps(rest, sort_keys=True)
+            s = rest_key(p)
             if s not in have:
                 have.add(s)
                 extra.append({**rest, "n_vq": 1})
@@ -554,7 +569,8 @@ def _plan(estimator, grid, baselines, random_state):
                 est._validate_params()
             except (ValueError, TypeError) as exc:
                 raise ValueError(f"grid point {p}: {exc}") from None
-        params = {k: _json_value(k, v) for k, v in est.get_params(deep=False).items()}
+        params = {k: _json_value(k, v, strict=False)
+                  for k, v in est.get_params(deep=False).items()}
         n_vq, n_pca, n_llm = (params.pop(k, None) for k in _GRID_KEYS)
         add(_Config(_PLAIN_PCA if n_vq == 1 else "VPL", "VPL", n_vq, n_pca, n_llm, params,
                     est))
@@ -574,13 +590,30 @@ def _plan(estimator, grid, baselines, random_state):
 
 
 def _fit_predict(estimator, X, Y, train, test, blas_threads):
-    """Fit a clone of `estimator` on ``X[train]`` and predict ``X[test]``; the seconds."""
+    """Fit a clone of `estimator` on ``X[train]`` and predict ``X[test]``; the seconds.
+
+    With `blas_threads`, BLAS and the compiled (numba) kernels use at most that many
+    threads: joblib's workers get that from joblib already (``NUMBA_NUM_THREADS``), a
+    Dask worker process does not, and two workers' kernels each running one thread per
+    core would share the cores.  numba's thread count is per calling thread, so this
+    leaves the worker's other threads alone; the kernels' results do not depend on it.
+    """
     from vplnet.evaluation._protocols import _LimitedBlas
 
     start = time.perf_counter()
-    est = estimator if blas_threads is None else _LimitedBlas(estimator, threads=blas_threads)
-    model = clone(est).fit(X[train], Y[train])
-    pred = np.asarray(model.predict(X[test]), dtype=object)
+    if blas_threads is None:
+        model = clone(estimator).fit(X[train], Y[train])
+        pred = np.asarray(model.predict(X[test]), dtype=object)
+        return pred, time.perf_counter() - start
+    import numba
+
+    before = numba.get_num_threads()
+    numba.set_num_threads(min(blas_threads, before))
+    try:
+        model = clone(_LimitedBlas(estimator, threads=blas_threads)).fit(X[train], Y[train])
+        pred = np.asarray(model.predict(X[test]), dtype=object)
+    finally:
+        numba.set_num_threads(before)
     return pred, time.perf_counter() - start
 
 
@@ -723,7 +756,8 @@ def sweep(X, targets, *, grid=None, estimator=None, protocol="loo", n_splits=5, 
         Seed of the default estimator, of the baselines and of the stratified shuffle.
         An explicit `estimator` keeps its own ``random_state``.
     blas_threads : int or None, default=1
-        BLAS threads per fit; with 1 the rows do not depend on `n_jobs` or the cluster.
+        BLAS threads (and threads of the compiled kernels) per fit; with 1 the rows do not
+        depend on `n_jobs` or the cluster, and parallel fits do not oversubscribe cores.
     data_name : str, optional
         Free-text name of the data, stored in ``meta["data"]`` (e.g. for the plot title).
 

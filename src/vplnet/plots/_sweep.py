@@ -160,7 +160,7 @@ class SweepDisplay:
         n = result.rows[0].n_windows if result.rows else meta.get("n_windows_total")
         data = f"{meta['data']} ({n} windows)" if meta.get("data") else f"{n} windows"
         what = "Fig. 8" if metric == "scene" else f"{metric} rate"
-        return f"{what}: {proto} on {data}"
+        return f"{what}: {proto}\n{data}"
 
     def plot(self, ax=None):
         """Draw the curves, the baselines and the best point.

@@ -95,3 +95,12 @@ def test_unreachable_ros_is_a_failed_run(files, capsys):
                "--robot", f"ros:ws://127.0.0.1:{free_port()}", "--ros-timeout", "0.5"])
     err = capsys.readouterr().err
     assert rc == 1 and "cannot reach the rosbridge server" in err
+
+
+def test_missing_camera_is_a_failed_run_and_nothing_moves(files, capsys):
+    out = files["root"] / "camera.jsonl"
+    rc = main(["live", str(files["model"]), "--source", "camera:63", "--robot", f"jsonl:{out}"])
+    err = capsys.readouterr().err
+    assert rc == 1 and "cannot open camera 63" in err and "Traceback" not in err
+    lines = [json.loads(x) for x in out.read_text().splitlines()]
+    assert {x["type"] for x in lines} == {"stop"}  # the robot was stopped, never moved

@@ -1,5 +1,7 @@
 """Baselines as estimators of the target table, and a real-data check on COIL-20."""
 
+import pickle
+
 import numpy as np
 import pytest
 from sklearn.base import clone
@@ -95,3 +97,84 @@ def test_baselines_run_in_the_paper_table():
     assert all(0.0 <= r.scene <= 1.0 and r.n_gestures == 12 for r in rows)
     text = format_table(rows)
     assert "raw-pixel 1-NN" in text and "N_VQ=1" in text
+
+
+# --- what scikit-learn's numeric checks cannot compare on string tables (they are
+# xfailed for TableClassifier in tests/test_sklearn_compat.py) --------------------------
+
+def _table_classifiers(seed):
+    b = baselines(random_state=seed)
+    return {
+        "raw-pixel 1-NN": b["raw-pixel 1-NN"],
+        "PCA-50 + RBF-SVM": b["PCA-50 + RBF-SVM"],
+        "1-NN + tree": TableClassifier(KNeighborsClassifier(1),
+                                       DecisionTreeClassifier(random_state=seed)),
+    }
+
+
+@pytest.fixture(scope="module")
+def small_hand():
+    train = make_hand_camera_set(36, 30, window=(40, 30), random_state=0)
+    return train.X, train.targets
+
+
+@pytest.mark.parametrize("name", ["raw-pixel 1-NN", "PCA-50 + RBF-SVM", "1-NN + tree"])
+def test_table_classifier_string_table_invariances(small_hand, seed, name):
+    X, Y = small_hand
+    # new windows of the same scenes, so the predictions hold errors (not a copy of Y)
+    Xt = make_hand_camera_set(24, 15, window=(40, 30), random_state=seed + 1).X
+    clf = _table_classifiers(seed)[name].fit(X, Y)
+    full = clf.predict(Xt)
+    parse_targets(full)
+    assert len({tuple(row) for row in full}) >= 5  # many distinct rows: a real comparison
+    # pickle round trip
+    assert pickle.loads(pickle.dumps(clf)).predict(Xt).tolist() == full.tolist()
+    # sample order invariance
+    order = np.random.default_rng(seed).permutation(len(Xt))
+    assert clf.predict(Xt[order]).tolist() == full[order].tolist()
+    # subset invariance: a batch of 5 windows, and each window alone
+    assert clf.predict(Xt[:5]).tolist() == full[:5].tolist()
+    assert [clf.predict(Xt[i:i + 1])[0].tolist() for i in range(0, len(Xt), 7)] \
+        == full[::7].tolist()
+    # idempotent fit: refitting the same object (after a fit on other data) gives the same
+    other = make_hand_camera_set(12, 15, window=(40, 30), random_state=seed + 2)
+    clf.fit(other.X, other.targets)
+    assert clf.fit(X, Y).predict(Xt).tolist() == full.tolist()
+    fresh = _table_classifiers(seed)[name].fit(X, Y)
+    assert fresh.predict(Xt).tolist() == full.tolist()
+
+
+def test_table_classifier_bad_input_is_named(small_hand):
+    from sklearn.exceptions import NotFittedError
+    from sklearn.utils._param_validation import InvalidParameterError
+
+    X, Y = small_hand
+    with pytest.raises(InvalidParameterError, match="'scene_estimator' parameter.*'knn'"):
+        TableClassifier("knn").fit(X, Y)
+    with pytest.raises(InvalidParameterError, match="'stability_estimator' parameter"):
+        TableClassifier(KNeighborsClassifier(1), stability_estimator=3).fit(X, Y)
+    with pytest.raises(NotFittedError, match="TableClassifier"):
+        TableClassifier(KNeighborsClassifier(1)).predict(X)
+    with pytest.raises(ValueError, match=r"\[66, 65\]"):
+        TableClassifier(KNeighborsClassifier(1)).fit(X, Y[:-1])
+    clf = TableClassifier(KNeighborsClassifier(1)).fit(X, Y)
+    with pytest.raises(ValueError, match=f"X has 10 features.*expecting {X.shape[1]}"):
+        clf.predict(X[:, :10])
+    with pytest.raises(ValueError, match="row 0 carries both a gesture"):
+        clf.fit(X[:1], [["left", "cube", ""]])
+    # 30 object windows: a 40-component PCA cannot be fitted on them, and 31
+    # neighbours cannot be asked of them; the messages say which classifier and why
+    from sklearn.decomposition import PCA
+    from sklearn.pipeline import make_pipeline
+
+    with pytest.raises(ValueError, match=r"stability_estimator could not be fitted on the "
+                                         r"30 object windows.*n_components=40"):
+        TableClassifier(KNeighborsClassifier(1),
+                        make_pipeline(PCA(40), KNeighborsClassifier(1))).fit(X, Y)
+    with pytest.raises(ValueError, match=r"scene_estimator \(used for the stability\) could "
+                                         r"not be fitted on the 30"):
+        TableClassifier(make_pipeline(PCA(40), KNeighborsClassifier(1))).fit(X, Y)
+    clf = TableClassifier(KNeighborsClassifier(1), KNeighborsClassifier(31)).fit(X, Y)
+    with pytest.raises(ValueError, match=r"stability classifier could not predict the 30 "
+                                         r"windows recognised as objects.*n_neighbors = 31"):
+        clf.predict(X)

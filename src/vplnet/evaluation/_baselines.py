@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+from numbers import Integral
+
 import numpy as np
-from sklearn.base import BaseEstimator, TransformerMixin, clone
+from sklearn.base import BaseEstimator, TransformerMixin, _fit_context, clone
 from sklearn.decomposition import PCA
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import make_pipeline
 from sklearn.svm import SVC
-from sklearn.utils.validation import check_is_fitted, validate_data
+from sklearn.utils._param_validation import HasMethods, Interval
+from sklearn.utils.validation import check_consistent_length, check_is_fitted, validate_data
 
 from vplnet.evaluation._metrics import _scene
 from vplnet.nets._tasks import parse_targets, scene_accuracy
@@ -56,10 +59,17 @@ class TableClassifier(BaseEstimator):
     [['', 'cube', 'unstable'], ['left', '', '']]
     """
 
+    _parameter_constraints = {
+        "scene_estimator": [HasMethods(["fit", "predict"])],
+        "stability_estimator": [HasMethods(["fit", "predict"]), None],
+    }
+
     def __init__(self, scene_estimator, stability_estimator=None):
         self.scene_estimator = scene_estimator
         self.stability_estimator = stability_estimator
 
+    # the inner estimators validate their own parameters when they are fitted
+    @_fit_context(prefer_skip_nested_validation=False)
     def fit(self, X, y):
         """Fit the scene classifier on all windows and the stability one on the object windows.
 
@@ -72,21 +82,36 @@ class TableClassifier(BaseEstimator):
         Returns
         -------
         self : TableClassifier
+
+        Raises
+        ------
+        ValueError
+            An invalid table (see :func:`vplnet.parse_targets`), ``X`` and ``y`` of
+            different lengths, or a stability classifier that cannot be fitted on the
+            object windows (e.g. more neighbours than object windows); the message says so.
         """
         gesture, obj, stab = parse_targets(y)
         X = validate_data(self, X)
-        if len(X) != len(gesture):
-            raise ValueError(f"X has {len(X)} rows but y has {len(gesture)}; they must match.")
+        check_consistent_length(X, gesture)
         scene = _scene(gesture, obj).astype(str)
         self.scene_estimator_ = clone(self.scene_estimator).fit(X, scene)
-        self.classes_ = np.asarray(self.scene_estimator_.classes_, dtype=object)
+        self.classes_ = np.asarray(
+            getattr(self.scene_estimator_, "classes_", np.unique(scene)), dtype=object)
         has_s = stab != ""
         self.stability_classes_ = np.array(sorted(set(stab[has_s])), dtype=object)
         self.stability_estimator_ = None
         if len(self.stability_classes_) > 1:
+            name = "stability_estimator" if self.stability_estimator is not None \
+                else "scene_estimator (used for the stability)"
             est = self.stability_estimator if self.stability_estimator is not None \
                 else self.scene_estimator
-            self.stability_estimator_ = clone(est).fit(X[has_s], stab[has_s].astype(str))
+            try:
+                self.stability_estimator_ = clone(est).fit(X[has_s], stab[has_s].astype(str))
+            except ValueError as exc:
+                raise ValueError(
+                    f"TableClassifier: the {name} could not be fitted on the "
+                    f"{int(has_s.sum())} object windows with a stability label: {exc}"
+                ) from exc
         return self
 
     def predict(self, X):
@@ -101,7 +126,7 @@ class TableClassifier(BaseEstimator):
         y : ndarray of shape (n_samples, 3) of object
             ``""`` where a task does not apply.
         """
-        check_is_fitted(self, "scene_estimator_")
+        check_is_fitted(self)
         X = validate_data(self, X, reset=False)
         scene = np.asarray(self.scene_estimator_.predict(X)).astype(str)
         kind = np.array([s.partition(":")[0] for s in scene])
@@ -114,8 +139,14 @@ class TableClassifier(BaseEstimator):
             if self.stability_estimator_ is None:
                 out[is_o, 2] = self.stability_classes_[0]
             else:
-                out[is_o, 2] = np.asarray(self.stability_estimator_.predict(X[is_o]),
-                                          dtype=object)
+                try:
+                    stab = self.stability_estimator_.predict(X[is_o])
+                except ValueError as exc:
+                    raise ValueError(
+                        f"TableClassifier: the stability classifier could not predict the "
+                        f"{int(is_o.sum())} windows recognised as objects: {exc}"
+                    ) from exc
+                out[is_o, 2] = np.asarray(stab, dtype=object)
         return out
 
     def score(self, X, y, sample_weight=None):
@@ -140,10 +171,16 @@ class _PCAUpTo(TransformerMixin, BaseEstimator):
     instead of failing.
     """
 
+    _parameter_constraints = {
+        "n_components": [Interval(Integral, 1, None, closed="left")],
+        "random_state": ["random_state"],
+    }
+
     def __init__(self, n_components=20, random_state=None):
         self.n_components = n_components
         self.random_state = random_state
 
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y=None):
         X = validate_data(self, X)
         k = min(self.n_components, X.shape[0], X.shape[1])

@@ -77,8 +77,7 @@ def train_scenario_model(*, n_gestures=360, n_grasps=60, n_none=60, seed=0, size
     """
     from vplnet import HandCameraClassifier
     from vplnet.data import Window, load_image_set
-    from vplnet.sim import HandCameraScene
-    from vplnet.sim._generate import generate_set
+    from vplnet.sim import HandCameraScene, generate_set
 
     log = log or (lambda msg: None)
     window = Window(normalize="zscore")

@@ -8,7 +8,7 @@
   seconds becomes ``HandCameraScene.move_base`` over ``dt`` of simulated time.  Tool frame
   to the scene's world frame (yaw 0): tool ``x`` (away from the user) is world ``+y``, tool
   ``y`` (the user's left) is world ``-x``, tool ``z`` is world ``+z``.  ``grasp`` runs the
-  simulator's grasp episode (``vplnet.sim._grasp.run_grasp``: lower, close, take the picture,
+  simulator's grasp episode (:func:`vplnet.sim.run_grasp`: lower, close, take the picture,
   lift and shake, judge the outcome) at the hand's offset from the part; ``release`` opens
   the hand over the part again.
 
@@ -134,7 +134,7 @@ class SimRobot(Robot):
         return True
 
     def _action(self, message):
-        from vplnet.sim._grasp import run_grasp
+        from vplnet.sim import run_grasp
 
         if message["type"] == "release":
             self.scene.open_hand()

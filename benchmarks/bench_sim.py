@@ -12,7 +12,11 @@ Sections (``--sections``):
   subprocess, with an empty cache (generation included) and again with the cache filled
   (``--quick`` runs ``demo --quick``).
 
-Goals: generation >= 10 frames/s with 2 workers; the demo (fresh cache) within 5 minutes.
+* ``conditions`` (not run by default): ``HandCameraClassifier(12, 8, 20)`` trained on the
+  paper-condition set (seed 0, 130 + 60), tested on sets of 60 gestures + 30 grasps (seed 1)
+  generated under each preset condition: what breaks when background or light change.
+
+Goals: generation >= 10 frames/s with one process; the demo (fresh cache) within 5 minutes.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _benchlib as bl  # noqa: E402
+import _benchlib as bl
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -71,7 +75,7 @@ def bench_generate(args):
 
     print("## generate_set")
     n_g, n_o = (24, 10) if args.quick else (130, 60)
-    rows, fps2 = [], None
+    rows, fps1, fps2 = [], None, None
     for jobs in (1, 2):
         times = []
         for r in range(args.repeats):
@@ -81,13 +85,16 @@ def bench_generate(args):
                 times.append(time.perf_counter() - t0)
         med = bl.median(times)
         fps = (n_g + n_o) / med
-        if jobs == 2:
+        if jobs == 1:
+            fps1 = fps
+        else:
             fps2 = fps
         rows.append([f"{n_g} gestures + {n_o} grasps", jobs, bl.fmt_s(med), f"{fps:.1f}",
                      bl.spread(times)])
     bl.table(["set", "workers", "median wall", "frames/s", "range"], rows)
     if not args.quick:
-        bl.goal("generation >= 10 frames/s with 2 workers", fps2 >= 10, f"{fps2:.1f} frames/s")
+        bl.goal("generation >= 10 frames/s with one process", fps1 >= 10,
+                f"{fps1:.1f} frames/s (2 workers: {fps2:.1f})")
 
 
 def bench_demo(args):
@@ -98,7 +105,7 @@ def bench_demo(args):
         env = dict(os.environ, VPLNET_CACHE_DIR=cache)
         for label in ("fresh cache (generation + LOO)", "cache filled (LOO only)"):
             t0 = time.perf_counter()
-            out = subprocess.run(argv, env=env, capture_output=True, text=True)
+            out = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
             wall = time.perf_counter() - t0
             if out.returncode != 0:
                 print(out.stderr)
@@ -115,10 +122,36 @@ def bench_demo(args):
         bl.goal("demo with a fresh cache within 5 minutes", fresh <= 300, bl.fmt_s(fresh))
 
 
+def bench_conditions(args):
+    from vplnet import HandCameraClassifier, scene_accuracy, stability_accuracy
+    from vplnet.data import Window, load_image_set
+    from vplnet.sim import CONDITION_PRESETS
+    from vplnet.sim._generate import generate_set
+
+    print("## trained on the paper's conditions, tested under others")
+    n_g, n_o = (24, 10) if args.quick else (130, 60)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        generate_set(tmp / "train", n_g, n_o, seed=args.seed)
+        train = load_image_set(tmp / "train")
+        clf = HandCameraClassifier(12, 8, 20, random_state=args.seed)
+        clf.fit(train.windows(Window()), train.targets)
+        for name in CONDITION_PRESETS:
+            generate_set(tmp / name, n_g // 2 or 6, n_o // 2 or 5, seed=args.seed + 1,
+                         conditions=name)
+            test = load_image_set(tmp / name)
+            pred = clf.predict(test.windows(Window()))
+            rows.append([name, f"{100 * scene_accuracy(test.targets, pred):.1f} %",
+                         f"{100 * stability_accuracy(test.targets, pred):.1f} %"])
+    bl.table(["test conditions", "gesture+object", "stability"], rows)
+
+
 def main():
     p = bl.parser(__doc__.splitlines()[0], default_repeats=3)
     p.add_argument("--sections", default="frames,generate,demo",
-                   help="comma-separated: frames, generate, demo (default: all)")
+                   help="comma-separated: frames, generate, demo, conditions (default: "
+                        "frames,generate,demo)")
     args = bl.finish_args(p.parse_args(), default_repeats=3)
     t_start = time.perf_counter()
     bl.print_header("vplnet simulated hand camera", args)
@@ -132,6 +165,8 @@ def main():
         bench_generate(args)
     if "demo" in sections:
         bench_demo(args)
+    if "conditions" in sections:
+        bench_conditions(args)
     bl.print_footer(t_start)
 
 

@@ -167,7 +167,7 @@ def test_missing_mujoco_names_the_extra(monkeypatch, tmp_path, capsys):
 
 def test_the_demo_generates_once_then_reads_its_cache(monkeypatch, tmp_path, capsys):
     import vplnet.cli._common as common
-    import vplnet.cli.demo as demo
+    from vplnet.cli import demo
 
     monkeypatch.setenv("VPLNET_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(common, "QUICK_SET", {"n_gestures": 12, "n_grasps": 10})

@@ -20,14 +20,35 @@ if "mujoco" not in _sys.modules:
     _os.environ.setdefault("MUJOCO_GL", "egl")
 
 from vplnet.sim._generate import GENERATOR_VERSION, generate_set
-from vplnet.sim._grasp import LOST_HEIGHT, SLIP_MM, TILT_DEG, GraspOutcome, draw_grasp, run_grasp
+from vplnet.sim._grasp import (
+    LOST_HEIGHT,
+    SLIP_MM,
+    TILT_DEG,
+    GraspOutcome,
+    draw_grasp,
+    run_grasp,
+)
 from vplnet.sim._hand_camera import HandCameraScene
 from vplnet.sim._human import GESTURES, INSTRUCTORS
 from vplnet.sim._objects import OBJECTS
 from vplnet.sim._render import SimUnavailable
 from vplnet.sim._scene import CONDITION_PRESETS, Conditions, parse_conditions
 
-__all__ = ["CONDITION_PRESETS", "Conditions", "GENERATOR_VERSION", "GESTURES", "GraspOutcome",
-           "HandCameraScene", "INSTRUCTORS", "LOST_HEIGHT", "OBJECTS", "SLIP_MM",
-           "SimUnavailable", "TILT_DEG", "draw_grasp", "generate_set", "parse_conditions",
-           "run_grasp"]
+__all__ = [  # noqa: RUF022 - sorted(), as the project's other packages
+    "CONDITION_PRESETS",
+    "Conditions",
+    "GENERATOR_VERSION",
+    "GESTURES",
+    "GraspOutcome",
+    "HandCameraScene",
+    "INSTRUCTORS",
+    "LOST_HEIGHT",
+    "OBJECTS",
+    "SLIP_MM",
+    "SimUnavailable",
+    "TILT_DEG",
+    "draw_grasp",
+    "generate_set",
+    "parse_conditions",
+    "run_grasp",
+]

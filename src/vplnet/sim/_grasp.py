@@ -37,7 +37,7 @@ import numpy as np
 from vplnet.sim._objects import OBJECTS
 from vplnet.sim._scene import TIP_DEPTH
 
-__all__ = ["GraspOutcome", "LOST_HEIGHT", "SLIP_MM", "TILT_DEG", "run_grasp", "draw_grasp"]
+__all__ = ["LOST_HEIGHT", "SLIP_MM", "TILT_DEG", "GraspOutcome", "draw_grasp", "run_grasp"]
 
 SLIP_MM = 3.0
 TILT_DEG = 8.0
@@ -120,7 +120,7 @@ def _relative(scene):
 
 def _contacts(scene):
     """How many of the three fingers touch the part now."""
-    m, d = scene.model, scene.data
+    d = scene.data
     obj = set(scene.object_geom_ids())
     finger = {g: i for i in range(3) for g in scene.geom_ids(f"f{i}_")}
     touching = set()
@@ -168,7 +168,7 @@ def run_grasp(scene, params, *, render=True, light_factors=None):
     p0, r0 = _relative(scene)
     scene.move_base(dz=LIFT, duration=0.3)
     x0, y0, z0, yaw0 = scene.base_target
-    n = int(round(0.5 / scene.model.opt.timestep))
+    n = round(0.5 / scene.model.opt.timestep)
     dt = scene.model.opt.timestep
     mj = scene._mj
     for k in range(1, n + 1):

@@ -176,7 +176,7 @@ class HandCameraScene:
             self.data.ctrl[act] = v
 
     def _ramp(self, start, end, duration):
-        n = max(1, int(round(duration / self.model.opt.timestep)))
+        n = max(1, round(duration / self.model.opt.timestep))
         s, e = np.asarray(start, float), np.asarray(end, float)
         for k in range(1, n + 1):
             t = k / n
@@ -186,7 +186,7 @@ class HandCameraScene:
 
     def step(self, seconds=0.02):
         """Advance the physics by ``seconds`` (the base stays where it is)."""
-        n = max(1, int(round(seconds / self.model.opt.timestep)))
+        n = max(1, round(seconds / self.model.opt.timestep))
         self._mj.mj_step(self.model, self.data, nstep=n)
 
     # -- the fingers ----------------------------------------------------------------------

@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-__all__ = ["GESTURES", "INSTRUCTORS", "human_xml", "gesture_pose"]
+__all__ = ["GESTURES", "INSTRUCTORS", "gesture_pose", "human_xml"]
 
 GESTURES = ("left", "right", "come", "away", "up", "down")
 
@@ -166,7 +166,7 @@ def gesture_pose(gesture, rng, instructor=0):
     yaw0, wyaw, wpitch, wroll, index, others, thumb = _template(gesture)
     size, skin, sleeve = INSTRUCTORS[instructor % len(INSTRUCTORS)]
     scale = float(np.clip(size * (1.0 + rng.normal(0.0, 0.03)), 0.9, 1.1))
-    jit = lambda: float(rng.normal(0.0, 0.08))  # noqa: E731
+    jit = lambda: float(rng.normal(0.0, 0.08))
     joints = {"h_wrist_yaw": wyaw + jit() * 0.5, "h_wrist_pitch": wpitch + jit() * 0.5,
               "h_wrist_roll": wroll + jit() * 0.5}
     for name, _, _, _ in _FINGERS:

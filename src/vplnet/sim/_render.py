@@ -53,7 +53,7 @@ def make_renderer(mujoco, model, height, width):
         return mujoco.Renderer(model, height=height, width=width)
     except ValueError as exc:  # the framebuffer is too small for the size asked
         raise ValueError(f"image size {width} x {height}: {exc}") from None
-    except Exception as exc:  # no GL context: mujoco.FatalError, RuntimeError, OSError
+    except Exception as exc:  # noqa: BLE001 - no GL context: FatalError, RuntimeError, OSError
         if _LATE:
             raise SimUnavailable(
                 "mujoco was imported before MUJOCO_GL was set, so it chose its default "

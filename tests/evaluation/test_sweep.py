@@ -80,7 +80,7 @@ def test_leave_one_out_row_equals_direct_run():
     d = make_hand_camera_set(12, 10, random_state=5)
     X, Y = d.X, d.targets
     r = sweep(X, Y, grid={"n_vq": [4], "n_pca": [5], "n_llm": [8]}, protocol="loo",
-              baselines=False, n_jobs=2)
+              baselines=False, n_jobs=1)
     (row,) = r.rows
     ref = _direct(row, X, Y, "loo")
     assert (row.scene, row.stability, row.gesture, row.object) == \

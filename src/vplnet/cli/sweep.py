@@ -293,6 +293,9 @@ def run(args) -> int:
 
     X, Y, groups, name, summary = _load(args)
     if args.protocol == "group" and groups is None:
+        if args.dataset is None:
+            raise UsageError("--protocol group: the synthetic set has no groups; use loo or "
+                             "stratified")
         raise UsageError(f"--protocol group: {args.dataset} has no group column (name it "
                          "with --columns group=<column>)")
 

@@ -241,7 +241,10 @@ def test_an_existing_report_is_refused_unless_overwrite(tmp_path, capsys):
     (["--quick", "--sweep", "no-such-results.csv"],
      "--sweep no-such-results.csv does not exist or is not a file"),
     (["--quick", "--columns", "gesture=class_name"], "apply to a DATASET"),
-    (["--protocol", "view"], "invalid choice: 'view'"),
+    (["--quick", "--protocol", "view"], "--protocol view: the synthetic set has no poses"),
+    (["--quick", "--protocol", "view", "--every", "1"],
+     "--every 1: the view protocol needs at least 2"),
+    (["--protocol", "leave-two-out"], "invalid choice: 'leave-two-out'"),
     (["--format", "pdf"], "invalid choice: 'pdf'"),
     (["--quick"], "the following arguments are required: --out"),
 ])
@@ -364,3 +367,107 @@ def test_without_matplotlib_the_report_names_the_extra(tmp_path, capsys, monkeyp
     assert main(["report", "--quick", "--out", str(tmp_path / "r.html")]) == 1
     assert 'pip install "vplnet[plot]"' in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.fixture(scope="module")
+def coil_six(coil100_a_dir, tmp_path_factory):
+    """COIL-100 objects 2..7 at all 72 angles (432 windows): a labels.csv of those rows
+    next to a link to the shared images folder (nothing copied)."""
+    root = tmp_path_factory.mktemp("coil6")
+    with open(coil100_a_dir / "labels.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    keep = [rows[0]] + [r for r in rows[1:] if r[1] in {"2", "3", "4", "5", "6", "7"}]
+    with open(root / "labels.csv", "w", newline="") as fh:
+        csv.writer(fh).writerows(keep)
+    (root / "images").symlink_to(coil100_a_dir / "images", target_is_directory=True)
+    return root
+
+
+def test_view_protocol_reports_on_the_test_windows(coil_six, tmp_path, capsys):
+    from vplnet.evaluation._metrics import scene_labels
+
+    out = tmp_path / "view.html"
+    small = ["--n-vq", "4", "--n-pca", "4", "--n-llm", "4"]
+    code = main(["report", str(coil_six), "--columns", "object=object,pose=angle_deg",
+                 "--protocol", "view", "--every", "4", "--out", str(out), "--n-jobs", "1",
+                 *small])
+    captured = capsys.readouterr()
+    _no_traceback(captured)
+    assert code == 0, captured.err
+
+    # the reference: the view split of vplnet evaluate, scored on the test rows only
+    s = load_image_set(coil_six, columns={"object": "object", "pose": "angle_deg"})
+    X, Y, poses = s.windows(Window()), s.targets, s.pose_indices()
+    assert len(Y) == 432 and sorted(set(poses)) == list(range(72))
+    est = HandCameraClassifier(4, 4, 4, random_state=0)
+    y_pred, test = cross_validate_predict(est, X, Y, protocol="view", poses=poses, every=4)
+    assert test.tolist() == np.flatnonzero(poses % 4 != 0).tolist() and len(test) == 324
+    vpl = task_report(Y[test], y_pred)
+    nn_pred, _ = cross_validate_predict(baselines(0)["raw-pixel 1-NN"], X, Y,
+                                        protocol="view", poses=poses, every=4)
+    nn = task_report(Y[test], nn_pred)
+    # measured: VPL 319 / 324 (object 6 taken for object 3 at 5 angles), 1-NN 324 / 324
+    assert 0 < vpl.scene_errors < 20 and vpl.n_objects == 324
+
+    assert "tested on 324 windows, trained on the 108 of every 4th pose" in captured.out
+    assert f"VPL: gesture+object {pct(vpl.scene)}, stability n/a" in captured.out
+    assert f"errors (VPL): {vpl.scene_errors} of 324 test windows" in captured.out
+    page = _Page()
+    page.feed(out.read_text(encoding="utf-8"))
+    page.close()
+    (table,) = _tables(page, "Recognition rates (the paper's table)")
+    for label, r in (("VPL", vpl), ("raw-pixel 1-NN", nn)):
+        row = _row(table, label)
+        assert row[2] == pct(r.scene) and row[4] == "n/a"
+        assert row[6:8] == ["0/0", f"{r.n_objects - r.object_errors}/324"]
+    (errors,) = _tables(page, "Where the errors fall")
+    assert _row(errors, "VPL")[1] == str(vpl.scene_errors)
+    (classes,) = _tables(page, "Per-class recall")
+    for key, value in vpl.recall.items():
+        row = _row(classes, key.partition(":")[2])
+        assert row[2:4] == ["54", pct(value)], key  # 54 test angles of each object
+    (confusion,) = _tables(page, "Confusion matrices")
+    assert [[int(v) for v in r[1:]] for r in confusion[1:]] == vpl.scene_confusion.tolist()
+    assert sum(map(sum, vpl.scene_confusion.tolist())) == 324
+
+    # the codebook of the model tested (trained on the 108 training views), counted on
+    # the test windows
+    train = np.flatnonzero(poses % 4 == 0)
+    model = est.fit(X[train], Y[train])
+    won = np.bincount(model.features(X[test])[0], minlength=model.n_cells_)
+    (cells,) = _tables(page, "The codebook and the local PCA nets")
+    assert [int(r[1]) for r in cells[1:]] == won.tolist() and won.sum() == 324
+    scene = scene_labels(Y[test])
+    cell_of = model.features(X[test])[0]
+    for r in cells[1:]:
+        c = int(r[0])
+        labels, counts = np.unique(scene[cell_of == c], return_counts=True)
+        if len(labels):
+            assert r[3] == labels[np.argmax(counts)], r
+    assert len(page.images) == 5
+    text = out.read_text(encoding="utf-8")
+    assert "tested on the other 324; every table and picture below is of the test" in text
+    assert f"{vpl.scene_errors} misrecognised test windows" in text
+
+    # the library: the same numbers, the test rows, and the errors captioned by set row
+    from vplnet.report import build_report
+
+    rep = build_report(X, Y, estimator=HandCameraClassifier(4, 4, 4, random_state=0),
+                       protocol="view", poses=poses, every=4, baselines=False)
+    assert rep.protocol == "view" and rep.every == 4 and rep.n_splits is None
+    np.testing.assert_array_equal(rep.test_index, test)
+    np.testing.assert_array_equal(rep.y_true, Y[test])
+    np.testing.assert_array_equal(rep.y_pred, y_pred)
+    assert rep.n_samples == 432 and len(rep.margins) == 324
+    with pytest.raises(ValueError, match="protocol='view' needs poses"):
+        build_report(X, Y, protocol="view", baselines=False)
+
+
+def test_report_help_mentions_the_view_protocol(capsys):
+    assert main(["report", "--help"]) == 0
+    text = "".join(capsys.readouterr().out.split())  # wrapping aside
+    assert "--protocol{loo,stratified,group,view}" in text
+    assert "view:trainoneveryK-thposeofeachclass(--every),testontheothers,andreporton" \
+           "thetestwindowsonly" in text
+    assert "--everyKtheviewprotocoltrainsoneveryK-thpose(default:4)" in text
+    assert "With--protocolview,allofitisofthetestwindows" in text

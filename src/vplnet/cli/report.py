@@ -20,8 +20,8 @@ from vplnet.cli._common import (
     positive,
 )
 
-# the protocols a report can run (each window predicted exactly once)
-_PROTOCOLS = ("loo", "stratified", "group")
+# the protocols a report can run (each window predicted once; view: each test window)
+_PROTOCOLS = ("loo", "stratified", "group", "view")
 
 
 def add(subparsers) -> None:
@@ -35,7 +35,9 @@ def add(subparsers) -> None:
             "and per-class recall, where the errors fall, the confusion matrices, the "
             "reference vectors and local principal components of a VPL fitted on the whole "
             "set as 81 x 59 images, its codebook use, examples of errors and, with --sweep, "
-            "the results of vplnet sweep (the paper's Fig. 8)."),
+            "the results of vplnet sweep (the paper's Fig. 8). With --protocol view, all of "
+            "it is of the test windows, and the pictured VPL is the one trained on the "
+            "training views."),
     )
     p.add_argument("dataset", metavar="DATASET", nargs="?", default=None,
                    help="the image set's folder (labels.csv, or one subfolder per class); "
@@ -64,9 +66,14 @@ def add(subparsers) -> None:
     p.add_argument("--protocol", choices=_PROTOCOLS, default="loo",
                    help="loo: leave-one-out (the paper's); stratified: k-fold stratified on "
                         "the scene; group: k-fold holding out whole groups (needs a group "
-                        "column) (default: loo)")
+                        "column); view: train on every K-th pose of each class (--every), "
+                        "test on the others, and report on the test windows only (needs a "
+                        "pose column, e.g. --columns pose=angle_deg; without one, file order "
+                        "within the class is the pose) (default: loo)")
     p.add_argument("--n-splits", type=positive, default=5, metavar="K",
                    help="folds of stratified and group (default: 5)")
+    p.add_argument("--every", type=positive, default=4, metavar="K",
+                   help="the view protocol trains on every K-th pose (default: 4)")
     p.add_argument("--sweep", metavar="RESULTS", default=None,
                    help="a results file of vplnet sweep (CSV or JSON; or a CSV with columns "
                         "model, n_vq, n_pca, n_llm, scene, stability) to show as Fig. 8")
@@ -94,6 +101,12 @@ def run(args) -> int:
         raise UsageError("--layout and --columns apply to a DATASET, not to the synthetic set")
     if args.protocol in ("stratified", "group") and args.n_splits < 2:
         raise UsageError(f"--n-splits {args.n_splits}: {args.protocol} needs at least 2")
+    if args.protocol == "view" and args.every < 2:
+        raise UsageError(f"--every {args.every}: the view protocol needs at least 2 (train "
+                         "on every K-th pose, test on the rest)")
+    if args.protocol == "view" and synthetic:
+        raise UsageError("--protocol view: the synthetic set has no poses; use loo or "
+                         "stratified, or give a DATASET with a pose column")
     if args.sweep is not None and not Path(args.sweep).is_file():
         raise UsageError(f"--sweep {args.sweep} does not exist or is not a file")
 
@@ -109,7 +122,7 @@ def run(args) -> int:
         check_target(args.out, args.format, overwrite=args.overwrite)
     except ValueError as exc:
         raise UsageError(f"--out {exc}") from None
-    groups = None
+    groups = poses = None
     if synthetic:
         from vplnet.data import make_hand_camera_set
 
@@ -124,6 +137,8 @@ def run(args) -> int:
     else:
         image_set, _, X = load_set(args)
         Y, groups, source = image_set.targets, image_set.groups, str(args.dataset)
+        if args.protocol == "view":
+            poses = image_set.pose_indices()
         if args.protocol == "group" and groups is None:
             raise UsageError(f"--protocol group: {args.dataset} has no group column (name "
                              "it with --columns group=<column>)")
@@ -134,7 +149,8 @@ def run(args) -> int:
     try:
         report = build_report(
             X, Y, estimator=classifier(args), protocol=args.protocol,
-            n_splits=args.n_splits, groups=groups, random_state=args.seed,
+            n_splits=args.n_splits, groups=groups, poses=poses, every=args.every,
+            random_state=args.seed,
             baselines=not args.no_baselines, sweep=args.sweep, n_jobs=args.n_jobs,
             dataset=source, title=f"vplnet report: {source}",
             max_errors=args.max_errors, callback=progress)
@@ -148,8 +164,8 @@ def run(args) -> int:
         raise RunError(f"cannot write {args.out}: {exc}") from None
 
     v = report.vpl
-    folds = "leave-one-out" if args.protocol == "loo" else \
-        f"{args.protocol}, {args.n_splits} folds"
+    folds = {"loo": "leave-one-out", "view": "view protocol"}.get(
+        args.protocol, f"{args.protocol}, {args.n_splits} folds")
     print(f"{PROG} report: wrote {path} ({args.format}, {len(report.figures)} pictures, "
           f"{len(report.rows)} classifiers; {folds} on {report.summary})")
     for r in report.rows:
@@ -158,7 +174,8 @@ def run(args) -> int:
         paper = (f" (paper: {100 * r.paper.scene:.0f} % / {100 * r.paper.stability:.0f} %)"
                  if r.paper else "")
         print(f"  {r.label}: gesture+object {100 * s.scene:.1f} %, stability {stab}{paper}")
-    print(f"errors (VPL): {v.scene_errors} of {len(report.y_true)} windows: "
+    tested = " test" if args.protocol == "view" else ""
+    print(f"errors (VPL): {v.scene_errors} of {len(report.y_true)}{tested} windows: "
           f"{v.gesture_errors} gestures ({v.gesture_as_object} taken for an object), "
           f"{v.object_errors} objects ({v.object_as_gesture} taken for a gesture)")
     for note in report.notes:

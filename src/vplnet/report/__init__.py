@@ -3,7 +3,8 @@ errors fall, the confusion matrices, the codebook pictures and a parameter sweep
 file or Markdown + PNG files.
 
 :func:`build_report` computes everything (cross-validated predictions of the VPL and the
-baselines, a VPL fitted on the whole set, the pictures of :mod:`vplnet.plots`);
+baselines, a VPL fitted on the whole set, the pictures of :mod:`vplnet.plots`; with the view
+protocol, everything on the test windows and the VPL trained on the training views);
 :func:`write_report` writes it atomically.  ``vplnet report`` is the command line.
 """
 

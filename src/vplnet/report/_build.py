@@ -16,8 +16,9 @@ from sklearn.base import BaseEstimator, clone
 
 __all__ = ["Report", "ReportFigure", "ReportRow", "build_report", "read_sweep"]
 
-# protocols a report can run: every window must be predicted exactly once
-REPORT_PROTOCOLS = ("loo", "stratified", "group")
+# protocols a report can run: every window predicted exactly once, or (view) every test
+# window once by the model trained on the other poses
+REPORT_PROTOCOLS = ("loo", "stratified", "group", "view")
 _PLAIN_PCA = "plain PCA (VPL N_VQ=1)"
 _SWEEP_COLUMNS = ("model", "n_vq", "n_pca", "n_llm", "scene", "stability")
 
@@ -66,19 +67,23 @@ class Report:
     title, dataset, summary : str
         Heading, where the data came from, and what the set holds.
     protocol : str
-        ``"loo"``, ``"stratified"`` or ``"group"``.
+        ``"loo"``, ``"stratified"``, ``"group"`` or ``"view"``.
     n_splits : int or None
-        Folds (None for leave-one-out).
+        Folds (None for leave-one-out and view).
     rows : list of ReportRow
-        The VPL first, then plain PCA and the other baselines.
-    y_true, y_pred : ndarray of shape (n_samples, 3)
-        The target table and the VPL's cross-validated prediction.
-    margins : ndarray of shape (n_samples,)
-        The VPL's scene margin of every cross-validated prediction.
+        The VPL first, then plain PCA and the other baselines; scored on the test windows.
+    y_true, y_pred : ndarray of shape (n_test, 3)
+        The target table of the test windows and the VPL's prediction of them: every
+        window of the set (n_test = n_samples) except with ``"view"``, where the test
+        windows are those of `test_index`.
+    margins : ndarray of shape (n_test,)
+        The VPL's scene margin of every prediction.
     codebook : list of dict
-        Per cell of the model fitted on the whole set: ``cell``, ``won``, ``frequency``,
-        ``majority``, ``share``, ``n_components``, ``explained`` (fraction of the cell's
-        variance in its components).
+        Per cell of the model of the pictures (fitted on the whole set; with ``"view"``,
+        on the training windows, the model tested): ``cell``, ``won``, ``frequency``,
+        ``majority``, ``share`` (of the test windows with ``"view"``, else of the whole
+        set), ``n_components``, ``explained`` (fraction of the variance of the cell's
+        training windows in its components).
     sweep : list of dict or None
         Rows of the sweep results file (``label, model, n_vq, n_pca, n_llm, scene,
         stability``), if one was given.
@@ -87,6 +92,13 @@ class Report:
         Remarks shown at the end (e.g. a Fig. 8 plot that could not be drawn).
     meta : dict
         vplnet version, creation time (UTC), parameters, wall time.
+    every : int or None
+        ``"view"``: every `every`-th pose of each class was a training view; else None.
+    test_index : ndarray of int or None
+        ``"view"``: the rows of the set that `y_true` holds (the test windows); else None
+        (every row, in order).
+    n_samples : int or None
+        Windows in the set (None: ``len(y_true)``).
     """
 
     title: str
@@ -103,6 +115,9 @@ class Report:
     figures: list
     notes: list = field(default_factory=list)
     meta: dict = field(default_factory=dict)
+    every: int | None = None
+    test_index: np.ndarray | None = None
+    n_samples: int | None = None
 
     @property
     def vpl(self):
@@ -127,6 +142,13 @@ class _WithMargin(BaseEstimator):
         out[:, :3] = r.table()
         out[:, 3] = r.margin.astype(float)
         return out
+
+
+def _ordinal(k):
+    """``"2nd"``, ``"3rd"``, ``"4th"``, ``"11th"``, ``"21st"``, ..."""
+    k = int(k)
+    suffix = "th" if 10 <= k % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
+    return f"{k}{suffix}"
 
 
 def _config(est):
@@ -298,7 +320,8 @@ def _png(fig, dpi):
 
 
 def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_splits=5,
-                 groups=None, random_state=0, baselines=True, sweep=None, n_jobs=None,
+                 groups=None, poses=None, every=4, random_state=0, baselines=True,
+                 sweep=None, n_jobs=None,
                  dataset="", title="vplnet report", max_errors=24, dpi=90,
                  callback: Callable[[str], None] | None = None) -> Report:
     """Cross-validate the VPL and the baselines on a set and draw the pictures.
@@ -314,13 +337,21 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
     estimator : HandCameraClassifier, optional
         The VPL to report on (unfitted); default ``HandCameraClassifier(12, 8, 20,
         random_state=random_state)``.
-    protocol : {"loo", "stratified", "group"}, default="loo"
+    protocol : {"loo", "stratified", "group", "view"}, default="loo"
         How the cross-validated predictions are made (see
-        :func:`vplnet.evaluation.cross_validate_predict`).
+        :func:`vplnet.evaluation.cross_validate_predict`).  ``"view"`` trains on every
+        `every`-th pose of each class and tests on the others: every table and picture is
+        then of the test windows only, and the codebook pictures show the model trained
+        on the training windows (the one tested), not one fitted on the whole set.
     n_splits : int, default=5
         Folds of ``"stratified"`` and ``"group"``.
     groups : array-like of shape (n_samples,), optional
         Needed for ``"group"``.
+    poses : array-like of int of shape (n_samples,), optional
+        Pose index of every window within its class (e.g.
+        :meth:`vplnet.data.ImageSet.pose_indices`); needed for ``"view"``.
+    every : int, default=4
+        ``"view"``: the training views are the poses ``0, every, 2 * every, ...``.
     random_state : int or None, default=0
         Seed of the default estimator, the baselines and the stratified shuffle.
     baselines : bool, default=True
@@ -369,7 +400,7 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
     t_start = time.perf_counter()
     if protocol not in REPORT_PROTOCOLS:
         raise ValueError(f"protocol={protocol!r} is not one a report can run; expected one of "
-                         f"{list(REPORT_PROTOCOLS)} (each window predicted once).")
+                         f"{list(REPORT_PROTOCOLS)}.")
     X = np.asarray(X)
     Y = _table(Y)
     if X.ndim != 2 or len(X) != len(Y):
@@ -384,9 +415,12 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
     if not hasattr(estimator, "recognise"):
         raise ValueError(f"estimator is a {type(estimator).__name__}; expected a "
                          "HandCameraClassifier (the report needs recognise() margins).")
+    view = protocol == "view"
     cv = {"protocol": protocol, "n_splits": n_splits, "groups": groups,
           "random_state": random_state if protocol == "stratified" else None,
           "n_jobs": n_jobs}
+    if view:
+        cv.update(poses=poses, every=every)
     p = estimator.get_params(deep=False)
     others = make_baselines(random_state, n_pca=p["n_pca"], n_llm=p["n_llm"])
     if not baselines:
@@ -396,21 +430,35 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
     say(f"cross-validating VPL ({_config(estimator)}) ...")
     t0 = time.perf_counter()
     out = cross_validate_predict(_WithMargin(estimator), X, Y, **cv)
+    test = train = None
+    if view:  # the predictions of the test windows, and their rows
+        out, test = out
+        train = np.setdiff1d(np.arange(len(Y)), test)
+    Yt, Xt = (Y, X) if test is None else (Y[test], X[test])
     y_pred, margins = out[:, :3], out[:, 3].astype(float)
-    rows.append(ReportRow("VPL", _config(estimator), task_report(Y, y_pred),
+    rows.append(ReportRow("VPL", _config(estimator), task_report(Yt, y_pred),
                           _paper_of(estimator), time.perf_counter() - t0))
     for label, est in others.items():
         say(f"cross-validating {label} ...")
         t0 = time.perf_counter()
         pred = cross_validate_predict(est, X, Y, **cv)
-        rows.append(ReportRow(label, _config(est), task_report(Y, pred), _paper_of(est),
+        if view:
+            pred = pred[0]
+        rows.append(ReportRow(label, _config(est), task_report(Yt, pred), _paper_of(est),
                               time.perf_counter() - t0))
 
-    say("fitting the VPL on the whole set for the codebook pictures ...")
-    model = clone(estimator).fit(X, Y)
-    cells = model.features(X)[0]
-    Xf = X.astype(np.float64)
-    codebook_d = CodebookDisplay.from_estimator(model, X, Y, image_shape=shape)
+    if view:  # the model tested: trained on the training views only
+        say(f"fitting the VPL on the {len(train)} training windows for the codebook "
+            "pictures ...")
+        Xfit, Yfit = X[train], Y[train]
+    else:
+        say("fitting the VPL on the whole set for the codebook pictures ...")
+        Xfit, Yfit = X, Y
+    model = clone(estimator).fit(Xfit, Yfit)
+    cells = model.features(Xfit)[0]
+    Xf = Xfit.astype(np.float64)
+    # the windows counted (won, majority, use): the test windows with view
+    codebook_d = CodebookDisplay.from_estimator(model, Xt, Yt, image_shape=shape)
     codebook = []
     for c in range(model.n_cells_):
         pca = model.pca_nets_[c]
@@ -418,45 +466,60 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
         total = float(Xc.var(axis=0, ddof=1).sum()) if len(Xc) > 1 else 0.0
         kept = float(np.sum(pca.explained_variance_)) if pca is not None else 0.0
         codebook.append({"cell": c, "won": int(codebook_d.counts[c]),
-                         "frequency": float(codebook_d.counts[c]) / len(X),
+                         "frequency": float(codebook_d.counts[c]) / len(Xt),
                          "majority": codebook_d.majority[c],
                          "share": float(codebook_d.majority_share[c]),
                          "n_components": 0 if pca is None else int(pca.n_components_),
                          "explained": kept / total if total > 0 else float("nan")})
 
     say("drawing the pictures ...")
+    fitted_on = "the training windows" if view else "the whole set"
+    counted = f"the {len(Yt)} test windows" if view else "the windows"
     figures = [ReportFigure(
-        "confusion.png", "Confusion matrices (VPL, cross-validated)",
+        "confusion.png", "Confusion matrices (VPL, cross-validated"
+        + (f", the {len(Yt)} test windows)" if view else ")"),
         "Scene: all gesture and object classes, so gesture <-> object confusions show off "
         "the diagonal blocks; gestures and objects: the windows recognised within their "
         "domain; stability: object windows recognised as an object.",
-        _png(TaskConfusionDisplay.from_predictions(Y, y_pred).figure_, dpi))]
+        _png(TaskConfusionDisplay.from_predictions(Yt, y_pred).figure_, dpi))]
     figures.append(ReportFigure(
-        "codebook.png", "Reference vectors of the VQ (VPL fitted on the whole set)",
+        "codebook.png", f"Reference vectors of the VQ (VPL fitted on {fitted_on})",
         "One 81 x 59 grey image per cell (one grey scale for all), with the windows it "
-        "wins and its majority class.", _png(codebook_d.figure_, dpi)))
+        f"wins and its majority class{' (of the test windows)' if view else ''}.",
+        _png(codebook_d.figure_, dpi)))
     figures.append(ReportFigure(
-        "codebook_use.png", "Codebook use: win frequency per cell",
-        "Fraction of the windows each cell wins, stacked by class; AEV aims at the uniform "
+        "codebook_use.png", "Codebook use: win frequency per cell"
+        + (" (test windows)" if view else ""),
+        f"Fraction of {counted} each cell wins, stacked by class; AEV aims at the uniform "
         "1/N (dashed).",
-        _png(CodebookUseDisplay.from_estimator(model, X, Y).figure_, dpi)))
+        _png(CodebookUseDisplay.from_estimator(model, Xt, Yt).figure_, dpi)))
     figures.append(ReportFigure(
         "local_components.png", "Local principal components of every cell",
         "Per cell: its mean, then its principal components (red positive, blue negative), "
-        "each captioned with the share of the cell's variance it explains.",
-        _png(LocalComponentsDisplay.from_estimator(model, X, image_shape=shape).figure_,
+        "each captioned with the share of the variance of the cell's training windows it "
+        "explains.",
+        _png(LocalComponentsDisplay.from_estimator(model, Xfit, image_shape=shape).figure_,
              min(dpi, 72))))
-    errors = ErrorExamplesDisplay.from_predictions(X, Y, y_pred, margin=margins,
+    errors = ErrorExamplesDisplay.from_predictions(Xt, Yt, y_pred, margin=margins,
                                                    image_shape=shape, max_examples=max_errors)
-    caption = (f"{len(errors.indices)} misrecognised windows (scene wrong, or an object's "
-               f"stability wrong), {len(errors.shown_)} shown: row, true -> predicted, and the "
-               "margin m (best minus second-best scene channel).")
+    if view:  # caption each window with its row in the set, not among the test windows
+        from vplnet.plots._common import pyplot
+
+        pyplot().close(errors.figure_)
+        errors = type(errors)(errors.windows, errors.image_shape, test[errors.indices],
+                              errors.true_labels, errors.pred_labels, errors.margins,
+                              shown=test[errors.shown_]).plot()
+    caption = (f"{len(errors.indices)} misrecognised {'test ' if view else ''}windows (scene "
+               f"wrong, or an object's stability wrong), {len(errors.shown_)} shown: row"
+               f"{' of the set' if view else ''}, true -> predicted, and the margin m (best "
+               "minus second-best scene channel).")
     notes = []
     values, counts = np.unique(margins, return_counts=True)
     if len(values) and counts.max() >= 0.5 * len(margins):
         # one value for most windows: the LLM nodes have degenerated to constant outputs
         v, k = values[np.argmax(counts)], int(counts.max())
-        flat = f"{k} of {len(margins)} cross-validated margins are exactly {v:.2f}"
+        flat = f"{k} of {len(margins)} {'test' if view else 'cross-validated'} margins " \
+            f"are exactly {v:.2f}"
         one = sum(len(m.centers_) == n for m, n in zip(model.llm_nets_, model.cell_sizes_))
         if one >= 0.5 * model.n_cells_:
             flat += (f": with N_LLM = {p['n_llm']} and {int(np.median(model.cell_sizes_))} "
@@ -486,12 +549,16 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
                f"({len(set(Y[o, 1]))} classes), "
                + (f"{len(set(Y[s, 2]))} stability classes" if s.any()
                   else "no stability labels"))
+    if view:
+        summary += (f"; tested on {len(test)} windows, trained on the {len(train)} of every "
+                    f"{_ordinal(every)} pose of each class")
     meta = {"vplnet": __version__,
             "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
             "params": {k: v for k, v in p.items()},
             "random_state": random_state,
             "seconds": time.perf_counter() - t_start}
     return Report(title=title, dataset=str(dataset), summary=summary, protocol=protocol,
-                  n_splits=None if protocol == "loo" else int(n_splits), rows=rows,
-                  y_true=Y, y_pred=y_pred, margins=margins, codebook=codebook,
-                  sweep=sweep_rows, figures=figures, notes=notes, meta=meta)
+                  n_splits=None if protocol in ("loo", "view") else int(n_splits), rows=rows,
+                  y_true=Yt, y_pred=y_pred, margins=margins, codebook=codebook,
+                  sweep=sweep_rows, figures=figures, notes=notes, meta=meta,
+                  every=int(every) if view else None, test_index=test, n_samples=len(Y))

@@ -11,6 +11,8 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from vplnet.report._build import _ordinal
+
 __all__ = ["FORMATS", "check_target", "render", "write_report"]
 
 FORMATS = ("html", "md")
@@ -43,14 +45,22 @@ def _sections(report):
     """``[(heading, [str | _Table | _Figure, ...]), ...]``."""
     rows = report.rows
     vpl = report.vpl
-    folds = "leave-one-out" if report.protocol == "loo" else \
-        f"{report.protocol}, {report.n_splits} folds"
+    n_test = len(report.y_true)
+    n_all = report.n_samples if report.n_samples is not None else n_test
+    if report.protocol == "view":
+        folds = (f"view: trained on every {_ordinal(report.every)} pose of each class "
+                 f"({n_all - n_test} windows), tested on the other {n_test}; every table "
+                 "and picture below is of the test windows")
+    else:
+        folds = ("leave-one-out" if report.protocol == "loo"
+                 else f"{report.protocol}, {report.n_splits} folds") \
+            + "; every window is predicted by a model that did not see it"
     out = []
 
     out.append(("Set and protocol", [
         f"Data: {report.dataset}" if report.dataset else "Data: (in memory)",
         f"{report.summary}.",
-        f"Protocol: {folds}; every window is predicted by a model that did not see it. "
+        f"Protocol: {folds}. "
         f"Seed {report.meta.get('random_state')}; vplnet {report.meta.get('vplnet')}; "
         f"{report.meta.get('created')}; {report.meta.get('seconds', float('nan')):.1f} s.",
     ]))
@@ -133,8 +143,15 @@ def _sections(report):
         table.rows.append([c["cell"], c["won"], f"{c['frequency']:.3f}", c["majority"] or "-",
                            _pct(c["share"], 0), c["n_components"], _pct(c["explained"])])
     n_cells = len(report.codebook)
-    blocks.append(f"The VPL fitted on all {len(report.y_true)} windows; uniform use would be "
-                  f"1/{n_cells} = {1 / max(n_cells, 1):.3f} per cell.")
+    if report.protocol == "view":
+        blocks.append(f"The VPL trained on the {n_all - n_test} training windows (the model "
+                      f"tested); windows won, win frequency and majority class are of the "
+                      f"{n_test} test windows, the variance in the PCs of the training "
+                      f"windows; uniform use would be 1/{n_cells} = "
+                      f"{1 / max(n_cells, 1):.3f} per cell.")
+    else:
+        blocks.append(f"The VPL fitted on all {n_test} windows; uniform use would be "
+                      f"1/{n_cells} = {1 / max(n_cells, 1):.3f} per cell.")
     blocks.append(table)
     out.append(("The codebook and the local PCA nets", blocks))
 

@@ -6,17 +6,23 @@ import math
 
 import numpy as np
 
-from vplnet.sim._human import GESTURES, INSTRUCTORS, gesture_pose
+from vplnet.sim._human import GESTURES, gesture_pose
 from vplnet.sim._objects import OBJECTS, parked_position
 from vplnet.sim._render import import_mujoco, make_renderer
-from vplnet.sim._scene import TIP_DEPTH, TIP_RADIUS, parse_conditions, scene_xml
+from vplnet.sim._scene import (
+    CAMERA_OFFSET_Y,
+    PALM_HALF_THICKNESS,
+    TIP_DEPTH,
+    TIP_RADIUS,
+    parse_conditions,
+    scene_xml,
+)
 
 __all__ = ["HandCameraScene"]
 
 # heights of the hand base (m above the table) for the two kinds of view
 GESTURE_HEIGHT = 0.46  # the instructor's hand at the training distance below the camera
 GESTURE_DISTANCE = 0.27  # camera to the back of the instructor's hand
-HOVER_CLEARANCE = 0.05  # fingertips above the part's top before lowering
 TIP_CLEARANCE = 0.0008  # fingertips' lowest point above the table when grasping
 
 
@@ -298,8 +304,6 @@ class HandCameraScene:
             self.set_base(0.0, 0.0, GESTURE_HEIGHT, 0.0)
             x, y, z, yaw = self.base
         # the camera's optical centre is CAMERA_OFFSET_Y off the base along the hand's y
-        from vplnet.sim._scene import CAMERA_OFFSET_Y, PALM_HALF_THICKNESS
-
         c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
         cx, cy = x - s * CAMERA_OFFSET_Y, y + c * CAMERA_OFFSET_Y
         # scale the hand about its wrist; place the palm's centre under the camera
@@ -412,5 +416,3 @@ class HandCameraScene:
         """Geom ids of the three fingertips (lone finger first)."""
         return list(self._tip_geoms)
 
-
-INSTRUCTOR_COUNT = len(INSTRUCTORS)

@@ -81,8 +81,8 @@ def test_unreachable_scheduler_exits_1_naming_it(tmp_path, capsys):
     (["--n-pca", "4,x"], "argument --n-pca: 'x' is not an integer or a range"),
     (["--n-llm", "0"], "argument --n-llm: 0 in '0' should be a positive integer"),
     (["--protocol", "kfold"], "argument --protocol: invalid choice: 'kfold'"),
-    (["--scheduler", "localhost"], "--scheduler localhost: expected an address such as "
-                                   "tcp://HOST:PORT"),
+    (["--scheduler", "localhost"], ("--scheduler localhost: expected an address such as "
+                                    "tcp://HOST:PORT")),
     (["--plot", "fig.jpg"], r"--plot fig.jpg: expected a file name ending in .png, .svg"),
     (["--n-splits", "1"], "--n-splits 1: stratified needs at least 2"),
 ])

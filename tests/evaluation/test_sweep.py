@@ -14,15 +14,15 @@ from vplnet.data import make_hand_camera_set
 from vplnet.evaluation import (
     FIG8_GRID,
     SweepResult,
+    _sweep,
     baselines,
     cross_validate_predict,
     sweep,
     task_report,
 )
-from vplnet.evaluation import _sweep
 
 GRID = {"n_vq": [1, 3], "n_pca": [4, 6], "n_llm": [10]}
-KW = dict(grid=GRID, protocol="stratified", n_splits=3)
+KW = {"grid": GRID, "protocol": "stratified", "n_splits": 3}
 N_CONFIGS = 4 + 3  # the grid's 2 x 2 (N_VQ = 1 included) + eigenspace, raw 1-NN, SVM
 
 

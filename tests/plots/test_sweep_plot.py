@@ -9,8 +9,8 @@ import pytest
 
 matplotlib.use("Agg")
 
-from vplnet.evaluation import SweepResult, SweepRow  # noqa: E402
-from vplnet.plots import SweepDisplay  # noqa: E402
+from vplnet.evaluation import SweepResult, SweepRow
+from vplnet.plots import SweepDisplay
 
 PARAMS = {"pca_solver": "exact", "random_state": 0}
 

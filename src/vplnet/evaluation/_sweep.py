@@ -24,9 +24,10 @@ import numbers
 import os
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from sklearn.base import clone
@@ -261,7 +262,7 @@ class SweepResult:
         (self.to_json if Path(path).suffix.lower() == ".json" else self.to_csv)(path)
 
     @classmethod
-    def from_file(cls, path) -> "SweepResult":
+    def from_file(cls, path) -> SweepResult:
         """Read a results file written by :meth:`to_csv` or :meth:`to_json`.
 
         Parameters
@@ -826,7 +827,7 @@ def sweep(X, targets, *, grid=None, estimator=None, protocol="loo", n_splits=5, 
         "n_splits": n_splits if protocol in ("stratified", "group") else None,
         "random_state": None if random_state is None else int(random_state),
         "data_checksum": checksum,
-        "n_windows_total": int(len(X)),
+        "n_windows_total": len(X),
         "grid": [{"label": c.label, "n_vq": c.n_vq, "n_pca": c.n_pca, "n_llm": c.n_llm,
                   "params": c.params} for c in configs],
         "data": data_name,

@@ -126,7 +126,9 @@ def test_table_classifier_string_table_invariances(small_hand, seed, name):
     clf = _table_classifiers(seed)[name].fit(X, Y)
     full = clf.predict(Xt)
     parse_targets(full)
-    assert len({tuple(row) for row in full}) >= 5  # many distinct rows: a real comparison
+    # many distinct rows, so the comparisons below are real; measured over 10 seeds:
+    # 15-20 (1-NN), 13-17 (PCA + SVM), 15-19 (1-NN + tree) of the 39 rows
+    assert len({tuple(row) for row in full}) >= 8
     # pickle round trip
     assert pickle.loads(pickle.dumps(clf)).predict(Xt).tolist() == full.tolist()
     # sample order invariance

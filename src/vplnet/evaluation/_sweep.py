@@ -627,9 +627,15 @@ def _run_joblib(tasks, X, Y, n_jobs, blas_threads):
     gen = parallel(delayed(_indexed)(i, _fit_predict, est, X, Y, train, test, blas_threads)
                    for i, (est, train, test) in enumerate(tasks))
     try:
-        yield from gen
+        for item in gen:  # not ``yield from``: that would close `gen` outside the filter
+            yield item
     finally:
-        gen.close()
+        import warnings
+
+        with warnings.catch_warnings():  # "N tasks ... have been cancelled": we asked for it
+            warnings.filterwarnings("ignore", message=".*have been cancelled",
+                                    category=UserWarning)
+            gen.close()
 
 
 def _indexed(i, func, *args):

@@ -858,7 +858,10 @@ def sweep(X, targets, *, grid=None, estimator=None, protocol="loo", n_splits=5, 
                     raise ValueError(problem)
             planned = {c.key for c in configs}
             for r in old.rows:
-                (done.__setitem__(r.key, r) if r.key in planned else extra_rows.append(r))
+                if r.key in planned:
+                    done[r.key] = r
+                else:
+                    extra_rows.append(r)
             if extra_rows:
                 meta["grid"] += [_config_of(r) for r in extra_rows]
 

@@ -231,6 +231,9 @@ def _fig8(X, targets, path, n_jobs, seed):
                                dir=target.resolve().parent)
     os.close(fd)
     try:
+        mask = os.umask(0)  # mkstemp makes 0600; give the mode a plain open would
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
         disp.figure_.savefig(tmp, dpi=120, bbox_inches="tight")
         os.replace(tmp, target)
     except BaseException:

@@ -150,7 +150,8 @@ def generate_set(out, n_gestures=130, n_grasps=60, *, seed=0, size=(162, 118),
     overwrite : bool, default False
     n_jobs : int, default 1
         Worker processes (each with its own scene and renderer); the files do not depend
-        on it.
+        on it.  The workers are *spawned*, so a script that calls this with ``n_jobs > 1``
+        needs the usual ``if __name__ == "__main__":`` guard.
     progress : callable, optional
         Called as ``progress(done, total)`` after each image.
 

@@ -103,7 +103,7 @@ def main(argv=None):
                          f" / {r.cross_domain_errors}", f"{seconds:.0f} s"])
             print(f"  {protocol}: {name}: {100 * r.scene:.1f} % ({seconds:.0f} s)",
                   file=sys.stderr, flush=True)
-        title = {"loo": "leave-one-out (360 folds)",
+        title = {"loo": f"leave-one-out ({len(s)} folds)",
                  "group": "5-fold GroupKFold (subjects / turntable quarters)",
                  "stratified": "5-fold stratified"}[protocol]
         print(f"\n{title}")

@@ -32,3 +32,25 @@ def test_data_mix_bad_usage(lsa16_dir, tmp_path, capsys):
                  "gesture=class_name", "--gesture-classes", "five",
                  "--out", str(tmp_path / "full")]) == 1
     assert "folder is not empty" in capsys.readouterr().err
+
+
+def test_data_mix_groups_objects_by_view_ranges(lsa16_dir, coil100_a_dir, tmp_path, capsys):
+    from vplnet.data import load_image_set
+
+    out = tmp_path / "mix"
+    assert main(["data", "mix", "--gestures", str(lsa16_dir), "--gesture-columns",
+                 "gesture=class_name,group=subject", "--gesture-classes", "five,four",
+                 "--objects", str(coil100_a_dir), "--object-columns",
+                 "object=object,pose=angle_deg", "--object-classes", "2,7",
+                 "--object-group-by-views", "4", "--out", str(out)]) == 0
+    s = load_image_set(out)
+    obj = s.targets[:, 1] != ""
+    assert set(s.groups[obj]) == {"views 1/4", "views 2/4", "views 3/4", "views 4/4"}
+    # object 2's 72 views, 5 degrees apart: views 1/4 are 0-85 degrees
+    first = obj & (s.groups == "views 1/4") & (s.targets[:, 1] == "2")
+    assert s.poses[first].min() == 0 and s.poses[first].max() == 85
+    assert set(s.groups[~obj]) == {f"{v}" for v in range(1, 11)}
+    assert main(["data", "mix", "--objects", str(coil100_a_dir), "--object-columns",
+                 "object=object", "--object-classes", "2", "--object-group-by-views", "1",
+                 "--out", str(tmp_path / "bad")]) == 2
+    assert "n_groups=1 should be an integer >= 2" in capsys.readouterr().err

@@ -43,6 +43,10 @@ def add(subparsers) -> None:
                                else "object=object"))
         m.add_argument(f"--{kind}-classes", type=_classes, default=None, metavar="A,B,...",
                        help=f"the {kind} classes to keep (default: all)")
+        m.add_argument(f"--{kind}-group-by-views", type=positive, default=None, metavar="K",
+                       help=f"group the {kind} images by K contiguous ranges of their views "
+                            "(the pose column, else file order), for the grouped protocol "
+                            "when the set names no person or session")
     m.add_argument("--per-class", type=positive, default=None, metavar="N",
                    help="at most N images per class (default: all)")
     m.add_argument("--seed", type=seed, default=0, metavar="N",
@@ -59,7 +63,7 @@ def run(args) -> int:
 
     import numpy as np
 
-    from vplnet.data import load_image_set, mix_image_sets, write_image_set
+    from vplnet.data import group_by_views, load_image_set, mix_image_sets, write_image_set
 
     if args.gestures is None and args.objects is None:
         raise UsageError("give --gestures DIR and/or --objects DIR")
@@ -82,6 +86,12 @@ def run(args) -> int:
                 raise UsageError(f"--{kind}-classes: {missing} not in {folder} "
                                   f"(it has {sorted(have)})")
             part = part.select(np.isin(part.targets[:, column], wanted))
+        k = getattr(args, f"{kind}_group_by_views")
+        if k is not None:
+            try:
+                part = group_by_views(part, k)
+            except ValueError as exc:
+                raise UsageError(f"--{kind}-group-by-views {k}: {exc}") from None
         parts.append(part)
     try:
         mixed = mix_image_sets(parts, per_class=args.per_class, random_state=args.seed)

@@ -7,7 +7,7 @@ read from folders (:func:`load_image_set`, :class:`ImageSet`); and the processin
 """
 
 from vplnet.data._imageset import ImageSet, SkippedImage, load_image_set
-from vplnet.data._mix import mix_image_sets, write_image_set
+from vplnet.data._mix import group_by_views, mix_image_sets, write_image_set
 from vplnet.data._synthetic import (
     GESTURE_CLASSES,
     OBJECT_CLASSES,
@@ -25,6 +25,7 @@ __all__ = [
     "SkippedImage",
     "SyntheticSet",
     "Window",
+    "group_by_views",
     "load_image_set",
     "make_hand_camera_set",
     "mix_image_sets",

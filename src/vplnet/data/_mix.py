@@ -1,6 +1,7 @@
 """Combining labelled image sets into one, and writing a set as a folder + labels.csv."""
 
 import csv
+import dataclasses
 import os
 import shutil
 import tempfile
@@ -73,6 +74,45 @@ def mix_image_sets(sets, *, per_class=None, random_state=None):
                     groups=None if groups is None else groups[keep],
                     lines=np.zeros(len(keep), dtype=int), labels_path=None,
                     poses=None if poses is None else poses[keep])
+
+
+def group_by_views(image_set, n_groups):
+    """The set with its images grouped by ``n_groups`` contiguous ranges of their views.
+
+    For sets with no session or person to group by (e.g. COIL-100's turntable views), the
+    grouped protocol can still hold out what a model has not seen: a range of views.  The
+    pose indices of each class (:meth:`ImageSet.pose_indices`) are cut into ``n_groups``
+    equal ranges; the group of an image is ``"views <k>/<n_groups>"``.
+
+    Parameters
+    ----------
+    image_set : ImageSet
+    n_groups : int
+        At least 2.
+
+    Returns
+    -------
+    ImageSet
+        A copy with ``groups`` replaced.
+
+    Raises
+    ------
+    ValueError
+        ``n_groups < 2``, or a class with fewer images than ``n_groups``.
+    """
+    if isinstance(n_groups, bool) or int(n_groups) != n_groups or n_groups < 2:
+        raise ValueError(f"n_groups={n_groups!r} should be an integer >= 2.")
+    n_groups = int(n_groups)
+    idx = image_set.pose_indices()
+    scene = scene_labels(image_set.targets)
+    groups = np.empty(len(image_set), dtype=object)
+    for label in np.unique(scene):
+        rows = np.flatnonzero(scene == label)
+        n = int(idx[rows].max()) + 1
+        if n < n_groups:
+            raise ValueError(f"class {label!r} has {n} views, fewer than n_groups={n_groups}.")
+        groups[rows] = [f"views {k + 1}/{n_groups}" for k in idx[rows] * n_groups // n]
+    return dataclasses.replace(image_set, groups=groups)
 
 
 def write_image_set(image_set, folder, *, copy=False, overwrite=False):

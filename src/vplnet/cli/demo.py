@@ -48,7 +48,8 @@ def add(subparsers) -> None:
                         "stratified 5-fold, not leave-one-out, to keep it to minutes) and "
                         "write its plot to FILE (.png, .pdf, .svg; needs matplotlib)")
     p.add_argument("--seed", type=seed, default=0, metavar="N",
-                   help="seed of the synthetic set and of the classifiers (default: 0)")
+                   help="seed of the set (simulated or synthetic) and of the classifiers "
+                        "(default: 0)")
     p.add_argument("--n-jobs", type=n_jobs, default=DEFAULT_N_JOBS, metavar="N",
                    help=("leave-one-out folds fitted in parallel (one BLAS thread each); -1 "
                          "uses all cores; the rates do not depend on it "

@@ -17,6 +17,7 @@ offer (soft LLM, more components); and the scikit-learn baselines (eigenspace 1-
 raw-pixel 1-NN, PCA + RBF-SVM).  Each is cross-validated with the same folds.
 
     python benchmarks/bench_mixed.py [--protocol loo group] [--n-jobs 2] [--only NAME ...]
+    python benchmarks/bench_mixed.py --improvements
 """
 
 from __future__ import annotations
@@ -71,6 +72,41 @@ def estimators(seed):
     return rows
 
 
+# the improvements beyond the paper, one at a time and together (--improvements)
+IMPROVEMENTS = [
+    ("VPL (12, 8, 20), raw windows", None, {}),
+    ("VPL (12, 8, 20), z-scored windows", "zscore", {}),
+    ("VPL (6, 16, 20), z-scored", "zscore", {"n_vq": 6, "n_pca": 16}),
+    ("VPL (6, 16, 20), z-scored, soft LLM", "zscore", {"n_vq": 6, "n_pca": 16,
+                                                       "llm_mode": "soft"}),
+    ("VPL (6, 16, 20), z-scored, soft LLM, train_shifts=2", "zscore",
+     {"n_vq": 6, "n_pca": 16, "llm_mode": "soft", "train_shifts": 2}),
+]
+
+
+def improvements(s, seed, n_jobs):
+    rows = []
+    windows = {None: s.windows(Window()), "zscore": s.windows(Window(normalize="zscore"))}
+    named = [(n, norm, HandCameraClassifier(**{"n_vq": 12, "n_pca": 8, "n_llm": 20,
+                                               "random_state": seed, **kw}))
+             for n, norm, kw in IMPROVEMENTS]
+    for norm in (None, "zscore"):
+        tag = "z-scored" if norm else "raw windows"
+        named += [(f"{n}, {tag}", norm, est) for n, est in baselines(seed).items()
+                  if "1-NN" in n]
+    for name, norm, est in named:
+        rates = []
+        for protocol in ("group", "stratified"):
+            Y = cross_validate_predict(est, windows[norm], s.targets, protocol=protocol,
+                                       n_splits=5, groups=s.groups, random_state=seed,
+                                       n_jobs=n_jobs)
+            rates.append(f"{100 * task_report(s.targets, Y).scene:.1f} %")
+        print(f"  {name}: {rates}", file=sys.stderr, flush=True)
+        rows.append([name, *rates])
+    print("\nimprovements beyond the paper (5-fold grouped / 5-fold stratified)")
+    bl.table(["configuration", "grouped", "stratified"], rows)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--protocol", nargs="+", default=["loo", "group"],
@@ -78,8 +114,13 @@ def main(argv=None):
     p.add_argument("--n-jobs", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--only", nargs="+", default=None, help="rows whose name starts so")
+    p.add_argument("--improvements", action="store_true",
+                   help="instead: the options beyond the paper, grouped and stratified")
     args = p.parse_args(argv)
     s = mixed_set()
+    if args.improvements:
+        improvements(s, args.seed, args.n_jobs)
+        return
     X = s.windows(Window())
     counts = s.class_counts()
     print(f"mixed domain: {len(s)} windows of 81 x 59: "

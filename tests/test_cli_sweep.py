@@ -109,3 +109,22 @@ def test_unwritable_out_and_bad_config_exit_2(tmp_path, capsys):
     assert "protocol: 'kfold' is not one of loo, stratified, group" in capsys.readouterr().err
     assert main(["sweep", str(tmp_path / "missing"), "--out", str(tmp_path / "r.csv")]) == 2
     assert "does not exist or is not a folder" in capsys.readouterr().err
+
+
+def test_view_protocol_sweep_scores_the_test_views(coil100_a_dir, tmp_path, capsys):
+    from vplnet.data import Window, load_image_set
+    from vplnet.evaluation import cross_validate_predict, task_report
+
+    out = tmp_path / "view.csv"
+    assert main(["sweep", str(coil100_a_dir), "--columns", "object=object,pose=angle_deg",
+                 "--protocol", "view", "--every", "6", "--n-vq", "3", "--n-pca", "4",
+                 "--n-llm", "4", "--no-baselines", "--out", str(out), "--quiet"]) == 0
+    s = load_image_set(coil100_a_dir, columns={"object": "object", "pose": "angle_deg"})
+    Y_pred, test = cross_validate_predict(
+        HandCameraClassifier(3, 4, 4, random_state=0), s.windows(Window()), s.targets,
+        protocol="view", poses=s.pose_indices(), every=6)
+    expected = task_report(s.targets[test], Y_pred).scene
+    rows = {r.n_vq: r for r in SweepResult.from_file(out).rows}
+    assert rows[3].scene == pytest.approx(expected, abs=1e-12)
+    assert main(["sweep", "--protocol", "view", "--out", str(tmp_path / "s.csv")]) == 2
+    assert "synthetic set has no poses" in capsys.readouterr().err

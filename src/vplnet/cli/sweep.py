@@ -27,6 +27,7 @@ from vplnet.cli._common import (
 # option -> default; None in the parser means "not given", so a --config file can fill it
 _DEFAULTS = {
     "n_vq": "1-14", "n_pca": "4,6,8,12", "n_llm": "20", "protocol": "loo", "n_splits": 5,
+    "every": 4,
     "baselines": True, "n_jobs": DEFAULT_N_JOBS, "scheduler": None, "connect_timeout": 10.0,
     "plot": None, "metric": "scene", "solvers": "exact", "seed": 0, "out": None,
 }
@@ -105,9 +106,13 @@ def add(subparsers) -> None:
                    help="N_PCA values (default: 4,6,8,12)")
     p.add_argument("--n-llm", type=int_list, default=None, metavar="LIST",
                    help="N_LLM values (default: 20)")
-    p.add_argument("--protocol", choices=PROTOCOLS[:3], default=None,
+    p.add_argument("--protocol", choices=PROTOCOLS, default=None,
                    help="loo: leave-one-out (the paper's); stratified: k-fold stratified on "
-                        "the scene; group: k-fold holding out whole groups (default: loo)")
+                        "the scene; group: k-fold holding out whole groups; view: train on "
+                        "every K-th pose of each class (--every; the pose column, else file "
+                        "order), test on the rest (default: loo)")
+    p.add_argument("--every", type=positive, default=None, metavar="K",
+                   help="the view protocol trains on every K-th pose (default: 4)")
     p.add_argument("--n-splits", type=positive, default=None, metavar="K",
                    help="folds of stratified and group (default: 5)")
     p.add_argument("--baselines", action=argparse.BooleanOptionalAction, default=None,
@@ -143,9 +148,10 @@ def add(subparsers) -> None:
 
 _CONVERT = {
     "n_vq": int_list, "n_pca": int_list, "n_llm": int_list, "n_splits": positive,
+    "every": positive,
     "n_jobs": n_jobs, "connect_timeout": _seconds, "seed": seed,
 }
-_CHOICES = {"protocol": PROTOCOLS[:3], "solvers": tuple(SOLVERS), "metric": _METRICS}
+_CHOICES = {"protocol": PROTOCOLS, "solvers": tuple(SOLVERS), "metric": _METRICS}
 
 
 def _read_config(path) -> dict:
@@ -217,7 +223,8 @@ def _check_out(option, path, suffixes=None) -> None:
 
 
 def _load(args):
-    """(X, targets, groups, name, summary) of the swept set."""
+    """(X, targets, groups, poses, name, summary) of the swept set (poses: None for the
+    synthetic set, else the pose indices of ImageSet.pose_indices)."""
     from vplnet.cli._common import load_set
 
     if args.dataset is None:
@@ -231,12 +238,12 @@ def _load(args):
         name = f"synthetic set, seed {args.seed}"
         summary = (f"the synthetic set ({sizes['n_gestures']} gestures + "
                    f"{sizes['n_grasps']} grasps, seed {args.seed})")
-        return data.X, data.targets, None, name, summary
+        return data.X, data.targets, None, None, name, summary
     if args.quick:
         raise UsageError("--quick applies to the synthetic set only (omit DATASET)")
     image_set, _, X = load_set(args)
     name = Path(args.dataset).name or str(args.dataset)
-    return X, image_set.targets, image_set.groups, name, \
+    return X, image_set.targets, image_set.groups, image_set.pose_indices(), name, \
         f"{args.dataset}: {set_summary(image_set)}"
 
 
@@ -282,16 +289,22 @@ def run(args) -> int:
     _check_out("--out", args.out)
     if args.plot is not None:
         _check_out("--plot", args.plot, _PLOT_SUFFIXES)
-    if args.protocol not in PROTOCOLS[:3]:
+    if args.protocol not in PROTOCOLS:
         raise UsageError(f"--protocol {args.protocol}: expected one of "
-                         f"{', '.join(PROTOCOLS[:3])}")
+                         f"{', '.join(PROTOCOLS)}")
+    if args.protocol == "view" and args.every < 2:
+        raise UsageError(f"--every {args.every}: the view protocol needs at least 2 (train "
+                         "on every K-th pose, test on the rest)")
     if args.protocol in ("stratified", "group") and args.n_splits < 2:
         raise UsageError(f"--n-splits {args.n_splits}: {args.protocol} needs at least 2")
     if args.scheduler is not None and "://" not in args.scheduler:
         raise UsageError(f"--scheduler {args.scheduler}: expected an address such as "
                          "tcp://HOST:PORT")
 
-    X, Y, groups, name, summary = _load(args)
+    X, Y, groups, poses, name, summary = _load(args)
+    if args.protocol == "view" and poses is None:
+        raise UsageError("--protocol view: the synthetic set has no poses; use loo, "
+                         "stratified or a DATASET")
     if args.protocol == "group" and groups is None:
         if args.dataset is None:
             raise UsageError("--protocol group: the synthetic set has no groups; use loo or "
@@ -305,7 +318,8 @@ def run(args) -> int:
     grid = {"n_vq": args.n_vq, "n_pca": args.n_pca, "n_llm": args.n_llm}
     where = (f"Dask scheduler {args.scheduler}" if args.scheduler
              else f"{args.n_jobs} joblib worker{'s' if args.n_jobs != 1 else ''}")
-    folds = "" if args.protocol == "loo" else f" ({args.n_splits} folds)"
+    folds = {"loo": "", "view": f" (every {args.every}th pose trained)"}.get(
+        args.protocol, f" ({args.n_splits} folds)")
     if not args.quiet:
         print(f"{PROG} sweep: {summary}", file=sys.stderr)
         print(f"{PROG} sweep: N_VQ {_spell(args.n_vq)} x N_PCA {_spell(args.n_pca)} x "
@@ -321,6 +335,7 @@ def run(args) -> int:
             X, Y, grid=grid,
             estimator=HandCameraClassifier(random_state=args.seed, **SOLVERS[args.solvers]),
             protocol=args.protocol, n_splits=args.n_splits, groups=groups,
+            poses=poses if args.protocol == "view" else None, every=args.every,
             baselines=args.baselines, n_jobs=args.n_jobs, scheduler=args.scheduler,
             connect_timeout=args.connect_timeout, results=args.out,
             overwrite=args.overwrite, callback=None if args.quiet else progress,

@@ -4,7 +4,6 @@ set and model options, and small output helpers."""
 from __future__ import annotations
 
 import argparse
-import os
 
 PROG = "vplnet"
 
@@ -158,23 +157,12 @@ def set_summary(image_set) -> str:
 def write_csv_atomically(path, header, rows) -> None:
     """Write ``header`` and ``rows`` to ``path`` through a temporary file and a rename."""
     import csv
-    import tempfile
-    from pathlib import Path
+    import io
 
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
-                               dir=path.parent if str(path.parent) else ".")
-    try:
-        with os.fdopen(fd, "w", newline="", encoding="utf-8") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(header)
-            writer.writerows(rows)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    from vplnet.io._atomic import write_text_atomically
+
+    buf = io.StringIO(newline="")
+    writer = csv.writer(buf)
+    writer.writerow(header)
+    writer.writerows(rows)
+    write_text_atomically(path, buf.getvalue())

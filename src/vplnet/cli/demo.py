@@ -212,7 +212,6 @@ def _check_plot_path(path):
 
 def _fig8(X, targets, path, n_jobs, seed):
     """Run the Fig. 8 grid (stratified 5-fold) and save its plot; returns a summary line."""
-    import tempfile
     from pathlib import Path
 
     try:
@@ -228,18 +227,9 @@ def _fig8(X, targets, path, n_jobs, seed):
                    n_jobs=n_jobs, random_state=seed)
     disp = SweepDisplay.from_results(result)
     target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix,
-                               dir=target.resolve().parent)
-    os.close(fd)
-    try:
-        mask = os.umask(0)  # mkstemp makes 0600; give the mode a plain open would
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
+    from vplnet.io._atomic import atomic_path
+
+    with atomic_path(target, suffix=target.suffix) as tmp:
         disp.figure_.savefig(tmp, dpi=120, bbox_inches="tight")
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return (f"  Fig. 8: {target} (stratified 5-fold sweep, "
             f"{time.perf_counter() - t0:.1f} s)")

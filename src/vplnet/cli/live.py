@@ -235,24 +235,10 @@ def _controller(args):
 
 
 def _write_json(path, obj):
-    import os
-    import tempfile
-    from pathlib import Path
 
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
-                               dir=path.parent if str(path.parent) else ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(obj, fh, indent=1)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    from vplnet.io._atomic import write_text_atomically
+
+    write_text_atomically(path, json.dumps(obj, indent=1) + "\n")
 
 
 def stats_dict(stats):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -23,6 +22,7 @@ from vplnet.cli._common import (
     seed,
     set_summary,
 )
+from vplnet.io._atomic import atomic_path
 
 # option -> default; None in the parser means "not given", so a --config file can fill it
 _DEFAULTS = {
@@ -248,7 +248,6 @@ def _load(args):
 
 
 def _save_plot(result, path, metric) -> None:
-    import tempfile
 
     import matplotlib
 
@@ -262,19 +261,9 @@ def _save_plot(result, path, metric) -> None:
     except ValueError as exc:
         raise RunError(f"--plot {path}: {exc}") from None
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix,
-                               dir=path.parent if str(path.parent) else ".")
-    os.close(fd)
     try:
-        _umask_mode(tmp)
-        disp.figure_.savefig(tmp, dpi=120, format=path.suffix.lstrip(".").lower())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+        with atomic_path(path, suffix=path.suffix) as tmp:
+            disp.figure_.savefig(tmp, dpi=120, format=path.suffix.lstrip(".").lower())
     finally:
         plt.close(disp.figure_)
 
@@ -364,13 +353,6 @@ def run(args) -> int:
         _save_plot(result, args.plot, args.metric)
         print(f"wrote {args.plot}")
     return 0
-
-
-def _umask_mode(path) -> None:
-    """Give a ``mkstemp`` file (mode 0600) the mode a plain ``open`` would have."""
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(path, 0o666 & ~mask)
 
 
 def _spell(values) -> str:

@@ -2,14 +2,15 @@
 
 import csv
 import dataclasses
+import io
 import os
 import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from vplnet.data._imageset import ImageSet
+from vplnet.io._atomic import write_text_atomically
 from vplnet.evaluation._metrics import scene_labels
 
 
@@ -163,22 +164,16 @@ def write_image_set(image_set, folder, *, copy=False, overwrite=False):
         header.append("group")
     if image_set.poses is not None:
         header.append("pose")
-    fd, tmp = tempfile.mkstemp(prefix=".labels-", suffix=".csv", dir=folder)
-    try:
-        with os.fdopen(fd, "w", newline="", encoding="utf-8") as fh:
-            w = csv.writer(fh)
-            w.writerow(header)
-            for i, name in enumerate(names):
-                row = [name, *image_set.targets[i]]
-                if image_set.groups is not None:
-                    row.append(image_set.groups[i])
-                if image_set.poses is not None:
-                    p = image_set.poses[i]
-                    row.append("" if np.isnan(p) else f"{p:g}")
-                w.writerow(row)
-        os.replace(tmp, folder / "labels.csv")
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(header)
+    for i, name in enumerate(names):
+        row = [name, *image_set.targets[i]]
+        if image_set.groups is not None:
+            row.append(image_set.groups[i])
+        if image_set.poses is not None:
+            p = image_set.poses[i]
+            row.append("" if np.isnan(p) else f"{p:g}")
+        w.writerow(row)
+    write_text_atomically(folder / "labels.csv", buf.getvalue())
     return folder / "labels.csv"

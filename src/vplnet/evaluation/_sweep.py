@@ -32,6 +32,8 @@ from typing import Any
 import numpy as np
 from sklearn.base import clone
 
+from vplnet.io._atomic import write_text_atomically
+
 __all__ = ["FIG8_GRID", "SweepProgress", "SweepResult", "SweepRow", "sweep"]
 
 #: The grid of the paper's Fig. 8: N_VQ = 1..14 against N_PCA = 4, 6, 8, 12 (N_LLM = 20).
@@ -249,13 +251,13 @@ class SweepResult:
             d["data_checksum"] = self.meta.get("data_checksum", "")
             w.writerow(["" if d[c] is None else (repr(d[c]) if isinstance(d[c], float)
                                                   else d[c]) for c in _CSV_COLUMNS])
-        _write_atomically(path, buf.getvalue())
+        write_text_atomically(path, buf.getvalue())
 
     def to_json(self, path) -> None:
         """Write the rows and `meta` as one JSON document, atomically (NaN as null)."""
         doc = {"format": _FORMAT, "version": _VERSION, "meta": _jsonable(self.meta),
                "rows": [_jsonable(asdict(r)) for r in self.rows]}
-        _write_atomically(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
+        write_text_atomically(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
 
     def save(self, path) -> None:
         """:meth:`to_json` for a ``.json`` path, else :meth:`to_csv`."""
@@ -383,27 +385,6 @@ def _jsonable(v):
     if isinstance(v, np.generic):
         return _jsonable(v.item())
     return v
-
-
-def _write_atomically(path, text):
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
-                               dir=path.parent if str(path.parent) else ".")
-    try:
-        mask = os.umask(0)  # mkstemp makes 0600; give the mode a plain open would
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def _check_writable(path) -> None:

@@ -30,15 +30,16 @@ from __future__ import annotations
 
 import datetime
 import hashlib
-from collections.abc import Iterator
 import io
 import json
 import os
-import tempfile
 import zipfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
+
+from ._atomic import atomic_path
 
 __all__ = ["ModelFileError", "data_checksum", "load_model", "model_info", "save_model"]
 
@@ -365,22 +366,13 @@ def save_model(model, path, *, window=None, data_checksum=None):
     meta["arrays"] = entries
     text = json.dumps(meta, indent=1, allow_nan=False, ensure_ascii=False).encode("utf-8")
 
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            with zipfile.ZipFile(f, "w", compression=zipfile.ZIP_STORED) as zf:
-                zf.writestr(_METADATA, text)
-                for member, blob in blobs.items():
-                    zf.writestr(member, blob)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        with zipfile.ZipFile(f, "w", compression=zipfile.ZIP_STORED) as zf:
+            zf.writestr(_METADATA, text)
+            for member, blob in blobs.items():
+                zf.writestr(member, blob)
+        f.flush()
+        os.fsync(f.fileno())
     _fsync_folder(folder)
     return path
 

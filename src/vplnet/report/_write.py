@@ -11,6 +11,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from vplnet.io._atomic import write_text_atomically
 from vplnet.report._build import _ordinal
 
 __all__ = ["FORMATS", "check_target", "render", "write_report"]
@@ -334,19 +335,7 @@ def write_report(report, path, *, format="html", overwrite=False):
     parent = path.parent if str(path.parent) else Path(".")
     text = render(report, format)
     if format == "html":
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                fh.write(text)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-            raise
+        write_text_atomically(path, text)
         return path
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent))
     old = None

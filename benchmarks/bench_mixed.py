@@ -81,6 +81,10 @@ IMPROVEMENTS = [
                                                        "llm_mode": "soft"}),
     ("VPL (6, 16, 20), z-scored, soft LLM, train_shifts=2", "zscore",
      {"n_vq": 6, "n_pca": 16, "llm_mode": "soft", "train_shifts": 2}),
+    ("VPL (12, 8, 20), cells by reconstruction", None, {"cell_assignment": "reconstruction"}),
+    ("VPL (6, 16, 20), z-scored, soft LLM, train_shifts=2, cells by reconstruction",
+     "zscore", {"n_vq": 6, "n_pca": 16, "llm_mode": "soft", "train_shifts": 2,
+                "cell_assignment": "reconstruction"}),
 ]
 
 

@@ -107,6 +107,11 @@ def add_model_options(p) -> None:
     p.add_argument("--llm-mode", choices=("wta", "soft"), default="wta",
                    help="wta: each LLM node answers for its own region (the paper's "
                         "reading); soft: soft-max blend of the nodes (default: wta)")
+    p.add_argument("--cell-assignment", choices=("nearest", "reconstruction"),
+                   default="nearest",
+                   help="nearest: a window's cell is its best-match reference vector (the "
+                        "paper); reconstruction: the cell whose PCA net reconstructs it best "
+                        "(beyond the paper: more accurate, slower) (default: nearest)")
     p.add_argument("--train-shifts", type=int, default=0, metavar="S",
                    help="also train on every window shifted by 1..S pixels up, down, left "
                         "and right (beyond the paper; see docs/benchmarks.md) (default: 0)")
@@ -142,6 +147,7 @@ def classifier(args):
         raise UsageError(f"--train-shifts {shifts}: expected 0 or a positive number of pixels")
     return HandCameraClassifier(n_vq=args.n_vq, n_pca=args.n_pca, n_llm=args.n_llm,
                                 llm_mode=getattr(args, "llm_mode", "wta"), train_shifts=shifts,
+                                cell_assignment=getattr(args, "cell_assignment", "nearest"),
                                 random_state=args.seed, **SOLVERS[args.solvers])
 
 

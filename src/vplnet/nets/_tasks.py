@@ -248,7 +248,7 @@ class HandCameraClassifier(_BaseVPL):
     ----------
     n_vq, n_pca, n_llm, vq_algorithm, pca_solver, llm_solver, llm_mode, llm_alpha
         As in :class:`VPLClassifier`.
-    partial_fit_buffer, train_shifts, window_shape, random_state
+    partial_fit_buffer, train_shifts, window_shape, cell_assignment, random_state
         As in :class:`VPLClassifier`.
 
     Attributes

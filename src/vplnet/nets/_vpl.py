@@ -34,6 +34,9 @@ class _Packed:
         self.means = cast(means)  # (n_cells, n_features)
         self.comps = cast(comps)  # (n_cells, n_pca, n_features)
         self.bias = cast(np.einsum("cqd,cd->cq", comps, means))  # comps @ mean per cell
+        # cell_assignment="reconstruction": every cell's mean and components in one matrix
+        self.stack = cast(np.concatenate([means, comps.reshape(-1, comps.shape[2])]))
+        self.means_sq = cast(np.einsum("ij,ij->i", means, means))
         self.centres = [cast(c) for c in centres]
         self.outputs = [cast(o) for o in outputs]
         self.jacobians = [cast(j) for j in jacobians]
@@ -59,6 +62,7 @@ class _BaseVPL(BaseEstimator):
         "partial_fit_buffer": [Interval(Integral, 1, None, closed="left")],
         "train_shifts": [Interval(Integral, 0, None, closed="left")],
         "window_shape": [tuple],
+        "cell_assignment": [StrOptions({"nearest", "reconstruction"})],
         "random_state": ["random_state"],
     }
 
@@ -76,6 +80,7 @@ class _BaseVPL(BaseEstimator):
         partial_fit_buffer=2000,
         train_shifts=0,
         window_shape=(59, 81),
+        cell_assignment="nearest",
         random_state=None,
     ):
         self.n_vq = n_vq
@@ -89,6 +94,7 @@ class _BaseVPL(BaseEstimator):
         self.partial_fit_buffer = partial_fit_buffer
         self.train_shifts = train_shifts
         self.window_shape = window_shape
+        self.cell_assignment = cell_assignment
         self.random_state = random_state
 
     def __sklearn_is_fitted__(self):
@@ -272,6 +278,8 @@ class _BaseVPL(BaseEstimator):
         chance, as the paper says.
         """
         pk = self._packed[X.dtype]
+        if getattr(self, "cell_assignment", "nearest") == "reconstruction":
+            return self._cells_by_reconstruction(X, pk)
         n = len(X)
         D = np.empty((n, len(pk.refs)), dtype=X.dtype)
         cells = np.empty(n, dtype=np.intp)
@@ -290,6 +298,32 @@ class _BaseVPL(BaseEstimator):
             for i in tied:
                 P[i] = pk.comps[cells[i]] @ X[i] - pk.bias[cells[i]]
         return cells, P
+
+    def _cells_by_reconstruction(self, X, pk):
+        """The cell whose PCA net reconstructs each window best, and its features.
+
+        ``cell_assignment="reconstruction"``: the squared residual of window ``x`` in cell
+        ``c`` is ``||x - m_c||^2 - ||W_c (x - m_c)||^2``; all cells' projections come from
+        one product with the stacked means and components (``N_VQ (N_PCA + 1)`` filter
+        operations instead of ``N_VQ + N_PCA``).  Ties are broken by chance.
+        """
+        n_cells, q = pk.comps.shape[:2]
+        G = X @ pk.stack.T
+        P_all = G[:, n_cells:].reshape(len(X), n_cells, q) - pk.bias[None]
+        xx = np.einsum("ij,ij->i", X, X)
+        err = xx[:, None] - 2 * G[:, :n_cells] + pk.means_sq[None] \
+            - np.einsum("ncq,ncq->nc", P_all, P_all)
+        if not np.isfinite(err).all():
+            bad = np.flatnonzero(~np.isfinite(err).all(axis=1))
+            raise ValueError(
+                f"Input X contains NaN or infinity (in {len(bad)} window(s), the first at "
+                f"row {int(bad[0])}); windows must be finite grey values."
+            )
+        cells = err.argmin(axis=1)
+        tied = np.flatnonzero((err == err[np.arange(len(X)), cells][:, None]).sum(axis=1) > 1)
+        if len(tied):
+            cells[tied] = argmin_random_ties(err[tied], np.random.default_rng(self._tie_seed))
+        return cells, np.ascontiguousarray(P_all[np.arange(len(X)), cells])
 
     def _channels(self, X):
         """Channel outputs, shape (n_samples, n_channels); ``X`` validated, float32/64."""
@@ -401,6 +435,12 @@ class VPLClassifier(ClassifierMixin, _BaseVPL):
     window_shape : tuple of int, default=(59, 81)
         Height and width of a window (81 x 59 pixels as in the paper); used by
         ``train_shifts`` only.
+    cell_assignment : {"nearest", "reconstruction"}, default="nearest"
+        How a window picks its cell at prediction: ``"nearest"``, the best-match
+        reference vector (the paper; ``N_VQ + N_PCA`` filter operations), or
+        ``"reconstruction"`` (beyond the paper), the cell whose PCA net reconstructs
+        it best, as in Kambhatla & Leen's VQPCA (``N_VQ (N_PCA + 1)`` operations).
+        See docs/benchmarks.md for what it brings.
     random_state : int, RandomState instance or None, default=None
 
     Attributes

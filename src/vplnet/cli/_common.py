@@ -4,6 +4,7 @@ set and model options, and small output helpers."""
 from __future__ import annotations
 
 import argparse
+import sys
 
 PROG = "vplnet"
 
@@ -172,3 +173,34 @@ def write_csv_atomically(path, header, rows) -> None:
     writer.writerow(header)
     writer.writerows(rows)
     write_text_atomically(path, buf.getvalue())
+
+
+def load_hand_camera_model(path, command):
+    """``(model, window)`` of a HandCameraClassifier model file, for ``command``'s messages.
+
+    A missing file is bad usage; a bad file, or a model of another estimator, a failed run.
+    A model file without a stored window gets the default 81 x 59 letterbox, with a note.
+    """
+    from pathlib import Path
+
+    from vplnet.data import Window
+    from vplnet.io import ModelFileError, load_model, model_info
+
+    if not Path(path).is_file():
+        raise UsageError(f"MODEL {path} does not exist or is not a file")
+    try:
+        info = model_info(path)
+        model = load_model(path)
+    except ModelFileError as exc:
+        raise RunError(str(exc)) from None
+    if not hasattr(model, "recognise"):
+        raise RunError(f"{path} holds a {type(model).__name__}; {command} needs a "
+                       "HandCameraClassifier model (from 'vplnet train')")
+    if info.get("window") is None:
+        print(f"{PROG} {command}: note: {path} stores no window; using the default 81 x 59 "
+              "letterbox", file=sys.stderr)
+        return model, Window()
+    try:
+        return model, Window.from_dict(info["window"])
+    except ValueError as exc:
+        raise RunError(f"{path}: bad window: {exc}") from None

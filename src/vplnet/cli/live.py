@@ -6,7 +6,14 @@ import argparse
 import json
 import sys
 
-from vplnet.cli._common import PROG, RunError, UsageError, positive, seed
+from vplnet.cli._common import (
+    PROG,
+    RunError,
+    UsageError,
+    load_hand_camera_model,
+    positive,
+    seed,
+)
 
 _HELP_SOURCE = "camera:INDEX | video:PATH | folder:PATH | sim"
 _HELP_ROBOT = "jsonl | jsonl:PATH | ros:ws://HOST:PORT | sim"
@@ -130,31 +137,7 @@ def add(subparsers) -> None:
 
 
 def _load(args):
-    from pathlib import Path
-
-    from vplnet.data import Window
-    from vplnet.io import ModelFileError, load_model, model_info
-
-    if not Path(args.model).is_file():
-        raise UsageError(f"MODEL {args.model} does not exist or is not a file")
-    try:
-        info = model_info(args.model)
-        model = load_model(args.model)
-    except ModelFileError as exc:
-        raise RunError(str(exc)) from None
-    if not hasattr(model, "gesture_classes_"):
-        raise RunError(f"{args.model} holds a {type(model).__name__}; live needs a "
-                       "HandCameraClassifier model (from 'vplnet train')")
-    if info.get("window") is None:
-        print(f"{PROG} live: note: {args.model} stores no window; using the default 81 x 59 "
-              "letterbox", file=sys.stderr)
-        window = Window()
-    else:
-        try:
-            window = Window.from_dict(info["window"])
-        except ValueError as exc:
-            raise RunError(f"{args.model}: bad window: {exc}") from None
-    return model, window
+    return load_hand_camera_model(args.model, "live")
 
 
 def _calibration(args, model, window):
@@ -275,8 +258,16 @@ def run(args) -> int:
     if args.source == "sim" or args.robot == "sim":
         raise UsageError("--source sim / --robot sim run with --scenario approach")
 
-    from vplnet.live import (CentringSearch, Decider, GraspConfig, LiveLoop, LiveView,
-                             RobotConnectionError, StabilityPolicy, open_source)
+    from vplnet.live import (
+        CentringSearch,
+        Decider,
+        GraspConfig,
+        LiveLoop,
+        LiveView,
+        RobotConnectionError,
+        StabilityPolicy,
+        open_source,
+    )
 
     model, window = _load(args)
     cal = _calibration(args, model, window)

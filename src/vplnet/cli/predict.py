@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import sys
 
-from vplnet.cli._common import PROG, RunError, UsageError, write_csv_atomically
+from vplnet.cli._common import (
+    PROG,
+    RunError,
+    UsageError,
+    load_hand_camera_model,
+    write_csv_atomically,
+)
 
 
 def add(subparsers) -> None:
@@ -46,33 +52,15 @@ def run(args) -> int:
 
     import numpy as np
 
-    from vplnet.data import Window
     from vplnet.data._imageset import _read_grey
-    from vplnet.io import ModelFileError, load_model, model_info
 
     if not Path(args.model).is_file():
         raise UsageError(f"MODEL {args.model} does not exist or is not a file")
     if args.csv is not None and not Path(args.csv).parent.is_dir():
         raise UsageError(f"--csv {args.csv}: the folder {Path(args.csv).parent} does not "
-                          "exist")
+                         "exist")
     files = _image_files(args.images)
-    try:
-        info = model_info(args.model)
-        model = load_model(args.model)
-    except ModelFileError as exc:
-        raise RunError(str(exc)) from None
-    if not hasattr(model, "recognise"):
-        raise RunError(f"{args.model} holds a {type(model).__name__}; predict needs a "
-                        "HandCameraClassifier model (from 'vplnet train')")
-    if info.get("window") is None:
-        print(f"{PROG} predict: note: {args.model} stores no window; using the default "
-              "81 x 59 letterbox", file=sys.stderr)
-        window = Window()
-    else:
-        try:
-            window = Window.from_dict(info["window"])
-        except ValueError as exc:
-            raise RunError(f"{args.model}: bad window: {exc}") from None
+    model, window = load_hand_camera_model(args.model, "predict")
     X = np.empty((len(files), window.n_features), dtype=np.float32)
     for i, f in enumerate(files):
         try:

@@ -204,3 +204,18 @@ def load_hand_camera_model(path, command):
         return model, Window.from_dict(info["window"])
     except ValueError as exc:
         raise RunError(f"{path}: bad window: {exc}") from None
+
+
+def add_protocol_options(p, *, view_note="") -> None:
+    """``--protocol``, ``--n-splits`` and ``--every`` of evaluate and report."""
+    p.add_argument("--protocol", choices=PROTOCOLS, default="loo",
+                   help="loo: leave-one-out (the paper's); stratified: k-fold stratified on "
+                        "the scene; group: k-fold holding out whole groups (needs a group "
+                        "column); view: train on every K-th pose of each class (--every), "
+                        f"test on the others{view_note} (needs a pose column, e.g. --columns "
+                        "pose=angle_deg; without one, file order within the class is the "
+                        "pose) (default: loo)")
+    p.add_argument("--n-splits", type=positive, default=5, metavar="K",
+                   help="folds of stratified and group (default: 5)")
+    p.add_argument("--every", type=positive, default=4, metavar="K",
+                   help="the view protocol trains on every K-th pose (default: 4)")

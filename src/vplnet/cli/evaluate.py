@@ -7,15 +7,14 @@ import time
 from vplnet.cli._common import (
     DEFAULT_N_JOBS,
     PROG,
-    PROTOCOLS,
     RunError,
     UsageError,
     add_data_options,
     add_model_options,
+    add_protocol_options,
     classifier,
     load_set,
     n_jobs,
-    positive,
     set_summary,
 )
 
@@ -31,17 +30,7 @@ def add(subparsers) -> None:
             "split of the errors."),
     )
     add_data_options(p)
-    p.add_argument("--protocol", choices=PROTOCOLS, default="loo",
-                   help="loo: leave-one-out (the paper's); stratified: k-fold stratified "
-                        "on the scene; group: k-fold holding out whole groups (needs a "
-                        "group column); view: train on every K-th pose of each class "
-                        "(--every), test on the others (needs a pose column, e.g. "
-                        "--columns pose=angle_deg; without one, file order within the class "
-                        "is the pose) (default: loo)")
-    p.add_argument("--n-splits", type=positive, default=5, metavar="K",
-                   help="folds of stratified and group (default: 5)")
-    p.add_argument("--every", type=positive, default=4, metavar="K",
-                   help="the view protocol trains on every K-th pose (default: 4)")
+    add_protocol_options(p)
     p.add_argument("--per-class", action="store_true",
                    help="also print the recall of every class")
     p.add_argument("--n-jobs", type=n_jobs, default=DEFAULT_N_JOBS, metavar="N",

@@ -13,15 +13,13 @@ from vplnet.cli._common import (
     RunError,
     UsageError,
     add_model_options,
+    add_protocol_options,
     classifier,
     columns,
     load_set,
     n_jobs,
     positive,
 )
-
-# the protocols a report can run (each window predicted once; view: each test window)
-_PROTOCOLS = ("loo", "stratified", "group", "view")
 
 
 def add(subparsers) -> None:
@@ -63,17 +61,7 @@ def add(subparsers) -> None:
                         "PNG files in the folder PATH (default: html)")
     p.add_argument("--overwrite", action="store_true",
                    help="replace an existing non-empty PATH (refused otherwise)")
-    p.add_argument("--protocol", choices=_PROTOCOLS, default="loo",
-                   help="loo: leave-one-out (the paper's); stratified: k-fold stratified on "
-                        "the scene; group: k-fold holding out whole groups (needs a group "
-                        "column); view: train on every K-th pose of each class (--every), "
-                        "test on the others, and report on the test windows only (needs a "
-                        "pose column, e.g. --columns pose=angle_deg; without one, file order "
-                        "within the class is the pose) (default: loo)")
-    p.add_argument("--n-splits", type=positive, default=5, metavar="K",
-                   help="folds of stratified and group (default: 5)")
-    p.add_argument("--every", type=positive, default=4, metavar="K",
-                   help="the view protocol trains on every K-th pose (default: 4)")
+    add_protocol_options(p, view_note=", and report on the test windows only")
     p.add_argument("--sweep", metavar="RESULTS", default=None,
                    help="a results file of vplnet sweep (CSV or JSON; or a CSV with columns "
                         "model, n_vq, n_pca, n_llm, scene, stability) to show as Fig. 8")

@@ -63,7 +63,12 @@ def run(args) -> int:
 
     import numpy as np
 
-    from vplnet.data import group_by_views, load_image_set, mix_image_sets, write_image_set
+    from vplnet.data import (
+        group_by_views,
+        load_image_set,
+        mix_image_sets,
+        write_image_set,
+    )
 
     if args.gestures is None and args.objects is None:
         raise UsageError("give --gestures DIR and/or --objects DIR")

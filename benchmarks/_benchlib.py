@@ -59,6 +59,40 @@ def load_coil20_windows():
     return np.ascontiguousarray(windows.reshape(len(windows), -1), dtype=np.float32), obj, pose
 
 
+# The paper-like mixed domain of ../shared/data/README.md: LSA16 handshapes 1-6 as gestures,
+# five COIL-100 objects in the grip
+MIXED_GESTURES = ("five", "four", "horns", "curve", "fingers_together", "double")
+MIXED_OBJECTS = ("2", "7", "12", "17", "22")
+
+
+def mixed_domain(object_pose_step=30):
+    """The mixed domain as an ImageSet, with groups (signer / quarter of the turntable).
+
+    ``object_pose_step``: keep the object views whose angle is a multiple of it (30: 12 poses
+    per object), or all views with None.  Exits with a clear message without the data.
+    """
+    import dataclasses
+
+    from vplnet.data import load_image_set, mix_image_sets
+
+    lsa, coil = DATA_DIR / "lsa16", DATA_DIR / "coil100_a"
+    for d in (lsa, coil):
+        if not (d / "labels.csv").exists():
+            sys.exit(f"benchmark data not found: {d.resolve()} (see ../shared/data/README.md)")
+    g = load_image_set(lsa, columns={"gesture": "class_name", "group": "subject"})
+    g = g.select(np.isin(g.targets[:, 0], MIXED_GESTURES))
+    g = dataclasses.replace(g, groups=np.array([f"subject {v}" for v in g.groups], object))
+    o = load_image_set(coil, columns={"object": "object", "pose": "angle_deg"})
+    keep = np.isin(o.targets[:, 1], MIXED_OBJECTS)
+    if object_pose_step is not None:
+        keep &= o.poses % object_pose_step == 0
+    o = o.select(keep)
+    quarter = (o.poses // 90 * 90).astype(int)
+    o = dataclasses.replace(o, groups=np.array([f"views {q}-{q + 89} deg" for q in quarter],
+                                               dtype=object))
+    return mix_image_sets([g, o])
+
+
 def paper_scale_set(X, obj, pose):
     """The 190 training windows: objects 1-10 x the 19 poses ``PAPER_POSES``."""
     sel = np.flatnonzero(np.isin(obj, PAPER_OBJECTS) & np.isin(pose, PAPER_POSES))

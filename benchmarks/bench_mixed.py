@@ -23,38 +23,19 @@ raw-pixel 1-NN, PCA + RBF-SVM).  Each is cross-validated with the same folds.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import sys
 import time
 
-import numpy as np
 
 import _benchlib as bl
 from vplnet import HandCameraClassifier
-from vplnet.data import Window, load_image_set, mix_image_sets
+from vplnet.data import Window
 from vplnet.evaluation import baselines, cross_validate_predict, task_report
 
-GESTURES = ("five", "four", "horns", "curve", "fingers_together", "double")
-OBJECTS = ("2", "7", "12", "17", "22")
-
-
 def mixed_set():
-    """The ImageSet of the domain, with groups (subject / turntable quarter)."""
-    lsa = bl.DATA_DIR / "lsa16"
-    coil = bl.DATA_DIR / "coil100_a"
-    for d in (lsa, coil):
-        if not (d / "labels.csv").exists():
-            sys.exit(f"benchmark data not found: {d.resolve()} (see ../shared/data/README.md)")
-    g = load_image_set(lsa, columns={"gesture": "class_name", "group": "subject"})
-    g = g.select(np.isin(g.targets[:, 0], GESTURES))
-    g = dataclasses.replace(g, groups=np.array([f"subject {v}" for v in g.groups], object))
-    o = load_image_set(coil, columns={"object": "object", "pose": "angle_deg"})
-    o = o.select(np.isin(o.targets[:, 1], OBJECTS) & (o.poses % 30 == 0))
-    quarter = (o.poses // 90 * 90).astype(int)
-    o = dataclasses.replace(o, groups=np.array([f"views {q}-{q + 89} deg" for q in quarter],
-                                               dtype=object))
-    return mix_image_sets([g, o])
+    """The ImageSet of the domain (12 poses per object), with groups."""
+    return bl.mixed_domain(object_pose_step=30)
 
 
 def estimators(seed):

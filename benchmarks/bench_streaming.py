@@ -36,8 +36,6 @@ import numpy as np
 
 import _benchlib as bl
 
-GESTURES = ("five", "four", "horns", "curve", "fingers_together", "double")  # LSA16 1..6
-OBJECTS = ("2", "7", "12", "17", "22")  # COIL-100 objects
 N_TEST = 2000
 BATCH = 1000
 
@@ -51,19 +49,10 @@ def _rss_mb():
 
 
 def _sources():
-    """Windows (float32) and target rows of the mixed domain's source images."""
-    from vplnet.data import Window, load_image_set, mix_image_sets
+    """Windows (float32) and target rows of the mixed domain's source images (all views)."""
+    from vplnet.data import Window
 
-    lsa = bl.DATA_DIR / "lsa16"
-    coil = bl.DATA_DIR / "coil100_a"
-    for d in (lsa, coil):
-        if not (d / "labels.csv").exists():
-            sys.exit(f"benchmark data not found: {d.resolve()} (see ../shared/data/README.md)")
-    g = load_image_set(lsa, columns={"gesture": "class_name", "group": "subject"})
-    g = g.select(np.isin(g.targets[:, 0], GESTURES))
-    o = load_image_set(coil, columns={"object": "object"})
-    o = o.select(np.isin(o.targets[:, 1], OBJECTS))
-    mixed = mix_image_sets([g, o])
+    mixed = bl.mixed_domain(object_pose_step=None)
     return mixed.windows(Window()), mixed.targets
 
 

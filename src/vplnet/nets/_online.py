@@ -169,23 +169,26 @@ class OnlineVPL:
     def update(self, X, Y):
         """Learn from the batch ``X`` (float32/64, (b, n_features)) with channel targets ``Y``.
 
-        Returns True when the estimator's fitted attributes were set by a warm-start fit,
-        False when the streamed LLMs must be exported by :meth:`llm_arrays`.
+        Returns True when the streamed LLMs must be exported by :meth:`llm_arrays`; False
+        when the warm start's fit set the estimator's attributes, or when fewer windows than
+        reference vectors have come so far (then nothing is fitted yet).
         """
         self.n_samples_seen += len(X)
         if not self.streaming:
             room = self.buffer_size - len(self.buffer_X)
             self.buffer_X = np.vstack([self.buffer_X, np.asarray(X[:room], np.float32)])
             self.buffer_Y = np.vstack([self.buffer_Y, Y[:room]])
+            if len(self.buffer_X) < self.est.n_vq:
+                return False
             self.est._fit_vpl(self.buffer_X, self.buffer_Y)
             if len(self.buffer_X) < self.buffer_size:
-                return True
+                return False
             # the buffer is full: its fit is the warm start; it seeds the statistics
             self._start_streaming()
             X, Y = X[room:], Y[room:]
         if len(X):
             self._stream(np.asarray(X, dtype=np.float64), Y)
-        return False
+        return True
 
     def _start_streaming(self):
         """Phase 2 from the estimator's fitted nets (the warm start's, or :meth:`fit`'s)."""

@@ -43,6 +43,22 @@ class _Packed:
         self.sigmas = sigmas
 
 
+def _pack(refs, means, comps, centres, outputs, jacobians, sigmas):
+    """The inference arrays in both dtypes: ``{float64: _Packed, float32: _Packed}``."""
+    args = (refs, means, comps, centres, outputs, jacobians, sigmas)
+    return {np.dtype(dt): _Packed(*args, dt) for dt in (np.float64, np.float32)}
+
+
+def _check_finite_rows(D):
+    """Raise for rows of the (n, n_cells) scores that are not finite (a NaN or inf window)."""
+    if not np.isfinite(D).all():
+        bad = np.flatnonzero(~np.isfinite(D).all(axis=1))
+        raise ValueError(
+            f"Input X contains NaN or infinity (in {len(bad)} window(s), the first at "
+            f"row {int(bad[0])}); windows must be finite grey values."
+        )
+
+
 class _BaseVPL(BaseEstimator):
     """Shared parameters, stage-wise training and inference of the VPL nets.
 
@@ -191,9 +207,8 @@ class _BaseVPL(BaseEstimator):
         self.reference_vectors_ = vq.cluster_centers_.astype(X.dtype)
         self.n_cells_ = n_cells
         self.cell_sizes_ = np.bincount(labels, minlength=n_cells)
-        args = (vq.cluster_centers_, means, comps, centres, outputs, jacobians, sigmas)
-        self._packed = {np.dtype(np.float64): _Packed(*args, np.float64),
-                        np.dtype(np.float32): _Packed(*args, np.float32)}
+        self._packed = _pack(vq.cluster_centers_, means, comps, centres, outputs, jacobians,
+                             sigmas)
         self._tie_seed = int(rs.randint(2**31))
 
     def _partial_fit_vpl(self, X, Y):
@@ -221,27 +236,19 @@ class _BaseVPL(BaseEstimator):
             self._stream_rng = np.random.default_rng(rs.randint(2**31))
             self._online = OnlineVPL(self, X.shape[1], Y.shape[1], self.partial_fit_buffer)
         on = self._online
-        if not on.streaming and len(on.buffer_X) + len(X) < self.n_vq:
-            on.buffer_X = np.vstack([on.buffer_X, np.asarray(X, np.float32)])
-            on.buffer_Y = np.vstack([on.buffer_Y, Y])
-            on.n_samples_seen += len(X)
-            self.n_samples_seen_ = on.n_samples_seen
-            return  # not enough windows for n_vq cells yet; the model is not fitted
         with threadpool_limits(limits=1, user_api="blas"):
-            fitted = on.update(X, np.asarray(Y, dtype=np.float64))
+            streamed = on.update(X, np.asarray(Y, dtype=np.float64))
         self.n_samples_seen_ = on.n_samples_seen
-        if fitted:
-            return
+        if not streamed:
+            return  # the warm start's fit set the attributes (or too few windows yet)
         for m, (outputs, jacobians) in zip(self.llm_nets_, on.llm_arrays()):
             m.outputs_, m.jacobians_ = outputs, jacobians
         self.cell_sizes_ = on.cell_sizes.copy()
         self.quantizer_.win_frequencies_ = self.cell_sizes_ / self.cell_sizes_.sum()
         pk = self._packed[np.dtype(np.float64)]
-        args = (pk.refs, pk.means, pk.comps, [m.centers_ for m in self.llm_nets_],
-                [m.outputs_ for m in self.llm_nets_], [m.jacobians_ for m in self.llm_nets_],
-                pk.sigmas)
-        self._packed = {np.dtype(np.float64): _Packed(*args, np.float64),
-                        np.dtype(np.float32): _Packed(*args, np.float32)}
+        self._packed = _pack(pk.refs, pk.means, pk.comps, [m.centers_ for m in self.llm_nets_],
+                             [m.outputs_ for m in self.llm_nets_],
+                             [m.jacobians_ for m in self.llm_nets_], pk.sigmas)
 
     # -- inference ------------------------------------------------------------
 
@@ -285,12 +292,7 @@ class _BaseVPL(BaseEstimator):
         cells = np.empty(n, dtype=np.intp)
         P = np.empty((n, pk.comps.shape[1]), dtype=X.dtype)
         _kernels.vq_project(X, pk.refs, pk.refs_sq, pk.comps, pk.bias, X.dtype.type(0), D, cells, P)
-        if not np.isfinite(D).all():
-            bad = np.flatnonzero(~np.isfinite(D).all(axis=1))
-            raise ValueError(
-                f"Input X contains NaN or infinity (in {len(bad)} window(s), the first at "
-                f"row {int(bad[0])}); windows must be finite grey values."
-            )
+        _check_finite_rows(D)
         tied = np.flatnonzero((D == D[np.arange(n), cells][:, None]).sum(axis=1) > 1)
         if len(tied):
             rng = np.random.default_rng(self._tie_seed)
@@ -313,12 +315,7 @@ class _BaseVPL(BaseEstimator):
         xx = np.einsum("ij,ij->i", X, X)
         err = xx[:, None] - 2 * G[:, :n_cells] + pk.means_sq[None] \
             - np.einsum("ncq,ncq->nc", P_all, P_all)
-        if not np.isfinite(err).all():
-            bad = np.flatnonzero(~np.isfinite(err).all(axis=1))
-            raise ValueError(
-                f"Input X contains NaN or infinity (in {len(bad)} window(s), the first at "
-                f"row {int(bad[0])}); windows must be finite grey values."
-            )
+        _check_finite_rows(err)
         cells = err.argmin(axis=1)
         tied = np.flatnonzero((err == err[np.arange(len(X)), cells][:, None]).sum(axis=1) > 1)
         if len(tied):

@@ -1,0 +1,235 @@
+"""The descriptor stage: fixed functions of one window, between the window and the nets.
+
+A descriptor maps windows -- the rows of ``X``, each a grey image of ``window_shape``
+(height, width) flattened row by row, as :meth:`vplnet.data.Window.apply_many` makes them --
+to feature vectors: ``(n, height * width) -> (n, n_features_out_)``.  It learns nothing
+from the data (``fit`` only checks the shape), so a model file stores its parameters alone,
+as JSON (:meth:`WindowDescriptor.to_dict`, :func:`descriptor_from_dict`), and the same
+parameters give the same features on any machine.
+
+Every descriptor is a scikit-learn transformer: it works in a ``Pipeline`` before any
+classifier, and as the ``descriptor`` parameter of :class:`vplnet.VPLClassifier` and
+:class:`vplnet.HandCameraClassifier`, which then store it with the nets.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+__all__ = ["Raw", "WindowDescriptor", "descriptor_from_dict"]
+
+
+def check_window_shape(window_shape, *, name="window_shape"):
+    """``window_shape`` as a pair of positive ints ``(height, width)``, or ValueError."""
+    ok = (not isinstance(window_shape, (str, bytes)) and hasattr(window_shape, "__len__")
+          and len(window_shape) == 2
+          and all(isinstance(v, numbers.Integral) and not isinstance(v, bool) and v >= 1
+                  for v in window_shape))
+    if not ok:
+        raise ValueError(f"{name}={window_shape!r} should be (height, width), two positive "
+                         "integers, e.g. (59, 81) for the paper's 81 x 59 window.")
+    return int(window_shape[0]), int(window_shape[1])
+
+
+class WindowDescriptor(TransformerMixin, BaseEstimator):
+    """Base class of the descriptors: windows ``(n, height * width)`` to features ``(n, d)``.
+
+    Subclasses take ``window_shape`` (height, width) as a parameter where the layout of the
+    window matters, and implement :meth:`_n_features_out` and :meth:`_describe`.  ``fit``
+    validates the parameters and the window length; ``transform`` validates ``X`` and calls
+    ``_describe`` on a C-contiguous float32 or float64 array (the dtype of the input is
+    kept: float32 windows give float32 features).
+
+    Attributes
+    ----------
+    n_features_in_ : int
+        Window length, ``height * width``.
+    n_features_out_ : int
+        Length of one feature vector.
+    """
+
+    _parameter_constraints: dict = {}
+
+    # -- what a subclass provides ----------------------------------------------------------
+    def _n_features_out(self, n_features_in):
+        """Length of the feature vector of one window of ``n_features_in`` pixels."""
+        raise NotImplementedError
+
+    def _describe(self, X):
+        """Features of validated windows ``X`` (C-contiguous float32/float64, 2-D).
+
+        Prior validation of the data is assumed.  Returns an array of shape
+        ``(len(X), n_features_out_)`` in ``X``'s dtype.
+        """
+        raise NotImplementedError
+
+    def _check_shape(self, n_features):
+        """Raise ValueError when a window of ``n_features`` pixels does not fit the
+        descriptor's parameters (e.g. ``window_shape``)."""
+        shape = getattr(self, "window_shape", None)
+        if shape is None:
+            return
+        h, w = check_window_shape(shape)
+        if h * w != n_features:
+            raise ValueError(
+                f"{type(self).__name__}(window_shape={tuple(shape)!r}) describes windows of "
+                f"{h} x {w} = {h * w} pixels, but X has {n_features} features; set "
+                "window_shape to the (height, width) of the windows.")
+
+    # -- the scikit-learn contract ---------------------------------------------------------
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, X, y=None):
+        """Check the windows' length against the parameters (nothing is learned).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, height * width)
+        y : ignored
+
+        Returns
+        -------
+        self
+        """
+        X = validate_data(self, X, dtype=[np.float64, np.float32])
+        self._check_shape(X.shape[1])
+        self.n_features_out_ = int(self._n_features_out(X.shape[1]))
+        return self
+
+    def transform(self, X):
+        """Features of every window.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, height * width)
+
+        Returns
+        -------
+        F : ndarray of shape (n_samples, n_features_out_)
+            float32 for float32 windows, else float64.
+        """
+        check_is_fitted(self)
+        if not (type(X) is np.ndarray and X.ndim == 2 and X.dtype in (np.float32, np.float64)
+                and X.flags.c_contiguous and X.shape[1] == self.n_features_in_):
+            X = validate_data(self, X, dtype=[np.float64, np.float32], reset=False,
+                              order="C")
+        return self._describe(X)
+
+    def __sklearn_is_fitted__(self):
+        return hasattr(self, "n_features_out_")
+
+    def get_feature_names_out(self, input_features=None):
+        """``descriptorname0``, ``descriptorname1``, ... (one per output feature)."""
+        check_is_fitted(self)
+        prefix = type(self).__name__.lower()
+        return np.array([f"{prefix}{i}" for i in range(self.n_features_out_)], dtype=object)
+
+    # -- JSON ------------------------------------------------------------------------------
+    def to_dict(self):
+        """The descriptor as JSON-compatible data: ``{"name": ..., "params": {...}}``.
+
+        Tuples become lists; a nested descriptor becomes its own dict.
+        """
+        return {"name": type(self).__name__,
+                "params": {k: _jsonable(v) for k, v in self.get_params(deep=False).items()}}
+
+
+def _jsonable(v):
+    if isinstance(v, WindowDescriptor):
+        return v.to_dict()
+    if v is None or isinstance(v, (bool, str)):
+        return v
+    if isinstance(v, numbers.Integral):
+        return int(v)
+    if isinstance(v, numbers.Real):
+        return float(v)
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    raise TypeError(f"descriptor parameter value {v!r} ({type(v).__name__}) cannot be "
+                    "stored as JSON")
+
+
+def _registry():
+    from . import _registry as reg
+
+    return reg.DESCRIPTORS
+
+
+def descriptor_from_dict(d, *, _depth=0):
+    """The descriptor that :meth:`WindowDescriptor.to_dict` wrote (unfitted).
+
+    Parameters
+    ----------
+    d : mapping
+        ``{"name": <class name>, "params": {...}}``.
+
+    Returns
+    -------
+    descriptor : WindowDescriptor
+
+    Raises
+    ------
+    ValueError
+        ``d`` is not such a mapping, names no known descriptor, or has bad parameters; the
+        message names the field.
+    """
+    from sklearn.utils._param_validation import InvalidParameterError
+
+    if _depth > 8:
+        raise ValueError("descriptor: nested more than 8 levels deep")
+    if not isinstance(d, dict) or set(d) != {"name", "params"}:
+        raise ValueError(f"descriptor {d!r} should be a mapping with the keys 'name' and "
+                         "'params'.")
+    known = _registry()
+    name, params = d["name"], d["params"]
+    if name not in known:
+        raise ValueError(f"descriptor name {name!r} is not known; expected one of "
+                         f"{sorted(known)}.")
+    if not isinstance(params, dict):
+        raise ValueError(f"descriptor {name} params {params!r} should be a mapping.")
+    cls = known[name]
+    allowed = set(cls._get_param_names())
+    unknown = sorted(set(params) - allowed)
+    if unknown:
+        raise ValueError(f"descriptor {name}: unknown parameter(s) {unknown}; expected some "
+                         f"of {sorted(allowed)}.")
+    kwargs = {k: _from_json(v, _depth) for k, v in params.items()}
+    est = cls(**kwargs)
+    try:
+        est._validate_params()
+        if hasattr(est, "window_shape"):
+            check_window_shape(est.window_shape)
+    except (InvalidParameterError, ValueError, TypeError) as e:
+        raise ValueError(f"descriptor {name}: {e}") from None
+    return est
+
+
+def _from_json(v, depth):
+    if isinstance(v, dict):
+        return descriptor_from_dict(v, _depth=depth + 1)
+    if isinstance(v, list):
+        items = [_from_json(x, depth) for x in v]
+        return items if any(isinstance(x, WindowDescriptor) for x in items) else tuple(items)
+    return v
+
+
+class Raw(WindowDescriptor):
+    """The identity: the window's grey values are the features (the paper's input).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from vplnet.features import Raw
+    >>> X = np.arange(6, dtype=np.float32).reshape(2, 3)
+    >>> Raw().fit_transform(X) is X
+    True
+    """
+
+    def _n_features_out(self, n_features_in):
+        return n_features_in
+
+    def _describe(self, X):
+        return X

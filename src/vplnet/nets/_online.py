@@ -204,6 +204,7 @@ class OnlineVPL:
         self.streaming = True
 
     def _stream(self, X, Y):
+        X = self.est._describe(X)  # the buffer keeps windows; the nets see features
         if self.est.llm_solver == "lstsq":
             self._add(X, Y)
             return

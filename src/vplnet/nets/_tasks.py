@@ -248,7 +248,7 @@ class HandCameraClassifier(_BaseVPL):
     ----------
     n_vq, n_pca, n_llm, vq_algorithm, pca_solver, llm_solver, llm_mode, llm_alpha
         As in :class:`VPLClassifier`.
-    partial_fit_buffer, train_shifts, window_shape, cell_assignment, random_state
+    partial_fit_buffer, train_shifts, window_shape, cell_assignment, descriptor, random_state
         As in :class:`VPLClassifier`.
 
     Attributes
@@ -380,7 +380,7 @@ class HandCameraClassifier(_BaseVPL):
 
     def channel_outputs(self, X):
         """All channel outputs, in ``channel_names_`` order, shape (n_samples, n_channels)."""
-        return self._channels(self._validate_windows(X))
+        return self._channels(self._input_features(X))
 
     def recognise(self, X):
         """The three-task decision for every window.

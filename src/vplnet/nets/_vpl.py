@@ -3,11 +3,11 @@
 from numbers import Integral, Real
 
 import numpy as np
-from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
+from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context, clone
 from threadpoolctl import threadpool_limits
 from sklearn.preprocessing import LabelEncoder
 from sklearn.utils import check_random_state
-from sklearn.utils._param_validation import Interval, StrOptions
+from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
@@ -79,6 +79,7 @@ class _BaseVPL(BaseEstimator):
         "train_shifts": [Interval(Integral, 0, None, closed="left")],
         "window_shape": [tuple],
         "cell_assignment": [StrOptions({"nearest", "reconstruction"})],
+        "descriptor": [HasMethods(["fit", "transform"]), None],
         "random_state": ["random_state"],
     }
 
@@ -97,6 +98,7 @@ class _BaseVPL(BaseEstimator):
         train_shifts=0,
         window_shape=(59, 81),
         cell_assignment="nearest",
+        descriptor=None,
         random_state=None,
     ):
         self.n_vq = n_vq
@@ -111,6 +113,7 @@ class _BaseVPL(BaseEstimator):
         self.train_shifts = train_shifts
         self.window_shape = window_shape
         self.cell_assignment = cell_assignment
+        self.descriptor = descriptor
         self.random_state = random_state
 
     def __sklearn_is_fitted__(self):
@@ -127,11 +130,19 @@ class _BaseVPL(BaseEstimator):
         threads, 79 ms with 1, benchmarks/bench_training.py), and the result
         then does not depend on the machine's thread count.
         """
+        self.descriptor_ = None if self.descriptor is None else clone(self.descriptor).fit(X)
         X, Y = self._with_shifts(X, Y)
-        if len(X) <= _ONE_THREAD_UP_TO:
+        F = self._describe(X)
+        if len(F) <= _ONE_THREAD_UP_TO:
             with threadpool_limits(limits=1, user_api="blas"):
-                return self._fit_stages(X, Y)
-        return self._fit_stages(X, Y)
+                return self._fit_stages(F, Y)
+        return self._fit_stages(F, Y)
+
+    def _describe(self, X):
+        """The descriptor stage: features of validated windows ``X`` (``X`` itself without
+        a descriptor).  Prior validation of ``X`` is assumed."""
+        d = getattr(self, "descriptor_", None)
+        return X if d is None else d.transform(X)
 
     def _with_shifts(self, X, Y):
         """The training windows plus their copies shifted by 1..train_shifts pixels along
@@ -252,8 +263,9 @@ class _BaseVPL(BaseEstimator):
 
     # -- inference ------------------------------------------------------------
 
-    def _validate_windows(self, X):
-        """Validated windows; the finiteness check is left to :meth:`_cells_features`.
+    def _input_features(self, X):
+        """The descriptor's features of the validated windows ``X`` (the windows themselves
+        without a descriptor); the finiteness check is left to :meth:`_cells_features`.
 
         A plain C-contiguous float32/float64 array (the live loop's case) skips
         scikit-learn's conversion machinery, which costs more than a whole
@@ -268,10 +280,10 @@ class _BaseVPL(BaseEstimator):
                     f"X has {X.shape[1]} features, but {type(self).__name__} is expecting "
                     f"{self.n_features_in_} features as input."
                 )
-            return X
-        return validate_data(
+            return self._describe(X)
+        return self._describe(validate_data(
             self, X, dtype=[np.float64, np.float32], reset=False, ensure_all_finite=False
-        )
+        ))
 
     def _cells_features(self, X):
         """Best-match cell and local PCA features of every window, in one pass over ``X``.
@@ -333,6 +345,22 @@ class _BaseVPL(BaseEstimator):
             )
         return Y
 
+    def describe(self, X):
+        """The descriptor stage's output for every window: what the VQ and the PCA nets see.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features_in_)
+            Windows.
+
+        Returns
+        -------
+        F : ndarray of shape (n_samples, n_descriptor_features)
+            ``descriptor_.transform(X)``; the validated windows themselves without a
+            descriptor (``reference_vectors_`` live in this space).
+        """
+        return self._input_features(X)
+
     def features(self, X):
         """Best-match cell and local PCA features of every window.
 
@@ -347,10 +375,12 @@ class _BaseVPL(BaseEstimator):
         P : ndarray of shape (n_samples, n_pca)
             Projection on the cell's principal components (zero-padded).
         """
-        return self._cells_features(self._validate_windows(X))
+        return self._cells_features(self._input_features(X))
 
     def reconstruction_error(self, X):
         """Squared distance of every window to its reconstruction by its cell's PCs.
+
+        Measured in the descriptor's space (on the windows themselves without a descriptor).
 
         Parameters
         ----------
@@ -360,7 +390,7 @@ class _BaseVPL(BaseEstimator):
         -------
         error : ndarray of shape (n_samples,)
         """
-        X = self._validate_windows(X)
+        X = self._input_features(X)
         pk = self._packed[X.dtype]
         cells, P = self._cells_features(X)
         err = np.empty(len(X), dtype=X.dtype)
@@ -432,6 +462,13 @@ class VPLClassifier(ClassifierMixin, _BaseVPL):
     window_shape : tuple of int, default=(59, 81)
         Height and width of a window (81 x 59 pixels as in the paper); used by
         ``train_shifts`` only.
+    descriptor : transformer or None, default=None
+        The descriptor stage before the VQ (beyond the paper): a transformer of windows to
+        feature vectors, e.g. :class:`vplnet.features.HOG`; cloned and fitted on the
+        training windows (``descriptor_``).  Every method still takes windows; the reference
+        vectors, the PCA nets and :meth:`reconstruction_error` live in its output space.
+        ``None`` (the paper) classifies the grey values themselves, as
+        :class:`vplnet.features.Raw` does.
     cell_assignment : {"nearest", "reconstruction"}, default="nearest"
         How a window picks its cell at prediction: ``"nearest"``, the best-match
         reference vector (the paper; ``N_VQ + N_PCA`` filter operations), or
@@ -444,8 +481,10 @@ class VPLClassifier(ClassifierMixin, _BaseVPL):
     ----------
     classes_ : ndarray of shape (n_classes,)
         Class labels, in channel order.
-    reference_vectors_ : ndarray of shape (n_cells_, n_features)
-        The VQ reference vectors.
+    descriptor_ : transformer or None
+        The fitted clone of ``descriptor``.
+    reference_vectors_ : ndarray of shape (n_cells_, n_descriptor_features)
+        The VQ reference vectors (in the descriptor's space; windows without one).
     quantizer_ : AEVQuantizer
     pca_nets_ : list of SangerPCA or None
         The PCA net of each cell (``None`` for a cell of one window).
@@ -547,7 +586,7 @@ class VPLClassifier(ClassifierMixin, _BaseVPL):
         -------
         Y : ndarray of shape (n_samples, n_classes)
         """
-        return self._channels(self._validate_windows(X))
+        return self._channels(self._input_features(X))
 
     def decision_function(self, X):
         """The channel outputs; for two classes, channel 1 minus channel 0 (scikit-learn's form).

@@ -126,7 +126,7 @@ def test_metadata(tmp_path, seed):
     checksum = data_checksum(X, Y)
     path = save_model(clf, tmp_path / "hc.npz", window=window, data_checksum=checksum)
     info = model_info(path)
-    assert info["format"] == "vplnet-model" and info["format_version"] == 1
+    assert info["format"] == "vplnet-model" and info["format_version"] == 2
     assert info["vplnet_version"] == __import__("vplnet").__version__
     assert info["estimator"] == "HandCameraClassifier"
     # JSON keeps tuples (window_shape) as lists
@@ -297,15 +297,17 @@ def test_changed_array_with_a_valid_crc(model_path):
     (lambda m: m.update(format="other-tool"), r"field 'format' is 'other-tool'; expected"),
     (lambda m: m.update(format_version="1"), r"field 'format_version' is '1'; expected a "
                                              r"positive integer"),
-    (lambda m: m.update(format_version=2, vplnet_version="9.0.0"),
-     r"field 'format_version' is 2: written by a newer vplnet 9\.0\.0; .* upgrade vplnet"),
+    (lambda m: m.update(format_version=3, vplnet_version="9.0.0"),
+     r"field 'format_version' is 3: written by a newer vplnet 9\.0\.0; .* upgrade vplnet"),
     (lambda m: m.update(estimator="RandomForest"),
      r"field 'estimator' is 'RandomForest'; expected one of \['HandCameraClassifier', "
      r"'VPLClassifier'\]"),
     (lambda m: m.update(window={"size": [0, 3]}), r"field 'window' is .*positive integers"),
     (lambda m: m.update(n_cells=m["n_cells"] + 1),
      r"array 'cell_sizes' has shape \(\d+,\); expected \(\d+,\) from the metadata"),
-    (lambda m: m.update(n_features_in=7), r"array 'vq/centres' has shape .* expected"),
+    (lambda m: m.update(n_features_in=7, n_descriptor_features=7),
+     r"array 'vq/centres' has shape .* expected"),
+    (lambda m: m.update(n_features_in=7), r"'n_descriptor_features' is 12 but n_features_in is 7"),
     (lambda m: m.update(n_channels="three"), r"field 'n_channels' is 'three'; expected"),
     (lambda m: m["arrays"].pop("llm/outputs"), r"field 'arrays' has no entry for "
                                                r"'llm/outputs'"),
@@ -385,7 +387,7 @@ def test_cli_inspect(tmp_path, seed, capsys):
                       data_checksum=data_checksum(X, Y))
     assert main(["inspect", str(path)]) == 0
     out = capsys.readouterr().out
-    assert f"{path}: vplnet model, format vplnet-model version 1" in out
+    assert f"{path}: vplnet model, format vplnet-model version 2" in out
     assert "estimator: HandCameraClassifier(" in out and "n_vq=6" in out
     assert "input: 20 features; window 5 x 4 pixels" in out
     assert "channels: 7; gesture (2): left, right; object (2): bolt, cube; stability (3)" in out

@@ -42,6 +42,13 @@ def run(args) -> int:
         wtext = (f"window {w} x {h} pixels, rect {window['rect']}, fit {window['fit']}, "
                  f"normalize {window['normalize']}")
     print(f"input: {info.get('n_features_in')} features; {wtext}")
+    desc = info.get("descriptor")
+    if isinstance(desc, dict):
+        dparams = ", ".join(f"{k}={v!r}" for k, v in sorted((desc.get("params") or {}).items()))
+        print(f"descriptor: {desc.get('name')}({dparams}) -> "
+              f"{info.get('n_descriptor_features')} features")
+    else:
+        print("descriptor: none (the nets see the raw windows, as in the paper)")
     channels = info.get("channels") or {}
     names = channels.get("names") or []
     groups = channels.get("groups")

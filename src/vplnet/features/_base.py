@@ -99,6 +99,30 @@ class WindowDescriptor(TransformerMixin, BaseEstimator):
         self.n_features_out_ = int(self._n_features_out(X.shape[1]))
         return self
 
+    def fitted_for(self, n_features_in):
+        """Fit for windows of ``n_features_in`` pixels without data (what :meth:`fit` learns
+        from ``X`` is its width), e.g. when a model file is read.
+
+        Returns
+        -------
+        self
+
+        Raises
+        ------
+        ValueError
+            Invalid parameters, or windows of that length do not fit them.
+        """
+        from sklearn.utils._param_validation import InvalidParameterError
+
+        try:
+            self._validate_params()
+        except InvalidParameterError as e:
+            raise ValueError(str(e)) from None
+        self._check_shape(int(n_features_in))
+        self.n_features_in_ = int(n_features_in)
+        self.n_features_out_ = int(self._n_features_out(self.n_features_in_))
+        return self
+
     def transform(self, X):
         """Features of every window.
 

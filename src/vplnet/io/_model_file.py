@@ -1,11 +1,15 @@
 """Model files: a fitted VPL as numpy arrays plus JSON metadata, in one zip (``.npz``).
 
-The layout (format ``"vplnet-model"``, version 1):
+The layout (format ``"vplnet-model"``, version 2; version 1 files, written before the
+descriptor stage, still load):
 
 * ``metadata.json`` -- a plain zip member of UTF-8 JSON: format name and version, the
   vplnet version that wrote it, the estimator class and its ``get_params()``, the classes /
   channel names and their layout, ``n_features_in``, the processing window
-  (:meth:`~vplnet.data.Window.to_dict` or null), the training data's checksum (sha256 hex
+  (:meth:`~vplnet.data.Window.to_dict` or null), the fitted descriptor
+  (:meth:`~vplnet.features.WindowDescriptor.to_dict`: its name and JSON parameters, or null
+  for the paper's raw windows; version 2) and ``n_descriptor_features``, the length of the
+  vectors the nets see (version 2), the training data's checksum (sha256 hex
   or null), the creation time, and the name, dtype, shape and sha256 of every array;
 * ``<name>.npy`` -- one member per array, in numpy's ``.npy`` format, never an object
   array.
@@ -44,7 +48,7 @@ from ._atomic import atomic_path
 __all__ = ["ModelFileError", "data_checksum", "load_model", "model_info", "save_model"]
 
 FORMAT = "vplnet-model"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: the descriptor stage (fields "descriptor", "n_descriptor_features")
 _METADATA = "metadata.json"
 _ESTIMATORS = ("HandCameraClassifier", "VPLClassifier")
 _MAX_METADATA = 64 * 2**20  # bytes; a larger metadata member is not ours
@@ -337,6 +341,9 @@ def save_model(model, path, *, window=None, data_checksum=None):
 
     part, arrays = _state(model, path)
     params, not_stored = _params(model)
+    descriptor, fitted_descriptor = _descriptor_dicts(model, path)
+    params["descriptor"] = descriptor
+    not_stored = [k for k in not_stored if k != "descriptor"]
     meta = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
@@ -349,6 +356,8 @@ def save_model(model, path, *, window=None, data_checksum=None):
         "feature_names_in": (_str_list(model.feature_names_in_)
                              if hasattr(model, "feature_names_in_") else None),
         "window": None if window is None else window.to_dict(),
+        "descriptor": fitted_descriptor,
+        "n_descriptor_features": int(model.reference_vectors_.shape[1]),
         "data_checksum": data_checksum,
         **{k: v for k, v in part.items() if k != "state"},
         "n_training_windows": int(np.sum(model.cell_sizes_)),
@@ -375,6 +384,29 @@ def save_model(model, path, *, window=None, data_checksum=None):
         os.fsync(f.fileno())
     _fsync_folder(folder)
     return path
+
+
+def _descriptor_dicts(model, path):
+    """``(descriptor parameter, fitted descriptor)`` as JSON dicts (or None): only the
+    descriptors of :mod:`vplnet.features`, whose state is their parameters, are stored."""
+    from vplnet.features import WindowDescriptor
+
+    out = []
+    for what, d in (("descriptor", model.descriptor), ("descriptor_",
+                                                         getattr(model, "descriptor_", None))):
+        if d is None:
+            out.append(None)
+            continue
+        if not isinstance(d, WindowDescriptor):
+            raise ModelFileError(
+                path, f"the model's {what} {d!r} cannot be stored in a model file: only the "
+                      "descriptors of vplnet.features (e.g. HOG(), Raw()), whose state is "
+                      "their JSON parameters, can; refit with one of them.")
+        try:
+            out.append(d.to_dict())
+        except TypeError as e:
+            raise ModelFileError(path, f"the model's {what} cannot be stored: {e}.") from None
+    return tuple(out)
 
 
 def _fsync_folder(folder):
@@ -510,7 +542,15 @@ def _field(meta, path, key, kind, what):
 
 def _expected_shapes(meta, path):
     n_cells = _field(meta, path, "n_cells", int, "the number of cells (an integer >= 1)")
-    d = _field(meta, path, "n_features_in", int, "the number of input features")
+    _field(meta, path, "n_features_in", int, "the number of input features")
+    # the nets live in the descriptor's output space (format 1: the windows themselves)
+    key = "n_descriptor_features" if "n_descriptor_features" in meta else "n_features_in"
+    d = _field(meta, path, key, int, "the number of features the nets see")
+    if meta.get("descriptor") is None and d != meta["n_features_in"]:
+        raise ModelFileError(
+            path, f"field 'n_descriptor_features' is {d} but n_features_in is "
+                  f"{meta['n_features_in']}; without a descriptor the nets see the windows "
+                  "themselves, so they must be equal.")
     q = _field(meta, path, "q_max", int, "the padded number of components")
     C = _field(meta, path, "n_channels", int, "the number of channels")
     if n_cells < 1 or d < 1 or C < 1:
@@ -644,6 +684,15 @@ def _tuples(params):
     return {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
 
 
+def _descriptor(d, path, field):
+    from vplnet.features import descriptor_from_dict
+
+    try:
+        return descriptor_from_dict(d)
+    except ValueError as e:
+        raise ModelFileError(path, f"field {field!r}: {e}") from None
+
+
 def _build(meta, arrays, path):
     from sklearn.utils._param_validation import InvalidParameterError
 
@@ -653,18 +702,34 @@ def _build(meta, arrays, path):
     cls = _classes()[meta["estimator"]]
     state = _field(meta, path, "state", dict, "a JSON object with the fitted state")
     try:
-        model = cls(**_tuples(_field(meta, path, "params", dict, "a JSON object")))
+        params = dict(_field(meta, path, "params", dict, "a JSON object"))
+        if params.get("descriptor") is not None:
+            params["descriptor"] = _descriptor(params["descriptor"], path, "params.descriptor")
+        model = cls(**_tuples(params))
         model._validate_params()
         fit_dtype = np.dtype(state["fit_dtype"])
-        n_cells, d, q_max = meta["n_cells"], meta["n_features_in"], meta["q_max"]
+        n_cells, n_in, q_max = meta["n_cells"], meta["n_features_in"], meta["q_max"]
+        model.descriptor_ = None
+        d = n_in
+        if meta.get("descriptor") is not None:
+            model.descriptor_ = _descriptor(meta["descriptor"], path, "descriptor")
+            try:
+                model.descriptor_.fitted_for(n_in)
+            except ValueError as e:
+                raise ModelFileError(path, f"field 'descriptor' does not fit n_features_in="
+                                           f"{n_in}: {e}") from None
+            d = model.descriptor_.n_features_out_
+        if d != meta.get("n_descriptor_features", n_in):
+            raise ValueError(f"the descriptor makes {d} features but n_descriptor_features="
+                             f"{meta.get('n_descriptor_features')!r}")
         if q_max != min(model.n_pca, d):
-            raise ValueError(f"q_max={q_max} but min(n_pca, n_features_in) = "
+            raise ValueError(f"q_max={q_max} but min(n_pca, n_features) = "
                              f"{min(model.n_pca, d)}")
         names = meta["channels"]["names"]
         if len(names) != meta["n_channels"]:
             raise ValueError(f"{len(names)} channel names for n_channels="
                              f"{meta['n_channels']}")
-        model.n_features_in_ = d
+        model.n_features_in_ = n_in
         if meta.get("feature_names_in") is not None:
             model.feature_names_in_ = np.array(meta["feature_names_in"], dtype=object)
         if cls.__name__ == "VPLClassifier":

@@ -6,7 +6,8 @@ of one window, scikit-learn transformers that a ``Pipeline`` or the classifiers'
 """
 
 from ._base import Raw, WindowDescriptor, descriptor_from_dict
+from ._hog import HOG
 from ._spec import describe_descriptor, parse_descriptor
 
-__all__ = ["Raw", "WindowDescriptor", "describe_descriptor", "descriptor_from_dict",
+__all__ = ["HOG", "Raw", "WindowDescriptor", "describe_descriptor", "descriptor_from_dict",
            "parse_descriptor"]

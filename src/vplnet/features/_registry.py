@@ -1,5 +1,6 @@
 """Every descriptor a model file may name, by class name (nothing else is ever built)."""
 
 from ._base import Raw
+from ._hog import HOG
 
-DESCRIPTORS = {"Raw": Raw}
+DESCRIPTORS = {"HOG": HOG, "Raw": Raw}

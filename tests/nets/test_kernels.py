@@ -202,3 +202,96 @@ def test_vq_project_equals_the_plain_computation(coil20, dtype, seed):
     np.testing.assert_array_equal(cells, np.argmin(D, axis=1))
     P_ref = np.einsum("nd,nqd->nq", X64, comps[cells].astype(np.float64)) - bias[cells]
     np.testing.assert_allclose(P, P_ref, rtol=tol, atol=tol * np.abs(P_ref).max())
+
+
+def _inference_problem(coil20, dtype, seed, n=203, n_cells=7, q=3, n_out=5):
+    """Windows, reference vectors (some of them the same: exact ties), components and
+    padded LLM experts of ``n_cells`` cells (n, n_cells, q not multiples of the kernel's
+    blocks of four; the windows not of the tile size)."""
+    rng = np.random.default_rng(seed)
+    X = np.ascontiguousarray(coil20["X"][rng.permutation(1440)[:n]], dtype=dtype)
+    refs = np.ascontiguousarray(coil20["X"][rng.permutation(1440)[:n_cells]], dtype=dtype)
+    refs[n_cells - 1] = refs[n_cells - 2]  # a duplicated reference vector: every window
+    X[:3] = refs[n_cells - 1]              # at it is an exact tie
+    comps = rng.normal(size=(n_cells, q, X.shape[1])).astype(dtype)
+    bias = rng.normal(size=(n_cells, q)).astype(dtype)
+    refs_sq = (refs.astype(np.float64) ** 2).sum(axis=1).astype(dtype)
+    nodes = rng.integers(1, 6, n_cells).astype(np.intp)
+    L = nodes.max()
+    centres = rng.normal(0, 20, (n_cells, L, q)).astype(dtype)
+    outputs = rng.normal(size=(n_cells, L, n_out)).astype(dtype)
+    jacobians = rng.normal(0, 0.05, (n_cells, L, n_out, q)).astype(dtype)
+    for c in range(n_cells):  # the padding is never read: poison it
+        centres[c, nodes[c]:] = 1e4
+        outputs[c, nodes[c]:] = 1e4
+    sigmas = rng.uniform(20, 40, n_cells).astype(dtype)
+    return X, (refs, refs_sq, comps, bias), (centres, outputs, jacobians, nodes, sigmas)
+
+
+def gold_llm_outputs(P, cells, centres, outputs, jacobians, nodes, sigmas, soft):
+    """Every row's expert output, in float64, with the unpadded nodes."""
+    Y = np.empty((len(P), outputs.shape[2]))
+    for i, (p, c) in enumerate(zip(P.astype(np.float64), cells)):
+        m = nodes[c]
+        C, O, J = (a[c, :m].astype(np.float64) for a in (centres, outputs, jacobians))
+        d2 = ((p - C) ** 2).sum(axis=1)
+        maps = O + np.einsum("koj,kj->ko", J, p - C)
+        if soft:
+            g = np.exp(-(d2 - d2.min()) / (2 * float(sigmas[c]) ** 2))
+            Y[i] = (g / g.sum()) @ maps
+        else:
+            Y[i] = maps[np.argmin(d2)]
+    return Y
+
+
+@pytest.mark.parametrize("soft", [False, True], ids=["wta", "soft"])
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_vpl_channels_equals_the_plain_computation(coil20, dtype, soft, seed):
+    X, (refs, refs_sq, comps, bias), llm = _inference_problem(coil20, dtype, seed)
+    n, n_cells, q = len(X), len(refs), comps.shape[1]
+    D, cells, P = np.empty((n, n_cells), dtype), np.empty(n, np.intp), np.empty((n, q), dtype)
+    Y = np.empty((n, llm[1].shape[2]), dtype)
+    tied = _kernels.vpl_channels(X, refs, refs_sq, comps, bias, *llm, soft, dtype(0), D, cells,
+                                 P, Y)
+    # the first three parts are vq_project's, bit for bit
+    D2, cells2, P2 = np.empty_like(D), np.empty_like(cells), np.empty_like(P)
+    tied2 = _kernels.vq_project(X, refs, refs_sq, comps, bias, dtype(0), D2, cells2, P2)
+    for a, b in ((D, D2), (cells, cells2), (P, P2), (tied, tied2)):
+        np.testing.assert_array_equal(a, b)
+    # the ties: rows whose smallest distance occurs twice (the duplicated reference vector)
+    np.testing.assert_array_equal(tied, (D == D.min(axis=1, keepdims=True)).sum(axis=1) > 1)
+    assert tied[:3].all()
+    Y_ref = gold_llm_outputs(P, cells, *llm, soft)
+    tol = 1e-4 if dtype == np.float32 else 1e-10
+    np.testing.assert_allclose(Y, Y_ref, rtol=tol, atol=tol * np.abs(Y_ref).max())
+    # llm_rows: the same outputs from given features and cells
+    Y3 = np.empty_like(Y)
+    _kernels.llm_rows(P, cells, *llm, soft, Y3)
+    np.testing.assert_array_equal(Y3, Y)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_inference_kernels_do_not_depend_on_the_batch(coil20, dtype, seed):
+    # every row goes through the same arithmetic wherever it sits in its tile and block: a
+    # window alone gives, bit for bit, what it gives in a batch (of more than one tile)
+    X, (refs, refs_sq, comps, bias), llm = _inference_problem(coil20, dtype, seed, n=300,
+                                                              n_cells=12, q=8, n_out=10)
+    X = np.ascontiguousarray(np.tile(X, (2, 1))[::-1][:317])
+    n, n_cells, q = len(X), len(refs), comps.shape[1]
+
+    def run(Xs):
+        m = len(Xs)
+        out = (np.empty((m, n_cells), dtype), np.empty(m, np.intp), np.empty((m, q), dtype),
+               np.empty((m, 10), dtype))
+        tied = _kernels.vpl_channels(Xs, refs, refs_sq, comps, bias, *llm, False, dtype(0), *out)
+        return out + (tied,)
+
+    batch = run(X)
+    for i in np.random.default_rng(seed).choice(n, 40, replace=False):
+        for a, b in zip(run(np.ascontiguousarray(X[i:i + 1])), batch):
+            np.testing.assert_array_equal(a[0], b[i])
+    # project_rows (the rows redone after a tie) uses the same arithmetic
+    rows = np.arange(0, n, 7)
+    P = np.zeros((n, q), dtype)
+    _kernels.project_rows(X, rows, batch[1], comps, bias, dtype(0), P)
+    np.testing.assert_array_equal(P[rows], batch[2][rows])

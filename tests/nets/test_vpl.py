@@ -138,3 +138,28 @@ def test_exact_ties_between_reference_vectors_are_broken_by_chance():
     pk = clf._packed[np.dtype(np.float64)]
     np.testing.assert_allclose(P, np.einsum("nd,nqd->nq", X, pk.comps[cells]) - pk.bias[cells],
                                atol=1e-8)
+
+
+@pytest.mark.parametrize("llm_mode", ["wta", "soft"])
+def test_channels_are_the_experts_of_the_cells_and_do_not_depend_on_the_batch(llm_mode):
+    X, y, Xt, _ = inhomogeneous(0, n_domains=3)
+    clf = VPLClassifier(n_vq=3, llm_mode=llm_mode, random_state=0).fit(X, y)
+    Xt = np.ascontiguousarray(Xt[:150], dtype=np.float32)
+    Y = clf.channel_outputs(Xt)
+    # the fused kernel's channels are each cell's LocalLinearMap at the window's features
+    cells, P = clf.features(Xt)
+    for c in np.unique(cells):
+        m = clf.llm_nets_[c]
+        np.testing.assert_allclose(Y[cells == c], m.predict(P[cells == c]), atol=1e-5)
+    for i in (0, 1, 77, 149):
+        np.testing.assert_array_equal(clf.channel_outputs(Xt[i:i + 1])[0], Y[i])
+    # exact ties (both reference vectors at one point) go by chance, then the same experts
+    for pk in clf._packed.values():
+        pk.refs[1] = pk.refs[0]
+        pk.refs_sq[1] = pk.refs_sq[0]
+    cells, P = clf.features(Xt)
+    Y = clf.channel_outputs(Xt)
+    assert len(set(cells[np.isin(cells, [0, 1])])) == 2
+    for c in np.unique(cells):
+        np.testing.assert_allclose(Y[cells == c], clf.llm_nets_[c].predict(P[cells == c]),
+                                   atol=1e-5)

@@ -228,6 +228,127 @@ def gha_epochs(Z, W, orders, eta0, t0, tau, tol):
     return t, orders.shape[0], False
 
 
+# -- inference ----------------------------------------------------------------------------
+#
+# A window meets N_VQ + N_PCA filters: the distances to every reference vector, then the
+# projections on its cell's components.  The products go through one register-blocked
+# micro-kernel, ``_dots4x4``: four rows against four filters, 16 accumulators, so each load
+# of a row serves four filters and each load of a filter four rows (a one-row scalar product
+# loads twice per multiply-add and is bound by the cache, not the arithmetic).  A batch goes
+# in tiles of ``_TILE`` rows, the tiles in parallel: the distances of the tile's rows, their
+# best matches, then the rows grouped by cell (a counting sort) so that four rows of one cell
+# share every load of its components, then each row's LLM expert -- the tile's rows read from
+# memory once and re-read from the cache.  A block short of four rows or filters repeats its
+# last one, so every row goes through the same arithmetic wherever it sits: a window's result
+# does not depend on the other windows of its batch.
+
+_TILE = 128  # rows per tile: groups of about _TILE / n_cells rows share a cell's components
+_fast = numba.njit(cache=True, nogil=True, fastmath=True)
+
+
+@_fast
+def _dots4x4(x0, x1, x2, x3, w0, w1, w2, w3, zero):
+    """The 16 scalar products ``x_r . w_c`` (row-major: ``x0.w0, x0.w1, ..., x3.w3``)."""
+    a00 = a01 = a02 = a03 = a10 = a11 = a12 = a13 = zero
+    a20 = a21 = a22 = a23 = a30 = a31 = a32 = a33 = zero
+    for j in range(x0.shape[0]):
+        u0, u1, u2, u3 = x0[j], x1[j], x2[j], x3[j]
+        v = w0[j]
+        a00 += u0 * v
+        a10 += u1 * v
+        a20 += u2 * v
+        a30 += u3 * v
+        v = w1[j]
+        a01 += u0 * v
+        a11 += u1 * v
+        a21 += u2 * v
+        a31 += u3 * v
+        v = w2[j]
+        a02 += u0 * v
+        a12 += u1 * v
+        a22 += u2 * v
+        a32 += u3 * v
+        v = w3[j]
+        a03 += u0 * v
+        a13 += u1 * v
+        a23 += u2 * v
+        a33 += u3 * v
+    return (a00, a01, a02, a03, a10, a11, a12, a13,
+            a20, a21, a22, a23, a30, a31, a32, a33)
+
+
+@_fast
+def _tile_distances(X, rows, m, refs, refs_sq, zero, D):
+    """``D[i, c] = ||r_c||^2 - 2 x_i.r_c`` for the ``m`` rows ``rows[:m]`` of ``X``."""
+    n_cells = refs.shape[0]
+    for b in range(0, m, 4):
+        i = (rows[b], rows[min(b + 1, m - 1)], rows[min(b + 2, m - 1)], rows[min(b + 3, m - 1)])
+        for c0 in range(0, n_cells, 4):
+            c = (c0, min(c0 + 1, n_cells - 1), min(c0 + 2, n_cells - 1), min(c0 + 3, n_cells - 1))
+            a = _dots4x4(X[i[0]], X[i[1]], X[i[2]], X[i[3]],
+                         refs[c[0]], refs[c[1]], refs[c[2]], refs[c[3]], zero)
+            for r in range(4):
+                for k in range(4):
+                    D[i[r], c[k]] = refs_sq[c[k]] - 2 * a[4 * r + k]
+
+
+@_fast
+def _group_projections(X, rows, m, cell, comps, bias, zero, P):
+    """``P[i] = comps[cell] x_i - bias[cell]`` for the ``m`` rows ``rows[:m]``, all of ``cell``."""
+    q = comps.shape[1]
+    for b in range(0, m, 4):
+        i = (rows[b], rows[min(b + 1, m - 1)], rows[min(b + 2, m - 1)], rows[min(b + 3, m - 1)])
+        for k0 in range(0, q, 4):
+            k = (k0, min(k0 + 1, q - 1), min(k0 + 2, q - 1), min(k0 + 3, q - 1))
+            a = _dots4x4(X[i[0]], X[i[1]], X[i[2]], X[i[3]], comps[cell, k[0]],
+                         comps[cell, k[1]], comps[cell, k[2]], comps[cell, k[3]], zero)
+            for r in range(4):
+                for kk in range(4):
+                    P[i[r], k[kk]] = a[4 * r + kk] - bias[cell, k[kk]]
+
+
+@_fast
+def _best_cells(D, i0, i1, cells, tied):
+    """``cells[i] = argmin_c D[i, c]`` (the first of exact ties) and ``tied[i]``: was it tied."""
+    n_cells = D.shape[1]
+    for i in range(i0, i1):
+        best = 0
+        for c in range(1, n_cells):
+            if D[i, c] < D[i, best]:
+                best = c
+        cells[i] = best
+        t = False
+        for c in range(best + 1, n_cells):
+            if D[i, c] == D[i, best]:
+                t = True
+        tied[i] = t
+
+
+@_fast
+def _tile_vq_project(X, i0, i1, refs, refs_sq, comps, bias, zero, D, cells, tied, P, rows, count):
+    """Distances, best match and projections of the rows ``i0:i1`` (``rows``, ``count``:
+    scratch of ``i1 - i0`` and ``n_cells + 1`` entries)."""
+    m = i1 - i0
+    for r in range(m):
+        rows[r] = i0 + r
+    _tile_distances(X, rows, m, refs, refs_sq, zero, D)
+    _best_cells(D, i0, i1, cells, tied)
+    n_cells = refs.shape[0]
+    count[:] = 0
+    for i in range(i0, i1):  # counting sort of the tile's rows by cell (stable)
+        count[cells[i] + 1] += 1
+    for c in range(n_cells):
+        count[c + 1] += count[c]
+    for i in range(i0, i1):
+        rows[count[cells[i]]] = i
+        count[cells[i]] += 1
+    start = 0
+    for c in range(n_cells):  # count[c] is now the end of cell c's rows
+        if count[c] > start:
+            _group_projections(X, rows[start:], count[c] - start, c, comps, bias, zero, P)
+        start = count[c]
+
+
 @numba.njit(cache=True, nogil=True, parallel=True, fastmath=True)
 def vq_project(X, refs, refs_sq, comps, bias, zero, D, cells, P):
     """Distances to the reference vectors, best match and local PCA features, one read of ``X``.
@@ -235,10 +356,10 @@ def vq_project(X, refs, refs_sq, comps, bias, zero, D, cells, P):
     For every row ``x``: ``D[i, c] = ||r_c||^2 - 2 x.r_c`` (the squared
     distance up to the row's own norm), ``cells[i] = argmin_c D[i, c]`` (the
     first of exact ties; the caller breaks ties by chance), and
-    ``P[i] = comps[cells[i]] x - bias[cells[i]]``.  Rows go in tiles of eight
-    that share every load of a reference vector, tiles in parallel.  Compiled
-    with fast-math, so a NaN in ``X`` gives an undefined ``cells``: the caller
-    checks ``D`` for finiteness.
+    ``P[i] = comps[cells[i]] x - bias[cells[i]]``.  Tiles of ``_TILE`` rows in
+    parallel (see above).  Compiled with fast-math, so a NaN in ``X`` gives an
+    undefined (but valid) ``cells``: the caller checks ``D`` for finiteness.
+    Returns the boolean array ``tied``: rows whose best match was an exact tie.
 
     Parameters
     ----------
@@ -252,47 +373,117 @@ def vq_project(X, refs, refs_sq, comps, bias, zero, D, cells, P):
     cells : ndarray of shape (n,) of intp, output
     P : ndarray of shape (n, q), output
     """
-    n, n_features = X.shape
+    n = X.shape[0]
     n_cells = refs.shape[0]
-    q = comps.shape[1]
-    n_tiles = (n + 7) // 8
-    for t in numba.prange(n_tiles):
-        i0 = 8 * t
-        r = [min(i0 + k, n - 1) for k in range(8)]  # the tile's rows (the last repeated)
-        x0, x1, x2, x3 = X[r[0]], X[r[1]], X[r[2]], X[r[3]]
-        x4, x5, x6, x7 = X[r[4]], X[r[5]], X[r[6]], X[r[7]]
-        for c in range(n_cells):
-            w = refs[c]
-            a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = zero
-            for j in range(n_features):
-                wj = w[j]
-                a0 += x0[j] * wj
-                a1 += x1[j] * wj
-                a2 += x2[j] * wj
-                a3 += x3[j] * wj
-                a4 += x4[j] * wj
-                a5 += x5[j] * wj
-                a6 += x6[j] * wj
-                a7 += x7[j] * wj
-            s = refs_sq[c]
-            D[r[0], c] = s - 2 * a0
-            D[r[1], c] = s - 2 * a1
-            D[r[2], c] = s - 2 * a2
-            D[r[3], c] = s - 2 * a3
-            D[r[4], c] = s - 2 * a4
-            D[r[5], c] = s - 2 * a5
-            D[r[6], c] = s - 2 * a6
-            D[r[7], c] = s - 2 * a7
-        for i in range(i0, min(i0 + 8, n)):
-            best = 0
-            for c in range(1, n_cells):
-                if D[i, c] < D[i, best]:
-                    best = c
-            cells[i] = best
-            x = X[i]
-            for k in range(q):
-                w = comps[best, k]
-                a = zero
-                for j in range(n_features):
-                    a += x[j] * w[j]
-                P[i, k] = a - bias[best, k]
+    tied = np.empty(n, np.bool_)
+    for t in numba.prange((n + _TILE - 1) // _TILE):
+        i0 = t * _TILE
+        rows = np.empty(_TILE, np.intp)
+        count = np.empty(n_cells + 1, np.intp)
+        _tile_vq_project(X, i0, min(i0 + _TILE, n), refs, refs_sq, comps, bias, zero, D,
+                         cells, tied, P, rows, count)
+    return tied
+
+
+@_fast
+def _llm_row(p, c, centres, outputs, jacobians, n_nodes, sigmas, soft, g, y):
+    """``y`` = the output of cell ``c``'s LLM expert at features ``p`` (``g``: scratch of
+    ``centres.shape[1]`` entries).  Winner-take-all: ``w_k^out + A_k (p - w_k^in)`` of the
+    nearest node ``k`` (the first of exact ties); soft: the same maps weighted by the
+    Gaussian soft-max gates of the squared distances, width ``sigmas[c]``."""
+    q = p.shape[0]
+    n_out = y.shape[0]
+    m = n_nodes[c]
+    for k in range(m):
+        d = p[0] - p[0]
+        for j in range(q):
+            e = p[j] - centres[c, k, j]
+            d += e * e
+        g[k] = d
+    if not soft:
+        best = 0
+        for k in range(1, m):
+            if g[k] < g[best]:
+                best = k
+        for o in range(n_out):
+            a = outputs[c, best, o]
+            for j in range(q):
+                a += jacobians[c, best, o, j] * (p[j] - centres[c, best, j])
+            y[o] = a
+        return
+    scale = -0.5 / (sigmas[c] * sigmas[c])
+    top = g[0] * scale
+    for k in range(1, m):
+        top = max(top, g[k] * scale)
+    total = g[0] - g[0]
+    for k in range(m):
+        g[k] = np.exp(g[k] * scale - top)
+        total += g[k]
+    for o in range(n_out):
+        y[o] = 0
+    for k in range(m):
+        h = g[k] / total
+        for o in range(n_out):
+            a = outputs[c, k, o]
+            for j in range(q):
+                a += jacobians[c, k, o, j] * (p[j] - centres[c, k, j])
+            y[o] += h * a
+
+
+@numba.njit(cache=True, nogil=True, parallel=True, fastmath=True)
+def vpl_channels(X, refs, refs_sq, comps, bias, centres, outputs, jacobians, n_nodes, sigmas,
+                 soft, zero, D, cells, P, Y):
+    """:func:`vq_project` and then every row's LLM expert, in the same pass over the tiles.
+
+    ``Y[i]`` = the output of cell ``cells[i]``'s expert at ``P[i]``, as :func:`llm_rows`.
+    Returns ``tied`` as :func:`vq_project` (the caller redoes those rows).
+
+    Parameters (beyond :func:`vq_project`'s)
+    ----------
+    centres : ndarray of shape (n_cells, n_nodes_max, q)
+    outputs : ndarray of shape (n_cells, n_nodes_max, n_outputs)
+    jacobians : ndarray of shape (n_cells, n_nodes_max, n_outputs, q)
+        Every cell's LLM nodes, the first ``n_nodes[c]`` of them in use.
+    n_nodes : ndarray of shape (n_cells,) of intp
+    sigmas : ndarray of shape (n_cells,)
+        Gate widths of the soft mode.
+    soft : bool
+        Soft-max gating (else winner-take-all).
+    Y : ndarray of shape (n, n_outputs), output
+    """
+    n = X.shape[0]
+    n_cells = refs.shape[0]
+    tied = np.empty(n, np.bool_)
+    for t in numba.prange((n + _TILE - 1) // _TILE):
+        i0 = t * _TILE
+        i1 = min(i0 + _TILE, n)
+        rows = np.empty(_TILE, np.intp)
+        count = np.empty(n_cells + 1, np.intp)
+        _tile_vq_project(X, i0, i1, refs, refs_sq, comps, bias, zero, D, cells, tied, P,
+                         rows, count)
+        g = np.empty(centres.shape[1], P.dtype)
+        for i in range(i0, i1):
+            _llm_row(P[i], cells[i], centres, outputs, jacobians, n_nodes, sigmas, soft, g, Y[i])
+    return tied
+
+
+@numba.njit(cache=True, nogil=True, parallel=True, fastmath=True)
+def llm_rows(P, cells, centres, outputs, jacobians, n_nodes, sigmas, soft, Y):
+    """``Y[i]`` = the output of cell ``cells[i]``'s LLM expert at ``P[i]``, every row.
+
+    The arrays as in :func:`vpl_channels`.
+    """
+    for t in numba.prange((P.shape[0] + _TILE - 1) // _TILE):
+        g = np.empty(centres.shape[1], P.dtype)
+        for i in range(t * _TILE, min((t + 1) * _TILE, P.shape[0])):
+            _llm_row(P[i], cells[i], centres, outputs, jacobians, n_nodes, sigmas, soft, g, Y[i])
+
+
+@_fast
+def project_rows(X, rows, cells, comps, bias, zero, P):
+    """``P[i] = comps[cells[i]] x_i - bias[cells[i]]`` for ``i`` in ``rows``, with the same
+    arithmetic as :func:`vq_project` (rows whose cell was chosen afresh)."""
+    one = np.empty(1, np.intp)
+    for i in rows:
+        one[0] = i
+        _group_projections(X, one, 1, cells[i], comps, bias, zero, P)

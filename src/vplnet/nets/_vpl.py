@@ -14,7 +14,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from . import _kernels
 from ._aev import AEVQuantizer
 from ._common import argmin_random_ties
-from ._llm import LocalLinearMap, llm_evaluate
+from ._llm import LocalLinearMap
 from ._online import OnlineVPL, llm_statistics
 from ._sanger import SangerPCA
 
@@ -22,9 +22,9 @@ from ._sanger import SangerPCA
 class _Packed:
     """The trained VPL as flat arrays, in one dtype, for fast inference.
 
-    Cells are padded to ``n_pca`` components and ``L`` LLM nodes: padded
-    components are zero rows (their features are 0), padded nodes sit at
-    infinity so they never win and get no gate mass.
+    Cells are padded to ``n_pca`` components (zero rows: their features are 0)
+    and, in the ``llm_*`` arrays of the compiled inference, to the most LLM
+    nodes of any cell (``llm_nodes[c]`` of them in use).
     """
 
     def __init__(self, refs, means, comps, centres, outputs, jacobians, sigmas, dtype):
@@ -41,6 +41,24 @@ class _Packed:
         self.outputs = [cast(o) for o in outputs]
         self.jacobians = [cast(j) for j in jacobians]
         self.sigmas = sigmas
+        # the LLM experts as padded arrays for the compiled kernels (_kernels.vpl_channels)
+        n_cells, q = len(centres), self.comps.shape[1]
+        n_out = outputs[0].shape[1]
+        L = max(len(c) for c in centres)
+        self.llm_nodes = np.array([len(c) for c in centres], dtype=np.intp)
+        self.llm_centres = np.zeros((n_cells, L, q), dtype=dtype)
+        self.llm_outputs = np.zeros((n_cells, L, n_out), dtype=dtype)
+        self.llm_jacobians = np.zeros((n_cells, L, n_out, q), dtype=dtype)
+        for c, m in enumerate(self.llm_nodes):
+            self.llm_centres[c, :m] = self.centres[c]
+            self.llm_outputs[c, :m] = self.outputs[c]
+            self.llm_jacobians[c, :m] = self.jacobians[c]
+        self.llm_sigmas = cast(np.asarray(sigmas, dtype=np.float64))
+
+    def llm(self):
+        """The LLM arguments of the compiled kernels, in their order."""
+        return (self.llm_centres, self.llm_outputs, self.llm_jacobians, self.llm_nodes,
+                self.llm_sigmas)
 
 
 def _pack(refs, means, comps, centres, outputs, jacobians, sigmas):
@@ -289,8 +307,8 @@ class _BaseVPL(BaseEstimator):
         """Best-match cell and local PCA features of every window, in one pass over ``X``.
 
         The N_VQ + N_PCA filter operations of the paper, in the compiled kernel
-        :func:`~vplnet.nets._kernels.vq_project` (tiles of rows share each load
-        of a reference vector).  Also the finiteness check of the input: the
+        :func:`~vplnet.nets._kernels.vq_project` (register-blocked products over
+        tiles of rows, see there).  Also the finiteness check of the input: the
         reference vectors are finite, so a window with a NaN or an infinity
         has a non-finite distance -- checked on the (n, n_vq) distances
         instead of all pixels.  An exact tie for the best match is broken by
@@ -299,19 +317,29 @@ class _BaseVPL(BaseEstimator):
         pk = self._packed[X.dtype]
         if getattr(self, "cell_assignment", "nearest") == "reconstruction":
             return self._cells_by_reconstruction(X, pk)
-        n = len(X)
-        D = np.empty((n, len(pk.refs)), dtype=X.dtype)
-        cells = np.empty(n, dtype=np.intp)
-        P = np.empty((n, pk.comps.shape[1]), dtype=X.dtype)
-        _kernels.vq_project(X, pk.refs, pk.refs_sq, pk.comps, pk.bias, X.dtype.type(0), D, cells, P)
+        D, cells, P = self._buffers(X, pk)
+        tied = _kernels.vq_project(X, pk.refs, pk.refs_sq, pk.comps, pk.bias, X.dtype.type(0),
+                                   D, cells, P)
         _check_finite_rows(D)
-        tied = np.flatnonzero((D == D[np.arange(n), cells][:, None]).sum(axis=1) > 1)
-        if len(tied):
-            rng = np.random.default_rng(self._tie_seed)
-            cells[tied] = argmin_random_ties(D[tied], rng)
-            for i in tied:
-                P[i] = pk.comps[cells[i]] @ X[i] - pk.bias[cells[i]]
+        self._break_ties(X, pk, D, cells, P, tied)
         return cells, P
+
+    @staticmethod
+    def _buffers(X, pk):
+        """Empty distances, cells and features for the windows ``X``."""
+        n = len(X)
+        return (np.empty((n, len(pk.refs)), dtype=X.dtype), np.empty(n, dtype=np.intp),
+                np.empty((n, pk.comps.shape[1]), dtype=X.dtype))
+
+    def _break_ties(self, X, pk, D, cells, P, tied):
+        """Rows whose best match was an exact tie (``tied``) get a cell by chance and its
+        features, with the kernel's arithmetic; returns their indices."""
+        rows = np.flatnonzero(tied)
+        if len(rows):
+            rng = np.random.default_rng(self._tie_seed)
+            cells[rows] = argmin_random_ties(D[rows], rng)
+            _kernels.project_rows(X, rows, cells, pk.comps, pk.bias, X.dtype.type(0), P)
+        return rows
 
     def _cells_by_reconstruction(self, X, pk):
         """The cell whose PCA net reconstructs each window best, and its features.
@@ -335,14 +363,27 @@ class _BaseVPL(BaseEstimator):
         return cells, np.ascontiguousarray(P_all[np.arange(len(X)), cells])
 
     def _channels(self, X):
-        """Channel outputs, shape (n_samples, n_channels); ``X`` validated, float32/64."""
+        """Channel outputs, shape (n_samples, n_channels); ``X`` validated, float32/64.
+
+        The best match, the projection and the LLM expert of every window in one compiled
+        pass (:func:`~vplnet.nets._kernels.vpl_channels`); rows redone after a tie.
+        """
         pk = self._packed[X.dtype]
-        cells, P = self._cells_features(X)
-        Y = np.empty((len(X), pk.outputs[0].shape[1]), dtype=X.dtype)
-        for c, idx in _groups(cells):
-            Y[idx] = llm_evaluate(
-                P[idx], pk.centres[c], pk.outputs[c], pk.jacobians[c], self.llm_mode, pk.sigmas[c]
-            )
+        soft = self.llm_mode == "soft"
+        Y = np.empty((len(X), pk.llm_outputs.shape[2]), dtype=X.dtype)
+        if getattr(self, "cell_assignment", "nearest") == "reconstruction":
+            cells, P = self._cells_by_reconstruction(X, pk)
+            _kernels.llm_rows(P, cells, *pk.llm(), soft, Y)
+            return Y
+        D, cells, P = self._buffers(X, pk)
+        tied = _kernels.vpl_channels(X, pk.refs, pk.refs_sq, pk.comps, pk.bias, *pk.llm(), soft,
+                                     X.dtype.type(0), D, cells, P, Y)
+        _check_finite_rows(D)
+        rows = self._break_ties(X, pk, D, cells, P, tied)
+        if len(rows):
+            Yr = np.empty((len(rows), Y.shape[1]), dtype=X.dtype)
+            _kernels.llm_rows(P[rows], cells[rows], *pk.llm(), soft, Yr)
+            Y[rows] = Yr
         return Y
 
     def describe(self, X):

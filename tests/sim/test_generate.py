@@ -45,6 +45,46 @@ def test_the_set_is_a_labelled_image_set(small_set):
         assert im.size == (96, 70)
 
 
+def test_stability_is_the_configuration_and_outcome_the_lift(small_set, tmp_path):
+    out, meta = small_set
+    with open(out / "labels.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    jsonl = [json.loads(line) for line in (out / "scene.jsonl").read_text().splitlines()]
+    labels = ("stable", "semi-stable", "unstable")
+    for row, rec in zip(rows, jsonl):
+        if row["object"]:
+            assert row["stability"] in labels and row["outcome"] in labels
+            assert (rec["stability"], rec["outcome"]) == (row["stability"], row["outcome"])
+            # the label is the count of fingers that grip when the picture is taken
+            n = sum(g is not None for g in rec["grips"])
+            assert row["stability"] == {3: "stable", 2: "semi-stable"}.get(n, "unstable")
+            assert [r == "grips" for r in rec["grip_reasons"]] == [
+                g is not None for g in rec["grips"]]
+        else:
+            assert row["stability"] == row["outcome"] == ""
+    assert sum(meta["counts"]["outcome"].values()) == 5
+    assert meta["stability_per_object"].keys() == meta["outcome_per_object"].keys()
+    # the loader reads stability and ignores outcome, or reads outcome as the stability
+    default = load_image_set(out)
+    assert [s for s in default.targets[:, 2] if s] == [r["stability"] for r in rows
+                                                       if r["object"]]
+    from vplnet.cli._common import columns
+
+    mapping = columns("stability=outcome")  # what --columns stability=outcome gives
+    assert mapping == {"stability": "outcome"}
+    physical = load_image_set(out, columns=mapping)
+    assert [s for s in physical.targets[:, 2] if s] == [r["outcome"] for r in rows
+                                                        if r["object"]]
+    assert (physical.targets[:, :2] == default.targets[:, :2]).all()
+    assert list(physical.files) == list(default.files)
+    assert list(physical.groups) == list(default.groups)
+    # a typo is still an error without columns=
+    typo = tmp_path / "typo.csv"
+    typo.write_text("file,object,stabilty\n" + rows[6]["file"] + ",cube,x\n")
+    with pytest.raises(ValueError, match=r"unknown column\(s\) \['stabilty'\]"):
+        load_image_set(out, labels=typo)
+
+
 def test_the_same_seed_gives_identical_files_with_any_number_of_workers(small_set, tmp_path):
     out, _ = small_set
     again = tmp_path / "again"
@@ -65,7 +105,8 @@ def test_the_cli_writes_a_set_and_reports_the_rate(tmp_path, capsys):
     assert re.search(r"\d+\.\d frames/s", cap.out)
     assert "6/6 images (100 %" in cap.err
     with open(out / "labels.csv", newline="") as fh:
-        assert next(csv.reader(fh)) == ["file", "gesture", "object", "stability", "group"]
+        assert next(csv.reader(fh)) == ["file", "gesture", "object", "stability", "outcome",
+                                        "group"]
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -172,14 +213,27 @@ def test_the_demo_generates_once_then_reads_its_cache(monkeypatch, tmp_path, cap
     monkeypatch.setenv("VPLNET_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(common, "QUICK_SET", {"n_gestures": 12, "n_grasps": 10})
     monkeypatch.setattr(demo, "QUICK_SET", {"n_gestures": 12, "n_grasps": 10})
+    # a set cached by an older generator (no outcome column, stability = the outcome) is
+    # not reused: the folder name carries the generator's version
+    from vplnet.sim import GENERATOR_VERSION
+
+    assert GENERATOR_VERSION != "3"
+    stale = tmp_path / "cache" / "sim-v3-mujoco4.0.1-g12-o10-s5-162x118-paper"
+    stale.mkdir(parents=True)
+    (stale / "labels.csv").write_text("file,gesture,object,stability,group\n")
+    (stale / "meta.json").write_text("{}")
     argv = ["demo", "--quick", "--seed", "5", "--n-jobs", "1"]
     assert main(argv) == 0
     cap = capsys.readouterr()
     assert "generating the simulated set" in cap.err
     assert "22 windows of 81 x 59 pixels: 12 gestures" in cap.out
     first = re.search(r"VPL \(N_VQ=12 N_PCA=8 N_LLM=20\).*", cap.out).group(0)
-    cached = list((tmp_path / "cache").iterdir())
+    cached = sorted(p for p in (tmp_path / "cache").iterdir() if p != stale)
     assert len(cached) == 1 and cached[0].name.endswith("-g12-o10-s5-162x118-paper")
+    assert cached[0].name.startswith(f"sim-v{GENERATOR_VERSION}-")
+    with open(cached[0] / "labels.csv", newline="") as fh:
+        assert "outcome" in next(csv.reader(fh))
+    assert (stale / "labels.csv").read_text() == "file,gesture,object,stability,group\n"
     assert main(argv) == 0
     cap = capsys.readouterr()
     assert "generating" not in cap.err and "read from the cache" in cap.out

@@ -43,6 +43,10 @@ from vplnet.nets._tasks import TASKS, parse_targets
 from ._window import Window
 
 _OUR_COLUMNS = ("file",) + TASKS + ("group", "pose")
+# columns of the project's own sets that are known but not read unless named with columns=
+# (``outcome``: a simulated grasp's physical outcome, vplnet.sim; read it as the stability
+# target with columns={"stability": "outcome"})
+_KNOWN_EXTRA_COLUMNS = ("outcome",)
 _IMAGE_SUFFIXES = frozenset(
     {".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff", ".pgm", ".ppm", ".pbm",
      ".pnm", ".webp"})
@@ -247,7 +251,7 @@ class ImageSet:
 
 def _check_columns(columns, header, labels_path):
     if columns is None:
-        unknown = [c for c in header if c not in _OUR_COLUMNS]
+        unknown = [c for c in header if c not in _OUR_COLUMNS + _KNOWN_EXTRA_COLUMNS]
         if unknown:
             raise ValueError(
                 f"{labels_path} line 1: unknown column(s) {unknown}; expected some of "
@@ -380,7 +384,9 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
         ``{"object": "object", "pose": "angle_deg"}``.  Unnamed ones
         are taken from a CSV column of the same name if there is one, and other CSV columns
         are ignored.  Without ``columns`` every CSV column must be one of ours (so a typo
-        such as ``stabilty`` is an error, not silently dropped).
+        such as ``stabilty`` is an error, not silently dropped), or ``outcome`` (the
+        physical outcome of a simulated grasp, ignored; ``{"stability": "outcome"}`` reads
+        it as the stability target instead of ``stability``).
     layout : {"csv", "folders"}, default "csv"
         ``"folders"``: ``<folder>/<class>/<image>``, one subfolder per class, the class
         being the subfolder name; images are files with a usual image suffix (png, jpg,

@@ -3,8 +3,10 @@
 * :class:`HandCameraScene` -- the scene, usable step by step (``reset``, ``set_base``,
   ``move_base``, ``render``, ``segmentation``, ``place_object``, ``show_gesture``,
   ``grasp``);
-* :func:`draw_grasp`, :func:`run_grasp`, :class:`GraspOutcome` -- one grasp episode and its
-  stability label (thresholds :data:`SLIP_MM`, :data:`TILT_DEG`, :data:`LOST_HEIGHT`);
+* :func:`draw_grasp`, :func:`run_grasp`, :class:`GraspOutcome` -- one grasp episode, its
+  configuration (the paper's stability label: :func:`grasp_configuration`, the grip faces
+  :data:`GRIP_FACES`) and its physical outcome (thresholds :data:`SLIP_MM`,
+  :data:`TILT_DEG`, :data:`LOST_HEIGHT`);
 * :func:`generate_set` -- a labelled image set (``vplnet sim generate``);
 * :class:`Conditions`, :func:`parse_conditions`, :data:`CONDITION_PRESETS` -- background and
   lighting.  See docs/sim.md.
@@ -19,6 +21,12 @@ import sys as _sys
 if "mujoco" not in _sys.modules:
     _os.environ.setdefault("MUJOCO_GL", "egl")
 
+from vplnet.sim._configuration import (
+    GRIP_FACES,
+    GraspConfiguration,
+    GripFace,
+    grasp_configuration,
+)
 from vplnet.sim._generate import GENERATOR_VERSION, generate_set
 from vplnet.sim._grasp import (
     LOST_HEIGHT,
@@ -39,7 +47,10 @@ __all__ = [  # noqa: RUF022 - sorted(), as the project's other packages
     "Conditions",
     "GENERATOR_VERSION",
     "GESTURES",
+    "GRIP_FACES",
+    "GraspConfiguration",
     "GraspOutcome",
+    "GripFace",
     "HandCameraScene",
     "INSTRUCTORS",
     "LOST_HEIGHT",
@@ -49,6 +60,7 @@ __all__ = [  # noqa: RUF022 - sorted(), as the project's other packages
     "TILT_DEG",
     "draw_grasp",
     "generate_set",
+    "grasp_configuration",
     "parse_conditions",
     "run_grasp",
 ]

@@ -3,10 +3,15 @@
 Layout of the output folder (the project's labelled-set format, readable with
 :func:`vplnet.data.load_image_set`)::
 
-    labels.csv      file,gesture,object,stability,group
+    labels.csv      file,gesture,object,stability,outcome,group
     scene.jsonl     one JSON object per image: its parameters (pose, offsets, outcome, ...)
     meta.json       generator version, seed, sizes, conditions, label counts, timing
     images/g0000_left.png ... images/o0000_cube.png ...
+
+``stability`` is the paper's label, judged from the grasp's configuration when the picture is
+taken (:mod:`vplnet.sim._configuration`); ``outcome`` is the physical outcome of lifting and
+shaking (:mod:`vplnet.sim._grasp`).  :func:`vplnet.data.load_image_set` reads ``stability``
+and ignores ``outcome`` unless asked for it: ``columns={"stability": "outcome"}``.
 
 Determinism: image ``i`` of each domain is drawn from its own generator,
 ``SeedSequence(seed).spawn(2)[domain].spawn(n)[i]``, so it does not depend on the other images,
@@ -33,7 +38,7 @@ import numpy as np
 __all__ = ["GENERATOR_VERSION", "generate_set", "plan"]
 
 #: bumped whenever the scene, the episode or the sampling changes (keys the demo's cache)
-GENERATOR_VERSION = "3"
+GENERATOR_VERSION = "4"  # 4: the configuration label (stability) and the outcome column
 
 N_INSTRUCTORS = 5
 N_SESSIONS = 4
@@ -100,7 +105,7 @@ def _make_one(item, folder):
         pose = scene.show_gesture(cls, rng, instructor=instructor)
         image = scene.render()
         name = f"images/g{i:04d}_{cls}.png"
-        row = [name, cls, "", "", group]
+        row = [name, cls, "", "", "", group]
         params = {"file": name, "kind": kind, "gesture": cls, "group": group,
                   "lights": lights, **{k: v for k, v in pose.items() if k != "gesture"}}
     else:
@@ -110,9 +115,11 @@ def _make_one(item, folder):
         outcome = run_grasp(scene, grasp, light_factors=lights)
         image = outcome.image
         name = f"images/o{i:04d}_{cls}.png"
-        row = [name, "", cls, outcome.label, group]
-        params = {"file": name, "kind": kind, "object": cls, "stability": outcome.label,
+        row = [name, "", cls, outcome.configuration, outcome.label, group]
+        params = {"file": name, "kind": kind, "object": cls,
+                  "stability": outcome.configuration, "outcome": outcome.label,
                   "group": group, "lights": lights, **grasp,
+                  "grips": list(outcome.grips), "grip_reasons": list(outcome.grip_reasons),
                   "slip_mm": outcome.slip_mm, "tilt_deg": outcome.tilt_deg,
                   "final_height": outcome.height, "contacts": outcome.contacts}
     Image.fromarray(image).save(Path(folder) / name)
@@ -141,7 +148,9 @@ def generate_set(out, n_gestures=130, n_grasps=60, *, seed=0, size=(162, 118),
         ``(i // 6) % 5`` (the group).
     n_grasps : int, default 60
         Grasp images, 0 or >= 5; grasp ``j`` is of ``OBJECTS[j % 5]`` in session
-        ``(j // 5) % 4`` (the group); the stability label is the episode's outcome.
+        ``(j // 5) % 4`` (the group); the ``stability`` label is the paper's, judged from
+        the grasp's configuration at the picture, the ``outcome`` column the physical
+        outcome of lifting and shaking.
     seed : int, default 0
     size : (int, int), default (162, 118)
         Image width and height in pixels.
@@ -203,21 +212,23 @@ def generate_set(out, n_gestures=130, n_grasps=60, *, seed=0, size=(162, 118),
         results = _run(items, tmp, size, conditions, n_jobs, progress)
         seconds = time.perf_counter() - t0
         _write_tables(tmp, results)
-        counts = {"gesture": {}, "object": {}, "stability": {}}
+        counts = {"gesture": {}, "object": {}, "stability": {}, "outcome": {}}
         for row, _ in results:
-            for key, value in zip(("gesture", "object", "stability"), row[1:4]):
+            for key, value in zip(("gesture", "object", "stability", "outcome"), row[1:5]):
                 if value:
                     counts[key][value] = counts[key].get(value, 0) + 1
-        per_object = {}
+        per_object = {"stability": {}, "outcome": {}}
         for row, _ in results:
             if row[2]:
-                per_object.setdefault(row[2], {}).setdefault(row[3], 0)
-                per_object[row[2]][row[3]] += 1
+                for key, value in (("stability", row[3]), ("outcome", row[4])):
+                    per_object[key].setdefault(row[2], {}).setdefault(value, 0)
+                    per_object[key][row[2]][value] += 1
         meta = {"generator": "vplnet.sim", "generator_version": GENERATOR_VERSION,
                 "seed": int(seed), "n_gestures": n_gestures, "n_grasps": n_grasps,
                 "size": list(size), "conditions": conditions.to_dict(),
                 "mujoco": mujoco.__version__, "counts": counts,
-                "stability_per_object": per_object, "seconds": round(seconds, 3),
+                "stability_per_object": per_object["stability"],
+                "outcome_per_object": per_object["outcome"], "seconds": round(seconds, 3),
                 "frames_per_second": round(len(items) / seconds, 2) if seconds else None,
                 "n_jobs": n_jobs}
         # timing varies from run to run: keep it out of meta.json so files are reproducible
@@ -275,7 +286,7 @@ def _write_tables(folder, results):
 
     with open(folder / "labels.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh, lineterminator="\n")
-        w.writerow(["file", "gesture", "object", "stability", "group"])
+        w.writerow(["file", "gesture", "object", "stability", "outcome", "group"])
         for row, _ in results:
             w.writerow(row)
     with open(folder / "scene.jsonl", "w", encoding="utf-8") as fh:

@@ -1,4 +1,4 @@
-"""One grasp episode and its outcome label.
+"""One grasp episode: the paper's configuration label and the physical outcome.
 
 The episode (simulated physics, timestep 2 ms, 900 steps = 1.8 s in all):
 
@@ -13,7 +13,11 @@ The episode (simulated physics, timestep 2 ms, 900 steps = 1.8 s in all):
 5. the hand lifts by 8 cm in 0.3 s (150 steps), then shakes: +-12 mm sideways and
    +-8 mm up and down at 3 Hz for 0.5 s (250 steps), and holds still for 0.1 s (50 steps).
 
-The label compares the part's pose in the hand's frame before lifting and after shaking:
+Two labels come out of it.  The **configuration** (the paper's stability label, the
+``stability`` column of a generated set) judges how the fingers sit on the part when the
+picture is taken, from the contacts: see :mod:`vplnet.sim._configuration`.  The **outcome**
+(``GraspOutcome.label``, the ``outcome`` column) is what lifting and shaking did; it compares
+the part's pose in the hand's frame before lifting and after shaking:
 
 * **unstable** -- the part is lost: its centre is less than 3 cm above the table at the end
   (a part carried 8 cm up would be at least 8 cm up);
@@ -34,6 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vplnet.sim._configuration import grasp_configuration
 from vplnet.sim._objects import OBJECTS
 from vplnet.sim._scene import TIP_DEPTH
 
@@ -73,7 +78,8 @@ class GraspOutcome:
     Attributes
     ----------
     label : str
-        ``stable``, ``semi-stable`` or ``unstable``.
+        The physical outcome: ``stable``, ``semi-stable`` or ``unstable`` (lifting and
+        shaking; the ``outcome`` column of a generated set).
     image : ndarray (height, width, 3) uint8
         The hand camera after closing, before lifting.
     slip_mm, tilt_deg : float
@@ -84,6 +90,14 @@ class GraspOutcome:
         Fingertips (or finger links) touching the part when the image was taken.
     params : dict
         The episode's parameters (object, offset, yaw error, pose yaw).
+    configuration : str
+        The paper's label, judged from the grasp's configuration when the image was taken
+        (:func:`vplnet.sim._configuration.grasp_configuration`; the ``stability`` column of
+        a generated set).
+    grips : tuple of 3 (str or None)
+        Per finger (lone finger first) the grip face it gripped at the image, or None.
+    grip_reasons : tuple of 3 str
+        Per finger ``"grips"`` or why it did not (``"no contact"``, ``"on top"``, ...).
     """
 
     label: str
@@ -93,6 +107,9 @@ class GraspOutcome:
     height: float
     contacts: int
     params: dict = field(default_factory=dict)
+    configuration: str = ""
+    grips: tuple = ()
+    grip_reasons: tuple = ()
 
 
 def draw_grasp(name, rng):
@@ -165,6 +182,7 @@ def run_grasp(scene, params, *, render=True, light_factors=None):
     scene.step(0.4)
     image = scene.render() if render else None
     contacts = _contacts(scene)
+    config = grasp_configuration(scene)
     p0, r0 = _relative(scene)
     scene.move_base(dz=LIFT, duration=0.3)
     x0, y0, z0, yaw0 = scene.base_target
@@ -190,4 +208,6 @@ def run_grasp(scene, params, *, render=True, light_factors=None):
     else:
         label = "stable"
     return GraspOutcome(label=label, image=image, slip_mm=slip, tilt_deg=tilt, height=height,
-                        contacts=contacts, params=dict(params))
+                        contacts=contacts, params=dict(params),
+                        configuration=config.label, grips=config.grips,
+                        grip_reasons=config.reasons)

@@ -208,6 +208,22 @@ class HandCameraScene:
             self.data.ctrl[self._act[f"f{i}_base"]] = base[i]
             self.data.ctrl[self._act[f"f{i}_mid"]] = mid[i]
 
+    def pose_fingers(self, base, mid=0.0):
+        """Put the finger joints at these angles at once, at rest, and make them the targets.
+
+        ``base`` and ``mid`` as for :meth:`set_fingers` (the third joint follows the second);
+        no physics is stepped, so contacts are those of the pose (for placing a grasp by
+        hand, e.g. in tests).
+        """
+        base = np.broadcast_to(np.asarray(base, float), (3,))
+        mid = np.broadcast_to(np.asarray(mid, float), (3,))
+        self.set_fingers(base, mid)
+        for i in range(3):
+            for j, v in (("base", base[i]), ("mid", mid[i]), ("dist", mid[i])):
+                self.data.qpos[self._joint_qadr[f"f{i}_{j}"]] = v
+                self.data.qvel[self._joint_dofadr[f"f{i}_{j}"]] = 0.0
+        self._mj.mj_forward(self.model, self.data)
+
     def tip_heights(self):
         """Height of each fingertip's lowest point above the table (m), lone finger first."""
         return self.data.geom_xpos[self._tip_geoms, 2] - TIP_RADIUS

@@ -31,11 +31,14 @@ def add(subparsers) -> None:
         help="leave-one-out on the simulated hand camera, next to the paper's table",
         description=(
             "Generate (once; cached) the simulated hand-camera scenario (MuJoCo: 130 "
-            "gesture images and 60 grasps of 5 parts whose stability is the grasp's "
-            "physical outcome), run leave-one-out on its 81 x 59 windows for the VPL "
+            "gesture images and 60 grasps of 5 parts, labelled stable / semi-stable / "
+            "unstable as the paper does, by how the fingers sit on the part when the "
+            "picture is taken), run leave-one-out on its 81 x 59 windows for the VPL "
             "classifier (N_VQ=12, N_PCA=8, N_LLM=20) and for plain PCA (N_VQ=1), and print "
             "the recognition rates next to Heidemann & Ritter (2003): "
-            "VPL 91 % / 84 %, plain PCA 86 % / 78 % (gesture + object / stability)."),
+            "VPL 91 % / 84 %, plain PCA 86 % / 78 % (gesture + object / stability).  "
+            "Beside it, the stability of each classifier retrained and scored on the "
+            "grasps' physical outcome (lifting and shaking)."),
     )
     p.add_argument("--scene", choices=("sim", "synthetic"), default="sim",
                    help="sim: the simulated hand camera (needs the extra: pip install "
@@ -73,7 +76,8 @@ def cache_dir():
 
 
 def _sim_set(sizes, seed, regenerate, n_jobs):
-    """The simulated set from the cache, generated first if missing; (set, X, note)."""
+    """The simulated set from the cache, generated first if missing; (set, X, note,
+    outcome): ``outcome`` is the target table with the physical outcome as the stability."""
     from vplnet.cli.sim import SIM_INSTALL, progress_printer
     from vplnet.data import Window, load_image_set
 
@@ -113,10 +117,12 @@ def _sim_set(sizes, seed, regenerate, n_jobs):
     try:
         image_set = load_image_set(folder)
         X = image_set.windows(Window())
+        outcome = load_image_set(folder, columns={"stability": "outcome"},
+                                 verify=False).targets
     except ValueError as exc:
         raise RunError(f"{exc} (the cache may be damaged: run again with --regenerate)"
                        ) from None
-    return image_set, X, note
+    return image_set, X, note, outcome
 
 
 def run(args) -> int:
@@ -125,7 +131,7 @@ def run(args) -> int:
 
     from vplnet._version import __version__
     from vplnet.data import make_hand_camera_set
-    from vplnet.evaluation import format_table, paper_table
+    from vplnet.evaluation import format_table, paper_estimators, paper_table
 
     sizes = QUICK_SET if args.quick else FULL_SET
     if args.plot is not None:
@@ -134,7 +140,7 @@ def run(args) -> int:
     if args.scene == "sim":
         # one generating process: on 2 cores a second worker's start-up costs more than it
         # saves (190 images: 8.3-10.0 s with 1 worker, 12.3-16.3 s with 2, loaded machine)
-        image_set, X, note = _sim_set(sizes, args.seed, args.regenerate, 1)
+        image_set, X, note, outcome = _sim_set(sizes, args.seed, args.regenerate, 1)
         targets = image_set.targets
         n, (height, width) = len(image_set), (59, 81)
         scene_name = "the simulated hand camera (MuJoCo)"
@@ -143,7 +149,7 @@ def run(args) -> int:
                      f"-> Window() 81 x 59; {note}")
     else:
         data = make_hand_camera_set(**sizes, random_state=args.seed)
-        X, targets = data.X, data.targets
+        X, targets, outcome = data.X, data.targets, None
         n, (height, width) = len(data), data.images.shape[1:]
         scene_name = "the built-in synthetic hand-camera set"
         data_line = (f"  data: make_hand_camera_set(n_gestures={sizes['n_gestures']}, "
@@ -154,8 +160,15 @@ def run(args) -> int:
         print(f"{PROG} demo: leave-one-out for {label} ({n_fits} fits) ...",
               file=sys.stderr, flush=True)
 
-    rows = paper_table(X, targets, n_jobs=args.n_jobs, random_state=args.seed,
+    # the table's rows; the simulated set's physical outcome retrains each of them on it
+    estimators = paper_estimators(random_state=args.seed)
+    rows = paper_table(X, targets, estimators=estimators, n_jobs=args.n_jobs,
                        callback=progress)
+    outcome_rows = None
+    if outcome is not None:
+        outcome_rows = paper_table(
+            X, outcome, estimators=estimators, n_jobs=args.n_jobs,
+            callback=lambda label, n_fits: progress(f"{label} on the outcome", n_fits))
     plot_line = None
     if args.plot is not None:
         plot_line = _fig8(X, targets, args.plot, args.n_jobs, args.seed)
@@ -166,6 +179,10 @@ def run(args) -> int:
         if s:
             counts[s] = counts.get(s, 0) + 1
     stab = ", ".join(f"{counts.get(k, 0)} {k}" for k in ("stable", "semi-stable", "unstable"))
+    if outcome is not None:
+        out_counts = {k: int((outcome[:, 2] == k).sum()) for k in ("stable", "semi-stable",
+                                                                   "unstable")}
+        stab += "; outcome " + ", ".join(f"{v} {k}" for k, v in out_counts.items())
     print(f"vplnet {__version__} demo: leave-one-out on {scene_name}"
           f"{' (--quick)' if args.quick else ''}")
     print(f"{n} windows of {width} x {height} pixels: {sizes['n_gestures']} gestures "
@@ -173,8 +190,17 @@ def run(args) -> int:
     print()
     print(format_table(rows))
     print()
+    if outcome_rows is not None:
+        print("stability on the physical outcome instead (lifted and shaken: the set's "
+              "outcome column), each classifier retrained on it:")
+        for r, o in zip(rows, outcome_rows):
+            print(f"  {r.label}: {100 * o.stability:.1f} % on the outcome, "
+                  f"{100 * r.stability:.1f} % on the paper's label")
+        print()
     print("gesture+object: windows whose gesture or object is recognised; stability: on the "
-          "object windows recognised as an object;")
+          "object windows recognised as an object"
+          + (" (the paper's label: how the fingers sit on the part in the picture);"
+             if outcome is not None else ";"))
     print("gestures, objects: windows of each domain recognised (the paper: errors mostly on "
           "gestures).")
     print("paper: Heidemann & Ritter (2003), leave-one-out on 130 gesture and 60 object "

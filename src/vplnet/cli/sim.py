@@ -55,9 +55,10 @@ def add(subparsers) -> None:
         "generate", help="render gestures and simulate grasps into an image set",
         description=(
             "Render the instructor's hand gestures under the open robot hand and simulate "
-            "grasps of the five parts (the stability label is the grasp's outcome when "
-            "lifted and shaken); write images/, labels.csv (file, gesture, object, "
-            "stability, group), scene.jsonl (every image's parameters) and meta.json.  "
+            "grasps of the five parts (stability: the paper's label, judged from how the "
+            "fingers sit on the part when the picture is taken; outcome: what lifting and "
+            "shaking did); write images/, labels.csv (file, gesture, object, stability, "
+            "outcome, group), scene.jsonl (every image's parameters) and meta.json.  "
             "The same seed gives the same set."))
     g.add_argument("--out", required=True, metavar="DIR", help="the folder to create")
     g.add_argument("--gestures", type=_count, default=130, metavar="N",
@@ -139,8 +140,8 @@ def run(args) -> int:
     n = meta["n_gestures"] + meta["n_grasps"]
     print(f"wrote {n} images of {args.size[0]} x {args.size[1]} pixels to {out} "
           f"(labels.csv, scene.jsonl, meta.json)")
-    for task in ("gesture", "object", "stability"):
-        if counts[task]:
+    for task in ("gesture", "object", "stability", "outcome"):
+        if counts.get(task):
             print(f"  {task}: " + ", ".join(f"{k} {v}" for k, v in counts[task].items()))
     print(f"  {meta['seconds']:.1f} s, {meta['frames_per_second']:.1f} frames/s "
           f"({meta['n_jobs']} worker{'s' if meta['n_jobs'] != 1 else ''}); seed {args.seed}")

@@ -7,11 +7,13 @@ import pytest
 import vplnet
 import vplnet.data
 import vplnet.evaluation
+import vplnet.features
 import vplnet.io
 import vplnet.nets
 
 
-@pytest.mark.parametrize("module", [vplnet, vplnet.nets, vplnet.data, vplnet.evaluation, vplnet.io],
+@pytest.mark.parametrize("module", [vplnet, vplnet.nets, vplnet.features, vplnet.data,
+                                    vplnet.evaluation, vplnet.io],
                          ids=lambda m: m.__name__)
 def test_all_is_sorted_and_complete(module):
     assert module.__all__ == sorted(module.__all__)

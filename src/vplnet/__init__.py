@@ -6,6 +6,7 @@ Linear Map experts -- as scikit-learn estimators, with the paper's three-task
 output layout (gestures, objects in the grip, grasp stability).
 """
 
+from ._presets import PRESETS, make_classifier
 from ._version import __version__
 from .nets import (
     AEVQuantizer,
@@ -23,10 +24,12 @@ __all__ = [
     "AEVQuantizer",
     "HandCameraClassifier",
     "LocalLinearMap",
+    "PRESETS",
     "Recognition",
     "SangerPCA",
     "VPLClassifier",
     "__version__",
+    "make_classifier",
     "parse_targets",
     "scene_accuracy",
     "stability_accuracy",

@@ -23,7 +23,7 @@ from vplnet.evaluation import (
 
 GRID = {"n_vq": [1, 3], "n_pca": [4, 6], "n_llm": [10]}
 KW = {"grid": GRID, "protocol": "stratified", "n_splits": 3}
-N_CONFIGS = 4 + 3  # the grid's 2 x 2 (N_VQ = 1 included) + eigenspace, raw 1-NN, SVM
+N_CONFIGS = 4 + 5  # the grid's 2 x 2 (N_VQ = 1 included) + eigenspace, raw 1-NN, 3 SVMs
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +59,8 @@ def test_every_row_equals_cross_validate_predict(reference, data):
         ("plain PCA (VPL N_VQ=1)", 1, 4), ("VPL", 3, 4),
         ("plain PCA (VPL N_VQ=1)", 1, 6), ("VPL", 3, 6),
         ("PCA-20 + 1-NN (eigenspace)", None, None), ("raw-pixel 1-NN", None, None),
-        ("PCA-50 + RBF-SVM", None, None)]
+        ("PCA-50 + RBF-SVM", None, None), ("raw-pixel linear SVM", None, None),
+        ("raw-pixel RBF-SVM", None, None)]
     for row in r.rows:
         ref = _direct(row, X, Y, "stratified", n_splits=3, random_state=0)
         for name in ("scene", "stability", "gesture", "object", "n_gestures", "n_objects",
@@ -124,7 +125,7 @@ def test_interrupted_sweep_resumes_without_recomputing(reference, data, tmp_path
     r = sweep(X, Y, n_jobs=1, results=path, callback=seen.append, **KW)
     assert len(calls) == (N_CONFIGS - 3) * 3  # 3 folds of each configuration not done
     assert r.computed == N_CONFIGS - 3
-    assert [p.done for p in seen] == [4, 5, 6, 7] and seen[0].resumed == 3
+    assert [p.done for p in seen] == list(range(4, N_CONFIGS + 1)) and seen[0].resumed == 3
     assert r.rows == reference.rows
     assert SweepResult.from_file(path).rows == reference.rows
 

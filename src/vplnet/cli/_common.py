@@ -95,29 +95,54 @@ def add_data_options(p) -> None:
                         f"(ours: {', '.join(COLUMN_NAMES)})")
 
 
-def add_model_options(p) -> None:
-    p.add_argument("--n-vq", type=positive, default=12, metavar="N",
-                   help="cells of the vector quantiser (default: 12)")
-    p.add_argument("--n-pca", type=positive, default=8, metavar="N",
-                   help="principal components per cell (default: 8)")
-    p.add_argument("--n-llm", type=positive, default=20, metavar="N",
-                   help="LLM nodes per cell (default: 20)")
-    p.add_argument("--solvers", choices=tuple(SOLVERS), default="exact",
+PRESET_NAMES = ("recommended", "paper")  # vplnet._presets.PRESETS
+
+
+def add_model_options(p, *, grid=False) -> None:
+    """The classifier's options: a preset and what overrides it (``grid``: the sweep, whose
+    N_VQ / N_PCA / N_LLM are lists of its own)."""
+    from vplnet._presets import PRESETS
+
+    rec, pap = PRESETS["recommended"], PRESETS["paper"]
+    p.add_argument("--preset", choices=PRESET_NAMES, default="recommended",
+                   help=f"recommended: the configuration that won across the test beds "
+                        f"(features {rec['descriptor']}, N_VQ={rec['n_vq']}, "
+                        f"N_PCA={rec['n_pca']}, N_LLM={rec['n_llm']}, {rec['llm_mode']} LLM, "
+                        f"cells by {rec['cell_assignment']}; docs/benchmarks.md); paper: "
+                        f"Heidemann & Ritter's (raw grey windows, N_VQ={pap['n_vq']}, "
+                        f"N_PCA={pap['n_pca']}, N_LLM={pap['n_llm']}, winner-take-all LLM, "
+                        "nearest reference vector). The options below override it "
+                        "(default: recommended)")
+    p.add_argument("--features", default=None, metavar="SPEC",
+                   help="the descriptor before the VQ: raw (the grey values, as in the "
+                        "paper), hog (gradient-orientation histograms), with parameters as "
+                        "in hog:orientations=9,pixels_per_cell=8x8,cells_per_block=2x2,"
+                        "block_norm=L2-Hys (default: the preset's)")
+    if not grid:
+        p.add_argument("--n-vq", type=positive, default=None, metavar="N",
+                       help="cells of the vector quantiser (default: the preset's)")
+        p.add_argument("--n-pca", type=positive, default=None, metavar="N",
+                       help="principal components per cell (default: the preset's)")
+        p.add_argument("--n-llm", type=positive, default=None, metavar="N",
+                       help="LLM nodes per cell (default: the preset's)")
+    p.add_argument("--solvers", choices=tuple(SOLVERS), default=None,
                    help="exact: SVD PCA and least-squares LLM; paper: Sanger's rule and "
-                        "online LLM training, as in the paper (default: exact)")
-    p.add_argument("--llm-mode", choices=("wta", "soft"), default="wta",
+                        "online LLM training, as in the paper; the nets are the same up to "
+                        "convergence (default: exact)")
+    p.add_argument("--llm-mode", choices=("wta", "soft"), default=None,
                    help="wta: each LLM node answers for its own region (the paper's "
-                        "reading); soft: soft-max blend of the nodes (default: wta)")
+                        "reading); soft: soft-max blend of the nodes (default: the preset's)")
     p.add_argument("--cell-assignment", choices=("nearest", "reconstruction"),
-                   default="nearest",
+                   default=None,
                    help="nearest: a window's cell is its best-match reference vector (the "
                         "paper); reconstruction: the cell whose PCA net reconstructs it best "
-                        "(beyond the paper: more accurate, slower) (default: nearest)")
+                        "(beyond the paper) (default: the preset's)")
     p.add_argument("--train-shifts", type=int, default=0, metavar="S",
                    help="also train on every window shifted by 1..S pixels up, down, left "
                         "and right (beyond the paper; see docs/benchmarks.md) (default: 0)")
-    p.add_argument("--seed", type=seed, default=0, metavar="N",
-                   help="seed of the classifier (default: 0)")
+    if not grid:
+        p.add_argument("--seed", type=seed, default=0, metavar="N",
+                       help="seed of the classifier (default: 0)")
 
 
 def load_set(args, *, windows=True):
@@ -140,16 +165,53 @@ def load_set(args, *, windows=True):
     return image_set, window, X
 
 
-def classifier(args):
-    from vplnet import HandCameraClassifier
+def model_params(args, window=None) -> dict:
+    """The HandCameraClassifier parameters that the options ask for: the preset's, then
+    the options given; the descriptor and ``window_shape`` made for ``window``."""
+    from vplnet._presets import preset_params
+    from vplnet.data import Window
+    from vplnet.features import Raw, parse_descriptor
 
+    window = Window() if window is None else window
     shifts = getattr(args, "train_shifts", 0)
     if shifts < 0:
         raise UsageError(f"--train-shifts {shifts}: expected 0 or a positive number of pixels")
-    return HandCameraClassifier(n_vq=args.n_vq, n_pca=args.n_pca, n_llm=args.n_llm,
-                                llm_mode=getattr(args, "llm_mode", "wta"), train_shifts=shifts,
-                                cell_assignment=getattr(args, "cell_assignment", "nearest"),
-                                random_state=args.seed, **SOLVERS[args.solvers])
+    params = preset_params(getattr(args, "preset", None) or "recommended",
+                           window_shape=window.shape)
+    if getattr(args, "features", None) is not None:
+        try:
+            d = parse_descriptor(args.features, window_shape=window.shape)
+        except ValueError as exc:
+            raise UsageError(f"--features {args.features}: {exc}") from None
+        params["descriptor"] = None if isinstance(d, Raw) else d
+    for name in ("n_vq", "n_pca", "n_llm", "llm_mode", "cell_assignment"):
+        if getattr(args, name, None) is not None:
+            params[name] = getattr(args, name)
+    params.update(SOLVERS[getattr(args, "solvers", None) or "exact"])
+    params.update(train_shifts=shifts, window_shape=window.shape,
+                  random_state=getattr(args, "seed", 0))
+    return params
+
+
+def classifier(args, window=None):
+    """The HandCameraClassifier of the model options (see :func:`model_params`)."""
+    from vplnet import HandCameraClassifier
+
+    return HandCameraClassifier(**model_params(args, window))
+
+
+def configuration(clf, preset=None) -> str:
+    """One line naming a classifier's configuration, for the first lines of a run."""
+    from vplnet.features import describe_descriptor
+
+    p = clf.get_params(deep=False)
+    solvers = next((k for k, v in SOLVERS.items()
+                    if all(p[a] == b for a, b in v.items())), "custom")
+    extra = f", train_shifts={p['train_shifts']}" if p["train_shifts"] else ""
+    return (f"HandCameraClassifier{f' (preset {preset})' if preset else ''}: features "
+            f"{describe_descriptor(p['descriptor'])}, N_VQ={p['n_vq']}, N_PCA={p['n_pca']}, "
+            f"N_LLM={p['n_llm']}, {p['llm_mode']} LLM, cells by {p['cell_assignment']}, "
+            f"{solvers} solvers{extra}, seed {p['random_state']}")
 
 
 def set_summary(image_set) -> str:
@@ -219,3 +281,24 @@ def add_protocol_options(p, *, view_note="") -> None:
                    help="folds of stratified and group (default: 5)")
     p.add_argument("--every", type=positive, default=4, metavar="K",
                    help="the view protocol trains on every K-th pose (default: 4)")
+
+
+def refuse_input_overlap(option, path, inputs, *, inside=False) -> None:
+    """Bad usage when the output ``path`` of ``option`` is, contains (or with ``inside``,
+    lies inside) one of ``inputs`` (``(label, path)`` pairs): see
+    :func:`vplnet.io._atomic.check_not_input`.  Every command that writes calls it for
+    every output before doing any work."""
+    from vplnet.io._atomic import OutputOverlapError, check_not_input
+
+    if path is None:
+        return
+    try:
+        check_not_input(path, inputs, name=option, inside=inside)
+    except OutputOverlapError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def image_set_inputs(image_set, label="DATASET"):
+    """The ``(label, path)`` inputs of a loaded image set: its label file and its images."""
+    out = [] if image_set.labels_path is None else [(f"{label}'s labels", image_set.labels_path)]
+    return out + [(f"an image of {label}", p) for p in image_set.paths]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 
 from vplnet.cli._common import (
@@ -13,8 +14,10 @@ from vplnet.cli._common import (
     add_model_options,
     add_protocol_options,
     classifier,
+    configuration,
     load_set,
     n_jobs,
+    positive,
     set_summary,
 )
 
@@ -33,6 +36,18 @@ def add(subparsers) -> None:
     add_protocol_options(p)
     p.add_argument("--per-class", action="store_true",
                    help="also print the recall of every class")
+    p.add_argument("--baselines", action="store_true",
+                   help="also run the baselines on the same features and the same folds "
+                        "(plain PCA = N_VQ 1, eigenspace 1-NN, 1-NN, PCA + RBF-SVM, linear "
+                        "SVM, RBF-SVM) and print them in one table beside the VPL")
+    p.add_argument("--tune", action="store_true",
+                   help="choose the configuration by nested cross-validation: in every "
+                        "outer fold, an inner search over features x N_VQ x N_PCA x LLM x "
+                        "cell assignment on the training part alone; prints the outer "
+                        "(honest) rates and the configurations chosen (not with --protocol "
+                        "loo; try --protocol stratified --n-splits 10)")
+    p.add_argument("--inner-splits", type=positive, default=3, metavar="K",
+                   help="folds of the inner search of --tune (default: 3)")
     p.add_argument("--n-jobs", type=n_jobs, default=DEFAULT_N_JOBS, metavar="N",
                    help=f"folds fitted in parallel; -1 uses all cores (default: "
                         f"{DEFAULT_N_JOBS})")
@@ -41,40 +56,50 @@ def add(subparsers) -> None:
 
 
 def run(args) -> int:
-    from vplnet.evaluation import cross_validate_predict, task_report
+    from vplnet.evaluation import task_report
 
     if args.protocol == "view" and args.every < 2:
         raise UsageError(f"--every {args.every}: the view protocol needs at least 2 (train "
                          "on every K-th pose, test on the rest)")
     if args.protocol in ("stratified", "group") and args.n_splits < 2:
         raise UsageError(f"--n-splits {args.n_splits}: {args.protocol} needs at least 2")
-    image_set, _, X = load_set(args)
+    if args.tune and args.protocol == "loo":
+        raise UsageError("--tune with --protocol loo would run one inner search per window; "
+                         "use --protocol stratified --n-splits 10, or group")
+    if args.tune and args.inner_splits < 2:
+        raise UsageError(f"--inner-splits {args.inner_splits}: needs at least 2")
+    image_set, window, X = load_set(args)
     if args.protocol == "group" and image_set.groups is None:
         raise UsageError(f"--protocol group: {args.dataset} has no group column (name it "
-                          "with --columns group=<column>)")
+                         "with --columns group=<column>)")
+    clf = classifier(args, window)
+    folds = {"loo": "", "view": f", trained on every {args.every}th pose"}.get(
+        args.protocol, f", {args.n_splits} folds")
+    print(f"{PROG} evaluate: {args.protocol}{folds} on {args.dataset}: "
+          f"{set_summary(image_set)}")
+    if args.tune:
+        print("configuration: chosen in every outer fold by an inner "
+              f"{args.inner_splits}-fold search (see below)")
+    else:
+        print(f"configuration: {configuration(clf, args.preset)}")
+    sys.stdout.flush()
+    protocol = dict(protocol=args.protocol, n_splits=args.n_splits, groups=image_set.groups,
+                    poses=image_set.pose_indices() if args.protocol == "view" else None,
+                    every=args.every,
+                    random_state=args.seed if args.protocol == "stratified" else None)
     t0 = time.perf_counter()
     Y_true = image_set.targets
-    try:
-        Y_pred = cross_validate_predict(
-            classifier(args), X, image_set.targets, protocol=args.protocol,
-            n_splits=args.n_splits, groups=image_set.groups,
-            poses=image_set.pose_indices() if args.protocol == "view" else None,
-            every=args.every,
-            random_state=args.seed if args.protocol == "stratified" else None,
-            n_jobs=args.n_jobs)
-    except ValueError as exc:
-        raise RunError(f"--protocol {args.protocol} on {args.dataset}: {exc}") from None
-    if args.protocol == "view":
-        Y_pred, test = Y_pred
+    if args.tune:
+        Y_pred, test, tuned = _tune(clf, X, Y_true, protocol, args, window)
+    else:
+        Y_pred, test = _predict(clf, X, Y_true, protocol, args)
+        tuned = None
+    if test is not None:
         Y_true = Y_true[test]
     seconds = time.perf_counter() - t0
     r = task_report(Y_true, Y_pred)
-    folds = {"loo": "", "view": f", trained on every {args.every}th pose, tested on "
-             f"{len(Y_true)} windows"}.get(args.protocol, f", {args.n_splits} folds")
-    print(f"{PROG} evaluate: {args.protocol}{folds} on {args.dataset}: "
-          f"{set_summary(image_set)}")
-    print(f"HandCameraClassifier(n_vq={args.n_vq}, n_pca={args.n_pca}, n_llm={args.n_llm}, "
-          f"solvers={args.solvers}, seed={args.seed})")
+    if args.protocol == "view":
+        print(f"tested on {len(Y_true)} windows")
     print(f"gesture+object: {100 * r.scene:.1f} % (paper: 91 %)")
     if not (image_set.targets[:, 2] != "").any():
         print("stability: n/a (the set has no stability labels) (paper: 84 %)")
@@ -86,9 +111,86 @@ def run(args) -> int:
           f"gestures ({r.gesture_as_object} taken for an object), {r.object_errors} objects "
           f"({r.object_as_gesture} taken for a gesture); {r.cross_domain_errors} across "
           "the domains")
+    if tuned is not None:
+        print(f"configurations chosen by the inner search ({tuned.n_configurations} "
+              f"searched per fold; outer folds that chose each):")
+        for text, count in tuned.choices():
+            print(f"  {count} x {text}")
     if args.per_class:
         print("recall per class:")
         for label, value in r.recall.items():
             print(f"  {label}: " + ("n/a" if value != value else f"{100 * value:.1f} %"))
-    print(f"wall time: {seconds:.1f} s")
+    if args.baselines:
+        _baselines(clf, X, image_set.targets, protocol, args, r, seconds, tuned)
+    print(f"wall time: {time.perf_counter() - t0:.1f} s")
     return 0
+
+
+def _predict(estimator, X, Y, protocol, args):
+    """``(Y_pred, test rows or None)`` of one estimator under the protocol."""
+    from vplnet.evaluation import cross_validate_predict
+
+    try:
+        out = cross_validate_predict(estimator, X, Y, n_jobs=args.n_jobs, **protocol)
+    except ValueError as exc:
+        raise RunError(f"--protocol {args.protocol} on {args.dataset}: {exc}") from None
+    return out if args.protocol == "view" else (out, None)
+
+
+def _tune(estimator, X, Y, protocol, args, window):
+    from vplnet.evaluation import nested_cross_validate
+
+    def progress(k, n, chosen):
+        from vplnet.evaluation._tune import config_text
+
+        print(f"{PROG} evaluate: outer fold {k}/{n}: chose {config_text(chosen)}",
+              file=sys.stderr, flush=True)
+
+    kw = dict(protocol)
+    kw["random_state"] = args.seed
+    try:
+        res = nested_cross_validate(estimator, X, Y, inner_splits=args.inner_splits,
+                                    n_jobs=args.n_jobs, window_shape=window.shape,
+                                    callback=progress, **kw)
+    except ValueError as exc:
+        raise RunError(f"--tune on {args.dataset}: {exc}") from None
+    test = res.test_index if args.protocol == "view" else None
+    return res.Y_pred, test, res
+
+
+def _baselines(clf, X, Y, protocol, args, vpl_report, vpl_seconds, tuned):
+    """The baselines on the VPL's features and folds, one table with the VPL's row."""
+    from vplnet.evaluation import baselines, format_table, table_row
+    from vplnet.features import describe_descriptor
+
+    if tuned is None:
+        label, descriptor, vpl = "VPL", clf.descriptor, clf
+    else:  # the descriptor most outer folds chose; plain PCA from the same search
+        texts = [describe_descriptor(c.get("descriptor", clf.descriptor))
+                 for c in tuned.chosen]
+        best = max(set(texts), key=texts.count)
+        descriptor = tuned.chosen[texts.index(best)].get("descriptor", clf.descriptor)
+        label, vpl = "VPL (tuned)", None
+    rows = [_row_of_report(label, vpl_report, vpl, vpl_seconds)]
+    for name, est in baselines(args.seed, descriptor=descriptor, vpl=vpl).items():
+        print(f"{PROG} evaluate: baseline {name} ...", file=sys.stderr, flush=True)
+        t = time.perf_counter()
+        Y_pred, test = _predict(est, X, Y, protocol, args)
+        rows.append(table_row(name, Y if test is None else Y[test], Y_pred,
+                              seconds=time.perf_counter() - t))
+    print()
+    print(f"baselines on the same features ({describe_descriptor(descriptor)}) and the same "
+          "folds:")
+    print(format_table(rows))
+
+
+def _row_of_report(label, r, clf, seconds):
+    from vplnet.evaluation import TableRow
+
+    params = {} if clf is None else {k: v for k, v in clf.get_params(deep=False).items()
+                                     if k in ("n_vq", "n_pca", "n_llm")}
+    return TableRow(label=label, params=params, scene=r.scene, stability=r.stability,
+                    gesture=r.gesture, object=r.object, n_gestures=r.n_gestures,
+                    n_objects=r.n_objects, gesture_errors=r.gesture_errors,
+                    object_errors=r.object_errors, n_stability=r.n_stability,
+                    seconds=seconds)

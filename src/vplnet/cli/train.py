@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 
 from vplnet.cli._common import (
@@ -10,8 +11,11 @@ from vplnet.cli._common import (
     add_data_options,
     add_model_options,
     classifier,
+    configuration,
+    image_set_inputs,
     load_set,
     positive,
+    refuse_input_overlap,
     set_summary,
 )
 
@@ -43,8 +47,11 @@ def add(subparsers) -> None:
 def run(args) -> int:
     from vplnet.io import data_checksum, save_model
 
+    refuse_input_overlap("--out", args.out, [("DATASET", args.dataset)])
     image_set, window, X = load_set(args, windows=not args.stream)
-    clf = classifier(args)
+    refuse_input_overlap("--out", args.out, image_set_inputs(image_set))
+    clf = classifier(args, window)
+    print(f"{PROG} train: {configuration(clf, args.preset)}", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     try:
         if args.stream:
@@ -60,9 +67,7 @@ def run(args) -> int:
     except (ValueError, OSError) as exc:
         raise RunError(f"cannot write {args.out}: {exc}") from None
     w, h = window.size
-    print(f"trained HandCameraClassifier(n_vq={args.n_vq}, n_pca={args.n_pca}, "
-          f"n_llm={args.n_llm}, solvers={args.solvers}, seed={args.seed}) on "
-          f"{set_summary(image_set)}, {w} x {h} pixels each, from {args.dataset}; "
+    print(f"trained {configuration(clf, args.preset)} on {set_summary(image_set)}, {w} x {h} pixels each, from {args.dataset}; "
           f"{clf.n_cells_} cells; training took {seconds:.2f} s"
           + (f" (streamed in batches of {args.batch_size}, warm start {args.buffer})"
              if args.stream else "") + f"; model written to {path}.")
@@ -71,8 +76,6 @@ def run(args) -> int:
 
 def _stream(clf, image_set, window, args):
     """partial_fit over the set's batches; the data checksum of all of them."""
-    import sys
-
     from vplnet.io import data_checksum
 
     clf.set_params(partial_fit_buffer=args.buffer)

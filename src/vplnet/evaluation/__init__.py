@@ -21,6 +21,7 @@ from vplnet.evaluation._splits import (
     make_splitter,
 )
 from vplnet.evaluation._sweep import FIG8_GRID, SweepProgress, SweepResult, SweepRow, sweep
+from vplnet.evaluation._tune import TUNE_GRID, TuneResult, nested_cross_validate, tune_grid
 from vplnet.evaluation._table import (
     PAPER_RESULTS,
     PaperResult,
@@ -40,18 +41,22 @@ __all__ = [
     "SweepProgress",
     "SweepResult",
     "SweepRow",
+    "TUNE_GRID",
     "TableClassifier",
     "TableRow",
     "TaskReport",
+    "TuneResult",
     "baselines",
     "cross_validate_predict",
     "format_table",
     "leave_one_out_predict",
     "make_splitter",
+    "nested_cross_validate",
     "paper_estimators",
     "paper_table",
     "scene_labels",
     "sweep",
     "table_row",
     "task_report",
+    "tune_grid",
 ]

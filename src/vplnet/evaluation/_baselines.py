@@ -192,15 +192,27 @@ class _PCAUpTo(TransformerMixin, BaseEstimator):
         return self.pca_.transform(validate_data(self, X, reset=False))
 
 
-def baselines(random_state=None, *, n_pca=8, n_llm=20):
+def baselines(random_state=None, *, n_pca=8, n_llm=20, descriptor=None, vpl=None):
     """The baselines of the evaluation, as unfitted estimators of the target table.
+
+    Every baseline sees the same input as the VPL it is compared with: the windows through
+    ``descriptor`` (a fair comparison gives every method the same features); run them with
+    the same folds (:func:`cross_validate_predict`, :func:`paper_table`).
 
     Parameters
     ----------
     random_state : int, RandomState or None, default=None
         Passed to every estimator that takes one.
     n_pca, n_llm : int, default=8, 20
-        ``HandCameraClassifier`` parameters of the plain-PCA row (the paper's values).
+        ``HandCameraClassifier`` parameters of the plain-PCA row (the paper's values), when
+        ``vpl`` is not given.
+    descriptor : transformer or None, default=None
+        The descriptor stage in front of every baseline (e.g.
+        :class:`vplnet.features.HOG`); None: the raw windows.
+    vpl : HandCameraClassifier, optional
+        The VPL being compared: the plain-PCA row is a clone of it with ``n_vq=1`` (its
+        descriptor, components, LLM and cell assignment kept); else
+        ``HandCameraClassifier(n_vq=1, n_pca, n_llm, descriptor=descriptor)``.
 
     Returns
     -------
@@ -208,19 +220,37 @@ def baselines(random_state=None, *, n_pca=8, n_llm=20):
         ``"plain PCA (VPL N_VQ=1)"``: :class:`vplnet.HandCameraClassifier` with one cell,
         as in the paper; ``"PCA-20 + 1-NN (eigenspace)"``: a global PCA with 20
         components and the nearest neighbour in it (Murase & Nayar's parametric
-        eigenspace); ``"raw-pixel 1-NN"``; ``"PCA-50 + RBF-SVM"``.  All but the first are
-        :class:`TableClassifier`; the PCAs keep fewer components where a training set has
-        fewer windows.  Each runs through :func:`cross_validate_predict` and
-        :func:`paper_table` (``estimators=baselines().items()``).
+        eigenspace); ``"<features> 1-NN"``; ``"PCA-50 + RBF-SVM"``; ``"<features> linear
+        SVM"`` (libsvm's one-vs-one linear SVM, ``C=1``; on HOG features the classifier of
+        Dalal & Triggs); ``"<features> RBF-SVM"`` (``gamma="scale"``, ``C=1``).  The
+        features are ``raw-pixel`` without a descriptor, else the descriptor's name (e.g.
+        ``HOG 1-NN``).  All but the first are :class:`TableClassifier`; the PCAs keep fewer
+        components where a training set has fewer windows.
     """
-    from vplnet import HandCameraClassifier
+    from vplnet.features import describe_descriptor
+    from vplnet.nets import HandCameraClassifier
 
+    if vpl is not None:
+        plain = clone(vpl).set_params(n_vq=1)
+        descriptor = plain.descriptor if descriptor is None else descriptor
+        plain.set_params(descriptor=descriptor)
+    else:
+        plain = HandCameraClassifier(n_vq=1, n_pca=n_pca, n_llm=n_llm, descriptor=descriptor,
+                                     random_state=random_state)
+
+    def on_features(*steps):
+        steps = steps if descriptor is None else (clone(descriptor), *steps)
+        return TableClassifier(steps[0] if len(steps) == 1 else make_pipeline(*steps))
+
+    name = "raw-pixel" if descriptor is None else \
+        describe_descriptor(descriptor).partition(":")[0].upper()
     return {
-        "plain PCA (VPL N_VQ=1)": HandCameraClassifier(
-            n_vq=1, n_pca=n_pca, n_llm=n_llm, random_state=random_state),
-        "PCA-20 + 1-NN (eigenspace)": TableClassifier(make_pipeline(
-            _PCAUpTo(20, random_state=random_state), KNeighborsClassifier(n_neighbors=1))),
-        "raw-pixel 1-NN": TableClassifier(KNeighborsClassifier(n_neighbors=1)),
-        "PCA-50 + RBF-SVM": TableClassifier(make_pipeline(
-            _PCAUpTo(50, random_state=random_state), SVC(kernel="rbf", gamma="scale"))),
+        "plain PCA (VPL N_VQ=1)": plain,
+        "PCA-20 + 1-NN (eigenspace)": on_features(
+            _PCAUpTo(20, random_state=random_state), KNeighborsClassifier(n_neighbors=1)),
+        f"{name} 1-NN": on_features(KNeighborsClassifier(n_neighbors=1)),
+        "PCA-50 + RBF-SVM": on_features(
+            _PCAUpTo(50, random_state=random_state), SVC(kernel="rbf", gamma="scale")),
+        f"{name} linear SVM": on_features(SVC(kernel="linear")),
+        f"{name} RBF-SVM": on_features(SVC(kernel="rbf", gamma="scale")),
     }

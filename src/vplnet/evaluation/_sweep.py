@@ -559,7 +559,9 @@ def _plan(estimator, grid, baselines, random_state):
     if baselines:
         from vplnet.evaluation._baselines import baselines as make_baselines
 
-        for label, est in make_baselines(random_state=random_state).items():
+        # the baselines see what the swept VPL sees: the same descriptor stage
+        for label, est in make_baselines(random_state=random_state,
+                                         descriptor=base.get("descriptor")).items():
             if label == _PLAIN_PCA:
                 continue  # the grid's N_VQ = 1 rows
             add(_Config(label, "baseline", None, None, None,

@@ -16,6 +16,7 @@ from vplnet import (
 )
 from vplnet.evaluation import TableClassifier, baselines
 from vplnet.evaluation._baselines import _PCAUpTo
+from vplnet.features import HOG
 
 ESTIMATORS = [
     AEVQuantizer(n_nodes=3, random_state=0),
@@ -33,6 +34,10 @@ ESTIMATORS = [
         "raw-pixel 1-NN", "PCA-20 + 1-NN (eigenspace)", "PCA-50 + RBF-SVM")),
     TableClassifier(KNeighborsClassifier(1), DecisionTreeClassifier(random_state=0)),
     _PCAUpTo(n_components=2, random_state=0),
+    # windows of 1 x 3 pixels, one-pixel cells (most checks feed 3 features)
+    HOG(pixels_per_cell=(1, 1), cells_per_block=(1, 1), window_shape=(1, 3)),
+    HOG(pixels_per_cell=(1, 1), cells_per_block=(1, 1), transform_sqrt=True,
+        block_norm="L1", window_shape=(1, 3)),
 ]
 
 # HandCameraClassifier predicts a table of strings (gesture, object, stability);
@@ -54,7 +59,22 @@ _TABLE_OUTPUT_CHECKS = {
 }
 
 
+# HOG's window_shape fixes the window length; these checks feed windows of another length
+# and run in tests/features/test_hog.py with a HOG built for theirs.
+_OTHER_LENGTH_CHECKS = {
+    check: "feeds windows of another length than window_shape; see tests/features/test_hog.py"
+    for check in ("check_estimators_overwrite_params", "check_estimators_fit_returns_self",
+                  "check_readonly_memmap_input", "check_fit_idempotent",
+                  "check_fit_check_is_fitted", "check_n_features_in",
+                  "check_n_features_in_after_fitting", "check_positive_only_tag_during_fit",
+                  "check_estimators_dtypes", "check_dtype_object", "check_fit2d_1sample",
+                  "check_fit2d_1feature")
+}
+
+
 def _expected_failures(estimator):
+    if isinstance(estimator, HOG):
+        return _OTHER_LENGTH_CHECKS
     if isinstance(estimator, HandCameraClassifier):
         return _NUMERIC_OUTPUT_CHECKS
     if isinstance(estimator, TableClassifier):

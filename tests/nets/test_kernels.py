@@ -287,6 +287,13 @@ def test_inference_kernels_do_not_depend_on_the_batch(coil20, dtype, seed):
         return out + (tied,)
 
     batch = run(X)
+    # above one tile the tiles go in parallel; the calling thread alone gives the same
+    out = (np.empty((n, n_cells), dtype), np.empty(n, np.intp), np.empty((n, q), dtype),
+           np.empty((n, 10), dtype))
+    tied = _kernels._vpl_channels_serial(X, refs, refs_sq, comps, bias, *llm, False, dtype(0),
+                                         *out)
+    for a, b in zip(out + (tied,), batch):
+        np.testing.assert_array_equal(a, b)
     for i in np.random.default_rng(seed).choice(n, 40, replace=False):
         for a, b in zip(run(np.ascontiguousarray(X[i:i + 1])), batch):
             np.testing.assert_array_equal(a[0], b[i])

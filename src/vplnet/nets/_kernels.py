@@ -235,7 +235,8 @@ def gha_epochs(Z, W, orders, eta0, t0, tau, tol):
 # micro-kernel, ``_dots4x4``: four rows against four filters, 16 accumulators, so each load
 # of a row serves four filters and each load of a filter four rows (a one-row scalar product
 # loads twice per multiply-add and is bound by the cache, not the arithmetic).  A batch goes
-# in tiles of ``_TILE`` rows, the tiles in parallel: the distances of the tile's rows, their
+# in tiles of ``_TILE`` rows, the tiles in parallel (a batch of one tile in the calling thread,
+# with the same arithmetic): the distances of the tile's rows, their
 # best matches, then the rows grouped by cell (a counting sort) so that four rows of one cell
 # share every load of its components, then each row's LLM expert -- the tile's rows read from
 # memory once and re-read from the cache.  A block short of four rows or filters repeats its
@@ -349,7 +350,6 @@ def _tile_vq_project(X, i0, i1, refs, refs_sq, comps, bias, zero, D, cells, tied
         start = count[c]
 
 
-@numba.njit(cache=True, nogil=True, parallel=True, fastmath=True)
 def vq_project(X, refs, refs_sq, comps, bias, zero, D, cells, P):
     """Distances to the reference vectors, best match and local PCA features, one read of ``X``.
 
@@ -357,7 +357,9 @@ def vq_project(X, refs, refs_sq, comps, bias, zero, D, cells, P):
     distance up to the row's own norm), ``cells[i] = argmin_c D[i, c]`` (the
     first of exact ties; the caller breaks ties by chance), and
     ``P[i] = comps[cells[i]] x - bias[cells[i]]``.  Tiles of ``_TILE`` rows in
-    parallel (see above).  Compiled with fast-math, so a NaN in ``X`` gives an
+    parallel (see above); a batch of one tile runs in the calling thread (a
+    parallel start costs more than it brings there, and much more when the
+    cores are busy), with the same arithmetic.  Compiled with fast-math, so a NaN in ``X`` gives an
     undefined (but valid) ``cells``: the caller checks ``D`` for finiteness.
     Returns the boolean array ``tied``: rows whose best match was an exact tie.
 
@@ -373,15 +375,35 @@ def vq_project(X, refs, refs_sq, comps, bias, zero, D, cells, P):
     cells : ndarray of shape (n,) of intp, output
     P : ndarray of shape (n, q), output
     """
+    f = _vq_project_serial if len(X) <= _TILE else _vq_project_parallel
+    return f(X, refs, refs_sq, comps, bias, zero, D, cells, P)
+
+
+@_fast
+def _vq_tiles(X, t0, t1, refs, refs_sq, comps, bias, zero, D, cells, tied, P):
+    """:func:`_tile_vq_project` on the tiles ``t0:t1``."""
     n = X.shape[0]
-    n_cells = refs.shape[0]
-    tied = np.empty(n, np.bool_)
-    for t in numba.prange((n + _TILE - 1) // _TILE):
+    rows = np.empty(_TILE, np.intp)
+    count = np.empty(refs.shape[0] + 1, np.intp)
+    for t in range(t0, t1):
         i0 = t * _TILE
-        rows = np.empty(_TILE, np.intp)
-        count = np.empty(n_cells + 1, np.intp)
         _tile_vq_project(X, i0, min(i0 + _TILE, n), refs, refs_sq, comps, bias, zero, D,
                          cells, tied, P, rows, count)
+
+
+@numba.njit(cache=True, nogil=True, parallel=True, fastmath=True)
+def _vq_project_parallel(X, refs, refs_sq, comps, bias, zero, D, cells, P):
+    tied = np.empty(X.shape[0], np.bool_)
+    for t in numba.prange((X.shape[0] + _TILE - 1) // _TILE):
+        _vq_tiles(X, t, t + 1, refs, refs_sq, comps, bias, zero, D, cells, tied, P)
+    return tied
+
+
+@_fast
+def _vq_project_serial(X, refs, refs_sq, comps, bias, zero, D, cells, P):
+    tied = np.empty(X.shape[0], np.bool_)
+    _vq_tiles(X, 0, (X.shape[0] + _TILE - 1) // _TILE, refs, refs_sq, comps, bias, zero, D,
+              cells, tied, P)
     return tied
 
 
@@ -430,7 +452,6 @@ def _llm_row(p, c, centres, outputs, jacobians, n_nodes, sigmas, soft, g, y):
             y[o] += h * a
 
 
-@numba.njit(cache=True, nogil=True, parallel=True, fastmath=True)
 def vpl_channels(X, refs, refs_sq, comps, bias, centres, outputs, jacobians, n_nodes, sigmas,
                  soft, zero, D, cells, P, Y):
     """:func:`vq_project` and then every row's LLM expert, in the same pass over the tiles.
@@ -451,28 +472,60 @@ def vpl_channels(X, refs, refs_sq, comps, bias, centres, outputs, jacobians, n_n
         Soft-max gating (else winner-take-all).
     Y : ndarray of shape (n, n_outputs), output
     """
+    f = _vpl_channels_serial if len(X) <= _TILE else _vpl_channels_parallel
+    return f(X, refs, refs_sq, comps, bias, centres, outputs, jacobians, n_nodes, sigmas, soft,
+             zero, D, cells, P, Y)
+
+
+@_fast
+def _channel_tiles(X, t0, t1, refs, refs_sq, comps, bias, centres, outputs, jacobians, n_nodes,
+                   sigmas, soft, zero, D, cells, tied, P, Y):
+    """:func:`_vq_tiles` and the LLM experts on the tiles ``t0:t1``, tile by tile."""
     n = X.shape[0]
-    n_cells = refs.shape[0]
-    tied = np.empty(n, np.bool_)
-    for t in numba.prange((n + _TILE - 1) // _TILE):
-        i0 = t * _TILE
-        i1 = min(i0 + _TILE, n)
-        rows = np.empty(_TILE, np.intp)
-        count = np.empty(n_cells + 1, np.intp)
-        _tile_vq_project(X, i0, i1, refs, refs_sq, comps, bias, zero, D, cells, tied, P,
-                         rows, count)
-        g = np.empty(centres.shape[1], P.dtype)
-        for i in range(i0, i1):
+    g = np.empty(centres.shape[1], P.dtype)
+    for t in range(t0, t1):
+        _vq_tiles(X, t, t + 1, refs, refs_sq, comps, bias, zero, D, cells, tied, P)
+        for i in range(t * _TILE, min((t + 1) * _TILE, n)):
             _llm_row(P[i], cells[i], centres, outputs, jacobians, n_nodes, sigmas, soft, g, Y[i])
-    return tied
 
 
 @numba.njit(cache=True, nogil=True, parallel=True, fastmath=True)
+def _vpl_channels_parallel(X, refs, refs_sq, comps, bias, centres, outputs, jacobians, n_nodes,
+                           sigmas, soft, zero, D, cells, P, Y):
+    tied = np.empty(X.shape[0], np.bool_)
+    for t in numba.prange((X.shape[0] + _TILE - 1) // _TILE):
+        _channel_tiles(X, t, t + 1, refs, refs_sq, comps, bias, centres, outputs, jacobians,
+                       n_nodes, sigmas, soft, zero, D, cells, tied, P, Y)
+    return tied
+
+
+@_fast
+def _vpl_channels_serial(X, refs, refs_sq, comps, bias, centres, outputs, jacobians, n_nodes,
+                         sigmas, soft, zero, D, cells, P, Y):
+    tied = np.empty(X.shape[0], np.bool_)
+    _channel_tiles(X, 0, (X.shape[0] + _TILE - 1) // _TILE, refs, refs_sq, comps, bias,
+                   centres, outputs, jacobians, n_nodes, sigmas, soft, zero, D, cells, tied, P, Y)
+    return tied
+
+
 def llm_rows(P, cells, centres, outputs, jacobians, n_nodes, sigmas, soft, Y):
     """``Y[i]`` = the output of cell ``cells[i]``'s LLM expert at ``P[i]``, every row.
 
-    The arrays as in :func:`vpl_channels`.
+    The arrays as in :func:`vpl_channels`; in parallel above one tile of rows.
     """
+    f = _llm_rows_serial if len(P) <= _TILE else _llm_rows_parallel
+    f(P, cells, centres, outputs, jacobians, n_nodes, sigmas, soft, Y)
+
+
+@_fast
+def _llm_rows_serial(P, cells, centres, outputs, jacobians, n_nodes, sigmas, soft, Y):
+    g = np.empty(centres.shape[1], P.dtype)
+    for i in range(P.shape[0]):
+        _llm_row(P[i], cells[i], centres, outputs, jacobians, n_nodes, sigmas, soft, g, Y[i])
+
+
+@numba.njit(cache=True, nogil=True, parallel=True, fastmath=True)
+def _llm_rows_parallel(P, cells, centres, outputs, jacobians, n_nodes, sigmas, soft, Y):
     for t in numba.prange((P.shape[0] + _TILE - 1) // _TILE):
         g = np.empty(centres.shape[1], P.dtype)
         for i in range(t * _TILE, min((t + 1) * _TILE, P.shape[0])):

@@ -144,7 +144,7 @@ def _cell_histograms(img, h, w, n_or, ch, cw, n_cr, n_cc, starts, edges, strict_
 
     ``img`` (h, w) in the window's dtype; ``hist`` (n_cr * n_cc * n_or,) in the same dtype,
     overwritten, cell ``(i, j)`` at ``(i * n_cc + j) * n_or``.  ``xs, ys, ps`` (w,) float64,
-    ``mags`` (w,) of the window's dtype and ``bins`` (w,) int32 are scratch, one pixel row.
+    ``mags`` (w,) of the window's dtype and ``bins`` (w,) int64 are scratch, one pixel row.
     """
     nr_px = n_cr * ch
     nc_px = n_cc * cw
@@ -188,7 +188,7 @@ def _cell_histograms(img, h, w, n_or, ch, cw, n_cr, n_cc, starts, edges, strict_
         for k in range(n_edges):
             e = edges[k]
             for c in range(nc_px):
-                bins[c] += np.int32(ps[c] >= e)
+                bins[c] += ps[c] >= e
         if n_near:
             for c in range(nc_px):
                 x = xs[c]
@@ -249,14 +249,16 @@ def _normalise_blocks(hist, n_or, n_cr, n_cc, bh, bw, norm_code, area, energy, b
             else:
                 inv = 1.0 / math.sqrt(s + _EPS2)
             if norm_code == 3:
-                s2 = 0.0
                 for a in range(bh):
                     j0 = ((br + a) * n_cc + bc) * n_or
                     k0 = a * run
                     for k in range(run):
-                        v = min(np.float64(hist[j0 + k]) * inv, _HYS_CLIP)
-                        blk[k0 + k] = v
-                        s2 += v * v
+                        blk[k0 + k] = hist[j0 + k]
+                s2 = 0.0
+                for k in range(bl):
+                    v = min(blk[k] * inv, _HYS_CLIP)
+                    blk[k] = v
+                    s2 += v * v
                 inv2 = 1.0 / math.sqrt(s2 + _EPS2)
                 for k in range(bl):
                     out[o + k] = blk[k] * inv2
@@ -295,7 +297,7 @@ def _hog_rows(X, lo, hi, geometry, norm_code, transform_sqrt, starts, edges, str
     ys = np.empty(w, dtype=np.float64)
     ps = np.empty(w, dtype=np.float64)
     mags = np.empty(w, dtype=X.dtype)
-    bins = np.empty(w, dtype=np.int32)
+    bins = np.empty(w, dtype=np.int64)
     energy = np.empty(n_cr * n_cc, dtype=np.float64)
     blk = np.empty(bh * bw * n_or, dtype=np.float64)
     sq = np.empty((h, w), dtype=X.dtype)
@@ -347,6 +349,11 @@ def _check_pair(value, name, what):
     if not ok:
         raise ValueError(f"HOG {name}={value!r} should be {what}, two positive integers.")
     return int(value[0]), int(value[1])
+
+
+def _n_features(geometry, orientations):
+    h, w, ch, cw, bh, bw, n_cr, n_cc = geometry
+    return (n_cr - bh + 1) * (n_cc - bw + 1) * bh * bw * orientations
 
 
 class HOG(WindowDescriptor):
@@ -522,14 +529,14 @@ class HOG(WindowDescriptor):
         return self
 
     def _n_features_out(self, n_features_in):
-        h, w, ch, cw, bh, bw, n_cr, n_cc = self._geometry()
-        return (n_cr - bh + 1) * (n_cc - bw + 1) * bh * bw * int(self.orientations)
+        return _n_features(self._geometry(), int(self.orientations))
 
     def _describe(self, X):
-        h, w, ch, cw, bh, bw, n_cr, n_cc = self._geometry()
+        geometry = self._geometry()
+        h, w, ch, cw, bh, bw, n_cr, n_cc = geometry
         n_or = int(self.orientations)
         starts, edges, ties_up = _bin_tables(n_or)
-        out = np.empty((X.shape[0], self._n_features_out(h * w)), dtype=X.dtype)
+        out = np.empty((X.shape[0], _n_features(geometry, n_or)), dtype=X.dtype)
         flags = np.zeros(X.shape[0], dtype=np.uint8)
         args = ((h, w, n_or, ch, cw, bh, bw), _NORM_CODES[self.block_norm],
                 bool(self.transform_sqrt), starts, edges, not ties_up, X.dtype.type(ch * cw),

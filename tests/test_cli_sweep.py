@@ -6,12 +6,13 @@ import json
 
 import pytest
 
-from vplnet import HandCameraClassifier
+from vplnet import HandCameraClassifier, make_classifier
 from vplnet.cli import main
 from vplnet.data import make_hand_camera_set
 from vplnet.evaluation import SweepResult, sweep
 
-QUICK = ["--quick", "--seed", "4", "--protocol", "stratified", "--n-splits", "3",
+QUICK = ["--quick", "--seed", "4", "--preset", "paper", "--protocol", "stratified",
+         "--n-splits", "3",
          "--n-vq", "1-2", "--n-pca", "4", "--n-llm", "10", "--no-baselines", "--n-jobs", "1"]
 
 
@@ -46,7 +47,8 @@ def test_sweep_writes_the_library_rows_then_resumes(tmp_path, capsys, library_ro
 def test_config_file_sets_the_grid_and_the_command_line_wins(tmp_path, capsys, library_rows):
     cfg = tmp_path / "sweep.toml"
     cfg.write_text('n_vq = [1, 2]\nn_pca = "4"\nn_llm = 10\nprotocol = "stratified"\n'
-                   'n_splits = 5\nbaselines = false\nseed = 4\nn_jobs = 1\n')
+                   'n_splits = 5\nbaselines = false\nseed = 4\nn_jobs = 1\n'
+                   'preset = "paper"\n')
     out = tmp_path / "r.json"
     assert main(["sweep", "--quick", "--config", str(cfg), "--n-splits", "3", "--out",
                  str(out), "--quiet"]) == 0
@@ -120,8 +122,9 @@ def test_view_protocol_sweep_scores_the_test_views(coil100_a_dir, tmp_path, caps
                  "--protocol", "view", "--every", "6", "--n-vq", "3", "--n-pca", "4",
                  "--n-llm", "4", "--no-baselines", "--out", str(out), "--quiet"]) == 0
     s = load_image_set(coil100_a_dir, columns={"object": "object", "pose": "angle_deg"})
-    Y_pred, test = cross_validate_predict(
-        HandCameraClassifier(3, 4, 4, random_state=0), s.windows(Window()), s.targets,
+    Y_pred, test = cross_validate_predict(  # the default preset, its grid point
+        make_classifier("recommended", n_vq=3, n_pca=4, n_llm=4, random_state=0),
+        s.windows(Window()), s.targets,
         protocol="view", poses=s.pose_indices(), every=6)
     expected = task_report(s.targets[test], Y_pred).scene
     rows = {r.n_vq: r for r in SweepResult.from_file(out).rows}

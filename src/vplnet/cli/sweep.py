@@ -13,12 +13,17 @@ from vplnet.cli._common import (
     PROG,
     PROTOCOLS,
     QUICK_SET,
+    PRESET_NAMES,
     SOLVERS,
     RunError,
     UsageError,
+    classifier,
     columns,
+    configuration,
+    image_set_inputs,
     n_jobs,
     positive,
+    refuse_input_overlap,
     seed,
     set_summary,
 )
@@ -30,6 +35,7 @@ _DEFAULTS = {
     "every": 4,
     "baselines": True, "n_jobs": DEFAULT_N_JOBS, "scheduler": None, "connect_timeout": 10.0,
     "plot": None, "metric": "scene", "solvers": "exact", "seed": 0, "out": None,
+    "preset": "recommended", "features": None, "llm_mode": None, "cell_assignment": None,
 }
 _PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 _METRICS = ("scene", "stability", "gesture", "object")
@@ -135,6 +141,17 @@ def add(subparsers) -> None:
     p.add_argument("--solvers", choices=tuple(SOLVERS), default=None,
                    help="exact: SVD PCA and least-squares LLM; paper: Sanger's rule and "
                         "online LLM (default: exact)")
+    p.add_argument("--preset", choices=PRESET_NAMES, default=None,
+                   help="the swept classifier's other settings (features, LLM, cell "
+                        "assignment): recommended (HOG features) or paper (raw windows); "
+                        "the grid sets N_VQ, N_PCA and N_LLM (default: recommended)")
+    p.add_argument("--features", default=None, metavar="SPEC",
+                   help="the descriptor before the VQ, for the VPL and every baseline: raw "
+                        "or hog[:PARAM=VALUE,...] (default: the preset's)")
+    p.add_argument("--llm-mode", choices=("wta", "soft"), default=None,
+                   help="the LLM of every configuration (default: the preset's)")
+    p.add_argument("--cell-assignment", choices=("nearest", "reconstruction"), default=None,
+                   help="how a window picks its cell (default: the preset's)")
     p.add_argument("--seed", type=seed, default=None, metavar="N",
                    help="seed of the classifiers, the stratified shuffle and the synthetic "
                         "set (default: 0)")
@@ -151,7 +168,9 @@ _CONVERT = {
     "every": positive,
     "n_jobs": n_jobs, "connect_timeout": _seconds, "seed": seed,
 }
-_CHOICES = {"protocol": PROTOCOLS, "solvers": tuple(SOLVERS), "metric": _METRICS}
+_CHOICES = {"protocol": PROTOCOLS, "solvers": tuple(SOLVERS), "metric": _METRICS,
+            "preset": PRESET_NAMES, "llm_mode": ("wta", "soft"),
+            "cell_assignment": ("nearest", "reconstruction")}
 
 
 def _read_config(path) -> dict:
@@ -190,7 +209,7 @@ def _read_config(path) -> dict:
             elif name in _CHOICES and value not in _CHOICES[name]:
                 raise argparse.ArgumentTypeError(
                     f"{value!r} is not one of {', '.join(_CHOICES[name])}")
-            elif name in ("scheduler", "plot", "out") and value is not None \
+            elif name in ("scheduler", "plot", "out", "features") and value is not None \
                     and not isinstance(value, str):
                 raise argparse.ArgumentTypeError(f"{value!r} should be a string")
         except argparse.ArgumentTypeError as exc:
@@ -242,9 +261,23 @@ def _load(args):
     if args.quick:
         raise UsageError("--quick applies to the synthetic set only (omit DATASET)")
     image_set, _, X = load_set(args)
+    for option in ("--out", "--plot"):
+        refuse_input_overlap(option, getattr(args, option[2:]), image_set_inputs(image_set))
     name = Path(args.dataset).name or str(args.dataset)
     return X, image_set.targets, image_set.groups, image_set.pose_indices(), name, \
         f"{args.dataset}: {set_summary(image_set)}"
+
+
+def _window(X):
+    """The processing window of the swept windows (the default one, or the synthetic
+    set's of the same size)."""
+    from vplnet.data import Window
+
+    w = Window()
+    if X.shape[1] != w.n_features:
+        raise UsageError(f"the swept windows have {X.shape[1]} pixels, not the "
+                         f"{w.n_features} of the {w.size[0]} x {w.size[1]} window")
+    return w
 
 
 def _save_plot(result, path, metric) -> None:
@@ -275,6 +308,9 @@ def run(args) -> int:
     if args.out is None:
         raise UsageError("--out FILE is required (the results file; also resumes an "
                          "interrupted sweep)")
+    inputs = [("DATASET", args.dataset), ("--config", args.config)]
+    refuse_input_overlap("--out", args.out, inputs)
+    refuse_input_overlap("--plot", args.plot, [*inputs, ("--out", args.out)])
     _check_out("--out", args.out)
     if args.plot is not None:
         _check_out("--plot", args.plot, _PLOT_SUFFIXES)
@@ -301,8 +337,11 @@ def run(args) -> int:
         raise UsageError(f"--protocol group: {args.dataset} has no group column (name it "
                          "with --columns group=<column>)")
 
-    from vplnet import HandCameraClassifier
     from vplnet.evaluation import sweep
+
+    # the preset and options; the grid sets N_VQ, N_PCA and N_LLM
+    base = classifier(argparse.Namespace(**{**vars(args), "n_vq": None, "n_pca": None,
+                                            "n_llm": None}), _window(X))
 
     grid = {"n_vq": args.n_vq, "n_pca": args.n_pca, "n_llm": args.n_llm}
     where = (f"Dask scheduler {args.scheduler}" if args.scheduler
@@ -315,6 +354,8 @@ def run(args) -> int:
               f"N_LLM {_spell(args.n_llm)}{' + baselines' if args.baselines else ''}, "
               f"{args.protocol}{folds}, solvers {args.solvers}, seed {args.seed}, on {where}; "
               f"results in {args.out}", file=sys.stderr, flush=True)
+        print(f"{PROG} sweep: every configuration: {configuration(base, args.preset)} "
+              "(N_VQ, N_PCA, N_LLM from the grid)", file=sys.stderr, flush=True)
 
     def progress(p):
         print(f"{PROG} sweep: {p}", file=sys.stderr, flush=True)
@@ -322,7 +363,7 @@ def run(args) -> int:
     try:
         result = sweep(
             X, Y, grid=grid,
-            estimator=HandCameraClassifier(random_state=args.seed, **SOLVERS[args.solvers]),
+            estimator=base,
             protocol=args.protocol, n_splits=args.n_splits, groups=groups,
             poses=poses if args.protocol == "view" else None, every=args.every,
             baselines=args.baselines, n_jobs=args.n_jobs, scheduler=args.scheduler,

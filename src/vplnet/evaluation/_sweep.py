@@ -478,6 +478,10 @@ def _json_value(name, v, *, strict=True):
         return v
     if isinstance(v, (list, tuple)):
         return [_json_value(name, x, strict=strict) for x in v]
+    from vplnet.features import WindowDescriptor
+
+    if isinstance(v, WindowDescriptor):  # a descriptor is its JSON parameters
+        return v.to_dict()
     if not strict:
         return repr(v)
     raise ValueError(f"grid parameter {name!r}: value {v!r} is a {type(v).__name__}; a "
@@ -565,7 +569,9 @@ def _plan(estimator, grid, baselines, random_state):
             if label == _PLAIN_PCA:
                 continue  # the grid's N_VQ = 1 rows
             add(_Config(label, "baseline", None, None, None,
-                        {"random_state": _json_value("random_state", random_state)}, est))
+                        {"random_state": _json_value("random_state", random_state),
+                         "descriptor": _json_value("descriptor", base.get("descriptor"),
+                                                   strict=False)}, est))
     return configs
 
 

@@ -4,14 +4,17 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 
 from vplnet.cli._common import (
     PROG,
     RunError,
     UsageError,
+    image_set_inputs,
     load_hand_camera_model,
     positive,
+    refuse_input_overlap,
     seed,
 )
 
@@ -59,8 +62,14 @@ def add(subparsers) -> None:
             "model does not know), smooth over frames and send end-effector commands to a "
             "robot: tool-frame twists for gestures, a grasp for a recognised object, then "
             "accept, re-grasp or abort by the judged stability.  The robot is always "
-            "stopped on exit (end of input, error or Ctrl-C)."),
+            "stopped on exit: end of input, an error in any thread, Ctrl-C, SIGTERM or "
+            "SIGHUP (exit 128 + the signal's number).  Nothing can stop it after SIGKILL or "
+            "a power cut: configure the robot side's command timeout (docs/security.md)."),
     )
+    # "--workspace -0.1,-0.1,0,0.1,0.1,0.2": an argument that starts with '-' and a digit
+    # is a value, not an option (as argparse does itself from Python 3.13; no option of
+    # live looks like a number)
+    p._negative_number_matcher = re.compile(r"^-\.?\d")
     p.add_argument("model", metavar="MODEL", nargs="?", default=None,
                    help="the model file (.npz, from 'vplnet train'); with --scenario it may "
                         "be left out (a model is trained on simulated frames)")
@@ -105,10 +114,13 @@ def add(subparsers) -> None:
     m.add_argument("--speed-limit", type=_positive_float, default=0.05, metavar="M_S",
                    help="no command faster than this (default: 0.05)")
     m.add_argument("--workspace", default=None, metavar="X0,Y0,Z0,X1,Y1,Z1",
-                   help="keep the tool inside this box (metres, from the start position)")
+                   help="keep the tool inside this box (metres, from the start position; "
+                        "negative values as they are: --workspace -0.1,-0.1,0,0.1,0.1,0.2); "
+                        "every twist and every grasp pose is cut to it")
     m.add_argument("--grasps", default=None, metavar="FILE",
                    help="grasp poses per object type (JSON: {\"cube\": {\"offset\": [dx, dy, "
                         "dz], \"yaw_deg\": 0, \"descend\": 0.05}, ..., \"default\": ...}); "
+                        "a pose beyond 1 m, or one that cannot fit --workspace, is refused; "
                         "without it, objects are not grasped")
     m.add_argument("--max-regrasps", type=int, default=2, metavar="N",
                    help="re-grasps before a grasp is aborted (default: 2)")
@@ -163,6 +175,11 @@ def _calibration(args, model, window):
             raise UsageError(f"--columns: {exc}") from None
         try:
             data = load_image_set(args.calibrate, columns=cols)
+        except ValueError as exc:
+            raise RunError(f"--calibrate {args.calibrate}: {exc}") from None
+        for option, path in _outputs(args):
+            refuse_input_overlap(option, path, image_set_inputs(data, "--calibrate"))
+        try:
             X = data.windows(window)
             cal = calibrate(model, X, data.targets)
         except ValueError as exc:
@@ -187,14 +204,14 @@ def _calibration(args, model, window):
         raise RunError(str(exc)) from None
 
 
-def _robot(args):
+def _robot(args, log=None):
     from vplnet.live import open_robot
 
     kwargs = {}
     if args.robot.startswith("ros:"):
         kwargs = {"topic": args.ros_topic, "frame_id": args.ros_frame,
                   "status_topic": args.ros_status_topic or None, "ros2": args.ros2,
-                  "connect_timeout": args.ros_timeout}
+                  "connect_timeout": args.ros_timeout, "log": log}
     try:
         return open_robot(args.robot, **kwargs)
     except ValueError as exc:
@@ -231,12 +248,72 @@ def stats_dict(stats):
             "dropped": stats.dropped, "grasps": stats.grasps, "regrasps": stats.regrasps,
             "outcome": stats.outcome, "stabilities": stats.stabilities,
             "end_reason": stats.end_reason, "interrupted": stats.interrupted,
+            "signal": stats.signal,
             "wall_s": stats.wall_s, "fps": stats.fps,
             "latency_ms_median": {k: stats.latency_ms(k) for k in stats.latency_ns},
             "latency_ms_p90": {k: stats.latency_ms(k, 90) for k in stats.latency_ns}}
 
 
+def _inputs(args, source=None):
+    """``(label, path)`` of what a live run reads (for the outputs' check)."""
+    from pathlib import Path
+
+    items = [("MODEL", args.model), ("--grasps", args.grasps)]
+    if args.calibrate:
+        items += [("--calibrate", args.calibrate),
+                  ("--calibrate's labels", Path(args.calibrate) / "labels.csv")]
+    elif args.calibration:
+        items.append(("--calibration", args.calibration))
+    kind, _, arg = (args.source or "").partition(":")
+    if kind in ("video", "folder") and arg:
+        items.append(("--source", arg))
+    items += [("a frame of --source", f) for f in getattr(source, "files", ())]
+    return items
+
+
+def _outputs(args):
+    """``(option, path)`` of what a live run writes."""
+    from vplnet.live import calibration_path
+
+    out = []
+    if args.robot.startswith("jsonl:") and args.robot[6:]:
+        out.append(("--robot jsonl:", args.robot[6:]))
+    if args.stats_json:
+        out.append(("--stats-json", args.stats_json))
+    if args.calibrate and args.model:
+        out.append(("the calibration", args.calibration or calibration_path(args.model)))
+    return out
+
+
+def _check_outputs(args, source=None):
+    """No output is, or contains, an input or another output."""
+    inputs = _inputs(args, source)
+    outputs = _outputs(args)
+    for i, (option, path) in enumerate(outputs):
+        refuse_input_overlap(option, path, [*inputs, *outputs[:i]])
+
+
+def _safe_log(msg):
+    try:
+        print(f"{PROG} live: {msg}", file=sys.stderr, flush=True)
+    except (OSError, ValueError):  # stderr gone (a closed terminal after SIGHUP)
+        pass
+
+
 def run(args) -> int:
+    """Every way out of a run short of SIGKILL stops the robot: SIGINT / SIGTERM / SIGHUP
+    raise in the main thread from here on (exit 128 + the signal's number)."""
+    from vplnet.live._signals import Terminated, stop_on_signals
+
+    with stop_on_signals():
+        try:
+            return _run(args)
+        except Terminated as exc:
+            _safe_log(f"interrupted ({exc.signame}); robot stopped")
+            return exc.exit_code
+
+
+def _run(args) -> int:
     from pathlib import Path
 
     if args.stats_json is not None and not Path(args.stats_json).parent.is_dir():
@@ -249,6 +326,7 @@ def run(args) -> int:
         raise UsageError(f"--agree {k} {n}: need K <= N and 2K > N")
     if args.max_regrasps < 0:
         raise UsageError(f"--max-regrasps {args.max_regrasps} should be >= 0")
+    _check_outputs(args)
     if args.scenario is not None:
         return _run_scenario(args)
     if args.model is None:
@@ -268,6 +346,7 @@ def run(args) -> int:
         StabilityPolicy,
         open_source,
     )
+    from vplnet.live._loop import LiveLoopError
 
     model, window = _load(args)
     cal = _calibration(args, model, window)
@@ -275,6 +354,7 @@ def run(args) -> int:
         source = open_source(args.source)
     except (ValueError, FileNotFoundError) as exc:
         raise UsageError(str(exc)) from None
+    _check_outputs(args, source)
     grasps = None
     if args.grasps:
         if not Path(args.grasps).is_file():
@@ -284,11 +364,15 @@ def run(args) -> int:
         except ValueError as exc:
             raise UsageError(str(exc)) from None
     controller = _controller(args)
+    try:
+        controller.check_grasps(grasps)
+    except ValueError as exc:
+        raise UsageError(f"--grasps: {exc}") from None
     decider = Decider(model, calibration=cal, margin_threshold=args.margin, k=k, n=n,
                       deadman_s=args.deadman)
-    robot = _robot(args)
-    log = lambda msg: print(f"{PROG} live: {msg}", file=sys.stderr, flush=True)  # noqa: E731
-    view = LiveView(args.view) if args.view is not None else None
+    log = _safe_log
+    robot = _robot(args, log)
+    view = LiveView(args.view, log=log) if args.view is not None else None
     try:
         with robot:
             if view is not None:
@@ -299,7 +383,7 @@ def run(args) -> int:
                             centring=CentringSearch(model, window) if args.centring else None,
                             beep=args.beep, view=view, log=log, max_frames=args.max_frames)
             stats = loop.run()
-    except RobotConnectionError as exc:
+    except (RobotConnectionError, LiveLoopError) as exc:
         raise RunError(str(exc)) from None
     except OSError as exc:
         raise RunError(str(exc)) from None
@@ -310,13 +394,17 @@ def run(args) -> int:
     log(stats.summary())
     if args.stats_json:
         _write_json(args.stats_json, stats_dict(stats))
-    return 130 if stats.interrupted else 0
+    if stats.interrupted:
+        import signal
+
+        return 128 + getattr(signal, stats.signal or "SIGINT", signal.SIGINT)
+    return 0
 
 
 def _run_scenario(args) -> int:
     if args.source not in (None, "sim") or args.robot not in ("sim", "jsonl"):
         raise UsageError("--scenario approach runs on the simulator: --source sim --robot sim")
-    log = lambda msg: print(f"{PROG} live: {msg}", file=sys.stderr, flush=True)  # noqa: E731
+    log = _safe_log
     try:
         from vplnet.live._scenario import run_approach, train_scenario_model
         from vplnet.sim import SimUnavailable

@@ -23,7 +23,11 @@ leave the box.
 A :class:`GraspConfig` holds, per object type, the grasp approach (offset of the grasp point
 from the hand's centre in the tool frame, the hand's turn about ``z`` and how far to
 descend), read from JSON; a :class:`StabilityPolicy` turns the judged grasp stability into
-*accept*, *re-grasp* or *abort*.
+*accept*, *re-grasp* or *abort*.  Grasp poses are bounded too: a file with an offset or a
+descent beyond :data:`MAX_GRASP_REACH` metres (or a turn beyond 360 degrees) is refused, a
+pose that cannot fit the workspace box is refused at start
+(:meth:`MotionController.check_grasps`), and every grasp sent is cut to the box from the
+tool's position then (:meth:`MotionController.clamp_grasp`).
 """
 
 from __future__ import annotations
@@ -35,8 +39,13 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["GESTURE_DIRECTIONS", "GraspConfig", "GraspPose", "MotionController",
-           "StabilityPolicy", "Twist", "Workspace"]
+__all__ = ["GESTURE_DIRECTIONS", "GraspConfig", "GraspPose", "MAX_GRASP_REACH",
+           "MotionController", "StabilityPolicy", "Twist", "Workspace"]
+
+# A grasp offset is the distance from the hand's centre to the grasp point in the palm
+# camera's view, a descent how far the hand lowers before closing: centimetres.  A file
+# asking for more than this (per axis, metres) is a mistake, not a grasp.
+MAX_GRASP_REACH = 1.0
 
 GESTURE_DIRECTIONS = {
     "left": (0.0, 1.0, 0.0), "right": (0.0, -1.0, 0.0),
@@ -192,6 +201,60 @@ class MotionController:
         """Take the robot's reported tool position (base frame) as the truth."""
         self.position = np.array(position, dtype=float).reshape(3)
 
+    def check_grasps(self, config):
+        """Refuse, before the run, a grasp pose that cannot fit the workspace.
+
+        With a workspace, a pose whose offset along a base axis is longer than the box along
+        that axis, or whose descent is deeper than the box is high, could be carried out
+        from nowhere inside the box.
+
+        Raises
+        ------
+        ValueError
+            Naming the configuration, the object type and the box.
+        """
+        if config is None or self.workspace is None:
+            return
+        size = np.asarray(self.workspace.hi) - np.asarray(self.workspace.lo)
+        for name, pose in config.poses.items():
+            off = np.abs(self.rotation @ np.asarray(pose.offset, float))
+            if (off > size + 1e-9).any() or pose.descend > size[2] + 1e-9:
+                raise ValueError(
+                    f"{config.source}: {name!r} offset={list(pose.offset)} descend="
+                    f"{pose.descend:g} does not fit the workspace "
+                    f"{self.workspace.lo}..{self.workspace.hi} (its size is "
+                    f"{tuple(round(float(v), 6) for v in size)} m)")
+
+    def clamp_grasp(self, pose):
+        """``pose`` cut so that the grasp stays in the workspace; the position advances.
+
+        The approach point (the tool's position plus the offset, turned into the base
+        frame) is clipped to the box and the descent to the box's floor below it; the
+        controller's position becomes the approach point (where the hand is after a grasp
+        and a release).  Without a workspace the pose is returned as it is.
+
+        Returns
+        -------
+        pose : GraspPose
+        cut : bool
+            Whether anything was cut (also counted in :attr:`clamped`).
+        """
+        off = np.asarray(pose.offset, float)
+        if self.workspace is None:
+            self.position = self.position + self.rotation @ off
+            return pose, False
+        lo, hi = np.asarray(self.workspace.lo), np.asarray(self.workspace.hi)
+        target = np.clip(self.position + self.rotation @ off, lo, hi)
+        new_off = self.rotation.T @ (target - self.position)
+        new_off[np.abs(new_off) < 1e-12] = 0.0
+        descend = float(min(pose.descend, max(target[2] - lo[2], 0.0)))
+        cut = not np.allclose(new_off, off, rtol=0, atol=1e-9) or descend < pose.descend
+        self.clamped += int(cut)
+        self.position = target
+        if not cut:
+            return pose, False
+        return GraspPose(tuple(float(v) for v in new_off), pose.yaw_deg, descend), True
+
 
 @dataclass(frozen=True)
 class GraspPose:
@@ -249,13 +312,21 @@ class GraspConfig:
             if len(off) != 3 or not all(math.isfinite(v) for v in off):
                 raise ValueError(f"{source}: {name!r} offset={p.get('offset')!r} should be "
                                  "three numbers (metres, tool frame)")
+            if any(abs(v) > MAX_GRASP_REACH for v in off):
+                raise ValueError(f"{source}: {name!r} offset={p.get('offset')!r} is out of "
+                                 f"range: each component should be within "
+                                 f"+-{MAX_GRASP_REACH:g} m of the hand's centre")
             yaw = p.get("yaw_deg", 0.0)
             descend = p.get("descend", 0.05)
             for key, v in (("yaw_deg", yaw), ("descend", descend)):
                 if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                     raise ValueError(f"{source}: {name!r} {key}={v!r} should be a number")
-            if descend < 0:
-                raise ValueError(f"{source}: {name!r} descend={descend!r} should be >= 0")
+            if not 0 <= descend <= MAX_GRASP_REACH:
+                raise ValueError(f"{source}: {name!r} descend={descend!r} should be in "
+                                 f"[0, {MAX_GRASP_REACH:g}] m")
+            if abs(yaw) > 360:
+                raise ValueError(f"{source}: {name!r} yaw_deg={yaw!r} should be in "
+                                 "[-360, 360] degrees")
             poses[str(name)] = GraspPose(off, float(yaw), float(descend))
         return cls(poses, source)
 

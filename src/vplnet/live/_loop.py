@@ -22,6 +22,17 @@ robot call).  A watchdog thread stops the robot when no command has confirmed a 
 drops, the history is forgotten, so motion resumes only after a fresh k-of-n agreement on
 frames seen after the reconnect.  Ctrl-C stops the robot before :meth:`LiveLoop.run`
 returns (``stats.interrupted``).
+
+**Every way a run ends sends a stop** (short of SIGKILL or a power cut, which only the robot
+side's own command timeout covers: see ``docs/security.md``): the source ending, ``max_frames``,
+Ctrl-C, SIGTERM and SIGHUP (in the main thread they raise
+:class:`~vplnet.live._signals.Terminated`, see :func:`~vplnet.live._signals.stop_on_signals`),
+an exception in the loop (the source, the model, the view), and an exception in any other
+thread while the loop runs (the dead-man watchdog, the view's server, the robot's transport):
+that one stops the robot at once from the failing thread, the loop ends before its next
+frame and :meth:`LiveLoop.run` raises :class:`LiveLoopError` after the final stop.  Every grasp pose is cut
+to the workspace (:meth:`MotionController.clamp_grasp`) and every twist to the speed limit
+before it is sent.
 """
 
 from __future__ import annotations
@@ -34,9 +45,15 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from ._commands import STOP, StabilityPolicy
+from ._commands import STOP, StabilityPolicy, Twist
+from ._signals import Terminated, stop_on_signals
 
-__all__ = ["LiveLoop", "LoopStats"]
+__all__ = ["LiveLoop", "LiveLoopError", "LoopStats"]
+
+
+class LiveLoopError(RuntimeError):
+    """A thread of the live run failed (the message says which and why); the robot was
+    stopped."""
 
 STAGES = ("preprocess", "classify", "command", "total")
 
@@ -60,6 +77,9 @@ class LoopStats:
         The judged stability and object of every grasp attempt, in order.
     end_reason : str
     interrupted : bool
+        Ended by Ctrl-C or a signal.
+    signal : str or None
+        The signal that ended the run (``"SIGINT"``, ``"SIGTERM"``, ``"SIGHUP"``), if any.
     latency_ns : dict of str to list of int
         Per processed frame, per stage (``preprocess``, ``classify``, ``command``, ``total``).
     wall_s : float
@@ -79,6 +99,7 @@ class LoopStats:
     objects: list = field(default_factory=list)
     end_reason: str = ""
     interrupted: bool = False
+    signal: str | None = None
     latency_ns: dict = field(default_factory=lambda: {s: [] for s in STAGES})
     wall_s: float = 0.0
     gestures_commanded: Counter = field(default_factory=Counter)
@@ -151,7 +172,7 @@ class LiveLoop:
         self.judge_frames = int(judge_frames)
         self.centring, self.centring_every, self.beep = centring, int(centring_every), beep
         self.view = view
-        self.log = log or (lambda msg: None)
+        self._log = log or (lambda msg: None)
         self.max_frames = max_frames
         self.on_frame = on_frame
         self.stats = LoopStats()
@@ -161,13 +182,35 @@ class LiveLoop:
         self._send_lock = threading.Lock()
         self._last_motion_ns = None
         self._moving = False
+        self._fault = None  # what failed in another thread, if anything
         robot.on_connection_change(self._link_event)
+
+    def log(self, msg):
+        """Log ``msg``; a log that cannot be written (a closed terminal after SIGHUP) never
+        stops the loop, nor the stop that ends it."""
+        try:
+            self._log(msg)
+        except Exception:  # noqa: BLE001 - the log is the least of it
+            pass
 
     # -- robot side ------------------------------------------------------------------------
     def _link_event(self, connected):
         self._link_events.append(bool(connected))
 
+    def _limited(self, twist):
+        """``twist`` with its linear speed cut to the controller's limit (the controller
+        already keeps to it; this is the last check before a command leaves)."""
+        limit = getattr(self.controller, "speed_limit", None)
+        v = np.asarray(twist.linear, float)
+        speed = float(np.linalg.norm(v))
+        if limit is None or twist.is_zero or speed <= limit * (1 + 1e-9):
+            if np.isfinite(speed):
+                return twist
+            return STOP  # a non-finite command never leaves
+        return Twist(tuple(float(x) for x in v * (limit / speed)), twist.angular, twist.frame)
+
     def _send(self, twist, dt):
+        twist = self._limited(twist)
         with self._send_lock:
             ok = self.robot.send(twist, dt)
             if not ok:
@@ -182,6 +225,29 @@ class LiveLoop:
         return ok
 
     def _watchdog(self, stop_event):
+        try:
+            self._watch(stop_event)
+        except BaseException as exc:  # noqa: BLE001 - the dead-man must not die silently
+            self._thread_failed("dead-man watchdog", exc)
+
+    def _thread_failed(self, where, exc):
+        """Another thread failed while the loop runs: stop the robot now, from this thread;
+        the loop ends before its next frame (and :meth:`run` raises)."""
+        if self._fault is None:
+            self._fault = f"the {where} failed ({type(exc).__name__}: {exc})"
+        self.log(f"{self._fault}; stopping the robot")
+        try:
+            self._send(STOP, None)
+        except Exception:  # noqa: BLE001 - the robot itself may be what failed
+            pass
+
+    def _excepthook(self, args):
+        if args.exc_type is SystemExit:
+            return
+        name = args.thread.name if args.thread is not None else "a"
+        self._thread_failed(f"thread {name!r}", args.exc_value)
+
+    def _watch(self, stop_event):
         period = max(self.decider.deadman_s / 4, 0.01)
         while not stop_event.wait(period):
             with self._send_lock:
@@ -199,34 +265,56 @@ class LiveLoop:
 
     # -- the loop --------------------------------------------------------------------------
     def run(self):
-        """Run until the source ends, ``max_frames``, ``on_frame`` says stop, or Ctrl-C."""
+        """Run until the source ends, ``max_frames``, ``on_frame`` says stop, Ctrl-C or
+        SIGTERM / SIGHUP; the robot is sent a stop in every case.
+
+        Raises
+        ------
+        LiveLoopError
+            Another thread failed (after the stop was sent).
+        """
+        with stop_on_signals():
+            return self._run_guarded()
+
+    def _run_guarded(self):
         stats = self.stats
         stop_event = threading.Event()
         dog = threading.Thread(target=self._watchdog, args=(stop_event,), daemon=True,
                                name="vplnet-deadman")
         start = time.perf_counter()
-        dog.start()
+        hook = threading.excepthook
+        threading.excepthook = self._excepthook
         threads = numba.get_num_threads()
-        # one window at a time: numba's parallel tiles only add hand-over costs, and on a
-        # loaded machine a second thread waits for a core (2.0 ms against 0.2 ms measured
-        # for one recognise on the shared 2-core machine)
-        numba.set_num_threads(1)
         try:
+            dog.start()
+            # one window at a time: numba's parallel tiles only add hand-over costs, and on
+            # a loaded machine a second thread waits for a core (2.0 ms against 0.2 ms
+            # measured for one recognise on the shared 2-core machine)
+            numba.set_num_threads(1)
             with self.source as source:
                 self._run(source)
                 if not stats.end_reason:
                     stats.end_reason = source.end_reason or "stopped"
-        except KeyboardInterrupt:
-            stats.interrupted = True
-            stats.end_reason = "interrupted (Ctrl-C)"
+        except KeyboardInterrupt as exc:
+            if self._fault is None:
+                stats.interrupted = True
+                stats.signal = exc.signame if isinstance(exc, Terminated) else "SIGINT"
+                stats.end_reason = ("interrupted (Ctrl-C)" if stats.signal == "SIGINT"
+                                    else f"interrupted ({stats.signal})")
         finally:
-            numba.set_num_threads(threads)
-            stop_event.set()
             try:
-                self._send(STOP, None)  # always leave the robot standing
+                numba.set_num_threads(threads)
             finally:
-                dog.join(1.0)
-                stats.wall_s = time.perf_counter() - start
+                stop_event.set()
+                try:
+                    self._send(STOP, None)  # always leave the robot standing
+                finally:
+                    threading.excepthook = hook
+                    dog.join(1.0)
+                    stats.wall_s = time.perf_counter() - start
+        if self._fault is not None:
+            stats.end_reason = self._fault
+            raise LiveLoopError(f"{self._fault}; robot stopped")
         return stats
 
     def _run(self, source):
@@ -234,6 +322,8 @@ class LiveLoop:
         first_shape = None
         prev_t = None
         for frame in source:
+            if self._fault is not None:  # another thread failed: end here (run raises)
+                return
             t0 = time.perf_counter_ns()  # latency from here; decisions use frame.t_ns
             stats.frames += 1
             while self._link_events:
@@ -328,11 +418,21 @@ class LiveLoop:
                 self._judge()
         # phase "hold": the object is held; no motion until the loop ends
 
+    def _bounded(self, pose):
+        """``pose`` cut to the workspace from the tool's position (the controller's)."""
+        clamp = getattr(self.controller, "clamp_grasp", None)
+        if clamp is None:
+            return pose
+        bounded, cut = clamp(pose)
+        if cut:
+            self.log(f"grasp pose {pose} cut to the workspace: {bounded}")
+        return bounded
+
     def _grasp(self, obj):
         self.grasp_object = obj
         self.grasp_pose = self.grasp_config.pose(obj)
         self.log(f"object {obj}: grasping with {self.grasp_pose}")
-        self.robot.grasp(obj, self.grasp_pose)
+        self.robot.grasp(obj, self._bounded(self.grasp_pose))
         self.stats.grasps += 1
         self.phase = "judge"
         self._judged, self._judged_objects, self._judge_wait = [], [], 0
@@ -375,7 +475,7 @@ class LiveLoop:
             self.stats.regrasps += 1
             self._attempt_regrasps += 1
             self.robot.release()
-            self.robot.grasp(self.grasp_object, self.grasp_pose)
+            self.robot.grasp(self.grasp_object, self._bounded(self.grasp_pose))
             self.stats.grasps += 1
             self._judged, self._judged_objects, self._judge_wait = [], [], 0
             self.decider.reset()

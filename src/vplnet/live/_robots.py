@@ -13,16 +13,23 @@ velocities (:meth:`Robot.send`), :meth:`Robot.stop`, and the grasp actions
   disconnected: each is dropped and counted), roslibpy reconnects with exponential back-off,
   and the first message after a reconnect is a zero twist -- a command issued before or during
   the outage is never replayed.  (The robot side should still stop on its own when twists
-  stop arriving, e.g. a ``twist_mux`` timeout: nothing can reach it while the link is down.)
+  stop arriving, e.g. a ``twist_mux`` timeout: nothing can reach it while the link is down,
+  nor after a SIGKILL or a power cut; see ``docs/security.md``.)  On exit the stop is
+  written to the socket before the connection is closed (:meth:`RosRobot.close` waits for
+  it, at most ``close_timeout`` seconds).  A status message that is not a JSON object is
+  ignored with one note; with ``log``, what roslibpy and autobahn log while the robot is
+  open goes there as one line per message, never a traceback.
 * ``SimRobot`` (the MuJoCo scene) is in :mod:`vplnet.live._sim`.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import sys
 import threading
 import time
+from collections.abc import Mapping
 from urllib.parse import urlparse
 
 from ._commands import STOP, Twist
@@ -178,6 +185,51 @@ class JsonlRobot(Robot):
         return self._write(message)
 
 
+class _TransportLog(logging.Handler):
+    """What roslibpy and autobahn log, as one line per message to ``sink`` (no tracebacks;
+    the same line at most once per 10 s; autobahn's "dropping connection" lines, which
+    the robot's own link messages replace, not at all)."""
+
+    LOGGERS = ("roslibpy", "autobahn", "txaio")
+
+    def __init__(self, sink):
+        super().__init__(logging.WARNING)
+        self.sink = sink
+        self._last = {}
+        self._saved = None
+
+    def emit(self, record):
+        try:
+            text = record.getMessage().strip().splitlines()
+            text = text[0] if text else ""
+            if "dropping connection" in text:
+                return
+            if record.exc_info and record.exc_info[1] is not None:
+                e = record.exc_info[1]
+                text = f"{text} ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})"
+            now = time.monotonic()
+            if now - self._last.get(text, -1e9) < 10.0:
+                return
+            self._last[text] = now
+            self.sink(f"rosbridge: {text}")
+        except Exception:  # noqa: BLE001 - a log line must never break the transport
+            pass
+
+    def install(self):
+        self._saved = []
+        for name in self.LOGGERS:
+            lg = logging.getLogger(name)
+            self._saved.append((lg, lg.propagate))
+            lg.addHandler(self)
+            lg.propagate = False
+
+    def remove(self):
+        for lg, propagate in self._saved or ():
+            lg.removeHandler(self)
+            lg.propagate = propagate
+        self._saved = None
+
+
 def _roslibpy():
     try:
         import roslibpy
@@ -209,6 +261,12 @@ class RosRobot(Robot):
         Seconds :meth:`connect` waits for the first connection.
     reconnect_initial, reconnect_max : float, default 0.5 and 10
         Back-off of the reconnection attempts (seconds; the delay grows by a factor 2).
+    close_timeout : float, default 2
+        Seconds :meth:`close` waits for what was sent (the stop on exit) to leave the
+        socket and for the server to acknowledge the close.
+    log : callable, optional
+        ``log(str)``: one-line notes (a bad status message; with it, roslibpy's and
+        autobahn's log records while the robot is open, as one line each).
 
     Attributes
     ----------
@@ -220,7 +278,7 @@ class RosRobot(Robot):
     def __init__(self, url, *, topic="/vplnet/cmd_vel", frame_id="tool0",
                  status_topic="/vplnet/status", status_type="std_msgs/String",
                  grasp_topic="/vplnet/grasp", ros2=False, connect_timeout=5.0,
-                 reconnect_initial=0.5, reconnect_max=10.0):
+                 reconnect_initial=0.5, reconnect_max=10.0, close_timeout=2.0, log=None):
         super().__init__()
         u = urlparse(str(url))
         if u.scheme not in ("ws", "wss") or not u.hostname or u.port is None:
@@ -236,6 +294,10 @@ class RosRobot(Robot):
         self.ros2 = bool(ros2)
         self.connect_timeout = float(connect_timeout)
         self.reconnect_initial, self.reconnect_max = float(reconnect_initial), float(reconnect_max)
+        self.close_timeout = float(close_timeout)
+        self._log = log
+        self._transport_log = None
+        self._bad_status = 0
         self.name = f"ros {self.url}"
         self.status = None
         self.disconnects = 0
@@ -257,6 +319,9 @@ class RosRobot(Robot):
             return
         roslibpy = _roslibpy()
         self._msg = roslibpy.Message
+        if self._log is not None and self._transport_log is None:
+            self._transport_log = _TransportLog(self._note)
+            self._transport_log.install()
         ros = roslibpy.Ros(self.url, transport="asyncio")
         f = ros.factory
         f.initialDelay, f.maxDelay, f.factor = self.reconnect_initial, self.reconnect_max, 2.0
@@ -269,7 +334,7 @@ class RosRobot(Robot):
         # emitter keys listeners by function, so the same one again would replace the first)
         f.on_ready(lambda proto: self._on_ready(proto))
         if not self._ready.wait(self.connect_timeout):
-            self._shutdown()
+            self.close()
             raise RobotConnectionError(
                 f"cannot reach the rosbridge server at {self.url} within "
                 f"{self.connect_timeout:g} s; is rosbridge_websocket running there?")
@@ -306,26 +371,76 @@ class RosRobot(Robot):
             self.disconnects += 1
             self._notify(False)
 
-    def _on_status(self, msg):
-        self.status = dict(msg)
+    def _note(self, msg):
+        if self._log is not None:
+            try:
+                self._log(msg)
+            except Exception:  # noqa: BLE001 - never break the transport thread
+                pass
 
-    def _shutdown(self):
+    def _on_status(self, msg):
+        if isinstance(msg, Mapping):
+            self.status = dict(msg)
+            return
+        self._bad_status += 1
+        if self._bad_status == 1:
+            self._note(f"status message on {self.status_topic} is not a JSON object (got "
+                       f"{type(msg).__name__}); ignored, and any more like it")
+
+    def _drain(self, proto):
+        """Wait until everything sent so far has been written to the socket."""
+        try:
+            loop = self._ros.factory.manager.loop
+        except AttributeError:
+            return False
+        if loop is None or loop.is_closed():
+            return False
+        done = threading.Event()
+        end = time.monotonic() + self.close_timeout
+
+        def check():  # runs on the transport's loop, after every send queued before it
+            t = getattr(proto, "transport", None)
+            if t is None or t.is_closing() or t.get_write_buffer_size() == 0 \
+                    or time.monotonic() > end:
+                done.set()
+            else:
+                loop.call_later(0.005, check)
+
+        try:
+            loop.call_soon_threadsafe(check)
+        except RuntimeError:  # the loop has stopped
+            return False
+        return done.wait(self.close_timeout)
+
+    def _shutdown(self, wait=False):
         ros, self._ros = self._ros, None
         if ros is None:
             return
         ros.factory._stop = True  # no more reconnection attempts (roslibpy has no public call)
+        closed = threading.Event()
         try:
             ros.off("ready")
             ros.off("close")
             if ros.is_connected:
+                ros.factory.once("close", lambda proto: closed.set())
                 ros.close()
-        except Exception:
+                if wait:  # the server has the close frame (and all before it)
+                    closed.wait(self.close_timeout)
+        except Exception:  # noqa: BLE001 - closing must not fail the exit
             pass
 
     def close(self):
+        """Close the connection after what was sent has left (the stop on exit)."""
         with self._lock:
-            self._proto = None
-        self._shutdown()
+            proto, self._proto = self._proto, None
+        try:
+            if proto is not None:
+                self._drain(proto)
+            self._shutdown(wait=proto is not None)
+        finally:
+            if self._transport_log is not None:
+                self._transport_log.remove()
+                self._transport_log = None
 
     # -- messages -------------------------------------------------------------------------
     def _publish_msg(self, topic, msg):

@@ -7,6 +7,16 @@ it is right without JavaScript) and then polls ``GET /state.json`` and reloads
 ``GET /frame.png`` four times a second.  Bars: gesture channels blue, object channels
 orange, stability channels purple, the winning scene channel green; the rectangle is red.
 The frame is PNG-encoded when the page asks for it, in the server's thread, not in the loop.
+
+What it exposes and to whom (see ``docs/security.md``): the view is **read-only** -- it
+answers ``GET`` and ``HEAD`` of four fixed paths, ignores query strings and refuses every
+other method (405), so it takes no input and has no per-run token.  It listens on
+127.0.0.1 only by default and answers only requests whose ``Host`` header is
+``127.0.0.1:PORT``, ``localhost:PORT`` or the bound ``HOST:PORT`` (403 otherwise), so a web
+page elsewhere cannot read the camera frames through DNS rebinding.  Every response carries
+a Content-Security-Policy that allows scripts only from the view's own ``/view.js`` (no
+inline script, no ``eval``, no event-handler attributes) and no framing; the script writes
+class names and every other text from the model as text nodes, never as HTML.
 """
 
 from __future__ import annotations
@@ -15,6 +25,7 @@ import html
 import io
 import json
 import threading
+import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import numpy as np
@@ -24,6 +35,13 @@ __all__ = ["LiveView", "COLOURS"]
 COLOURS = {"gesture": (31, 119, 180), "object": (255, 127, 14), "stability": (148, 103, 189),
            "winner": (44, 160, 44), "rect": (255, 0, 0)}
 BAR_PX = 200  # width of a bar at channel output 1.0
+
+# Scripts only from the view itself (no inline script, no eval, no inline event handlers),
+# fetches and images only from it, styles from it and inline (the server-rendered page
+# positions the rectangle and sizes the bars with style attributes), no framing, no forms.
+CSP = ("default-src 'none'; script-src 'self'; connect-src 'self'; img-src 'self'; "
+       "style-src 'self' 'unsafe-inline'; base-uri 'none'; form-action 'none'; "
+       "frame-ancestors 'none'")
 
 _PAGE = """<!doctype html>
 <html><head><meta charset="utf-8"><title>vplnet live</title>
@@ -45,43 +63,63 @@ body {{ font-family: sans-serif; margin: 10px; background: #fff; color: #222; }}
 <p>centring: <span id="cue">{cue}</span></p>
 <p>last command: <span id="command">{command}</span></p>
 <p>phase: <span id="phase">{phase}</span>, frame <span id="n">{n}</span></p></div>
-<script>
+<script src="/view.js"></script></body></html>
+"""
+
+# Static for the run (the colours and the bar scale only); every text from the model or the
+# loop goes into the page as a text node (textContent), never as HTML.
+_SCRIPT = """"use strict";
 const C = {colours};
 function bars(s) {{
-  return s.channels.map(function (c) {{
+  const box = document.createDocumentFragment();
+  for (const c of s.channels) {{
     const col = c.winner ? C.winner : C[c.group];
-    const w = Math.max(0, Math.min(1.5, c.value)) * {bar_px};
-    return '<div class="row"><span class="name">' + c.name + '</span><span class="bar" '
-      + 'style="width:' + w.toFixed(0) + 'px; background:rgb(' + col.join(',') + ')"></span> '
-      + c.value.toFixed(2) + '</div>';
-  }}).join('');
+    const w = Math.max(0, Math.min(1.5, Number(c.value))) * {bar_px};
+    const row = document.createElement('div');
+    row.className = 'row';
+    const name = document.createElement('span');
+    name.className = 'name';
+    name.textContent = String(c.name);
+    const bar = document.createElement('span');
+    bar.className = 'bar';
+    bar.style.width = w.toFixed(0) + 'px';
+    if (col) bar.style.background = 'rgb(' + col.map(Number).join(',') + ')';
+    row.append(name, bar, document.createTextNode(' ' + Number(c.value).toFixed(2)));
+    box.append(row);
+  }}
+  return box;
 }}
+function px(v) {{ return Number(v) + 'px'; }}
 async function poll() {{
   try {{
-    const s = await (await fetch('/state.json')).json();
-    document.getElementById('label').textContent = s.label;
-    document.getElementById('reason').textContent = s.reason;
-    document.getElementById('bars').innerHTML = bars(s);
-    document.getElementById('cue').textContent = s.cue;
-    document.getElementById('command').textContent = s.command;
-    document.getElementById('phase').textContent = s.phase;
-    document.getElementById('n').textContent = s.n;
+    const s = await (await fetch('/state.json', {{cache: 'no-store'}})).json();
+    for (const k of ['label', 'reason', 'cue', 'command', 'phase', 'n'])
+      document.getElementById(k).textContent = String(s[k]);
+    document.getElementById('bars').replaceChildren(bars(s));
     const r = document.getElementById('rect');
-    r.style.left = s.rect[0] + 'px'; r.style.top = s.rect[1] + 'px';
-    r.style.width = s.rect[2] + 'px'; r.style.height = s.rect[3] + 'px';
-    document.getElementById('img').src = '/frame.png?n=' + s.n;
+    r.style.left = px(s.rect[0]); r.style.top = px(s.rect[1]);
+    r.style.width = px(s.rect[2]); r.style.height = px(s.rect[3]);
+    document.getElementById('img').src = '/frame.png?n=' + encodeURIComponent(s.n);
   }} catch (e) {{}}
 }}
 setInterval(poll, 250);
-</script></body></html>
 """
+
+
+def _num(v):
+    """A number for the page's CSS (0 for anything else)."""
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return 0
+    return int(v) if np.isfinite(v) else 0
 
 
 def _bars_html(channels):
     out = []
     for c in channels:
-        col = COLOURS["winner"] if c["winner"] else COLOURS[c["group"]]
-        w = int(round(max(0.0, min(1.5, c["value"])) * BAR_PX))
+        col = COLOURS["winner"] if c["winner"] else COLOURS.get(c["group"], (128, 128, 128))
+        w = _num(round(max(0.0, min(1.5, float(c["value"]))) * BAR_PX))
         out.append(f'<div class="row"><span class="name">{html.escape(c["name"])}</span>'
                    f'<span class="bar" style="width:{w}px; background:rgb{col}"></span> '
                    f'{c["value"]:.2f}</div>')
@@ -97,10 +135,21 @@ class LiveView:
         0 picks a free port; :attr:`url` says which.
     host : str, default "127.0.0.1"
         Only the local machine by default.
+    log : callable, optional
+        ``log(str)``: one line for a request that failed (at most one a second), instead
+        of the standard library's traceback.
+
+    Attributes
+    ----------
+    refused : int
+        Requests refused for their Host header or method.
     """
 
-    def __init__(self, port=0, host="127.0.0.1"):
+    def __init__(self, port=0, host="127.0.0.1", *, log=None):
         self.host, self.port = host, int(port)
+        self.log = log
+        self.refused = 0
+        self._last_error = 0.0
         self._lock = threading.Lock()
         self._image = None
         self._state = {"n": 0, "label": "waiting for frames", "reason": "", "channels": [],
@@ -117,44 +166,133 @@ class LiveView:
         view = self
 
         class Handler(BaseHTTPRequestHandler):
+            server_version = "vplnet-view"
+            sys_version = ""
+
             def log_message(self, *args):  # quiet
                 pass
 
-            def do_GET(self):
+            def _headers(self, kind, length):
+                self.send_header("Content-Type", kind)
+                self.send_header("Content-Length", str(length))
+                self.send_header("Cache-Control", "no-store")
+                self.send_header("Content-Security-Policy", CSP)
+                self.send_header("X-Content-Type-Options", "nosniff")
+                self.send_header("X-Frame-Options", "DENY")
+                self.send_header("Referrer-Policy", "no-referrer")
+                self.send_header("Cross-Origin-Resource-Policy", "same-origin")
+
+            def _refuse(self, code, text, extra=()):
+                view.refused += 1
+                body = (text + "\n").encode()
+                self.send_response(code)
+                for k, v in extra:
+                    self.send_header(k, v)
+                self._headers("text/plain; charset=utf-8", len(body))
+                self.end_headers()
+                if self.command != "HEAD":
+                    self.wfile.write(body)
+
+            def _answer(self, head):
+                if not view.host_allowed(self.headers.get("Host")):
+                    self._refuse(403, "vplnet view: this Host is not served (use "
+                                      f"http://127.0.0.1:{view.port}/)")
+                    return
                 path = self.path.split("?", 1)[0]
                 if path == "/":
                     body, kind = view.page().encode("utf-8"), "text/html; charset=utf-8"
+                elif path == "/view.js":
+                    body, kind = view.script().encode("utf-8"), "text/javascript; charset=utf-8"
                 elif path == "/state.json":
                     body, kind = json.dumps(view.state()).encode(), "application/json"
                 elif path == "/frame.png":
                     body, kind = view.frame_png(), "image/png"
                 else:
-                    self.send_error(404)
+                    self._refuse(404, "vplnet view: not found")
                     return
                 self.send_response(200)
-                self.send_header("Content-Type", kind)
-                self.send_header("Content-Length", str(len(body)))
-                self.send_header("Cache-Control", "no-store")
+                self._headers(kind, len(body))
                 self.end_headers()
-                self.wfile.write(body)
+                if not head:
+                    self.wfile.write(body)
 
-        self._server = ThreadingHTTPServer((self.host, self.port), Handler)
-        self._server.daemon_threads = True
+            def do_GET(self):
+                self._answer(head=False)
+
+            def do_HEAD(self):
+                self._answer(head=True)
+
+            def _no_input(self):
+                # read-only: no method that carries input is served (and none is read)
+                self.close_connection = True
+                if not view.host_allowed(self.headers.get("Host")):
+                    self._refuse(403, "vplnet view: this Host is not served")
+                    return
+                self._refuse(405, "vplnet view: read-only (GET and HEAD only)",
+                             [("Allow", "GET, HEAD")])
+
+            do_POST = do_PUT = do_DELETE = do_PATCH = do_OPTIONS = _no_input
+
+        class Server(ThreadingHTTPServer):
+            daemon_threads = True
+
+            def handle_error(self, request, client_address):
+                view._request_failed()
+
+        self._server = Server((self.host, self.port), Handler)
         self.port = self._server.server_address[1]
-        self._thread = threading.Thread(target=self._server.serve_forever, daemon=True,
-                                        name="vplnet-view")
+        self._thread = threading.Thread(target=self._serve, daemon=True, name="vplnet-view")
         self._thread.start()
         return self
+
+    def _serve(self):
+        """The server thread's body (an exception here ends the thread; a
+        :class:`~vplnet.live.LiveLoop` running then stops the robot and fails the run)."""
+        self._server.serve_forever()
+
+    def _request_failed(self):
+        import sys
+
+        exc = sys.exc_info()[1]
+        if isinstance(exc, (BrokenPipeError, ConnectionResetError)):
+            return  # the browser went away mid-answer
+        now = time.monotonic()
+        if self.log is not None and now - self._last_error >= 1.0:
+            self._last_error = now
+            try:
+                self.log(f"view: a request failed ({type(exc).__name__}: {exc})")
+            except Exception:  # noqa: BLE001
+                pass
+
+    def host_allowed(self, host):
+        """Whether a request's ``Host`` header names this server (DNS-rebinding guard)."""
+        if not host:
+            return False
+        host = host.strip().lower()
+        names = {"127.0.0.1", "localhost", str(self.host).lower()}
+        if ":" in str(self.host):  # an IPv6 address is written in brackets
+            names.add(f"[{str(self.host).lower()}]")
+        allowed = {f"{n}:{self.port}" for n in names}
+        if self.port == 80:
+            allowed |= names
+        return host in allowed
 
     def __exit__(self, *exc):
         self.close()
         return False
 
     def close(self):
-        if self._server is not None:
-            self._server.shutdown()
-            self._server.server_close()
-            self._server = None
+        """Stop serving (idempotent; bounded, also when the server's thread has died)."""
+        server, self._server = self._server, None
+        if server is None:
+            return
+        if self._thread is not None and self._thread.is_alive():
+            # shutdown() waits for serve_forever to return, for ever if it never ran
+            stopper = threading.Thread(target=server.shutdown, daemon=True,
+                                       name="vplnet-view-close")
+            stopper.start()
+            stopper.join(2.0)
+        server.server_close()
 
     # -- state ----------------------------------------------------------------------------
     def set_state(self, image, state):
@@ -213,14 +351,18 @@ class LiveView:
             buf, format="PNG", compress_level=1)
         return buf.getvalue()
 
+    def script(self):
+        """``/view.js``: the page's polling script (static for the run)."""
+        colours = json.dumps({k: list(v) for k, v in COLOURS.items()})
+        return _SCRIPT.format(colours=colours, bar_px=BAR_PX)
+
     def page(self):
         s = self.state()
         fw, fh = s["frame_size"]
         rx, ry, rw, rh = s["rect"]
-        colours = json.dumps({k: list(v) for k, v in COLOURS.items()})
         return _PAGE.format(
-            fw=fw, fh=fh, rect=COLOURS["rect"], rx=rx, ry=ry, rw=rw, rh=rh, n=s["n"],
+            fw=_num(fw), fh=_num(fh), rect=COLOURS["rect"], rx=_num(rx), ry=_num(ry),
+            rw=_num(rw), rh=_num(rh), n=html.escape(str(s["n"]), quote=True),
             label=html.escape(s["label"]), reason=html.escape(s["reason"]),
             bars=_bars_html(s["channels"]), cue=html.escape(s["cue"]),
-            command=html.escape(s["command"]), phase=html.escape(s["phase"]),
-            colours=colours, bar_px=BAR_PX)
+            command=html.escape(s["command"]), phase=html.escape(s["phase"]))

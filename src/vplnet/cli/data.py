@@ -8,7 +8,9 @@ from vplnet.cli._common import (
     RunError,
     UsageError,
     columns,
+    image_set_inputs,
     positive,
+    refuse_input_overlap,
     seed,
     set_summary,
 )
@@ -32,7 +34,9 @@ def add(subparsers) -> None:
             "Combine chosen classes of a gesture image set (e.g. LSA16 handshapes) and of an "
             "object image set (e.g. COIL-100 objects) into one labelled set, subsampled per "
             "class with a seed, written as OUT/labels.csv referring to the original images "
-            "(or with --copy, the images copied into OUT/images). The inputs are not changed."),
+            "(or with --copy, the images copied into OUT/images). The inputs are not "
+            "changed: an OUT that is, contains or lies inside an input is refused, and the old "
+            "OUT/images and labels.csv are replaced only once the new ones are complete."),
     )
     for kind in ("gesture", "object"):
         m.add_argument(f"--{kind}s", metavar="DIR", default=None,
@@ -72,6 +76,8 @@ def run(args) -> int:
 
     if args.gestures is None and args.objects is None:
         raise UsageError("give --gestures DIR and/or --objects DIR")
+    inputs = [(f"--{kind}s", getattr(args, f"{kind}s")) for kind in ("gesture", "object")]
+    refuse_input_overlap("--out", args.out, inputs, inside=True)
     parts = []
     for kind, column in (("gesture", 0), ("object", 1)):
         folder = getattr(args, f"{kind}s")
@@ -98,6 +104,9 @@ def run(args) -> int:
             except ValueError as exc:
                 raise UsageError(f"--{kind}-group-by-views {k}: {exc}") from None
         parts.append(part)
+    for kind, part in zip([k for k in ("gesture", "object") if getattr(args, f"{k}s")], parts):
+        refuse_input_overlap("--out", args.out, image_set_inputs(part, f"--{kind}s"),
+                             inside=True)
     try:
         mixed = mix_image_sets(parts, per_class=args.per_class, random_state=args.seed)
         labels = write_image_set(mixed, args.out, copy=args.copy, overwrite=args.overwrite)

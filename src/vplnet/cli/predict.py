@@ -9,6 +9,7 @@ from vplnet.cli._common import (
     RunError,
     UsageError,
     load_hand_camera_model,
+    refuse_input_overlap,
     write_csv_atomically,
 )
 
@@ -60,6 +61,9 @@ def run(args) -> int:
         raise UsageError(f"--csv {args.csv}: the folder {Path(args.csv).parent} does not "
                          "exist")
     files = _image_files(args.images)
+    refuse_input_overlap("--csv", args.csv, [("MODEL", args.model),
+                                             ("IMAGE_OR_FOLDER", args.images),
+                                             *(("the image", f) for f in files)])
     model, window = load_hand_camera_model(args.model, "predict")
     X = np.empty((len(files), window.n_features), dtype=np.float32)
     for i, f in enumerate(files):

@@ -16,9 +16,11 @@ from vplnet.cli._common import (
     add_protocol_options,
     classifier,
     columns,
+    image_set_inputs,
     load_set,
     n_jobs,
     positive,
+    refuse_input_overlap,
 )
 
 
@@ -106,6 +108,12 @@ def run(args) -> int:
     matplotlib.use("Agg")
     from vplnet.report import build_report, check_target, write_report
 
+    import os
+
+    md = args.format == "md"  # a folder, replaced whole: not inside an input nor around "."
+    inputs = [("DATASET", args.dataset), ("--sweep", args.sweep),
+              *([("the current folder", os.getcwd())] if md else [])]
+    refuse_input_overlap("--out", args.out, inputs, inside=md)
     try:  # before the long part: a target that would be refused fails at once
         check_target(args.out, args.format, overwrite=args.overwrite)
     except ValueError as exc:
@@ -124,6 +132,7 @@ def run(args) -> int:
                              "stratified")
     else:
         image_set, _, X = load_set(args)
+        refuse_input_overlap("--out", args.out, image_set_inputs(image_set), inside=md)
         Y, groups, source = image_set.targets, image_set.groups, str(args.dataset)
         if args.protocol == "view":
             poses = image_set.pose_indices()

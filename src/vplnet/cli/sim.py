@@ -6,7 +6,7 @@ import argparse
 import sys
 import time
 
-from vplnet.cli._common import PROG, RunError, UsageError, seed
+from vplnet.cli._common import PROG, RunError, UsageError, refuse_input_overlap, seed
 
 SIM_INSTALL = 'pip install "vplnet[sim]"'
 
@@ -102,6 +102,7 @@ def progress_printer(label, quiet=False):
 
 
 def run(args) -> int:
+    import os
     from pathlib import Path
 
     try:
@@ -120,6 +121,8 @@ def run(args) -> int:
     except ValueError as exc:
         raise UsageError(f"--conditions {args.conditions!r}: {exc}") from None
     out = Path(args.out)
+    # the folder is replaced whole: never the current folder or one around it
+    refuse_input_overlap("--out", out, [("the current folder", os.getcwd())])
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out}: exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not args.overwrite:

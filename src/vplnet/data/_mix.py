@@ -1,16 +1,18 @@
 """Combining labelled image sets into one, and writing a set as a folder + labels.csv."""
 
+import contextlib
 import csv
 import dataclasses
 import io
 import os
 import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from vplnet.data._imageset import ImageSet
-from vplnet.io._atomic import write_text_atomically
+from vplnet.io._atomic import _umask
 from vplnet.evaluation._metrics import scene_labels
 
 
@@ -124,7 +126,8 @@ def write_image_set(image_set, folder, *, copy=False, overwrite=False):
     image_set : ImageSet
     folder : str or path
         Created if missing.  An existing non-empty folder is refused unless
-        ``overwrite=True`` (then only ``labels.csv`` and ``images/`` are replaced).
+        ``overwrite=True`` (then only ``labels.csv`` and ``images/`` are replaced).  A
+        folder that is or contains one of the set's images or its label file is refused.
     copy : bool, default False
         Copy the images into ``folder/images/`` (the set is then self-contained);
         otherwise ``labels.csv`` refers to the original files by relative path.
@@ -135,30 +138,69 @@ def write_image_set(image_set, folder, *, copy=False, overwrite=False):
 
     Notes
     -----
-    ``labels.csv`` is written to a temporary file and moved into place, so a failed
-    write leaves no half-written file; the input images are never changed.
+    Nothing is removed before the new output is complete: the images are copied into a
+    temporary folder next to ``folder/images``, ``labels.csv`` is written to a temporary
+    file, and only then is the old ``images/`` moved aside, the new one renamed into place,
+    ``labels.csv`` replaced and the old images deleted.  A failed write leaves the old
+    output as it was; the input images are never changed.
     """
+    from vplnet.io._atomic import check_not_input
+
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise ValueError(f"{folder}: exists and is not a folder.")
     if folder.exists() and any(folder.iterdir()) and not overwrite:
         raise ValueError(f"{folder}: folder is not empty; choose an empty one or pass "
                          "overwrite=True.")
+    paths = [p.resolve() for p in image_set.paths]
+    check_not_input(folder, [("the set's labels", image_set.labels_path),
+                             *(("an image of the set", p) for p in paths)], name="folder")
     folder.mkdir(parents=True, exist_ok=True)
     folder_abs = folder.resolve()
-    paths = [p.resolve() for p in image_set.paths]
-    if copy:
-        images = folder / "images"
-        if images.exists():
-            shutil.rmtree(images)
-        images.mkdir()
-        names = []
-        for i, p in enumerate(paths):
-            name = f"{i:06d}_{p.name}"
-            shutil.copy2(p, images / name)
-            names.append(f"images/{name}")
-    else:
-        names = [os.path.relpath(p, folder_abs) for p in paths]
+    images, labels = folder / "images", folder / "labels.csv"
+    staged = tmp_labels = old = None
+    try:
+        if copy:
+            staged = Path(tempfile.mkdtemp(prefix=".images.", suffix=".tmp", dir=folder))
+            names = []
+            for i, p in enumerate(paths):
+                name = f"{i:06d}_{p.name}"
+                shutil.copy2(p, staged / name)
+                names.append(f"images/{name}")
+        else:
+            names = [os.path.relpath(p, folder_abs) for p in paths]
+        tmp_labels = _write_labels_tmp(image_set, names, labels)
+        # everything is written: only now swap the new output in
+        if staged is not None:
+            if os.path.lexists(images):
+                old = Path(tempfile.mkdtemp(prefix=".images.old.", suffix=".tmp", dir=folder))
+                os.rename(images, old / "images")
+            os.rename(staged, images)
+            staged = None
+        os.replace(tmp_labels, labels)
+        tmp_labels = None
+    except BaseException:
+        if old is not None and os.path.lexists(old / "images"):  # put the old images back
+            try:
+                if staged is None and os.path.lexists(images):  # the new ones were in place
+                    shutil.rmtree(images)
+                os.rename(old / "images", images)
+            except OSError:
+                old = None  # could not: keep them where they are, never delete them
+        raise
+    finally:
+        for leftover in (staged, old):
+            if leftover is not None:
+                shutil.rmtree(leftover, ignore_errors=True)
+        if tmp_labels is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp_labels)
+    return labels
+
+
+def _write_labels_tmp(image_set, names, labels):
+    """``labels.csv`` of ``image_set`` with ``names`` as its file column, written and
+    flushed to a temporary file next to ``labels`` (returned; the caller renames it)."""
     header = ["file", "gesture", "object", "stability"]
     if image_set.groups is not None:
         header.append("group")
@@ -175,5 +217,15 @@ def write_image_set(image_set, folder, *, copy=False, overwrite=False):
             p = image_set.poses[i]
             row.append("" if np.isnan(p) else f"{p:g}")
         w.writerow(row)
-    write_text_atomically(folder / "labels.csv", buf.getvalue())
-    return folder / "labels.csv"
+    fd, tmp = tempfile.mkstemp(prefix=f".{labels.name}.", suffix=".tmp", dir=labels.parent)
+    try:
+        os.chmod(tmp, 0o666 & ~_umask())  # the mode a plain open gives, as atomic_path does
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            fh.write(buf.getvalue())
+            fh.flush()
+            os.fsync(fh.fileno())
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return Path(tmp)

@@ -3,6 +3,10 @@
 Every output file of vplnet (model files, results, reports, labels, plots, calibrations) is
 written this way, so that an interrupted or failed write never leaves a half-written file
 and an existing file is replaced in one step.
+
+:func:`check_not_input` is the one rule every writer applies first: an output path that is,
+contains (or, for a folder output, lies inside) one of the run's inputs is refused, so that
+no command can write over, delete or add to what it reads.
 """
 
 from __future__ import annotations
@@ -12,7 +16,8 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_path", "write_bytes_atomically", "write_text_atomically"]
+__all__ = ["OutputOverlapError", "atomic_path", "check_not_input", "write_bytes_atomically",
+           "write_text_atomically"]
 
 
 def _umask():
@@ -73,3 +78,67 @@ def write_bytes_atomically(path, data):
 def write_text_atomically(path, text):
     """Write ``text`` (UTF-8, newlines as given) to ``path`` atomically."""
     return write_bytes_atomically(path, text.encode("utf-8"))
+
+
+class OutputOverlapError(ValueError):
+    """An output path that is, contains or lies inside one of the run's inputs."""
+
+
+def _real(path):
+    """The absolute path with every symbolic link of its existing part resolved."""
+    return Path(os.path.realpath(os.path.abspath(os.fspath(path))))
+
+
+def check_not_input(output, inputs, *, name="output", inside=False):
+    """Refuse an output path that would change an input; call it before any work is done.
+
+    The output is refused when it *is* an input (the same file or folder, also through a
+    symbolic link) or *contains* one (an input lies below the output folder, which would be
+    replaced or deleted), and with ``inside=True`` also when it lies *inside* an input
+    folder (for outputs that are folders of files, which would add to the input).
+
+    Parameters
+    ----------
+    output : str or path-like
+        The file or folder to be written.
+    inputs : iterable of (str, path-like) or path-like
+        What the run reads: ``(label, path)`` pairs (the label names the input in the
+        message, e.g. ``"DATASET"`` or ``"--objects"``), or bare paths.
+    name : str, default "output"
+        The output's name in the message (e.g. ``"--out"``).
+    inside : bool, default False
+        Also refuse an output inside an input folder.
+
+    Raises
+    ------
+    OutputOverlapError
+        One line naming the output, the input and the relation.
+    """
+    out = _real(output)
+    out_exists = os.path.lexists(os.fspath(output)) or out.exists()
+    parents = {}  # realpath of a folder -> cached, for sets of many images in few folders
+    for item in inputs:
+        label, path = item if isinstance(item, tuple) else ("the input", item)
+        if path is None:
+            continue
+        path = os.fspath(path)
+        if os.path.islink(path) or not os.path.dirname(path):
+            real = _real(path)
+        else:
+            head, tail = os.path.split(os.path.abspath(path))
+            if head not in parents:
+                parents[head] = _real(head)
+            real = parents[head] / tail
+        shown = f"{label} {path}" if label != "the input" else f"the input {path}"
+        if out_exists and real == out:
+            raise OutputOverlapError(
+                f"{name} {output} is {shown}; refusing to write over an input (choose a "
+                "path outside the inputs)")
+        if out_exists and out in real.parents:
+            raise OutputOverlapError(
+                f"{name} {output} contains {shown}; refusing to replace a folder that holds "
+                "an input (choose a path outside the inputs)")
+        if inside and real in out.parents and real.is_dir():
+            raise OutputOverlapError(
+                f"{name} {output} lies inside {shown}; refusing to write into an input "
+                "folder (choose a folder outside the inputs)")

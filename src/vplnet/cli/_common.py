@@ -237,6 +237,23 @@ def write_csv_atomically(path, header, rows) -> None:
     write_text_atomically(path, buf.getvalue())
 
 
+def check_features(model, features, window, command):
+    """Refuse a model whose descriptor is not the one ``--features`` names (None: any)."""
+    if features is None:
+        return
+    from vplnet.features import describe_descriptor, parse_descriptor
+
+    try:
+        want = parse_descriptor(features, window_shape=window.shape)
+    except ValueError as exc:
+        raise UsageError(f"--features {features}: {exc}") from None
+    have = describe_descriptor(getattr(model, "descriptor_", None))
+    if describe_descriptor(None if want.__class__.__name__ == "Raw" else want) != have:
+        raise UsageError(f"--features {features}: the model was trained on features "
+                         f"{have}; {command} takes the model's own descriptor (leave "
+                         "--features out, or train a model on these features)")
+
+
 def load_hand_camera_model(path, command):
     """``(model, window)`` of a HandCameraClassifier model file, for ``command``'s messages.
 

@@ -8,9 +8,12 @@ import re
 import sys
 
 from vplnet.cli._common import (
+    PRESET_NAMES,
     PROG,
     RunError,
     UsageError,
+    check_features,
+    classifier,
     image_set_inputs,
     load_hand_camera_model,
     positive,
@@ -143,13 +146,22 @@ def add(subparsers) -> None:
                    help="episodes of the scenario (default: 10)")
     s.add_argument("--seed", type=seed, default=0, metavar="N",
                    help="seed of the scenario (default: 0)")
+    s.add_argument("--preset", choices=PRESET_NAMES, default="recommended",
+                   help="the configuration of the model the scenario trains without a "
+                        "MODEL (see vplnet train --help) (default: recommended)")
+    p.add_argument("--features", default=None, metavar="SPEC",
+                   help="with a MODEL: refuse it unless it was trained on these features "
+                        "(raw, hog[:PARAM=VALUE,...]); with --scenario and no MODEL: the "
+                        "features of the model it trains (default: the preset's)")
     p.add_argument("--stats-json", default=None, metavar="PATH",
                    help="also write the run's figures as JSON (atomically)")
     p.set_defaults(func=run)
 
 
 def _load(args):
-    return load_hand_camera_model(args.model, "live")
+    model, window = load_hand_camera_model(args.model, "live")
+    check_features(model, args.features, window, "live")
+    return model, window
 
 
 def _calibration(args, model, window):
@@ -416,7 +428,11 @@ def _run_scenario(args) -> int:
     try:
         if args.model is None:
             log("training a model on simulated frames (no MODEL given)")
-            model, window, cal = train_scenario_model(seed=args.seed, log=log)
+            from vplnet.data import Window
+
+            estimator = classifier(args, Window(normalize="zscore"))
+            model, window, cal = train_scenario_model(seed=args.seed, log=log,
+                                                      estimator=estimator)
         else:
             model, window = _load(args)
             cal = _calibration(args, model, window)

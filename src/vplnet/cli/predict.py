@@ -8,6 +8,7 @@ from vplnet.cli._common import (
     PROG,
     RunError,
     UsageError,
+    check_features,
     load_hand_camera_model,
     refuse_input_overlap,
     write_csv_atomically,
@@ -24,6 +25,9 @@ def add(subparsers) -> None:
             "margin (best minus second-best scene channel)."),
     )
     p.add_argument("model", metavar="MODEL", help="the model file (.npz)")
+    p.add_argument("--features", default=None, metavar="SPEC",
+                   help="refuse the model unless it was trained on these features (raw, "
+                        "hog[:PARAM=VALUE,...]); the model's own descriptor is always used")
     p.add_argument("images", metavar="IMAGE_OR_FOLDER",
                    help="an image file, or a folder whose image files are all predicted")
     p.add_argument("--csv", metavar="OUT", default=None,
@@ -65,6 +69,7 @@ def run(args) -> int:
                                              ("IMAGE_OR_FOLDER", args.images),
                                              *(("the image", f) for f in files)])
     model, window = load_hand_camera_model(args.model, "predict")
+    check_features(model, args.features, window, "predict")
     X = np.empty((len(files), window.n_features), dtype=np.float32)
     for i, f in enumerate(files):
         try:

@@ -68,13 +68,18 @@ def _none_views(scene, n, rng, window):
 
 
 def train_scenario_model(*, n_gestures=360, n_grasps=60, n_none=60, seed=0, size=(162, 118),
-                         log=None):
+                         log=None, estimator=None):
     """Train and calibrate a HandCameraClassifier on simulated frames for the scenario.
+
+    ``estimator`` (unfitted, cloned) is the classifier to train; default
+    ``HandCameraClassifier(12, 8, 20, random_state=seed)``, the paper's.
 
     Returns
     -------
     model, window, calibration
     """
+    from sklearn.base import clone
+
     from vplnet import HandCameraClassifier
     from vplnet.data import Window, load_image_set
     from vplnet.sim import HandCameraScene, generate_set
@@ -91,7 +96,9 @@ def train_scenario_model(*, n_gestures=360, n_grasps=60, n_none=60, seed=0, size
         Xn = _none_views(scene, n_none, np.random.default_rng([seed, 1]), window)
     X = np.vstack([X, Xn]).astype(np.float32)
     Y = np.vstack([Y, np.array([["none", "", ""]] * len(Xn), dtype=object)])
-    model = HandCameraClassifier(12, 8, 20, random_state=seed).fit(X, Y)
+    if estimator is None:
+        estimator = HandCameraClassifier(12, 8, 20, random_state=seed)
+    model = clone(estimator).fit(X, Y)
     cal = calibrate(model, X, Y)
     log(f"scenario model: {len(X)} simulated windows ({n_gestures} gestures, {n_grasps} "
         f"grasps, {len(Xn)} without a hand) in {time.perf_counter() - t:.1f} s")

@@ -422,7 +422,8 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
     if view:
         cv.update(poses=poses, every=every)
     p = estimator.get_params(deep=False)
-    others = make_baselines(random_state, n_pca=p["n_pca"], n_llm=p["n_llm"])
+    # the baselines on the VPL's own features; plain PCA is the VPL with one cell
+    others = make_baselines(random_state, vpl=estimator)
     if not baselines:
         others = {_PLAIN_PCA: others[_PLAIN_PCA]}
 

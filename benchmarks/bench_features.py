@@ -9,7 +9,8 @@ Figures (medians over ``--repeats``, all in the same run):
   call per window, as a user would loop), and the ratio, paired repeat by repeat (the two
   are timed in turns, so load changes on this shared machine hit both alike);
 * float64 windows, and the kernel alone (what ``transform``'s validation and allocation
-  add);
+  add); with the process's CPU time per window, which another process's load inflates less
+  than the wall clock (one thread's CPU time per window gives the rate on idle cores);
 * single-window latency: median of many ``transform(x[None])`` calls;
 * as a sanity check, the largest difference from scikit-image on the subsample.
 
@@ -23,6 +24,7 @@ windows resampled from all 1440 and jittered (shift +-2 px, gain, offset, noise;
 
 from __future__ import annotations
 
+import gc
 import time
 
 import numba
@@ -55,6 +57,20 @@ def main():
     print(f"numba: {numba.get_num_threads()} threads ({numba.config.THREADING_LAYER} layer)\n")
     run(args, batch, n_sk, calls)
     bl.print_footer(t_start)
+
+
+def time_wall_cpu(fn, repeats):
+    """Wall-clock and process CPU seconds of ``repeats`` calls of ``fn()`` after one
+    untimed call; the CPU time counts every thread, and less the load of other processes."""
+    fn()
+    wall, cpu = [], []
+    for _ in range(repeats):
+        gc.collect()
+        c0, t0 = time.process_time(), time.perf_counter()
+        fn()
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return wall, cpu
 
 
 def run(args, batch, n_sk, calls):
@@ -124,16 +140,22 @@ def run(args, batch, n_sk, calls):
            "float32 kernel alone (no validation, output preallocated)": kernel,
            "float32 transform, 1 numba thread": one_thread,
            "float64 transform": lambda: hog.transform(Xb64)}
-    res = {}
+    res, cpu = {}, {}
     for k, fn in b2b.items():
-        res[k] = bl.time_repeats(fn, args.repeats, warmup=1)
-    print(f"## Batch of {batch}, each run back to back (median of {args.repeats})\n")
+        res[k], cpu[k] = time_wall_cpu(fn, args.repeats)
+    print(f"## Batch of {batch}, each run back to back (median of {args.repeats}; CPU: the "
+          "process's CPU time, all threads, per window)\n")
     base = bl.median(res["float32 transform"])
-    bl.table(["what", "median", "min..max", "windows/s", "x float32 transform"],
+    bl.table(["what", "median", "min..max", "windows/s", "x float32 transform",
+              "CPU per window"],
              [[k, bl.fmt_s(bl.median(v)), bl.spread(v), f"{batch / bl.median(v):,.0f}",
-               f"{base / bl.median(v):.2f}"] for k, v in res.items()])
+               f"{base / bl.median(v):.2f}", bl.fmt_s(bl.median(cpu[k]) / batch)]
+              for k, v in res.items()])
     one = bl.median(res["float32 transform, 1 numba thread"])
-    print(f"parallel speed-up on {threads} threads: {one / base:.2f} x\n")
+    cpu_one = bl.median(cpu["float32 transform, 1 numba thread"]) / batch
+    print(f"parallel speed-up on {threads} threads: {one / base:.2f} x; one thread's CPU time "
+          f"per window {bl.fmt_s(cpu_one)}, i.e. {threads / cpu_one:,.0f} windows/s on "
+          f"{threads} otherwise idle cores\n")
 
     # -- single-window latency
     singles = [np.ascontiguousarray(Xb[i:i + 1]) for i in range(min(calls, batch))]
@@ -160,7 +182,8 @@ def run(args, batch, n_sk, calls):
     best = rate[names[0]]
     bl.goal(f"compiled HOG >= {GOAL_RATE:,} windows/s (float32 81 x 59, batch {batch}, "
             f"{threads} threads, interleaved median)", best >= GOAL_RATE,
-            f"{best:,.0f} windows/s; back to back {batch / base:,.0f}; scikit-image "
+            f"{best:,.0f} windows/s; back to back {batch / base:,.0f}; one thread's CPU time "
+            f"{bl.fmt_s(cpu_one)} per window; scikit-image "
             f"{rate[names[1]]:,.0f} windows/s, {paired:.0f} x")
     print(f"info: single-window latency {bl.fmt_s(bl.median(lat))} (scikit-image "
           f"{bl.fmt_s(bl.median(sk_lat))}); largest difference from scikit-image {diff:.2e}")

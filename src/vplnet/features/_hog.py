@@ -428,7 +428,8 @@ class HOG(WindowDescriptor):
     block normalisation float64, rounded to float32 once; the features agree with
     scikit-image's to float32 rounding (measured: at most 1.2e-7 absolute on real
     windows).  For float64 windows everything is float64, so they differ from
-    scikit-image's by its single-precision cell sums, about 1e-7 relative.
+    scikit-image's by its single-precision cell sums, about 1e-7 relative (measured: at
+    most 1.6e-7 absolute).
 
     ``transform`` raises ValueError for a window with a NaN or an infinity (where
     scikit-image would return NaN features) and, with ``transform_sqrt``, for a negative

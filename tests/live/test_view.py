@@ -101,3 +101,88 @@ def test_screenshot_in_headless_chromium(tmp_path):
     assert np.abs(inside - 90).max() <= 2
     # bars are right of the frame
     assert np.nonzero(green)[1].min() > xs.max()
+
+
+# -- hostile input and other origins ------------------------------------------------------
+XSS = '<img src=x onerror="document.title=\'PWNED\';fetch(\'/pwned\')">'
+
+
+def _hostile_state():
+    s = _state()
+    s["label"] = f"gesture: {XSS}"
+    s["cue"] = XSS
+    s["channels"] = [{**c, "name": XSS if i == 1 else c["name"]}
+                     for i, c in enumerate(s["channels"])]
+    return s
+
+
+def test_a_class_name_with_markup_is_text_in_headless_chromium(tmp_path):
+    """A label trained into a model is shown as text: no element, no script, on the
+    server-rendered page nor after the polling script has redrawn it."""
+    chromium = _chromium()
+    with LiveView() as view:
+        view.set_state(np.full((240, 320), 90, np.uint8), _hostile_state())
+        cmd = [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+               "--disable-background-networking", "--disable-component-update",
+               "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}",
+               "--virtual-time-budget=2500", "--dump-dom", view.url]
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        assert res.returncode == 0, res.stderr[-2000:]
+    dom = res.stdout
+    # the handler never ran (it would have renamed the page) and no element was made
+    assert "<title>vplnet live</title>" in dom and "<title>PWNED" not in dom, dom[:300]
+    assert '<img src="x"' not in dom and "<img src=x" not in dom
+    # the text is there, as text (escaped in the serialised DOM), in the redrawn bars too
+    assert dom.count("&lt;img src=x onerror=") >= 3, dom
+    assert 'class="name">&lt;img' in dom
+
+
+def _get(url, host=None, method="GET"):
+    import http.client
+    from urllib.parse import urlparse
+
+    u = urlparse(url)
+    conn = http.client.HTTPConnection(u.hostname, u.port, timeout=5)
+    headers = {} if host is None else {"Host": host}
+    conn.request(method, u.path or "/", body=b"x" if method == "POST" else None,
+                 headers=headers)  # a Host header given replaces http.client's own
+    r = conn.getresponse()
+    body = r.read()
+    conn.close()
+    return r.status, dict(r.getheaders()), body
+
+
+def test_only_local_host_headers_are_served(tmp_path):
+    """DNS rebinding: a page of attacker.example that resolves to 127.0.0.1 sends its own
+    name as Host and is refused; the local names are served."""
+    with LiveView() as view:
+        view.set_state(np.zeros((240, 320), np.uint8), _state())
+        for path in ("", "frame.png", "state.json", "view.js"):
+            status, _, body = _get(view.url + path, host=f"attacker.example:{view.port}")
+            assert status == 403 and b"PNG" not in body and b"gesture" not in body, path
+        assert _get(view.url + "frame.png", host="attacker.example")[0] == 403
+        assert _get(view.url + "frame.png", host=f"127.0.0.1:{view.port + 1}")[0] == 403
+        assert _get(view.url + "frame.png", host="")[0] == 403
+        for host in (f"127.0.0.1:{view.port}", f"localhost:{view.port}",
+                     f"LOCALHOST:{view.port}"):
+            status, headers, body = _get(view.url + "frame.png", host=host)
+            assert status == 200 and body.startswith(b"\x89PNG"), host
+        assert view.refused == 7
+
+
+def test_the_view_is_read_only_and_sends_a_strict_csp():
+    with LiveView() as view:
+        status, headers, _ = _get(view.url)
+        csp = headers["Content-Security-Policy"]
+        assert status == 200 and "script-src 'self'" in csp and "unsafe-inline" not in \
+            csp.split("script-src")[1].split(";")[0] and "frame-ancestors 'none'" in csp
+        assert headers["X-Content-Type-Options"] == "nosniff"
+        status, headers, body = _get(view.url + "view.js")
+        assert status == 200 and headers["Content-Type"].startswith("text/javascript")
+        assert b"innerHTML" not in body and b"textContent" in body
+        _, _, page = _get(view.url)
+        assert b"<script>" not in page and b'<script src="/view.js"></script>' in page
+        for method in ("POST", "PUT", "DELETE"):
+            status, headers, _ = _get(view.url + "state.json", method=method)
+            assert status == 405 and headers["Allow"] == "GET, HEAD", method
+        assert _get(view.url + "state.json", method="HEAD")[0] == 200

@@ -142,7 +142,7 @@ class LiveView:
     Attributes
     ----------
     refused : int
-        Requests refused for their Host header or method.
+        Requests refused for their Host header or method (403, 405).
     """
 
     def __init__(self, port=0, host="127.0.0.1", *, log=None):
@@ -183,7 +183,7 @@ class LiveView:
                 self.send_header("Cross-Origin-Resource-Policy", "same-origin")
 
             def _refuse(self, code, text, extra=()):
-                view.refused += 1
+                view.refused += code != 404
                 body = (text + "\n").encode()
                 self.send_response(code)
                 for k, v in extra:

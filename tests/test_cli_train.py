@@ -185,7 +185,7 @@ def test_a_mislabelled_set_is_exit_1_naming_the_line(tmp_path, capsys):
 
 def test_train_stream_equals_partial_fit_and_keeps_the_checksum(image_set, model_path,
                                                                  tmp_path, capsys):
-    from vplnet import HandCameraClassifier
+    from vplnet import make_classifier
 
     path = tmp_path / "streamed.npz"
     assert main(["train", str(image_set), "--out", str(path), "--n-vq", "6", "--stream",
@@ -197,7 +197,7 @@ def test_train_stream_equals_partial_fit_and_keeps_the_checksum(image_set, model
     # the checksum of the streamed blocks is that of the whole set
     assert info["data_checksum"] == model_info(model_path)["data_checksum"]
     s = load_image_set(image_set)
-    ref = HandCameraClassifier(n_vq=6, partial_fit_buffer=40, random_state=0)
+    ref = make_classifier("recommended", n_vq=6, partial_fit_buffer=40, random_state=0)
     classes = {t: sorted(set(s.targets[:, k]) - {""})
                for k, t in enumerate(("gesture", "object", "stability"))}
     for Xb, Yb in s.iter_batches(Window(), batch_size=16):
@@ -213,7 +213,7 @@ def test_train_stream_equals_partial_fit_and_keeps_the_checksum(image_set, model
 
 
 def test_evaluate_view_protocol_on_coil100_angles(coil100_a_dir, capsys):
-    from vplnet import HandCameraClassifier
+    from vplnet import make_classifier
     from vplnet.evaluation import cross_validate_predict, task_report
 
     argv = ["evaluate", str(coil100_a_dir), "--columns", "object=object,pose=angle_deg",
@@ -223,7 +223,8 @@ def test_evaluate_view_protocol_on_coil100_angles(coil100_a_dir, capsys):
     out = capsys.readouterr().out
     s = load_image_set(coil100_a_dir, columns={"object": "object", "pose": "angle_deg"})
     Y_pred, test = cross_validate_predict(
-        HandCameraClassifier(4, 4, 4, random_state=0), s.windows(Window()), s.targets,
+        make_classifier("recommended", n_vq=4, n_pca=4, n_llm=4, random_state=0),
+        s.windows(Window()), s.targets,
         protocol="view", poses=s.pose_indices(), every=6)
     r = task_report(s.targets[test], Y_pred)
     assert len(test) == int((s.pose_indices() % 6 != 0).sum())

@@ -51,7 +51,6 @@ def run(args) -> int:
     image_set, window, X = load_set(args, windows=not args.stream)
     refuse_input_overlap("--out", args.out, image_set_inputs(image_set))
     clf = classifier(args, window)
-    print(f"{PROG} train: {configuration(clf, args.preset)}", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     try:
         if args.stream:

@@ -63,12 +63,16 @@ def nearest_reference_distance(model, X):
     ----------
     model : fitted HandCameraClassifier or VPLClassifier
     X : ndarray of shape (n_samples, n_features)
+        Windows (measured in the model's descriptor space, where its reference vectors
+        are).
 
     Returns
     -------
     distance : ndarray of shape (n_samples,), float64
     """
-    Xd = np.atleast_2d(np.asarray(X, dtype=np.float64))  # float64: the expansion cancels
+    # the reference vectors live in the descriptor's space: describe the windows first
+    F = model.describe(np.atleast_2d(X)) if hasattr(model, "describe") else np.atleast_2d(X)
+    Xd = np.asarray(F, dtype=np.float64)  # float64: the expansion cancels
     R = np.asarray(model.reference_vectors_, dtype=np.float64)
     d2 = (np.einsum("ij,ij->i", Xd, Xd)[:, None] - 2.0 * (Xd @ R.T)
           + np.einsum("ij,ij->i", R, R)[None, :])

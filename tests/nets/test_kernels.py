@@ -244,10 +244,13 @@ def gold_llm_outputs(P, cells, centres, outputs, jacobians, nodes, sigmas, soft)
     return Y
 
 
+@pytest.mark.parametrize("n_cells, q", [(7, 3), (5, 8), (1, 5)])
 @pytest.mark.parametrize("soft", [False, True], ids=["wta", "soft"])
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
-def test_vpl_channels_equals_the_plain_computation(coil20, dtype, soft, seed):
-    X, (refs, refs_sq, comps, bias), llm = _inference_problem(coil20, dtype, seed)
+def test_vpl_channels_equals_the_plain_computation(coil20, dtype, soft, n_cells, q, seed):
+    # reference vectors in blocks of six and four (7: 6 + 1, 5: one block of six, 1)
+    X, (refs, refs_sq, comps, bias), llm = _inference_problem(coil20, dtype, seed,
+                                                              n_cells=n_cells, q=q)
     n, n_cells, q = len(X), len(refs), comps.shape[1]
     D, cells, P = np.empty((n, n_cells), dtype), np.empty(n, np.intp), np.empty((n, q), dtype)
     Y = np.empty((n, llm[1].shape[2]), dtype)
@@ -260,7 +263,10 @@ def test_vpl_channels_equals_the_plain_computation(coil20, dtype, soft, seed):
         np.testing.assert_array_equal(a, b)
     # the ties: rows whose smallest distance occurs twice (the duplicated reference vector)
     np.testing.assert_array_equal(tied, (D == D.min(axis=1, keepdims=True)).sum(axis=1) > 1)
-    assert tied[:3].all()
+    assert tied[:3].all() == (n_cells > 1)
+    D_ref = refs_sq.astype(np.float64) - 2 * X.astype(np.float64) @ refs.astype(np.float64).T
+    np.testing.assert_allclose(D, D_ref, rtol=1e-3 if dtype == np.float32 else 1e-9,
+                               atol=(1e-3 if dtype == np.float32 else 1e-9) * np.abs(D_ref).max())
     Y_ref = gold_llm_outputs(P, cells, *llm, soft)
     tol = 1e-4 if dtype == np.float32 else 1e-10
     np.testing.assert_allclose(Y, Y_ref, rtol=tol, atol=tol * np.abs(Y_ref).max())

@@ -10,8 +10,9 @@ where the nets spend their time.
 Each kernel is tested against a plain numpy "gold" loop in
 ``tests/nets/test_kernels.py``.
 
-Prior validation of all arguments is assumed: C-contiguous float64 arrays,
-indices in range.  The kernels update their array arguments in place.
+Prior validation of all arguments is assumed: C-contiguous float64 arrays
+(the inference kernels: float32 or float64, all in one dtype), indices in range.
+The kernels update their array arguments in place.
 """
 
 import numba
@@ -231,10 +232,12 @@ def gha_epochs(Z, W, orders, eta0, t0, tau, tol):
 # -- inference ----------------------------------------------------------------------------
 #
 # A window meets N_VQ + N_PCA filters: the distances to every reference vector, then the
-# projections on its cell's components.  The products go through one register-blocked
-# micro-kernel, ``_dots4x4``: four rows against four filters, 16 accumulators, so each load
-# of a row serves four filters and each load of a filter four rows (a one-row scalar product
-# loads twice per multiply-add and is bound by the cache, not the arithmetic).  A batch goes
+# projections on its cell's components.  The products go through register-blocked
+# micro-kernels, ``_dots4x4`` and ``_dots4x6``: four rows against four (six) filters, 16 (24)
+# accumulators, so each load of a row serves four (six) filters and each load of a filter
+# four rows (a one-row scalar product loads twice per multiply-add and is bound by the cache,
+# not the arithmetic; the numba kernel of 8 rows x 1 filter before this took 1.7 x as long,
+# benchmarks/bench_inference.py and docs/benchmarks.md).  A batch goes
 # in tiles of ``_TILE`` rows, the tiles in parallel (a batch of one tile in the calling thread,
 # with the same arithmetic): the distances of the tile's rows, their
 # best matches, then the rows grouped by cell (a counting sort) so that four rows of one cell
@@ -279,18 +282,75 @@ def _dots4x4(x0, x1, x2, x3, w0, w1, w2, w3, zero):
 
 
 @_fast
+def _dots4x6(x0, x1, x2, x3, w0, w1, w2, w3, w4, w5, zero):
+    """The 24 scalar products ``x_r . w_c`` (row-major), as :func:`_dots4x4` with six filters:
+    10 loads for 24 multiply-adds (the distances, where the filters are the same for all rows)."""
+    a00 = a01 = a02 = a03 = a04 = a05 = a10 = a11 = a12 = a13 = a14 = a15 = zero
+    a20 = a21 = a22 = a23 = a24 = a25 = a30 = a31 = a32 = a33 = a34 = a35 = zero
+    for j in range(x0.shape[0]):
+        u0, u1, u2, u3 = x0[j], x1[j], x2[j], x3[j]
+        v = w0[j]
+        a00 += u0 * v
+        a10 += u1 * v
+        a20 += u2 * v
+        a30 += u3 * v
+        v = w1[j]
+        a01 += u0 * v
+        a11 += u1 * v
+        a21 += u2 * v
+        a31 += u3 * v
+        v = w2[j]
+        a02 += u0 * v
+        a12 += u1 * v
+        a22 += u2 * v
+        a32 += u3 * v
+        v = w3[j]
+        a03 += u0 * v
+        a13 += u1 * v
+        a23 += u2 * v
+        a33 += u3 * v
+        v = w4[j]
+        a04 += u0 * v
+        a14 += u1 * v
+        a24 += u2 * v
+        a34 += u3 * v
+        v = w5[j]
+        a05 += u0 * v
+        a15 += u1 * v
+        a25 += u2 * v
+        a35 += u3 * v
+    return (a00, a01, a02, a03, a04, a05, a10, a11, a12, a13, a14, a15,
+            a20, a21, a22, a23, a24, a25, a30, a31, a32, a33, a34, a35)
+
+
+@_fast
 def _tile_distances(X, rows, m, refs, refs_sq, zero, D):
-    """``D[i, c] = ||r_c||^2 - 2 x_i.r_c`` for the ``m`` rows ``rows[:m]`` of ``X``."""
+    """``D[i, c] = ||r_c||^2 - 2 x_i.r_c`` for the ``m`` rows ``rows[:m]`` of ``X``.
+
+    The reference vectors go in blocks of six (:func:`_dots4x6`); a remainder of up to
+    four in one block of four, of five in a block of six (the last one repeated).  The
+    blocks are the same for every row."""
     n_cells = refs.shape[0]
+    n6 = n_cells - n_cells % 6 + (6 if n_cells % 6 > 4 else 0)
+    last = n_cells - 1
     for b in range(0, m, 4):
         i = (rows[b], rows[min(b + 1, m - 1)], rows[min(b + 2, m - 1)], rows[min(b + 3, m - 1)])
-        for c0 in range(0, n_cells, 4):
-            c = (c0, min(c0 + 1, n_cells - 1), min(c0 + 2, n_cells - 1), min(c0 + 3, n_cells - 1))
-            a = _dots4x4(X[i[0]], X[i[1]], X[i[2]], X[i[3]],
-                         refs[c[0]], refs[c[1]], refs[c[2]], refs[c[3]], zero)
+        x0, x1, x2, x3 = X[i[0]], X[i[1]], X[i[2]], X[i[3]]
+        for c0 in range(0, n6, 6):
+            c = (c0, min(c0 + 1, last), min(c0 + 2, last), min(c0 + 3, last),
+                 min(c0 + 4, last), min(c0 + 5, last))
+            a = _dots4x6(x0, x1, x2, x3, refs[c[0]], refs[c[1]], refs[c[2]], refs[c[3]],
+                         refs[c[4]], refs[c[5]], zero)
+            for r in range(4):
+                for k in range(6):
+                    D[i[r], c[k]] = refs_sq[c[k]] - 2 * a[6 * r + k]
+        if n6 < n_cells:
+            c0 = n6
+            c = (c0, min(c0 + 1, last), min(c0 + 2, last), min(c0 + 3, last))
+            a4 = _dots4x4(x0, x1, x2, x3, refs[c[0]], refs[c[1]], refs[c[2]], refs[c[3]], zero)
             for r in range(4):
                 for k in range(4):
-                    D[i[r], c[k]] = refs_sq[c[k]] - 2 * a[4 * r + k]
+                    D[i[r], c[k]] = refs_sq[c[k]] - 2 * a4[4 * r + k]
 
 
 @_fast

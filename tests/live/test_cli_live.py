@@ -95,6 +95,7 @@ def test_unreachable_ros_is_a_failed_run(files, capsys):
                "--robot", f"ros:ws://127.0.0.1:{free_port()}", "--ros-timeout", "0.5"])
     err = capsys.readouterr().err
     assert rc == 1 and "cannot reach the rosbridge server" in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
 
 
 def test_missing_camera_is_a_failed_run_and_nothing_moves(files, capsys):
@@ -104,3 +105,24 @@ def test_missing_camera_is_a_failed_run_and_nothing_moves(files, capsys):
     assert rc == 1 and "cannot open camera 63" in err and "Traceback" not in err
     lines = [json.loads(x) for x in out.read_text().splitlines()]
     assert {x["type"] for x in lines} == {"stop"}  # the robot was stopped, never moved
+
+
+def test_a_grasp_file_out_of_range_is_refused_at_start(files, trained, tmp_path, capsys):
+    grasps = tmp_path / "grasps.json"
+    out = tmp_path / "cmds.jsonl"
+    trained["calibration"].save(tmp_path / "cal.json")
+    argv = ["live", str(files["model"]), "--source", f"folder:{files['frames']}", "--robot",
+            f"jsonl:{out}", "--grasps", str(grasps), "--calibration", str(tmp_path / "cal.json")]
+    grasps.write_text(json.dumps({"default": {"offset": [1e6, 0, 0]}}))
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "offset=[1000000.0, 0, 0] is out of range" in err and "Traceback" not in err
+    grasps.write_text(json.dumps({"default": {"offset": [0.3, 0, 0]}}))
+    assert main([*argv, "--workspace", "-0.1,-0.1,-0.1,0.1,0.1,0.1"]) == 2
+    err = capsys.readouterr().err
+    assert "does not fit the workspace" in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()  # refused before the robot was opened
+    # the same with a pose that fits: the run goes ahead (negative values, no '=')
+    grasps.write_text(json.dumps({"default": {"offset": [0.03, 0, 0]}}))
+    assert main([*argv, "--workspace", "-0.1,-0.1,-0.1,0.1,0.1,0.1"]) == 0
+    capsys.readouterr()

@@ -98,3 +98,72 @@ def test_ros_unreachable_server_is_a_clear_error():
         RosRobot(f"ws://127.0.0.1:{port}", connect_timeout=0.5).connect()
     with pytest.raises(ValueError, match="ws://HOST:PORT"):
         RosRobot("127.0.0.1:9090")
+
+
+def test_ros_status_messages_that_are_not_objects_are_one_note(capfd):
+    """rosbridge may send anything: a status that is not a JSON object, or a frame that is
+    not JSON at all, is ignored with one line each, never a traceback."""
+    notes = []
+    with RosbridgeServer() as srv:
+        with RosRobot(srv.url, log=notes.append) as r:
+            assert srv.wait_for(lambda: srv.subscriptions.get("/vplnet/status"))
+            srv.publish("/vplnet/status", {"data": "ready"})
+            assert srv.wait_for(lambda: r.status == {"data": "ready"})
+            for bad in ("hello", [1, 2], None, 3.5):
+                srv.publish("/vplnet/status", bad)
+
+            async def garbage():
+                for ws in list(srv._clients):
+                    for text in ("not json", "[1, 2]", '{"op": "weird"}'):
+                        await ws.send(text)
+
+            srv._call(garbage())
+            srv.publish("/vplnet/status", {"data": "still here"})
+            assert srv.wait_for(lambda: r.status == {"data": "still here"})
+            time.sleep(0.2)
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and err == "", err
+    assert sum("not a JSON object" in n for n in notes) == 1, notes
+    assert all("\n" not in n for n in notes) and len(notes) <= 5, notes
+    assert any(n.startswith("rosbridge: ") for n in notes), notes
+
+
+def test_ros_bad_status_without_a_log_is_not_a_traceback(caplog):
+    """Without ``log`` (the library's default) nothing is rerouted: the status handler
+    itself must not raise (roslibpy would log the exception with its traceback)."""
+    with RosbridgeServer() as srv:
+        with RosRobot(srv.url) as r:
+            assert srv.wait_for(lambda: srv.subscriptions.get("/vplnet/status"))
+            srv.publish("/vplnet/status", "hello")
+            srv.publish("/vplnet/status", {"data": "ok"})
+            assert srv.wait_for(lambda: r.status == {"data": "ok"})
+    assert not [rec for rec in caplog.records if rec.exc_info], caplog.text
+
+
+def test_ros_server_that_never_answers_is_one_line_and_nothing_after(capfd):
+    """A port that accepts but never speaks WebSocket (autobahn's handshake timeout is 5 s):
+    the error is one line, and no stray "dropping connection" line follows it."""
+    import socket
+
+    with socket.socket() as silent:
+        silent.bind(("127.0.0.1", 0))
+        silent.listen(5)
+        port = silent.getsockname()[1]
+        notes = []
+        with pytest.raises(RobotConnectionError, match="within 5.5 s"):
+            RosRobot(f"ws://127.0.0.1:{port}", connect_timeout=5.5, log=notes.append).connect()
+        time.sleep(5.5)  # past a second handshake timeout of the attempt still pending
+    err = capfd.readouterr().err
+    assert "dropping connection" not in err and "Traceback" not in err and err == "", err
+    assert not any("dropping connection" in n for n in notes), notes
+
+
+def test_the_stop_on_exit_is_published_before_the_connection_closes():
+    with RosbridgeServer() as srv:
+        r = RosRobot(srv.url)
+        with r:
+            r.send(Twist((0.01, 0.0, 0.0)))
+        # no waiting here: when __exit__ returns, the stop has reached the server
+        twists = _twists(srv)
+        assert [_lin(m) for _, m in twists][-1] == (0, 0, 0)
+        assert [_lin(m) for _, m in twists] == [(0, 0, 0), (0.01, 0, 0), (0, 0, 0)]

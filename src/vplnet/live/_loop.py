@@ -30,9 +30,9 @@ Ctrl-C, SIGTERM and SIGHUP (in the main thread they raise
 an exception in the loop (the source, the model, the view), and an exception in any other
 thread while the loop runs (the dead-man watchdog, the view's server, the robot's transport):
 that one stops the robot at once from the failing thread, the loop ends before its next
-frame and :meth:`LiveLoop.run` raises :class:`LiveLoopError` after the final stop.  Every grasp pose is cut
-to the workspace (:meth:`MotionController.clamp_grasp`) and every twist to the speed limit
-before it is sent.
+frame and :meth:`LiveLoop.run` raises :class:`LiveLoopError` after the final stop.  Every
+grasp pose is cut to the workspace (:meth:`MotionController.clamp_grasp`) and every twist
+to the speed limit before it is sent.
 """
 
 from __future__ import annotations

@@ -308,6 +308,7 @@ class RosRobot(Robot):
         self._ready = threading.Event()
         self._seq = 0
         self._last_proto = None
+        self._protocols = []
 
     # -- connection -----------------------------------------------------------------------
     @property
@@ -324,6 +325,10 @@ class RosRobot(Robot):
             self._transport_log.install()
         ros = roslibpy.Ros(self.url, transport="asyncio")
         f = ros.factory
+        # every connection attempt's protocol, to abort the ones still pending on close (a
+        # handshake that never finishes would otherwise time out later, and say so)
+        made, make = self._protocols, f.protocol
+        f.protocol = lambda: made.append(make()) or made[-1]
         f.initialDelay, f.maxDelay, f.factor = self.reconnect_initial, self.reconnect_max, 2.0
         self._ros = ros
         ros.on("ready", self._on_ready)
@@ -428,6 +433,24 @@ class RosRobot(Robot):
                     closed.wait(self.close_timeout)
         except Exception:  # noqa: BLE001 - closing must not fail the exit
             pass
+        self._abort_pending(ros)
+
+    def _abort_pending(self, ros):
+        """Drop every connection attempt that is not closed yet (no late handshake
+        timeout, no reconnection)."""
+        protocols, self._protocols = self._protocols, []
+        try:
+            loop = ros.factory.manager.loop
+        except AttributeError:
+            return
+        for proto in protocols:
+            t = getattr(proto, "transport", None)
+            if t is not None and not t.is_closing() and loop is not None \
+                    and not loop.is_closed():
+                try:
+                    loop.call_soon_threadsafe(t.abort)
+                except RuntimeError:  # the loop has stopped
+                    pass
 
     def close(self):
         """Close the connection after what was sent has left (the stop on exit)."""

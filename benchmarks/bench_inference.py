@@ -72,7 +72,7 @@ def main():
 
 def back_to_back(fns, repeats, rounds, short=()):
     """Each function's calls in a row, in blocks that take turns over ``rounds`` rounds
-    (rotating the order); ``short`` ones get a third of the repeats.  Returns
+    (rotating the order); ``short`` (slow) ones get a fifth of the repeats.  Returns
     ``{name: [block median of each round]}``."""
     names = list(fns)
     out = {k: [] for k in names}
@@ -83,7 +83,7 @@ def back_to_back(fns, repeats, rounds, short=()):
             fn()
             while time.perf_counter() - t0 < WARM_S:
                 fn()
-            n = max(1, repeats // 3) if k in short else repeats
+            n = max(1, repeats // 5) if k in short else repeats
             out[k].append(bl.median(bl.time_repeats(fn, n, warmup=0)))
     return out
 

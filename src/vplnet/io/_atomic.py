@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
 from pathlib import Path
 
@@ -89,6 +90,31 @@ def _real(path):
     return Path(os.path.realpath(os.path.abspath(os.fspath(path))))
 
 
+class _Resolver:
+    """``realpath`` for many files in few folders: each folder resolved once, each file
+    with one ``lstat`` (and its links followed)."""
+
+    def __init__(self):
+        self._dirs = {}
+
+    def folder(self, path):
+        real = self._dirs.get(path)
+        if real is None:
+            real = self._dirs[path] = str(_real(path))
+        return real
+
+    def __call__(self, path, depth=0):
+        """The resolved path, as a string."""
+        path = os.fspath(path)
+        head, tail = os.path.split(path)
+        if tail in ("", ".", ".."):
+            return str(_real(path))
+        full = os.path.join(self.folder(head or "."), tail)
+        if depth < 40 and os.path.islink(full):
+            return self(os.path.join(os.path.dirname(full), os.readlink(full)), depth + 1)
+        return full
+
+
 def check_not_input(output, inputs, *, name="output", inside=False):
     """Refuse an output path that would change an input; call it before any work is done.
 
@@ -103,7 +129,7 @@ def check_not_input(output, inputs, *, name="output", inside=False):
         The file or folder to be written.
     inputs : iterable of (str, path-like) or path-like
         What the run reads: ``(label, path)`` pairs (the label names the input in the
-        message, e.g. ``"DATASET"`` or ``"--objects"``), or bare paths.
+        message, e.g. ``"DATASET"`` or ``"--objects"``), or bare paths; None is skipped.
     name : str, default "output"
         The output's name in the message (e.g. ``"--out"``).
     inside : bool, default False
@@ -115,30 +141,42 @@ def check_not_input(output, inputs, *, name="output", inside=False):
         One line naming the output, the input and the relation.
     """
     out = _real(output)
-    out_exists = os.path.lexists(os.fspath(output)) or out.exists()
-    parents = {}  # realpath of a folder -> cached, for sets of many images in few folders
+    exists = os.path.lexists(os.fspath(output)) or out.exists()
+    if not exists and not inside:
+        return  # a path that does not exist can neither be nor hold an input
+    out_st = out.stat() if out.exists() else None
+    out_is_dir = out_st is not None and stat.S_ISDIR(out_st.st_mode)
+    ancestors = {str(a) for a in out.parents}
+    out, below = str(out), os.path.join(str(out), "")
+    real_of = _Resolver()
     for item in inputs:
         label, path = item if isinstance(item, tuple) else ("the input", item)
         if path is None:
             continue
-        path = os.fspath(path)
-        if os.path.islink(path) or not os.path.dirname(path):
-            real = _real(path)
-        else:
-            head, tail = os.path.split(os.path.abspath(path))
-            if head not in parents:
-                parents[head] = _real(head)
-            real = parents[head] / tail
-        shown = f"{label} {path}" if label != "the input" else f"the input {path}"
-        if out_exists and real == out:
+        shown = f"{label} {os.fspath(path)}" if label != "the input" \
+            else f"the input {os.fspath(path)}"
+        if not out_is_dir:  # one stat: the same file, or a folder the output may lie in
+            try:
+                st = os.stat(path)
+            except (OSError, ValueError):
+                continue  # not there: nothing to overwrite (its reader will say so)
+            if out_st is not None and (st.st_dev, st.st_ino) == (out_st.st_dev,
+                                                                 out_st.st_ino):
+                raise OutputOverlapError(
+                    f"{name} {output} is {shown}; refusing to write over an input (choose "
+                    "a path outside the inputs)")
+            if not (inside and stat.S_ISDIR(st.st_mode)):
+                continue
+        real = real_of(path)
+        if exists and real == out:
             raise OutputOverlapError(
                 f"{name} {output} is {shown}; refusing to write over an input (choose a "
                 "path outside the inputs)")
-        if out_exists and out in real.parents:
+        if out_is_dir and real.startswith(below):
             raise OutputOverlapError(
                 f"{name} {output} contains {shown}; refusing to replace a folder that holds "
                 "an input (choose a path outside the inputs)")
-        if inside and real in out.parents and real.is_dir():
+        if inside and real in ancestors and os.path.isdir(real):
             raise OutputOverlapError(
                 f"{name} {output} lies inside {shown}; refusing to write into an input "
                 "folder (choose a folder outside the inputs)")

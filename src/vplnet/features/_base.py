@@ -145,6 +145,40 @@ class WindowDescriptor(TransformerMixin, BaseEstimator):
     def __sklearn_is_fitted__(self):
         return hasattr(self, "n_features_out_")
 
+    # -- pictures --------------------------------------------------------------------------
+    #: One sentence on what :meth:`feature_image` draws (None: it draws nothing).
+    feature_image_text = None
+
+    def feature_image(self, features, *, window_shape=None):
+        """A picture of feature vectors as the window they describe.
+
+        What a descriptor can picture (a reference vector, a cell mean, a principal
+        component of its space) depends on its layout, so each descriptor says how:
+        :class:`Raw` reshapes to the window, :class:`HOG` draws orientation glyphs.  This
+        base raises NotImplementedError: a descriptor without a picture of its features.
+
+        Parameters
+        ----------
+        features : array-like of shape (n_features_out_,) or (n, n_features_out_)
+            Vectors of the descriptor's output space (they may be negative).
+        window_shape : (int, int), optional
+            ``(height, width)`` of the windows, where the descriptor has no
+            ``window_shape`` of its own.
+
+        Returns
+        -------
+        image : ndarray of shape (H, W) or (n, H, W)
+            One float64 image per vector, of the window's aspect.
+
+        Raises
+        ------
+        NotImplementedError
+            The descriptor has no picture of its features.
+        """
+        raise NotImplementedError(
+            f"{type(self).__name__} has no picture of its feature vectors (it defines no "
+            "feature_image)")
+
     def get_feature_names_out(self, input_features=None):
         """``descriptorname0``, ``descriptorname1``, ... (one per output feature)."""
         check_is_fitted(self)
@@ -257,3 +291,44 @@ class Raw(WindowDescriptor):
 
     def _describe(self, X):
         return X
+
+    feature_image_text = "the window's grey values"
+
+    def feature_image(self, features, *, window_shape=None):
+        """The feature vectors as windows: each reshaped to ``window_shape``.
+
+        Parameters
+        ----------
+        features : array-like of shape (height * width,) or (n, height * width)
+        window_shape : (int, int)
+            ``(height, width)`` of the windows (Raw has none of its own).
+
+        Returns
+        -------
+        image : ndarray of shape (height, width) or (n, height, width)
+            float64.
+
+        Raises
+        ------
+        ValueError
+            No ``window_shape``, or vectors of another length than ``height * width``.
+        """
+        if window_shape is None:
+            raise ValueError("Raw.feature_image needs window_shape=(height, width): the raw "
+                             "features are the window's pixels, in an unknown shape.")
+        h, w = check_window_shape(window_shape)
+        F = feature_rows(features, h * w, type(self).__name__)
+        images = F.reshape(len(F), h, w)
+        return images[0] if np.ndim(features) == 1 else images
+
+
+def feature_rows(features, n_features, name):
+    """``features`` as a finite float64 array (n, n_features) (one row for a 1-D vector),
+    or ValueError naming the descriptor and the expected length."""
+    F = np.asarray(features, dtype=np.float64)
+    if F.ndim not in (1, 2) or F.shape[-1] != n_features:
+        raise ValueError(f"{name}.feature_image: features of shape {F.shape}; expected "
+                         f"({n_features},) or (n, {n_features}) vectors of its output space.")
+    if not np.all(np.isfinite(F)):
+        raise ValueError(f"{name}.feature_image: the features contain NaN or infinity.")
+    return F.reshape(-1, n_features)

@@ -557,3 +557,80 @@ class HOG(WindowDescriptor):
                 f"{len(X)} has the grey value {float(X[i].min())!r}; the square root needs "
                 "non-negative windows (set transform_sqrt=False, or shift the windows).")
         return out
+
+    # -- pictures ----------------------------------------------------------------------
+    @property
+    def feature_image_text(self):
+        """One sentence on what :meth:`feature_image` draws, with this HOG's parameters."""
+        ch, cw = _check_pair(self.pixels_per_cell, "pixels_per_cell", "(rows, columns)")
+        bh, bw = _check_pair(self.cells_per_block, "cells_per_block", "(rows, columns)")
+        return (f"HOG orientation glyphs: in every {ch} x {cw} cell, one line per "
+                f"orientation bin ({self.orientations}) along the edges of that gradient "
+                "direction, its brightness the bin's value -- block-normalised "
+                f"({self.block_norm}) and averaged over the (up to {bh * bw}) {bh} x {bw} "
+                "blocks that hold the cell")
+
+    def feature_image(self, features, *, window_shape=None, scale=4):
+        """HOG vectors drawn as orientation glyphs on the window.
+
+        In every cell, one line segment through the cell's centre per orientation bin,
+        perpendicular to the bin's mid-direction (along the edges whose gradients fall in
+        the bin), as :func:`skimage.feature.hog` draws with ``visualize=True``, each line
+        its bin's value times an antialiased stencil; where a cell's lines cross, the one
+        of largest magnitude shows.  Values keep their sign: a signed vector (a principal
+        component) gives negative lines where its bins are negative.
+
+        The vector holds every cell once per block that contains it, each time
+        normalised by that block; the block norms are not in it, so the cells' raw
+        histograms cannot be recovered.  A cell's glyphs show its block-normalised bins
+        averaged over the blocks that hold it.
+
+        Parameters
+        ----------
+        features : array-like of shape (n_features_out_,) or (n, n_features_out_)
+            Vectors of the HOG space, in its layout (they may be negative).
+        window_shape : (int, int), optional
+            If given, it must be this HOG's ``window_shape``.
+        scale : int, default=4
+            Drawn pixels per window pixel (lines need more than a cell's 8 pixels).
+
+        Returns
+        -------
+        image : ndarray of shape (height * scale, width * scale) or (n, ...)
+            float64; the pixels outside every cell (a last partial cell row or column)
+            are 0.
+
+        Raises
+        ------
+        ValueError
+            Bad parameters, another ``window_shape``, or vectors of another length.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from vplnet.features import HOG
+        >>> hog = HOG()
+        >>> f = np.zeros(1944)
+        >>> f[4] = 1.0              # block (0, 0), its top-left cell, bin 4 (80-100 deg)
+        >>> image = hog.feature_image(f)
+        >>> image.shape             # the 59 x 81 window, 4 drawn pixels per pixel
+        (236, 324)
+        >>> rows, cols = np.nonzero(image)
+        >>> int(cols.max() - cols.min()), int(rows.max() - rows.min())   # a horizontal line
+        (27, 5)
+        """
+        from ._base import feature_rows
+        from ._glyphs import glyph_images
+
+        self._validate_params()
+        geometry = self._geometry()
+        h, w = geometry[:2]
+        if window_shape is not None and check_window_shape(window_shape) != (h, w):
+            raise ValueError(f"HOG.feature_image: window_shape={tuple(window_shape)!r}, but "
+                             f"this HOG describes windows of window_shape={(h, w)!r}.")
+        if not isinstance(scale, numbers.Integral) or isinstance(scale, bool) or scale < 1:
+            raise ValueError(f"HOG.feature_image: scale={scale!r} should be a positive int.")
+        n_or = int(self.orientations)
+        F = feature_rows(features, _n_features(geometry, n_or), "HOG")
+        images = glyph_images(F, geometry, n_or, int(scale))
+        return images[0] if np.ndim(features) == 1 else images

@@ -179,7 +179,9 @@ class LiveLoop:
         self.phase = "guide"
         self.cue = None
         self._link_events = []
-        self._send_lock = threading.Lock()
+        # re-entrant: a signal raised in the main thread just after it took the lock
+        # must not keep the final stop (also sent from the main thread) from being sent
+        self._send_lock = threading.RLock()
         self._last_motion_ns = None
         self._moving = False
         self._fault = None  # what failed in another thread, if anything

@@ -304,7 +304,7 @@ class RosRobot(Robot):
         self.reconnects = 0
         self._ros = None
         self._proto = None
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()  # re-entrant: see LiveLoop._send_lock
         self._ready = threading.Event()
         self._seq = 0
         self._last_proto = None

@@ -291,3 +291,147 @@ def test_labels_with_dollars_are_drawn_as_text_and_axes_can_be_given():
         CodebookDisplay.from_estimator(clf, ax=axes[:1])
     with pytest.raises(ValueError, match=r"ax lacks Axes for \['gesture', 'object'"):
         TaskConfusionDisplay.from_predictions(Y, P, ax={"scene": axes[0]})
+
+
+# -- models with a descriptor: the pictures are of its space -----------------------------
+
+
+@pytest.fixture(scope="module")
+def fitted_hog(mixed):
+    from vplnet.features import HOG
+
+    X, Y = mixed
+    return HandCameraClassifier(n_vq=4, n_pca=5, n_llm=3, descriptor=HOG(),
+                                random_state=0).fit(X, Y)
+
+
+def _cell_means(X, cells, n):
+    return [X[cells == c].astype(np.float64).mean(axis=0) for c in range(n)]
+
+
+def test_codebook_of_a_hog_model_is_its_glyphs_above_the_windows_means(mixed, fitted_hog):
+    X, Y = mixed
+    model = fitted_hog
+    refs = model.reference_vectors_
+    assert refs.shape == (4, 1944)  # the reference vectors are HOG vectors, not windows
+    d = CodebookDisplay.from_estimator(model, X, Y)
+    cells = model.features(X)[0]
+    pictures = [model.descriptor_.feature_image(r) for r in refs]
+    assert len(d.images_) == len(d.window_images_) == 4
+    for c in range(4):
+        np.testing.assert_array_equal(d.images_[c].get_array(), pictures[c])
+        assert d.images_[c].get_array().shape == (59 * 4, 81 * 4)
+        np.testing.assert_allclose(d.window_images_[c].get_array(),
+                                   _cell_means(X, cells, 4)[c].reshape(SHAPE), rtol=1e-12)
+        assert d.axes_[c].get_title().startswith(f"cell {c}: {np.sum(cells == c)} won\n")
+        assert d.axes_[4 + c].get_title() == "its windows' mean"
+    # one scale for the glyphs, one for the windows
+    assert {im.norm.vmin for im in d.images_} == {min(float(p.min()) for p in pictures)}
+    assert {im.norm.vmax for im in d.images_} == {max(float(p.max()) for p in pictures)}
+    title = d.figure_._suptitle.get_text()
+    assert title.startswith("VQ reference vectors in the HOG space (4 cells), each above the "
+                            "mean of the windows it wins\nHOG orientation glyphs: in every 8 x 8 "
+                            "cell")
+    # without windows: the glyphs alone, captioned with the training counts
+    alone = CodebookDisplay.from_estimator(model)
+    assert alone.window_images_ is None and len(alone.images_) == 4
+    assert alone.axes_[0].get_title() == f"cell 0: {model.cell_sizes_[0]} won"
+    none = CodebookDisplay.from_estimator(model, X, Y, window_means=False)
+    assert none.window_images_ is None
+    with pytest.raises(ValueError, match="window_means=True needs the windows X"):
+        CodebookDisplay.from_estimator(model, window_means=True)
+
+
+def test_local_components_of_a_hog_model_are_glyphs_with_shares_of_hog_variance(
+        mixed, fitted_hog, tmp_path):
+    X, _ = mixed
+    model = fitted_hog
+    d = LocalComponentsDisplay.from_estimator(model, X)
+    cells = model.features(X)[0]
+    F = model.describe(X).astype(np.float64)
+    draw = model.descriptor_.feature_image
+    assert d.axes_.shape == (4, 2 + 5)  # the windows' mean, the cell's mean, 5 PCs
+    shares_differ = False
+    for c in range(4):
+        pca = model.pca_nets_[c]
+        np.testing.assert_array_equal(d.mean_images_[c].get_array(), draw(pca.mean_))
+        np.testing.assert_allclose(d.window_images_[c].get_array(),
+                                   _cell_means(X, cells, 4)[c].reshape(SHAPE), rtol=1e-12)
+        assert d.axes_[c, 0].get_title() == f"cell {c}: its windows"
+        assert d.axes_[c, 1].get_title() == "mean (HOG)"
+        total = F[cells == c].var(axis=0, ddof=1).sum()  # in the HOG space
+        pixel_total = X[cells == c].astype(np.float64).var(axis=0, ddof=1).sum()
+        for k, im in enumerate(d.component_images_[c]):
+            picture = draw(pca.components_[k])
+            np.testing.assert_array_equal(im.get_array(), picture)
+            assert picture.min() < 0 < picture.max()  # signed: red and blue
+            assert im.norm.vmin == -im.norm.vmax == -np.abs(picture).max()
+            assert im.get_cmap().name == "RdBu_r"
+            share = 100 * pca.explained_variance_[k] / total
+            assert d.axes_[c, 2 + k].get_title() == f"PC{k + 1}: {share:.1f} %"
+            pixel_share = 100 * pca.explained_variance_[k] / pixel_total
+            shares_differ |= f"{share:.1f}" != f"{pixel_share:.1f}"
+    assert shares_differ
+    assert "in the HOG space" in d.figure_._suptitle.get_text()
+    # from a model file: the stored descriptor draws the same pictures
+    path = tmp_path / "hog.npz"
+    save_model(model, path, window=Window())
+    f = LocalComponentsDisplay.from_estimator(path, cells=[1], n_components=2)
+    np.testing.assert_array_equal(f.component_images_[0][1].get_array(),
+                                  draw(model.pca_nets_[1].components_[1]))
+    assert f.window_images_ is None  # no windows given
+
+
+def test_a_descriptor_without_a_picture_is_stated_and_its_windows_shown(mixed):
+    from sklearn.preprocessing import StandardScaler
+
+    from vplnet.features import Raw, WindowDescriptor
+
+    X, Y = mixed
+
+    class Halves(WindowDescriptor):  # the means of the window's two halves
+        def _n_features_out(self, n_features_in):
+            return 2
+
+        def _describe(self, X):
+            h = X.shape[1] // 2
+            return np.stack([X[:, :h].mean(axis=1), X[:, h:].mean(axis=1)], axis=1)
+
+    for descriptor, why in (
+            (StandardScaler(), "the model's feature vectors (4779 numbers each) live in the "
+                               "output space of its descriptor StandardScaler, which has no "
+                               "feature_image method to draw them"),
+            (Halves(), "the model's feature vectors (2 numbers each) live in the output "
+                       "space of its descriptor Halves, which cannot draw them (Halves has "
+                       "no picture of its feature vectors")):
+        model = HandCameraClassifier(n_vq=3, n_pca=1, n_llm=2, descriptor=descriptor,
+                                     random_state=0).fit(X, Y)
+        cells = model.features(X)[0]
+        d = CodebookDisplay.from_estimator(model, X, Y)
+        assert d.images_ == [] and len(d.window_images_) == 3
+        for c in range(3):
+            np.testing.assert_allclose(d.window_images_[c].get_array(),
+                                       _cell_means(X, cells, 3)[c].reshape(SHAPE),
+                                       rtol=1e-12)
+            assert d.axes_[c].get_title().startswith(f"cell {c}: {np.sum(cells == c)} won")
+        text = " ".join(d.figure_._suptitle.get_text().split())
+        assert text.startswith(f"VQ reference vectors in the {type(descriptor).__name__} "
+                               f"space (3 cells): not drawn, because {why}")
+        assert text.endswith("; shown: the mean of the windows each cell wins")
+        # nothing to draw without windows: the figure is the statement
+        s = CodebookDisplay.from_estimator(model)
+        assert s.images_ == [] and s.window_images_ is None
+        (label,) = s.axes_[0].texts
+        assert why in " ".join(label.get_text().split())
+        lc = LocalComponentsDisplay.from_estimator(model, X)
+        assert lc.mean_images_ == [] and lc.axes_.shape == (3, 1)
+        assert "not drawn, because" in lc.figure_._suptitle.get_text()
+        assert why in " ".join(LocalComponentsDisplay.from_estimator(model).axes_[0, 0]
+                               .texts[0].get_text().split())
+    # Raw is the windows: pictured as a model without a descriptor, no window means
+    raw = HandCameraClassifier(n_vq=3, n_pca=2, n_llm=2, descriptor=Raw(),
+                               random_state=0).fit(X, Y)
+    d = CodebookDisplay.from_estimator(raw, X, Y)
+    assert d.window_images_ is None and d.space is None
+    np.testing.assert_array_equal(d.images_[2].get_array(),
+                                  raw.reference_vectors_[2].reshape(SHAPE))

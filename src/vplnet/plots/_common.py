@@ -76,6 +76,83 @@ def resolve_shape(n_features, image_shape=None, window=None):
         "pass image_shape=(height, width) (or a model file saved with its window).")
 
 
+def window_shape_of(model, image_shape=None, window=None):
+    """The (height, width) of the windows a fitted VPL takes (its ``n_features_in_``
+    pixels): `image_shape` if given, else the stored `window`'s, else the descriptor's
+    ``window_shape``, else the model's ``window_shape`` parameter, else the paper's
+    59 x 81 for 4779 pixels (see :func:`resolve_shape`, whose errors it raises)."""
+    n = int(model.n_features_in_)
+    if image_shape is None and not (window is not None and window.n_features == n):
+        for shape in (getattr(getattr(model, "descriptor_", None), "window_shape", None),
+                      getattr(model, "window_shape", None)):
+            try:
+                h, w = (int(v) for v in shape)
+            except (TypeError, ValueError):
+                continue
+            if h >= 1 and w >= 1 and h * w == n:
+                return (h, w)
+    return resolve_shape(n, image_shape, window)
+
+
+class FeaturePicture:
+    """How a fitted VPL's feature vectors (reference vectors, cell means, principal
+    components) are drawn: through its descriptor's ``feature_image``, which knows the
+    layout of its space; the plots never do.
+
+    Attributes
+    ----------
+    draw : callable or None
+        One vector of the model's feature space -> a 2-D image of the window; None where
+        the descriptor has no picture.
+    space : str or None
+        The feature space's name, its descriptor's class (e.g. ``"HOG"``); None for the
+        windows' pixels.
+    text : str or None
+        What the pictures show (the descriptor's ``feature_image_text``).
+    unpictured : str or None
+        Why the vectors are not drawn (``draw`` is None), for the figure and its caption.
+    """
+
+    def __init__(self, model, window_shape):
+        self.draw = self.space = self.text = self.unpictured = None
+        from vplnet.features import Raw
+
+        d = getattr(model, "descriptor_", None)
+        if d is None or isinstance(d, Raw):  # the features are the windows' pixels
+            self.draw = lambda v: np.asarray(v).reshape(window_shape)
+            return
+
+        name = self.space = type(d).__name__
+        n = int(np.shape(model.reference_vectors_)[1])
+        method = getattr(d, "feature_image", None)
+        if method is None:
+            self.unpictured = (f"the model's feature vectors ({n} numbers each) live in the "
+                               f"output space of its descriptor {name}, which has no "
+                               "feature_image method to draw them")
+            return
+        try:
+            method(np.asarray(model.reference_vectors_[0]), window_shape=window_shape)
+        except NotImplementedError as exc:
+            self.unpictured = (f"the model's feature vectors ({n} numbers each) live in the "
+                               f"output space of its descriptor {name}, which cannot draw "
+                               f"them ({exc})")
+            return
+        self.text = getattr(d, "feature_image_text", None)
+        self.draw = lambda v: method(np.asarray(v), window_shape=window_shape)
+
+    @property
+    def in_pixels(self):
+        """Whether the feature vectors are windows (no descriptor)."""
+        return self.space is None
+
+
+def cell_window_means(X, cells, n_cells):
+    """The mean window of every cell's windows, None for a cell that has none."""
+    X = np.asarray(X)
+    return [X[cells == c].mean(axis=0, dtype=np.float64) if np.any(cells == c) else None
+            for c in range(n_cells)]
+
+
 def plain(text):
     """`text` for a matplotlib label, drawn as it is: ``$`` escaped, so that a class name
     with dollar signs is not parsed as mathtext (which could fail when drawing)."""
@@ -119,13 +196,14 @@ def hide_unused(axes, n):
         ax.set_visible(False)
 
 
-def image_grid(n_rows, n_cols, image_shape, *, title_lines=2, panel_width=2.0):
+def image_grid(n_rows, n_cols, image_shape, *, title_lines=2, panel_width=2.0,
+               head_lines=1):
     """A new figure of ``n_rows x n_cols`` image panels sized to the image's aspect, with
-    room for `title_lines` caption lines over each panel and a suptitle (fixed margins:
-    ``tight_layout`` costs seconds on a hundred Axes).  Returns ``(figure, axes)`` with
-    `axes` of shape (n_rows, n_cols)."""
+    room for `title_lines` caption lines over each panel and a suptitle of `head_lines`
+    lines (fixed margins: ``tight_layout`` costs seconds on a hundred Axes).  Returns
+    ``(figure, axes)`` with `axes` of shape (n_rows, n_cols)."""
     plt = pyplot()
-    gap, caption, head = 0.08, 0.15 * title_lines + 0.06, 0.45  # inches
+    gap, caption, head = 0.08, 0.15 * title_lines + 0.06, 0.3 + 0.15 * head_lines  # inches
     img_h = panel_width * image_shape[0] / image_shape[1]
     width = n_cols * panel_width + (n_cols - 1) * gap + 2 * gap
     height = n_rows * (img_h + caption) + head + gap

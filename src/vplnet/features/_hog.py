@@ -387,6 +387,13 @@ class HOG(WindowDescriptor):
     window_shape : (int, int), default (59, 81)
         ``(height, width)`` of the windows, which arrive flattened row by row as rows of
         ``X``; the paper's window is 81 wide x 59 high.
+    power : float in (0, 1], default 1.0
+        Beyond scikit-image: every feature raised to this power after the block
+        normalisation.  ``0.5``, the square root, is a Hellinger-style normalisation (the
+        Euclidean distance of square-rooted histograms is the Hellinger distance of the
+        histograms): it damps the few dominant orientations of strong edges against the
+        many weak ones, and was worth 1-2 points to the VPL on most of this project's test
+        beds (docs/benchmarks.md, "Descriptors"); ``1.0`` is scikit-image's HOG.
 
     Attributes
     ----------
@@ -466,16 +473,19 @@ class HOG(WindowDescriptor):
         "block_norm": [StrOptions(set(_BLOCK_NORMS))],
         "transform_sqrt": ["boolean"],
         "window_shape": [tuple, list],
+        "power": [Interval(numbers.Real, 0, 1, closed="right")],
     }
 
     def __init__(self, orientations=9, pixels_per_cell=(8, 8), cells_per_block=(2, 2),
-                 block_norm="L2-Hys", transform_sqrt=False, window_shape=(59, 81)):
+                 block_norm="L2-Hys", transform_sqrt=False, window_shape=(59, 81),
+                 power=1.0):
         self.orientations = orientations
         self.pixels_per_cell = pixels_per_cell
         self.cells_per_block = cells_per_block
         self.block_norm = block_norm
         self.transform_sqrt = transform_sqrt
         self.window_shape = window_shape
+        self.power = power
 
     def _geometry(self):
         h, w = check_window_shape(self.window_shape)
@@ -556,6 +566,10 @@ class HOG(WindowDescriptor):
                 f"Negative values in data passed to HOG(transform_sqrt=True): window {i} of "
                 f"{len(X)} has the grey value {float(X[i].min())!r}; the square root needs "
                 "non-negative windows (set transform_sqrt=False, or shift the windows).")
+        if self.power == 0.5:  # the features are >= 0
+            np.sqrt(out, out=out)
+        elif self.power != 1:
+            np.power(out, out.dtype.type(self.power), out=out)
         return out
 
     # -- pictures ----------------------------------------------------------------------

@@ -472,3 +472,37 @@ def test_estimator_checks_of_other_lengths(check_name, n_features, transform_sqr
     check = getattr(estimator_checks, check_name)
     check("HOG", HOG(pixels_per_cell=(1, 1), cells_per_block=(1, 1),
                      transform_sqrt=transform_sqrt, window_shape=(1, n_features)))
+
+
+# -- fuzzing against scikit-image -------------------------------------------------------
+
+hypothesis = pytest.importorskip("hypothesis")
+st = pytest.importorskip("hypothesis.strategies")
+hnp = pytest.importorskip("hypothesis.extra.numpy")
+
+# grey values that make exact ties, hair-off ties, tiny and signed gradients
+_VALUES = [0.0, 1.0, -1.0, 0.5, 0.25, 3.0, 1e-20, -1e-20, 1e-300, 1.0 + 2.0**-52,
+           1.0 - 2.0**-53, 2.0, 1e-7]
+
+
+@st.composite
+def _hog_cases(draw):
+    h, w = draw(st.integers(1, 12)), draw(st.integers(1, 12))
+    ch, cw = draw(st.integers(1, h)), draw(st.integers(1, w))
+    bh, bw = draw(st.integers(1, h // ch)), draw(st.integers(1, w // cw))
+    dtype = draw(st.sampled_from([np.float32, np.float64]))
+    values = st.one_of(st.sampled_from(_VALUES),
+                       st.floats(-2, 2, allow_nan=False, width=32 if dtype is np.float32
+                                 else 64))
+    X = draw(hnp.arrays(dtype, (draw(st.integers(1, 3)), h * w), elements=values))
+    hog = HOG(orientations=draw(st.sampled_from([1, 2, 3, 4, 6, 8, 9, 12, 39])),
+              pixels_per_cell=(ch, cw), cells_per_block=(bh, bw),
+              block_norm=draw(st.sampled_from(BLOCK_NORMS)), window_shape=(h, w))
+    return hog, X
+
+
+@hypothesis.settings(max_examples=300, deadline=None, derandomize=True, database=None)
+@hypothesis.given(_hog_cases())
+def test_fuzz_against_skimage(case):
+    hog, X = case
+    _assert_matches(hog, X)

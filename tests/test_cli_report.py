@@ -1,10 +1,13 @@
 """``vplnet report`` and vplnet.report: the HTML report parses, its tables carry
 task_report's figures of an independent cross-validation, its pictures decode as PNG; the
 Markdown report writes the PNGs it references; labels are escaped; an existing report is
-never replaced without --overwrite; bad usage is exit 2 with one line."""
+never replaced without --overwrite; bad usage is exit 2 with one line.  With a descriptor
+(the default preset's HOG), the report names the features, runs the baselines on them,
+measures the variance in the PCs in their space and says so in the captions."""
 
 import base64
 import csv
+import html
 import io
 import math
 import re
@@ -115,12 +118,12 @@ def _no_traceback(captured):
 def test_html_report_carries_the_task_report_figures(image_set, reference, tmp_path, capsys):
     out = tmp_path / "report.html"
     code = main(["report", str(image_set), "--out", str(out), "--protocol", "stratified",
-                 "--n-splits", "3", "--n-jobs", "1"])
+                 "--n-splits", "3", "--n-jobs", "1", "--preset", "paper"])
     captured = capsys.readouterr()
     _no_traceback(captured)
     assert code == 0, captured.err
     vpl = reference["VPL"]
-    assert f"wrote {out} (html, 5 pictures, 5 classifiers" in captured.out
+    assert f"wrote {out} (html, 5 pictures, 7 classifiers" in captured.out
     assert f"VPL: gesture+object {pct(vpl.scene)}, stability {pct(vpl.stability)} " \
            "(paper: 91 % / 84 %)" in captured.out
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report.html"]  # no temp files
@@ -132,17 +135,25 @@ def test_html_report_carries_the_task_report_figures(image_set, reference, tmp_p
     assert not {"script", "link", "iframe"} & set(page.tags)
     assert "http://" not in text and "https://" not in text
 
+    assert ("Classifier: HandCameraClassifier: features raw (the window's 4779 grey values), "
+            "N_VQ=12, N_PCA=8, N_LLM=20, wta LLM, cells by nearest; the baselines run on the "
+            "same features (raw).") in html.unescape(text)
+
     (table,) = _tables(page, "Recognition rates (the paper's table)")
+    assert table[0][:3] == ["classifier", "features", "configuration"]
     for label, r in reference.items():
         row = _row(table, label)
-        assert row[2] == pct(r.scene) and row[4] == pct(r.stability)
-        assert row[6] == f"{r.n_gestures - r.gesture_errors}/{r.n_gestures}"
-        assert row[7] == f"{r.n_objects - r.object_errors}/{r.n_objects}"
-    assert _row(table, "VPL")[3:6:2] == ["91 %", "84 %"]
-    assert _row(table, "plain PCA (VPL N_VQ=1)")[3:6:2] == ["86 %", "78 %"]
+        assert row[3] == pct(r.scene) and row[5] == pct(r.stability)
+        assert row[7] == f"{r.n_gestures - r.gesture_errors}/{r.n_gestures}"
+        assert row[8] == f"{r.n_objects - r.object_errors}/{r.n_objects}"
+    assert _row(table, "VPL")[1:3] == ["raw", "N_VQ=12 N_PCA=8 N_LLM=20"]
+    assert _row(table, "VPL")[4:7:2] == ["91 %", "84 %"]
+    assert _row(table, "plain PCA (VPL N_VQ=1)")[4:7:2] == ["86 %", "78 %"]
     assert [r[0] for r in table[1:]] == ["VPL", "plain PCA (VPL N_VQ=1)",
                                          "PCA-20 + 1-NN (eigenspace)", "raw-pixel 1-NN",
-                                         "PCA-50 + RBF-SVM"]
+                                         "PCA-50 + RBF-SVM", "raw-pixel linear SVM",
+                                         "raw-pixel RBF-SVM"]
+    assert {r[1] for r in table[1:]} == {"raw"}
 
     (errors,) = _tables(page, "Where the errors fall")
     assert _row(errors, "VPL")[1:] == [str(v) for v in (
@@ -186,7 +197,7 @@ def test_markdown_report_writes_the_pngs_it_references(image_set, reference, tmp
     out = tmp_path / "md"
     code = main(["report", str(image_set), "--out", str(out), "--format", "md",
                  "--protocol", "stratified", "--n-splits", "3", "--no-baselines",
-                 "--n-jobs", "1"])
+                 "--n-jobs", "1", "--preset", "paper"])
     captured = capsys.readouterr()
     assert code == 0, captured.err
     assert f"wrote {out / 'report.md'} (md, 5 pictures, 2 classifiers" in captured.out
@@ -198,7 +209,7 @@ def test_markdown_report_writes_the_pngs_it_references(image_set, reference, tmp
     for name in refs:
         _png((out / name).read_bytes())
     vpl = reference["VPL"]
-    assert f"| VPL | N\\_VQ=12 N\\_PCA=8 N\\_LLM=20 | {pct(vpl.scene)} | 91 % | " \
+    assert f"| VPL | raw | N\\_VQ=12 N\\_PCA=8 N\\_LLM=20 | {pct(vpl.scene)} | 91 % | " \
            f"{pct(vpl.stability)} | 84 % |" in text
     assert "| co\\<m\\>e & \"x\\|y\" | gesture |" in text
     assert sorted(p.name for p in tmp_path.iterdir()) == ["md"]
@@ -387,7 +398,7 @@ def test_view_protocol_reports_on_the_test_windows(coil_six, tmp_path, capsys):
     from vplnet.evaluation._metrics import scene_labels
 
     out = tmp_path / "view.html"
-    small = ["--n-vq", "4", "--n-pca", "4", "--n-llm", "4"]
+    small = ["--preset", "paper", "--n-vq", "4", "--n-pca", "4", "--n-llm", "4"]
     code = main(["report", str(coil_six), "--columns", "object=object,pose=angle_deg",
                  "--protocol", "view", "--every", "4", "--out", str(out), "--n-jobs", "1",
                  *small])
@@ -418,8 +429,8 @@ def test_view_protocol_reports_on_the_test_windows(coil_six, tmp_path, capsys):
     (table,) = _tables(page, "Recognition rates (the paper's table)")
     for label, r in (("VPL", vpl), ("raw-pixel 1-NN", nn)):
         row = _row(table, label)
-        assert row[2] == pct(r.scene) and row[4] == "n/a"
-        assert row[6:8] == ["0/0", f"{r.n_objects - r.object_errors}/324"]
+        assert row[3] == pct(r.scene) and row[5] == "n/a"
+        assert row[7:9] == ["0/0", f"{r.n_objects - r.object_errors}/324"]
     (errors,) = _tables(page, "Where the errors fall")
     assert _row(errors, "VPL")[1] == str(vpl.scene_errors)
     (classes,) = _tables(page, "Per-class recall")
@@ -471,3 +482,139 @@ def test_report_help_mentions_the_view_protocol(capsys):
            "thetestwindowsonly" in text
     assert "--everyKtheviewprotocoltrainsoneveryK-thpose(default:4)" in text
     assert "With--protocolview,allofitisofthetestwindows" in text
+
+
+@pytest.fixture(scope="module")
+def hands_and_parts(lsa16_dir, coil100_a_dir, tmp_path_factory):
+    """A small real set like the paper's: 6 LSA16 handshapes of 2 signers (10 images
+    each) as the gestures, 4 COIL-100 objects at every 40 degrees (9 each) as the parts:
+    96 windows, a labels.csv next to links to the shared images (nothing copied)."""
+    root = tmp_path_factory.mktemp("hands_and_parts")
+    (root / "hands").symlink_to(lsa16_dir / "images", target_is_directory=True)
+    (root / "parts").symlink_to(coil100_a_dir / "images", target_is_directory=True)
+    rows = [["file", "gesture", "object"]]
+    with open(lsa16_dir / "labels.csv", newline="") as fh:
+        for r in csv.DictReader(fh):
+            if r["class_name"] in {"five", "fist", "index", "L", "thumb", "V"} \
+                    and r["subject"] in {"1", "2"}:
+                rows.append([r["file"].replace("images/", "hands/", 1), r["class_name"], ""])
+    with open(coil100_a_dir / "labels.csv", newline="") as fh:
+        for r in csv.DictReader(fh):
+            if r["object"] in {"2", "7", "12", "17"} and int(r["angle_deg"]) % 40 == 0:
+                rows.append([r["file"].replace("images/", "parts/", 1), "", r["object"]])
+    with open(root / "labels.csv", "w", newline="") as fh:
+        csv.writer(fh).writerows(rows)
+    assert len(rows) == 1 + 60 + 36
+    return root
+
+
+def _captions(text):
+    """``{figure title: caption}`` of an HTML report."""
+    return {html.unescape(t): html.unescape(c) for t, c in re.findall(
+        r"<figcaption><b>(.*?)\.</b> (.*?)</figcaption>", text)}
+
+
+@pytest.mark.parametrize("preset", ["recommended", "paper"])
+def test_report_pictures_and_measures_the_features_of_its_preset(hands_and_parts, preset,
+                                                                 tmp_path, capsys):
+    """The default (recommended: HOG) and the paper's preset on real hands and parts: the
+    configuration and features named, the baselines on the same features, the paper's
+    figures only beside the paper's configuration on raw windows, the variance in each
+    cell's PCs measured in the space the PCA nets see, the captions saying which."""
+    from vplnet import make_classifier
+
+    out = tmp_path / "r.html"
+    argv = ["report", str(hands_and_parts), "--out", str(out), "--protocol", "stratified",
+            "--n-splits", "3", "--n-jobs", "1"]
+    if preset == "paper":
+        argv += ["--preset", "paper"]
+    code = main(argv)
+    captured = capsys.readouterr()
+    _no_traceback(captured)
+    assert code == 0, captured.err
+    assert f"wrote {out} (html, 5 pictures, 7 classifiers" in captured.out
+
+    s = load_image_set(hands_and_parts)
+    X, Y = s.windows(Window()), s.targets
+    est = make_classifier(preset, random_state=0)
+    vpl = task_report(Y, cross_validate_predict(est, X, Y, protocol="stratified", n_splits=3,
+                                                random_state=0))
+    model = clone_fit(est, X, Y)
+    F = model.describe(X).astype(np.float64)
+    hog = preset == "recommended"
+    assert F.shape == (96, 1944 if hog else 4779)
+    cells = model.features(X)[0]
+
+    text = out.read_text(encoding="utf-8")
+    page = _Page()
+    page.feed(text)
+    page.close()
+    features = "hog" if hog else "raw"
+    config = ("features hog (HOG: 1944 numbers per window), N_VQ=4, N_PCA=32, N_LLM=5, soft "
+              "LLM, cells by reconstruction" if hog else
+              "features raw (the window's 4779 grey values), N_VQ=12, N_PCA=8, N_LLM=20, "
+              "wta LLM, cells by nearest")
+    assert (f"Classifier: HandCameraClassifier: {config}; the baselines run on the same "
+            f"features ({features}).") in html.unescape(text)
+    (table,) = _tables(page, "Recognition rates (the paper's table)")
+    assert {r[1] for r in table[1:]} == {features}  # every row on the same features
+    names = [r[0] for r in table[1:]]
+    prefix = "HOG" if hog else "raw-pixel"
+    assert names == ["VPL", "plain PCA (VPL N_VQ=1)", "PCA-20 + 1-NN (eigenspace)",
+                     f"{prefix} 1-NN", "PCA-50 + RBF-SVM", f"{prefix} linear SVM",
+                     f"{prefix} RBF-SVM"]
+    row = _row(table, "VPL")
+    assert row[3] == pct(vpl.scene)
+    assert row[2] == ("N_VQ=4 N_PCA=32 N_LLM=5" if hog else "N_VQ=12 N_PCA=8 N_LLM=20")
+    # the paper's figures are of its configuration on raw windows
+    assert row[4] == ("-" if hog else "91 %")
+
+    # the codebook table: the variance in each cell's PCs, of its feature vectors
+    (book,) = _tables(page, "The codebook and the local PCA nets")
+    column = "variance in its PCs" + (" (HOG space)" if hog else "")
+    assert book[0][-1] == column
+    assert [int(r[1]) for r in book[1:]] == np.bincount(cells, minlength=model.n_cells_).tolist()
+    for r in book[1:]:
+        c = int(r[0])
+        pca = model.pca_nets_[c]
+        total = F[cells == c].var(axis=0, ddof=1).sum()
+        assert r[5] == str(pca.n_components_)
+        assert r[6] == pct(pca.explained_variance_.sum() / total), r
+
+    captions = _captions(text)
+    n_pcs = max(p.n_components_ for p in model.pca_nets_ if p is not None)
+    if hog:
+        book_caption = captions["Reference vectors of the VQ (VPL fitted on the whole set; "
+                                "HOG space)"]
+        assert book_caption.startswith("The reference vectors live in the HOG space (1944 "
+                                       "numbers per window), not in pixels")
+        assert "under each, the mean of the windows it wins, in pixels" in book_caption
+        assert "The pictures: HOG orientation glyphs: in every 8 x 8 cell" in book_caption
+        assert "averaged over the (up to 4) 2 x 2 blocks that hold the cell" in book_caption
+        pcs = captions["Local principal components of every cell (HOG space)"]
+        assert "the share of the variance of the cell's training feature vectors (HOG)" in pcs
+        assert n_pcs > 8 and f"The first 8 of up to {n_pcs} components per cell" in pcs
+        assert "live in the space of the features hog" in text
+    else:
+        assert captions["Reference vectors of the VQ (VPL fitted on the whole set)"] \
+            .startswith("One 81 x 59 grey image per cell (one grey scale for all)")
+        pcs = captions["Local principal components of every cell"]
+        assert "of the cell's training windows it explains." in pcs
+        assert "The first" not in pcs and n_pcs == 8
+    # the local PCs' picture: the window mean, the mean and 8 PCs per row (HOG), the
+    # mean and 8 PCs (raw)
+    sizes = {}
+    for (alt, src) in re.findall(r'<img alt="([^"]*)" src="data:image/png;base64,([^"]+)"',
+                                 text):
+        sizes[alt] = _png(base64.b64decode(src, validate=True))
+    assert len(sizes) == 5
+    (lw, lh), = [v for k, v in sizes.items() if k.startswith("Local principal")]
+    panels = 10 if hog else 9
+    width = panels * (2.0 if hog else 1.6) + (panels + 1) * 0.08  # inches, at 72 dpi
+    assert lw == pytest.approx(72 * width, abs=2)
+
+
+def clone_fit(est, X, Y):
+    from sklearn.base import clone
+
+    return clone(est).fit(X, Y)

@@ -34,8 +34,10 @@ def add(subparsers) -> None:
             "one report a person can open: the paper's table with the baselines, per-task "
             "and per-class recall, where the errors fall, the confusion matrices, the "
             "reference vectors and local principal components of a VPL fitted on the whole "
-            "set as 81 x 59 images, its codebook use, examples of errors and, with --sweep, "
-            "the results of vplnet sweep (the paper's Fig. 8). With --protocol view, all of "
+            "set (raw windows: as 81 x 59 images; features: as the descriptor draws them, "
+            "HOG as orientation glyphs, beside the mean of each cell's windows), its "
+            "codebook use, examples of errors and, with --sweep, the results of vplnet "
+            "sweep (the paper's Fig. 8). With --protocol view, all of "
             "it is of the test windows, and the pictured VPL is the one trained on the "
             "training views."),
     )

@@ -20,6 +20,9 @@ __all__ = ["Report", "ReportFigure", "ReportRow", "build_report", "read_sweep"]
 # window once by the model trained on the other poses
 REPORT_PROTOCOLS = ("loo", "stratified", "group", "view")
 _PLAIN_PCA = "plain PCA (VPL N_VQ=1)"
+# components per cell drawn for a model with a descriptor (its pictures need wider panels;
+# the recommended preset has 32 per cell)
+_MAX_PICTURED_PCS = 8
 _SWEEP_COLUMNS = ("model", "n_vq", "n_pca", "n_llm", "scene", "stability")
 
 
@@ -33,6 +36,8 @@ class ReportRow:
         ``"VPL"``, ``"plain PCA (VPL N_VQ=1)"`` or a baseline's name.
     config : str
         ``"N_VQ=12 N_PCA=8 N_LLM=20"`` for a VPL, else ``""``.
+    features : str
+        The descriptor it runs on, as ``--features`` names it (``"raw"``, ``"hog"``, ...).
     scores : vplnet.evaluation.TaskReport
         Its cross-validated scores.
     paper : vplnet.evaluation.PaperResult or None
@@ -46,6 +51,7 @@ class ReportRow:
     scores: Any
     paper: Any
     seconds: float
+    features: str = "raw"
 
 
 @dataclass(frozen=True)
@@ -91,7 +97,8 @@ class Report:
     notes : list of str
         Remarks shown at the end (e.g. a Fig. 8 plot that could not be drawn).
     meta : dict
-        vplnet version, creation time (UTC), parameters, wall time.
+        vplnet version, creation time (UTC), parameters, ``configuration`` (one line
+        naming the VPL's features and parameters), wall time.
     every : int or None
         ``"view"``: every `every`-th pose of each class was a training view; else None.
     test_index : ndarray of int or None
@@ -158,10 +165,43 @@ def _config(est):
     return ""
 
 
+def _features_of(est):
+    """The descriptor an estimator runs on, as ``--features`` names it: a VPL's
+    ``descriptor``, or the first step of a baseline's pipeline; ``"raw"`` for none."""
+    from vplnet.features import WindowDescriptor, describe_descriptor
+
+    p = est.get_params(deep=False) if hasattr(est, "get_params") else {}
+    if "descriptor" in p:
+        return describe_descriptor(p["descriptor"])
+    inner = p.get("scene_estimator", est)
+    steps = getattr(inner, "steps", None)
+    first = steps[0][1] if steps else inner
+    return describe_descriptor(first) if isinstance(first, WindowDescriptor) else "raw"
+
+
+def _configuration(est, n_features):
+    """One line naming the VPL's features (``n_features`` numbers per window) and
+    parameters, for the report's head."""
+    p = est.get_params(deep=False)
+    d = p.get("descriptor")
+    features = _features_of(est)
+    if features == "raw":
+        features += f" (the window's {n_features} grey values)"
+    else:
+        features += f" ({type(d).__name__}: {n_features} numbers per window)"
+    return (f"{type(est).__name__}: features {features}, N_VQ={p['n_vq']}, "
+            f"N_PCA={p['n_pca']}, N_LLM={p['n_llm']}, {p['llm_mode']} LLM, cells by "
+            f"{p['cell_assignment']}")
+
+
 def _paper_of(est):
+    """The paper's figures for this configuration: its N_VQ, N_PCA and N_LLM on raw
+    windows (the paper had no descriptor), else None."""
     from vplnet.evaluation import PAPER_RESULTS
 
     p = est.get_params(deep=False) if hasattr(est, "get_params") else {}
+    if _features_of(est) != "raw":
+        return None
     for r in PAPER_RESULTS:
         if all(p.get(k) == v for k, v in r.params.items()):
             return r
@@ -394,7 +434,7 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
         LocalComponentsDisplay,
         TaskConfusionDisplay,
     )
-    from vplnet.plots._common import resolve_shape
+    from vplnet.plots._common import FeaturePicture, resolve_shape
 
     say = callback or (lambda line: None)
     t_start = time.perf_counter()
@@ -438,7 +478,8 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
     Yt, Xt = (Y, X) if test is None else (Y[test], X[test])
     y_pred, margins = out[:, :3], out[:, 3].astype(float)
     rows.append(ReportRow("VPL", _config(estimator), task_report(Yt, y_pred),
-                          _paper_of(estimator), time.perf_counter() - t0))
+                          _paper_of(estimator), time.perf_counter() - t0,
+                          _features_of(estimator)))
     for label, est in others.items():
         say(f"cross-validating {label} ...")
         t0 = time.perf_counter()
@@ -446,7 +487,7 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
         if view:
             pred = pred[0]
         rows.append(ReportRow(label, _config(est), task_report(Yt, pred), _paper_of(est),
-                              time.perf_counter() - t0))
+                              time.perf_counter() - t0, _features_of(est)))
 
     if view:  # the model tested: trained on the training views only
         say(f"fitting the VPL on the {len(train)} training windows for the codebook "
@@ -456,15 +497,19 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
         say("fitting the VPL on the whole set for the codebook pictures ...")
         Xfit, Yfit = X, Y
     model = clone(estimator).fit(Xfit, Yfit)
-    cells = model.features(Xfit)[0]
-    Xf = Xfit.astype(np.float64)
+    # the space of the VQ and the PCA nets: the descriptor's features (the windows
+    # themselves without one), where the variance shares are measured
+    F = model.describe(Xfit)
+    cells = model._cells_features(F)[0]
+    Ff = np.asarray(F, dtype=np.float64)
     # the windows counted (won, majority, use): the test windows with view
     codebook_d = CodebookDisplay.from_estimator(model, Xt, Yt, image_shape=shape)
+    picture = FeaturePicture(model, shape)
     codebook = []
     for c in range(model.n_cells_):
         pca = model.pca_nets_[c]
-        Xc = Xf[cells == c]
-        total = float(Xc.var(axis=0, ddof=1).sum()) if len(Xc) > 1 else 0.0
+        Fc = Ff[cells == c]
+        total = float(Fc.var(axis=0, ddof=1).sum()) if len(Fc) > 1 else 0.0
         kept = float(np.sum(pca.explained_variance_)) if pca is not None else 0.0
         codebook.append({"cell": c, "won": int(codebook_d.counts[c]),
                          "frequency": float(codebook_d.counts[c]) / len(Xt),
@@ -483,24 +528,60 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
         "the diagonal blocks; gestures and objects: the windows recognised within their "
         "domain; stability: object windows recognised as an object.",
         _png(TaskConfusionDisplay.from_predictions(Yt, y_pred).figure_, dpi))]
+    won = (f"with the windows it wins and its majority class"
+           f"{' (of the test windows)' if view else ''}")
+    n_out = Ff.shape[1]
+    if picture.in_pixels:
+        book_caption = (f"One {shape[1]} x {shape[0]} grey image per cell (one grey scale "
+                        f"for all), {won}.")
+        pcs_caption = ("Per cell: its mean, then its principal components (red positive, "
+                       "blue negative), each captioned with the share of the variance of "
+                       "the cell's training windows it explains.")
+    elif picture.unpictured is None:
+        drawn = (f" The pictures: {picture.text}." if picture.text else "")
+        book_caption = (
+            f"The reference vectors live in the {picture.space} space ({n_out} numbers per "
+            f"window), not in pixels: each is drawn as {picture.space} pictures it (one "
+            f"grey scale for all), {won}; under each, the mean of the windows it wins, in "
+            f"pixels: what the cell looks like.{drawn}")
+        pcs_caption = (
+            f"Per cell: the mean of its training windows in pixels, then its mean and its "
+            f"principal components in the {picture.space} space, drawn as {picture.space} "
+            "pictures them (components: red where one raises a value, blue where it lowers "
+            "it, each scaled to its largest |value|), each captioned with the share of the "
+            f"variance of the cell's training feature vectors ({picture.space}) it "
+            f"explains.{drawn}")
+    else:
+        book_caption = (
+            f"The reference vectors live in the {picture.space} space ({n_out} numbers per "
+            f"window) and are not drawn: {picture.unpictured}. Shown instead: the mean of "
+            f"the windows each cell wins, in pixels, {won}.")
+        pcs_caption = (
+            f"The cells' means and principal components live in the {picture.space} space "
+            f"and are not drawn: {picture.unpictured}. Shown instead: the mean of each "
+            "cell's training windows, in pixels; the variance in the PCs is in the table "
+            "below.")
     figures.append(ReportFigure(
-        "codebook.png", f"Reference vectors of the VQ (VPL fitted on {fitted_on})",
-        "One 81 x 59 grey image per cell (one grey scale for all), with the windows it "
-        f"wins and its majority class{' (of the test windows)' if view else ''}.",
-        _png(codebook_d.figure_, dpi)))
+        "codebook.png", f"Reference vectors of the VQ (VPL fitted on {fitted_on}"
+        + ("" if picture.in_pixels else f"; {picture.space} space") + ")",
+        book_caption, _png(codebook_d.figure_, dpi)))
     figures.append(ReportFigure(
         "codebook_use.png", "Codebook use: win frequency per cell"
         + (" (test windows)" if view else ""),
         f"Fraction of {counted} each cell wins, stacked by class; AEV aims at the uniform "
         "1/N (dashed).",
         _png(CodebookUseDisplay.from_estimator(model, Xt, Yt).figure_, dpi)))
+    n_pcs = max((pca.n_components_ for pca in model.pca_nets_ if pca is not None), default=0)
+    shown = n_pcs if picture.in_pixels else min(n_pcs, _MAX_PICTURED_PCS)
+    if shown < n_pcs:
+        pcs_caption += (f" The first {shown} of up to {n_pcs} components per cell are drawn; "
+                        "the table below counts them all.")
     figures.append(ReportFigure(
-        "local_components.png", "Local principal components of every cell",
-        "Per cell: its mean, then its principal components (red positive, blue negative), "
-        "each captioned with the share of the variance of the cell's training windows it "
-        "explains.",
-        _png(LocalComponentsDisplay.from_estimator(model, Xfit, image_shape=shape).figure_,
-             min(dpi, 72))))
+        "local_components.png", "Local principal components of every cell"
+        + ("" if picture.in_pixels else f" ({picture.space} space)"), pcs_caption,
+        _png(LocalComponentsDisplay.from_estimator(
+            model, Xfit, image_shape=shape, n_components=shown or None).figure_,
+            min(dpi, 72))))
     errors = ErrorExamplesDisplay.from_predictions(Xt, Yt, y_pred, margin=margins,
                                                    image_shape=shape, max_examples=max_errors)
     if view:  # caption each window with its row in the set, not among the test windows
@@ -556,6 +637,7 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
     meta = {"vplnet": __version__,
             "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
             "params": {k: v for k, v in p.items()},
+            "configuration": _configuration(estimator, Ff.shape[1]),
             "random_state": random_state,
             "seconds": time.perf_counter() - t_start}
     return Report(title=title, dataset=str(dataset), summary=summary, protocol=protocol,

@@ -58,21 +58,25 @@ def _sections(report):
             + "; every window is predicted by a model that did not see it"
     out = []
 
+    features = rows[0].features if rows else "raw"
+    configuration = report.meta.get("configuration")
     out.append(("Set and protocol", [
         f"Data: {report.dataset}" if report.dataset else "Data: (in memory)",
         f"{report.summary}.",
+        *([f"Classifier: {configuration}; the baselines run on the same features "
+           f"({features})."] if configuration else []),
         f"Protocol: {folds}. "
         f"Seed {report.meta.get('random_state')}; vplnet {report.meta.get('vplnet')}; "
         f"{report.meta.get('created')}; {report.meta.get('seconds', float('nan')):.1f} s.",
     ]))
 
-    table = _Table(("classifier", "configuration", "gesture + object", "paper", "stability",
-                    "paper", "gesture windows right", "object windows right", "time"),
-                   [], numeric_from=2)
+    table = _Table(("classifier", "features", "configuration", "gesture + object", "paper",
+                    "stability", "paper", "gesture windows right", "object windows right",
+                    "time"), [], numeric_from=3)
     for r in rows:
         s = r.scores
         table.rows.append([
-            r.label, r.config or "-", _pct(s.scene),
+            r.label, r.features, r.config or "-", _pct(s.scene),
             _pct(r.paper.scene, 0) if r.paper else "-", _pct(s.stability),
             _pct(r.paper.stability, 0) if r.paper else "-",
             f"{s.n_gestures - s.gesture_errors}/{s.n_gestures}",
@@ -81,7 +85,8 @@ def _sections(report):
         "The paper's two figures (Heidemann & Ritter 2003, leave-one-out on 130 gesture and "
         "60 object camera images): gesture + object, the windows whose gesture or object is "
         "recognised; stability, on the object windows recognised as an object. VPL "
-        "91 % / 84 %, plain PCA (N_VQ = 1) 86 % / 78 %.", table]))
+        "91 % / 84 %, plain PCA (N_VQ = 1) 86 % / 78 %, both on the raw grey windows (so "
+        "shown beside a row of that configuration on raw windows only).", table]))
 
     table = _Table(("classifier", "errors", "gesture errors", "gestures taken for an object",
                     "object errors", "objects taken for a gesture", "across the domains",
@@ -138,8 +143,9 @@ def _sections(report):
 
     blocks = [_Figure(figs[n]) for n in ("codebook.png", "codebook_use.png",
                                          "local_components.png") if n in figs]
+    space = "" if features == "raw" else f" ({features.partition(':')[0].upper()} space)"
     table = _Table(("cell", "windows won", "win frequency", "majority class", "its share",
-                    "PCs", "variance in its PCs"), [])
+                    "PCs", f"variance in its PCs{space}"), [])
     for c in report.codebook:
         table.rows.append([c["cell"], c["won"], f"{c['frequency']:.3f}", c["majority"] or "-",
                            _pct(c["share"], 0), c["n_components"], _pct(c["explained"])])
@@ -153,6 +159,10 @@ def _sections(report):
     else:
         blocks.append(f"The VPL fitted on all {n_test} windows; uniform use would be "
                       f"1/{n_cells} = {1 / max(n_cells, 1):.3f} per cell.")
+    if space:
+        blocks.append(f"The cells and their PCs live in the space of the features {features}"
+                      ": the variance in a cell's PCs is the share of the total variance of "
+                      "its training windows' feature vectors, not of their pixels.")
     blocks.append(table)
     out.append(("The codebook and the local PCA nets", blocks))
 

@@ -362,8 +362,8 @@ class HOG(WindowDescriptor):
     A grey window is divided into cells of ``pixels_per_cell`` pixels; each cell gets a
     histogram of the orientations of its pixels' intensity gradients, weighted by their
     magnitudes; overlapping blocks of ``cells_per_block`` cells are contrast-normalised
-    and concatenated.  Compiled (numba) and parallel over windows: about 100 times
-    scikit-image's speed (``benchmarks/bench_features.py``).
+    and concatenated.  Compiled (numba): about 50 times scikit-image's speed on one core,
+    and windows run in parallel on all of them (``benchmarks/bench_features.py``).
 
     Parameters
     ----------

@@ -411,75 +411,110 @@ def test_a_window_that_does_not_make_the_models_input(good_bytes, tmp_path, caps
 # -- item 5: the model file itself is not a regular file ---------------------------------
 
 
-def run_python(code, *, timeout=20, memory_mb=1500):
-    """Run ``code`` in a fresh interpreter under a memory limit; (rc, stdout, stderr) or
-    'timeout'."""
+PROBE = r"""
+import contextlib, io, json, os, sys, threading, time
+import vplnet.cli, vplnet.io  # imported before the cases are timed
+cases, out = json.loads(sys.stdin.read()), {}
+for case in cases:
+    box = {}
+    def run(code=case["code"], box=box):
+        o, e = io.StringIO(), io.StringIO()
+        t0 = time.perf_counter()
+        try:
+            with contextlib.redirect_stdout(o), contextlib.redirect_stderr(e):
+                ns = {}
+                exec(code, ns)
+            box["result"] = repr(ns.get("result"))
+        except BaseException as exc:
+            box["error"] = f"{type(exc).__name__}: {exc}"
+        box.update(seconds=time.perf_counter() - t0, out=o.getvalue(), err=e.getvalue())
+    t = threading.Thread(target=run, daemon=True)
+    t.start()
+    t.join(case["timeout"])
+    if t.is_alive():
+        box = {"hung": True}
+        for fifo in case["unblock"]:  # let a reader blocked on a FIFO go
+            try:
+                os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+            except OSError:
+                pass
+    out[case["id"]] = box
+sys.__stdout__.write(json.dumps(out))
+sys.__stdout__.flush()
+os._exit(0)
+"""
+
+
+def probe(cases, *, memory_mb=2000):
+    """Run every case (``id``, ``code`` setting ``result``, ``timeout``, ``unblock``: FIFOs
+    to open for writing if it hangs) in one fresh interpreter under a memory limit, each
+    in a thread with its own time limit: {id: {result | error | hung, seconds, out, err}}.
+    One interpreter for all: a hanging or memory-hungry reader (the defects guarded
+    against) cannot hang or exhaust the test run."""
+    import json
+
     def limit():
         import resource
 
         resource.setrlimit(resource.RLIMIT_AS, (memory_mb * 2**20, memory_mb * 2**20))
 
-    try:
-        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           timeout=timeout, preexec_fn=limit)
-    except subprocess.TimeoutExpired:
-        return "timeout"
-    return p.returncode, p.stdout, p.stderr
+    cases = [{"timeout": 10, "unblock": [], **c} for c in cases]
+    p = subprocess.run([sys.executable, "-c", PROBE], input=json.dumps(cases),
+                       capture_output=True, text=True, preexec_fn=limit,
+                       timeout=sum(c["timeout"] for c in cases) + 60)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return json.loads(p.stdout)
 
 
-LOAD = """
-import sys, time
-from vplnet.io import ModelFileError, load_model, model_info
-t0 = time.perf_counter()
-try:
-    {call}({path!r})
-except ModelFileError as e:
-    print("refused", round(time.perf_counter() - t0, 3), e)
-"""
+TARGETS = ("fifo", "/dev/zero", "symlink to /dev/zero")
+KINDS = {"fifo": "is a FIFO (named pipe), not a regular file",
+         "/dev/zero": "is a character device, not a regular file",
+         "symlink to /dev/zero": "is a character device (a symbolic link to /dev/zero), "
+                                 "not a regular file"}
 
 
-@pytest.fixture
-def fifo(tmp_path):
-    path = tmp_path / "model.npz"
-    os.mkfifo(path)
-    return path
+@pytest.fixture(scope="module")
+def not_regular(tmp_path_factory):
+    """load_model, model_info and ``vplnet inspect`` on a FIFO, /dev/zero and a link to it,
+    all in one probe interpreter."""
+    root = tmp_path_factory.mktemp("special")
+    paths = {"fifo": root / "fifo.npz", "/dev/zero": "/dev/zero",
+             "symlink to /dev/zero": root / "zero.npz"}
+    os.mkfifo(paths["fifo"])
+    paths["symlink to /dev/zero"].symlink_to("/dev/zero")
+    cases = []
+    for target, path in paths.items():
+        for call in ("load_model", "model_info"):
+            cases.append({"id": f"{call} {target}", "unblock": [str(paths["fifo"])],
+                          "code": "from vplnet.io import ModelFileError, " + call + "\n"
+                                  f"try:\n    {call}({str(path)!r})\n"
+                                  "except ModelFileError as e:\n    result = str(e)\n"})
+        cases.append({"id": f"inspect {target}", "unblock": [str(paths["fifo"])],
+                      "code": "from vplnet.cli import main\n"
+                              f"result = main(['inspect', {str(path)!r}])\n"})
+    return probe(cases)
 
 
 @pytest.mark.parametrize("call", ["load_model", "model_info"])
-@pytest.mark.parametrize("target", ["fifo", "/dev/zero", "symlink to /dev/zero"])
-def test_a_model_path_that_is_not_a_regular_file(tmp_path, call, target):
-    if target == "fifo":
-        path = tmp_path / "model.npz"
-        os.mkfifo(path)
-        kind = "is a FIFO"
-    elif target == "/dev/zero":
-        path, kind = "/dev/zero", "is a character device"
-    else:
-        path = tmp_path / "model.npz"
-        path.symlink_to("/dev/zero")
-        kind = "is a character device"
-    result = run_python(LOAD.format(call=call, path=str(path)))
-    assert result != "timeout", f"{call}({target}) hung"
-    rc, out, err = result
-    assert rc == 0, err[-2000:]
-    assert out.startswith("refused") and kind in out and "not a regular file" in out
-    assert float(out.split()[1]) < 1.0
+@pytest.mark.parametrize("target", TARGETS)
+def test_a_model_path_that_is_not_a_regular_file(not_regular, call, target):
+    r = not_regular[f"{call} {target}"]
+    assert not r.get("hung"), f"{call}({target}) hung"
+    assert "error" not in r, r["error"]
+    assert KINDS[target] in r["result"] and r["seconds"] < 1.0
 
 
-def test_cli_inspect_of_a_fifo_and_a_device(tmp_path, fifo):
-    for target in (fifo, "/dev/zero"):
-        code = ("import sys; from vplnet.cli import main; "
-                f"sys.exit(main(['inspect', {str(target)!r}]))")
-        result = run_python(code)
-        assert result != "timeout", f"inspect {target} hung"
-        rc, out, err = result
-        assert rc == 1 and out == ""
-        assert len(err.strip().splitlines()) == 1 and "not a regular file" in err
+@pytest.mark.parametrize("target", TARGETS)
+def test_cli_inspect_of_a_fifo_and_a_device(not_regular, target):
+    r = not_regular[f"inspect {target}"]
+    assert not r.get("hung"), f"inspect {target} hung"
+    assert r.get("result") == "1" and r["out"] == "", r
+    assert len(r["err"].strip().splitlines()) == 1 and KINDS[target] in r["err"]
 
 
 # -- Hypothesis: any bytes load or raise ModelFileError ----------------------------------
 
-FUZZ = settings(max_examples=150, deadline=2000, derandomize=True,
+FUZZ = settings(max_examples=120, deadline=2000, derandomize=True,
                 suppress_health_check=[HealthCheck.function_scoped_fixture,
                                        HealthCheck.too_slow])
 

@@ -14,6 +14,7 @@ import argparse
 import importlib
 import os
 import sys
+import warnings
 
 from vplnet.cli._common import PROG, PROTOCOLS, RunError, UsageError
 
@@ -66,13 +67,17 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help / --version (0) or a usage error (2)
         return exc.code if isinstance(exc.code, int) else 2
+    from vplnet._text import printable  # messages name files and classes: no raw escapes
+
     try:
-        return int(args.func(args))
+        with warnings.catch_warnings():
+            warnings.showwarning = _warning_printer(args.command)
+            return int(args.func(args))
     except UsageError as exc:
-        print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{PROG} {args.command}: error: {printable(exc)}", file=sys.stderr)
         return 2
     except RunError as exc:
-        print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{PROG} {args.command}: error: {printable(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"{PROG} {args.command}: interrupted", file=sys.stderr)
@@ -80,9 +85,27 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # a failed run: one line, no traceback unless asked for
         if os.environ.get("VPLNET_TRACEBACK"):
             raise
-        print(f"{PROG} {args.command}: error: {type(exc).__name__}: {exc} "
+        print(f"{PROG} {args.command}: error: {type(exc).__name__}: {printable(exc)} "
               "(set VPLNET_TRACEBACK=1 for the traceback)", file=sys.stderr)
         return 1
+
+
+def _warning_printer(command):
+    """``warnings.showwarning`` for a run: each warning once, as one line
+    ``vplnet COMMAND: warning: ...`` (vplnet's own without their class name)."""
+    from vplnet._text import printable
+
+    seen = set()
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = printable(message)
+        if not category.__module__.startswith("vplnet"):
+            text = f"{category.__name__}: {text}"
+        if text not in seen:
+            seen.add(text)
+            print(f"{PROG} {command}: warning: {text}", file=sys.stderr, flush=True)
+
+    return show
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -56,6 +56,7 @@ def add(subparsers) -> None:
 
 
 def run(args) -> int:
+    from vplnet._text import printable
     from vplnet.evaluation import task_report
 
     if args.protocol == "view" and args.every < 2:
@@ -75,8 +76,8 @@ def run(args) -> int:
     clf = classifier(args, window)
     folds = {"loo": "", "view": f", trained on every {args.every}th pose"}.get(
         args.protocol, f", {args.n_splits} folds")
-    print(f"{PROG} evaluate: {args.protocol}{folds} on {args.dataset}: "
-          f"{set_summary(image_set)}")
+    print(printable(f"{PROG} evaluate: {args.protocol}{folds} on {args.dataset}: "
+                    f"{set_summary(image_set)}"))
     if args.tune:
         print("configuration: chosen in every outer fold by an inner "
               f"{args.inner_splits}-fold search (see below)")
@@ -119,7 +120,8 @@ def run(args) -> int:
     if args.per_class:
         print("recall per class:")
         for label, value in r.recall.items():
-            print(f"  {label}: " + ("n/a" if value != value else f"{100 * value:.1f} %"))
+            print(f"  {printable(label)}: "  # class names may hold terminal escapes
+                  + ("n/a" if value != value else f"{100 * value:.1f} %"))
     if args.baselines:
         _baselines(clf, X, image_set.targets, protocol, args, r, seconds, tuned)
     print(f"wall time: {time.perf_counter() - t0:.1f} s")

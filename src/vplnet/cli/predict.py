@@ -49,6 +49,8 @@ def _image_files(target):
         if not files:
             raise RunError(f"{target} holds no image files")
         return files
+    if target.exists():  # a FIFO, a device (or a link to one): never opened
+        raise UsageError(f"IMAGE_OR_FOLDER {target} is not a regular file or a folder")
     raise UsageError(f"IMAGE_OR_FOLDER {target} does not exist")
 
 
@@ -57,7 +59,8 @@ def run(args) -> int:
 
     import numpy as np
 
-    from vplnet.data._imageset import _read_grey
+    from vplnet._text import printable
+    from vplnet.data._imageset import _decode_error, _read_grey
 
     if not Path(args.model).is_file():
         raise UsageError(f"MODEL {args.model} does not exist or is not a file")
@@ -75,19 +78,20 @@ def run(args) -> int:
         try:
             X[i] = window.apply(_read_grey(f)).ravel()
         except Exception as exc:  # noqa: BLE001 -- any decoder failure: name the file
-            raise RunError(f"{f}: cannot read the image ({type(exc).__name__}: {exc})"
-                            ) from None
+            raise RunError(f"{f}: {_decode_error(exc)}") from None
     result = model.recognise(X)
     rows = []
     for f, kind, label, stab, margin in zip(files, result.kind, result.label,
                                             result.stability, result.margin):
         rows.append([str(f), str(kind), str(label), str(stab), f"{float(margin):.6g}"])
-        print(f"{f}: {kind} {label}" + (f", {stab}" if stab else "")
-              + f" (margin {float(margin):.3f})")
+        # file names and class names are not ours: no raw terminal escapes
+        print(printable(f"{f}: {kind} {label}" + (f", {stab}" if stab else "")
+                        + f" (margin {float(margin):.3f})"))
     if args.csv is not None:
         try:
             write_csv_atomically(args.csv, ["file", "kind", "label", "stability", "margin"], rows)
         except OSError as exc:
             raise RunError(f"cannot write --csv {args.csv}: {exc}") from None
-        print(f"{PROG} predict: {len(rows)} rows written to {args.csv}", file=sys.stderr)
+        print(f"{PROG} predict: {len(rows)} rows written to {printable(args.csv)}",
+              file=sys.stderr)
     return 0

@@ -84,6 +84,8 @@ def add(subparsers) -> None:
 def run(args) -> int:
     from pathlib import Path
 
+    from vplnet._text import printable
+
     synthetic = args.dataset is None
     if args.synthetic and not synthetic:
         raise UsageError(f"give DATASET ({args.dataset}) or --synthetic, not both")
@@ -178,5 +180,5 @@ def run(args) -> int:
           f"{v.gesture_errors} gestures ({v.gesture_as_object} taken for an object), "
           f"{v.object_errors} objects ({v.object_as_gesture} taken for a gesture)")
     for note in report.notes:
-        print(f"note: {note}")
+        print(f"note: {printable(note)}")  # notes may name classes
     return 0

@@ -41,26 +41,52 @@ _PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 _METRICS = ("scene", "stability", "gesture", "object")
 
 
+_MAX_VALUES = 1000  # values of one grid option: a longer sweep would not end
+_MAX_CONFIG_BYTES = 2**20  # --config
+# Dask's schemes (distributed.comm): the address is checked before a Client is made, since
+# a Client that fails to start hangs in its own shutdown and then prints a traceback
+_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+
+
 def int_list(text: str) -> list:
-    """``"1-14"``, ``"4,6,8,12"`` or ``"1-4,8"`` -> a list of distinct positive ints."""
-    out = []
+    """``"1-14"``, ``"4,6,8,12"`` or ``"1-4,8"`` -> a list of distinct positive ints, in
+    the order first given; at most ``_MAX_VALUES`` of them (checked before a range is
+    expanded; de-duplicated in linear time)."""
+    out = {}  # an ordered set
     for part in str(text).split(","):
         part = part.strip()
         lo, dash, hi = part.partition("-")
         try:
-            values = (range(int(lo, 10), int(hi, 10) + 1) if dash else [int(part, 10)])
+            first = int(lo, 10)
+            last = int(hi, 10) if dash else first
         except ValueError:
             raise argparse.ArgumentTypeError(
                 f"{part!r} is not an integer or a range; write e.g. 1-14 or 4,6,8,12") from None
-        if dash and int(hi, 10) < int(lo, 10):
+        if last < first:
             raise argparse.ArgumentTypeError(
                 f"range {part!r} is empty (it runs downwards); write e.g. 1-14")
-        for v in values:
-            if v < 1:
-                raise argparse.ArgumentTypeError(f"{v} in {text!r} should be a positive integer")
-            if v not in out:
-                out.append(v)
-    return out
+        if first < 1:
+            raise argparse.ArgumentTypeError(f"{first} in {text!r} should be a positive "
+                                             "integer")
+        if last - first + 1 > _MAX_VALUES:
+            raise argparse.ArgumentTypeError(
+                f"range {part!r} has {last - first + 1} values; expected at most "
+                f"{_MAX_VALUES} per option")
+        out.update(dict.fromkeys(range(first, last + 1)))
+        if len(out) > _MAX_VALUES:
+            raise argparse.ArgumentTypeError(
+                f"{text[:40]!r}{'...' if len(text) > 40 else ''} has more than "
+                f"{_MAX_VALUES} distinct values; expected at most {_MAX_VALUES} per option")
+    return list(out)
+
+
+def scheduler_address(text: str) -> str:
+    """``--scheduler``: a Dask address ``SCHEME://HOST[:PORT]`` (tcp, tls, ws, wss, ucx)."""
+    scheme, sep, rest = str(text).partition("://")
+    if not sep or scheme not in _SCHEMES or not rest or "/" in rest:
+        raise UsageError(f"--scheduler {text}: expected an address such as "
+                         f"tcp://HOST:PORT (a Dask scheduler; schemes {', '.join(_SCHEMES)})")
+    return text
 
 
 def _seconds(text: str) -> float:
@@ -176,17 +202,25 @@ _CHOICES = {"protocol": PROTOCOLS, "solvers": tuple(SOLVERS), "metric": _METRICS
 def _read_config(path) -> dict:
     import json
 
+    from vplnet.io._files import FileRefused, read_bounded
+
     p = Path(path)
     if not p.is_file():
         raise UsageError(f"--config {path} does not exist or is not a file")
     try:
+        raw = read_bounded(p, max_bytes=_MAX_CONFIG_BYTES, expected="a JSON or TOML file")
+    except FileRefused as exc:
+        raise UsageError(f"--config {path} {exc.reason}") from None
+    try:
         if p.suffix.lower() == ".toml":
             import tomllib
 
-            with open(p, "rb") as fh:
-                data = tomllib.load(fh)
+            data = tomllib.loads(raw.decode("utf-8"))
         else:
-            data = json.loads(p.read_text(encoding="utf-8"))
+            data = json.loads(raw.decode("utf-8"))
+    except RecursionError:
+        raise UsageError(f"--config {path}: nests too many levels deep for a table of "
+                         "options") from None
     except (ValueError, UnicodeDecodeError) as exc:  # JSONDecodeError, TOMLDecodeError
         raise UsageError(f"--config {path}: not valid {p.suffix.lstrip('.').upper() or 'JSON'}"
                          f": {exc}") from None
@@ -322,9 +356,8 @@ def run(args) -> int:
                          "on every K-th pose, test on the rest)")
     if args.protocol in ("stratified", "group") and args.n_splits < 2:
         raise UsageError(f"--n-splits {args.n_splits}: {args.protocol} needs at least 2")
-    if args.scheduler is not None and "://" not in args.scheduler:
-        raise UsageError(f"--scheduler {args.scheduler}: expected an address such as "
-                         "tcp://HOST:PORT")
+    if args.scheduler is not None:
+        scheduler_address(args.scheduler)
 
     X, Y, groups, poses, name, summary = _load(args)
     if args.protocol == "view" and poses is None:

@@ -29,6 +29,8 @@ in memory.
 from __future__ import annotations
 
 import csv
+import io
+import os
 import re
 from collections import Counter
 from dataclasses import dataclass, field
@@ -67,21 +69,50 @@ def _where(labels_path, line, file):
     return f"file {file!r}"
 
 
+# Bounds of what an image set may hold (see docs/security.md, "Files vplnet reads").
+_MAX_LABELS_BYTES = 256 * 2**20  # labels.csv
+_MAX_IMAGE_BYTES = 256 * 2**20  # one image file
+_MAX_IMAGE_PIXELS = Image.MAX_IMAGE_PIXELS or 89_478_485  # Pillow's bomb limit, ~ 9459^2
+
+
 def _read_grey(path):
-    """Decode one image file to an 8-bit grey array of shape (H, W); OSError/ValueError if bad."""
-    with Image.open(path) as im:
-        im.load()
-        if im.mode in _WIDE_MODES or im.mode.startswith("I;"):
-            raise ValueError(
-                f"image mode {im.mode!r} is not 8 bit per channel; expected L, RGB, RGBA, P, "
-                "LA, 1 or CMYK (convert 16-bit or float images to 8 bit first)")
-        grey = im if im.mode == "L" else im.convert("L")
-        return np.array(grey, dtype=np.uint8)
+    """Decode one image file to an 8-bit grey array of shape (H, W); OSError/ValueError if bad.
+
+    The one image reader of vplnet (image sets, ``vplnet predict``, the live folder
+    source): a regular file of at most ``_MAX_IMAGE_BYTES`` (never a FIFO or a device,
+    :class:`~vplnet.io._files.FileRefused` otherwise), at most ``_MAX_IMAGE_PIXELS``
+    pixels (checked from the header, before decoding), 8 bits per channel.
+    """
+    import warnings
+
+    from vplnet.io._files import open_regular
+
+    with open_regular(path, max_bytes=_MAX_IMAGE_BYTES, expected="an image file") as f:
+        with warnings.catch_warnings():  # the size is checked below, with a clear message
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            im = Image.open(f)
+        with im:
+            w, h = im.size
+            if w * h > _MAX_IMAGE_PIXELS:
+                raise ValueError(f"the image is {w} x {h} pixels; expected at most "
+                                 f"{_MAX_IMAGE_PIXELS} pixels (a camera frame is far "
+                                 "smaller)")
+            im.load()
+            if im.mode in _WIDE_MODES or im.mode.startswith("I;"):
+                raise ValueError(
+                    f"image mode {im.mode!r} is not 8 bit per channel; expected L, RGB, "
+                    "RGBA, P, LA, 1 or CMYK (convert 16-bit or float images to 8 bit first)")
+            grey = im if im.mode == "L" else im.convert("L")
+            return np.array(grey, dtype=np.uint8)
 
 
 def _decode_error(e):
-    if isinstance(e, FileNotFoundError):
+    from vplnet.io._files import FileRefused
+
+    if isinstance(e, FileNotFoundError) or getattr(e, "kind", None) == "missing":
         return "the file is missing"
+    if isinstance(e, FileRefused):
+        return e.reason
     return f"cannot read the image ({type(e).__name__}: {e})"
 
 
@@ -287,12 +318,27 @@ def _check_columns(columns, header, labels_path):
 
 
 def _read_csv(labels_path, columns):
+    from vplnet.io._files import FileRefused, read_bounded
+
+    try:  # a regular file of bounded size: never a FIFO, /dev/zero or a link to one
+        data = read_bounded(labels_path, max_bytes=_MAX_LABELS_BYTES,
+                            expected="a label CSV file")
+    except FileRefused as e:
+        if e.kind == "missing":
+            raise ValueError(f"label file {labels_path} is missing.") from None
+        raise ValueError(f"label file {labels_path} {e.reason}.") from None
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]  # the UTF-8 byte order mark some editors write
     try:
-        fh = open(labels_path, newline="", encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise ValueError(f"label file {labels_path} is missing.") from None
-    except OSError as e:
-        raise ValueError(f"label file {labels_path} cannot be read: {e}.") from None
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:  # the line of the bad byte, not of the decoder's chunk
+        before = data[:e.start]
+        line = len(before.splitlines()) + (not before or before.endswith((b"\n", b"\r")))
+        column = e.start - max(before.rfind(b"\n"), before.rfind(b"\r"))
+        raise ValueError(f"{labels_path} line {line}: not UTF-8 text (byte "
+                         f"0x{data[e.start]:02x} at column {column}); save the file as "
+                         "UTF-8.") from None
+    fh = io.StringIO(text, newline="")
     with fh:
         reader = csv.reader(fh)
         try:
@@ -300,7 +346,7 @@ def _read_csv(labels_path, columns):
         except StopIteration:
             raise ValueError(f"label file {labels_path} is empty; expected a header line "
                              f"with columns {list(_OUR_COLUMNS)}.") from None
-        except (csv.Error, UnicodeDecodeError) as e:
+        except csv.Error as e:
             raise ValueError(f"{labels_path} line 1: not a readable CSV ({e}).") from None
         dup = sorted({h for h in header if header.count(h) > 1})
         if dup:
@@ -317,9 +363,9 @@ def _read_csv(labels_path, columns):
                     raise ValueError(f"{labels_path} line {line}: {len(rec)} field(s), but the "
                                      f"header has {len(header)}.")
                 rows.append((line, {k: rec[j].strip() for k, j in index.items()}))
-        except (csv.Error, UnicodeDecodeError) as e:
-            raise ValueError(f"{labels_path} line {reader.line_num + 1}: not a readable CSV "
-                             f"({e}).") from None
+        except csv.Error as e:
+            raise ValueError(f"{labels_path} line {max(reader.line_num, 1)}: not a readable "
+                             f"CSV ({e}).") from None
     return rows, "group" in mapping, "pose" in mapping
 
 
@@ -349,12 +395,18 @@ def _row_problem(g, o, s, where):
 
 
 def _folder_entries(folder, folders_as):
-    rows, empty = [], []
+    """``(rows, empty class folders, class folders whose names are not UTF-8)``."""
+    rows, empty, not_text = [], [], []
     subdirs = sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith("."))
     if not subdirs:
         raise ValueError(f"{folder}: no class subfolders; layout='folders' expects "
                          "<folder>/<class>/<image files>.")
     for d in subdirs:
+        try:  # the class name is saved in the model (UTF-8 JSON): refuse it now, not then
+            d.name.encode("utf-8")
+        except UnicodeEncodeError:
+            not_text.append(d)
+            continue
         files = sorted(p for p in d.iterdir() if p.is_file() and not p.name.startswith(".")
                        and p.suffix.lower() in _IMAGE_SUFFIXES)
         if not files:
@@ -364,7 +416,7 @@ def _folder_entries(folder, folders_as):
                      "stability": ""}
             label[folders_as] = d.name
             rows.append((0, label))
-    return rows, empty
+    return rows, empty, not_text
 
 
 def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
@@ -414,6 +466,8 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
         listed twice, an empty class folder, or no images at all -- each naming the file and
         CSV line.  With ``skip_bad=True`` only problems of the whole table raise.
     """
+    from vplnet.io._files import FileRefused, check_regular
+
     folder = Path(folder)
     if not folder.is_dir():
         raise ValueError(f"image set folder {folder} does not exist or is not a folder.")
@@ -430,8 +484,13 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
         if folders_as not in ("gesture", "object"):
             raise ValueError(f"folders_as={folders_as!r}; expected 'gesture' or 'object'.")
         labels_path = None
-        rows, empty = _folder_entries(folder, folders_as)
+        rows, empty, not_text = _folder_entries(folder, folders_as)
         has_group = has_pose = False
+        for d in not_text:
+            name = os.fsencode(d.name)
+            bad(d.name + "/", 0, f"class folder name {name!r} is not valid UTF-8",
+                f"{folder}: class folder {name!r} is not valid UTF-8; a class name must be "
+                "text (it is stored in the model file): rename the folder.")
         for d in empty:
             bad(d.name + "/", 0, "empty class folder",
                 f"{d}: class folder {d.name!r} holds no images; remove it or add images.")
@@ -463,8 +522,13 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
             bad(file, line, str(e).replace(where + ": ", ""), str(e))
             continue
         path = folder / file
-        if not path.is_file():
-            bad(file, line, "the file is missing", f"{where}: the file is missing ({path}).")
+        try:  # a regular file, within the bound (a folder, FIFO or device says so)
+            check_regular(path, expected="an image file", max_bytes=_MAX_IMAGE_BYTES)
+        except FileRefused as e:
+            if e.kind == "missing":
+                bad(file, line, "the file is missing", f"{where}: the file is missing ({path}).")
+            else:
+                bad(file, line, e.reason, f"{where}: {e.reason}.")
             continue
         if verify:
             try:

@@ -16,6 +16,7 @@ from vplnet.evaluation._metrics import TaskReport, scene_labels, task_report
 from vplnet.evaluation._protocols import leave_one_out_predict
 from vplnet.evaluation._splits import (
     PROTOCOLS,
+    AbsentClassWarning,
     SceneStratifiedKFold,
     cross_validate_predict,
     make_splitter,
@@ -33,6 +34,7 @@ from vplnet.evaluation._table import (
 )
 
 __all__ = [
+    "AbsentClassWarning",
     "FIG8_GRID",
     "PAPER_RESULTS",
     "PROTOCOLS",

@@ -90,4 +90,13 @@ def leave_one_out_predict(estimator, X, Y, *, n_jobs=None, blas_threads=1):
             raise ValueError(
                 f"blas_threads={blas_threads!r} should be a positive int or None.")
         estimator = _LimitedBlas(estimator, threads=blas_threads)
-    return cross_val_predict(estimator, X, Y, cv=LeaveOneOut(), n_jobs=n_jobs)
+    from vplnet.evaluation._splits import warn_absent_classes
+    from vplnet.evaluation._workers import workers_die_with_parent
+
+    if np.asarray(Y).dtype.kind not in "fc":  # labels (not a regression target)
+        try:
+            warn_absent_classes(Y, None, "loo")
+        except (ValueError, TypeError):
+            pass  # not a target table: its classes are the estimator's business
+    with workers_die_with_parent():
+        return cross_val_predict(estimator, X, Y, cv=LeaveOneOut(), n_jobs=n_jobs)

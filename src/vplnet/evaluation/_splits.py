@@ -18,7 +18,8 @@ from vplnet.evaluation._metrics import _scene
 from vplnet.evaluation._protocols import _LimitedBlas
 from vplnet.nets._tasks import parse_targets
 
-__all__ = ["PROTOCOLS", "SceneStratifiedKFold", "cross_validate_predict", "make_splitter"]
+__all__ = ["PROTOCOLS", "AbsentClassWarning", "SceneStratifiedKFold", "cross_validate_predict",
+           "make_splitter"]
 
 #: The protocols :func:`make_splitter` knows.
 PROTOCOLS = ("loo", "stratified", "group", "view")
@@ -47,13 +48,80 @@ class SceneStratifiedKFold(StratifiedKFold):
         labels = y if y.ndim == 1 else _scene(*parse_targets(y)[:2])
         classes, counts = np.unique(labels.astype(str), return_counts=True)
         if counts.min() < self.n_splits:
-            few = [f"{c!r} ({k})" for c, k in zip(classes, counts) if k < self.n_splits]
+            few = [f"{str(c)!r} ({k})" for c, k in zip(classes, counts) if k < self.n_splits]
             raise ValueError(
                 f"stratified protocol with n_splits={self.n_splits} needs at least "
                 f"{self.n_splits} windows per scene class, but {len(few)} class(es) have "
                 f"fewer: {', '.join(few[:5])}{' ...' if len(few) > 5 else ''}; lower "
                 "n_splits or use protocol='loo'.")
         return super().split(X, labels.astype(str), groups)
+
+
+class AbsentClassWarning(UserWarning):
+    """A class has test windows in a fold but none in that fold's training part.
+
+    The model of that fold cannot predict a class it never saw, so those windows count as
+    errors (with ``protocol="group"`` a class recorded by one person only, say).  Issued
+    once per class and fold by every function that runs folds
+    (:func:`cross_validate_predict`, :func:`~vplnet.evaluation.sweep`,
+    :func:`~vplnet.evaluation.leave_one_out_predict`, the report and ``--tune``'s outer
+    folds); ``vplnet`` prints each as one ``warning:`` line.
+    """
+
+
+def _class_labels(Y):
+    """The label arrays whose classes a fold must train on: the scene label of every row
+    of a target table, and ``"stability:<s>"`` of the rows with a stability; a 1-D ``Y``
+    of labels as it is."""
+    Y = np.asarray(Y, dtype=object)
+    if Y.ndim == 1:
+        return [np.array([str(v) for v in Y], dtype=object)]
+    gesture, obj, stability = parse_targets(Y)
+    stab = np.array([f"stability:{v}" if v else "" for v in stability], dtype=object)
+    return [_scene(gesture, obj), stab]
+
+
+def warn_absent_classes(Y, folds, protocol):
+    """Warn (:class:`AbsentClassWarning`) once per class and fold whose training part
+    lacks a class that its test part has.
+
+    Parameters
+    ----------
+    Y : table or 1-D labels
+    folds : list of (train, test), or None for leave-one-out (then a class is absent
+        from the training part of exactly the folds that test its only window)
+    protocol : str
+        For the message.
+    """
+    import warnings
+
+    n = len(Y)
+    for labels in _class_labels(Y):
+        classes, codes = np.unique(labels.astype(str), return_inverse=True)
+        total = np.bincount(codes, minlength=len(classes))
+        if folds is None:  # leave-one-out: fold i tests window i alone
+            for i in np.flatnonzero(total[codes] == 1):
+                if classes[codes[i]]:
+                    _warn_absent(warnings, protocol, i + 1, n, classes[codes[i]], 1)
+            continue
+        for k, (train, test) in enumerate(folds, start=1):
+            test = np.asarray(test)
+            in_test = np.bincount(codes[test], minlength=len(classes))
+            if len(train) + len(test) == n:  # the folds of every protocol partition the set
+                in_train = total - in_test
+            else:
+                in_train = np.bincount(codes[np.asarray(train)], minlength=len(classes))
+            for c in np.flatnonzero((in_test > 0) & (in_train == 0)):
+                if classes[c]:
+                    _warn_absent(warnings, protocol, k, len(folds), classes[c], in_test[c])
+
+
+def _warn_absent(warnings, protocol, k, n_folds, label, m):
+    warnings.warn(
+        f"{protocol} fold {k} of {n_folds}: class {str(label)!r} has {m} test window"
+        f"{'s' if m != 1 else ''} but none in the fold's training part, so "
+        f"{'it cannot' if m == 1 else 'they cannot'} be recognised (scored as errors)",
+        AbsentClassWarning, stacklevel=4)
 
 
 def _check_int(name, value, low):
@@ -198,11 +266,17 @@ def cross_validate_predict(estimator, X, Y, *, protocol="loo", n_splits=5, group
     if blas_threads is not None:
         _check_int("blas_threads", blas_threads, 1)
         estimator = _LimitedBlas(estimator, threads=blas_threads)
+    from vplnet.evaluation._workers import workers_die_with_parent
+
     if protocol == "view":
         (train, test), = cv.split()
+        warn_absent_classes(Y, [(train, test)], protocol)
         X = np.asarray(X)
         model = clone(estimator).fit(X[train], Y[train])
         return np.asarray(model.predict(X[test]), dtype=object), test
     if protocol == "stratified":
         cv = list(cv.split(X, Y))  # checks the class counts before any fit
-    return np.asarray(cross_val_predict(estimator, X, Y, cv=cv, n_jobs=n_jobs), dtype=object)
+    warn_absent_classes(Y, None if protocol == "loo" else cv, protocol)
+    with workers_die_with_parent():
+        pred = cross_val_predict(estimator, X, Y, cv=cv, n_jobs=n_jobs)
+    return np.asarray(pred, dtype=object)

@@ -45,6 +45,7 @@ _VERSION = 1
 _GRID_KEYS = ("n_vq", "n_pca", "n_llm")
 _PLAIN_PCA = "plain PCA (VPL N_VQ=1)"
 _DASK_EXTRA = 'pip install "vplnet[dask]"'
+_MAX_RESULTS_BYTES = 256 * 2**20  # a results file (a Fig. 8 sweep's is about 20 KB)
 
 
 # ----------------------------------------------------------------------------------------
@@ -283,15 +284,24 @@ class SweepResult:
         ValueError
             A file that is not a sweep results file, naming the file and what is wrong.
         """
+        from vplnet.io._files import FileRefused, read_bounded
+
         path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
+        try:  # a regular file of bounded size (never a FIFO or a device)
+            text = read_bounded(path, max_bytes=_MAX_RESULTS_BYTES,
+                                expected="a sweep results file").decode("utf-8")
+        except FileRefused as exc:
+            raise ValueError(f"results file {path} {exc.reason}") from None
         except UnicodeDecodeError:
             raise ValueError(f"{path} is not a vplnet sweep results file (not UTF-8 text)") \
                 from None
-        if path.suffix.lower() == ".json":
-            return cls._from_json(path, text)
-        return cls._from_csv(path, text)
+        try:
+            if path.suffix.lower() == ".json":
+                return cls._from_json(path, text)
+            return cls._from_csv(path, text)
+        except RecursionError:
+            raise ValueError(f"{path} is not a vplnet sweep results file: it nests too many "
+                             "levels deep") from None
 
     @classmethod
     def _from_json(cls, path, text):
@@ -611,10 +621,14 @@ def _run_joblib(tasks, X, Y, n_jobs, blas_threads):
     """Yield ``(task_index, (pred, seconds))`` as the tasks finish."""
     from joblib import Parallel, delayed
 
-    parallel = Parallel(n_jobs=n_jobs, return_as="generator_unordered")
-    # The task function is looked up at call time, so tests can count the calls.
-    gen = parallel(delayed(_indexed)(i, _fit_predict, est, X, Y, train, test, blas_threads)
-                   for i, (est, train, test) in enumerate(tasks))
+    from vplnet.evaluation._workers import workers_die_with_parent
+
+    with workers_die_with_parent():  # the backend is chosen and started in here
+        parallel = Parallel(n_jobs=n_jobs, return_as="generator_unordered")
+        # The task function is looked up at call time, so tests can count the calls.
+        gen = parallel(delayed(_indexed)(i, _fit_predict, est, X, Y, train, test,
+                                         blas_threads)
+                       for i, (est, train, test) in enumerate(tasks))
     try:
         for item in gen:  # not ``yield from``: that would close `gen` outside the filter
             yield item
@@ -638,6 +652,11 @@ def _dask_client(address, timeout):
         raise ImportError(
             f"scheduler={address!r} needs dask.distributed, which is not installed; "
             f"{_DASK_EXTRA}") from exc
+    scheme, sep, rest = address.partition("://")
+    if not sep or scheme not in ("tcp", "tls", "ws", "wss", "ucx", "inproc") or not rest:
+        # before a Client exists: one that fails to start hangs in its shutdown
+        raise ValueError(f"scheduler={address!r} is not a Dask scheduler address; expected "
+                         "tcp://HOST:PORT")
     try:
         return Client(address, timeout=timeout, set_as_default=False)
     except (OSError, TimeoutError) as exc:
@@ -672,15 +691,18 @@ def _run_dask(tasks, X, Y, client, blas_threads):
 
 
 def _splits(X, Y, protocol, n_splits, groups, poses, every, random_state):
-    from vplnet.evaluation._splits import make_splitter
+    from vplnet.evaluation._splits import make_splitter, warn_absent_classes
 
     cv = make_splitter(protocol, n_splits=n_splits, groups=groups, poses=poses, every=every,
                        random_state=random_state if protocol == "stratified" else None)
     if protocol == "group":
-        return [(np.asarray(a), np.asarray(b)) for a, b in cv]
-    if protocol == "view":
-        return list(cv.split())
-    return list(cv.split(X, Y))
+        folds = [(np.asarray(a), np.asarray(b)) for a, b in cv]
+    elif protocol == "view":
+        folds = list(cv.split())
+    else:
+        folds = list(cv.split(X, Y))
+    warn_absent_classes(Y, None if protocol == "loo" else folds, protocol)
+    return folds
 
 
 def _signature_mismatch(path, old, new):

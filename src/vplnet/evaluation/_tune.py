@@ -209,6 +209,9 @@ def nested_cross_validate(estimator, X, Y, *, grid=None, protocol="stratified", 
         folds = list(cv.split(X, Y))
     else:
         folds = list(cv)
+    from vplnet.evaluation._splits import warn_absent_classes
+
+    warn_absent_classes(Y, folds, protocol)  # the outer folds
     groups = None if groups is None else np.asarray(groups)
     t0 = time.perf_counter()
     preds, index, chosen, scores = [], [], [], []

@@ -133,11 +133,21 @@ def read_bounded(path, *, max_bytes, expected="a regular file"):
         As :func:`open_regular`; also a file that grew beyond ``max_bytes`` while read.
     """
     with open_regular(path, max_bytes=max_bytes, expected=expected) as f:
-        try:
-            data = f.read(max_bytes + 1)
+        try:  # the size fstat gives in one read (read(n) allocates n bytes at once),
+            # then whatever the file grew by, in chunks, to one byte past the bound
+            size = os.fstat(f.fileno()).st_size
+            chunks = [f.read(size)]
+            total = len(chunks[0])
+            while total <= max_bytes:
+                part = f.read(min(1 << 20, max_bytes + 1 - total))
+                if not part:
+                    break
+                chunks.append(part)
+                total += len(part)
         except OSError as e:
             raise FileRefused(path, "unreadable",
                               f"cannot be read ({e.strerror or e})") from None
+    data = b"".join(chunks)
     if len(data) > max_bytes:
         raise FileRefused(path, "large", f"grew beyond {max_bytes:,} bytes while it was "
                                          f"read; expected {expected} of at most that")

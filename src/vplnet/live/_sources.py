@@ -251,17 +251,18 @@ class FolderSource(FrameSource):
         self._i = 0
 
     def _read(self):
-        from PIL import Image
+        # the image sets' reader: the same checks (regular files, bounds, 8 bit) and grey
+        from vplnet.data._imageset import _decode_error, _read_grey
 
         if self._i >= len(self.files):
             self.end_reason = f"{self.name}: all {len(self.files)} images shown"
             return None
         path = self.files[self._i]
         self._i += 1
-        with Image.open(path) as im:
-            im.load()
-            grey = im if im.mode == "L" else im.convert("L")
-            return np.asarray(grey)
+        try:
+            return _read_grey(path)
+        except Exception as e:  # noqa: BLE001 -- any decoder failure: name the file
+            raise OSError(f"{self.name}: {path}: {_decode_error(e)}") from None
 
 
 def open_source(spec, **kwargs):

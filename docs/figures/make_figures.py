@@ -2,7 +2,13 @@
 
 The paper-like mixed domain of ``../shared/data/README.md``: 6 LSA16 handshapes as the
 gestures and 5 COIL-100 objects as the objects in the grip, 20 images of each class (seed
-0), every image letterboxed into the 81 x 59 window.  Run from the repository root::
+0), every image letterboxed into the 81 x 59 window.  The paper's configuration (raw
+windows, N_VQ = 12, N_PCA = 8, N_LLM = 20) draws ``codebook.png``, ``local_components.png``,
+``codebook_use.png``, ``confusion.png`` and ``errors.png``; the recommended one (HOG
+features, the default of the command line) draws ``codebook_hog.png`` and
+``local_components_hog.png``: its reference vectors, cell means and principal components
+are HOG vectors, drawn as orientation glyphs beside the mean of each cell's windows.  Run
+from the repository root::
 
     python docs/figures/make_figures.py [DATA_DIR]   # default ../shared/data
 """
@@ -19,7 +25,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
-from vplnet import HandCameraClassifier  # noqa: E402
+from vplnet import HandCameraClassifier, make_classifier  # noqa: E402
 from vplnet.data import Window, load_image_set, mix_image_sets  # noqa: E402
 from vplnet.evaluation import cross_validate_predict  # noqa: E402
 from vplnet.plots import (  # noqa: E402
@@ -61,6 +67,11 @@ def main(data_dir):
     save(TaskConfusionDisplay.from_predictions(Y, Y_cv).figure_, "confusion.png", dpi=70)
     save(ErrorExamplesDisplay.from_predictions(X, Y, Y_cv, max_examples=16).figure_,
          "errors.png")
+    hog = make_classifier("recommended", random_state=0).fit(X, Y)
+    save(CodebookDisplay.from_estimator(hog, X, Y).figure_, "codebook_hog.png")
+    save(LocalComponentsDisplay.from_estimator(hog, X, cells=[0, 2, 5, 7],
+                                               n_components=6).figure_,
+         "local_components_hog.png", dpi=72)
 
 
 if __name__ == "__main__":

@@ -578,11 +578,12 @@ class HOG(WindowDescriptor):
         """One sentence on what :meth:`feature_image` draws, with this HOG's parameters."""
         ch, cw = _check_pair(self.pixels_per_cell, "pixels_per_cell", "(rows, columns)")
         bh, bw = _check_pair(self.cells_per_block, "cells_per_block", "(rows, columns)")
+        power = "" if self.power == 1 else f", raised to the power {self.power:g},"
         return (f"HOG orientation glyphs: in every {ch} x {cw} cell, one line per "
                 f"orientation bin ({self.orientations}) along the edges of that gradient "
                 "direction, its brightness the bin's value -- block-normalised "
-                f"({self.block_norm}) and averaged over the (up to {bh * bw}) {bh} x {bw} "
-                "blocks that hold the cell")
+                f"({self.block_norm}){power} and averaged over the (up to {bh * bw}) "
+                f"{bh} x {bw} blocks that hold the cell")
 
     def feature_image(self, features, *, window_shape=None, scale=4):
         """HOG vectors drawn as orientation glyphs on the window.
@@ -597,7 +598,8 @@ class HOG(WindowDescriptor):
         The vector holds every cell once per block that contains it, each time
         normalised by that block; the block norms are not in it, so the cells' raw
         histograms cannot be recovered.  A cell's glyphs show its block-normalised bins
-        averaged over the blocks that hold it.
+        (raised to ``power``, as the vector holds them) averaged over the blocks that hold
+        it.
 
         Parameters
         ----------

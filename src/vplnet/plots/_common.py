@@ -203,7 +203,7 @@ def image_grid(n_rows, n_cols, image_shape, *, title_lines=2, panel_width=2.0,
     lines (fixed margins: ``tight_layout`` costs seconds on a hundred Axes).  Returns
     ``(figure, axes)`` with `axes` of shape (n_rows, n_cols)."""
     plt = pyplot()
-    gap, caption, head = 0.08, 0.15 * title_lines + 0.06, 0.3 + 0.15 * head_lines  # inches
+    gap, caption, head = 0.08, 0.15 * title_lines + 0.06, 0.28 + 0.17 * head_lines  # inches
     img_h = panel_width * image_shape[0] / image_shape[1]
     width = n_cols * panel_width + (n_cols - 1) * gap + 2 * gap
     height = n_rows * (img_h + caption) + head + gap

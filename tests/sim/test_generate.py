@@ -228,6 +228,15 @@ def test_the_demo_generates_once_then_reads_its_cache(monkeypatch, tmp_path, cap
     assert "generating the simulated set" in cap.err
     assert "22 windows of 81 x 59 pixels: 12 gestures" in cap.out
     first = re.search(r"VPL \(N_VQ=12 N_PCA=8 N_LLM=20\).*", cap.out).group(0)
+    # stability on the paper's label in the table; beside it, retrained on the outcome
+    assert "each classifier retrained on it" in cap.out
+    for name in ("VPL", "plain PCA"):
+        m = re.search(rf"^  {name}: (\d+\.\d) % on the outcome, (\d+\.\d) % on the paper's "
+                      "label$", cap.out, re.M)
+        assert m and all(0.0 <= float(v) <= 100.0 for v in m.groups())
+        row = re.search(rf"^{name} \(N_VQ=.*", cap.out, re.M).group(0)
+        assert re.findall(r"(\d+(?:\.\d)?) %", row)[2] == m.group(2)
+    assert re.search(r"\d+ semi-stable, \d+ unstable; outcome \d+ stable", cap.out)
     cached = sorted(p for p in (tmp_path / "cache").iterdir() if p != stale)
     assert len(cached) == 1 and cached[0].name.endswith("-g12-o10-s5-162x118-paper")
     assert cached[0].name.startswith(f"sim-v{GENERATOR_VERSION}-")

@@ -224,6 +224,16 @@ def probed(tmp_path_factory):
         "from vplnet.evaluation import SweepResult\n"
         f"try:\n    SweepResult.from_file({str(results)!r})\n"
         "except ValueError as e:\n    result = str(e)\n")})
+    grasps, calibration = root / "grasps.json", root / "calibration.json"
+    os.mkfifo(grasps)
+    fifos.append(str(grasps))
+    calibration.symlink_to("/dev/zero")
+    for name, call in (("grasps fifo", f"GraspConfig.load({str(grasps)!r})"),
+                       ("calibration /dev/zero", f"Calibration.load({str(calibration)!r})")):
+        cases.append({"id": name, "code": (
+            "from vplnet.live._commands import GraspConfig\n"
+            "from vplnet.live._decision import Calibration\n"
+            f"try:\n    {call}\nexcept ValueError as e:\n    result = str(e)\n")})
     for c in cases:
         c["unblock"] = fifos
     return probe(cases)
@@ -598,6 +608,14 @@ def test_a_deeply_nested_sweep_results_file(tmp_path):
                     + "]" * 100_000 + "}")
     with pytest.raises(ValueError, match=r"r\.json.*nests"):
         SweepResult.from_file(path)
+
+
+@pytest.mark.parametrize("case, kind", [
+    ("grasps fifo", "is a FIFO (named pipe), not a regular file"),
+    ("calibration /dev/zero", "is a character device (a symbolic link to /dev/zero)")])
+def test_live_grasp_and_calibration_files_that_are_not_regular(probed, case, kind):
+    r = ok(probed[case], case)
+    assert kind in r["result"] and r["seconds"] < 1
 
 
 def test_a_sweep_results_file_that_is_a_fifo(probed):

@@ -334,8 +334,11 @@ class GraspConfig:
     def load(cls, path):
         path = Path(path)
         try:
-            d = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            from vplnet.io._files import read_bounded  # a regular file, at most 1 MiB
+
+            d = json.loads(read_bounded(path, max_bytes=2**20,
+                                        expected="a JSON file").decode("utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
             raise ValueError(f"grasp configuration {path}: cannot be read as JSON ({exc})") \
                 from None
         return cls.from_dict(d, source=f"grasp configuration {path}")

@@ -128,8 +128,11 @@ class Calibration:
         """
         path = Path(path)
         try:
-            d = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            from vplnet.io._files import read_bounded  # a regular file, at most 1 MiB
+
+            d = json.loads(read_bounded(path, max_bytes=2**20,
+                                        expected="a JSON file").decode("utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
             raise ValueError(f"calibration {path}: cannot be read as JSON ({exc})") from None
         if not isinstance(d, dict) or d.get("format") != _FORMAT:
             raise ValueError(f"calibration {path}: not a {_FORMAT} file")

@@ -463,6 +463,17 @@ def test_evaluate_prints_the_warning_once_per_class_and_fold(tmp_path, capsys):
     assert "Warning" not in err and "warnings.warn" not in err
 
 
+def test_report_prints_the_warning_once_per_class_and_fold(tmp_path, capsys):
+    root, _ = lonely_set(tmp_path)
+    assert main(["report", str(root), "--out", str(tmp_path / "r.html"), "--protocol",
+                 "group", "--n-splits", "2", "--no-baselines", *FAST]) == 0
+    err = capsys.readouterr().err
+    lines = [x for x in err.splitlines() if "lonely" in x]
+    assert len(lines) == 1, err  # the VPL and plain PCA run the same folds: said once
+    assert re.match(r"vplnet report: warning: group fold [12] of 2: class 'object:lonely'",
+                    lines[0]), lines[0]
+
+
 # -- item 16: messages --------------------------------------------------------------------
 
 

@@ -385,6 +385,30 @@ def test_a_metadata_bomb_is_bounded_by_what_is_read(good_bytes, tmp_path):
     assert_refused(path, r"metadata\.json is damaged")
 
 
+@pytest.mark.parametrize("edit, field", [
+    (lambda m: m.update(params=["n_vq", 3]), "'params' is ['n_vq', 3]; expected a JSON object"),
+    (lambda m: m.update(channels="gesture"), "'channels' is 'gesture'; expected a JSON object"),
+    (lambda m: m["channels"]["groups"].update(gesture=None),
+     "'channels.groups.gesture' is None; expected a list of names"),
+    (lambda m: m["channels"].update(names=[1, 2]), "'channels.names' is [1, 2]; expected a "
+                                                   "list of names (strings)"),
+    (lambda m: m.update(descriptor={"name": 3}), "'descriptor.name' is 3; expected the "
+                                                 "descriptor's name"),
+    (lambda m: m.update(created=20260101), "'created' is 20260101; expected a date"),
+    (lambda m: m.update(n_cells="3"), "'n_cells' is '3'; expected the number of cells"),
+])
+def test_inspect_with_a_field_of_the_wrong_type(good_bytes, tmp_path, capsys, edit, field):
+    """One error line naming the field, and nothing printed before it."""
+    path = tmp_path / "m.npz"
+    path.write_bytes(rezip(good_bytes, meta=edit))
+    assert main(["inspect", str(path)]) == 1
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    line = captured.err.strip()
+    assert "\n" not in line and "Traceback" not in line
+    assert line.startswith(f"vplnet inspect: error: {path}: field {field}"), line
+
+
 # -- item 8: the stored window against the model's input --------------------------------
 
 

@@ -21,6 +21,12 @@ transparency ignored), so a set that mixes grey, RGB, RGBA and palette files is 
 consistently.  Modes that ``convert("L")`` would clip (16/32-bit integer ``I``/``I;16`` and
 float ``F``) are rejected as bad images.
 
+Inputs are bounded (``docs/security.md``): ``labels.csv`` and every image must be regular
+files (a FIFO, a device or a folder, also behind a symbolic link, is refused without being
+opened), ``labels.csv`` at most 256 MiB of UTF-8, an image at most 256 MiB and Pillow's
+``MAX_IMAGE_PIXELS`` pixels (from its header, before decoding).  The same reader serves
+``vplnet predict`` and the live loop's folder source.
+
 Windows are computed lazily: :meth:`ImageSet.windows` decodes the files when called, and
 :meth:`ImageSet.iter_batches` streams ``(X_chunk, Y_chunk)`` batches for sets that do not fit
 in memory.

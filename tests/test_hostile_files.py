@@ -5,7 +5,6 @@ classes absent from a fold's training part warned about, sweep ranges bounded, o
 errors; and the labels.csv reader fuzzed with Hypothesis."""
 
 import csv
-import io
 import os
 import re
 import signal
@@ -645,7 +644,7 @@ def fuzz_set(tmp_path_factory):
     return root
 
 
-FUZZ = settings(max_examples=200, deadline=2000, derandomize=True,
+FUZZ = settings(max_examples=200, deadline=2000, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture,
                                        HealthCheck.too_slow])
 TOKENS = st.sampled_from(["file", "gesture", "object", "stability", "group", "pose",

@@ -538,7 +538,7 @@ def test_cli_inspect_of_a_fifo_and_a_device(not_regular, target):
 
 # -- Hypothesis: any bytes load or raise ModelFileError ----------------------------------
 
-FUZZ = settings(max_examples=120, deadline=2000, derandomize=True,
+FUZZ = settings(max_examples=120, deadline=2000, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture,
                                        HealthCheck.too_slow])
 

@@ -20,19 +20,19 @@ The members are stored uncompressed: the arrays are dense float64 that deflate s
 few per cent only, while stored members load at disk speed; zip's CRC-32 and the per-array
 sha256 in the metadata still detect a damaged file.
 
-Loading executes no code from the file: JSON is parsed, ``.npy`` headers are checked
-before any data is read, and a member whose dtype needs pickle is refused without
-unpickling.  Loading is bounded, so a crafted file is refused fast and in little memory:
-only a regular file of at most 4 GiB is opened (never a FIFO or a device); the archive
-has at most 1024 members, each a plain file with a safe name, listed once, not encrypted,
-stored within the file, and every array member is stored uncompressed (a deflated member
-could unpack to any size); ``metadata.json`` is at most 16 MiB, nested at most 32 levels,
-and is read in chunks up to its declared size; every array's dtype and shape in the
-metadata must agree with the shapes the metadata implies and with its member's size
-before its data are read, and then exactly that many bytes are read into the array; the
-stored window must make ``n_features_in`` features.  The estimator is rebuilt from the arrays, so its inference (``predict``,
-``decision_function``, ``channel_outputs``, ``recognise``, ``features``,
-``reconstruction_error``) gives bit-identical results.  The nested estimators are restored
+Loading executes no code from the file: JSON is parsed, ``.npy`` headers are checked before
+any data is read, and a member whose dtype needs pickle is refused without unpickling.
+Loading is bounded, so a crafted file is refused fast and in little memory: only a regular
+file of at most 4 GiB is opened (never a FIFO or a device); the archive has at most 1024
+members, each a plain file with a safe name, listed once, not encrypted, stored within the
+file, and every array member is stored uncompressed (a deflated member could unpack to any
+size); ``metadata.json`` is at most 16 MiB, nested at most 32 levels, and is read in chunks
+up to its declared size; every array's dtype and shape in the metadata must agree with the
+shapes the metadata implies and with its member's size before its data are read, and then
+exactly that many bytes are read into the array; the stored window must make
+``n_features_in`` features. The estimator is rebuilt from the arrays, so its inference
+(``predict``, ``decision_function``, ``channel_outputs``, ``recognise``, ``features``,
+``reconstruction_error``) gives bit-identical results. The nested estimators are restored
 in a reduced form, enough for their inference (``predict`` / ``transform`` /
 ``reconstruction_error``): ``quantizer_`` has no ``labels_``; each of ``llm_nets_`` has
 ``quantizer_ = None`` (its node placement on the training data is not kept).

@@ -78,8 +78,17 @@ def _axes(ax, n, n_cols, image_shape, title_lines, head_lines=1):
 
 def _wrap(lines, width_in, fontsize):
     """`lines` wrapped to a figure `width_in` inches wide at `fontsize` points."""
-    n = max(40, int(width_in * 72 / (0.52 * fontsize)))
+    n = max(40, int(width_in * 72 / (0.58 * fontsize)))
     return "\n".join(w for line in lines for w in textwrap.wrap(line, n))
+
+
+def _suptitle(fig, title, fontsize):
+    """The figure's title; one of several lines (smaller) starts 0.1 inch from the top, in
+    the room :func:`image_grid` left for it."""
+    if "\n" not in title:
+        fig.suptitle(title, fontsize=fontsize)
+    else:
+        fig.suptitle(title, fontsize=9, y=1 - 0.1 / fig.get_figheight())
 
 
 def _statement(ax, text):
@@ -320,7 +329,7 @@ class CodebookDisplay:
                                                     interpolation="nearest"))
         hide_unused(axes, k * n)
         if title is not None:
-            fig.suptitle(title, fontsize=9 if "\n" in title else 10)
+            _suptitle(fig, title, 10)
         self.axes_, self.figure_ = axes, fig
         return self
 
@@ -560,7 +569,7 @@ class LocalComponentsDisplay:
             for k in range(used, n_cols):
                 axes[r, k].set_visible(False)
         if title is not None:
-            fig.suptitle(title, fontsize=9)
+            _suptitle(fig, title, 9)
         self.axes_, self.figure_ = axes, fig
         return self
 

@@ -628,6 +628,20 @@ def test_live_grasp_and_calibration_files_that_are_not_regular(probed, case, kin
     assert kind in r["result"] and r["seconds"] < 1
 
 
+def test_an_oversize_sweep_results_file_is_refused_before_reading(tmp_path):
+    from vplnet.evaluation import SweepResult
+    from vplnet.report._build import read_sweep
+
+    path = tmp_path / "r.csv"
+    with open(path, "wb") as fh:
+        fh.truncate(300 * 2**20)  # sparse: nothing is written
+    with bounded(1.0, 8):
+        for read in (SweepResult.from_file, read_sweep):
+            with pytest.raises(ValueError, match=r"r\.csv is 314,572,800 bytes; expected a "
+                                                 r"sweep results file of at most"):
+                read(path)
+
+
 def test_a_sweep_results_file_that_is_a_fifo(probed):
     r = ok(probed["results fifo"], "reading a FIFO as sweep results")
     assert "is a FIFO (named pipe), not a regular file" in r["result"]

@@ -252,8 +252,13 @@ def read_sweep(path):
         raise ValueError(str(first_error) if first_error else
                          f"{path}: reading JSON sweep files needs vplnet.evaluation's "
                          "sweep module; give a CSV with columns " + ", ".join(_SWEEP_COLUMNS))
-    try:
-        text = path.read_text(encoding="utf-8")
+    from vplnet.io._files import FileRefused, read_bounded
+
+    try:  # a regular file of bounded size, as every reader (never a FIFO or a device)
+        text = read_bounded(path, max_bytes=256 * 2**20,
+                            expected="a sweep results file").decode("utf-8")
+    except FileRefused as exc:
+        raise ValueError(f"sweep results {path} {exc.reason}") from None
     except UnicodeDecodeError:
         raise ValueError(f"{path} is not a sweep results file (not UTF-8 text)") from None
     reader = csv.DictReader(io.StringIO(text, newline=""))

@@ -247,7 +247,10 @@ def gha_epochs(Z, W, orders, eta0, t0, tau, tol):
 # does not depend on the other windows of its batch.
 
 _TILE = 128  # rows per tile: groups of about _TILE / n_cells rows share a cell's components
-_fast = numba.njit(cache=True, nogil=True, fastmath=True)
+# fast-math and numpy's error model: a NaN window gives garbage, never an exception (the
+# caller checks the distances for finiteness and raises)
+_FAST = dict(cache=True, nogil=True, fastmath=True, error_model="numpy")
+_fast = numba.njit(**_FAST)
 
 
 @_fast
@@ -451,7 +454,7 @@ def _vq_tiles(X, t0, t1, refs, refs_sq, comps, bias, zero, D, cells, tied, P):
                          cells, tied, P, rows, count)
 
 
-@numba.njit(cache=True, nogil=True, parallel=True, fastmath=True)
+@numba.njit(**_FAST, parallel=True)
 def _vq_project_parallel(X, refs, refs_sq, comps, bias, zero, D, cells, P):
     tied = np.empty(X.shape[0], np.bool_)
     for t in numba.prange((X.shape[0] + _TILE - 1) // _TILE):
@@ -549,7 +552,7 @@ def _channel_tiles(X, t0, t1, refs, refs_sq, comps, bias, centres, outputs, jaco
             _llm_row(P[i], cells[i], centres, outputs, jacobians, n_nodes, sigmas, soft, g, Y[i])
 
 
-@numba.njit(cache=True, nogil=True, parallel=True, fastmath=True)
+@numba.njit(**_FAST, parallel=True)
 def _vpl_channels_parallel(X, refs, refs_sq, comps, bias, centres, outputs, jacobians, n_nodes,
                            sigmas, soft, zero, D, cells, P, Y):
     tied = np.empty(X.shape[0], np.bool_)
@@ -584,7 +587,7 @@ def _llm_rows_serial(P, cells, centres, outputs, jacobians, n_nodes, sigmas, sof
         _llm_row(P[i], cells[i], centres, outputs, jacobians, n_nodes, sigmas, soft, g, Y[i])
 
 
-@numba.njit(cache=True, nogil=True, parallel=True, fastmath=True)
+@numba.njit(**_FAST, parallel=True)
 def _llm_rows_parallel(P, cells, centres, outputs, jacobians, n_nodes, sigmas, soft, Y):
     for t in numba.prange((P.shape[0] + _TILE - 1) // _TILE):
         g = np.empty(centres.shape[1], P.dtype)

@@ -20,6 +20,7 @@ from vplnet.cli._common import (
     QUICK_SET,
     RunError,
     UsageError,
+    configuration,
     n_jobs,
     seed,
 )
@@ -33,9 +34,11 @@ def add(subparsers) -> None:
             "Generate (once; cached) the simulated hand-camera scenario (MuJoCo: 130 "
             "gesture images and 60 grasps of 5 parts, labelled stable / semi-stable / "
             "unstable as the paper does, by how the fingers sit on the part when the "
-            "picture is taken), run leave-one-out on its 81 x 59 windows for the VPL "
-            "classifier (N_VQ=12, N_PCA=8, N_LLM=20) and for plain PCA (N_VQ=1), and print "
-            "the recognition rates next to Heidemann & Ritter (2003): "
+            "picture is taken), run leave-one-out on its 81 x 59 windows for the paper's "
+            "VPL classifier (raw windows, N_VQ=12, N_PCA=8, N_LLM=20) and plain PCA "
+            "(N_VQ=1), and for the recommended configuration (HOG features; see vplnet "
+            "train --help) and its N_VQ=1, and print the recognition rates next to "
+            "Heidemann & Ritter (2003): "
             "VPL 91 % / 84 %, plain PCA 86 % / 78 % (gesture + object / stability).  "
             "Beside it, the stability of each classifier retrained and scored on the "
             "grasps' physical outcome (lifting and shaking)."),
@@ -131,7 +134,7 @@ def run(args) -> int:
 
     from vplnet._version import __version__
     from vplnet.data import make_hand_camera_set
-    from vplnet.evaluation import format_table, paper_estimators, paper_table
+    from vplnet.evaluation import format_table, paper_table
 
     sizes = QUICK_SET if args.quick else FULL_SET
     if args.plot is not None:
@@ -160,15 +163,17 @@ def run(args) -> int:
         print(f"{PROG} demo: leave-one-out for {label} ({n_fits} fits) ...",
               file=sys.stderr, flush=True)
 
-    # the table's rows; the simulated set's physical outcome retrains each of them on it
-    estimators = paper_estimators(random_state=args.seed)
+    # the table's rows: the paper's two, then the recommended configuration and its
+    # N_VQ = 1; the simulated set's physical outcome retrains each of them on it
+    estimators = demo_estimators(args.seed)
     rows = paper_table(X, targets, estimators=estimators, n_jobs=args.n_jobs,
                        callback=progress)
     outcome_rows = None
     if outcome is not None:
-        outcome_rows = paper_table(
-            X, outcome, estimators=estimators, n_jobs=args.n_jobs,
-            callback=lambda label, n_fits: progress(f"{label} on the outcome", n_fits))
+        outcome_rows = [
+            _stability_loo(est, X, outcome, args.n_jobs,
+                           lambda n_fits, r=r: progress(f"{r.label} on the outcome", n_fits))
+            for (_, est), r in zip(estimators, rows)]
     plot_line = None
     if args.plot is not None:
         plot_line = _fig8(X, targets, args.plot, args.n_jobs, args.seed)
@@ -194,7 +199,7 @@ def run(args) -> int:
         print("stability on the physical outcome instead (lifted and shaken: the set's "
               "outcome column), each classifier retrained on it:")
         for r, o in zip(rows, outcome_rows):
-            print(f"  {r.label}: {100 * o.stability:.1f} % on the outcome, "
+            print(f"  {r.label}: {100 * o:.1f} % on the outcome, "
                   f"{100 * r.stability:.1f} % on the paper's label")
         print()
     print("gesture+object: windows whose gesture or object is recognised; stability: on the "
@@ -212,9 +217,8 @@ def run(args) -> int:
         print(f"note: --quick uses {n} windows; run without --quick for the paper's 190.")
     print()
     print("configuration:")
-    for r in rows:
-        params = ", ".join(f"{k}={v!r}" for k, v in sorted(r.params.items()))
-        print(f"  {r.label}: HandCameraClassifier({params})")
+    for (_, est), r in zip(estimators, rows):
+        print(f"  {r.label}: {configuration(est)}")
     print(data_line)
     if plot_line:
         print(plot_line)
@@ -224,6 +228,50 @@ def run(args) -> int:
           f"{sklearn.__version__}, Python {sys.version.split()[0]}")
     print(f"wall time: {wall:.1f} s")
     return 0
+
+
+def demo_estimators(seed):
+    """The demo's rows: ``[(PaperResult, HandCameraClassifier)]`` -- the paper's VPL and
+    plain PCA (raw windows), then the recommended configuration and its N_VQ = 1, each
+    beside the paper's figures for VPL and for plain PCA."""
+    from vplnet import make_classifier
+    from vplnet.evaluation import PAPER_RESULTS, PaperResult
+
+    vpl, plain = PAPER_RESULTS
+    rec = make_classifier("recommended", random_state=seed)
+    rec1 = make_classifier("recommended", n_vq=1, random_state=seed)
+    p = {k: rec.get_params()[k] for k in ("n_vq", "n_pca", "n_llm")}
+    return [
+        (vpl, make_classifier("paper", random_state=seed)),
+        (plain, make_classifier("paper", n_vq=1, random_state=seed)),
+        (PaperResult("VPL, recommended", p, vpl.scene, vpl.stability), rec),
+        (PaperResult("plain PCA, recommended", {**p, "n_vq": 1}, plain.scene,
+                     plain.stability), rec1),
+    ]
+
+
+def _stability_loo(estimator, X, Y, n_jobs, progress):
+    """Leave-one-out stability rate, the folds of the object windows only.
+
+    The stability rate counts the object windows alone, and each is predicted by the model
+    fitted on all the other windows, so leaving out only the object windows gives exactly
+    the rate of the full leave-one-out, in a third of the fits.
+    """
+    import numpy as np
+    from joblib import Parallel, delayed
+
+    from vplnet.evaluation._protocols import _LimitedBlas
+    from vplnet.nets import stability_accuracy
+
+    rows = np.flatnonzero(Y[:, 1] != "")
+    progress(len(rows))
+
+    def one(i):
+        keep = np.arange(len(X)) != i
+        return _LimitedBlas(estimator).fit(X[keep], Y[keep]).predict(X[i:i + 1])[0]
+
+    pred = np.array(Parallel(n_jobs=n_jobs)(delayed(one)(i) for i in rows), dtype=object)
+    return stability_accuracy(Y[rows], pred)
 
 
 def _check_plot_path(path):

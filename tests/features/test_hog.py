@@ -331,11 +331,12 @@ def test_batch_equals_window_by_window_on_any_thread_count(lsa16_windows):
 
 def test_json_round_trip(lsa16_windows):
     hog = HOG(orientations=6, pixels_per_cell=(6, 7), cells_per_block=(3, 2),
-              block_norm="L1-sqrt", transform_sqrt=True, window_shape=(48, 64))
+              block_norm="L1-sqrt", transform_sqrt=True, window_shape=(48, 64), power=0.5)
     d = json.loads(json.dumps(hog.to_dict()))
     assert d == {"name": "HOG", "params": {
         "block_norm": "L1-sqrt", "cells_per_block": [3, 2], "orientations": 6,
-        "pixels_per_cell": [6, 7], "transform_sqrt": True, "window_shape": [48, 64]}}
+        "pixels_per_cell": [6, 7], "power": 0.5, "transform_sqrt": True,
+        "window_shape": [48, 64]}}
     back = descriptor_from_dict(d)
     assert type(back) is HOG
     assert back.get_params() == hog.get_params()  # tuples again

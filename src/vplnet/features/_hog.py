@@ -144,13 +144,17 @@ def _cell_histograms(img, h, w, n_or, ch, cw, n_cr, n_cc, starts, edges, strict_
 
     ``img`` (h, w) in the window's dtype; ``hist`` (n_cr * n_cc * n_or,) in the same dtype,
     overwritten, cell ``(i, j)`` at ``(i * n_cc + j) * n_or``.  ``xs, ys, ps`` (w,) float64,
-    ``mags`` (w,) of the window's dtype and ``bins`` (w,) int64 are scratch, one pixel row.
+    ``mags`` (w,) of the window's dtype and ``bins`` (w,) int64 (a pixel's index in
+    ``hist``) are scratch, one pixel row.
     """
     nr_px = n_cr * ch
     nc_px = n_cc * cw
     n_edges = edges.shape[0]
     hist[:] = 0
     c_hi = min(nc_px, w - 1)
+    colbase = np.empty(nc_px, dtype=np.int64)  # offset of column c's cell in a cell row
+    for c in range(nc_px):
+        colbase[c] = (c // cw) * n_or
     for r in range(nr_px):
         # central differences in the window's dtype (as scikit-image), 0 on the border
         xs[0] = 0.0
@@ -183,8 +187,10 @@ def _cell_histograms(img, h, w, n_or, ch, cw, n_cr, n_cc, starts, edges, strict_
             mags[c] = x * x + y * y
         for c in range(nc_px):
             mags[c] = math.sqrt(mags[c])  # in the window's dtype
+        # the count of edges at or below p, on top of the pixel's cell's offset in hist
+        base = (r // ch) * n_cc * n_or
         for c in range(nc_px):
-            bins[c] = 0
+            bins[c] = base + colbase[c]
         for k in range(n_edges):
             e = edges[k]
             for c in range(nc_px):
@@ -202,13 +208,9 @@ def _cell_histograms(img, h, w, n_or, ch, cw, n_cr, n_cc, starts, edges, strict_
                     if b < 0:
                         mags[c] = 0.0
                         b = 0
-                    bins[c] = b
-        base = (r // ch) * n_cc * n_or
-        for cc in range(n_cc):
-            jc = base + cc * n_or
-            for c in range(cc * cw, cc * cw + cw):
-                j = jc + bins[c]
-                hist[j] += mags[c]
+                    bins[c] = base + colbase[c] + b
+        for c in range(nc_px):
+            hist[bins[c]] += mags[c]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")

@@ -54,13 +54,13 @@ def main():
     p.add_argument("--calls", type=int, default=None,
                    help="single-window predict calls for the latency (default 2000)")
     p.add_argument("--rounds", type=int, default=None,
-                   help="rounds of back-to-back blocks (default 3, 1 with --quick)")
+                   help="rounds of back-to-back blocks (default 5, 1 with --quick)")
     p.add_argument("--profile", action="store_true", help="cProfile one batch predict")
     p.add_argument("--no-hog", action="store_true", help="leave out the HOG descriptor rows")
     args = bl.finish_args(p.parse_args(), default_repeats=15)
     batch = args.batch or (2000 if args.quick else 10_000)
     calls = args.calls or (200 if args.quick else 2000)
-    args.rounds = args.rounds or (1 if args.quick else 3)
+    args.rounds = args.rounds or (1 if args.quick else 5)
     t_start = time.perf_counter()
     bl.print_header("VPL inference benchmark", args)
     with bl.blas_threads(args.blas_threads):
@@ -91,6 +91,11 @@ def back_to_back(fns, repeats, rounds, short=()):
 def ratio_rounds(num, den):
     """Median over rounds of ``num[r] / den[r]``."""
     return bl.median([a / b for a, b in zip(num, den)])
+
+
+def ratio_minima(num, den):
+    """``min(num) / min(den)``: the quietest round of each (the machine is shared)."""
+    return min(num) / min(den)
 
 
 def run(args, batch, calls):
@@ -140,9 +145,10 @@ def run(args, batch, calls):
     bm = {k: bl.median(v) for k, v in b2b.items()}
     print(f"## Batch of {batch} windows, each run back to back ({args.rounds} round(s) of "
           f"blocks of {args.repeats} calls, median of the block medians)\n")
-    bl.table(["what", "median", "windows/s", "x roofline (per round)", "rounds (ms)"],
+    bl.table(["what", "median", "windows/s", "x roofline (per round)", "x roofline (minima)",
+              "rounds (ms)"],
              [[k, bl.fmt_s(bm[k]), f"{batch / bm[k]:,.0f}",
-               f"{ratio_rounds(b2b[roof_name], v):.3f}",
+               f"{ratio_rounds(b2b[roof_name], v):.3f}", f"{ratio_minima(b2b[roof_name], v):.3f}",
                " ".join(f"{1e3 * t:.1f}" for t in v)] for k, v in b2b.items()])
 
     # -- the descriptor stage: HOG + VPL against HOG + F @ W_F and HOG + RBF-SVM
@@ -176,7 +182,8 @@ def run(args, batch, calls):
     ratio_b2b = ratio_rounds(b2b[roof_name], b2b[vpl_name])
     bl.goal("VPL batch throughput >= 0.8 x roofline (back to back; issue 14)", ratio_b2b >= 0.8,
             f"{batch / bm[vpl_name]:,.0f} windows/s; {ratio_b2b:.3f} x roofline "
-            f"(roofline {batch / bm[roof_name]:,.0f} windows/s)")
+            f"(roofline {batch / bm[roof_name]:,.0f} windows/s; quietest rounds "
+            f"{ratio_minima(b2b[roof_name], b2b[vpl_name]):.3f} x)")
     ratio = paired[vpl_name]
     bl.goal("VPL batch throughput >= 0.5 x roofline (interleaved, paired ratio)", ratio >= 0.5,
             f"{batch / med[vpl_name]:,.0f} windows/s; {ratio:.3f} x roofline "
@@ -225,10 +232,11 @@ def run_hog(args, Xb, yb, X_train, y_train, batch, rng):
     print(f"## HOG + VPL, batch of {batch} windows, each run back to back ({args.rounds} "
           f"round(s); roofline = HOG alone + F @ W_F)\n")
     rows = [[k, bl.fmt_s(m[k]), f"{batch / m[k]:,.0f}", f"{ratio_rounds(roof_t, v):.3f}",
-             f"{ratio_rounds(v, vpl_t):.2f}"] for k, v in t.items()]
+             f"{ratio_minima(roof_t, v):.3f}", f"{ratio_rounds(v, vpl_t):.2f}"]
+            for k, v in t.items()]
     rows.insert(2, ["roofline: HOG + F @ W_F", bl.fmt_s(m_roof), f"{batch / m_roof:,.0f}",
-                    "1.000", f"{ratio_rounds(roof_t, vpl_t):.2f}"])
-    bl.table(["what", "median", "windows/s", "x roofline (per round)",
+                    "1.000", "1.000", f"{ratio_rounds(roof_t, vpl_t):.2f}"])
+    bl.table(["what", "median", "windows/s", "x roofline (per round)", "x roofline (minima)",
               "x HOG + VPL's time (per round)"], rows)
     return {"vplh": vplh, "svch": svch, "speedup": ratio_rounds(svc_t, vpl_t),
             "vpl_rate": batch / m[names[2]], "svc_rate": batch / m[names[3]],

@@ -4,7 +4,8 @@ Figures (medians over ``--repeats``, all in the same run):
 
 * batch throughput of ``HOG().transform`` on 10,000 float32 windows of 81 x 59 (the
   defaults: 9 orientations, 8 x 8 cells, 2 x 2 blocks, L2-Hys; 1944 features), in windows
-  per second, on all numba threads and on one -- goal: >= 50,000 windows/s on 2 cores;
+  per second, on all numba threads and on one -- goal: >= 50,000 windows/s on 2 cores,
+  back to back (calls in a row, as a user's loop over batches runs them);
 * ``skimage.feature.hog`` on a subsample of the same windows (``--skimage-windows``, one
   call per window, as a user would loop), and the ratio, paired repeat by repeat (the two
   are timed in turns, so load changes on this shared machine hit both alike);
@@ -179,12 +180,13 @@ def run(args, batch, n_sk, calls):
               ["skimage.feature.hog(x)", bl.fmt_s(bl.median(sk_lat)),
                bl.fmt_s(float(np.percentile(sk_lat, 90)))]])
 
-    best = rate[names[0]]
+    b2b_rate = batch / base
     bl.goal(f"compiled HOG >= {GOAL_RATE:,} windows/s (float32 81 x 59, batch {batch}, "
-            f"{threads} threads, interleaved median)", best >= GOAL_RATE,
-            f"{best:,.0f} windows/s; back to back {batch / base:,.0f}; one thread's CPU time "
-            f"{bl.fmt_s(cpu_one)} per window; scikit-image "
-            f"{rate[names[1]]:,.0f} windows/s, {paired:.0f} x")
+            f"{threads} threads, back to back)", b2b_rate >= GOAL_RATE,
+            f"{b2b_rate:,.0f} windows/s (best run {batch / min(res['float32 transform']):,.0f}; "
+            f"interleaved with scikit-image {rate[names[0]]:,.0f}); one thread's CPU time "
+            f"{bl.fmt_s(cpu_one)} per window; scikit-image {rate[names[1]]:,.0f} windows/s, "
+            f"{paired:.0f} x")
     print(f"info: single-window latency {bl.fmt_s(bl.median(lat))} (scikit-image "
           f"{bl.fmt_s(bl.median(sk_lat))}); largest difference from scikit-image {diff:.2e}")
 

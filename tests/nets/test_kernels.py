@@ -308,3 +308,37 @@ def test_inference_kernels_do_not_depend_on_the_batch(coil20, dtype, seed):
     P = np.zeros((n, q), dtype)
     _kernels.project_rows(X, rows, batch[1], comps, bias, dtype(0), P)
     np.testing.assert_array_equal(P[rows], batch[2][rows])
+
+
+@pytest.mark.parametrize("soft", [False, True], ids=["wta", "soft"])
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_recon_cells_equal_the_plain_computation(coil20, dtype, soft, seed):
+    # cell_assignment="reconstruction": from G = X @ [means; components].T, the residual of
+    # every cell up to ||x||^2, the best cell, its features, and then its LLM expert
+    X, (means, _, comps, _), llm = _inference_problem(coil20, dtype, seed, n=301)
+    n, n_cells, q = len(X), len(means), comps.shape[1]
+    comps = np.linalg.qr(comps.astype(np.float64).transpose(0, 2, 1))[0].transpose(0, 2, 1)
+    comps = np.ascontiguousarray(comps, dtype=dtype)
+    bias = np.einsum("cqd,cd->cq", comps, means).astype(dtype)
+    means_sq = np.einsum("cd,cd->c", means, means).astype(dtype)
+    G = X @ np.concatenate([means, comps.reshape(-1, X.shape[1])]).T
+    E, cells, P = np.empty((n, n_cells), dtype), np.empty(n, np.intp), np.empty((n, q), dtype)
+    tied = _kernels.recon_cells(G, bias, means_sq, E, cells, P)
+    X64, M64, C64 = (a.astype(np.float64) for a in (X, means, comps))
+    R = X64[:, None, :] - M64[None]                            # (n, cells, d)
+    P_all = np.einsum("cqd,ncd->ncq", C64, R)
+    E_ref = (R ** 2).sum(axis=2) - (P_all ** 2).sum(axis=2) - (X64 ** 2).sum(axis=1)[:, None]
+    tol = 1e-3 if dtype == np.float32 else 1e-9
+    np.testing.assert_allclose(E, E_ref, rtol=tol, atol=tol * np.abs(E_ref).max())
+    np.testing.assert_array_equal(cells, np.argmin(E, axis=1))
+    np.testing.assert_array_equal(tied, (E == E.min(axis=1, keepdims=True)).sum(axis=1) > 1)
+    P_ref = P_all[np.arange(n), cells]
+    np.testing.assert_allclose(P, P_ref, rtol=tol, atol=tol * np.abs(P_ref).max())
+    Y = np.empty((n, llm[1].shape[2]), dtype)
+    E2, cells2, P2 = np.empty_like(E), np.empty_like(cells), np.empty_like(P)
+    tied2 = _kernels.recon_channels(G, bias, means_sq, *llm, soft, E2, cells2, P2, Y)
+    for a, b in ((E, E2), (cells, cells2), (P, P2), (tied, tied2)):
+        np.testing.assert_array_equal(a, b)
+    Y_ref = gold_llm_outputs(P, cells, *llm, soft)
+    tol = 1e-4 if dtype == np.float32 else 1e-10
+    np.testing.assert_allclose(Y, Y_ref, rtol=tol, atol=tol * np.abs(Y_ref).max())

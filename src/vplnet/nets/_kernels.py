@@ -603,3 +603,87 @@ def project_rows(X, rows, cells, comps, bias, zero, P):
     for i in rows:
         one[0] = i
         _group_projections(X, one, 1, cells[i], comps, bias, zero, P)
+
+
+def recon_cells(G, bias, means_sq, E, cells, P):
+    """Cells by reconstruction (``cell_assignment="reconstruction"``) from the products
+    ``G = X @ [means; components].T`` (n, n_cells (q + 1)).
+
+    ``E[i, c] = ||m_c||^2 - 2 x.m_c - ||W_c (x - m_c)||^2``, the squared residual of row
+    ``x`` in cell ``c`` up to the row's own norm; ``cells[i] = argmin_c E[i, c]`` (the first
+    of exact ties), ``P[i] = W_c (x - m_c)`` of that cell.  Returns ``tied`` as
+    :func:`vq_project`.  In parallel above one tile of rows.
+    """
+    f = _recon_cells_serial if len(G) <= _TILE else _recon_cells_parallel
+    return f(G, bias, means_sq, E, cells, P)
+
+
+@_fast
+def _recon_rows(G, i0, i1, bias, means_sq, E, cells, tied, P):
+    n_cells, q = bias.shape
+    for i in range(i0, i1):
+        for c in range(n_cells):
+            e = means_sq[c] - 2 * G[i, c]
+            for k in range(q):
+                p = G[i, n_cells + c * q + k] - bias[c, k]
+                e -= p * p
+            E[i, c] = e
+    _best_cells(E, i0, i1, cells, tied)
+    for i in range(i0, i1):
+        c = cells[i]
+        for k in range(q):
+            P[i, k] = G[i, n_cells + c * q + k] - bias[c, k]
+
+
+@_fast
+def _recon_cells_serial(G, bias, means_sq, E, cells, P):
+    tied = np.empty(G.shape[0], np.bool_)
+    _recon_rows(G, 0, G.shape[0], bias, means_sq, E, cells, tied, P)
+    return tied
+
+
+@numba.njit(**_FAST, parallel=True)
+def _recon_cells_parallel(G, bias, means_sq, E, cells, P):
+    n = G.shape[0]
+    tied = np.empty(n, np.bool_)
+    for t in numba.prange((n + _TILE - 1) // _TILE):
+        _recon_rows(G, t * _TILE, min((t + 1) * _TILE, n), bias, means_sq, E, cells, tied, P)
+    return tied
+
+
+def recon_channels(G, bias, means_sq, centres, outputs, jacobians, n_nodes, sigmas, soft, E,
+                   cells, P, Y):
+    """:func:`recon_cells` and then every row's LLM expert (``Y``, as :func:`vpl_channels`),
+    in the same pass over the tiles.  Returns ``tied``."""
+    f = _recon_channels_serial if len(G) <= _TILE else _recon_channels_parallel
+    return f(G, bias, means_sq, centres, outputs, jacobians, n_nodes, sigmas, soft, E, cells,
+             P, Y)
+
+
+@_fast
+def _recon_channel_rows(G, i0, i1, bias, means_sq, centres, outputs, jacobians, n_nodes,
+                        sigmas, soft, E, cells, tied, P, Y):
+    _recon_rows(G, i0, i1, bias, means_sq, E, cells, tied, P)
+    g = np.empty(centres.shape[1], P.dtype)
+    for i in range(i0, i1):
+        _llm_row(P[i], cells[i], centres, outputs, jacobians, n_nodes, sigmas, soft, g, Y[i])
+
+
+@_fast
+def _recon_channels_serial(G, bias, means_sq, centres, outputs, jacobians, n_nodes, sigmas,
+                           soft, E, cells, P, Y):
+    tied = np.empty(G.shape[0], np.bool_)
+    _recon_channel_rows(G, 0, G.shape[0], bias, means_sq, centres, outputs, jacobians, n_nodes,
+                        sigmas, soft, E, cells, tied, P, Y)
+    return tied
+
+
+@numba.njit(**_FAST, parallel=True)
+def _recon_channels_parallel(G, bias, means_sq, centres, outputs, jacobians, n_nodes, sigmas,
+                             soft, E, cells, P, Y):
+    n = G.shape[0]
+    tied = np.empty(n, np.bool_)
+    for t in numba.prange((n + _TILE - 1) // _TILE):
+        _recon_channel_rows(G, t * _TILE, min((t + 1) * _TILE, n), bias, means_sq, centres,
+                            outputs, jacobians, n_nodes, sigmas, soft, E, cells, tied, P, Y)
+    return tied

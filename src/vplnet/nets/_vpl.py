@@ -341,26 +341,36 @@ class _BaseVPL(BaseEstimator):
             _kernels.project_rows(X, rows, cells, pk.comps, pk.bias, X.dtype.type(0), P)
         return rows
 
-    def _cells_by_reconstruction(self, X, pk):
+    def _cells_by_reconstruction(self, X, pk, Y=None):
         """The cell whose PCA net reconstructs each window best, and its features.
 
         ``cell_assignment="reconstruction"``: the squared residual of window ``x`` in cell
         ``c`` is ``||x - m_c||^2 - ||W_c (x - m_c)||^2``; all cells' projections come from
         one product with the stacked means and components (``N_VQ (N_PCA + 1)`` filter
-        operations instead of ``N_VQ + N_PCA``).  Ties are broken by chance.
+        operations instead of ``N_VQ + N_PCA``), the residuals (up to ``||x||^2``, the same
+        for every cell), the best cell and its features from the compiled
+        :func:`~vplnet.nets._kernels.recon_cells`.  Ties are broken by chance.  With
+        ``Y`` (n, n_channels), also the channels, in the same compiled pass.
         """
         n_cells, q = pk.comps.shape[:2]
         G = X @ pk.stack.T
-        P_all = G[:, n_cells:].reshape(len(X), n_cells, q) - pk.bias[None]
-        xx = np.einsum("ij,ij->i", X, X)
-        err = xx[:, None] - 2 * G[:, :n_cells] + pk.means_sq[None] \
-            - np.einsum("ncq,ncq->nc", P_all, P_all)
-        _check_finite_rows(err)
-        cells = err.argmin(axis=1)
-        tied = np.flatnonzero((err == err[np.arange(len(X)), cells][:, None]).sum(axis=1) > 1)
-        if len(tied):
-            cells[tied] = argmin_random_ties(err[tied], np.random.default_rng(self._tie_seed))
-        return cells, np.ascontiguousarray(P_all[np.arange(len(X)), cells])
+        E = np.empty((len(X), n_cells), dtype=X.dtype)
+        cells = np.empty(len(X), dtype=np.intp)
+        P = np.empty((len(X), q), dtype=X.dtype)
+        if Y is None:
+            tied = _kernels.recon_cells(G, pk.bias, pk.means_sq, E, cells, P)
+        else:
+            tied = _kernels.recon_channels(G, pk.bias, pk.means_sq, *pk.llm(),
+                                           self.llm_mode == "soft", E, cells, P, Y)
+        _check_finite_rows(E)
+        rows = np.flatnonzero(tied)
+        if len(rows):
+            cells[rows] = argmin_random_ties(E[rows], np.random.default_rng(self._tie_seed))
+            cols = n_cells + cells[rows, None] * q + np.arange(q)
+            P[rows] = np.take_along_axis(G[rows], cols, axis=1) - pk.bias[cells[rows]]
+            if Y is not None:
+                self._redo_channels(pk, rows, cells, P, Y)
+        return cells, P
 
     def _channels(self, X):
         """Channel outputs, shape (n_samples, n_channels); ``X`` validated, float32/64.
@@ -372,8 +382,7 @@ class _BaseVPL(BaseEstimator):
         soft = self.llm_mode == "soft"
         Y = np.empty((len(X), pk.llm_outputs.shape[2]), dtype=X.dtype)
         if getattr(self, "cell_assignment", "nearest") == "reconstruction":
-            cells, P = self._cells_by_reconstruction(X, pk)
-            _kernels.llm_rows(P, cells, *pk.llm(), soft, Y)
+            self._cells_by_reconstruction(X, pk, Y)
             return Y
         D, cells, P = self._buffers(X, pk)
         tied = _kernels.vpl_channels(X, pk.refs, pk.refs_sq, pk.comps, pk.bias, *pk.llm(), soft,
@@ -381,10 +390,14 @@ class _BaseVPL(BaseEstimator):
         _check_finite_rows(D)
         rows = self._break_ties(X, pk, D, cells, P, tied)
         if len(rows):
-            Yr = np.empty((len(rows), Y.shape[1]), dtype=X.dtype)
-            _kernels.llm_rows(P[rows], cells[rows], *pk.llm(), soft, Yr)
-            Y[rows] = Yr
+            self._redo_channels(pk, rows, cells, P, Y)
         return Y
+
+    def _redo_channels(self, pk, rows, cells, P, Y):
+        """The channels of the rows ``rows`` again (their cell was chosen afresh)."""
+        Yr = np.empty((len(rows), Y.shape[1]), dtype=Y.dtype)
+        _kernels.llm_rows(P[rows], cells[rows], *pk.llm(), self.llm_mode == "soft", Yr)
+        Y[rows] = Yr
 
     def describe(self, X):
         """The descriptor stage's output for every window: what the VQ and the PCA nets see.

@@ -132,11 +132,13 @@ def add_model_options(p, *, grid=False) -> None:
     p.add_argument("--llm-mode", choices=("wta", "soft"), default=None,
                    help="wta: each LLM node answers for its own region (the paper's "
                         "reading); soft: soft-max blend of the nodes (default: the preset's)")
-    p.add_argument("--cell-assignment", choices=("nearest", "reconstruction"),
+    p.add_argument("--cell-assignment", choices=("nearest", "reconstruction", "soft"),
                    default=None,
                    help="nearest: a window's cell is its best-match reference vector (the "
-                        "paper); reconstruction: the cell whose PCA net reconstructs it best "
-                        "(beyond the paper) (default: the preset's)")
+                        "paper); reconstruction: the cell whose PCA net reconstructs it best; "
+                        "soft: every cell's expert, weighted by how well the cell "
+                        "reconstructs the window (both beyond the paper) (default: the "
+                        "preset's)")
     p.add_argument("--train-shifts", type=int, default=0, metavar="S",
                    help="also train on every window shifted by 1..S pixels up, down, left "
                         "and right (beyond the paper; see docs/benchmarks.md) (default: 0)")

@@ -176,7 +176,8 @@ def add(subparsers) -> None:
                         "or hog[:PARAM=VALUE,...] (default: the preset's)")
     p.add_argument("--llm-mode", choices=("wta", "soft"), default=None,
                    help="the LLM of every configuration (default: the preset's)")
-    p.add_argument("--cell-assignment", choices=("nearest", "reconstruction"), default=None,
+    p.add_argument("--cell-assignment", choices=("nearest", "reconstruction", "soft"),
+                   default=None,
                    help="how a window picks its cell (default: the preset's)")
     p.add_argument("--seed", type=seed, default=None, metavar="N",
                    help="seed of the classifiers, the stratified shuffle and the synthetic "
@@ -196,7 +197,7 @@ _CONVERT = {
 }
 _CHOICES = {"protocol": PROTOCOLS, "solvers": tuple(SOLVERS), "metric": _METRICS,
             "preset": PRESET_NAMES, "llm_mode": ("wta", "soft"),
-            "cell_assignment": ("nearest", "reconstruction")}
+            "cell_assignment": ("nearest", "reconstruction", "soft")}
 
 
 def _read_config(path) -> dict:

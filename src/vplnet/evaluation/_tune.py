@@ -26,11 +26,11 @@ __all__ = ["TUNE_GRID", "TuneResult", "nested_cross_validate", "tune_grid"]
 #: entries are texts of :func:`vplnet.features.parse_descriptor`.  The LLM is searched as
 #: pairs ``(llm_mode, n_llm)``.
 TUNE_GRID: dict[str, list] = {
-    "descriptor": ["raw", "hog"],
-    "n_vq": [1, 4, 12],
+    "descriptor": ["raw", "hog:power=0.5"],
+    "n_vq": [1, 4, 8, 12],
     "n_pca": [8, 32],
-    "llm": [("wta", 20), ("soft", 5), ("wta", 1)],
-    "cell_assignment": ["nearest", "reconstruction"],
+    "llm": [("wta", 20), ("soft", 3)],
+    "cell_assignment": ["nearest", "soft"],
 }
 
 
@@ -51,7 +51,8 @@ def tune_grid(space=None, *, window_shape=(59, 81)):
     -------
     grid : list of dict
         One dict per configuration (``GridSearchCV(param_grid=...)``); ``n_vq=1`` with
-        ``cell_assignment="reconstruction"`` is left out (one cell: the same model).
+        ``cell_assignment`` other than ``"nearest"`` is left out (one cell: the same
+        model).
     """
     from vplnet.features import Raw, WindowDescriptor, parse_descriptor
 
@@ -76,7 +77,7 @@ def tune_grid(space=None, *, window_shape=(59, 81)):
         if "llm" in point:
             mode, n_llm = point.pop("llm")
             point.update(llm_mode=mode, n_llm=n_llm)
-        if point.get("n_vq") == 1 and point.get("cell_assignment") == "reconstruction":
+        if point.get("n_vq") == 1 and point.get("cell_assignment", "nearest") != "nearest":
             continue
         grid.append({k: [v] for k, v in point.items()})
     return grid

@@ -237,6 +237,7 @@ def _state(model, path):
     state = {
         "fit_dtype": model.reference_vectors_.dtype.name,
         "tie_seed": int(model._tie_seed),
+        "cell_tau": float(getattr(model, "_cell_tau", 0.0)),  # cell_assignment="soft"
         "quantizer": {"params": _params(vq)[0], "tie_seed": int(vq._tie_seed),
                       "inertia": float(vq.inertia_), "n_iter": int(vq.n_iter_)},
         "pca": [None if p is None else {"params": _params(p)[0], "n_iter": int(p.n_iter_),
@@ -1049,6 +1050,10 @@ def _build(meta, arrays, path):
             pk.bias = np.ascontiguousarray(arrays["pca/bias"], dtype=dt)
             model._packed[np.dtype(dt)] = pk
         model._tie_seed = int(state["tie_seed"])
+        model._cell_tau = float(state.get("cell_tau", 0.0))
+        if model.cell_assignment == "soft" and not model._cell_tau > 0:
+            raise ValueError(f"cell_tau={state.get('cell_tau')!r}; cell_assignment='soft' "
+                             "needs the positive scale learned in fit")
     except ModelFileError:
         raise
     except (InvalidParameterError, KeyError, TypeError, ValueError, AttributeError) as e:

@@ -96,7 +96,8 @@ class _BaseVPL(BaseEstimator):
         "partial_fit_buffer": [Interval(Integral, 1, None, closed="left")],
         "train_shifts": [Interval(Integral, 0, None, closed="left")],
         "window_shape": [tuple],
-        "cell_assignment": [StrOptions({"nearest", "reconstruction"})],
+        "cell_assignment": [StrOptions({"nearest", "reconstruction", "soft"})],
+        "cell_softness": [Interval(Real, 0, None, closed="neither")],
         "descriptor": [HasMethods(["fit", "transform"]), None],
         "random_state": ["random_state"],
     }
@@ -116,6 +117,7 @@ class _BaseVPL(BaseEstimator):
         train_shifts=0,
         window_shape=(59, 81),
         cell_assignment="nearest",
+        cell_softness=0.2,
         descriptor=None,
         random_state=None,
     ):
@@ -131,6 +133,7 @@ class _BaseVPL(BaseEstimator):
         self.train_shifts = train_shifts
         self.window_shape = window_shape
         self.cell_assignment = cell_assignment
+        self.cell_softness = cell_softness
         self.descriptor = descriptor
         self.random_state = random_state
 
@@ -239,6 +242,7 @@ class _BaseVPL(BaseEstimator):
         self._packed = _pack(vq.cluster_centers_, means, comps, centres, outputs, jacobians,
                              sigmas)
         self._tie_seed = int(rs.randint(2**31))
+        self._cell_tau = self._soft_temperature(X)
 
     def _partial_fit_vpl(self, X, Y):
         """Learn from one batch of windows ``X`` and channel targets ``Y`` (streaming).
@@ -315,7 +319,7 @@ class _BaseVPL(BaseEstimator):
         chance, as the paper says.
         """
         pk = self._packed[X.dtype]
-        if getattr(self, "cell_assignment", "nearest") == "reconstruction":
+        if getattr(self, "cell_assignment", "nearest") in ("reconstruction", "soft"):
             return self._cells_by_reconstruction(X, pk)
         D, cells, P = self._buffers(X, pk)
         tied = _kernels.vq_project(X, pk.refs, pk.refs_sq, pk.comps, pk.bias, X.dtype.type(0),
@@ -384,6 +388,8 @@ class _BaseVPL(BaseEstimator):
         if getattr(self, "cell_assignment", "nearest") == "reconstruction":
             self._cells_by_reconstruction(X, pk, Y)
             return Y
+        if self.cell_assignment == "soft":
+            return self._soft_channels(X, pk)
         D, cells, P = self._buffers(X, pk)
         tied = _kernels.vpl_channels(X, pk.refs, pk.refs_sq, pk.comps, pk.bias, *pk.llm(), soft,
                                      X.dtype.type(0), D, cells, P, Y)
@@ -391,6 +397,57 @@ class _BaseVPL(BaseEstimator):
         rows = self._break_ties(X, pk, D, cells, P, tied)
         if len(rows):
             self._redo_channels(pk, rows, cells, P, Y)
+        return Y
+
+    def _cell_residuals(self, X, pk):
+        """``(E, P_all)``: every window's squared residual in every cell, up to the same
+        ``||x||^2`` for all cells (n, n_cells), and its features in every cell
+        (n_cells, n, n_pca), from one product with the stacked means and components."""
+        n_cells, q = pk.comps.shape[:2]
+        G = X @ pk.stack.T
+        P_all = np.ascontiguousarray(
+            (G[:, n_cells:].reshape(len(X), n_cells, q) - pk.bias[None]).transpose(1, 0, 2))
+        E = pk.means_sq[None] - 2 * G[:, :n_cells] - np.einsum("cnq,cnq->nc", P_all, P_all)
+        _check_finite_rows(E)
+        return E, P_all
+
+    def _soft_temperature(self, X):
+        """The scale ``tau`` of ``cell_assignment="soft"``: ``cell_softness`` times the mean
+        squared distance of the training windows ``X`` to the mean of their
+        best-reconstructing cell.  (Not their residual: a cell with no more windows than
+        components reconstructs its own windows exactly, whereas the spread around the
+        mean is what a new window's residuals vary on.)"""
+        pk = self._packed[np.dtype(np.float64)]
+        Xf = np.asarray(X, dtype=np.float64)
+        E, _ = self._cell_residuals(Xf, pk)
+        best = E.argmin(axis=1)
+        d2 = np.einsum("ij,ij->i", Xf - pk.means[best], Xf - pk.means[best])
+        return float(self.cell_softness) * max(float(d2.mean()), 1e-12)
+
+    def _soft_channels(self, X, pk):
+        """``cell_assignment="soft"``: the experts of all cells, mixed by their fit.
+
+        Window ``x`` gets weight ``g_c = exp(-(e_c - min_k e_k) / tau) / sum_j ...`` on cell
+        ``c``, ``e_c`` its squared residual there (as ``"reconstruction"`` computes it) and
+        ``tau`` the scale learned in :meth:`fit` (``cell_softness`` x the training windows'
+        mean squared distance to their cell's mean); the channels are ``sum_c g_c y_c(x)``,
+        ``y_c``
+        the output of cell ``c``'s LLM expert on ``x``'s features in that cell.
+        """
+        E, P_all = self._cell_residuals(X, pk)
+        W = np.exp(-(E - E.min(axis=1, keepdims=True)) / X.dtype.type(self._cell_tau))
+        W /= W.sum(axis=1, keepdims=True)
+        Y = np.zeros((len(X), pk.llm_outputs.shape[2]), dtype=X.dtype)
+        Yc = np.empty_like(Y)
+        soft = self.llm_mode == "soft"
+        for c in range(len(P_all)):
+            used = np.flatnonzero(W[:, c] > 1e-12)  # the cells a window can tell apart
+            if len(used) == 0:
+                continue
+            cells = np.full(len(used), c, dtype=np.intp)
+            _kernels.llm_rows(np.ascontiguousarray(P_all[c, used]), cells, *pk.llm(), soft,
+                              Yc[:len(used)])
+            Y[used] += W[used, c, None] * Yc[:len(used)]
         return Y
 
     def _redo_channels(self, pk, rows, cells, P, Y):
@@ -523,12 +580,20 @@ class VPLClassifier(ClassifierMixin, _BaseVPL):
         vectors, the PCA nets and :meth:`reconstruction_error` live in its output space.
         ``None`` (the paper) classifies the grey values themselves, as
         :class:`vplnet.features.Raw` does.
-    cell_assignment : {"nearest", "reconstruction"}, default="nearest"
+    cell_assignment : {"nearest", "reconstruction", "soft"}, default="nearest"
         How a window picks its cell at prediction: ``"nearest"``, the best-match
         reference vector (the paper; ``N_VQ + N_PCA`` filter operations), or
         ``"reconstruction"`` (beyond the paper), the cell whose PCA net reconstructs
-        it best, as in Kambhatla & Leen's VQPCA (``N_VQ (N_PCA + 1)`` operations).
-        See docs/benchmarks.md for what it brings.
+        it best, as in Kambhatla & Leen's VQPCA (``N_VQ (N_PCA + 1)`` operations), or
+        ``"soft"`` (beyond the paper), a mixture of every cell's expert weighted by how
+        well the cell reconstructs the window (``exp(-residual / tau)``, normalised; the
+        expert of the best cell dominates, its neighbours' blend in near a cell border).
+        ``features`` and ``reconstruction_error`` use the best-reconstructing cell for
+        both.  See docs/benchmarks.md for what each brings.
+    cell_softness : float > 0, default=0.2
+        ``cell_assignment="soft"``: the temperature ``tau`` as a multiple of the training
+        windows' mean squared distance to the mean of their cell (learned in ``fit``);
+        small values approach ``"reconstruction"``, large ones average all experts.
     random_state : int, RandomState instance or None, default=None
 
     Attributes

@@ -12,6 +12,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -134,12 +135,31 @@ def test_a_signal_stops_the_ros_robot_before_it_closes(moving, signum):
 
 
 # -- exceptions, in-process through the command line ----------------------------------------
-def _argv(moving, out, *extra):
+@pytest.fixture(params=["jsonl", "ros"])
+def commands(request, tmp_path):
+    """``(robot spec, motions())``: the robot for ``--robot`` and, after the run, the
+    linear velocities it was sent, in order (the JSON lines, or what the rosbridge peer
+    received)."""
+    if request.param == "jsonl":
+        out = tmp_path / "cmds.jsonl"
+        yield f"jsonl:{out}", lambda: [x["linear"] for x in _jsonl(out)
+                                       if x["type"] in ("twist", "stop")]
+        return
+    with RosbridgeServer() as srv:
+        yield f"ros:{srv.url}", lambda: [[t["x"], t["y"], t["z"]] for t in _ros_twists(srv)]
+
+
+def _argv(moving, robot, *extra):
     return ["live", str(moving["model"]), "--source", f"folder:{moving['frames']}",
-            "--robot", f"jsonl:{out}", *extra]
+            "--robot", robot, *extra]
 
 
-def test_a_failing_source_stops_the_robot(moving, tmp_path, monkeypatch, capsys):
+def _moved_then_stopped(motions):
+    assert any(any(v) for v in motions), "the robot never moved"
+    assert motions[-1] == [0.0, 0.0, 0.0], motions[-3:]
+
+
+def test_a_failing_source_stops_the_robot(moving, commands, monkeypatch, capsys):
     from vplnet.live import FolderSource
 
     read = FolderSource._read
@@ -150,15 +170,14 @@ def test_a_failing_source_stops_the_robot(moving, tmp_path, monkeypatch, capsys)
         return read(self)
 
     monkeypatch.setattr(FolderSource, "_read", failing)
-    out = tmp_path / "cmds.jsonl"
-    rc = main(_argv(moving, out))
+    robot, motions = commands
+    rc = main(_argv(moving, robot))
     err = capsys.readouterr().err
-    lines = _jsonl(out)
-    assert any(x["type"] == "twist" for x in lines) and lines[-1]["type"] == "stop"
+    _moved_then_stopped(motions())
     assert rc == 1 and "the camera cable came loose" in err and "Traceback" not in err
 
 
-def test_a_failing_view_update_stops_the_robot(moving, tmp_path, monkeypatch, capsys):
+def test_a_failing_view_update_stops_the_robot(moving, commands, monkeypatch, capsys):
     calls = {"n": 0}
 
     def update(self, image, loop, decision):
@@ -167,28 +186,34 @@ def test_a_failing_view_update_stops_the_robot(moving, tmp_path, monkeypatch, ca
             raise RuntimeError("the view broke")
 
     monkeypatch.setattr(LiveView, "update", update)
-    out = tmp_path / "cmds.jsonl"
-    rc = main(_argv(moving, out, "--view", "0"))
+    robot, motions = commands
+    rc = main(_argv(moving, robot, "--view", "0"))
     err = capsys.readouterr().err
-    lines = _jsonl(out)
-    assert any(x["type"] == "twist" for x in lines) and lines[-1]["type"] == "stop"
+    _moved_then_stopped(motions())
     assert rc == 1 and "the view broke" in err and "Traceback" not in err
 
 
-def test_a_dying_view_server_stops_the_robot_and_fails_the_run(moving, tmp_path, monkeypatch,
+def test_a_dying_view_server_stops_the_robot_and_fails_the_run(moving, commands, monkeypatch,
                                                               capsys):
-    def serve(self):
+    from http.server import ThreadingHTTPServer
+
+    def serve(self, poll_interval=0.5):
         time.sleep(0.3)
         raise OSError("the view's socket failed")
 
-    monkeypatch.setattr(LiveView, "_serve", serve)
-    out = tmp_path / "cmds.jsonl"
-    rc = main(_argv(moving, out, "--view", "0"))
+    monkeypatch.setattr(ThreadingHTTPServer, "serve_forever", serve)
+    robot, motions = commands
+    result = []  # in a thread: a run that hangs (closing a dead server did) fails the test
+    runner = threading.Thread(target=lambda: result.append(
+        main(_argv(moving, robot, "--view", "0"))), daemon=True)
+    runner.start()
+    runner.join(120)
+    assert not runner.is_alive(), "vplnet live hung after its view server died"
+    rc = result[0]
     err = capsys.readouterr().err
-    lines = _jsonl(out)
-    assert any(x["type"] == "twist" for x in lines), "the run ended before the robot moved"
-    assert lines[-1]["type"] == "stop"
-    assert len(lines) < N_FRAMES  # it ended early, not at the end of the frames
+    sent = motions()
+    _moved_then_stopped(sent)
+    assert len(sent) < N_FRAMES  # it ended early, not at the end of the frames
     assert rc == 1 and "vplnet-view" in err and "the view's socket failed" in err, err
     assert "Traceback" not in err
 
@@ -213,8 +238,6 @@ class _BrokenDeadman(Decider):
 
     @property
     def deadman_s(self):
-        import threading
-
         if threading.current_thread().name == "vplnet-deadman":
             time.sleep(0.2)
             raise RuntimeError("the watchdog tripped")
@@ -248,7 +271,6 @@ def test_a_dying_watchdog_stops_the_robot_at_once(trained, held_out):
 
 def test_an_exception_in_any_thread_stops_the_robot(trained, held_out):
     import io
-    import threading
 
     buf = io.StringIO()
     robot = JsonlRobot(stream=buf)

@@ -29,3 +29,39 @@ def test_reference_distance_is_measured_on_the_features(seed):
     assert nearest_reference_distance(model, blank)[0] > cal.distance_threshold
     assert model.reconstruction_error(blank)[0] > cal.error_threshold
     assert not decider.decide(blank[0], 1).recognised
+
+
+def test_centring_cue_on_a_hog_model_points_back(seed):
+    """The cue searches shifts for the lowest reconstruction error, in HOG space here.
+
+    Measured on 60 held-out synthetic hands (seed 1), recommended preset: unshifted 0.77
+    "centred"; 4 px shifts told the right way back 0.53 / 0.50 (right / left) and 0.27 /
+    0.28 (down / up) -- weaker than on raw windows (0.83; 0.65; 0.78), since HOG's 8 x 8
+    cells pool away small shifts, but far above chance (1/9 for both signs right).
+    """
+    import numba
+
+    from vplnet.data import Window
+    from vplnet.live import CentringSearch
+
+    pad = 24
+    data = make_hand_camera_set(130, 60, random_state=0)
+    model = make_classifier("recommended", random_state=0).fit(data.X, data.targets)
+    s = CentringSearch(model, Window(rect=(pad, pad, 81, 59)), max_shift=4)
+    frames = [np.round(img * 255).astype(np.uint8)
+              for img in make_hand_camera_set(60, 0, random_state=1).images]
+
+    def frame(img, dx, dy):
+        return np.roll(np.roll(np.pad(img, pad, mode="edge"), dy, axis=0), dx, axis=1)
+
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        rates = {}
+        for dx, dy in [(0, 0), (4, 0), (0, 4)]:
+            got = np.array([(c.dx, c.dy) for c in (s.search(frame(f, dx, dy)) for f in frames)])
+            rates[dx, dy] = float(((np.sign(got[:, 0]) == np.sign(dx))
+                                   & (np.sign(got[:, 1]) == np.sign(dy))).mean())
+    finally:
+        numba.set_num_threads(threads)
+    assert rates[0, 0] >= 0.6 and rates[4, 0] >= 0.35 and rates[0, 4] >= 0.15, rates

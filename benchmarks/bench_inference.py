@@ -145,10 +145,11 @@ def run(args, batch, calls):
     bm = {k: bl.median(v) for k, v in b2b.items()}
     print(f"## Batch of {batch} windows, each run back to back ({args.rounds} round(s) of "
           f"blocks of {args.repeats} calls, median of the block medians)\n")
-    bl.table(["what", "median", "windows/s", "x roofline (per round)", "x roofline (minima)",
-              "rounds (ms)"],
-             [[k, bl.fmt_s(bm[k]), f"{batch / bm[k]:,.0f}",
-               f"{ratio_rounds(b2b[roof_name], v):.3f}", f"{ratio_minima(b2b[roof_name], v):.3f}",
+    bl.table(["what", "median", "windows/s", "quietest round", "windows/s (quietest)",
+              "x roofline (per round)", "x roofline (quietest)", "rounds (ms)"],
+             [[k, bl.fmt_s(bm[k]), f"{batch / bm[k]:,.0f}", bl.fmt_s(min(v)),
+               f"{batch / min(v):,.0f}", f"{ratio_rounds(b2b[roof_name], v):.3f}",
+               f"{ratio_minima(b2b[roof_name], v):.3f}",
                " ".join(f"{1e3 * t:.1f}" for t in v)] for k, v in b2b.items()])
 
     # -- the descriptor stage: HOG + VPL against HOG + F @ W_F and HOG + RBF-SVM
@@ -181,9 +182,9 @@ def run(args, batch, calls):
 
     ratio_b2b = ratio_rounds(b2b[roof_name], b2b[vpl_name])
     bl.goal("VPL batch throughput >= 0.8 x roofline (back to back; issue 14)", ratio_b2b >= 0.8,
-            f"{batch / bm[vpl_name]:,.0f} windows/s; {ratio_b2b:.3f} x roofline "
-            f"(roofline {batch / bm[roof_name]:,.0f} windows/s; quietest rounds "
-            f"{ratio_minima(b2b[roof_name], b2b[vpl_name]):.3f} x)")
+            f"{ratio_b2b:.3f} x roofline (median of {args.rounds} rounds' ratios); quietest "
+            f"rounds {batch / min(b2b[vpl_name]):,.0f} against {batch / min(b2b[roof_name]):,.0f} "
+            f"windows/s = {ratio_minima(b2b[roof_name], b2b[vpl_name]):.3f} x")
     ratio = paired[vpl_name]
     bl.goal("VPL batch throughput >= 0.5 x roofline (interleaved, paired ratio)", ratio >= 0.5,
             f"{batch / med[vpl_name]:,.0f} windows/s; {ratio:.3f} x roofline "
@@ -191,12 +192,12 @@ def run(args, batch, calls):
     if hog_rows is not None:
         s = hog_rows["speedup"]
         bl.goal("HOG + VPL batch throughput >= 5 x HOG + RBF-SVM (back to back)", s >= 5,
-                f"{hog_rows['vpl_rate']:,.0f} against {hog_rows['svc_rate']:,.0f} windows/s: "
-                f"{s:.1f} x")
-        print(f"info: HOG + VPL is {hog_rows['roof_ratio']:.3f} x its roofline (HOG alone + "
-              f"F @ W_F: {hog_rows['roof_rate']:,.0f} windows/s); HOG alone "
-              f"{hog_rows['hog_rate']:,.0f} windows/s")
-    print(f"info: VPL is {bm[pipe_name] / bm[vpl_name]:.1f}x the "
+                f"{s:.1f} x (median of the rounds' ratios); quietest rounds "
+                f"{hog_rows['vpl_rate']:,.0f} against {hog_rows['svc_rate']:,.0f} windows/s")
+        print(f"info: HOG + VPL is {hog_rows['roof_ratio']:.3f} x its roofline (quietest rounds: "
+              f"{hog_rows['vpl_rate']:,.0f} against HOG alone + F @ W_F "
+              f"{hog_rows['roof_rate']:,.0f} windows/s; HOG alone {hog_rows['hog_rate']:,.0f})")
+    print(f"info: VPL is {ratio_rounds(b2b[pipe_name], b2b[vpl_name]):.1f}x the "
           f"throughput of PCA(50)+SVC (back to back); single-window VPL latency "
           f"{bl.fmt_s(bl.median(lat[vpl_name]))}")
 
@@ -231,17 +232,17 @@ def run_hog(args, Xb, yb, X_train, y_train, batch, rng):
     m_roof = bl.median(roof_t)
     print(f"## HOG + VPL, batch of {batch} windows, each run back to back ({args.rounds} "
           f"round(s); roofline = HOG alone + F @ W_F)\n")
-    rows = [[k, bl.fmt_s(m[k]), f"{batch / m[k]:,.0f}", f"{ratio_rounds(roof_t, v):.3f}",
+    rows = [[k, bl.fmt_s(m[k]), f"{batch / min(v):,.0f}", f"{ratio_rounds(roof_t, v):.3f}",
              f"{ratio_minima(roof_t, v):.3f}", f"{ratio_rounds(v, vpl_t):.2f}"]
             for k, v in t.items()]
-    rows.insert(2, ["roofline: HOG + F @ W_F", bl.fmt_s(m_roof), f"{batch / m_roof:,.0f}",
+    rows.insert(2, ["roofline: HOG + F @ W_F", bl.fmt_s(m_roof), f"{batch / min(roof_t):,.0f}",
                     "1.000", "1.000", f"{ratio_rounds(roof_t, vpl_t):.2f}"])
-    bl.table(["what", "median", "windows/s", "x roofline (per round)", "x roofline (minima)",
-              "x HOG + VPL's time (per round)"], rows)
+    bl.table(["what", "median", "windows/s (quietest)", "x roofline (per round)",
+              "x roofline (quietest)", "x HOG + VPL's time (per round)"], rows)
     return {"vplh": vplh, "svch": svch, "speedup": ratio_rounds(svc_t, vpl_t),
-            "vpl_rate": batch / m[names[2]], "svc_rate": batch / m[names[3]],
-            "roof_ratio": ratio_rounds(roof_t, vpl_t), "roof_rate": batch / m_roof,
-            "hog_rate": batch / m[names[0]]}
+            "vpl_rate": batch / min(vpl_t), "svc_rate": batch / min(svc_t),
+            "roof_ratio": ratio_rounds(roof_t, vpl_t), "roof_rate": batch / min(roof_t),
+            "hog_rate": batch / min(hog_t)}
 
 
 if __name__ == "__main__":

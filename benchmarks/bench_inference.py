@@ -26,7 +26,8 @@ the 10,000-window batch is resampled from all 72 poses of those 10 objects,
 jittered (shift +-2 px, gain, offset, noise).  ``--profile`` adds a cProfile
 of one batch ``predict``; ``--no-hog`` leaves out the descriptor rows.
 
-    python benchmarks/bench_inference.py [--quick] [--repeats N] [--rounds N] [--profile] [--no-hog]
+    python benchmarks/bench_inference.py [--quick] [--repeats N] [--rounds N] [--profile]
+                                         [--no-hog] [--blas-threads N]
 """
 
 from __future__ import annotations

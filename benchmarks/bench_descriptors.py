@@ -22,7 +22,10 @@ against the best baseline of each kind.
                                            [--n-jobs 2] [--seed 0] [--quick]
 
 ``--quick`` uses 10-fold stratified instead of leave-one-out (a smoke run; its figures are not
-the goals').
+the goals').  ``--tune`` instead runs the nested cross-validation of ``vplnet evaluate
+--tune`` (``nested_cross_validate`` over ``TUNE_GRID``) on each bed -- 10 stratified outer
+folds where the bed's protocol is leave-one-out -- and prints the outer rates and the
+configurations the inner searches chose.
 """
 
 from __future__ import annotations
@@ -109,6 +112,29 @@ def run_bed(name, args):
     return results
 
 
+def tune_bed(name, args):
+    from vplnet.evaluation import TUNE_GRID, nested_cross_validate, task_report, tune_grid
+
+    X, Y, cv = load_bed(name, args.seed)
+    if cv["protocol"] == "loo":
+        cv = {"protocol": "stratified", "n_splits": 10}
+    kw = {k: v for k, v in cv.items() if k != "random_state"}
+    print(f"## {name}: nested cross-validation, outer {cv['protocol']}"
+          + (f" ({cv['n_splits']} folds)" if "n_splits" in cv else "")
+          + f", inner 3-fold, {len(tune_grid())} configurations per fold\n", flush=True)
+    res = nested_cross_validate(make_classifier("recommended", random_state=args.seed), X, Y,
+                                grid=TUNE_GRID, random_state=args.seed, n_jobs=args.n_jobs,
+                                callback=lambda k, n, c: print(f"  fold {k}/{n}", file=sys.stderr,
+                                                               flush=True), **kw)
+    r = task_report(Y[res.test_index], res.Y_pred)
+    print(f"outer (honest) gesture + object {100 * r.scene:.1f} %"
+          + ("" if r.stability != r.stability else f", stability {100 * r.stability:.1f} %")
+          + f"; {res.seconds:.0f} s")
+    for text, count in res.choices():
+        print(f"  {count} x {text}")
+    print()
+
+
 def summary(all_results):
     head = ("bed", "VPL recommended", "its N_VQ=1", "paper's VPL", "best raw baseline",
             "best baseline on the same features")
@@ -134,11 +160,18 @@ def main():
     p.add_argument("--beds", default=",".join(BEDS),
                    help=f"comma-separated test beds (default: {','.join(BEDS)})")
     p.add_argument("--n-jobs", type=int, default=2, help="folds in parallel (default 2)")
+    p.add_argument("--tune", action="store_true",
+                   help="run the nested cross-validation of evaluate --tune instead")
     args = p.parse_args()
     bl.finish_args(args, 1)
     t0 = time.perf_counter()
     bl.print_header("Descriptors: the recommended configuration against fair baselines", args)
     print(f"recommended: {PRESETS['recommended']}\n")
+    if args.tune:
+        for name in args.beds.split(","):
+            tune_bed(name.strip(), args)
+        bl.print_footer(t0)
+        return
     all_results = {}
     for name in args.beds.split(","):
         all_results[name] = run_bed(name.strip(), args)

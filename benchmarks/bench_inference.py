@@ -43,6 +43,7 @@ from sklearn.svm import SVC
 
 import _benchlib as bl
 from vplnet import VPLClassifier
+from vplnet._presets import preset_params
 from vplnet.features import HOG
 
 N_VQ, N_PCA, N_LLM = 12, 8, 20
@@ -191,6 +192,10 @@ def run(args, batch, calls):
             f"{batch / med[vpl_name]:,.0f} windows/s; {ratio:.3f} x roofline "
             f"(roofline {batch / roof:,.0f} windows/s)")
     if hog_rows is not None:
+        bl.goal("HOG + VPL in the recommended configuration >= 5 x HOG + RBF-SVM",
+                hog_rows["rec_speedup"] >= 5,
+                f"{hog_rows['rec_speedup']:.1f} x: {hog_rows['rec_rate']:,.0f} against "
+                f"{hog_rows['svc_rate']:,.0f} windows/s")
         s = hog_rows["speedup"]
         bl.goal("HOG + VPL batch throughput >= 5 x HOG + RBF-SVM (back to back)", s >= 5,
                 f"{s:.1f} x (median of the rounds' ratios); quietest rounds "
@@ -216,6 +221,10 @@ def run_hog(args, Xb, yb, X_train, y_train, batch, rng):
     vplh = VPLClassifier(N_VQ, N_PCA, N_LLM, descriptor=HOG(),
                          random_state=args.seed).fit(X_train, y_train)
     svch = make_pipeline(HOG(), SVC(kernel="rbf", gamma="scale")).fit(X_train, y_train)
+    # the recommended configuration (vplnet.PRESETS): soft cells cost N_VQ (N_PCA + 1) products
+    rec = {k: v for k, v in preset_params("recommended").items() if k != "descriptor"}
+    vplr = VPLClassifier(**rec, descriptor=HOG(power=0.5),
+                         random_state=args.seed).fit(X_train, y_train)
     hog = vplh.descriptor_
     F = hog.transform(Xb)
     WF = np.ascontiguousarray(rng.standard_normal((F.shape[1], N_VQ + N_PCA)), dtype=np.float32)
@@ -223,11 +232,12 @@ def run_hog(args, Xb, yb, X_train, y_train, batch, rng):
           f"batch accuracy HOG + VPL {np.mean(vplh.predict(Xb) == yb):.3f}, HOG + RBF-SVM "
           f"{np.mean(svch.predict(Xb) == yb):.3f} (sanity only)\n")
     names = ("HOG alone (transform)", "F @ W_F on its features (20 cols)", "HOG + VPL predict",
-             "HOG + RBF-SVM predict")
+             "HOG + RBF-SVM predict", "HOG + VPL, recommended (soft cells, N_PCA 32)")
     fns = dict(zip(names, (lambda: hog.transform(Xb), lambda: F @ WF,
-                           lambda: vplh.predict(Xb), lambda: svch.predict(Xb))))
+                           lambda: vplh.predict(Xb), lambda: svch.predict(Xb),
+                           lambda: vplr.predict(Xb))))
     t = back_to_back(fns, args.repeats, args.rounds, short={names[3]})
-    hog_t, fw_t, vpl_t, svc_t = (t[k] for k in names)
+    hog_t, fw_t, vpl_t, svc_t, rec_t = (t[k] for k in names)
     roof_t = [a + b for a, b in zip(hog_t, fw_t)]
     m = {k: bl.median(v) for k, v in t.items()}
     m_roof = bl.median(roof_t)
@@ -241,6 +251,7 @@ def run_hog(args, Xb, yb, X_train, y_train, batch, rng):
     bl.table(["what", "median", "windows/s (quietest)", "x roofline (per round)",
               "x roofline (quietest)", "x HOG + VPL's time (per round)"], rows)
     return {"vplh": vplh, "svch": svch, "speedup": ratio_rounds(svc_t, vpl_t),
+            "rec_speedup": ratio_rounds(svc_t, rec_t), "rec_rate": batch / min(rec_t),
             "vpl_rate": batch / min(vpl_t), "svc_rate": batch / min(svc_t),
             "roof_ratio": ratio_rounds(roof_t, vpl_t), "roof_rate": batch / min(roof_t),
             "hog_rate": batch / min(hog_t)}

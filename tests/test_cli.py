@@ -30,14 +30,14 @@ def test_demo_quick_prints_the_table_next_to_the_papers_numbers(capsys):
     for ours in (rates[0], rates[2], rates_pca[0], rates_pca[2]):
         assert 0.0 <= float(ours) <= 100.0
     # the recommended configuration and its N_VQ = 1, beside the paper's VPL and plain PCA
-    rec = next(line for line in lines if line.startswith("VPL, recommended (N_VQ=8 N_PCA=32"))
+    rec = next(line for line in lines if line.startswith("VPL, recommended (N_VQ=12 N_PCA=32"))
     rec1 = next(line for line in lines
                 if line.startswith("plain PCA, recommended (N_VQ=1 N_PCA=32"))
     assert re.findall(r"(\d+(?:\.\d)?) %", rec)[1] == "91"
     assert re.findall(r"(\d+(?:\.\d)?) %", rec1)[1] == "86"
     assert "66 windows of 81 x 59 pixels" in out and "seed 3" in out
     assert "VPL: HandCameraClassifier: features raw, N_VQ=12, N_PCA=8, N_LLM=20" in out
-    assert ("VPL, recommended: HandCameraClassifier: features hog:power=0.5, N_VQ=8, "
+    assert ("VPL, recommended: HandCameraClassifier: features hog:power=0.5, N_VQ=12, "
             "N_PCA=32, N_LLM=3, soft LLM, cells by reconstruction") in out
     assert re.search(r"wall time: \d+\.\d s", out)
 

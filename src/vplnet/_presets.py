@@ -17,7 +17,7 @@ __all__ = ["PRESETS", "make_classifier", "preset_params"]
 PRESETS = {
     "paper": {"descriptor": "raw", "n_vq": 12, "n_pca": 8, "n_llm": 20, "llm_mode": "wta",
               "cell_assignment": "nearest"},
-    "recommended": {"descriptor": "hog:power=0.5", "n_vq": 8, "n_pca": 32, "n_llm": 3,
+    "recommended": {"descriptor": "hog:power=0.5", "n_vq": 12, "n_pca": 32, "n_llm": 3,
                     "llm_mode": "soft", "cell_assignment": "soft"},
 }
 

@@ -1,6 +1,8 @@
 """Frame-to-command latency of the live loop at 640 x 480, and its frame rate.
 
-A HandCameraClassifier(12, 8, 20) is trained on the built-in synthetic set (130 gestures +
+A HandCameraClassifier -- the paper's configuration (12, 8, 20, raw windows) and the
+recommended one (HOG features, soft cells; ``--preset``) -- is trained on the built-in
+synthetic set (130 gestures +
 60 grasps) seen through 640 x 480 RGB frames (each window stretched to the frame, then cut
 back by ``Window(fit="stretch")``, the preprocessing stored in a model file), calibrated
 out-of-fold; the loop then runs over ``--frames`` frames of a second synthetic set (seed 1),
@@ -17,7 +19,7 @@ received the frame (``time.perf_counter_ns``):
 The frame rate is frames over the wall time of the whole loop (the source is in memory, so
 it is the loop's own rate); a second run adds the centring search on every 5th frame.
 
-    python benchmarks/bench_live.py [--frames N] [--quick]
+    python benchmarks/bench_live.py [--frames N] [--quick] [--preset paper recommended]
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import os
 import numpy as np
 from PIL import Image
 
-from vplnet import HandCameraClassifier
+from vplnet import make_classifier
 from vplnet.data import Window, make_hand_camera_set
 from vplnet.live import (ArraySource, CentringSearch, Decider, JsonlRobot, LiveLoop,
                          MotionController, calibrate)
@@ -61,18 +63,26 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=600)
     p.add_argument("--quick", action="store_true", help="120 frames")
+    p.add_argument("--preset", nargs="+", default=["paper", "recommended"],
+                   choices=("paper", "recommended"), help="the models timed (default: both)")
     args = p.parse_args()
+    for preset in args.preset:
+        bench(args, preset)
+
+
+def bench(args, preset):
     n = 120 if args.quick else args.frames
     window = Window(fit="stretch")
     train = make_hand_camera_set(130, 60, random_state=0)
     X = window.apply_many(frames_of(train.images))
-    model = HandCameraClassifier(12, 8, 20, random_state=0).fit(X, train.targets)
+    model = make_classifier(preset, random_state=0).fit(X, train.targets)
     cal = calibrate(model, X, train.targets)
     test = make_hand_camera_set(60, 30, random_state=1)
     base = frames_of(test.images)
     frames = [base[(i // HOLD) % len(base)] for i in range(n)]  # each view held HOLD frames
     run(model, window, cal, frames[:20], centring=False)  # compile and warm up
-    print(f"vplnet live loop, {n} frames of {W} x {H} RGB uint8, {os.cpu_count()} cores")
+    print(f"\n# preset {preset}: vplnet live loop, {n} frames of {W} x {H} RGB uint8, "
+          f"{os.cpu_count()} cores")
     for centring in (False, True):
         s = run(model, window, cal, frames, centring=centring)
         print(f"\n{'with centring every 5th frame' if centring else 'plain loop'}: "

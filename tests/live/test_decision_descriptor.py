@@ -65,3 +65,17 @@ def test_centring_cue_on_a_hog_model_points_back(seed):
     finally:
         numba.set_num_threads(threads)
     assert rates[0, 0] >= 0.6 and rates[4, 0] >= 0.35 and rates[0, 4] >= 0.15, rates
+
+
+def test_assess_is_recognise_distance_and_error_at_once(seed):
+    d = make_hand_camera_set(24, 12, random_state=seed)
+    model = make_classifier("recommended", n_vq=3, n_pca=4, n_llm=2,
+                            random_state=seed).fit(d.X, d.targets)
+    X = d.X.astype(np.float32)
+    r, dist, err = model.assess(X)
+    ref = model.recognise(X)
+    for field in ("kind", "label", "stability", "margin", "channels"):
+        np.testing.assert_array_equal(getattr(r, field), getattr(ref, field))
+    np.testing.assert_array_equal(dist, model.reference_distance(X))
+    np.testing.assert_array_equal(dist, nearest_reference_distance(model, X))
+    np.testing.assert_array_equal(err, model.reconstruction_error(X))

@@ -70,13 +70,8 @@ def nearest_reference_distance(model, X):
     -------
     distance : ndarray of shape (n_samples,), float64
     """
-    # the reference vectors live in the descriptor's space: describe the windows first
-    F = model.describe(np.atleast_2d(X)) if hasattr(model, "describe") else np.atleast_2d(X)
-    Xd = np.asarray(F, dtype=np.float64)  # float64: the expansion cancels
-    R = np.asarray(model.reference_vectors_, dtype=np.float64)
-    d2 = (np.einsum("ij,ij->i", Xd, Xd)[:, None] - 2.0 * (Xd @ R.T)
-          + np.einsum("ij,ij->i", R, R)[None, :])
-    return np.sqrt(np.maximum(d2.min(axis=1), 0.0))
+    # the reference vectors live in the descriptor's space: the model measures there
+    return model.reference_distance(np.atleast_2d(X))
 
 
 @dataclass(frozen=True)
@@ -344,11 +339,10 @@ class Decider:
     def decide(self, x, t_ns):
         """One window (flattened, float32) at time ``t_ns`` -> :class:`Decision`."""
         X = np.ascontiguousarray(x, dtype=np.float32).reshape(1, -1)
-        r = self.model.recognise(X)
+        r, dist, err = self.model.assess(X)  # the descriptor once per frame
         kind, label, stab = str(r.kind[0]), str(r.label[0]), str(r.stability[0])
         margin = float(r.margin[0])
-        dist = float(nearest_reference_distance(self.model, X)[0])
-        err = float(self.model.reconstruction_error(X)[0])
+        dist, err = float(dist[0]), float(err[0])
         reason = ""
         cal = self.calibration
         if margin < self.margin_threshold:

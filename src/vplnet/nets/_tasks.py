@@ -395,7 +395,31 @@ class HandCameraClassifier(_BaseVPL):
             Kind (gesture / object), label, stability (``""`` for gestures),
             the scene margin and all channel outputs.
         """
-        Y = self.channel_outputs(X)
+        return self._recognition(self.channel_outputs(X))
+
+    def assess(self, X):
+        """The recognition of every window with the two measures of how unlike the training
+        data it is, the descriptor applied once (what a live decision needs per frame).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        result : Recognition
+            As :meth:`recognise`.
+        distance : ndarray of shape (n_samples,)
+            As :meth:`reference_distance`.
+        error : ndarray of shape (n_samples,)
+            As :meth:`reconstruction_error`.
+        """
+        F = self._input_features(X)
+        return (self._recognition(self._channels(F)), self._reference_distance(F),
+                self._reconstruction_error(F))
+
+    def _recognition(self, Y):
+        """The :class:`Recognition` of the channel outputs ``Y`` (n, n_channels)."""
         n_g, n_o = len(self.gesture_classes_), len(self.object_classes_)
         scene = Y[:, : n_g + n_o]
         best = np.argmax(scene, axis=1)

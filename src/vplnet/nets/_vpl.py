@@ -437,18 +437,13 @@ class _BaseVPL(BaseEstimator):
         E, P_all = self._cell_residuals(X, pk)
         W = np.exp(-(E - E.min(axis=1, keepdims=True)) / X.dtype.type(self._cell_tau))
         W /= W.sum(axis=1, keepdims=True)
-        Y = np.zeros((len(X), pk.llm_outputs.shape[2]), dtype=X.dtype)
-        Yc = np.empty_like(Y)
-        soft = self.llm_mode == "soft"
-        for c in range(len(P_all)):
-            used = np.flatnonzero(W[:, c] > 1e-12)  # the cells a window can tell apart
-            if len(used) == 0:
-                continue
-            cells = np.full(len(used), c, dtype=np.intp)
-            _kernels.llm_rows(np.ascontiguousarray(P_all[c, used]), cells, *pk.llm(), soft,
-                              Yc[:len(used)])
-            Y[used] += W[used, c, None] * Yc[:len(used)]
-        return Y
+        n_cells, n, q = P_all.shape
+        # every cell's expert on every window, in one compiled call (rows cell by cell)
+        Yc = np.empty((n_cells * n, pk.llm_outputs.shape[2]), dtype=X.dtype)
+        _kernels.llm_rows(P_all.reshape(n_cells * n, q), np.repeat(np.arange(n_cells), n),
+                          *pk.llm(), self.llm_mode == "soft", Yc)
+        return np.einsum("nc,cnk->nk", W, Yc.reshape(n_cells, n, -1)).astype(X.dtype,
+                                                                           copy=False)
 
     def _redo_channels(self, pk, rows, cells, P, Y):
         """The channels of the rows ``rows`` again (their cell was chosen afresh)."""
@@ -488,6 +483,30 @@ class _BaseVPL(BaseEstimator):
         """
         return self._cells_features(self._input_features(X))
 
+    def reference_distance(self, X):
+        """Euclidean distance of every window to its nearest reference vector.
+
+        Measured in the descriptor's space (on the windows themselves without a
+        descriptor), in float64 whatever the windows' dtype.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        distance : ndarray of shape (n_samples,), float64
+        """
+        return self._reference_distance(self._input_features(X))
+
+    def _reference_distance(self, F):
+        """:meth:`reference_distance` of validated features ``F``."""
+        Fd = np.asarray(F, dtype=np.float64)  # float64: the expansion cancels
+        R = np.asarray(self.reference_vectors_, dtype=np.float64)
+        d2 = (np.einsum("ij,ij->i", Fd, Fd)[:, None] - 2.0 * (Fd @ R.T)
+              + np.einsum("ij,ij->i", R, R)[None, :])
+        return np.sqrt(np.maximum(d2.min(axis=1), 0.0))
+
     def reconstruction_error(self, X):
         """Squared distance of every window to its reconstruction by its cell's PCs.
 
@@ -501,7 +520,10 @@ class _BaseVPL(BaseEstimator):
         -------
         error : ndarray of shape (n_samples,)
         """
-        X = self._input_features(X)
+        return self._reconstruction_error(self._input_features(X))
+
+    def _reconstruction_error(self, X):
+        """:meth:`reconstruction_error` of validated features ``X``."""
         pk = self._packed[X.dtype]
         cells, P = self._cells_features(X)
         err = np.empty(len(X), dtype=X.dtype)

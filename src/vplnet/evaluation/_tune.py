@@ -19,6 +19,7 @@ from sklearn.base import clone
 from sklearn.model_selection import GridSearchCV, GroupKFold
 
 from vplnet.evaluation._splits import SceneStratifiedKFold, _table, make_splitter
+from vplnet.evaluation._workers import workers_die_with_parent
 
 __all__ = ["TUNE_GRID", "TuneResult", "nested_cross_validate", "tune_grid"]
 
@@ -226,7 +227,8 @@ def nested_cross_validate(estimator, X, Y, *, grid=None, protocol="stratified", 
         search = GridSearchCV(clone(estimator), grid, cv=inner, n_jobs=n_jobs,
                               scoring=_scene_score, error_score="raise", refit=True)
         try:
-            search.fit(X[train], Y[train])
+            with workers_die_with_parent():  # a killed run leaves no idle workers
+                search.fit(X[train], Y[train])
         except ValueError as exc:
             raise ValueError(f"outer fold {k + 1} of {len(folds)}: the inner search "
                              f"failed: {exc}") from None

@@ -96,8 +96,13 @@ class WindowDescriptor(TransformerMixin, BaseEstimator):
         """
         X = validate_data(self, X, dtype=[np.float64, np.float32])
         self._check_shape(X.shape[1])
+        self._check_windows(X)
         self.n_features_out_ = int(self._n_features_out(X.shape[1]))
         return self
+
+    def _check_windows(self, X):
+        """Raise ValueError for validated training windows the parameters cannot describe
+        (e.g. negative grey values for a square root); nothing by default."""
 
     def fitted_for(self, n_features_in):
         """Fit for windows of ``n_features_in`` pixels without data (what :meth:`fit` learns

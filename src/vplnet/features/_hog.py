@@ -38,8 +38,7 @@ import numbers
 import numba
 import numpy as np
 from sklearn.utils._param_validation import Interval, StrOptions
-from sklearn.base import _fit_context
-from sklearn.utils.validation import check_non_negative, validate_data
+from sklearn.utils.validation import check_non_negative
 
 from ._base import WindowDescriptor, check_window_shape
 
@@ -515,31 +514,10 @@ class HOG(WindowDescriptor):
         tags.input_tags.positive_only = bool(self.transform_sqrt)
         return tags
 
-    @_fit_context(prefer_skip_nested_validation=True)
-    def fit(self, X, y=None):
-        """Check the parameters and the windows' length (nothing is learned).
-
-        Parameters
-        ----------
-        X : array-like of shape (n_samples, height * width)
-        y : ignored
-
-        Returns
-        -------
-        self
-
-        Raises
-        ------
-        ValueError
-            A bad parameter (named), windows of another length than ``window_shape``, or,
-            with ``transform_sqrt``, negative grey values.
-        """
-        X = validate_data(self, X, dtype=[np.float64, np.float32])
-        self._check_shape(X.shape[1])
+    def _check_windows(self, X):
+        # fit: with transform_sqrt, the windows must be non-negative
         if self.transform_sqrt:
             check_non_negative(X, "HOG(transform_sqrt=True)")
-        self.n_features_out_ = int(self._n_features_out(X.shape[1]))
-        return self
 
     def _n_features_out(self, n_features_in):
         return _n_features(self._geometry(), int(self.orientations))

@@ -146,9 +146,12 @@ def add(subparsers) -> None:
                    help="episodes of the scenario (default: 10)")
     s.add_argument("--seed", type=seed, default=0, metavar="N",
                    help="seed of the scenario (default: 0)")
-    s.add_argument("--preset", choices=PRESET_NAMES, default="recommended",
+    s.add_argument("--preset", choices=PRESET_NAMES, default="paper",
                    help="the configuration of the model the scenario trains without a "
-                        "MODEL (see vplnet train --help) (default: recommended)")
+                        "MODEL (see vplnet train --help). paper: 95 %% of 20 episodes reach "
+                        "their object, 61 of 1,711 motions in a wrong direction; "
+                        "recommended: 70 %%, no wrong motion, but the bolt is taken for the "
+                        "bar in the grip (seed 0; docs/benchmarks.md) (default: paper)")
     p.add_argument("--features", default=None, metavar="SPEC",
                    help="with a MODEL: refuse it unless it was trained on these features "
                         "(raw, hog[:PARAM=VALUE,...]); with --scenario and no MODEL: the "

@@ -89,7 +89,9 @@ def train_scenario_model(*, n_gestures=360, n_grasps=60, n_none=60, seed=0, size
     t = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="vplnet-approach-") as tmp:
         generate_set(Path(tmp) / "set", n_gestures, n_grasps, seed=seed, size=size)
-        data = load_image_set(Path(tmp) / "set")
+        # the stability channels learn the physical outcome of lifting and shaking: what
+        # the re-grasp decision must foresee, and what an episode's success is judged by
+        data = load_image_set(Path(tmp) / "set", columns={"stability": "outcome"})
         X = data.windows(window)
         Y = np.asarray(data.targets, dtype=object)
     with HandCameraScene(*size) as scene:

@@ -38,7 +38,7 @@ def test_demo_quick_prints_the_table_next_to_the_papers_numbers(capsys):
     assert "66 windows of 81 x 59 pixels" in out and "seed 3" in out
     assert "VPL: HandCameraClassifier: features raw, N_VQ=12, N_PCA=8, N_LLM=20" in out
     assert ("VPL, recommended: HandCameraClassifier: features hog:power=0.5, N_VQ=12, "
-            "N_PCA=32, N_LLM=3, soft LLM, cells by reconstruction") in out
+            "N_PCA=32, N_LLM=3, soft LLM, cells by soft") in out
     assert re.search(r"wall time: \d+\.\d s", out)
 
 

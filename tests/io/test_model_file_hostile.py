@@ -7,16 +7,13 @@ import io
 import json
 import os
 import struct
-import subprocess
-import sys
 import time
-import tracemalloc
 import zipfile
 import zlib
-from contextlib import contextmanager
 
 import numpy as np
 import pytest
+from hostile import bounded, probe
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -140,21 +137,6 @@ def rezip(data, *, replace=None, meta=None, extra=(), drop=()):
     members.update(replace or {})
     out = [stored(n, b) for n, b in members.items() if n not in drop]
     return build_zip(out + list(extra))
-
-
-@contextmanager
-def bounded(seconds, megabytes):
-    """Fail unless the block ends within ``seconds`` with a traced peak under ``megabytes``."""
-    tracemalloc.start()
-    t0 = time.perf_counter()
-    try:
-        yield
-    finally:
-        elapsed = time.perf_counter() - t0
-        peak = tracemalloc.get_traced_memory()[1] / 2**20
-        tracemalloc.stop()
-    assert elapsed < seconds, f"took {elapsed:.2f} s; expected under {seconds} s"
-    assert peak < megabytes, f"peak memory {peak:.0f} MiB; expected under {megabytes} MiB"
 
 
 def assert_refused(path, match, *, seconds=1.0, megabytes=32):
@@ -435,61 +417,6 @@ def test_a_window_that_does_not_make_the_models_input(good_bytes, tmp_path, caps
 # -- item 5: the model file itself is not a regular file ---------------------------------
 
 
-PROBE = r"""
-import contextlib, io, json, os, sys, threading, time
-import vplnet.cli, vplnet.io  # imported before the cases are timed
-cases, out = json.loads(sys.stdin.read()), {}
-for case in cases:
-    box = {}
-    def run(code=case["code"], box=box):
-        o, e = io.StringIO(), io.StringIO()
-        t0 = time.perf_counter()
-        try:
-            with contextlib.redirect_stdout(o), contextlib.redirect_stderr(e):
-                ns = {}
-                exec(code, ns)
-            box["result"] = repr(ns.get("result"))
-        except BaseException as exc:
-            box["error"] = f"{type(exc).__name__}: {exc}"
-        box.update(seconds=time.perf_counter() - t0, out=o.getvalue(), err=e.getvalue())
-    t = threading.Thread(target=run, daemon=True)
-    t.start()
-    t.join(case["timeout"])
-    if t.is_alive():
-        box = {"hung": True}
-        for fifo in case["unblock"]:  # let a reader blocked on a FIFO go
-            try:
-                os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
-            except OSError:
-                pass
-    out[case["id"]] = box
-sys.__stdout__.write(json.dumps(out))
-sys.__stdout__.flush()
-os._exit(0)
-"""
-
-
-def probe(cases, *, memory_mb=2000):
-    """Run every case (``id``, ``code`` setting ``result``, ``timeout``, ``unblock``: FIFOs
-    to open for writing if it hangs) in one fresh interpreter under a memory limit, each
-    in a thread with its own time limit: {id: {result | error | hung, seconds, out, err}}.
-    One interpreter for all: a hanging or memory-hungry reader (the defects guarded
-    against) cannot hang or exhaust the test run."""
-    import json
-
-    def limit():
-        import resource
-
-        resource.setrlimit(resource.RLIMIT_AS, (memory_mb * 2**20, memory_mb * 2**20))
-
-    cases = [{"timeout": 10, "unblock": [], **c} for c in cases]
-    p = subprocess.run([sys.executable, "-c", PROBE], input=json.dumps(cases),
-                       capture_output=True, text=True, preexec_fn=limit,
-                       timeout=sum(c["timeout"] for c in cases) + 60)
-    assert p.returncode == 0, p.stderr[-3000:]
-    return json.loads(p.stdout)
-
-
 TARGETS = ("fifo", "/dev/zero", "symlink to /dev/zero")
 KINDS = {"fifo": "is a FIFO (named pipe), not a regular file",
          "/dev/zero": "is a character device, not a regular file",
@@ -532,7 +459,7 @@ def test_a_model_path_that_is_not_a_regular_file(not_regular, call, target):
 def test_cli_inspect_of_a_fifo_and_a_device(not_regular, target):
     r = not_regular[f"inspect {target}"]
     assert not r.get("hung"), f"inspect {target} hung"
-    assert r.get("result") == "1" and r["out"] == "", r
+    assert r.get("result") == 1 and r["out"] == "", r
     assert len(r["err"].strip().splitlines()) == 1 and KINDS[target] in r["err"]
 
 

@@ -37,13 +37,12 @@ def preset_params(preset="recommended", *, window_shape=(59, 81)):
         Keyword arguments of :class:`vplnet.HandCameraClassifier` (``descriptor`` is
         ``None`` for raw windows).
     """
-    from vplnet.features import Raw, parse_descriptor
+    from vplnet.features import descriptor_param
 
     if preset not in PRESETS:
         raise ValueError(f"preset={preset!r} is not known; expected one of {sorted(PRESETS)}.")
     params = dict(PRESETS[preset])
-    d = parse_descriptor(params["descriptor"], window_shape=window_shape)
-    params["descriptor"] = None if isinstance(d, Raw) else d
+    params["descriptor"] = descriptor_param(params["descriptor"], window_shape=window_shape)
     return params
 
 

@@ -2,6 +2,7 @@
 reconstruction errors are measured where the nets live, in the descriptor's space."""
 
 import numpy as np
+import pytest
 
 from vplnet import make_classifier
 from vplnet.data import make_hand_camera_set
@@ -20,8 +21,10 @@ def test_reference_distance_is_measured_on_the_features(seed):
     cal = calibrate(model, d.X, d.targets, cv=3)
     assert cal.distance_threshold > 0 and cal.error_threshold > 0
     decider = Decider(model, calibration=cal)
-    decision = decider.decide(d.X[0], 0)
-    assert decision.reason is None or isinstance(decision.reason, str)
+    decision = decider.decide(d.X[0], 0)  # measured where the nets live
+    assert decision.distance == pytest.approx(float(want[0]), rel=1e-5)
+    assert decision.error == pytest.approx(
+        float(model.reconstruction_error(d.X[:1].astype(np.float32))[0]), rel=1e-5)
     # an empty view (a blank window: no gradients at all) is far from every reference
     # vector in HOG space and badly reconstructed: rejected on both counts.  (Uniform noise
     # is not: its block-normalised histograms are flat, near the average of the set.)

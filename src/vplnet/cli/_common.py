@@ -172,7 +172,7 @@ def model_params(args, window=None) -> dict:
     the options given; the descriptor and ``window_shape`` made for ``window``."""
     from vplnet._presets import preset_params
     from vplnet.data import Window
-    from vplnet.features import Raw, parse_descriptor
+    from vplnet.features import descriptor_param
 
     window = Window() if window is None else window
     shifts = getattr(args, "train_shifts", 0)
@@ -182,10 +182,9 @@ def model_params(args, window=None) -> dict:
                            window_shape=window.shape)
     if getattr(args, "features", None) is not None:
         try:
-            d = parse_descriptor(args.features, window_shape=window.shape)
+            params["descriptor"] = descriptor_param(args.features, window_shape=window.shape)
         except ValueError as exc:
             raise UsageError(f"--features {args.features}: {exc}") from None
-        params["descriptor"] = None if isinstance(d, Raw) else d
     for name in ("n_vq", "n_pca", "n_llm", "llm_mode", "cell_assignment"):
         if getattr(args, name, None) is not None:
             params[name] = getattr(args, name)
@@ -243,14 +242,14 @@ def check_features(model, features, window, command):
     """Refuse a model whose descriptor is not the one ``--features`` names (None: any)."""
     if features is None:
         return
-    from vplnet.features import describe_descriptor, parse_descriptor
+    from vplnet.features import describe_descriptor, descriptor_param
 
     try:
-        want = parse_descriptor(features, window_shape=window.shape)
+        want = descriptor_param(features, window_shape=window.shape)
     except ValueError as exc:
         raise UsageError(f"--features {features}: {exc}") from None
     have = describe_descriptor(getattr(model, "descriptor_", None))
-    if describe_descriptor(None if want.__class__.__name__ == "Raw" else want) != have:
+    if describe_descriptor(want) != have:
         raise UsageError(f"--features {features}: the model was trained on features "
                          f"{have}; {command} takes the model's own descriptor (leave "
                          "--features out, or train a model on these features)")

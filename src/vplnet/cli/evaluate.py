@@ -123,7 +123,8 @@ def run(args) -> int:
             print(f"  {printable(label)}: "  # class names may hold terminal escapes
                   + ("n/a" if value != value else f"{100 * value:.1f} %"))
     if args.baselines:
-        _baselines(clf, X, image_set.targets, protocol, args, r, seconds, tuned)
+        _baselines(clf, X, image_set.targets, protocol, args, (Y_true, Y_pred), seconds,
+                   tuned)
     print(f"wall time: {time.perf_counter() - t0:.1f} s")
     return 0
 
@@ -160,7 +161,7 @@ def _tune(estimator, X, Y, protocol, args, window):
     return res.Y_pred, test, res
 
 
-def _baselines(clf, X, Y, protocol, args, vpl_report, vpl_seconds, tuned):
+def _baselines(clf, X, Y, protocol, args, vpl_pred, vpl_seconds, tuned):
     """The baselines on the VPL's features and folds, one table with the VPL's row."""
     from vplnet.evaluation import baselines, format_table, table_row
     from vplnet.features import describe_descriptor
@@ -173,7 +174,8 @@ def _baselines(clf, X, Y, protocol, args, vpl_report, vpl_seconds, tuned):
         best = max(set(texts), key=texts.count)
         descriptor = tuned.chosen[texts.index(best)].get("descriptor", clf.descriptor)
         label, vpl = "VPL (tuned)", None
-    rows = [_row_of_report(label, vpl_report, vpl, vpl_seconds)]
+    params = {} if vpl is None else vpl.get_params(deep=False)
+    rows = [table_row(label, *vpl_pred, params=params, seconds=vpl_seconds)]
     for name, est in baselines(args.seed, descriptor=descriptor, vpl=vpl).items():
         print(f"{PROG} evaluate: baseline {name} ...", file=sys.stderr, flush=True)
         t = time.perf_counter()
@@ -184,15 +186,3 @@ def _baselines(clf, X, Y, protocol, args, vpl_report, vpl_seconds, tuned):
     print(f"baselines on the same features ({describe_descriptor(descriptor)}) and the same "
           "folds:")
     print(format_table(rows))
-
-
-def _row_of_report(label, r, clf, seconds):
-    from vplnet.evaluation import TableRow
-
-    params = {} if clf is None else {k: v for k, v in clf.get_params(deep=False).items()
-                                     if k in ("n_vq", "n_pca", "n_llm")}
-    return TableRow(label=label, params=params, scene=r.scene, stability=r.stability,
-                    gesture=r.gesture, object=r.object, n_gestures=r.n_gestures,
-                    n_objects=r.n_objects, gesture_errors=r.gesture_errors,
-                    object_errors=r.object_errors, n_stability=r.n_stability,
-                    seconds=seconds)

@@ -55,7 +55,7 @@ def tune_grid(space=None, *, window_shape=(59, 81)):
         ``cell_assignment`` other than ``"nearest"`` is left out (one cell: the same
         model).
     """
-    from vplnet.features import Raw, WindowDescriptor, parse_descriptor
+    from vplnet.features import Raw, WindowDescriptor, descriptor_param
 
     space = dict(TUNE_GRID if space is None else space)
     for k, v in space.items():
@@ -65,7 +65,7 @@ def tune_grid(space=None, *, window_shape=(59, 81)):
         out = []
         for d in space["descriptor"]:
             if isinstance(d, str):
-                d = parse_descriptor(d, window_shape=window_shape)
+                d = descriptor_param(d, window_shape=window_shape)
             elif d is not None and not isinstance(d, WindowDescriptor):
                 raise ValueError(f"search space 'descriptor': {d!r} is neither a descriptor "
                                  "text nor a vplnet.features descriptor.")

@@ -15,7 +15,7 @@ not earn a place (docs/benchmarks.md, "Descriptors").
 
 from ._base import Raw, WindowDescriptor, descriptor_from_dict
 from ._hog import HOG
-from ._spec import describe_descriptor, parse_descriptor
+from ._spec import describe_descriptor, descriptor_param, parse_descriptor
 
 __all__ = ["HOG", "Raw", "WindowDescriptor", "describe_descriptor", "descriptor_from_dict",
-           "parse_descriptor"]
+           "descriptor_param", "parse_descriptor"]

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import re
 
-from ._base import WindowDescriptor, check_window_shape, descriptor_from_dict
+from ._base import Raw, WindowDescriptor, check_window_shape, descriptor_from_dict
 
-__all__ = ["describe_descriptor", "parse_descriptor"]
+__all__ = ["descriptor_param", "describe_descriptor", "parse_descriptor"]
 
 _PAIR = re.compile(r"^(\d+)[xX](\d+)$")
 _INT = re.compile(r"^[+-]?\d+$")
@@ -96,6 +96,19 @@ def parse_descriptor(spec, *, window_shape=(59, 81)):
         return descriptor_from_dict({"name": names[key], "params": params})
     except ValueError as e:
         raise ValueError(f"descriptor {spec!r}: {e}") from None
+
+
+def descriptor_param(spec, *, window_shape=(59, 81)):
+    """The classifiers' ``descriptor`` parameter for a text: :func:`parse_descriptor`'s
+    descriptor, or None for ``raw`` (the classifiers' own spelling of the paper's input).
+
+    Raises
+    ------
+    ValueError
+        As :func:`parse_descriptor`.
+    """
+    d = parse_descriptor(spec, window_shape=window_shape)
+    return None if isinstance(d, Raw) else d
 
 
 def describe_descriptor(descriptor):

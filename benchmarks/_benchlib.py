@@ -280,3 +280,63 @@ def finish_args(args, default_repeats):
     if args.repeats < 1:
         sys.exit("--repeats must be >= 1")
     return args
+
+
+# -- large sets, memory, records ----------------------------------------------------
+
+
+def jittered_matrix(X, y, n, rng, chunk=4096):
+    """``n`` jittered windows (:func:`jittered_batch`) built ``chunk`` rows at a time.
+
+    Returns ``(out, labels)``: ``out`` a preallocated C-contiguous float32 array of shape
+    ``(n, X.shape[1])``.  ``jittered_batch`` makes float64 temporaries of its batch's size,
+    so building a large set in one call would need several times the set's memory; in
+    chunks the extra memory stays at a few hundred MB whatever ``n``.
+    """
+    out = np.empty((n, X.shape[1]), dtype=np.float32)
+    labels = np.empty(n, dtype=np.asarray(y).dtype)
+    for start in range(0, n, chunk):
+        stop = min(n, start + chunk)
+        out[start:stop], labels[start:stop] = jittered_batch(X, y, stop - start, rng)
+    return out, labels
+
+
+def proc_status_bytes(field):
+    """A memory line of /proc/self/status (``"VmRSS"``, ``"VmHWM"``) in bytes; NaN elsewhere.
+
+    ``VmHWM`` is the peak resident memory of this process's own address space.  Unlike
+    ``getrusage(RUSAGE_SELF).ru_maxrss`` it does not start at the parent's resident memory
+    when the process was spawned (Linux carries that over through exec).
+    """
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith(field + ":"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return float("nan")
+
+
+def write_json_atomic(path, obj):
+    """Write ``obj`` as JSON to ``path`` through a temporary file and ``os.replace``."""
+    import json
+    import tempfile
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(obj, fh, indent=1)
+            fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def goal_skipped(name, why):
+    """Print the line of a goal that this run could not measure (neither PASS nor FAIL)."""
+    print(f"GOAL SKIP: {name} -- {why}")

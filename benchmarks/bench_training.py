@@ -21,23 +21,55 @@ Sections (``--sections``, default all; medians over ``--repeats``, same run):
     three, interleaved fold by fold so load bursts hit all three alike.  Goals: exact-solver LOO
     within 3x of the PCA(50)+SVC LOO; GHA LOO within 3 minutes on 2 cores.
     ``--quick`` runs every 10th fold (19) and extrapolates to 190.
+``scaling`` (opt-in: not in the default sections; ``--sections all`` runs all five)
+    Fit time and peak memory from 1,000 to 100,000 windows (``--sizes``, default
+    1000,4000,16000,64000,100000; 1000,4000,16000 with ``--quick``), issue 13's goals.
+    The windows are resampled with jitter (``_benchlib.jittered_batch``: shift, gain,
+    offset, noise) from all 1440 COIL-20 windows, labels the COIL object, float32, built
+    4096 rows at a time into one preallocated (n, 4779) matrix (100,000 windows: 1.9 GB),
+    the same data (seed ``--seed``) for every configuration of a size.  Timed: the paper's
+    ``VPLClassifier(12, 8, 20)`` on the raw windows (the goals are about it),
+    ``make_classifier("recommended")`` (HOG + VPL; reported, no goal) and, at
+    ``--sklearn-sizes`` (default 16000,64000), the scikit-learn pipeline a user would build
+    instead: ``MiniBatchKMeans(12)`` on X, then a ``PCA(8)`` per cluster, timed together.
+    Every measurement runs in a fresh process (this script with a hidden ``--_child``), which
+    builds the data, warms up with an untimed fit of the same configuration on the first 256
+    windows (numba cache, BLAS), resets the peak-memory mark (``/proc/self/clear_refs``) and
+    times ``fit``.  Peak RSS is ``VmHWM`` of /proc/self/status -- the process's resident peak
+    from the reset to the end of ``fit``, so with X itself and the interpreter, without the
+    data generation's temporaries; not ``ru_maxrss``, which in a spawned child starts at
+    the parent's resident memory.  A child running past ``--child-timeout`` (default 900 s,
+    data generation included) is killed and reported as such.  Medians over
+    ``--scaling-repeats`` (default 1), interleaved configuration by configuration.  Goals:
+    time per window at the largest size <= 1.5 x at the smallest; the paper's VPL no slower
+    than the scikit-learn pipeline at 16,000 and 64,000; 100,000 windows in <= 60 s; peak
+    RSS <= 2 x the input matrix at the largest size.  ``--json PATH`` writes every
+    measurement (rewritten atomically after each one, so an interrupted run keeps its rows).
 
-Data: COIL-20 objects 1-10 x 19 poses (0, 3, 7, ..., 68 of 72), resized to
-59 x 81, float32 in [0, 1].
+Data (the other sections): COIL-20 objects 1-10 x 19 poses (0, 3, 7, ..., 68 of 72),
+resized to 59 x 81, float32 in [0, 1].
 
     python benchmarks/bench_training.py [--quick] [--repeats N] [--loo-repeats N]
-                                        [--sections kernels,breakdown,fit,loo]
+                                        [--sections kernels,breakdown,fit,loo,scaling|all]
+    python benchmarks/bench_training.py --sections scaling [--sizes 1000,4000,...]
+        [--sklearn-sizes 16000,64000] [--scaling-repeats N] [--child-timeout S] [--json PATH]
 """
 
 from __future__ import annotations
 
+import argparse
 import cProfile
+import gc
 import io
+import json
 import os
 import pstats
+import subprocess
+import sys
 import time
 
 import numpy as np
+from sklearn.cluster import MiniBatchKMeans
 from sklearn.decomposition import PCA
 from sklearn.model_selection import LeaveOneOut
 from sklearn.pipeline import make_pipeline
@@ -45,7 +77,7 @@ from sklearn.svm import SVC
 from sklearn.utils import check_random_state
 
 import _benchlib as bl
-from vplnet import AEVQuantizer, LocalLinearMap, SangerPCA, VPLClassifier
+from vplnet import AEVQuantizer, LocalLinearMap, SangerPCA, VPLClassifier, make_classifier
 from vplnet.nets import _kernels
 
 N_VQ, N_PCA, N_LLM = 12, 8, 20
@@ -344,25 +376,318 @@ def section_loo(X, y, args):
             f"{gha:.1f} s = {gha / 60:.2f} min")
 
 
+# -- scaling ----------------------------------------------------------------------------
+
+SCALING_SIZES = "1000,4000,16000,64000,100000"
+SCALING_SIZES_QUICK = "1000,4000,16000"
+SKLEARN_SIZES = "16000,64000"
+SCALING_CONFIGS = {
+    "paper": "VPLClassifier(12, 8, 20), raw windows",
+    "recommended": 'make_classifier("recommended"), HOG + VPL',
+    "sklearn": "MiniBatchKMeans(12) + PCA(8) per cluster",
+}
+SCALING_CHUNK = 4096  # rows of the data built at a time (float64 temporaries of this size)
+SCALING_WARMUP = 256  # windows of the untimed warm-up fit in each child
+LINEAR_GOAL = 1.5  # time per window at the largest size <= this x at the smallest
+SKLEARN_GOAL_SIZES = (16000, 64000)
+BIG_N, BIG_GOAL_S = 100_000, 60.0
+MEMORY_GOAL = 2.0  # peak RSS <= this x the input matrix at the largest size
+
+
+def _sizes(text, option):
+    try:
+        sizes = sorted({int(v.replace("_", "")) for v in text.split(",") if v.strip()})
+    except ValueError:
+        sys.exit(f"{option}: expected comma-separated window counts, got {text!r}")
+    if not sizes or sizes[0] < 1:
+        sys.exit(f"{option}: expected positive window counts, got {text!r}")
+    return sizes
+
+
+def _sklearn_fit(X, seed):
+    """The scikit-learn pipeline: MiniBatchKMeans(12) on X, then PCA(8) on each cluster's windows.
+
+    Returns the number of clusters that got a PCA (a cluster needs 2 windows; one with
+    fewer than 8 gets as many components as windows).
+    """
+    km = MiniBatchKMeans(N_VQ, random_state=seed).fit(X)
+    n = 0
+    for c in range(N_VQ):
+        Xc = X[km.labels_ == c]
+        if len(Xc) >= 2:
+            PCA(min(N_PCA, len(Xc)), random_state=seed).fit(Xc)
+            n += 1
+    return n
+
+
+def scaling_child(spec):
+    """One measurement in this (fresh) process; prints its record as one JSON line."""
+    config, n, seed = spec["config"], spec["n"], spec["seed"]
+    with bl.blas_threads(spec.get("blas_threads")):
+        X_coil, obj, _ = bl.load_coil20_windows()
+        X, y = bl.jittered_matrix(X_coil, obj, n, np.random.default_rng(seed),
+                                  chunk=SCALING_CHUNK)
+        del X_coil
+        if config == "paper":
+            def fit(Xs, ys):
+                return VPLClassifier(N_VQ, N_PCA, N_LLM, random_state=seed).fit(Xs, ys).n_cells_
+        elif config == "recommended":
+            def fit(Xs, ys):
+                clf = make_classifier("recommended", random_state=seed)
+                return clf.fit(Xs, {"object": ys.astype(str)}).n_cells_
+        elif config == "sklearn":
+            def fit(Xs, ys):
+                return _sklearn_fit(Xs, seed)
+        else:
+            sys.exit(f"unknown scaling configuration {config!r}")
+        w = min(n, SCALING_WARMUP)
+        fit(X[:w], y[:w])  # untimed: numba's cache (or compilation), BLAS start-up
+        gc.collect()
+        peak_generation = bl.proc_status_bytes("VmHWM")
+        try:  # from here VmHWM is the peak of the fit (with X and the interpreter)
+            with open("/proc/self/clear_refs", "w") as fh:
+                fh.write("5")
+            peak_scope = "fit"
+        except OSError:
+            peak_scope = "process"
+        rss_before = bl.proc_status_bytes("VmRSS")
+        c0, t0 = time.process_time(), time.perf_counter()
+        n_cells = fit(X, y)
+        seconds = time.perf_counter() - t0
+        cpu = time.process_time() - c0
+        peak = bl.proc_status_bytes("VmHWM")
+    import resource
+
+    print(json.dumps({
+        "config": config, "n": n, "seed": seed, "status": "ok", "seconds": seconds,
+        "cpu_seconds": cpu, "peak_rss_bytes": peak, "peak_scope": peak_scope,
+        "rss_before_fit_bytes": rss_before, "peak_rss_generation_bytes": peak_generation,
+        "ru_maxrss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+        "input_bytes": int(X.nbytes), "input_dtype": str(X.dtype), "n_cells": int(n_cells),
+    }))
+
+
+def _run_child(spec, timeout):
+    cmd = [sys.executable, os.path.abspath(__file__), "--_child", json.dumps(spec)]
+    t0 = time.perf_counter()
+    try:
+        out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
+    except subprocess.TimeoutExpired:  # subprocess.run has killed the child
+        return {**spec, "status": "timeout", "detail": f"killed after {timeout:.0f} s"}
+    wall = time.perf_counter() - t0
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+    if out.returncode != 0 or not lines:
+        tail = (out.stderr.strip().splitlines() or ["(no output)"])[-1][:200]
+        why = (f"killed by signal {-out.returncode}" if out.returncode < 0
+               else f"exit {out.returncode}")
+        return {**spec, "status": "failed", "detail": f"{why}: {tail}", "child_wall_s": wall}
+    return {**json.loads(lines[-1]), "child_wall_s": wall}
+
+
+def _scaling_record_file(args, rows, goals=None):
+    if not args.json:
+        return
+    bl.write_json_atomic(args.json, {
+        "benchmark": "bench_training.py scaling",
+        "command": " ".join([os.path.relpath(sys.argv[0])] + sys.argv[1:]),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "machine": {"cores": os.cpu_count(), "cpu": bl.cpu_model()},
+        "code": bl.git_revision(), "blas": bl.blas_info(),
+        "configs": SCALING_CONFIGS, "seed": args.seed, "repeats": args.scaling_repeats,
+        "child_timeout_s": args.child_timeout, "rows": rows, "goals": goals,
+    })
+
+
+def section_scaling(args):
+    sizes = _sizes(args.sizes or (SCALING_SIZES_QUICK if args.quick else SCALING_SIZES),
+                   "--sizes")
+    sk_asked = _sizes(args.sklearn_sizes, "--sklearn-sizes")
+    sk_sizes = [n for n in sk_asked if n in sizes]
+    configs = list(SCALING_CONFIGS)
+    print(f"## Scaling: one fit on n jittered COIL-20 windows of {bl.N_PIXELS} px, float32 "
+          f"(each in a fresh process; median of {args.scaling_repeats})\n")
+    dropped = [n for n in sk_asked if n not in sizes]
+    print(f"sizes {', '.join(f'{n:,}' for n in sizes)}; scikit-learn pipeline at "
+          f"{', '.join(f'{n:,}' for n in sk_sizes) or 'none'}"
+          + (f" (not in --sizes, skipped: {', '.join(f'{n:,}' for n in dropped)})"
+             if dropped else "")
+          + f"; child timeout {args.child_timeout:.0f} s")
+    for k, v in SCALING_CONFIGS.items():
+        print(f"  {k}: {v}")
+    print(flush=True)
+    rows = []
+    for n in sizes:
+        for r in range(args.scaling_repeats):
+            for config in configs:
+                if config == "sklearn" and n not in sk_sizes:
+                    continue
+                spec = {"config": config, "n": n, "seed": args.seed, "repeat": r,
+                        "blas_threads": args.blas_threads}
+                rec = _run_child(spec, args.child_timeout)
+                rec["repeat"] = r
+                rows.append(rec)
+                _scaling_record_file(args, rows)
+                if rec["status"] == "ok":
+                    msg = (f"{rec['seconds']:.2f} s ({1e3 * rec['seconds'] / n:.2f} ms/window, "
+                           f"CPU/wall {rec['cpu_seconds'] / rec['seconds']:.2f}), peak RSS "
+                           f"{rec['peak_rss_bytes'] / 1e9:.2f} GB = "
+                           f"{rec['peak_rss_bytes'] / rec['input_bytes']:.2f} x input, "
+                           f"{rec['n_cells']} cells")
+                else:
+                    msg = f"{rec['status'].upper()}: {rec['detail']}"
+                print(f"  {n:,} windows, {config}, repeat {r + 1}/{args.scaling_repeats}: {msg}; "
+                      f"load average {os.getloadavg()[0]:.2f}", flush=True)
+
+    def stat(n, config, key="seconds"):
+        """Median of ``key`` over the repeats; None when not measured, inf when one failed."""
+        recs = [x for x in rows if x["n"] == n and x["config"] == config]
+        if not recs:
+            return None
+        if any(x["status"] != "ok" for x in recs):
+            return float("inf")
+        return bl.median([x[key] for x in recs])
+
+    def status(n, config):
+        bad = [x for x in rows if x["n"] == n and x["config"] == config and x["status"] != "ok"]
+        return f"{bad[0]['status']} ({bad[0]['detail']})" if bad else "ok"
+
+    def cell(n, config, key, fmt):
+        """A table cell: the median formatted, "--" when not measured, else the failure."""
+        v = stat(n, config, key)
+        if v is None:
+            return "--"
+        if v == float("inf"):
+            return next(x["status"] for x in rows
+                        if x["n"] == n and x["config"] == config and x["status"] != "ok")
+        return fmt(v)
+
+    input_bytes = {n: n * bl.N_PIXELS * 4 for n in sizes}
+    table = []
+    for n in sizes:
+        t, sk = stat(n, "paper"), stat(n, "sklearn")
+        cpu = stat(n, "paper", "cpu_seconds")
+        ok = t is not None and t != float("inf")
+        table.append([
+            f"{n:,}", cell(n, "paper", "seconds", lambda v: f"{v:.2f}"),
+            cell(n, "paper", "seconds", lambda v, n=n: f"{1e3 * v / n:.2f}"),
+            cell(n, "paper", "peak_rss_bytes", lambda v: f"{v / 1e9:.2f}"),
+            cell(n, "paper", "peak_rss_bytes", lambda v, n=n: f"{v / input_bytes[n]:.2f}"),
+            cell(n, "recommended", "seconds", lambda v: f"{v:.2f}"),
+            cell(n, "sklearn", "seconds", lambda v: f"{v:.2f}"),
+            f"{t / sk:.2f}" if ok and sk not in (None, float("inf")) else "--",
+            f"{cpu / t:.2f}" if ok else "--",
+        ])
+    print(f"\n## Fit time and memory against the number of windows ({os.cpu_count()} cores; "
+          f"median of {args.scaling_repeats})\n")
+    bl.table(["windows", "VPL paper fit s", "ms/window", "peak RSS GB", "peak/input",
+              "recommended fit s", "sklearn MBKMeans+PCA s", "VPL/sklearn ratio",
+              "VPL CPU/wall"], table)
+    print(f"peak RSS: the child's resident peak during the paper VPL's fit (X, the interpreter "
+          f"and the nets; VmHWM after a reset), against the float32 input matrix "
+          f"(n x {bl.N_PIXELS} x 4 bytes).  CPU/wall: process CPU seconds over wall seconds "
+          f"of that fit (1 = one core).\n")
+
+    goals = []
+
+    def goal(name, ok, detail):
+        goals.append({"goal": name, "pass": bool(ok), "detail": detail})
+        bl.goal(name, ok, detail)
+
+    def skip(name, why):
+        goals.append({"goal": name, "pass": None, "detail": why})
+        bl.goal_skipped(name, why)
+
+    small, large = sizes[0], sizes[-1]
+    t_small, t_large = stat(small, "paper"), stat(large, "paper")
+    name = (f"time per window at {large:,} <= {LINEAR_GOAL} x at {small:,} "
+            "(issue: 1,000 -> 100,000)")
+    if small == large:
+        skip(name, "one size only")
+    elif float("inf") in (t_small, t_large):
+        goal(name, False,
+             f"{small:,}: {status(small, 'paper')}; {large:,}: {status(large, 'paper')}")
+    else:
+        a, b = 1e3 * t_small / small, 1e3 * t_large / large
+        goal(name, b <= LINEAR_GOAL * a, f"{b:.2f} vs {a:.2f} ms/window = {b / a:.2f}x")
+    for n in sorted(set(sk_sizes) | set(SKLEARN_GOAL_SIZES)):
+        name = f"VPL paper fit <= MiniBatchKMeans+PCA fit at {n:,} windows" + (
+            "" if n in SKLEARN_GOAL_SIZES else " (not one of the issue's sizes)")
+        t, sk = stat(n, "paper"), stat(n, "sklearn")
+        if t is None or sk is None:
+            skip(name, "not measured in this run")
+        elif float("inf") in (t, sk):
+            goal(name, False, f"VPL: {status(n, 'paper')}; sklearn: {status(n, 'sklearn')}")
+        else:
+            goal(name, t <= sk, f"{t:.2f} s vs {sk:.2f} s = {t / sk:.2f}x")
+    name = f"{BIG_N:,} windows fit <= {BIG_GOAL_S:.0f} s ({os.cpu_count()} cores here)"
+    t = stat(BIG_N, "paper")
+    if t is None:
+        skip(name, f"not measured in this run (largest size {large:,})")
+    elif t == float("inf"):
+        goal(name, False, status(BIG_N, "paper"))
+    else:
+        goal(name, t <= BIG_GOAL_S, f"{t:.1f} s = {1e3 * t / BIG_N:.2f} ms/window")
+    name = f"peak RSS <= {MEMORY_GOAL:.0f} x the input matrix at the largest size ({large:,})"
+    peak = stat(large, "paper", "peak_rss_bytes")
+    if peak is None:
+        skip(name, "not measured")
+    elif peak == float("inf"):
+        goal(name, False, status(large, "paper"))
+    else:
+        goal(name, peak <= MEMORY_GOAL * input_bytes[large],
+             f"{peak / 1e9:.2f} GB vs {input_bytes[large] / 1e9:.2f} GB = "
+             f"{peak / input_bytes[large]:.2f}x")
+    _scaling_record_file(args, rows, goals)
+    if args.json:
+        print(f"\nwrote {len(rows)} measurements to {args.json}")
+
+
 def main():
     p = bl.parser(__doc__.splitlines()[0], default_repeats=7)
     p.add_argument("--loo-repeats", type=int, default=None,
                    help="repeats of each whole leave-one-out (default 3, 1 with --quick)")
     p.add_argument("--sections", default="kernels,breakdown,fit,loo",
-                   help="comma-separated subset of kernels,breakdown,fit,loo")
+                   help="comma-separated subset of kernels,breakdown,fit,loo,scaling, or all "
+                        "(default: kernels,breakdown,fit,loo; scaling is opt-in)")
+    p.add_argument("--sizes", default=None,
+                   help=f"scaling: window counts (default {SCALING_SIZES}; "
+                        f"{SCALING_SIZES_QUICK} with --quick)")
+    p.add_argument("--sklearn-sizes", default=SKLEARN_SIZES,
+                   help="scaling: the sizes (of --sizes) at which the scikit-learn "
+                        f"MiniBatchKMeans + PCA pipeline is timed too (default {SKLEARN_SIZES})")
+    p.add_argument("--scaling-repeats", type=int, default=1,
+                   help="scaling: measurements per size and configuration (default 1)")
+    p.add_argument("--child-timeout", type=float, default=900.0,
+                   help="scaling: seconds after which a measurement's process is killed "
+                        "(default 900)")
+    p.add_argument("--json", default=None, metavar="PATH",
+                   help="scaling: write every measurement to PATH as JSON (atomically)")
+    p.add_argument("--_child", default=None, help=argparse.SUPPRESS)
     args = bl.finish_args(p.parse_args(), default_repeats=7)
+    if args._child is not None:
+        scaling_child(json.loads(args._child))
+        return
     if args.loo_repeats is None:
         args.loo_repeats = 1 if args.quick else 3
+    if args.scaling_repeats < 1:
+        p.error("--scaling-repeats must be >= 1")
+    if args.child_timeout <= 0:
+        p.error("--child-timeout must be > 0")
+    known = ["kernels", "breakdown", "fit", "loo", "scaling"]
     sections = [s.strip() for s in args.sections.split(",") if s.strip()]
-    unknown = set(sections) - {"kernels", "breakdown", "fit", "loo"}
+    if sections == ["all"]:
+        sections = known
+    unknown = set(sections) - set(known)
     if unknown:
         p.error(f"unknown sections {sorted(unknown)}")
     bl.print_header("VPL training benchmark", args)
     print(f"loo repeats: {args.loo_repeats}; sections: {', '.join(sections)}\n")
-    X_all, obj, pose = bl.load_coil20_windows()
-    X, y = bl.paper_scale_set(X_all, obj, pose)
-    print(f"data: {X.shape[0]} windows of {X.shape[1]} px, COIL-20 objects 1-10 x poses "
-          f"{bl.PAPER_POSES.tolist()}, {X.dtype}\n")
+    X = y = None
+    if set(sections) - {"scaling"}:
+        X_all, obj, pose = bl.load_coil20_windows()
+        X, y = bl.paper_scale_set(X_all, obj, pose)
+        print(f"data: {X.shape[0]} windows of {X.shape[1]} px, COIL-20 objects 1-10 x poses "
+              f"{bl.PAPER_POSES.tolist()}, {X.dtype}\n")
     t_start = time.perf_counter()
     with bl.blas_threads(args.blas_threads):
         if args.blas_threads is not None:
@@ -372,7 +697,8 @@ def main():
             {"kernels": lambda: section_kernels(X, args),
              "breakdown": lambda: section_breakdown(X, y, args),
              "fit": lambda: section_fit(X, y, args),
-             "loo": lambda: section_loo(X, y, args)}[s]()
+             "loo": lambda: section_loo(X, y, args),
+             "scaling": lambda: section_scaling(args)}[s]()
             print(f"(section {s}: {time.perf_counter() - t0:.0f} s)\n")
     bl.print_footer(t_start)
 

@@ -49,7 +49,8 @@ def test_train_writes_a_model_that_recognises_its_training_windows(image_set, tm
     out = capsys.readouterr().out
     assert "66 windows" in out and "36 gestures (6 classes)" in out
     assert "30 objects (5 classes, 3 stability classes)" in out
-    assert re.search(r"\d+ cells; training took \d+\.\d\d s", out) and str(path) in out
+    assert re.search(r"\d+ cells; training took \d+\.\d\d s, [\d,]+ windows/s; model written",
+                     out) and str(path) in out
     model = load_model(path)
     info = model_info(path)
     assert info["params"]["n_vq"] == 6 and info["data_checksum"]
@@ -146,6 +147,8 @@ def test_evaluate_protocol_choices_match_the_library():
         (["train", "{set}", "--out", "{tmp}/m.npz", "--n-vq", "0"], 2,
          "argument --n-vq: 0 should be a positive integer"),
         (["train", "{set}", "--out", "{tmp}/no/such/m.npz"], 1, "cannot write"),
+        (["train", "{set}", "--out", "{tmp}/m.npz", "--stream", "--quiet", "--n-vq", "100"], 1,
+         "cannot fit {set}: its 66 windows are fewer than n_vq=100"),
         (["evaluate", "{set}", "--protocol", "kfold"], 2,
          "argument --protocol: invalid choice: 'kfold'"),
         (["evaluate", "{set}", "--protocol", "group"], 2, "has no group column"),
@@ -191,8 +194,12 @@ def test_train_stream_equals_partial_fit_and_keeps_the_checksum(image_set, model
     assert main(["train", str(image_set), "--out", str(path), "--n-vq", "6", "--stream",
                  "--batch-size", "16", "--buffer", "40"]) == 0
     captured = capsys.readouterr()
-    assert "streamed in batches of 16, warm start 40" in captured.out
-    assert "66/66 windows" in captured.err
+    assert re.search(r"training took \d+\.\d\d s, [\d,]+ windows/s \(streamed in batches of "
+                     r"16, warm start 40\)", captured.out)
+    # a progress bar over the windows (tqdm) on stderr, with the rate
+    assert re.search(r"vplnet train: 100%\|.*\| 66/66 windows \[.*, \d+\.\d\d windows/s\]",
+                     captured.err)
+    assert "Traceback" not in captured.err
     info = model_info(path)
     # the checksum of the streamed blocks is that of the whole set
     assert info["data_checksum"] == model_info(model_path)["data_checksum"]
@@ -210,6 +217,36 @@ def test_train_stream_equals_partial_fit_and_keeps_the_checksum(image_set, model
                  "--batch-size", "16"]) == 0
     np.testing.assert_array_equal(load_model(whole).channel_outputs(X),
                                   load_model(model_path).channel_outputs(X))
+
+
+def test_train_stream_quiet_has_no_progress_bar(image_set, tmp_path, capsys):
+    path = tmp_path / "quiet.npz"
+    assert main(["train", str(image_set), "--out", str(path), "--n-vq", "6", "--stream",
+                 "--batch-size", "16", "--buffer", "40", "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == ""
+    assert "windows/s (streamed in batches of 16" in captured.out and path.exists()
+
+
+def test_train_verbose_sets_the_classifiers_verbose(image_set, tmp_path, capsys,
+                                                   monkeypatch):
+    from vplnet import HandCameraClassifier
+
+    if "verbose" not in HandCameraClassifier().get_params():
+        pytest.skip("HandCameraClassifier has no verbose parameter yet (issue 13, item 4: "
+                    "the API part)")
+    seen, fit = [], HandCameraClassifier.fit
+
+    def spy(self, X, y):
+        seen.append(self.verbose)
+        return fit(self, X, y)
+
+    monkeypatch.setattr(HandCameraClassifier, "fit", spy)
+    for flag in ("-v", "--verbose", None):
+        argv = ["train", str(image_set), "--out", str(tmp_path / "v.npz"), "--n-vq", "6"]
+        assert main(argv + ([flag] if flag else [])) == 0
+    assert seen[:2] == [1, 1] and not seen[2]
+    _no_traceback(capsys.readouterr())
 
 
 def test_evaluate_view_protocol_on_coil100_angles(coil100_a_dir, capsys):

@@ -41,6 +41,10 @@ def add(subparsers) -> None:
                    help="windows per batch with --stream (default: 1000)")
     p.add_argument("--buffer", type=positive, default=2000, metavar="N",
                    help="windows of the warm start with --stream (default: 2000)")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar on stderr (with --stream)")
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="the classifier reports the progress of its stages (verbose=1)")
     p.set_defaults(func=run)
 
 
@@ -51,6 +55,8 @@ def run(args) -> int:
     image_set, window, X = load_set(args, windows=not args.stream)
     refuse_input_overlap("--out", args.out, image_set_inputs(image_set))
     clf = classifier(args, window)
+    if args.verbose:
+        clf.set_params(verbose=1)
     t0 = time.perf_counter()
     try:
         if args.stream:
@@ -61,37 +67,51 @@ def run(args) -> int:
     except ValueError as exc:
         raise RunError(f"cannot fit {args.dataset}: {exc}") from None
     seconds = time.perf_counter() - t0
+    rate = len(image_set) / max(seconds, 1e-9)
     try:
         path = save_model(clf, args.out, window=window, data_checksum=checksum)
     except (ValueError, OSError) as exc:
         raise RunError(f"cannot write {args.out}: {exc}") from None
     w, h = window.size
     print(f"trained {configuration(clf, args.preset)} on {set_summary(image_set)}, {w} x {h} pixels each, from {args.dataset}; "
-          f"{clf.n_cells_} cells; training took {seconds:.2f} s"
+          f"{clf.n_cells_} cells; training took {seconds:.2f} s, {rate:,.0f} windows/s"
           + (f" (streamed in batches of {args.batch_size}, warm start {args.buffer})"
              if args.stream else "") + f"; model written to {path}.")
     return 0
 
 
 def _stream(clf, image_set, window, args):
-    """partial_fit over the set's batches; the data checksum of all of them."""
+    """partial_fit over the set's batches, with a progress bar over the windows on stderr
+    (none with --quiet); the data checksum of all of them."""
+    from sklearn.exceptions import NotFittedError
+    from sklearn.utils.validation import check_is_fitted
+    from tqdm import tqdm
+
     from vplnet.io import data_checksum
 
     clf.set_params(partial_fit_buffer=args.buffer)
     classes = {t: sorted(set(image_set.targets[:, k]) - {""})
                for k, t in enumerate(("gesture", "object", "stability"))}
     n = len(image_set)
-    done = 0
-    t0 = time.perf_counter()
+    bar = tqdm(total=n, desc=f"{PROG} train", unit=" windows", file=sys.stderr,
+               disable=args.quiet, dynamic_ncols=True,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} windows "
+                          "[{elapsed}<{remaining}, {rate_fmt}]")
 
     def blocks():
-        nonlocal done
         for Xb, Yb in image_set.iter_batches(window, batch_size=args.batch_size):
             clf.partial_fit(Xb, Yb, classes=classes)
-            done += len(Xb)
-            rate = done / max(time.perf_counter() - t0, 1e-9)
-            print(f"{PROG} train: {done:,}/{n:,} windows ({rate:,.0f}/s)", file=sys.stderr,
-                  flush=True)
+            bar.update(len(Xb))
             yield Xb
 
-    return data_checksum(blocks(), image_set.targets, n_rows=n)
+    with bar:
+        checksum = data_checksum(blocks(), image_set.targets, n_rows=n)
+        # a set within the buffer: its warm start is fitted here (partial_fit leaves it to
+        # the first use), inside the timed training and its errors
+        try:
+            check_is_fitted(clf)
+        except NotFittedError:
+            raise ValueError(f"its {n} windows are fewer than n_vq={clf.n_vq}: every "
+                             "reference vector needs training windows; lower --n-vq or add "
+                             "windows.") from None
+    return checksum

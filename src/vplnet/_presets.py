@@ -5,7 +5,7 @@ window, N_VQ = 12 cells, N_PCA = 8 components, N_LLM = 20 winner-take-all nodes,
 in the cell of its best-match reference vector.  ``"recommended"`` is the configuration that
 won across this project's test beds (docs/benchmarks.md, "Descriptors"): gradient-orientation
 features (HOG) before the same VQ -> local PCA -> LLM chain, with the settings measured there.
-Both use the exact solvers (``pca_solver="exact"``, ``llm_solver="lstsq"``), which give the
+Both use the closed-form solvers (``pca_solver="auto"``, ``llm_solver="lstsq"``), which give the
 nets the paper's online rules converge to.
 """
 

@@ -241,6 +241,7 @@ def _state(model, path):
         "quantizer": {"params": _params(vq)[0], "tie_seed": int(vq._tie_seed),
                       "inertia": float(vq.inertia_), "n_iter": int(vq.n_iter_)},
         "pca": [None if p is None else {"params": _params(p)[0], "n_iter": int(p.n_iter_),
+                                        "solver": str(getattr(p, "solver_", p.solver)),
                                         "components_order": _order(p.components_)}
                 for p in pca],
         "llm": [{"params": _params(m)[0], "n_iter": int(m.n_iter_)} for m in llm],
@@ -1015,6 +1016,11 @@ def _build(meta, arrays, path):
                 p.n_samples_seen_ = int(sizes[c])
                 p.n_features_in_ = d
                 p.n_iter_ = int(ps["n_iter"])
+                solver = ps.get("solver", p.solver)  # older files: their solver parameter
+                if solver not in ("gha", "exact", "randomized"):
+                    raise ValueError(f"cell {c}: PCA solver {solver!r}, expected 'gha', "
+                                     "'exact' or 'randomized'")
+                p.solver_ = solver
                 pca_nets.append(p)
             rows = slice(int(bounds[c]), int(bounds[c + 1]))
             centres.append(arrays["llm/centres"][rows])

@@ -10,9 +10,34 @@ from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _kernels
-from ._common import argmin_random_ties, span_coordinates, squared_distances
+from ._common import argmin_random_ties, best_matches, span_coordinates, squared_distances
 
 _EMPTY = np.empty(0)
+
+# Which coordinates and kernel a fit runs in (``_plan``): a cost model in seconds per
+# operation, measured on the 2-core reference machine (benchmarks/bench_training.py,
+# sections kernels and scaling); only the ratios matter, and they are fixed constants, so
+# the choice -- and with it the result -- does not depend on the machine.
+_STEP_SPAN = 13 / 1.6e9      # one sequential step per span coordinate (wta_pass, float64)
+_STEP_DIRECT = 13 / 4.4e9    # one step per feature (wta_pass_direct, float64; float32: x 2)
+_GEMM = 1 / 2e10             # one multiply-add of the Gram matrix X X^T (one BLAS thread)
+_EIGH = 1.5e-10              # eigh of an n x n matrix: _EIGH * n^3 seconds
+_SMALL = 2**20               # up to this many values (8 MB in float64) the data is copied
+                             # to float64 and runs through the gold-tested wta_pass
+
+
+def _span_pays(n_samples, n_features, steps):
+    """Whether the rule is cheaper in span coordinates than in feature space.
+
+    In span coordinates every one of ``steps`` sequential steps costs ``n_samples``
+    coordinates instead of ``n_features``, after a Gram matrix and its eigendecomposition
+    (:func:`~vplnet.nets._common.span_coordinates`, ``O(n^2 d + n^3)``): worth it for
+    few windows of many pixels (the paper's 190 of 4779: 25 ms against 134 ms), not for
+    thousands (4000 of 4779: 13 s of eigendecomposition for a rule that takes 2 s).
+    """
+    span = (steps * n_samples * _STEP_SPAN + n_samples**2 * n_features * _GEMM
+            + n_samples**3 * _EIGH)
+    return span < steps * n_features * _STEP_DIRECT
 
 
 class _Nodes:
@@ -26,11 +51,11 @@ class _Nodes:
     (the placement point and the squared norm), and formed only at the end.
     """
 
-    def __init__(self, W, B):
+    def __init__(self, W, B, dtype=np.float64):
         self.B = B
         self.res_scale = np.ones(len(W))
         if B is None:
-            self.C = np.ascontiguousarray(W, dtype=np.float64)
+            self.C = np.ascontiguousarray(W, dtype=dtype)
             self.res_norm2 = np.zeros(len(W))
             return
         self.origin = np.array(W, dtype=np.float64)
@@ -63,7 +88,7 @@ class _Nodes:
 
     def centroid(self, i, z_mean):
         """Move node ``i`` to the in-span point with coordinates ``z_mean``."""
-        self.C[i] = z_mean
+        self.C[i] = z_mean  # cast to the nodes' dtype
         self.res_scale[i] = 0.0
 
     def squared_distances(self, Z):
@@ -80,6 +105,34 @@ class _Nodes:
             R = self.origin[off] - (self.origin[off] @ self.B.T) @ self.B
             W[off] += self.res_scale[off, None] * R
         return W
+
+
+def _direct_wta(Z, C, res_scale, res_norm2, order, lr, wins, dist_sum, conscience):
+    """:func:`~vplnet.nets._kernels.wta_pass_direct` with :func:`wta_pass`'s arguments
+    (no residual in feature space: ``res_norm2`` is 0)."""
+    _kernels.wta_pass_direct(Z, C, order, lr, wins, dist_sum, conscience)
+
+
+class _SampleStream:
+    """Sample indices in presentation order: shuffled passes, one after the other.
+
+    ``take(T)`` returns the next ``T`` indices, drawing a fresh permutation whenever the
+    current one is used up; an interval of ``k`` whole passes therefore draws exactly
+    ``k`` permutations, as a loop of ``rng.permutation`` per pass would.
+    """
+
+    def __init__(self, n, rng):
+        self.n, self.rng = n, rng
+        self.buffer = np.empty(0, dtype=np.int64)
+
+    def take(self, count):
+        parts, have = [self.buffer], len(self.buffer)
+        while have < count:
+            parts.append(self.rng.permutation(self.n))
+            have += self.n
+        joined = np.concatenate(parts) if len(parts) > 1 else self.buffer
+        self.buffer = joined[count:]
+        return joined[:count]
 
 
 class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
@@ -114,7 +167,16 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         Maximum number of training intervals ``C``.
     interval_epochs : int, default=2
         Length ``T`` of an interval in passes over the data (each pass a fresh
-        random permutation, so activities are exact counts of the cells).
+        random permutation, so activities are exact counts of the cells), up to
+        ``max_interval`` samples.
+    max_interval : int, default=4096
+        The most samples in one interval.  Beyond ``max_interval / interval_epochs``
+        training samples an interval is the next ``max_interval`` samples of the
+        shuffled stream (a fresh permutation whenever one is used up) instead of whole
+        passes: the activities are then counts over ``max_interval`` samples, about 340
+        per node for 12 nodes, and the cost of the rule no longer grows with the data
+        (the batch refinement sees every sample).  Sets of up to 2048 samples are
+        unaffected.
     learning_rate : tuple of (float, float), default=(0.5, 0.01)
         WTA learning rate in the first and the last interval, decayed
         geometrically in between.
@@ -136,6 +198,12 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
     refine : bool, default=True
         Finish with batch centroid steps (k-means / Lloyd iterations) from the
         learned codebook, until the assignment no longer changes (at most 20).
+    tol : float, default=1e-3
+        The refinement stops early once an iteration changes the best match of at
+        most ``tol * n_samples`` samples; below ``1 / tol`` samples that is when none
+        changes.  (On 16,000 jittered COIL-20 windows the changes fall to about 15 per
+        iteration after five and stay there: rounding-level oscillation at cell
+        borders, which 20 more iterations do not remove.)
     random_state : int, RandomState instance or None, default=None
         Seeds the initialisation, the presentation order, the re-positioning
         and the random breaking of exact ties in :meth:`predict`.
@@ -180,10 +248,19 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
     ``rms_m`` is the RMS distance of the samples node ``m`` won in the
     interval to it (the cell's radius), so the jump is ``s`` cell radii.
 
-    With fewer samples than features the rule runs, exactly, in coordinates of
-    the span of the data: a node is ``w = B^T c + r`` with ``r`` orthogonal to
-    the data; a win moves ``c`` towards the sample and shrinks ``r`` by
-    ``1 - eps``, and ``||x - w||^2 = ||z - c||^2 + ||r||^2``.
+    With fewer samples than features the rule can run, exactly, in coordinates
+    of the span of the data: a node is ``w = B^T c + r`` with ``r`` orthogonal
+    to the data; a win moves ``c`` towards the sample and shrinks ``r`` by
+    ``1 - eps``, and ``||x - w||^2 = ||z - c||^2 + ||r||^2``.  Data of up to
+    2^20 values always do so when they have fewer samples than features (the
+    paper's 190 windows of 4779 pixels), and otherwise run in float64 feature
+    space.  Larger data use the span only where a cost model says it pays (its
+    eigendecomposition is ``O(n^3)``); otherwise they run in their own dtype
+    without a copy (float32 windows stay float32) through a vectorised kernel of
+    the same rule, step for step, with the refinement's centroids accumulated in
+    float64.  With ``max_interval`` bounding the intervals and one BLAS pass per
+    refinement step, the cost of a fit grows linearly with the data
+    (docs/benchmarks.md, "Training at scale").
 
     References
     ----------
@@ -216,6 +293,8 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         "explore_rate": [Interval(Real, 0, 1, closed="both")],
         "patience": [Interval(Integral, 1, None, closed="left")],
         "refine": ["boolean"],
+        "max_interval": [Interval(Integral, 1, None, closed="left")],
+        "tol": [Interval(Real, 0, 1, closed="left")],
         "random_state": ["random_state"],
     }
 
@@ -232,6 +311,8 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         explore_rate=0.5,
         patience=3,
         refine=True,
+        max_interval=4096,
+        tol=1e-3,
         random_state=None,
     ):
         self.n_nodes = n_nodes
@@ -244,6 +325,8 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         self.explore_rate = explore_rate
         self.patience = patience
         self.refine = refine
+        self.max_interval = max_interval
+        self.tol = tol
         self.random_state = random_state
 
     # -- training -----------------------------------------------------------
@@ -301,56 +384,84 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         self : AEVQuantizer
         """
         X = validate_data(self, X, dtype=[np.float64, np.float32])
-        lr0, lr1 = self._learning_rates()
+        self._learning_rates()
         rng = np.random.default_rng(check_random_state(self.random_state).randint(2**31))
-        Xf = np.asarray(X, dtype=np.float64)
-        n_samples, n_features = Xf.shape
+        n_samples, n_features = X.shape
         n_nodes = min(self.n_nodes, n_samples)
         if n_nodes > 1 and n_samples <= 10 * n_nodes:
+            Xf = np.asarray(X, dtype=np.float64)
             distinct, inverse = np.unique(Xf, axis=0, return_inverse=True)
             if self.n_nodes >= len(distinct):
                 # as many nodes as distinct samples: the codebook is the samples
                 # themselves (zero distortion, every node used once), which is
                 # where the rule converges -- skip the training
                 return self._set_codebook(X, Xf, distinct, inverse.ravel(), 0, rng)
-        lo, hi = Xf.min(axis=0), Xf.max(axis=0)
+        lo = X.min(axis=0).astype(np.float64)
+        hi = X.max(axis=0).astype(np.float64)
 
-        if n_samples < n_features:
-            Z, B = span_coordinates(Xf)
-        else:
-            Z, B = np.ascontiguousarray(Xf), None
-        nodes = _Nodes(rng.uniform(lo, hi, size=(n_nodes, n_features)), B)
+        interval = min(self.interval_epochs * n_samples, self.max_interval)
+        small = n_samples * n_features <= _SMALL
+        if n_samples < n_features and (
+                small or _span_pays(n_samples, n_features, interval * self.n_intervals / 2)):
+            Z, B = span_coordinates(X)  # float64
+            wta = _kernels.wta_pass
+        elif small:
+            Z, B = np.ascontiguousarray(X, dtype=np.float64), None
+            wta = _kernels.wta_pass
+        else:  # large: no copy, the vectorised kernel in the data's dtype
+            Z, B = np.ascontiguousarray(X), None
+            wta = _direct_wta
+        nodes = _Nodes(rng.uniform(lo, hi, size=(n_nodes, n_features)), B, dtype=Z.dtype)
         conscience = np.ones(n_nodes) if self.algorithm == "fscl" else _EMPTY
 
+        stream = _SampleStream(n_samples, rng)
         calm = 0
         n_iter = 0
         for c in range(self.n_intervals):
             lr, explore_p = self._schedule(c)
-            order = np.concatenate([rng.permutation(n_samples) for _ in range(self.interval_epochs)])
+            order = stream.take(interval)
             wins = np.zeros(n_nodes, dtype=np.int64)
             dist_sum = np.zeros(n_nodes)
-            _kernels.wta_pass(Z, nodes.C, nodes.res_scale, nodes.res_norm2, order, lr, wins,
-                              dist_sum, conscience)
+            wta(Z, nodes.C, nodes.res_scale, nodes.res_norm2, order, lr, wins, dist_sum,
+                conscience)
             n_moved = self._supervise(nodes, wins, dist_sum, explore_p, lo, hi, rng)
             n_iter = c + 1
             calm = calm + 1 if n_moved == 0 else 0
             if self.algorithm == "aev" and calm >= self.patience:
                 break
 
-        labels = np.argmin(nodes.squared_distances(Z), axis=1)
+        def nearest():
+            if wta is _direct_wta:  # one product per pass, no row norms
+                return best_matches(Z, nodes.C)
+            return np.argmin(nodes.squared_distances(Z), axis=1)
+
+        labels = nearest()
         if self.refine:
             for _ in range(20):
-                for i in np.unique(labels):
-                    nodes.centroid(i, Z[labels == i].mean(axis=0))
-                new = np.argmin(nodes.squared_distances(Z), axis=1)
-                if np.array_equal(new, labels):
-                    break
+                self._centroids(nodes, Z, labels)
+                new = nearest()
+                changed = int(np.count_nonzero(new != labels))
                 labels = new
+                if changed <= self.tol * n_samples:
+                    break
 
         used = np.unique(labels)
         remap = np.full(n_nodes, -1)
         remap[used] = np.arange(len(used))
-        return self._set_codebook(X, Xf, nodes.full_space()[used], remap[labels], n_iter, rng)
+        Xd = X if wta is _direct_wta else np.asarray(X, dtype=np.float64)
+        return self._set_codebook(X, Xd, nodes.full_space()[used], remap[labels], n_iter, rng)
+
+    @staticmethod
+    def _centroids(nodes, Z, labels):
+        """One batch step: every node that wins a sample moves to the mean of its samples."""
+        if len(Z) * Z.shape[1] <= _SMALL or nodes.B is not None:
+            for i in np.unique(labels):
+                nodes.centroid(i, Z[labels == i].mean(axis=0))
+            return
+        sums = _kernels.cell_sums(Z, labels, len(nodes.C))
+        counts = np.bincount(labels, minlength=len(sums))
+        for i in np.flatnonzero(counts):
+            nodes.centroid(i, sums[i] / counts[i])
 
     def _set_codebook(self, X, Xf, centres, labels, n_iter, rng):
         """Store the trained codebook (every node wins a sample) and its statistics."""

@@ -21,6 +21,22 @@ def squared_distances(X, centres, centres_sq=None):
     return d
 
 
+def best_matches(X, centres, offsets=None):
+    """Index of the nearest centre of every row of ``X``, in ``X``'s dtype.
+
+    The argmin of ``||c||^2 (+ offsets) - 2 x.c``: the rows' own squared norms are the
+    same for every centre and are left out, so a pass costs one matrix product.
+    """
+    centres = centres.astype(X.dtype, copy=False)
+    score = X @ centres.T
+    score *= -2.0
+    bias = np.einsum("ij,ij->i", centres, centres)
+    if offsets is not None:
+        bias = bias + offsets
+    score += bias.astype(X.dtype, copy=False)
+    return np.argmin(score, axis=1)
+
+
 def argmin_random_ties(d, rng):
     """Row-wise argmin of ``d``, an exact tie broken by chance (the paper's rule).
 

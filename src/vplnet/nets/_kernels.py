@@ -79,6 +79,74 @@ def wta_pass(Z, C, res_scale, res_norm2, order, lr, wins, dist_sum, conscience):
         res_scale[best] *= 1.0 - lr
 
 
+@numba.njit(cache=True, nogil=True, fastmath=True)
+def wta_pass_direct(X, C, order, lr, wins, dist_sum, conscience):
+    """:func:`wta_pass` for nodes in feature space (no span, no residual), in ``X``'s dtype.
+
+    The same rule, step for step, but the sums over a sample's features may be
+    reassociated (fast-math: vectorised), so the distances can differ from
+    :func:`wta_pass`'s in the last bits, and ``X`` and ``C`` may be float32 (both
+    in one dtype) -- the large-data path of :class:`~vplnet.nets.AEVQuantizer`, which
+    thus never copies the windows.  ``dist_sum`` is accumulated in float64.
+    """
+    n_nodes, n_feat = C.shape
+    use_conscience = conscience.shape[0] == n_nodes
+    zero = C[0, 0] - C[0, 0]
+    rate = zero + lr
+    for s in range(order.shape[0]):
+        x = X[order[s]]
+        best = 0
+        best_score = np.inf
+        best_dist = 0.0
+        for i in range(n_nodes):
+            acc = zero
+            c = C[i]
+            for j in range(n_feat):
+                t = x[j] - c[j]
+                acc += t * t
+            d = float(acc)
+            score = d * conscience[i] if use_conscience else d
+            if score < best_score:
+                best_score = score
+                best_dist = d
+                best = i
+        wins[best] += 1
+        dist_sum[best] += best_dist
+        if use_conscience:
+            conscience[best] += 1.0
+        c = C[best]
+        for j in range(n_feat):
+            c[j] += rate * (x[j] - c[j])
+
+
+_SUM_CHUNKS = 16  # row chunks of cell_sums: a fixed number, so the result is the same on
+                  # any number of threads
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def cell_sums(X, labels, n_cells):
+    """Per-cell sums of the rows of ``X`` (float32 or float64), accumulated in float64.
+
+    ``X``'s rows go in ``_SUM_CHUNKS`` chunks, in parallel, each into its own
+    accumulator, then the chunks' sums are added in chunk order: one pass over ``X``
+    at memory speed, without a copy, and a result that does not depend on the
+    thread count.
+    """
+    n, d = X.shape
+    partial = np.zeros((_SUM_CHUNKS, n_cells, d))
+    for b in numba.prange(_SUM_CHUNKS):
+        acc = partial[b]
+        for i in range(b * n // _SUM_CHUNKS, (b + 1) * n // _SUM_CHUNKS):
+            row = X[i]
+            out = acc[labels[i]]
+            for j in range(d):
+                out[j] += row[j]
+    sums = np.zeros((n_cells, d))
+    for b in range(_SUM_CHUNKS):
+        sums += partial[b]
+    return sums
+
+
 @_jit
 def gha_pass(Z, W, order, eta0, t0, tau):
     """One pass of Sanger's rule (GHA) over centred samples ``Z[order]``.

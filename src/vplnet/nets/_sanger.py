@@ -12,7 +12,7 @@ from sklearn.base import (
 )
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
-from sklearn.utils.extmath import svd_flip
+from sklearn.utils.extmath import randomized_svd, svd_flip
 from sklearn.utils.metaestimators import available_if
 from sklearn.utils.validation import check_is_fitted, validate_data
 
@@ -21,6 +21,36 @@ from ._common import span_coordinates
 
 
 _EPOCH_BLOCK = 50  # GHA epochs per kernel call
+
+# solver="randomized": scikit-learn's randomized_svd with these settings (its defaults for
+# few components); on VPL cells of COIL-20 windows the components agree with the exact
+# ones to |cos| >= 0.9999 for the leading ones (tests/nets/test_sanger.py)
+_OVERSAMPLES = 10
+_POWER_ITER = 7
+# solver="auto": cost model in multiply-adds (the constants: eigh and SVD cost a few
+# times a matrix product of the same size)
+_EIG_FACTOR = 3.0
+_SVD_FACTOR = 3.0
+_RANDOMIZED_GAIN = 4.0  # randomized only where it is at least this many times cheaper
+
+
+def _exact_cost(n, d):
+    """Multiply-adds of ``solver="exact"`` on ``n`` samples of ``d`` features."""
+    if n < d:  # Gram matrix and its eigendecomposition
+        return n * n * d + _EIG_FACTOR * n**3
+    return _SVD_FACTOR * (n * d * d + d**3)
+
+
+def _randomized_cost(n, d, q):
+    """Multiply-adds of ``solver="randomized"``: ``2 (n_iter + 1)`` products with
+    ``q + oversamples`` vectors."""
+    return 2 * (_POWER_ITER + 1) * n * d * (q + _OVERSAMPLES)
+
+
+def _auto_solver(n, d, q):
+    """``"randomized"`` where it is ``_RANDOMIZED_GAIN`` times cheaper than ``"exact"``."""
+    cheaper = _RANDOMIZED_GAIN * _randomized_cost(n, d, q) <= _exact_cost(n, d)
+    return "randomized" if cheaper and q + _OVERSAMPLES < min(n, d) else "exact"
 
 
 def _top_eigenvalue(Xc, rng, n_iter=20):
@@ -58,9 +88,18 @@ class SangerPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator
     n_components : int, default=8
         Number of leading components ``q``; at most
         ``min(n_samples, n_features)``.
-    solver : {"gha", "exact"}, default="gha"
+    solver : {"gha", "exact", "randomized", "auto"}, default="gha"
         ``"gha"``: Sanger's rule, sample by sample over shuffled epochs;
-        ``"exact"``: SVD of the centred data.
+        ``"exact"``: the leading eigenvectors of the covariance, from the SVD of
+        the centred data (or the eigendecomposition of its Gram matrix when there
+        are fewer samples than features);
+        ``"randomized"``: the same components by a randomized SVD (Halko et al.,
+        scikit-learn's ``randomized_svd`` with 7 power iterations), in the data's
+        dtype, ``O(n d q)`` -- for large data, where ``"exact"`` costs
+        ``O(n d min(n, d))``;
+        ``"auto"``: ``"randomized"`` where a cost model says it is at least 4
+        times cheaper than ``"exact"`` (large cells: thousands of windows of
+        thousands of pixels), else ``"exact"``.
     max_iter : int, default=1000
         Maximum number of epochs of the ``"gha"`` solver.
     tol : float, default=1e-7
@@ -92,7 +131,9 @@ class SangerPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator
     n_components_ : int
         Number of components.
     n_iter_ : int
-        Epochs run by the ``"gha"`` solver (1 for ``"exact"``: one decomposition).
+        Epochs run by the ``"gha"`` solver (1 for the others: one decomposition).
+    solver_ : str
+        The solver that ran (``"auto"`` resolved).
     n_samples_seen_ : int
         Number of samples the model has learned from.
     n_features_in_ : int
@@ -132,7 +173,7 @@ class SangerPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator
 
     _parameter_constraints = {
         "n_components": [Interval(Integral, 1, None, closed="left")],
-        "solver": [StrOptions({"gha", "exact"})],
+        "solver": [StrOptions({"gha", "exact", "randomized", "auto"})],
         "max_iter": [Interval(Integral, 1, None, closed="left")],
         "tol": [Interval(Real, 0, None, closed="left")],
         "learning_rate": [Interval(Real, 0, 2, closed="neither")],
@@ -184,20 +225,33 @@ class SangerPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator
         n_samples, n_features = X.shape
         self._check_n_components(n_samples, n_features)
         rng = np.random.default_rng(check_random_state(self.random_state).randint(2**31))
-        Xf = np.asarray(X, dtype=np.float64)
-        mean = Xf.mean(axis=0)
-        Xc = Xf - mean
         q = self.n_components
-        if self.solver == "exact":
-            W = self._exact(Xc, q)
+        solver = self.solver
+        if solver == "auto":
+            solver = _auto_solver(n_samples, n_features, q)
+        if solver == "randomized":  # in the data's dtype: float32 cells are not copied twice
+            mean = X.mean(axis=0, dtype=np.float64)
+            Xc = X - mean.astype(X.dtype)
+            _, _, Vt = randomized_svd(Xc, q, n_oversamples=_OVERSAMPLES, n_iter=_POWER_ITER,
+                                      random_state=int(rng.integers(2**31)))
+            W = Vt.astype(np.float64)
             self.n_iter_ = 1
         else:
-            W, self.n_iter_ = self._gha(Xc, q, rng)
+            Xf = np.asarray(X, dtype=np.float64)
+            mean = Xf.mean(axis=0)
+            Xc = Xf - mean
+            if solver == "exact":
+                W = self._exact(Xc, q)
+                self.n_iter_ = 1
+            else:
+                W, self.n_iter_ = self._gha(Xc, q, rng)
+        self.solver_ = solver
         W = _orient(W)
         self.components_ = W.astype(X.dtype)
         self.mean_ = mean.astype(X.dtype)
-        proj = Xc @ W.T
-        self.explained_variance_ = (proj**2).sum(axis=0) / max(n_samples - 1, 1)
+        proj = Xc @ W.T.astype(Xc.dtype)
+        self.explained_variance_ = (proj.astype(np.float64) ** 2).sum(axis=0) / max(
+            n_samples - 1, 1)
         self.n_components_ = q
         self.n_samples_seen_ = n_samples
         return self

@@ -126,3 +126,91 @@ def test_float32_in_float32_out(seed):
 def test_bad_learning_rate_is_named(bad):
     with pytest.raises(ValueError, match="learning_rate"):
         AEVQuantizer(3, learning_rate=bad).fit(squares(0))
+
+
+# -- large data: the path of issue 13 (no float64 copy, bounded intervals, early stop) ------
+
+
+def blobs(seed, n, dim, k=6, dtype=np.float32):
+    """``k`` well-separated Gaussian clusters, ``n`` samples of ``dim`` features."""
+    rng = np.random.default_rng(seed)
+    centres = rng.normal(0, 4, (k, dim))
+    truth = rng.integers(k, size=n)
+    X = centres[truth] + rng.normal(0, 0.5, (n, dim))
+    return X.astype(dtype), truth
+
+
+def test_sample_stream_of_whole_passes_draws_one_permutation_per_pass(seed):
+    from vplnet.nets._aev import _SampleStream
+
+    a, b = np.random.default_rng(seed), np.random.default_rng(seed)
+    stream = _SampleStream(7, a)
+    for _ in range(3):  # intervals of 2 passes: exactly the permutations of a loop
+        np.testing.assert_array_equal(stream.take(14),
+                                      np.concatenate([b.permutation(7) for _ in range(2)]))
+    # a part of a pass goes on with the rest of the same permutation
+    stream, gold = _SampleStream(10, a), np.concatenate([b.permutation(10) for _ in range(2)])
+    np.testing.assert_array_equal(np.concatenate([stream.take(4), stream.take(12)]), gold[:16])
+
+
+def test_the_span_trick_is_chosen_by_its_cost():
+    from vplnet.nets._aev import _span_pays
+
+    # the paper's 190 windows of 4779 pixels: in span coordinates; 4000 of them: not
+    # (the eigendecomposition of the 4000 x 4000 Gram matrix alone took 10 s)
+    assert _span_pays(190, 4779, 380 * 25)
+    assert not _span_pays(4000, 4779, 4096 * 25)
+
+
+def test_large_float32_data_are_quantised_without_a_float64_copy(seed):
+    import tracemalloc
+
+    X, truth = blobs(seed, 1200, 1000)  # 1.2 M values, above the small-data bound
+    AEVQuantizer(6, random_state=seed).fit(X[:100])  # numba compiled before tracing
+    tracemalloc.start()
+    vq = AEVQuantizer(6, random_state=seed).fit(X)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    # a float64 copy alone would be 2 X.nbytes
+    assert peak < 0.6 * X.nbytes, (peak, X.nbytes)
+    assert vq.cluster_centers_.dtype == np.float32
+    # and the clusters are found: every node holds exactly one true cluster
+    from sklearn.metrics import adjusted_rand_score
+
+    assert vq.n_nodes_ == 6
+    assert adjusted_rand_score(truth, vq.labels_) == 1.0
+    np.testing.assert_array_equal(vq.predict(X), vq.labels_)
+
+
+def test_intervals_are_at_most_max_interval_samples(monkeypatch, seed):
+    from vplnet.nets import _aev
+
+    steps = []
+    real = _aev._kernels.wta_pass_direct
+
+    def spy(Z, C, order, *args):
+        steps.append(len(order))
+        return real(Z, C, order, *args)
+
+    monkeypatch.setattr(_aev._kernels, "wta_pass_direct", spy)
+    X, _ = blobs(seed, 3000, 400)
+    vq = AEVQuantizer(6, max_interval=1000, random_state=seed).fit(X)
+    assert steps and set(steps) == {1000}  # not 2 x 3000 per interval
+    assert len(steps) == vq.n_iter_
+
+
+def test_refinement_stops_once_at_most_tol_n_samples_change(monkeypatch, seed):
+    from vplnet.nets import _aev
+
+    changes = []
+    real = np.count_nonzero
+
+    def spy(a, *args, **kw):
+        changes.append(int(real(a, *args, **kw)))
+        return changes[-1]
+
+    monkeypatch.setattr(_aev.np, "count_nonzero", spy)
+    X, _ = blobs(seed, 2000, 600, k=40)  # overlapping cells: many refinement steps
+    AEVQuantizer(12, tol=0.01, random_state=seed).fit(X)
+    assert changes[-1] <= 0.01 * len(X)
+    assert all(c > 0.01 * len(X) for c in changes[:-1]) or len(changes) == 20

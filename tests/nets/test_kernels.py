@@ -342,3 +342,47 @@ def test_recon_cells_equal_the_plain_computation(coil20, dtype, soft, seed):
     Y_ref = gold_llm_outputs(P, cells, *llm, soft)
     tol = 1e-4 if dtype == np.float32 else 1e-10
     np.testing.assert_allclose(Y, Y_ref, rtol=tol, atol=tol * np.abs(Y_ref).max())
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+@pytest.mark.parametrize("fscl", [False, True])
+def test_wta_pass_direct_equals_the_gold_loop(windows, dtype, fscl, seed):
+    # the large-data kernel: the same rule in feature space, in the data's dtype
+    rng = np.random.default_rng(seed)
+    X = windows
+    W0 = rng.uniform(X.min(axis=0), X.max(axis=0), size=(6, X.shape[1]))
+    order = np.concatenate([rng.permutation(len(X)) for _ in range(3)])
+    W, u, wins_gold = W0.copy(), np.ones(6), np.zeros(6, np.int64)
+    for s in order:  # gold: sample by sample, in float64
+        d = ((X[s] - W) ** 2).sum(axis=1)
+        k = int(np.argmin(u * d if fscl else d))
+        wins_gold[k] += 1
+        W[k] += 0.2 * (X[s] - W[k])
+        u[k] += fscl
+    C = np.ascontiguousarray(W0, dtype=dtype)
+    wins, dist, conscience = np.zeros(6, np.int64), np.zeros(6), np.ones(6) if fscl else EMPTY
+    _kernels.wta_pass_direct(np.ascontiguousarray(X, dtype=dtype), C, order, 0.2, wins, dist,
+                             conscience)
+    assert C.dtype == dtype
+    np.testing.assert_array_equal(wins, wins_gold)
+    np.testing.assert_allclose(C, W, atol=1e-9 if dtype == np.float64 else 1e-5)
+
+
+def test_cell_sums_equal_numpy_and_do_not_depend_on_the_threads(windows, seed):
+    import numba
+
+    rng = np.random.default_rng(seed)
+    X = np.ascontiguousarray(windows, dtype=np.float32)
+    labels = rng.integers(5, size=len(X))
+    gold = np.zeros((5, X.shape[1]))
+    np.add.at(gold, labels, X.astype(np.float64))
+    sums = _kernels.cell_sums(X, labels, 5)
+    assert sums.dtype == np.float64
+    np.testing.assert_allclose(sums, gold, rtol=1e-12, atol=1e-12)
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = _kernels.cell_sums(X, labels, 5)
+    finally:
+        numba.set_num_threads(before)
+    np.testing.assert_array_equal(one, sums)

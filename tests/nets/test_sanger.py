@@ -91,3 +91,44 @@ def test_exact_solver_has_no_partial_fit():
 def test_too_many_components_is_a_clear_error():
     with pytest.raises(ValueError, match=r"n_components=5 should be <= .*=4"):
         SangerPCA(5).fit(np.random.default_rng(0).normal(size=(4, 10)))
+
+
+# -- the randomized solver (large cells) and the automatic choice ---------------------
+
+
+def _cell_of_many_windows(coil20, seed, n=1500):
+    """``n`` jittered 32x32 windows of one COIL-20 object: a large, real cell (float32)."""
+    rng = np.random.default_rng(seed)
+    X = coil20["X"][coil20["object"] == 5]
+    pick = rng.integers(len(X), size=n)
+    out = X[pick] * rng.uniform(0.9, 1.1, (n, 1)) + rng.normal(0, 0.02, (n, X.shape[1]))
+    return out.astype(np.float32)
+
+
+def test_randomized_solver_matches_the_exact_one_on_a_large_real_cell(coil20, seed):
+    X = _cell_of_many_windows(coil20, seed)
+    exact = SangerPCA(8, solver="exact").fit(X)
+    rand = SangerPCA(8, solver="randomized", random_state=seed).fit(X)
+    assert rand.solver_ == "randomized" and rand.components_.dtype == np.float32
+    cos = abs_cos(rand.components_.astype(np.float64), exact.components_.astype(np.float64))
+    # every component to |cos| >= 1 - 1e-6 (measured over 5 seeds: 1 - 4e-9 at worst, the
+    # 8th), the variances to 1e-5 (measured: 1.4e-6 at worst)
+    assert cos.min() >= 1 - 1e-6, 1 - cos
+    np.testing.assert_allclose(rand.explained_variance_, exact.explained_variance_, rtol=1e-5)
+    # the projections span the same subspace: equal reconstruction errors
+    np.testing.assert_allclose(rand.reconstruction_error(X).mean(),
+                               exact.reconstruction_error(X).mean(), rtol=1e-3)
+
+
+def test_auto_solver_is_exact_for_small_cells_and_randomized_for_large_ones():
+    from vplnet.nets._sanger import _auto_solver
+
+    assert _auto_solver(16, 4779, 8) == "exact"  # a paper-scale cell
+    assert _auto_solver(120, 1944, 32) == "exact"
+    assert _auto_solver(1333, 4779, 8) == "randomized"  # 16,000 windows in 12 cells
+    assert _auto_solver(8000, 1944, 32) == "randomized"
+    X = np.random.default_rng(0).normal(size=(40, 50))
+    small = SangerPCA(3, solver="auto").fit(X)
+    assert small.solver_ == "exact"
+    np.testing.assert_array_equal(small.components_,
+                                  SangerPCA(3, solver="exact").fit(X).components_)

@@ -23,8 +23,8 @@ from ._common import span_coordinates
 _EPOCH_BLOCK = 50  # GHA epochs per kernel call
 
 # solver="randomized": scikit-learn's randomized_svd with these settings (its defaults for
-# few components); on VPL cells of COIL-20 windows the components agree with the exact
-# ones to |cos| >= 0.9999 for the leading ones (tests/nets/test_sanger.py)
+# few components); on a cell of 1500 jittered COIL-20 windows all 8 components agree with
+# the exact ones to |cos| >= 1 - 4e-9 (tests/nets/test_sanger.py)
 _OVERSAMPLES = 10
 _POWER_ITER = 7
 # solver="auto": cost model in multiply-adds (the constants: eigh and SVD cost a few

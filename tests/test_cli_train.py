@@ -247,6 +247,13 @@ def test_train_verbose_sets_the_classifiers_verbose(image_set, tmp_path, capsys,
         assert main(argv + ([flag] if flag else [])) == 0
     assert seen[:2] == [1, 1] and not seen[2]
     _no_traceback(capsys.readouterr())
+    # with --stream the classifier's lines (stdout) come whole, beside the bar (stderr)
+    assert main(["train", str(image_set), "--out", str(tmp_path / "s.npz"), "--n-vq", "6",
+                 "--stream", "--batch-size", "16", "--buffer", "40", "-v"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.endswith("\n") and captured.out.splitlines()[-1].startswith("trained ")
+    assert "66/66 windows" in captured.err
+    _no_traceback(captured)
 
 
 def test_evaluate_view_protocol_on_coil100_angles(coil100_a_dir, capsys):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 
@@ -104,7 +105,7 @@ def _stream(clf, image_set, window, args):
             bar.update(len(Xb))
             yield Xb
 
-    with bar:
+    with bar, contextlib.redirect_stdout(_AboveTheBar(bar, sys.stdout)):
         checksum = data_checksum(blocks(), image_set.targets, n_rows=n)
         # a set within the buffer: its warm start is fitted here (partial_fit leaves it to
         # the first use), inside the timed training and its errors
@@ -115,3 +116,27 @@ def _stream(clf, image_set, window, args):
                              "reference vector needs training windows; lower --n-vq or add "
                              "windows.") from None
     return checksum
+
+
+class _AboveTheBar:
+    """stdout while the progress bar (stderr) runs: whole lines, written with the bar
+    cleared and drawn again after them, so --verbose's lines do not run into it."""
+
+    def __init__(self, bar, out):
+        self.bar, self.out, self.part = bar, out, ""
+
+    def write(self, s):
+        self.part += s
+        if "\n" in self.part:
+            lines, _, self.part = self.part.rpartition("\n")
+            self.bar.clear()
+            self.out.write(lines + "\n")
+            self.out.flush()
+            self.bar.refresh()
+        return len(s)
+
+    def flush(self):
+        if self.part:
+            self.out.write(self.part)
+            self.part = ""
+        self.out.flush()

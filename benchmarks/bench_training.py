@@ -46,6 +46,12 @@ Sections (``--sections``, default all; medians over ``--repeats``, same run):
     RSS <= 2 x the input matrix at the largest size.  ``--json PATH`` writes every
     measurement (rewritten atomically after each one, so an interrupted run keeps its rows).
 
+``threads`` (opt-in)
+    Why a fit runs with one BLAS thread at every size: the paper's fit and the
+    recommended preset's on the 190 windows and on ``--thread-sizes`` jittered windows
+    (default 4000,16000), with the library's one thread and with two (its
+    ``threadpool_limits`` replaced by a limit of 2), interleaved, medians of ``--repeats``.
+
 Data (the other sections): COIL-20 objects 1-10 x 19 poses (0, 3, 7, ..., 68 of 72),
 resized to 59 x 81, float32 in [0, 1].
 
@@ -642,6 +648,46 @@ def section_scaling(args):
         print(f"\nwrote {len(rows)} measurements to {args.json}")
 
 
+def section_threads(X, y, args):
+    import vplnet._presets as presets
+    import vplnet.nets._vpl as vpl_module
+    from threadpoolctl import threadpool_limits
+
+    X_all, obj, _ = bl.load_coil20_windows()
+    rng = np.random.default_rng(args.seed)
+    sizes = [int(v) for v in args.thread_sizes.split(",") if v.strip()]
+    big = max(sizes) if sizes else 0
+    Xj, yj = bl.jittered_matrix(X_all, obj, big, rng) if big else (None, None)
+    sets = [("190 (paper scale)", X, y)] + [(f"{n:,}", Xj[:n], yj[:n]) for n in sizes]
+    configs = {"paper": lambda: VPLClassifier(N_VQ, N_PCA, N_LLM, random_state=args.seed),
+               "recommended": lambda: VPLClassifier(**presets.preset_params("recommended"),
+                                                    random_state=args.seed)}
+    real = vpl_module.threadpool_limits
+
+    def two_threads(limits=None, user_api=None):
+        return threadpool_limits(limits=2, user_api="blas")
+
+    rows = []
+    for label, Xs, ys in sets:
+        for name, make in configs.items():
+            make().fit(Xs[:256], ys[:256])  # warm-up
+            times = {1: [], 2: []}
+            for _ in range(args.repeats):
+                for n_threads in (1, 2):
+                    vpl_module.threadpool_limits = real if n_threads == 1 else two_threads
+                    try:
+                        t0 = time.perf_counter()
+                        make().fit(Xs, ys)
+                        times[n_threads].append(time.perf_counter() - t0)
+                    finally:
+                        vpl_module.threadpool_limits = real
+            one, two = bl.median(times[1]), bl.median(times[2])
+            rows.append([label, name, bl.fmt_s(one), bl.fmt_s(two), f"{two / one:.2f}"])
+            print(f"  {label} {name}: 1 thread {bl.fmt_s(one)}, 2 threads {bl.fmt_s(two)}",
+                  flush=True)
+    bl.table(["windows", "configuration", "1 BLAS thread", "2 BLAS threads", "2 / 1"], rows)
+
+
 def main():
     p = bl.parser(__doc__.splitlines()[0], default_repeats=7)
     p.add_argument("--loo-repeats", type=int, default=None,
@@ -662,6 +708,8 @@ def main():
                         "(default 900)")
     p.add_argument("--json", default=None, metavar="PATH",
                    help="scaling: write every measurement to PATH as JSON (atomically)")
+    p.add_argument("--thread-sizes", default="4000,16000",
+                   help="threads: jittered window counts besides the 190 (default 4000,16000)")
     p.add_argument("--_child", default=None, help=argparse.SUPPRESS)
     args = bl.finish_args(p.parse_args(), default_repeats=7)
     if args._child is not None:
@@ -673,7 +721,7 @@ def main():
         p.error("--scaling-repeats must be >= 1")
     if args.child_timeout <= 0:
         p.error("--child-timeout must be > 0")
-    known = ["kernels", "breakdown", "fit", "loo", "scaling"]
+    known = ["kernels", "breakdown", "fit", "loo", "scaling", "threads"]
     sections = [s.strip() for s in args.sections.split(",") if s.strip()]
     if sections == ["all"]:
         sections = known
@@ -683,7 +731,7 @@ def main():
     bl.print_header("VPL training benchmark", args)
     print(f"loo repeats: {args.loo_repeats}; sections: {', '.join(sections)}\n")
     X = y = None
-    if set(sections) - {"scaling"}:
+    if set(sections) - {"scaling"}:  # threads uses the 190 windows too
         X_all, obj, pose = bl.load_coil20_windows()
         X, y = bl.paper_scale_set(X_all, obj, pose)
         print(f"data: {X.shape[0]} windows of {X.shape[1]} px, COIL-20 objects 1-10 x poses "
@@ -698,7 +746,8 @@ def main():
              "breakdown": lambda: section_breakdown(X, y, args),
              "fit": lambda: section_fit(X, y, args),
              "loo": lambda: section_loo(X, y, args),
-             "scaling": lambda: section_scaling(args)}[s]()
+             "scaling": lambda: section_scaling(args),
+             "threads": lambda: section_threads(X, y, args)}[s]()
             print(f"(section {s}: {time.perf_counter() - t0:.0f} s)\n")
     bl.print_footer(t_start)
 

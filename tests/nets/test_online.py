@@ -150,3 +150,141 @@ def test_streaming_memory_does_not_grow_with_the_stream(coil20):
         peaks.append(tracemalloc.get_traced_memory()[1])
         tracemalloc.stop()
     assert peaks[1] < 1.2 * peaks[0] + 200_000
+
+
+# -- the warm start is fitted lazily: once when the buffer fills, or at the first use --------
+
+@pytest.fixture
+def fits(monkeypatch):
+    """The number of warm-start fits (calls of ``_fit_vpl``) so far, as a list's length."""
+    from vplnet.nets._vpl import _BaseVPL
+
+    calls, fit_vpl = [], _BaseVPL._fit_vpl
+
+    def spy(self, X, Y):
+        calls.append(len(X))
+        return fit_vpl(self, X, Y)
+
+    monkeypatch.setattr(_BaseVPL, "_fit_vpl", spy)
+    return calls
+
+
+def test_the_buffer_is_fitted_once_not_after_every_batch(coil20, seed, fits):
+    Xtr, ytr, Xte, _ = _coil_split(coil20)
+    order = np.random.default_rng(seed).permutation(len(Xtr))[:240]
+    model = VPLClassifier(12, 8, 20, partial_fit_buffer=240, random_state=seed)
+    for k, s in enumerate(range(0, 240, 24)):  # 10 batches fill the buffer
+        model.partial_fit(Xtr[order[s:s + 24]], ytr[order[s:s + 24]], classes=np.unique(ytr))
+        if k < 9:  # filling: nothing fitted, no fitted attribute set
+            assert fits == [] and "_packed" not in vars(model)
+    assert fits == [240] and model._online.streaming
+    ref = VPLClassifier(12, 8, 20, random_state=seed).fit(Xtr[order], ytr[order])
+    np.testing.assert_array_equal(model.channel_outputs(Xte), ref.channel_outputs(Xte))
+    assert fits == [240, 240]  # the reference's fit; the model's was not repeated
+
+    # a stream within the (default) buffer: one fit, at the first use, none at the next
+    model = VPLClassifier(12, 8, 20, random_state=seed)
+    for s in range(0, 240, 24):
+        model.partial_fit(Xtr[order[s:s + 24]], ytr[order[s:s + 24]], classes=np.unique(ytr))
+    del fits[:]
+    np.testing.assert_array_equal(model.predict(Xte), ref.predict(Xte))
+    model.predict(Xte)
+    assert fits == [240]
+
+
+def test_a_use_between_batches_is_the_fit_on_the_windows_so_far(coil20, seed, fits):
+    """What the eager refit after every batch gave, for every way of using the model."""
+    Xtr, ytr, Xte, yte = _coil_split(coil20)
+    order = np.random.default_rng(seed).permutation(len(Xtr))
+    classes = np.unique(ytr)
+    model = VPLClassifier(6, 5, 4, partial_fit_buffer=200, random_state=seed)
+    uses = [lambda m: m.predict(Xte), lambda m: m.channel_outputs(Xte),
+            lambda m: m.reference_vectors_, lambda m: m.n_cells_,
+            lambda m: m.features(Xte)[1], lambda m: m.reference_distance(Xte),
+            lambda m: m.reconstruction_error(Xte), lambda m: m.describe(Xte),
+            lambda m: m.decision_function(Xte), lambda m: m.score(Xte, yte)]
+    for k, s in enumerate(range(0, 150, 30)):
+        model.partial_fit(Xtr[order[s:s + 30]], ytr[order[s:s + 30]], classes=classes)
+        n = s + 30
+        del fits[:]
+        got = uses[k](model)
+        assert fits == [n]  # the use fitted the buffer so far, once
+        # the fit on the windows so far, with every class's channel: one call of them
+        ref = VPLClassifier(6, 5, 4, partial_fit_buffer=200, random_state=seed)
+        ref.partial_fit(Xtr[order[:n]], ytr[order[:n]], classes=classes)
+        np.testing.assert_array_equal(got, uses[k](ref))
+        np.testing.assert_array_equal(model.channel_outputs(Xte), ref.channel_outputs(Xte))
+        np.testing.assert_array_equal(model.cell_sizes_, ref.cell_sizes_)
+        for u in uses[5:]:  # another use does not fit again
+            np.testing.assert_array_equal(u(model), u(ref))
+        assert fits == [n, n]  # the model's and the reference's
+
+
+def test_a_stream_beyond_the_buffer_is_the_eager_refits_result(coil20, seed, fits):
+    """The lazy stream equals the stream used after every batch (today's eager refits)."""
+    Xtr, ytr, Xte, _ = _coil_split(coil20)
+    for kw in ({}, {"llm_mode": "soft"}, {"llm_solver": "online"}):
+        base = VPLClassifier(6, 5, 4, partial_fit_buffer=130, random_state=seed, **kw)
+        lazy, _ = _stream(clone(base), Xtr, ytr, 24, seed, classes=np.unique(ytr))
+        assert fits == [130]
+        eager, order = clone(base), np.random.default_rng(seed).permutation(len(Xtr))
+        for s in range(0, len(Xtr), 24):
+            eager.partial_fit(Xtr[order[s:s + 24]], ytr[order[s:s + 24]],
+                              classes=np.unique(ytr))
+            _ = eager.reference_vectors_  # a use: fits the buffer so far, as every batch did
+        assert len(fits) == 1 + 6  # 5 batches fill 120 windows, the 6th fills the buffer
+        np.testing.assert_array_equal(lazy.channel_outputs(Xte), eager.channel_outputs(Xte))
+        np.testing.assert_array_equal(lazy.cell_sizes_, eager.cell_sizes_)
+        assert lazy.n_samples_seen_ == eager.n_samples_seen_ == len(Xtr)
+        del fits[:]
+
+
+def test_a_pending_stream_is_saved_and_pickled(tmp_path, seed, fits):
+    import pickle
+
+    data = make_hand_camera_set(n_gestures=60, n_grasps=45, random_state=seed)
+    model = HandCameraClassifier(6, 4, 5, random_state=seed)  # the buffer never fills
+    classes = {t: sorted(set(data.targets[:, j]) - {""})
+               for j, t in enumerate(("gesture", "object", "stability"))}
+    _stream(model, data.X, data.targets, 16, seed, classes=classes)
+    assert fits == [] and not model._online.streaming
+    copy = pickle.loads(pickle.dumps(model))  # still pending
+    path = save_model(model, tmp_path / "pending.npz")  # fits it
+    assert fits == [len(data)]
+    np.testing.assert_array_equal(load_model(path).predict(data.X), model.predict(data.X))
+    np.testing.assert_array_equal(copy.predict(data.X), model.predict(data.X))
+    assert len(fits) == 2  # the copy's own fit
+    order = np.random.default_rng(seed).permutation(len(data))
+    ref = HandCameraClassifier(6, 4, 5, random_state=seed).fit(data.X[order],
+                                                                data.targets[order])
+    np.testing.assert_array_equal(model.channel_outputs(data.X), ref.channel_outputs(data.X))
+
+
+def test_attributes_of_a_pending_stream(coil20, fits):
+    Xtr, ytr, _, _ = _coil_split(coil20)
+    model = VPLClassifier(4, 2, 2, random_state=0).partial_fit(Xtr[:20], ytr[:20],
+                                                               classes=np.unique(ytr))
+    # attributes of the input and the stream need no fit; a missing one is no fit either
+    assert model.n_features_in_ == Xtr.shape[1] and model.n_samples_seen_ == 20
+    assert not hasattr(model, "feature_names_in_") and not hasattr(model, "_no_such")
+    assert fits == []
+    assert hasattr(model, "quantizer_") and fits == [20]  # a fitted attribute fits
+    with pytest.raises(AttributeError, match="no attribute 'no_such_'"):
+        _ = model.no_such_
+    model.partial_fit(Xtr[20:40], ytr[20:40])  # the fit on 20 windows is stale now
+    assert "quantizer_" not in vars(model) and "_packed" not in vars(model)
+    assert model.n_cells_ == 4 and fits == [20, 40]
+    assert model.cell_sizes_.sum() == 40
+    model.fit(Xtr[:30], ytr[:30])  # a fit ends the stream: no pending warm start
+    assert fits == [20, 40, 30] and model.cell_sizes_.sum() == 30
+
+
+def test_an_error_of_the_pending_fit_comes_at_the_use(coil20):
+    from vplnet.features import HOG
+
+    Xtr, ytr, _, _ = _coil_split(coil20)
+    model = VPLClassifier(4, 2, 2, descriptor=HOG(), random_state=0)  # HOG of 59 x 81
+    model.partial_fit(Xtr[:20], ytr[:20], classes=np.unique(ytr))
+    for _ in range(2):  # not swallowed as "not fitted", and again at the next use
+        with pytest.raises(ValueError, match="window_shape"):
+            model.predict(Xtr[:3])

@@ -163,3 +163,43 @@ def test_channels_are_the_experts_of_the_cells_and_do_not_depend_on_the_batch(ll
     for c in np.unique(cells):
         np.testing.assert_allclose(Y[cells == c], clf.llm_nets_[c].predict(P[cells == c]),
                                    atol=1e-5)
+
+
+# -- training at scale (issue 13) -------------------------------------------------------
+
+
+def _jittered(coil20, n, seed):
+    """``n`` jittered float32 COIL-20 windows (1024 pixels) and their objects."""
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(len(coil20["X"]), size=n)
+    X = coil20["X"][pick] * rng.uniform(0.9, 1.1, (n, 1)) + rng.normal(0, 0.02, (n, 1024))
+    return X.astype(np.float32), coil20["object"][pick]
+
+
+def test_large_float32_fit_holds_no_copy_of_the_windows_and_recognises(coil20, seed):
+    import tracemalloc
+
+    X, y = _jittered(coil20, 8000, seed)  # 8.2 M values: the large-data path
+    Xt, yt = _jittered(coil20, 600, seed + 1)
+    VPLClassifier(random_state=seed).fit(X[:300], y[:300])  # numba compiled before tracing
+    tracemalloc.start()
+    clf = VPLClassifier(random_state=seed).fit(X, y)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    # a cell's copies at a time and fixed-size blocks (measured: 0.54 x); a float64 copy
+    # of the windows alone would be 2 x
+    assert peak < 0.75 * X.nbytes, (peak, X.nbytes)
+    assert clf.reference_vectors_.dtype == np.float32
+    # measured 0.99-1.00 over seeds; the paper-scale float64 path gets the same
+    assert clf.score(Xt, yt) >= 0.97
+
+
+def test_verbose_prints_each_stage_and_the_windows_per_second(coil20, capsys):
+    X, y = _jittered(coil20, 400, 0)
+    VPLClassifier(random_state=0, verbose=1).fit(X, y)
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("[VPL] VQ (aev): 12 cells, ")
+    assert out[1].startswith("[VPL] cells: PCA nets (exact) ")
+    assert out[-1].startswith("[VPL] fit: 400 windows in ") and out[-1].endswith("windows/s)")
+    VPLClassifier(random_state=0).fit(X, y)
+    assert capsys.readouterr().out == ""

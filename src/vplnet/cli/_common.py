@@ -48,7 +48,7 @@ def n_jobs(text: str) -> int:
     return value
 
 
-SOLVERS = {"exact": {"pca_solver": "exact", "llm_solver": "lstsq"},
+SOLVERS = {"exact": {"pca_solver": "auto", "llm_solver": "lstsq"},
             "paper": {"pca_solver": "gha", "llm_solver": "online"}}
 # vplnet.evaluation.PROTOCOLS, spelt out so that the parser imports no scikit-learn
 PROTOCOLS = ("loo", "stratified", "group", "view")
@@ -126,7 +126,8 @@ def add_model_options(p, *, grid=False) -> None:
         p.add_argument("--n-llm", type=positive, default=None, metavar="N",
                        help="LLM nodes per cell (default: the preset's)")
     p.add_argument("--solvers", choices=tuple(SOLVERS), default=None,
-                   help="exact: SVD PCA and least-squares LLM; paper: Sanger's rule and "
+                   help="exact: PCA by SVD (randomized SVD for cells of thousands of "
+                        "windows) and least-squares LLM; paper: Sanger's rule and "
                         "online LLM training, as in the paper; the nets are the same up to "
                         "convergence (default: exact)")
     p.add_argument("--llm-mode", choices=("wta", "soft"), default=None,

@@ -2,10 +2,19 @@
 
 The stream is learnt in two phases:
 
-1. **Warm start.**  The first ``buffer_size`` windows are kept (float32) and, after every
-   batch, the VPL is fitted on them exactly as :meth:`fit` does -- so a model is usable
-   after the first call, and a stream no longer than the buffer gives exactly ``fit``'s
-   result.
+1. **Warm start.**  The first ``buffer_size`` windows are kept (float32) and the VPL is
+   fitted on them exactly as :meth:`fit` does, lazily: once, when the buffer fills, or
+   before that at the first use of the model -- any inference (``predict``,
+   ``channel_outputs``, ``features``, ...), :func:`~vplnet.io.save_model`, or reading a
+   fitted attribute such as ``reference_vectors_`` (``_BaseVPL.__getattr__`` calls
+   :meth:`OnlineVPL.fitted_attribute`; the gate of inference, ``check_is_fitted``, reads
+   one).  So a model is usable after the first call, a stream no longer than the buffer
+   gives exactly ``fit``'s result, and a model used between batches is exactly the fit on
+   the windows so far; a batch after such a use drops that fit's attributes (they are
+   stale), and the next use fits the buffer again.  Many small batches without a use in
+   between cost one fit, not one per batch (quadratic in the stream's length).  An error
+   of the fit (a descriptor that does not fit the windows, say) is raised by the use or
+   the batch that runs it.
 2. **Streaming.**  Once the buffer is full, the unsupervised stages -- the reference
    vectors, the cells' PCA nets and the LLM nodes' positions -- are kept as the warm start
    made them, the buffer is dropped, and every later window trains the supervised stage:
@@ -33,6 +42,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+from threadpoolctl import threadpool_limits
 
 from . import _kernels
 from ._common import squared_distances
@@ -41,6 +51,10 @@ from ._llm import soft_gates
 # the LLM output rule's rate while streaming (llm_solver="online"): the end rate of
 # fit_llm_outputs' schedule
 _STREAM_EPS = 0.01
+
+# read by scikit-learn's input validation (with a default) while partial_fit's buffer
+# fills: they are no fitted attributes, and reading them must not fit the warm start
+_NOT_FITTED_ATTRIBUTES = frozenset({"feature_names_in_", "n_features_in_"})
 
 
 class _WTAStats:
@@ -156,6 +170,8 @@ class OnlineVPL:
         self.n_samples_seen = 0
         self.stats = None
         self.cell_sizes = None
+        self.fitted_on = 0  # buffer windows the estimator's nets are fitted on (0: none)
+        self.fit_names = set()  # the estimator attributes a warm-start fit sets
 
     @classmethod
     def after_fit(cls, estimator):
@@ -170,25 +186,71 @@ class OnlineVPL:
         """Learn from the batch ``X`` (float32/64, (b, n_features)) with channel targets ``Y``.
 
         Returns True when the streamed LLMs must be exported by :meth:`llm_arrays`; False
-        when the warm start's fit set the estimator's attributes, or when fewer windows than
-        reference vectors have come so far (then nothing is fitted yet).
+        while the buffer fills: its fit is then left to the first use (:attr:`pending`,
+        :meth:`fitted_attribute`), or nothing is fitted yet when fewer windows than
+        reference vectors have come.
         """
         self.n_samples_seen += len(X)
         if not self.streaming:
             room = self.buffer_size - len(self.buffer_X)
-            self.buffer_X = np.vstack([self.buffer_X, np.asarray(X[:room], np.float32)])
-            self.buffer_Y = np.vstack([self.buffer_Y, Y[:room]])
-            if len(self.buffer_X) < self.est.n_vq:
-                return False
-            self.est._fit_vpl(self.buffer_X, self.buffer_Y)
+            if len(X):
+                self.buffer_X = np.vstack([self.buffer_X, np.asarray(X[:room], np.float32)])
+                self.buffer_Y = np.vstack([self.buffer_Y, Y[:room]])
+                self._drop_stale_fit()
             if len(self.buffer_X) < self.buffer_size:
                 return False
             # the buffer is full: its fit is the warm start; it seeds the statistics
+            self.fit_pending()
             self._start_streaming()
             X, Y = X[room:], Y[room:]
         if len(X):
             self._stream(np.asarray(X, dtype=np.float64), Y)
         return True
+
+    @property
+    def pending(self):
+        """Whether the buffer holds windows the estimator's nets are not fitted on (and
+        enough of them for the reference vectors)."""
+        return (not self.streaming and len(self.buffer_X) >= self.est.n_vq
+                and self.fitted_on != len(self.buffer_X))
+
+    def fit_pending(self):
+        """Fit the VPL on the buffer (as :meth:`fit` does) when that fit is pending."""
+        if not self.pending:
+            return
+        est = self.est
+        before = set(est.__dict__)
+        try:
+            # one BLAS thread, as the partial_fit call that fitted the buffer before did
+            with threadpool_limits(limits=1, user_api="blas"):
+                est._fit_vpl(self.buffer_X, self.buffer_Y)
+        finally:  # what a failed fit left goes with the rest at the next batch
+            self.fit_names |= set(est.__dict__) - before
+        self.fitted_on = len(self.buffer_X)
+
+    def _drop_stale_fit(self):
+        """New windows in the buffer: the fitted attributes no longer describe it."""
+        for name in self.fit_names:
+            self.est.__dict__.pop(name, None)
+        self.fitted_on = 0
+
+    def fitted_attribute(self, name):
+        """The estimator's attribute ``name``, read where it has none (its ``__getattr__``):
+        a fitted attribute (public and ending in ``_``, or one a fit sets) fits the pending
+        warm start first.  AttributeError when it still has none."""
+        est = self.est
+        fitted = (name in self.fit_names or name == "_packed"
+                  or (name.endswith("_") and not name.startswith("_")
+                      and name not in _NOT_FITTED_ATTRIBUTES))
+        if fitted and self.pending:
+            try:
+                self.fit_pending()
+            except AttributeError as e:  # hasattr would read it as "not fitted"
+                raise RuntimeError(f"the warm-start fit of partial_fit failed: {e}") from e
+            if name in est.__dict__:
+                return est.__dict__[name]
+        raise AttributeError(f"{type(est).__name__!r} object has no attribute {name!r}",
+                             name=name, obj=est)
 
     def _start_streaming(self):
         """Phase 2 from the estimator's fitted nets (the warm start's, or :meth:`fit`'s)."""

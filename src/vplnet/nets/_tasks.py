@@ -248,7 +248,8 @@ class HandCameraClassifier(_BaseVPL):
     ----------
     n_vq, n_pca, n_llm, vq_algorithm, pca_solver, llm_solver, llm_mode, llm_alpha
         As in :class:`VPLClassifier`.
-    partial_fit_buffer, train_shifts, window_shape, cell_assignment, descriptor, random_state
+    partial_fit_buffer, train_shifts, window_shape, cell_assignment, cell_softness, descriptor,
+    verbose, random_state
         As in :class:`VPLClassifier`.
 
     Attributes
@@ -304,9 +305,11 @@ class HandCameraClassifier(_BaseVPL):
 
         A set far larger than memory trains batch by batch (e.g. from
         :meth:`vplnet.data.ImageSet.iter_batches`): the first ``partial_fit_buffer``
-        windows are fitted as by :meth:`fit`; after them the nets stay and every window
-        trains the LLM experts, exactly as least squares on all windows seen.  A model
-        trained by :meth:`fit` goes on the same way.
+        windows are fitted as by :meth:`fit`, once (when they are all in, or at the first
+        use of the model before that: any inference, a model file, or reading a fitted
+        attribute); after them the nets stay and every window trains the LLM experts,
+        exactly as least squares on all windows seen.  A model trained by :meth:`fit` goes
+        on the same way.
 
         Parameters
         ----------

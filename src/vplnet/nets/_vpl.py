@@ -1,5 +1,6 @@
 """The VPL classifier: Vector quantisation -> local PCA -> Local Linear Map experts."""
 
+import time
 from numbers import Integral, Real
 
 import numpy as np
@@ -89,7 +90,7 @@ class _BaseVPL(BaseEstimator):
         "n_pca": [Interval(Integral, 1, None, closed="left")],
         "n_llm": [Interval(Integral, 1, None, closed="left")],
         "vq_algorithm": [StrOptions({"aev", "wta", "fscl"})],
-        "pca_solver": [StrOptions({"exact", "gha"})],
+        "pca_solver": [StrOptions({"auto", "exact", "randomized", "gha"})],
         "llm_solver": [StrOptions({"lstsq", "online"})],
         "llm_mode": [StrOptions({"wta", "soft"})],
         "llm_alpha": [Interval(Real, 0, None, closed="left")],
@@ -99,6 +100,7 @@ class _BaseVPL(BaseEstimator):
         "cell_assignment": [StrOptions({"nearest", "reconstruction", "soft"})],
         "cell_softness": [Interval(Real, 0, None, closed="neither")],
         "descriptor": [HasMethods(["fit", "transform"]), None],
+        "verbose": ["verbose"],
         "random_state": ["random_state"],
     }
 
@@ -109,7 +111,7 @@ class _BaseVPL(BaseEstimator):
         n_llm=20,
         *,
         vq_algorithm="aev",
-        pca_solver="exact",
+        pca_solver="auto",
         llm_solver="lstsq",
         llm_mode="wta",
         llm_alpha=1e-3,
@@ -119,6 +121,7 @@ class _BaseVPL(BaseEstimator):
         cell_assignment="nearest",
         cell_softness=0.2,
         descriptor=None,
+        verbose=0,
         random_state=None,
     ):
         self.n_vq = n_vq
@@ -135,6 +138,7 @@ class _BaseVPL(BaseEstimator):
         self.cell_assignment = cell_assignment
         self.cell_softness = cell_softness
         self.descriptor = descriptor
+        self.verbose = verbose
         self.random_state = random_state
 
     def __sklearn_is_fitted__(self):
@@ -145,19 +149,26 @@ class _BaseVPL(BaseEstimator):
     def _fit_vpl(self, X, Y):
         """Train the three stages on windows ``X`` and channel targets ``Y`` (n, C).
 
-        Up to ``_ONE_THREAD_UP_TO`` windows the fit runs with one BLAS thread:
-        its linear algebra is a few hundred small problems, where a second
-        thread costs more than it brings (one paper-scale fit: 164 ms with 2
-        threads, 79 ms with 1, benchmarks/bench_training.py), and the result
-        then does not depend on the machine's thread count.
+        The fit runs with one BLAS thread, at every size: at the paper's scale its
+        linear algebra is a few hundred small problems, where a second thread costs
+        more than it brings (one fit: 164 ms with 2 threads, 79 ms with 1), and at
+        scale its products are thin (12 reference vectors, 8 components) and bound by
+        memory: 16,000 windows fit in 4.8 s with one thread and 8.8 s with two on the
+        2-core reference machine (benchmarks/bench_training.py, section threads), and
+        fitting the cells in parallel threads was slower too (PCA nets of 64,000
+        windows: 6.1 s in sequence, 7.2 s on two threads).  The result then does not
+        depend on the machine's thread count.
         """
+        log = _StageLog(self.verbose)
         self.descriptor_ = None if self.descriptor is None else clone(self.descriptor).fit(X)
         X, Y = self._with_shifts(X, Y)
         F = self._describe(X)
-        if len(F) <= _ONE_THREAD_UP_TO:
-            with threadpool_limits(limits=1, user_api="blas"):
-                return self._fit_stages(F, Y)
-        return self._fit_stages(F, Y)
+        if self.descriptor_ is not None:
+            log.stage(f"descriptor {type(self.descriptor_).__name__}: {len(X):,} windows -> "
+                      f"{F.shape[1]:,} features")
+        with threadpool_limits(limits=1, user_api="blas"):
+            self._fit_stages(F, Y, log)
+        log.total(len(X))
 
     def _describe(self, X):
         """The descriptor stage: features of validated windows ``X`` (``X`` itself without
@@ -185,7 +196,7 @@ class _BaseVPL(BaseEstimator):
                 parts.append(padded[:, s + dy:s + dy + h, s + dx:s + dx + w].reshape(len(X), -1))
         return np.concatenate(parts), np.concatenate([Y] * len(parts))
 
-    def _fit_stages(self, X, Y):
+    def _fit_stages(self, X, Y, log=None):
         n_samples, n_features = X.shape
         if self.n_vq > n_samples:
             raise ValueError(
@@ -193,23 +204,29 @@ class _BaseVPL(BaseEstimator):
                 "vector needs training windows. Lower n_vq or add windows."
             )
         rs = check_random_state(self.random_state)
-        Xf = np.asarray(X, dtype=np.float64)
+        # small data in float64 (as the nets' gold tests run them); large data in their own
+        # dtype, never copied whole (each cell is, one at a time)
+        Xf = X if X.size > _SMALL else np.asarray(X, dtype=np.float64)
         Y = np.asarray(Y, dtype=np.float64)
 
         # 1. VQ on the raw windows (unsupervised)
         vq = AEVQuantizer(self.n_vq, algorithm=self.vq_algorithm, random_state=rs.randint(2**31))
         labels = vq.fit(Xf).labels_
         n_cells = vq.n_nodes_
+        log = log or _StageLog(0)
+        log.stage(f"VQ ({self.vq_algorithm}): {n_cells} cells, {vq.n_iter_} intervals")
+        pca_time = llm_time = 0.0
         q_max = min(self.n_pca, n_features)
         means = np.zeros((n_cells, n_features))
         comps = np.zeros((n_cells, q_max, n_features))
         pca_nets, llm_nets, llm_stats = [], [], []
         centres, outputs, jacobians, sigmas = [], [], [], []
-        for c in range(n_cells):
-            Xc, Yc = Xf[labels == c], Y[labels == c]
+        for c, idx in _groups(labels):  # every cell wins windows: c = 0, 1, ..., n_cells - 1
+            Xc, Yc = Xf[idx], Y[idx]
             # 2. the cell's PCA net (unsupervised); a cell of n windows has rank n - 1
             q = min(q_max, len(Xc) - 1)
-            means[c] = Xc.mean(axis=0)
+            t0 = time.perf_counter()
+            means[c] = Xc.mean(axis=0, dtype=np.float64)
             if q > 0:
                 pca = SangerPCA(q, solver=self.pca_solver, random_state=rs.randint(2**31)).fit(Xc)
                 comps[c, :q] = pca.components_
@@ -219,6 +236,8 @@ class _BaseVPL(BaseEstimator):
                 pca = None
                 P = np.zeros((len(Xc), q_max))
             pca_nets.append(pca)
+            t1 = time.perf_counter()
+            pca_time += t1 - t0
             # 3. the cell's LLM expert (supervised)
             llm = LocalLinearMap(
                 self.n_llm, mode=self.llm_mode, solver=self.llm_solver, alpha=self.llm_alpha,
@@ -231,6 +250,10 @@ class _BaseVPL(BaseEstimator):
             outputs.append(llm.outputs_)
             jacobians.append(llm.jacobians_)
             sigmas.append(llm.sigma_)
+            llm_time += time.perf_counter() - t1
+        solvers = sorted({p.solver_ for p in pca_nets if p is not None})
+        log.stage(f"cells: PCA nets ({'/'.join(solvers) or 'none'}) {pca_time:.2f} s, "
+                  f"LLM experts ({self.llm_mode}, {self.llm_solver}) {llm_time:.2f} s")
 
         self.quantizer_ = vq
         self.pca_nets_ = pca_nets
@@ -243,12 +266,15 @@ class _BaseVPL(BaseEstimator):
                              sigmas)
         self._tie_seed = int(rs.randint(2**31))
         self._cell_tau = self._soft_temperature(X)
+        log.stage("cell temperature")
 
     def _partial_fit_vpl(self, X, Y):
         """Learn from one batch of windows ``X`` and channel targets ``Y`` (streaming).
 
         See :mod:`vplnet.nets._online`.  The first call starts the stream; a model trained
-        by :meth:`fit` (or loaded from a file) has no stream to continue.
+        by :meth:`fit` (or loaded from a file) has no stream to continue.  While the
+        warm-start buffer fills, its fit is left to the first use of the model
+        (:meth:`__getattr__`) or to the batch that fills it.
         """
         if not hasattr(self, "_online") and hasattr(self, "quantizer_"):
             if self.llm_solver == "lstsq" and not hasattr(self, "_llm_stats"):
@@ -273,7 +299,7 @@ class _BaseVPL(BaseEstimator):
             streamed = on.update(X, np.asarray(Y, dtype=np.float64))
         self.n_samples_seen_ = on.n_samples_seen
         if not streamed:
-            return  # the warm start's fit set the attributes (or too few windows yet)
+            return  # the buffer fills: its fit waits for the first use (or too few windows)
         for m, (outputs, jacobians) in zip(self.llm_nets_, on.llm_arrays()):
             m.outputs_, m.jacobians_ = outputs, jacobians
         self.cell_sizes_ = on.cell_sizes.copy()
@@ -282,6 +308,17 @@ class _BaseVPL(BaseEstimator):
         self._packed = _pack(pk.refs, pk.means, pk.comps, [m.centers_ for m in self.llm_nets_],
                              [m.outputs_ for m in self.llm_nets_],
                              [m.jacobians_ for m in self.llm_nets_], pk.sigmas)
+
+    def __getattr__(self, name):
+        """An attribute the estimator lacks: while :meth:`partial_fit`'s warm-start buffer
+        fills, a fitted one (``reference_vectors_``, or ``_packed`` that
+        ``check_is_fitted`` and so every inference and model file read) fits the buffer
+        first (see :mod:`vplnet.nets._online`)."""
+        online = self.__dict__.get("_online")
+        if online is None:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}",
+                                 name=name, obj=self)
+        return online.fitted_attribute(name)
 
     # -- inference ------------------------------------------------------------
 
@@ -418,11 +455,17 @@ class _BaseVPL(BaseEstimator):
         components reconstructs its own windows exactly, whereas the spread around the
         mean is what a new window's residuals vary on.)"""
         pk = self._packed[np.dtype(np.float64)]
-        Xf = np.asarray(X, dtype=np.float64)
-        E, _ = self._cell_residuals(Xf, pk)
-        best = E.argmin(axis=1)
-        d2 = np.einsum("ij,ij->i", Xf - pk.means[best], Xf - pk.means[best])
-        return float(self.cell_softness) * max(float(d2.mean()), 1e-12)
+        rows = np.arange(len(X))
+        if len(X) > _TAU_SAMPLE:  # a mean: a random sample of the windows estimates it
+            rows = np.sort(np.random.default_rng(self._tie_seed).choice(
+                len(X), _TAU_SAMPLE, replace=False))
+        total = 0.0
+        for start in range(0, len(rows), 256):  # blocks: no window-sized temporaries
+            Xf = np.asarray(X[rows[start:start + 256]], dtype=np.float64)
+            E, _ = self._cell_residuals(Xf, pk)
+            diff = Xf - pk.means[E.argmin(axis=1)]
+            total += float(np.einsum("ij,ij->", diff, diff))
+        return float(self.cell_softness) * max(total / len(rows), 1e-12)
 
     def _soft_channels(self, X, pk):
         """``cell_assignment="soft"``: the experts of all cells, mixed by their fit.
@@ -533,7 +576,28 @@ class _BaseVPL(BaseEstimator):
         return err
 
 
-_ONE_THREAD_UP_TO = 5000  # training windows fitted with one BLAS thread
+_SMALL = 2**20  # values of training data fitted in float64 (as AEVQuantizer's _SMALL)
+_TAU_SAMPLE = 4096  # training windows that estimate cell_assignment="soft"'s temperature
+
+
+class _StageLog:
+    """``verbose`` lines of a fit: each stage with its time since the previous one."""
+
+    def __init__(self, verbose):
+        self.verbose = verbose
+        self.start = self.last = time.perf_counter()
+
+    def stage(self, text):
+        now = time.perf_counter()
+        if self.verbose:
+            print(f"[VPL] {text}: {now - self.last:.2f} s", flush=True)
+        self.last = now
+
+    def total(self, n_windows):
+        if self.verbose:
+            seconds = time.perf_counter() - self.start
+            print(f"[VPL] fit: {n_windows:,} windows in {seconds:.2f} s "
+                  f"({n_windows / max(seconds, 1e-9):,.0f} windows/s)", flush=True)
 
 
 def _groups(cells):
@@ -572,10 +636,14 @@ class VPLClassifier(ClassifierMixin, _BaseVPL):
         Nodes per LLM expert (pruned to the nodes that win training data).
     vq_algorithm : {"aev", "wta", "fscl"}, default="aev"
         Quantiser of the first stage (the paper: AEV).
-    pca_solver : {"exact", "gha"}, default="exact"
+    pca_solver : {"auto", "exact", "randomized", "gha"}, default="auto"
         ``"gha"`` is the paper's Sanger's rule; ``"exact"`` the SVD it
-        converges to.  The default is exact: it gives the converged nets,
-        faster (see ``benchmarks/bench_training.py``).
+        converges to; ``"randomized"`` the same components by a randomized SVD
+        (``O(n d q)`` instead of ``O(n d min(n, d))``); ``"auto"``, the
+        default, is ``"exact"`` except for cells large enough that the
+        randomized solver is at least 4 times cheaper (thousands of windows of
+        thousands of pixels; see :class:`SangerPCA`).  The closed-form solvers
+        give the converged nets, faster (see ``benchmarks/bench_training.py``).
     llm_solver : {"lstsq", "online"}, default="lstsq"
         ``"online"`` is the LLM learning rule; ``"lstsq"`` the ridge
         least-squares solution it approaches, faster and exact.
@@ -585,7 +653,8 @@ class VPLClassifier(ClassifierMixin, _BaseVPL):
         Relative ridge penalty of the LLM matrices (see :class:`LocalLinearMap`).
     partial_fit_buffer : int, default=2000
         Windows of :meth:`partial_fit`'s warm start: the first ones are kept and
-        fitted as by :meth:`fit`, the rest streamed (see :mod:`vplnet.nets._online`;
+        fitted once as by :meth:`fit` (when they are all in, or at the first use of the
+        model before that), the rest streamed (see :mod:`vplnet.nets._online`;
         2000 windows of 81 x 59 are 38 MB).
     train_shifts : int, default=0
         Beyond the paper: also train on every window shifted by 1 to ``train_shifts``
@@ -616,6 +685,10 @@ class VPLClassifier(ClassifierMixin, _BaseVPL):
         ``cell_assignment="soft"``: the temperature ``tau`` as a multiple of the training
         windows' mean squared distance to the mean of their cell (learned in ``fit``);
         small values approach ``"reconstruction"``, large ones average all experts.
+    verbose : int, default=0
+        ``1``: :meth:`fit` prints a line per stage (descriptor, VQ, the cells' PCA and
+        LLM nets) with its time, and the windows per second of the whole fit, to
+        standard output, as scikit-learn's estimators do.
     random_state : int, RandomState instance or None, default=None
 
     Attributes
@@ -681,8 +754,11 @@ class VPLClassifier(ClassifierMixin, _BaseVPL):
     def partial_fit(self, X, y, classes=None):
         """Learn from one batch of windows (streaming; see :mod:`vplnet.nets._online`).
 
-        The first ``partial_fit_buffer`` windows are fitted as by :meth:`fit`; after
-        them the VQ and PCA nets stay and every window trains the LLM experts, exactly
+        The first ``partial_fit_buffer`` windows are fitted as by :meth:`fit`, once:
+        when they are all in, or at the first use of the model before that (any
+        inference, a model file, or reading a fitted attribute such as
+        ``reference_vectors_``), so many small batches cost one fit.  After them the
+        VQ and PCA nets stay and every window trains the LLM experts, exactly
         as least squares on all windows seen.  A model trained by :meth:`fit` goes on
         the same way (one loaded from a file cannot: it keeps no training statistics).
 

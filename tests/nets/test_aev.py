@@ -131,10 +131,11 @@ def test_bad_learning_rate_is_named(bad):
 # -- large data: the path of issue 13 (no float64 copy, bounded intervals, early stop) ------
 
 
-def blobs(seed, n, dim, k=6, dtype=np.float32):
-    """``k`` well-separated Gaussian clusters, ``n`` samples of ``dim`` features."""
+def blobs(seed, n, dim, k=6, dtype=np.float32, spread=4.0):
+    """``k`` Gaussian clusters (well separated at the default ``spread``), ``n`` samples of
+    ``dim`` features."""
     rng = np.random.default_rng(seed)
-    centres = rng.normal(0, 4, (k, dim))
+    centres = rng.normal(0, spread, (k, dim))
     truth = rng.integers(k, size=n)
     X = centres[truth] + rng.normal(0, 0.5, (n, dim))
     return X.astype(dtype), truth
@@ -199,18 +200,33 @@ def test_intervals_are_at_most_max_interval_samples(monkeypatch, seed):
     assert len(steps) == vq.n_iter_
 
 
-def test_refinement_stops_once_at_most_tol_n_samples_change(monkeypatch, seed):
+def test_refinement_of_large_data_stops_when_the_distortion_gain_is_below_tol(monkeypatch,
+                                                                              seed):
     from vplnet.nets import _aev
+    from vplnet.nets._common import squared_distances
 
-    changes = []
-    real = np.count_nonzero
+    distortions = []
+    real = _aev.best_matches
 
-    def spy(a, *args, **kw):
-        changes.append(int(real(a, *args, **kw)))
-        return changes[-1]
+    def spy(Z, C, norm_sum):
+        labels, distortion = real(Z, C, norm_sum)
+        gold = squared_distances(Z.astype(np.float64), C.astype(np.float64)).min(axis=1).sum()
+        np.testing.assert_allclose(distortion, gold, rtol=1e-6)  # the float64 reference
+        distortions.append(distortion)
+        return labels, distortion
 
-    monkeypatch.setattr(_aev.np, "count_nonzero", spy)
-    X, _ = blobs(seed, 2000, 600, k=40)  # overlapping cells: many refinement steps
-    AEVQuantizer(12, tol=0.01, random_state=seed).fit(X)
-    assert changes[-1] <= 0.01 * len(X)
-    assert all(c > 0.01 * len(X) for c in changes[:-1]) or len(changes) == 20
+    monkeypatch.setattr(_aev, "best_matches", spy)
+    X, _ = blobs(seed, 2000, 600, k=40, spread=0.05)  # overlapping: many refinement steps
+    AEVQuantizer(12, tol=1e-4, random_state=seed).fit(X)
+    gains = -np.diff(distortions) / np.array(distortions[1:])
+    assert len(gains) >= 2, gains  # more than one step, and the last gained <= tol
+    assert gains[-1] <= 1e-4 or len(gains) == 20
+    assert (gains[:-1] > 1e-4).all()
+
+
+def test_small_data_refine_to_a_fixed_point(seed):
+    # below 2^20 values tol plays no part: Lloyd iterations until nothing changes
+    X, _ = blobs(seed, 300, 20, k=40, dtype=np.float64)
+    vq = AEVQuantizer(12, tol=0.5, random_state=seed).fit(X)
+    centres = np.array([X[vq.labels_ == i].mean(axis=0) for i in range(vq.n_nodes_)])
+    np.testing.assert_allclose(vq.cluster_centers_, centres, atol=1e-12)

@@ -10,7 +10,13 @@ from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _kernels
-from ._common import argmin_random_ties, best_matches, span_coordinates, squared_distances
+from ._common import (
+    argmin_random_ties,
+    best_matches,
+    span_coordinates,
+    squared_distances,
+    squared_norm_sum,
+)
 
 _EMPTY = np.empty(0)
 
@@ -198,12 +204,12 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
     refine : bool, default=True
         Finish with batch centroid steps (k-means / Lloyd iterations) from the
         learned codebook, until the assignment no longer changes (at most 20).
-    tol : float, default=1e-3
-        The refinement stops early once an iteration changes the best match of at
-        most ``tol * n_samples`` samples; below ``1 / tol`` samples that is when none
-        changes.  (On 16,000 jittered COIL-20 windows the changes fall to about 15 per
-        iteration after five and stay there: rounding-level oscillation at cell
-        borders, which 20 more iterations do not remove.)
+    tol : float, default=1e-4
+        Data of more than 2^20 values: the refinement stops once an iteration lowers
+        the distortion (the sum of squared distances to the best match) by at most
+        ``tol`` of it.  (On 64,000 jittered COIL-20 windows the first step gains 1.3 %,
+        the next ones 1e-4 to 1e-5 each, for 20 steps and more: a few windows at cell
+        borders.)  Smaller data refine until the assignment no longer changes.
     random_state : int, RandomState instance or None, default=None
         Seeds the initialisation, the presentation order, the re-positioning
         and the random breaking of exact ties in :meth:`predict`.
@@ -312,7 +318,7 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         patience=3,
         refine=True,
         max_interval=4096,
-        tol=1e-3,
+        tol=1e-4,
         random_state=None,
     ):
         self.n_nodes = n_nodes
@@ -430,26 +436,33 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
             if self.algorithm == "aev" and calm >= self.patience:
                 break
 
-        def nearest():
-            if wta is _direct_wta:  # one product per pass, no row norms
-                return best_matches(Z, nodes.C)
-            return np.argmin(nodes.squared_distances(Z), axis=1)
+        large = wta is _direct_wta
+        if large:  # one product per pass; the rows' norms once
+            norm_sum = squared_norm_sum(Z)
 
-        labels = nearest()
+            def nearest():
+                return best_matches(Z, nodes.C, norm_sum)
+        else:
+            def nearest():
+                return np.argmin(nodes.squared_distances(Z), axis=1), None
+
+        labels, distortion = nearest()
         if self.refine:
             for _ in range(20):
                 self._centroids(nodes, Z, labels)
-                new = nearest()
-                changed = int(np.count_nonzero(new != labels))
-                labels = new
-                if changed <= self.tol * n_samples:
+                new, new_distortion = nearest()
+                changed = bool((new != labels).any())
+                gain = None if distortion is None else distortion - new_distortion
+                labels, distortion = new, new_distortion
+                if not changed or (large and gain <= self.tol * distortion):
                     break
 
         used = np.unique(labels)
         remap = np.full(n_nodes, -1)
         remap[used] = np.arange(len(used))
-        Xd = X if wta is _direct_wta else np.asarray(X, dtype=np.float64)
-        return self._set_codebook(X, Xd, nodes.full_space()[used], remap[labels], n_iter, rng)
+        Xd = X if large else np.asarray(X, dtype=np.float64)
+        return self._set_codebook(X, Xd, nodes.full_space()[used], remap[labels], n_iter, rng,
+                                  inertia=distortion)
 
     @staticmethod
     def _centroids(nodes, Z, labels):
@@ -463,14 +476,17 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         for i in np.flatnonzero(counts):
             nodes.centroid(i, sums[i] / counts[i])
 
-    def _set_codebook(self, X, Xf, centres, labels, n_iter, rng):
-        """Store the trained codebook (every node wins a sample) and its statistics."""
+    def _set_codebook(self, X, Xf, centres, labels, n_iter, rng, inertia=None):
+        """Store the trained codebook (every node wins a sample) and its statistics
+        (``inertia``: the labels' distortion where the caller has it)."""
         n_samples = len(Xf)
         self.cluster_centers_ = centres.astype(X.dtype)
         self.labels_ = labels
         self.win_frequencies_ = np.bincount(labels, minlength=len(centres)) / n_samples
-        d = squared_distances(Xf, centres)
-        self.inertia_ = float(d[np.arange(n_samples), labels].sum())
+        if inertia is None:
+            d = squared_distances(Xf, centres)
+            inertia = d[np.arange(n_samples), labels].sum()
+        self.inertia_ = float(inertia)
         self.n_nodes_ = len(centres)
         self.n_iter_ = n_iter
         self._tie_seed = int(rng.integers(2**31))

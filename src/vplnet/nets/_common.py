@@ -21,20 +21,27 @@ def squared_distances(X, centres, centres_sq=None):
     return d
 
 
-def best_matches(X, centres, offsets=None):
-    """Index of the nearest centre of every row of ``X``, in ``X``'s dtype.
+def best_matches(X, centres, norm_sum):
+    """``(labels, distortion)``: the nearest centre of every row of ``X`` and the sum of
+    the squared distances to it (float64), from one matrix product in ``X``'s dtype.
 
-    The argmin of ``||c||^2 (+ offsets) - 2 x.c``: the rows' own squared norms are the
-    same for every centre and are left out, so a pass costs one matrix product.
+    The argmin runs over ``||c||^2 - 2 x.c``: the rows' own squared norms are the same
+    for every centre, so only their sum ``norm_sum`` (:func:`squared_norm_sum`) enters,
+    in float64.
     """
     centres = centres.astype(X.dtype, copy=False)
     score = X @ centres.T
     score *= -2.0
-    bias = np.einsum("ij,ij->i", centres, centres)
-    if offsets is not None:
-        bias = bias + offsets
-    score += bias.astype(X.dtype, copy=False)
-    return np.argmin(score, axis=1)
+    score += np.einsum("ij,ij->i", centres, centres).astype(X.dtype, copy=False)
+    labels = np.argmin(score, axis=1)
+    best = np.take_along_axis(score, labels[:, None], axis=1)
+    return labels, float(best.sum(dtype=np.float64)) + norm_sum
+
+
+def squared_norm_sum(X, block=4096):
+    """``sum ||x||^2`` over the rows of ``X``, accumulated in float64, in blocks."""
+    return float(sum(np.einsum("ij,ij->", X[i:i + block], X[i:i + block], dtype=np.float64)
+                     for i in range(0, len(X), block)))
 
 
 def argmin_random_ties(d, rng):

@@ -22,11 +22,12 @@ from ._common import span_coordinates
 
 _EPOCH_BLOCK = 50  # GHA epochs per kernel call
 
-# solver="randomized": scikit-learn's randomized_svd with these settings (its defaults for
-# few components); on a cell of 1500 jittered COIL-20 windows all 8 components agree with
-# the exact ones to |cos| >= 1 - 4e-9 (tests/nets/test_sanger.py)
+# solver="randomized": scikit-learn's randomized_svd with 10 oversamples and 4 power
+# iterations; on cells of 1500 jittered COIL-20 windows all 8 components agree with the
+# exact ones to |cos| >= 1 - 1.8e-5, the variances to 2.1e-5 (5 seeds; with scikit-learn's
+# 7 iterations for few components: 1 - 4e-9, for 1.6 x the time; tests/nets/test_sanger.py)
 _OVERSAMPLES = 10
-_POWER_ITER = 7
+_POWER_ITER = 4
 # solver="auto": cost model in multiply-adds (the constants: eigh and SVD cost a few
 # times a matrix product of the same size)
 _EIG_FACTOR = 3.0
@@ -94,7 +95,7 @@ class SangerPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator
         the centred data (or the eigendecomposition of its Gram matrix when there
         are fewer samples than features);
         ``"randomized"``: the same components by a randomized SVD (Halko et al.,
-        scikit-learn's ``randomized_svd`` with 7 power iterations), in the data's
+        scikit-learn's ``randomized_svd`` with 4 power iterations), in the data's
         dtype, ``O(n d q)`` -- for large data, where ``"exact"`` costs
         ``O(n d min(n, d))``;
         ``"auto"``: ``"randomized"`` where a cost model says it is at least 4

@@ -4,6 +4,7 @@ import time
 from numbers import Integral, Real
 
 import numpy as np
+from sklearn import config_context
 from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context, clone
 from threadpoolctl import threadpool_limits
 from sklearn.preprocessing import LabelEncoder
@@ -166,7 +167,9 @@ class _BaseVPL(BaseEstimator):
         if self.descriptor_ is not None:
             log.stage(f"descriptor {type(self.descriptor_).__name__}: {len(X):,} windows -> "
                       f"{F.shape[1]:,} features")
-        with threadpool_limits(limits=1, user_api="blas"):
+        # the windows were validated (finite) by fit / partial_fit: the nets inside need
+        # not check every cell again
+        with threadpool_limits(limits=1, user_api="blas"), config_context(assume_finite=True):
             self._fit_stages(F, Y, log)
         log.total(len(X))
 
@@ -226,14 +229,15 @@ class _BaseVPL(BaseEstimator):
             # 2. the cell's PCA net (unsupervised); a cell of n windows has rank n - 1
             q = min(q_max, len(Xc) - 1)
             t0 = time.perf_counter()
-            means[c] = Xc.mean(axis=0, dtype=np.float64)
             if q > 0:
                 pca = SangerPCA(q, solver=self.pca_solver, random_state=rs.randint(2**31)).fit(Xc)
+                means[c] = pca.mean_
                 comps[c, :q] = pca.components_
                 P = np.zeros((len(Xc), q_max))
                 P[:, :q] = pca.transform(Xc)
             else:
                 pca = None
+                means[c] = Xc.mean(axis=0, dtype=np.float64)
                 P = np.zeros((len(Xc), q_max))
             pca_nets.append(pca)
             t1 = time.perf_counter()

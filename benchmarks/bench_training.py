@@ -27,7 +27,8 @@ Sections (``--sections``, default all; medians over ``--repeats``, same run):
     The windows are resampled with jitter (``_benchlib.jittered_batch``: shift, gain,
     offset, noise) from all 1440 COIL-20 windows, labels the COIL object, float32, built
     4096 rows at a time into one preallocated (n, 4779) matrix (100,000 windows: 1.9 GB),
-    the same data (seed ``--seed``) for every configuration of a size.  Timed: the paper's
+    the same data (seed ``--seed``) for every configuration of a size; each fitted VPL is
+    then scored on 4,000 fresh jittered windows (held out).  Timed: the paper's
     ``VPLClassifier(12, 8, 20)`` on the raw windows (the goals are about it),
     ``make_classifier("recommended")`` (HOG + VPL; reported, no goal) and, at
     ``--sklearn-sizes`` (default 16000,64000), the scikit-learn pipeline a user would build
@@ -204,6 +205,20 @@ def section_kernels(X, args):
             mk, mn = bl.median(tk), bl.median(tn)
             rows.append([name, space, bl.fmt_s(mk), bl.fmt_s(mk / steps), bl.fmt_s(mn),
                          bl.fmt_s(mn / steps), f"{mn / mk:.0f}x"])
+    # the large-data kernel (feature space, vectorised sums, the data's dtype) on the same
+    # 380 steps: its per-step cost against wta_pass's is the cost model of AEVQuantizer
+    for dt in (np.float64, np.float32):
+        def direct_state(dt=dt):
+            return (np.ascontiguousarray(X, dtype=dt), np.ascontiguousarray(C0, dtype=dt),
+                    order_wta, 0.1, np.zeros(N_VQ, np.int64), np.zeros(N_VQ))
+
+        def direct(*st):
+            _kernels.wta_pass_direct(*st, empty)
+
+        tk = _timed(direct, direct_state, reps)
+        mk = bl.median(tk)
+        rows.append([f"WTA pass direct, {np.dtype(dt).name}", "full 4779-D", bl.fmt_s(mk),
+                     bl.fmt_s(mk / len(order_wta)), "--", "--", "--"])
     print(f"## Compiled kernels vs a per-sample numpy loop (median of {reps})\n")
     bl.table(["pass", "space", "numba", "numba/step", "numpy loop", "numpy/step",
               "numpy / numba"], rows)
@@ -394,6 +409,7 @@ SCALING_CONFIGS = {
 }
 SCALING_CHUNK = 4096  # rows of the data built at a time (float64 temporaries of this size)
 SCALING_WARMUP = 256  # windows of the untimed warm-up fit in each child
+SCALING_TEST = 4000  # fresh jittered windows on which each fitted VPL is scored
 LINEAR_GOAL = 1.5  # time per window at the largest size <= this x at the smallest
 SKLEARN_GOAL_SIZES = (16000, 64000)
 BIG_N, BIG_GOAL_S = 100_000, 60.0
@@ -434,14 +450,25 @@ def scaling_child(spec):
         X, y = bl.jittered_matrix(X_coil, obj, n, np.random.default_rng(seed),
                                   chunk=SCALING_CHUNK)
         del X_coil
+        model = {}
         if config == "paper":
             def fit(Xs, ys):
-                return VPLClassifier(N_VQ, N_PCA, N_LLM, random_state=seed).fit(Xs, ys).n_cells_
+                model["clf"] = VPLClassifier(N_VQ, N_PCA, N_LLM, random_state=seed).fit(Xs, ys)
+                return model["clf"].n_cells_
+
+            def accuracy(Xt, yt):
+                return float(np.mean(model["clf"].predict(Xt) == yt))
         elif config == "recommended":
             def fit(Xs, ys):
                 clf = make_classifier("recommended", random_state=seed)
-                return clf.fit(Xs, {"object": ys.astype(str)}).n_cells_
+                model["clf"] = clf.fit(Xs, {"object": ys.astype(str)})
+                return clf.n_cells_
+
+            def accuracy(Xt, yt):
+                return float(np.mean(model["clf"].predict(Xt)[:, 1] == yt.astype(str)))
         elif config == "sklearn":
+            accuracy = None
+
             def fit(Xs, ys):
                 return _sklearn_fit(Xs, seed)
         else:
@@ -462,6 +489,14 @@ def scaling_child(spec):
         seconds = time.perf_counter() - t0
         cpu = time.process_time() - c0
         peak = bl.proc_status_bytes("VmHWM")
+        held_out = None
+        if accuracy is not None:  # fresh jittered windows, not in the training set
+            del X
+            gc.collect()
+            X_coil, obj, _ = bl.load_coil20_windows()
+            Xt, yt = bl.jittered_matrix(X_coil, obj, SCALING_TEST, np.random.default_rng(
+                seed + 10_000), chunk=SCALING_CHUNK)
+            held_out = accuracy(Xt, yt)
     import resource
 
     print(json.dumps({
@@ -469,7 +504,8 @@ def scaling_child(spec):
         "cpu_seconds": cpu, "peak_rss_bytes": peak, "peak_scope": peak_scope,
         "rss_before_fit_bytes": rss_before, "peak_rss_generation_bytes": peak_generation,
         "ru_maxrss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
-        "input_bytes": int(X.nbytes), "input_dtype": str(X.dtype), "n_cells": int(n_cells),
+        "input_bytes": int(n * bl.N_PIXELS * 4), "input_dtype": "float32",
+        "n_cells": int(n_cells), "held_out_accuracy": held_out,
     }))
 
 
@@ -582,16 +618,19 @@ def section_scaling(args):
             cell(n, "sklearn", "seconds", lambda v: f"{v:.2f}"),
             f"{t / sk:.2f}" if ok and sk not in (None, float("inf")) else "--",
             f"{cpu / t:.2f}" if ok else "--",
+            cell(n, "paper", "held_out_accuracy", lambda v: f"{v:.1%}"),
+            cell(n, "recommended", "held_out_accuracy", lambda v: f"{v:.1%}"),
         ])
     print(f"\n## Fit time and memory against the number of windows ({os.cpu_count()} cores; "
           f"median of {args.scaling_repeats})\n")
     bl.table(["windows", "VPL paper fit s", "ms/window", "peak RSS GB", "peak/input",
               "recommended fit s", "sklearn MBKMeans+PCA s", "VPL/sklearn ratio",
-              "VPL CPU/wall"], table)
+              "VPL CPU/wall", "paper held-out", "recommended held-out"], table)
     print(f"peak RSS: the child's resident peak during the paper VPL's fit (X, the interpreter "
           f"and the nets; VmHWM after a reset), against the float32 input matrix "
           f"(n x {bl.N_PIXELS} x 4 bytes).  CPU/wall: process CPU seconds over wall seconds "
-          f"of that fit (1 = one core).\n")
+          f"of that fit (1 = one core).  held-out: accuracy (COIL object) on {SCALING_TEST:,} "
+          f"fresh jittered windows.\n")
 
     goals = []
 

@@ -308,3 +308,36 @@ def test_signals_are_restored_after_the_run(trained, held_out):
         loop.run()
     assert {s: signal.getsignal(s) for s in SIGNALS} == before
 
+
+
+def _swallowed_signal_frames(frames, after, then_fail=False):
+    """The frames, with a SIGTERM whose exception is lost after ``after`` of them: the
+    handler's state says so, but nothing was raised -- as when the handler runs inside a
+    finaliser, where Python prints the exception and drops it.  ``then_fail``: the next
+    read fails instead (what the handler's exception leaves of a read it cut short)."""
+    from vplnet.live import _signals
+
+    for i, f in enumerate(frames):
+        if i == after:
+            _signals._active[0]["signum"] = signal.SIGTERM
+            if then_fail:
+                raise OSError(9, "Bad file descriptor")
+        yield f
+
+
+@pytest.mark.parametrize("then_fail", [False, True], ids=["swallowed", "source-failed"])
+def test_a_signal_whose_exception_was_lost_still_ends_the_run(trained, held_out, then_fail):
+    # both seen in CI under load: the run went on with every frame after a SIGHUP, or ended
+    # with the source's "Bad file descriptor" instead of the signal
+    frames = list(held_out["gesture:right"][:3]) * 20
+    buf = __import__("io").StringIO()
+    robot = JsonlRobot(stream=buf)
+    loop = LiveLoop(Window(), ArraySource(_swallowed_signal_frames(frames, 30, then_fail)),
+                    robot, Decider(trained["model"], calibration=trained["calibration"]),
+                    MotionController())
+    with robot:
+        stats = loop.run()
+    assert stats.interrupted and stats.signal == "SIGTERM"
+    assert stats.frames == 30  # ended at the next frame, not after all 60
+    lines = [json.loads(x) for x in buf.getvalue().splitlines()]
+    assert lines[-1]["type"] == "stop"

@@ -167,7 +167,9 @@ def test_large_float32_data_are_quantised_without_a_float64_copy(seed):
     import tracemalloc
 
     X, truth = blobs(seed, 1200, 1000)  # 1.2 M values, above the small-data bound
-    AEVQuantizer(6, random_state=seed).fit(X[:100])  # numba compiled before tracing
+    # the large path's kernels compiled (or loaded from numba's cache) before tracing: a
+    # cold cache's compilation alone allocates more than the data
+    AEVQuantizer(6, random_state=seed).fit(X)
     tracemalloc.start()
     vq = AEVQuantizer(6, random_state=seed).fit(X)
     peak = tracemalloc.get_traced_memory()[1]

@@ -181,7 +181,8 @@ def test_large_float32_fit_holds_no_copy_of_the_windows_and_recognises(coil20, s
 
     X, y = _jittered(coil20, 8000, seed)  # 8.2 M values: the large-data path
     Xt, yt = _jittered(coil20, 600, seed + 1)
-    VPLClassifier(random_state=seed).fit(X[:300], y[:300])  # numba compiled before tracing
+    # the large path's kernels compiled (or loaded from numba's cache) before tracing
+    VPLClassifier(random_state=seed).fit(X[:1100], y[:1100])  # 1.1 M values: large
     tracemalloc.start()
     clf = VPLClassifier(random_state=seed).fit(X, y)
     peak = tracemalloc.get_traced_memory()[1]

@@ -275,10 +275,10 @@ class LiveLoop:
         LiveLoopError
             Another thread failed (after the stop was sent).
         """
-        with stop_on_signals():
-            return self._run_guarded()
+        with stop_on_signals() as signals:
+            return self._run_guarded(signals)
 
-    def _run_guarded(self):
+    def _run_guarded(self, signals):
         stats = self.stats
         stop_event = threading.Event()
         dog = threading.Thread(target=self._watchdog, args=(stop_event,), daemon=True,
@@ -293,10 +293,17 @@ class LiveLoop:
             # a loaded machine a second thread waits for a core (2.0 ms against 0.2 ms
             # measured for one recognise on the shared 2-core machine)
             numba.set_num_threads(1)
-            with self.source as source:
-                self._run(source)
-                if not stats.end_reason:
-                    stats.end_reason = source.end_reason or "stopped"
+            try:
+                with self.source as source:
+                    self._run(source, signals)
+                    if not stats.end_reason:
+                        stats.end_reason = source.end_reason or "stopped"
+            except Exception:
+                # a signal came first: the source's error is its doing (the handler's
+                # exception cut a read short), so the run ends as the signal's
+                if signals["signum"] is not None:
+                    raise Terminated(signals["signum"]) from None
+                raise
         except KeyboardInterrupt as exc:
             if self._fault is None:
                 stats.interrupted = True
@@ -319,13 +326,17 @@ class LiveLoop:
             raise LiveLoopError(f"{self._fault}; robot stopped")
         return stats
 
-    def _run(self, source):
+    def _run(self, source, signals):
         stats = self.stats
         first_shape = None
         prev_t = None
         for frame in source:
             if self._fault is not None:  # another thread failed: end here (run raises)
                 return
+            if signals["signum"] is not None:
+                # the handler's exception was lost: raised inside a finaliser (a file's
+                # __del__, say), where Python prints and drops it -- end here all the same
+                raise Terminated(signals["signum"])
             t0 = time.perf_counter_ns()  # latency from here; decisions use frame.t_ns
             stats.frames += 1
             while self._link_events:

@@ -128,9 +128,9 @@ def test_predict_one_file(image_set, model_path, capsys):
 
 
 def test_evaluate_protocol_choices_match_the_library():
-    from vplnet import cli
+    from vplnet.cli import _common
 
-    assert cli._PROTOCOLS == PROTOCOLS
+    assert _common.PROTOCOLS == PROTOCOLS
 
 
 @pytest.mark.parametrize(

@@ -44,7 +44,7 @@ def pose(scene, name, dx=0.0, dy=0.0, yaw=0.0, fingers=(0, 1, 2), press=0.01):
     rad more), the others open.  Returns the configuration."""
     scene.reset()
     scene.place_object(name)
-    scene.set_base(dx, dy, scene.grasp_height(name), yaw)
+    scene.set_base(dx, dy, scene.grasp_height(), yaw)
     angles = np.full(3, OPEN)
     for i in fingers:
         lo, hi = OPEN, None

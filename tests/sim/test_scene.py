@@ -55,7 +55,7 @@ def test_the_part_lies_between_the_fingertips_when_grasped(scene, name):
     # the view from the stretched hand at grasping height, before closing
     scene.reset()
     scene.place_object(name)
-    scene.set_base(0.0, 0.0, scene.grasp_height(name))
+    scene.set_base(0.0, 0.0, scene.grasp_height())
     seg = scene.segmentation()
     part = np.isin(seg, scene.object_geom_ids())
     assert part.sum() > 150

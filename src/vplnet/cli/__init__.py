@@ -16,15 +16,12 @@ import os
 import sys
 import warnings
 
-from vplnet.cli._common import PROG, PROTOCOLS, RunError, UsageError
+from vplnet.cli._common import PROG, RunError, UsageError
 
 __all__ = ["main"]
 
 # the subcommands in the order ``vplnet --help`` lists them; each is a module of this package
 _COMMANDS = ("demo", "train", "evaluate", "sweep", "report", "predict", "inspect", "data", "live", "sim")
-
-# kept for the test that checks the parser's protocol names against the library's
-_PROTOCOLS = PROTOCOLS
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -39,13 +36,7 @@ def _build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(title="commands", dest="command", metavar="COMMAND",
                                        required=True)
     for name in _COMMANDS:
-        try:
-            module = importlib.import_module(f"vplnet.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"vplnet.cli.{name}":
-                raise
-            continue  # a command still being written
-        module.add(subparsers)
+        importlib.import_module(f"vplnet.cli.{name}").add(subparsers)
     return parser
 
 

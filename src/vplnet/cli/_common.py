@@ -11,8 +11,9 @@ PROG = "vplnet"
 # The demo's set sizes: the paper's 130 gestures + 60 grasps, or a small one for tests.
 FULL_SET = {"n_gestures": 130, "n_grasps": 60}
 QUICK_SET = {"n_gestures": 36, "n_grasps": 30}
-# Two workers: on the 2-core development machine the full demo took 25.0 s with 2 and
-# 25.4 s with 1 (the quick one 5.0 s and 6.1 s); the rates are the same for any value.
+# Two leave-one-out workers by default: on the 2-core development machine the full demo
+# runs in 25.0 s with 2 against 25.4 s with 1 (the quick one 5.0 s against 6.1 s); the
+# rates do not depend on the value.
 DEFAULT_N_JOBS = 2
 
 

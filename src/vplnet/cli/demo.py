@@ -4,7 +4,7 @@ The default scenario is the simulated hand camera (``vplnet.sim``, MuJoCo): the 
 set (130 gestures + 60 grasps of 5 parts) is generated once and cached in the user cache
 directory (``$VPLNET_CACHE_DIR``, else ``$XDG_CACHE_HOME/vplnet``, else ``~/.cache/vplnet``),
 in a folder named after the generator version and the parameters.  ``--scene synthetic``
-runs the old 2-D procedural set (``make_hand_camera_set``), which needs no MuJoCo.
+runs the 2-D procedural set (``make_hand_camera_set``), which needs no MuJoCo.
 """
 
 from __future__ import annotations
@@ -142,7 +142,8 @@ def run(args) -> int:
     t0 = time.perf_counter()
     if args.scene == "sim":
         # one generating process: on 2 cores a second worker's start-up costs more than it
-        # saves (190 images: 8.3-10.0 s with 1 worker, 12.3-16.3 s with 2, loaded machine)
+        # saves (190 images on a loaded machine: 8.3-10.0 s with 1 worker, 12.3-16.3 s
+        # with 2)
         image_set, X, note, outcome = _sim_set(sizes, args.seed, args.regenerate, 1)
         targets = image_set.targets
         n, (height, width) = len(image_set), (59, 81)

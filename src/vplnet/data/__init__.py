@@ -1,7 +1,7 @@
 """Data: images in, windows out.
 
 The built-in synthetic hand-camera set (:func:`make_hand_camera_set`), a small two-domain
-stand-in for the paper's 190 images until the simulated scenario exists; labelled image sets
+set drawn with numpy alone (the simulated scene is :mod:`vplnet.sim`); labelled image sets
 read from folders (:func:`load_image_set`, :class:`ImageSet`); and the processing window
 (:class:`Window`) that turns a frame into the classifier's input vector.
 """

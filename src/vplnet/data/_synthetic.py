@@ -18,11 +18,13 @@ Everything is drawn with numpy only, as anti-aliased signed-distance fields (cap
 ellipses, rounded boxes, polygons), with soft shading, soft shadows, vignetting, a little
 lighting jitter, Gaussian sensor noise and 8-bit quantisation.
 
-This is a stand-in until the simulated scenario exists; it is deliberately small (the
-paper's 190 windows are generated in a fraction of a second) and deliberately not rigged:
-every class varies in position, rotation, pose, size and lighting, the symbolic gestures
-*come*, *up* and *down* are genuinely similar, and stability is a continuous score cut into
-three bands, so grasps near a band edge are ambiguous.
+It is the scene that needs nothing beyond numpy, beside the simulated hand camera
+(:mod:`vplnet.sim`, MuJoCo, the demo's default): ``vplnet demo --scene synthetic``, ``sweep``
+and ``report`` without a DATASET, the doc examples and many tests run on it.  It is
+deliberately small (the paper's 190 windows are generated in a fraction of a second) and
+deliberately not rigged: every class varies in position, rotation, pose, size and lighting,
+the symbolic gestures *come*, *up* and *down* are genuinely similar, and stability is a
+continuous score cut into three bands, so grasps near a band edge are ambiguous.
 """
 
 from __future__ import annotations

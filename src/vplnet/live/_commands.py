@@ -197,10 +197,6 @@ class MotionController:
             return STOP
         return Twist(linear=tuple(float(v) for v in v_tool))
 
-    def set_position(self, position):
-        """Take the robot's reported tool position (base frame) as the truth."""
-        self.position = np.array(position, dtype=float).reshape(3)
-
     def check_grasps(self, config):
         """Refuse, before the run, a grasp pose that cannot fit the workspace.
 

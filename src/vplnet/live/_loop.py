@@ -289,9 +289,9 @@ class LiveLoop:
         threads = numba.get_num_threads()
         try:
             dog.start()
-            # one window at a time: numba's parallel tiles only add hand-over costs, and on
-            # a loaded machine a second thread waits for a core (2.0 ms against 0.2 ms
-            # measured for one recognise on the shared 2-core machine)
+            # one numba thread: a single window gains nothing from parallel tiles but their
+            # hand-over costs, and on a loaded machine a second thread waits for a core
+            # (one recognise on the shared 2-core machine: 2.0 ms in parallel, 0.2 ms on one)
             numba.set_num_threads(1)
             try:
                 with self.source as source:
@@ -334,8 +334,9 @@ class LiveLoop:
             if self._fault is not None:  # another thread failed: end here (run raises)
                 return
             if signals["signum"] is not None:
-                # the handler's exception was lost: raised inside a finaliser (a file's
-                # __del__, say), where Python prints and drops it -- end here all the same
+                # a signal whose exception never reached the loop (raised inside a
+                # finaliser, a file's __del__ say, where Python prints and drops it): the
+                # run ends here all the same
                 raise Terminated(signals["signum"])
             t0 = time.perf_counter_ns()  # latency from here; decisions use frame.t_ns
             stats.frames += 1

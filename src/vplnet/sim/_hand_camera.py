@@ -273,8 +273,9 @@ class HandCameraScene:
         b = self._base_body
         return self.data.xpos[b].copy(), self.data.xmat[b].reshape(3, 3).copy()
 
-    def grasp_height(self, name):
-        """Base height at which the stretched fingertips clear the table by 0.8 mm."""
+    def grasp_height(self):
+        """Base height at which the stretched fingertips clear the table by 0.8 mm; the
+        same for every part."""
         return TIP_DEPTH + TIP_RADIUS + TIP_CLEARANCE
 
     # -- the instructor's hand ------------------------------------------------------------

@@ -30,9 +30,12 @@ import math
 
 import numpy as np
 
+from vplnet.data import GESTURE_CLASSES
+
 __all__ = ["GESTURES", "INSTRUCTORS", "gesture_pose", "human_xml"]
 
-GESTURES = ("left", "right", "come", "away", "up", "down")
+# the data's gesture classes, in their channel order: the scene poses exactly these
+GESTURES = GESTURE_CLASSES
 
 # instructors: (size factor, skin rgb, sleeve rgb); the group of a gesture image
 INSTRUCTORS = (

@@ -55,10 +55,7 @@ _EXPORTING = _exporting()
 
 # the modules whose ``__all__`` does not list every public name, where the fix lies in a file
 # being edited elsewhere; strict, so the fix turns the xfail into a failure to remove it
-_INCOMPLETE = {
-    "vplnet.cli": "cli/__init__.py imports PROG, PROTOCOLS, RunError, UsageError under public "
-                  "names that __all__ (['main']) does not list",
-}
+_INCOMPLETE = {}  # module -> why its __all__ is knowingly incomplete (strict xfail)
 
 
 def _all(name):

@@ -16,7 +16,7 @@ import os
 import sys
 import warnings
 
-from vplnet.cli._common import PROG, RunError, UsageError
+from vplnet.cli import _common
 
 __all__ = ["main"]
 
@@ -28,7 +28,7 @@ def _build_parser() -> argparse.ArgumentParser:
     from vplnet._version import __version__
 
     parser = argparse.ArgumentParser(
-        prog=PROG,
+        prog=_common.PROG,
         description=("View-based recognition for a robot hand camera: the VPL classifier "
                      "of Heidemann & Ritter (2003)."),
     )
@@ -64,19 +64,19 @@ def main(argv: list[str] | None = None) -> int:
         with warnings.catch_warnings():
             warnings.showwarning = _warning_printer(args.command)
             return int(args.func(args))
-    except UsageError as exc:
-        print(f"{PROG} {args.command}: error: {printable(exc)}", file=sys.stderr)
+    except _common.UsageError as exc:
+        print(f"{_common.PROG} {args.command}: error: {printable(exc)}", file=sys.stderr)
         return 2
-    except RunError as exc:
-        print(f"{PROG} {args.command}: error: {printable(exc)}", file=sys.stderr)
+    except _common.RunError as exc:
+        print(f"{_common.PROG} {args.command}: error: {printable(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"{PROG} {args.command}: interrupted", file=sys.stderr)
+        print(f"{_common.PROG} {args.command}: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # a failed run: one line, no traceback unless asked for
         if os.environ.get("VPLNET_TRACEBACK"):
             raise
-        print(f"{PROG} {args.command}: error: {type(exc).__name__}: {printable(exc)} "
+        print(f"{_common.PROG} {args.command}: error: {type(exc).__name__}: {printable(exc)} "
               "(set VPLNET_TRACEBACK=1 for the traceback)", file=sys.stderr)
         return 1
 
@@ -94,7 +94,7 @@ def _warning_printer(command):
             text = f"{category.__name__}: {text}"
         if text not in seen:
             seen.add(text)
-            print(f"{PROG} {command}: warning: {text}", file=sys.stderr, flush=True)
+            print(f"{_common.PROG} {command}: warning: {text}", file=sys.stderr, flush=True)
 
     return show
 

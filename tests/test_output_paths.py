@@ -16,7 +16,7 @@ from PIL import Image
 
 from vplnet.cli import main
 from vplnet.data import Window, make_hand_camera_set
-from vplnet.io._atomic import OutputOverlapError, check_not_input
+from vplnet._atomic import OutputOverlapError, check_not_input
 
 
 def tree_hash(root):

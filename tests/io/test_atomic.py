@@ -5,7 +5,7 @@ import stat
 
 import pytest
 
-from vplnet.io._atomic import atomic_path, write_text_atomically
+from vplnet._atomic import atomic_path, write_text_atomically
 
 
 def test_a_write_replaces_the_file_with_the_mode_of_open(tmp_path):

@@ -198,7 +198,7 @@ def model_params(args, window=None) -> dict:
 
 def classifier(args, window=None):
     """The HandCameraClassifier of the model options (see :func:`model_params`)."""
-    from vplnet import HandCameraClassifier
+    from vplnet.nets import HandCameraClassifier
 
     return HandCameraClassifier(**model_params(args, window))
 
@@ -231,7 +231,7 @@ def write_csv_atomically(path, header, rows) -> None:
     import csv
     import io
 
-    from vplnet.io._atomic import write_text_atomically
+    from vplnet._atomic import write_text_atomically
 
     buf = io.StringIO(newline="")
     writer = csv.writer(buf)
@@ -306,9 +306,9 @@ def add_protocol_options(p, *, view_note="") -> None:
 def refuse_input_overlap(option, path, inputs, *, inside=False) -> None:
     """Bad usage when the output ``path`` of ``option`` is, contains (or with ``inside``,
     lies inside) one of ``inputs`` (``(label, path)`` pairs): see
-    :func:`vplnet.io._atomic.check_not_input`.  Every command that writes calls it for
+    :func:`vplnet._atomic.check_not_input`.  Every command that writes calls it for
     every output before doing any work."""
-    from vplnet.io._atomic import OutputOverlapError, check_not_input
+    from vplnet._atomic import OutputOverlapError, check_not_input
 
     if path is None:
         return

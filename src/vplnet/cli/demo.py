@@ -235,7 +235,7 @@ def demo_estimators(seed):
     """The demo's rows: ``[(PaperResult, HandCameraClassifier)]`` -- the paper's VPL and
     plain PCA (raw windows), then the recommended configuration and its N_VQ = 1, each
     beside the paper's figures for VPL and for plain PCA."""
-    from vplnet import make_classifier
+    from vplnet._presets import make_classifier
     from vplnet.evaluation import PAPER_RESULTS, PaperResult
 
     vpl, plain = PAPER_RESULTS
@@ -302,7 +302,7 @@ def _fig8(X, targets, path, n_jobs, seed):
                    n_jobs=n_jobs, random_state=seed)
     disp = SweepDisplay.from_results(result)
     target = Path(path)
-    from vplnet.io._atomic import atomic_path
+    from vplnet._atomic import atomic_path
 
     with atomic_path(target, suffix=target.suffix) as tmp:
         disp.figure_.savefig(tmp, dpi=120, bbox_inches="tight")

@@ -251,7 +251,7 @@ def _controller(args):
 
 def _write_json(path, obj):
 
-    from vplnet.io._atomic import write_text_atomically
+    from vplnet._atomic import write_text_atomically
 
     write_text_atomically(path, json.dumps(obj, indent=1) + "\n")
 

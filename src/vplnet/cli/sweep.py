@@ -27,7 +27,7 @@ from vplnet.cli._common import (
     seed,
     set_summary,
 )
-from vplnet.io._atomic import atomic_path
+from vplnet._atomic import atomic_path
 
 # option -> default; None in the parser means "not given", so a --config file can fill it
 _DEFAULTS = {
@@ -203,7 +203,7 @@ _CHOICES = {"protocol": PROTOCOLS, "solvers": tuple(SOLVERS), "metric": _METRICS
 def _read_config(path) -> dict:
     import json
 
-    from vplnet.io._files import FileRefused, read_bounded
+    from vplnet._files import FileRefused, read_bounded
 
     p = Path(path)
     if not p.is_file():

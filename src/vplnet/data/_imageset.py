@@ -86,12 +86,12 @@ def _read_grey(path):
 
     The one image reader of vplnet (image sets, ``vplnet predict``, the live folder
     source): a regular file of at most ``_MAX_IMAGE_BYTES`` (never a FIFO or a device,
-    :class:`~vplnet.io._files.FileRefused` otherwise), at most ``_MAX_IMAGE_PIXELS``
+    :class:`~vplnet._files.FileRefused` otherwise), at most ``_MAX_IMAGE_PIXELS``
     pixels (checked from the header, before decoding), 8 bits per channel.
     """
     import warnings
 
-    from vplnet.io._files import open_regular
+    from vplnet._files import open_regular
 
     with open_regular(path, max_bytes=_MAX_IMAGE_BYTES, expected="an image file") as f:
         with warnings.catch_warnings():  # the size is checked below, with a clear message
@@ -113,7 +113,7 @@ def _read_grey(path):
 
 
 def _decode_error(e):
-    from vplnet.io._files import FileRefused
+    from vplnet._files import FileRefused
 
     if isinstance(e, FileNotFoundError) or getattr(e, "kind", None) == "missing":
         return "the file is missing"
@@ -208,7 +208,7 @@ class ImageSet:
         -------
         indices : ndarray of shape (n_images,) of int
         """
-        from vplnet.evaluation._metrics import scene_labels
+        from vplnet.nets._tasks import scene_labels
 
         scene = scene_labels(self.targets)
         poses = np.full(len(self), np.nan) if self.poses is None else self.poses
@@ -324,7 +324,7 @@ def _check_columns(columns, header, labels_path):
 
 
 def _read_csv(labels_path, columns):
-    from vplnet.io._files import FileRefused, read_bounded
+    from vplnet._files import FileRefused, read_bounded
 
     try:  # a regular file of bounded size: never a FIFO, /dev/zero or a link to one
         data = read_bounded(labels_path, max_bytes=_MAX_LABELS_BYTES,
@@ -472,7 +472,7 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
         listed twice, an empty class folder, or no images at all -- each naming the file and
         CSV line.  With ``skip_bad=True`` only problems of the whole table raise.
     """
-    from vplnet.io._files import FileRefused, check_regular
+    from vplnet._files import FileRefused, check_regular
 
     folder = Path(folder)
     if not folder.is_dir():

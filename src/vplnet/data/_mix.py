@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from vplnet.data._imageset import ImageSet
-from vplnet.io._atomic import _umask
-from vplnet.evaluation._metrics import scene_labels
+from vplnet._atomic import process_umask
+from vplnet.nets._tasks import scene_labels
 
 
 def mix_image_sets(sets, *, per_class=None, random_state=None):
@@ -144,7 +144,7 @@ def write_image_set(image_set, folder, *, copy=False, overwrite=False):
     ``labels.csv`` replaced and the old images deleted.  A failed write leaves the old
     output as it was; the input images are never changed.
     """
-    from vplnet.io._atomic import check_not_input
+    from vplnet._atomic import check_not_input
 
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
@@ -219,7 +219,7 @@ def _write_labels_tmp(image_set, names, labels):
         w.writerow(row)
     fd, tmp = tempfile.mkstemp(prefix=f".{labels.name}.", suffix=".tmp", dir=labels.parent)
     try:
-        os.chmod(tmp, 0o666 & ~_umask())  # the mode a plain open gives, as atomic_path does
+        os.chmod(tmp, 0o666 & ~process_umask())  # the mode a plain open gives, as atomic_path does
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
             fh.write(buf.getvalue())
             fh.flush()

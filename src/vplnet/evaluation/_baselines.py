@@ -13,7 +13,7 @@ from sklearn.svm import SVC
 from sklearn.utils._param_validation import HasMethods, Interval
 from sklearn.utils.validation import check_consistent_length, check_is_fitted, validate_data
 
-from vplnet.evaluation._metrics import _scene
+from vplnet.nets._tasks import scenes
 from vplnet.nets._tasks import parse_targets, scene_accuracy
 
 __all__ = ["TableClassifier", "baselines"]
@@ -93,7 +93,7 @@ class TableClassifier(BaseEstimator):
         gesture, obj, stab = parse_targets(y)
         X = validate_data(self, X)
         check_consistent_length(X, gesture)
-        scene = _scene(gesture, obj).astype(str)
+        scene = scenes(gesture, obj).astype(str)
         self.scene_estimator_ = clone(self.scene_estimator).fit(X, scene)
         self.classes_ = np.asarray(
             getattr(self.scene_estimator_, "classes_", np.unique(scene)), dtype=object)

@@ -7,38 +7,16 @@ from dataclasses import dataclass
 import numpy as np
 from sklearn.metrics import confusion_matrix, recall_score
 
-from vplnet.nets._tasks import STABILITY_ORDER, parse_targets, scene_accuracy, stability_accuracy
+from vplnet.nets._tasks import (
+    STABILITY_ORDER,
+    parse_targets,
+    scene_accuracy,
+    scene_labels,
+    scenes,
+    stability_accuracy,
+)
 
 __all__ = ["TaskReport", "scene_labels", "task_report"]
-
-
-def _scene(gesture, obj):
-    return np.array([f"gesture:{g}" if g else f"object:{o}" for g, o in zip(gesture, obj)],
-                    dtype=object)
-
-
-def scene_labels(Y, *, name="Y"):
-    """The scene label of every row of a target table: ``"gesture:<g>"`` or ``"object:<o>"``.
-
-    Parameters
-    ----------
-    Y : table
-        A target table as accepted by :func:`vplnet.parse_targets`.
-    name : str, default="Y"
-        How the table is named in error messages.
-
-    Returns
-    -------
-    labels : ndarray of shape (n_samples,) of object
-
-    Examples
-    --------
-    >>> from vplnet.evaluation import scene_labels
-    >>> scene_labels([["left", "", ""], ["", "cube", "stable"]]).tolist()
-    ['gesture:left', 'object:cube']
-    """
-    gesture, obj, _ = parse_targets(Y, name=name)
-    return _scene(gesture, obj)
 
 
 def _stability_order(values):
@@ -148,7 +126,7 @@ def task_report(y_true, y_pred) -> TaskReport:
             f"y_true has {len(tg)} rows but y_pred has {len(pg)}; they must match.")
     if len(tg) == 0:
         raise ValueError("y_true is empty; task_report needs at least one window.")
-    t_scene, p_scene = _scene(tg, to), _scene(pg, po)
+    t_scene, p_scene = scenes(tg, to), scenes(pg, po)
     gestures = sorted(set(tg[tg != ""]) | set(pg[pg != ""]))
     objects = sorted(set(to[to != ""]) | set(po[po != ""]))
     labels = [f"gesture:{g}" for g in gestures] + [f"object:{o}" for o in objects]

@@ -14,7 +14,7 @@ from sklearn.model_selection import (
     cross_val_predict,
 )
 
-from vplnet.evaluation._metrics import _scene
+from vplnet.nets._tasks import scenes
 from vplnet.evaluation._protocols import _LimitedBlas
 from vplnet.nets._tasks import parse_targets
 
@@ -45,7 +45,7 @@ class SceneStratifiedKFold(StratifiedKFold):
 
     def split(self, X, y, groups=None):
         y = np.asarray(y, dtype=object)
-        labels = y if y.ndim == 1 else _scene(*parse_targets(y)[:2])
+        labels = y if y.ndim == 1 else scenes(*parse_targets(y)[:2])
         classes, counts = np.unique(labels.astype(str), return_counts=True)
         if counts.min() < self.n_splits:
             few = [f"{str(c)!r} ({k})" for c, k in zip(classes, counts) if k < self.n_splits]
@@ -78,7 +78,7 @@ def _class_labels(Y):
         return [np.array([str(v) for v in Y], dtype=object)]
     gesture, obj, stability = parse_targets(Y)
     stab = np.array([f"stability:{v}" if v else "" for v in stability], dtype=object)
-    return [_scene(gesture, obj), stab]
+    return [scenes(gesture, obj), stab]
 
 
 def warn_absent_classes(Y, folds, protocol):

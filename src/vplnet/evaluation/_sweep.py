@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from sklearn.base import clone
 
-from vplnet.io._atomic import write_text_atomically
+from vplnet._atomic import write_text_atomically
 
 __all__ = ["FIG8_GRID", "SweepProgress", "SweepResult", "SweepRow", "sweep"]
 
@@ -284,7 +284,7 @@ class SweepResult:
         ValueError
             A file that is not a sweep results file, naming the file and what is wrong.
         """
-        from vplnet.io._files import FileRefused, read_bounded
+        from vplnet._files import FileRefused, read_bounded
 
         path = Path(path)
         try:  # a regular file of bounded size (never a FIFO or a device)
@@ -828,7 +828,7 @@ def sweep(X, targets, *, grid=None, estimator=None, protocol="loo", n_splits=5, 
         if v is not None and len(v) != len(X):
             raise ValueError(f"{name} has {len(v)} entries but X has {len(X)} rows.")
     if estimator is None:
-        from vplnet import HandCameraClassifier
+        from vplnet.nets import HandCameraClassifier
 
         estimator = HandCameraClassifier(random_state=random_state)
     configs = _plan(estimator, FIG8_GRID if grid is None else grid, baselines, random_state)

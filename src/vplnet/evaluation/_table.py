@@ -130,7 +130,7 @@ def table_row(label, Y, Y_pred, *, params=None, paper=None, seconds=None) -> Tab
         Rates from :func:`vplnet.scene_accuracy` and :func:`vplnet.stability_accuracy`,
         overall and per domain.
     """
-    from vplnet import scene_accuracy, stability_accuracy
+    from vplnet.nets import scene_accuracy, stability_accuracy
 
     Y = _check_targets("Y", Y)
     Y_pred = _check_targets("Y_pred", Y_pred)
@@ -175,7 +175,7 @@ def paper_estimators(*, random_state=0) -> list[tuple[PaperResult, Any]]:
     list of (PaperResult, HandCameraClassifier)
         VPL (N_VQ = 12, N_PCA = 8, N_LLM = 20), then plain PCA (N_VQ = 1).
     """
-    from vplnet import HandCameraClassifier
+    from vplnet.nets import HandCameraClassifier
 
     return [(r, HandCameraClassifier(**r.params, random_state=random_state))
             for r in PAPER_RESULTS]

@@ -54,7 +54,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._atomic import atomic_path
+from vplnet._atomic import atomic_path
 
 __all__ = ["ModelFileError", "data_checksum", "load_model", "model_info", "save_model"]
 
@@ -328,7 +328,7 @@ def save_model(model, path, *, window=None, data_checksum=None):
         An unfitted or unsupported model, a bad ``window`` or ``data_checksum``, a folder
         that does not exist; the message names the file.
     """
-    from vplnet import __version__
+    from vplnet._version import __version__
     from vplnet.data import Window
 
     path = Path(os.fspath(path))
@@ -471,7 +471,7 @@ def _open(path):
     symbolic link to one is refused without blocking), and its members are checked
     (:func:`_check_members`) before any is read.
     """
-    from ._files import FileRefused, open_regular
+    from vplnet._files import FileRefused, open_regular
 
     path = Path(os.fspath(path))
     try:
@@ -618,7 +618,7 @@ def _read_metadata(zf, path):
         raise ModelFileError(
             path, f"field 'format_version' is {version!r}; expected a positive integer.")
     if version > FORMAT_VERSION:
-        from vplnet import __version__
+        from vplnet._version import __version__
 
         raise ModelFileError(
             path, f"field 'format_version' is {version}: written by a newer vplnet "

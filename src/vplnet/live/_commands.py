@@ -330,7 +330,7 @@ class GraspConfig:
     def load(cls, path):
         path = Path(path)
         try:
-            from vplnet.io._files import read_bounded  # a regular file, at most 1 MiB
+            from vplnet._files import read_bounded  # a regular file, at most 1 MiB
 
             d = json.loads(read_bounded(path, max_bytes=2**20,
                                         expected="a JSON file").decode("utf-8"))

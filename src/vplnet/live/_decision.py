@@ -107,7 +107,7 @@ class Calibration:
 
     def save(self, path):
         """Write the calibration as JSON, atomically (a temporary file, then a rename)."""
-        from vplnet.io._atomic import write_text_atomically
+        from vplnet._atomic import write_text_atomically
 
         return write_text_atomically(path, json.dumps(self.to_dict(), indent=1) + "\n")
 
@@ -123,7 +123,7 @@ class Calibration:
         """
         path = Path(path)
         try:
-            from vplnet.io._files import read_bounded  # a regular file, at most 1 MiB
+            from vplnet._files import read_bounded  # a regular file, at most 1 MiB
 
             d = json.loads(read_bounded(path, max_bytes=2**20,
                                         expected="a JSON file").decode("utf-8"))

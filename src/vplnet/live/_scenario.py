@@ -80,7 +80,7 @@ def train_scenario_model(*, n_gestures=360, n_grasps=60, n_none=60, seed=0, size
     """
     from sklearn.base import clone
 
-    from vplnet import HandCameraClassifier
+    from vplnet.nets import HandCameraClassifier
     from vplnet.data import Window, load_image_set
     from vplnet.sim import HandCameraScene, generate_set
 

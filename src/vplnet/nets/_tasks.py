@@ -99,6 +99,36 @@ def parse_targets(Y, *, name="y"):
     return gesture, obj, stab
 
 
+def scenes(gesture, obj):
+    """The scene of every window from its gesture and object labels (object where no gesture)."""
+    return np.array([f"gesture:{g}" if g else f"object:{o}" for g, o in zip(gesture, obj)],
+                    dtype=object)
+
+
+def scene_labels(Y, *, name="Y"):
+    """The scene label of every row of a target table: ``"gesture:<g>"`` or ``"object:<o>"``.
+
+    Parameters
+    ----------
+    Y : table
+        A target table as accepted by :func:`vplnet.parse_targets`.
+    name : str, default="Y"
+        How the table is named in error messages.
+
+    Returns
+    -------
+    labels : ndarray of shape (n_samples,) of object
+
+    Examples
+    --------
+    >>> from vplnet.evaluation import scene_labels
+    >>> scene_labels([["left", "", ""], ["", "cube", "stable"]]).tolist()
+    ['gesture:left', 'object:cube']
+    """
+    gesture, obj, _ = parse_targets(Y, name=name)
+    return scenes(gesture, obj)
+
+
 def _check_known(columns, known, name):
     for task, col, classes in zip(TASKS, columns, known):
         if classes is None:

@@ -252,7 +252,7 @@ def read_sweep(path):
         raise ValueError(str(first_error) if first_error else
                          f"{path}: reading JSON sweep files needs vplnet.evaluation's "
                          "sweep module; give a CSV with columns " + ", ".join(_SWEEP_COLUMNS))
-    from vplnet.io._files import FileRefused, read_bounded
+    from vplnet._files import FileRefused, read_bounded
 
     try:  # a regular file of bounded size, as every reader (never a FIFO or a device)
         text = read_bounded(path, max_bytes=256 * 2**20,
@@ -427,7 +427,7 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
         Bad arguments or data (an unknown protocol, a stratified protocol with a class of
         fewer than `n_splits` windows, a bad sweep file, ...), with the reason.
     """
-    from vplnet import HandCameraClassifier
+    from vplnet.nets import HandCameraClassifier
     from vplnet._version import __version__
     from vplnet.evaluation import baselines as make_baselines
     from vplnet.evaluation import cross_validate_predict, task_report

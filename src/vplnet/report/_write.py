@@ -11,7 +11,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from vplnet.io._atomic import write_text_atomically
+from vplnet._atomic import write_text_atomically
 from vplnet.report._build import _ordinal
 
 __all__ = ["FORMATS", "check_target", "render", "write_report"]

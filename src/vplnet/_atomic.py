@@ -1,5 +1,7 @@
 """Atomic file writes: a temporary file next to the target, renamed over it when complete.
 
+A base module (below ``nets``, ``data``, ``io`` and everything else that writes files).
+
 Every output file of vplnet (model files, results, reports, labels, plots, calibrations) is
 written this way, so that an interrupted or failed write never leaves a half-written file
 and an existing file is replaced in one step.
@@ -17,11 +19,11 @@ import stat
 import tempfile
 from pathlib import Path
 
-__all__ = ["OutputOverlapError", "atomic_path", "check_not_input", "write_bytes_atomically",
-           "write_text_atomically"]
+__all__ = ["OutputOverlapError", "atomic_path", "check_not_input", "process_umask",
+           "write_bytes_atomically", "write_text_atomically"]
 
 
-def _umask():
+def process_umask():
     """The process umask, read without changing it where the platform allows."""
     try:
         with open("/proc/self/status", encoding="ascii") as fh:
@@ -58,7 +60,7 @@ def atomic_path(path, *, suffix=".tmp"):
                                dir=path.parent if str(path.parent) else ".")
     os.close(fd)
     try:
-        os.chmod(tmp, 0o666 & ~_umask())
+        os.chmod(tmp, 0o666 & ~process_umask())
         yield Path(tmp)
         os.replace(tmp, path)
     except BaseException:

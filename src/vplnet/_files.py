@@ -1,5 +1,7 @@
 """Reading the files a user gives: regular files only, with a size bound, never blocking.
 
+A base module (below ``data``, ``io`` and every other reader).
+
 Every reader of vplnet (model files, label files, images, sweep results and configs, the
 live loop's calibration and grasp files) opens its input through :func:`open_regular` or
 :func:`read_bounded`, so that a FIFO does not hang the process, ``/dev/zero`` (or a

@@ -1,8 +1,11 @@
 """Shared fixtures: the real image data in ../shared/data, and a per-run seed.
 
 Tests that need the data skip when the folder is absent, and fail instead when
-``VPLNET_REQUIRE_DATA=1`` (as CI sets it).  The seed is printed in the test
-header; reproduce a run with ``VPLNET_SEED=<seed> pytest``.
+``VPLNET_REQUIRE_DATA=1`` (as CI sets it).  The gold and SVD tests, whose checks do not
+depend on the windows being real images, take ``coil20_like`` instead of ``coil20``: they
+run once on COIL-20 (under the same rule) and once, always, on ``synthetic`` windows built
+in code (``tests/_windows.py``), so they run without the data too.  The seed is printed in
+the test header; reproduce a run with ``VPLNET_SEED=<seed> pytest``.
 """
 
 import os
@@ -10,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+import _windows
 
 DATA_DIR = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 _SEED = int(os.environ.get("VPLNET_SEED", np.random.SeedSequence().entropy % 10_000))
@@ -42,6 +47,15 @@ def coil20():
         images = d["images"].astype(np.float32) / 255.0
         return {"images": images, "X": images.reshape(len(images), -1),
                 "object": d["object"].astype(int), "pose": d["pose"].astype(int)}
+
+
+@pytest.fixture(scope="session", params=["coil20", "synthetic"])
+def coil20_like(request):
+    """COIL-20 (the ``coil20`` fixture, skipped without the data) or, for the ``synthetic``
+    parameter, the same layout built in code: 20 objects x 72 poses at 32x32, k / 255."""
+    if request.param == "synthetic":
+        return _windows.object_views()
+    return request.getfixturevalue("coil20")
 
 
 @pytest.fixture(scope="session")

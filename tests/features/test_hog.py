@@ -1,11 +1,13 @@
 """HOG: the gold test against scikit-image, edge cases, and the transformer contract.
 
 The reference is ``skimage.feature.hog`` (a test-only dependency) on real windows from
-``../shared/data`` -- COIL-20, LSA16 handshapes, COIL-100 objects -- for every block norm,
-with and without ``transform_sqrt``, several orientation counts, cell and block sizes and
-window shapes, float32 and float64; and on hand-made windows whose gradients lie exactly on
-bin edges.  "Equal" means to float32 rounding (``_assert_matches``): a pixel put into
-another bin than scikit-image's shifts a feature by about 1e-2, far outside it.
+``../shared/data`` -- COIL-20, LSA16 handshapes, COIL-100 objects -- and, always, on
+windows built in code in their place (``tests/_windows.py``, the ``synthetic`` parameter),
+for every block norm, with and without ``transform_sqrt``, several orientation counts, cell
+and block sizes and window shapes, float32 and float64; and on hand-made windows whose
+gradients lie exactly on bin edges.  "Equal" means to float32 rounding
+(``_assert_matches``): a pixel put into another bin than scikit-image's shifts a feature by
+about 1e-2, far outside it.
 """
 
 import json
@@ -20,6 +22,8 @@ from sklearn.utils import estimator_checks
 from vplnet import VPLClassifier
 from vplnet.data import Window, load_image_set
 from vplnet.features import HOG, descriptor_from_dict
+
+import _windows
 
 skimage_feature = pytest.importorskip("skimage.feature")
 
@@ -50,12 +54,25 @@ def _assert_matches(hog, X):
     return float(np.max(np.abs(F.astype(np.float64) - G), initial=0.0))
 
 
-# -- real windows -----------------------------------------------------------------------
+# -- real windows, or windows built in code -----------------------------------------------
+
+
+@pytest.fixture(scope="module", params=["real", "synthetic"])
+def source(request):
+    """The windows of the gold tests: the real data (under conftest's skip/fail rule), or
+    windows of the same shapes built in code, which run without the data."""
+    return request.param
 
 
 @pytest.fixture(scope="module")
-def lsa16_windows(lsa16_dir):
+def lsa16_windows(source, request):
     """20 LSA16 handshapes (every 40th image), as windows of three shapes and z-scored."""
+    if source == "synthetic":
+        return {"default": _windows.windows(20, (59, 81), seed=1),
+                "48x64": _windows.windows(20, (48, 64), seed=2),
+                "81x59": _windows.windows(20, (81, 59), seed=3),
+                "zscore": _windows.windows(20, (59, 81), seed=1, normalize="zscore")}
+    lsa16_dir = request.getfixturevalue("lsa16_dir")
     data = load_image_set(lsa16_dir, columns={"gesture": "class_name", "group": "subject"})
     data = data.select(np.arange(0, len(data), 40))
     return {"default": data.windows(Window()),                       # 59 x 81
@@ -65,17 +82,22 @@ def lsa16_windows(lsa16_dir):
 
 
 @pytest.fixture(scope="module")
-def coil100_windows(coil100_a_dir):
+def coil100_windows(source, request):
     """20 COIL-100 object views (every 50th image) as 59 x 81 windows."""
+    if source == "synthetic":
+        return _windows.windows(20, (59, 81), seed=4)
+    coil100_a_dir = request.getfixturevalue("coil100_a_dir")
     data = load_image_set(coil100_a_dir, columns={"object": "object", "pose": "angle_deg"})
     return data.select(np.arange(0, len(data), 50)).windows(Window())
 
 
 @pytest.fixture(scope="module")
-def coil20_raw(coil20):
+def coil20_raw(source, request):
     """24 COIL-20 images at their own 32 x 32: grey values k / 255, so many gradients are
     exactly equal or zero (exact ties on the 45-degree edges)."""
-    return np.ascontiguousarray(coil20["X"][::60])
+    if source == "synthetic":
+        return np.ascontiguousarray(_windows.object_views()["X"][::60])
+    return np.ascontiguousarray(request.getfixturevalue("coil20")["X"][::60])
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
@@ -438,8 +460,8 @@ def test_pipeline_with_vpl(coil20):
     assert pipe.named_steps["hog"].n_features_out_ == 1944
 
 
-def test_as_the_classifiers_descriptor(coil20):
-    images, obj, pose = coil20["images"], coil20["object"], coil20["pose"]
+def test_as_the_classifiers_descriptor(coil20_like):
+    images, obj, pose = coil20_like["images"], coil20_like["object"], coil20_like["pose"]
     keep = (obj <= 4) & (pose % 6 == 0)
     X, y = Window().apply_many(images[keep]), obj[keep]
     clf = VPLClassifier(n_vq=2, n_pca=4, n_llm=4, descriptor=HOG(), random_state=0).fit(X, y)

@@ -9,9 +9,17 @@ from vplnet.data import Window, load_image_set
 from vplnet.features import HOG, descriptor_from_dict
 from vplnet.io import load_model, save_model
 
+import _windows
 
-@pytest.fixture(scope="module")
-def windows(lsa16_dir):
+
+@pytest.fixture(scope="module", params=["real", "synthetic"])
+def windows(request):
+    """20 LSA16 handshapes as 59 x 81 windows and their targets, or (``synthetic``, run
+    without the data) windows of that shape built in code, of four made-up gestures."""
+    if request.param == "synthetic":
+        return _windows.windows(20, (59, 81), seed=5), np.array(
+            [[f"gesture{i % 4}", "", ""] for i in range(20)])
+    lsa16_dir = request.getfixturevalue("lsa16_dir")
     s = load_image_set(lsa16_dir, columns={"gesture": "class_name", "group": "subject"})
     s = s.select(np.arange(len(s)) % 40 == 0)
     return s.windows(Window()), s.targets

@@ -43,10 +43,10 @@ def test_fscl_uses_all_nodes(seed):
     assert fscl.n_nodes_ == 30
 
 
-def test_aev_on_real_windows_keeps_every_reference_vector(coil20, seed):
+def test_aev_on_real_windows_keeps_every_reference_vector(coil20_like, seed):
     # 6 objects x 18 poses of 1024 pixels: high dimension, fewer samples than pixels
-    sel = np.isin(coil20["object"], [1, 4, 7, 10, 13, 16]) & (coil20["pose"] % 4 == 0)
-    X = coil20["X"][sel]
+    d = coil20_like
+    X = d["X"][np.isin(d["object"], [1, 4, 7, 10, 13, 16]) & (d["pose"] % 4 == 0)]
     aev = AEVQuantizer(12, random_state=seed).fit(X)
     wta = AEVQuantizer(12, algorithm="wta", refine=False, random_state=seed).fit(X)
     assert aev.n_nodes_ == 12

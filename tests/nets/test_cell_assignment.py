@@ -7,9 +7,9 @@ from vplnet import HandCameraClassifier, VPLClassifier
 from vplnet.data import make_hand_camera_set
 
 
-def test_the_chosen_cell_has_the_smallest_reconstruction_error(coil20, seed):
-    X, obj = coil20["X"], coil20["object"]
-    train = coil20["pose"] % 4 == 0
+def test_the_chosen_cell_has_the_smallest_reconstruction_error(coil20_like, seed):
+    X, obj = coil20_like["X"], coil20_like["object"]
+    train = coil20_like["pose"] % 4 == 0
     model = VPLClassifier(8, 5, 6, cell_assignment="reconstruction", random_state=seed)
     model.fit(X[train], obj[train])
     Xt = X[~train][::7].astype(np.float64)

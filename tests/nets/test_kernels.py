@@ -59,10 +59,10 @@ def gold_llm(X, Y, centres, outputs, jacobians, order, eps, mode, sigma, delta):
 
 
 @pytest.fixture
-def windows(coil20):
-    """40 real 32x32 windows of two objects (1024 pixels > 40 samples: span coordinates)."""
-    sel = np.isin(coil20["object"], [3, 11]) & (coil20["pose"] % 4 == 0)
-    return coil20["X"][sel].astype(np.float64)
+def windows(coil20_like):
+    """36 32x32 windows of two objects (1024 pixels > 36 samples: span coordinates)."""
+    sel = np.isin(coil20_like["object"], [3, 11]) & (coil20_like["pose"] % 4 == 0)
+    return coil20_like["X"][sel].astype(np.float64)
 
 
 def test_wta_pass_in_span_coordinates_equals_full_space_loop(windows, seed):
@@ -184,10 +184,11 @@ def test_gha_epochs_equals_repeated_passes_and_stops_at_tol(seed):
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
-def test_vq_project_equals_the_plain_computation(coil20, dtype, seed):
+def test_vq_project_equals_the_plain_computation(coil20_like, dtype, seed):
     rng = np.random.default_rng(seed)
-    X = np.ascontiguousarray(coil20["X"][rng.permutation(1440)[:203]], dtype=dtype)  # not 4k
-    refs = np.ascontiguousarray(coil20["X"][rng.permutation(1440)[:7]], dtype=dtype)
+    windows = coil20_like["X"]
+    X = np.ascontiguousarray(windows[rng.permutation(1440)[:203]], dtype=dtype)  # not 4k
+    refs = np.ascontiguousarray(windows[rng.permutation(1440)[:7]], dtype=dtype)
     comps = rng.normal(size=(7, 3, X.shape[1])).astype(dtype)
     bias = rng.normal(size=(7, 3)).astype(dtype)
     refs_sq = (refs.astype(np.float64) ** 2).sum(axis=1).astype(dtype)
@@ -247,9 +248,9 @@ def gold_llm_outputs(P, cells, centres, outputs, jacobians, nodes, sigmas, soft)
 @pytest.mark.parametrize("n_cells, q", [(7, 3), (5, 8), (1, 5)])
 @pytest.mark.parametrize("soft", [False, True], ids=["wta", "soft"])
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
-def test_vpl_channels_equals_the_plain_computation(coil20, dtype, soft, n_cells, q, seed):
+def test_vpl_channels_equals_the_plain_computation(coil20_like, dtype, soft, n_cells, q, seed):
     # reference vectors in blocks of six and four (7: 6 + 1, 5: one block of six, 1)
-    X, (refs, refs_sq, comps, bias), llm = _inference_problem(coil20, dtype, seed,
+    X, (refs, refs_sq, comps, bias), llm = _inference_problem(coil20_like, dtype, seed,
                                                               n_cells=n_cells, q=q)
     n, n_cells, q = len(X), len(refs), comps.shape[1]
     D, cells, P = np.empty((n, n_cells), dtype), np.empty(n, np.intp), np.empty((n, q), dtype)
@@ -277,10 +278,10 @@ def test_vpl_channels_equals_the_plain_computation(coil20, dtype, soft, n_cells,
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
-def test_inference_kernels_do_not_depend_on_the_batch(coil20, dtype, seed):
+def test_inference_kernels_do_not_depend_on_the_batch(coil20_like, dtype, seed):
     # every row goes through the same arithmetic wherever it sits in its tile and block: a
     # window alone gives, bit for bit, what it gives in a batch (of more than one tile)
-    X, (refs, refs_sq, comps, bias), llm = _inference_problem(coil20, dtype, seed, n=300,
+    X, (refs, refs_sq, comps, bias), llm = _inference_problem(coil20_like, dtype, seed, n=300,
                                                               n_cells=12, q=8, n_out=10)
     X = np.ascontiguousarray(np.tile(X, (2, 1))[::-1][:317])
     n, n_cells, q = len(X), len(refs), comps.shape[1]
@@ -312,10 +313,10 @@ def test_inference_kernels_do_not_depend_on_the_batch(coil20, dtype, seed):
 
 @pytest.mark.parametrize("soft", [False, True], ids=["wta", "soft"])
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
-def test_recon_cells_equal_the_plain_computation(coil20, dtype, soft, seed):
+def test_recon_cells_equal_the_plain_computation(coil20_like, dtype, soft, seed):
     # cell_assignment="reconstruction": from G = X @ [means; components].T, the residual of
     # every cell up to ||x||^2, the best cell, its features, and then its LLM expert
-    X, (means, _, comps, _), llm = _inference_problem(coil20, dtype, seed, n=301)
+    X, (means, _, comps, _), llm = _inference_problem(coil20_like, dtype, seed, n=301)
     n, n_cells, q = len(X), len(means), comps.shape[1]
     comps = np.linalg.qr(comps.astype(np.float64).transpose(0, 2, 1))[0].transpose(0, 2, 1)
     comps = np.ascontiguousarray(comps, dtype=dtype)

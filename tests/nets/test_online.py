@@ -26,8 +26,8 @@ def _stream(model, X, y, batch, seed, **kw):
     return model, order
 
 
-def test_a_stream_within_the_buffer_is_fit(coil20, seed):
-    Xtr, ytr, Xte, _ = _coil_split(coil20)
+def test_a_stream_within_the_buffer_is_fit(coil20_like, seed):
+    Xtr, ytr, Xte, _ = _coil_split(coil20_like)
     model, order = _stream(VPLClassifier(12, 8, 20, random_state=seed), Xtr, ytr, 40, seed,
                            classes=np.unique(ytr))
     ref = VPLClassifier(12, 8, 20, random_state=seed).fit(Xtr[order], ytr[order])
@@ -36,9 +36,9 @@ def test_a_stream_within_the_buffer_is_fit(coil20, seed):
 
 
 @pytest.mark.parametrize("mode", ["wta", "soft"])
-def test_streamed_llms_are_least_squares_on_all_windows(coil20, seed, mode):
+def test_streamed_llms_are_least_squares_on_all_windows(coil20_like, seed, mode):
     """After the warm start, each cell's LLM equals fit_llm_outputs on every window it got."""
-    Xtr, ytr, _, _ = _coil_split(coil20)
+    Xtr, ytr, _, _ = _coil_split(coil20_like)
     classes = np.unique(ytr)
     model, order = _stream(
         VPLClassifier(6, 5, 4, llm_mode=mode, partial_fit_buffer=120, random_state=seed),
@@ -76,8 +76,8 @@ def test_streaming_beyond_the_buffer_gains_accuracy(coil20, seed):
     assert streamed >= frozen
 
 
-def test_partial_fit_after_fit_goes_on_exactly(coil20, seed):
-    Xtr, ytr, _, _ = _coil_split(coil20)
+def test_partial_fit_after_fit_goes_on_exactly(coil20_like, seed):
+    Xtr, ytr, _, _ = _coil_split(coil20_like)
     order = np.random.default_rng(seed).permutation(len(Xtr))
     Xtr, ytr = Xtr[order], ytr[order]
     half = len(Xtr) // 2
@@ -105,8 +105,8 @@ def test_hand_camera_stream_and_model_file(tmp_path, seed):
         loaded.partial_fit(data.X[:5], data.targets[:5])
 
 
-def test_partial_fit_errors(coil20):
-    Xtr, ytr, _, _ = _coil_split(coil20)
+def test_partial_fit_errors(coil20_like):
+    Xtr, ytr, _, _ = _coil_split(coil20_like)
     with pytest.raises(ValueError, match="classes is required"):
         VPLClassifier(4, 2, 2).partial_fit(Xtr[:20], ytr[:20])
     model = VPLClassifier(4, 2, 2, random_state=0).partial_fit(Xtr[:20], [1] * 20,
@@ -125,20 +125,20 @@ def test_partial_fit_errors(coil20):
         hc.partial_fit(Xtr[4:8], [["up", "", ""]] * 4)
 
 
-def test_too_few_windows_for_the_cells_is_not_fitted(coil20):
+def test_too_few_windows_for_the_cells_is_not_fitted(coil20_like):
     from sklearn.exceptions import NotFittedError
 
-    X, y = coil20["X"][:3], coil20["object"][:3]
+    X, y = coil20_like["X"][:3], coil20_like["object"][:3]
     model = VPLClassifier(5, 2, 2, random_state=0).partial_fit(X, y, classes=[1])
     with pytest.raises(NotFittedError):
         model.predict(X)
-    model.partial_fit(coil20["X"][3:8], coil20["object"][3:8])
+    model.partial_fit(coil20_like["X"][3:8], coil20_like["object"][3:8])
     assert model.predict(X).shape == (3,)
 
 
-def test_streaming_memory_does_not_grow_with_the_stream(coil20):
+def test_streaming_memory_does_not_grow_with_the_stream(coil20_like):
     """Python-heap peak while streaming 4 vs 16 passes of batches: the same (bounded)."""
-    Xtr, ytr, _, _ = _coil_split(coil20)
+    Xtr, ytr, _, _ = _coil_split(coil20_like)
     base = VPLClassifier(6, 4, 5, partial_fit_buffer=100, random_state=0)
     model = clone(base).partial_fit(Xtr[:100], ytr[:100], classes=np.unique(ytr))
     peaks = []
@@ -169,8 +169,8 @@ def fits(monkeypatch):
     return calls
 
 
-def test_the_buffer_is_fitted_once_not_after_every_batch(coil20, seed, fits):
-    Xtr, ytr, Xte, _ = _coil_split(coil20)
+def test_the_buffer_is_fitted_once_not_after_every_batch(coil20_like, seed, fits):
+    Xtr, ytr, Xte, _ = _coil_split(coil20_like)
     order = np.random.default_rng(seed).permutation(len(Xtr))[:240]
     model = VPLClassifier(12, 8, 20, partial_fit_buffer=240, random_state=seed)
     for k, s in enumerate(range(0, 240, 24)):  # 10 batches fill the buffer
@@ -192,9 +192,9 @@ def test_the_buffer_is_fitted_once_not_after_every_batch(coil20, seed, fits):
     assert fits == [240]
 
 
-def test_a_use_between_batches_is_the_fit_on_the_windows_so_far(coil20, seed, fits):
+def test_a_use_between_batches_is_the_fit_on_the_windows_so_far(coil20_like, seed, fits):
     """What the eager refit after every batch gave, for every way of using the model."""
-    Xtr, ytr, Xte, yte = _coil_split(coil20)
+    Xtr, ytr, Xte, yte = _coil_split(coil20_like)
     order = np.random.default_rng(seed).permutation(len(Xtr))
     classes = np.unique(ytr)
     model = VPLClassifier(6, 5, 4, partial_fit_buffer=200, random_state=seed)
@@ -220,9 +220,9 @@ def test_a_use_between_batches_is_the_fit_on_the_windows_so_far(coil20, seed, fi
         assert fits == [n, n]  # the model's and the reference's
 
 
-def test_a_stream_beyond_the_buffer_is_the_eager_refits_result(coil20, seed, fits):
+def test_a_stream_beyond_the_buffer_is_the_eager_refits_result(coil20_like, seed, fits):
     """The lazy stream equals the stream used after every batch (today's eager refits)."""
-    Xtr, ytr, Xte, _ = _coil_split(coil20)
+    Xtr, ytr, Xte, _ = _coil_split(coil20_like)
     for kw in ({}, {"llm_mode": "soft"}, {"llm_solver": "online"}):
         base = VPLClassifier(6, 5, 4, partial_fit_buffer=130, random_state=seed, **kw)
         lazy, _ = _stream(clone(base), Xtr, ytr, 24, seed, classes=np.unique(ytr))
@@ -260,8 +260,8 @@ def test_a_pending_stream_is_saved_and_pickled(tmp_path, seed, fits):
     np.testing.assert_array_equal(model.channel_outputs(data.X), ref.channel_outputs(data.X))
 
 
-def test_attributes_of_a_pending_stream(coil20, fits):
-    Xtr, ytr, _, _ = _coil_split(coil20)
+def test_attributes_of_a_pending_stream(coil20_like, fits):
+    Xtr, ytr, _, _ = _coil_split(coil20_like)
     model = VPLClassifier(4, 2, 2, random_state=0).partial_fit(Xtr[:20], ytr[:20],
                                                                classes=np.unique(ytr))
     # attributes of the input and the stream need no fit; a missing one is no fit either
@@ -279,10 +279,10 @@ def test_attributes_of_a_pending_stream(coil20, fits):
     assert fits == [20, 40, 30] and model.cell_sizes_.sum() == 30
 
 
-def test_an_error_of_the_pending_fit_comes_at_the_use(coil20):
+def test_an_error_of_the_pending_fit_comes_at_the_use(coil20_like):
     from vplnet.features import HOG
 
-    Xtr, ytr, _, _ = _coil_split(coil20)
+    Xtr, ytr, _, _ = _coil_split(coil20_like)
     model = VPLClassifier(4, 2, 2, descriptor=HOG(), random_state=0)  # HOG of 59 x 81
     model.partial_fit(Xtr[:20], ytr[:20], classes=np.unique(ytr))
     for _ in range(2):  # not swallowed as "not fitted", and again at the next use

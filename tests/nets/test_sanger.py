@@ -1,4 +1,4 @@
-"""SangerPCA: Sanger's rule against the exact solver on real image windows."""
+"""SangerPCA: Sanger's rule against the exact solver on image windows (real and built in code)."""
 
 import numpy as np
 import pytest
@@ -12,9 +12,9 @@ def abs_cos(A, B):
 
 
 @pytest.mark.parametrize("obj", [1, 4, 7])
-def test_gha_matches_svd_on_coil20_windows(coil20, obj, seed):
+def test_gha_matches_svd_on_coil20_windows(coil20_like, obj, seed):
     # the 72 poses of one COIL-20 object, 1024 pixels: 8 components by GHA and by SVD
-    X = coil20["X"][coil20["object"] == obj]
+    X = coil20_like["X"][coil20_like["object"] == obj]
     gha = SangerPCA(8, random_state=seed).fit(X)
     svd = SangerPCA(8, solver="exact").fit(X)
     cos = abs_cos(gha.components_, svd.components_)
@@ -25,8 +25,8 @@ def test_gha_matches_svd_on_coil20_windows(coil20, obj, seed):
     np.testing.assert_allclose(np.linalg.norm(gha.components_, axis=1), 1.0, atol=0.02)
 
 
-def test_exact_solver_equals_numpy_svd(coil20):
-    X = coil20["X"][coil20["object"] == 2].astype(np.float64)
+def test_exact_solver_equals_numpy_svd(coil20_like):
+    X = coil20_like["X"][coil20_like["object"] == 2].astype(np.float64)
     Xc = X - X.mean(axis=0)
     _, S, Vt = np.linalg.svd(Xc, full_matrices=False)
     pca = SangerPCA(6, solver="exact").fit(X)  # n < D: the Gram-matrix path
@@ -49,8 +49,8 @@ def test_rank_deficient_cell_gets_orthonormal_components():
     assert pca.explained_variance_[2] < 1e-20
 
 
-def test_transform_inverse_and_reconstruction_error(coil20, seed):
-    X = coil20["X"][coil20["object"] == 5]
+def test_transform_inverse_and_reconstruction_error(coil20_like, seed):
+    X = coil20_like["X"][coil20_like["object"] == 5]
     pca = SangerPCA(8, solver="exact").fit(X)
     P = pca.transform(X)
     assert P.shape == (len(X), 8) and P.dtype == np.float32
@@ -63,8 +63,8 @@ def test_transform_inverse_and_reconstruction_error(coil20, seed):
     np.testing.assert_allclose(pca.reconstruction_error(X).mean(), expected, rtol=1e-3)
 
 
-def test_partial_fit_streams_towards_the_leading_components(coil20, seed):
-    X = coil20["X"]
+def test_partial_fit_streams_towards_the_leading_components(coil20_like, seed):
+    X = coil20_like["X"]
     svd = SangerPCA(4, solver="exact").fit(X)
     gha = SangerPCA(4, random_state=seed)
     rng = np.random.default_rng(seed)
@@ -105,8 +105,8 @@ def _cell_of_many_windows(coil20, seed, n=1500):
     return out.astype(np.float32)
 
 
-def test_randomized_solver_matches_the_exact_one_on_a_large_real_cell(coil20, seed):
-    X = _cell_of_many_windows(coil20, seed)
+def test_randomized_solver_matches_the_exact_one_on_a_large_real_cell(coil20_like, seed):
+    X = _cell_of_many_windows(coil20_like, seed)
     exact = SangerPCA(8, solver="exact").fit(X)
     rand = SangerPCA(8, solver="randomized", random_state=seed).fit(X)
     assert rand.solver_ == "randomized" and rand.components_.dtype == np.float32

@@ -29,9 +29,9 @@ def _gold(model, X):
     return np.einsum("nc,cnk->nk", W, np.stack(ys))
 
 
-def test_soft_channels_are_the_mixture_of_the_cells_experts(coil20, seed):
-    X, obj = coil20["X"], coil20["object"]
-    train = coil20["pose"] % 4 == 0
+def test_soft_channels_are_the_mixture_of_the_cells_experts(coil20_like, seed):
+    X, obj = coil20_like["X"], coil20_like["object"]
+    train = coil20_like["pose"] % 4 == 0
     model = VPLClassifier(6, 5, 3, llm_mode="soft", cell_assignment="soft",
                           random_state=seed).fit(X[train], obj[train])
     Xt = X[~train][::9].astype(np.float64)

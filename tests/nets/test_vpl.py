@@ -58,9 +58,9 @@ def test_coil20_sparse_view_split(coil20, solvers, seed):
     assert clf.score(X[~train], y[~train]) >= 0.94
 
 
-def test_n_vq_1_is_plain_pca(coil20):
-    sel = coil20["pose"] % 6 == 0
-    X, y = coil20["X"][sel], coil20["object"][sel]
+def test_n_vq_1_is_plain_pca(coil20_like):
+    sel = coil20_like["pose"] % 6 == 0
+    X, y = coil20_like["X"][sel], coil20_like["object"][sel]
     clf = VPLClassifier(n_vq=1, n_pca=8, random_state=0).fit(X, y)
     assert clf.n_cells_ == 1
     cells, P = clf.features(X)
@@ -100,9 +100,10 @@ def test_cost_is_n_vq_plus_n_pca_filters():
     assert pk.comps.shape == (clf.n_cells_, 8, X.shape[1])  # n_vq * n_pca detectors stored
 
 
-def test_float32_windows_are_not_copied_to_float64(coil20):
-    X = np.ascontiguousarray(np.tile(coil20["X"], (2, 1)))  # 2880 x 1024 float32
-    clf = VPLClassifier(n_vq=6, random_state=0).fit(X[::8], np.tile(coil20["object"], 2)[::8])
+def test_float32_windows_are_not_copied_to_float64(coil20_like):
+    X = np.ascontiguousarray(np.tile(coil20_like["X"], (2, 1)))  # 2880 x 1024 float32
+    y = np.tile(coil20_like["object"], 2)
+    clf = VPLClassifier(n_vq=6, random_state=0).fit(X[::8], y[::8])
     clf.predict(X[:10])
     tracemalloc.start()
     pred = clf.channel_outputs(X)
@@ -195,8 +196,8 @@ def test_large_float32_fit_holds_no_copy_of_the_windows_and_recognises(coil20, s
     assert clf.score(Xt, yt) >= 0.97
 
 
-def test_verbose_prints_each_stage_and_the_windows_per_second(coil20, capsys):
-    X, y = _jittered(coil20, 400, 0)
+def test_verbose_prints_each_stage_and_the_windows_per_second(coil20_like, capsys):
+    X, y = _jittered(coil20_like, 400, 0)
     VPLClassifier(random_state=0, verbose=1).fit(X, y)
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("[VPL] VQ (aev): 12 cells, ")

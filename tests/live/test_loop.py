@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 
+from fake_clock import ClockedLines, ClockSource, FakeClock
 from vplnet.data import Window
 from vplnet.live import (ArraySource, Decider, FolderSource, GraspConfig, JsonlRobot, LiveLoop,
                          MotionController, StabilityPolicy, VideoSource, open_source)
@@ -15,9 +16,10 @@ def _loop(trained, frames, buf, **kw):
     dec = Decider(trained["model"], calibration=trained["calibration"], k=3, n=5,
                   deadman_s=kw.pop("deadman_s", 5.0))
     robot = JsonlRobot(stream=buf)
+    clock = kw.get("clock")
+    source = ArraySource(frames) if clock is None else ClockSource(frames, clock)
     with robot:
-        loop = LiveLoop(Window(), ArraySource(frames), robot, dec, MotionController(speed=0.02),
-                        **kw)
+        loop = LiveLoop(Window(), source, robot, dec, MotionController(speed=0.02), **kw)
         stats = loop.run()
     return loop, stats, [json.loads(x) for x in buf.getvalue().splitlines()]
 
@@ -130,6 +132,38 @@ def test_ctrl_c_stops_the_robot(trained, held_out):
 
 
 def test_deadman_watchdog_stops_when_frames_stop_arriving(trained, held_out):
+    # on a fake clock (frames 1/30 s apart): a hang shorter than the dead-man leaves the
+    # motion alone, a longer one is stopped at the watchdog's first check past deadman_s
+    left = held_out["gesture:left"]
+    clock = FakeClock()
+    deadman, period = 0.2, 0.2 / 4  # the watchdog checks every deadman_s / 4
+
+    def frames():
+        yield from left[:5]
+        clock.sleep(0.15)  # the camera hangs, not for long
+        yield from left[5:6]
+        clock.sleep(0.6)  # the camera hangs
+        yield from left[6:7]
+
+    buf = ClockedLines(clock)
+    logs = []
+    _, stats, _ = _loop(trained, frames(), buf, deadman_s=deadman, clock=clock,
+                        log=lambda m: logs.append((clock.monotonic(), m)))
+    sent = buf.commands()
+    types = [x["type"] for _, x in sent]
+    # moving from frame 2 (3 of 5); the short hang: no stop, frame 5 moves on; the long
+    # one: the watchdog stops the robot during the hang, before the next frame
+    assert types[:5] == ["twist"] * 4 + ["stop"], types
+    (t_moved, _), (t_stop, _) = sent[3], sent[4]
+    assert deadman < t_stop - t_moved <= deadman + period + 1e-6, (t_moved, t_stop)
+    dead = [(t, m) for t, m in logs if m.startswith("dead-man")]
+    assert len(dead) == 1 and dead[0][0] == t_stop
+    assert stats.frames == 7 and len(sent) > 5 and types[-1] == "stop"
+    assert all(t > t_stop for t, _ in sent[5:])  # the last frame came after the stop
+
+
+def test_deadman_watchdog_stops_on_the_real_clock(trained, held_out):
+    """The safety path as it runs: real time, real sleeps, the real watchdog thread."""
     import time
 
     left = held_out["gesture:left"]
@@ -141,7 +175,7 @@ def test_deadman_watchdog_stops_when_frames_stop_arriving(trained, held_out):
 
     buf = io.StringIO()
     logs = []
-    _, stats, lines = _loop(trained, frames(), buf, deadman_s=0.2, log=logs.append)
+    _, _, lines = _loop(trained, frames(), buf, deadman_s=0.2, log=logs.append)
     types = [x["type"] for x in lines]
     # moving after frame 3; the watchdog stops it during the hang, before the next frame
     assert types[:3] == ["twist", "twist", "twist"] and types[3] == "stop"

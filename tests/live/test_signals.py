@@ -18,6 +18,7 @@ import time
 import pytest
 from PIL import Image
 
+from fake_clock import ClockedLines, ClockSource, FakeClock
 from rosbridge_server import RosbridgeServer
 from vplnet.cli import main
 from vplnet.data import Window
@@ -218,73 +219,84 @@ def test_a_dying_view_server_stops_the_robot_and_fails_the_run(moving, commands,
     assert "Traceback" not in err
 
 
-class _Stuck(ArraySource):
-    """Frames that keep the gesture up, then a source that blocks: only the dead-man (or
-    a stop from a failing thread) can stop the robot."""
+class _Stuck(ClockSource):
+    """Frames that keep the gesture up (1/30 s apart on a fake clock), then a source that
+    blocks for ``block_s`` of it: only the dead-man (or a stop from a failing thread) can
+    stop the robot meanwhile."""
 
-    def __init__(self, frames, block_s):
-        super().__init__(frames)
+    def __init__(self, frames, clock, block_s):
+        super().__init__(frames, clock)
         self.block_s = block_s
+        self.back_at = None  # when the source came back (fake s)
 
     def _read(self):
         image = super()._read()
         if image is None:
-            time.sleep(self.block_s)
+            self.clock.sleep(self.block_s)
+            self.back_at = self.clock.monotonic()
         return image
 
 
 class _BrokenDeadman(Decider):
-    """A decider whose dead-man setting breaks the watchdog thread after 0.2 s."""
+    """A decider whose dead-man setting breaks the watchdog thread when it first checks a
+    moving robot (its first read, for its period, still works)."""
 
     @property
     def deadman_s(self):
         if threading.current_thread().name == "vplnet-deadman":
-            time.sleep(0.2)
-            raise RuntimeError("the watchdog tripped")
+            if self._period_read:
+                raise RuntimeError("the watchdog tripped")
+            self._period_read = True
         return self._deadman_s
 
     @deadman_s.setter
     def deadman_s(self, value):
         self._deadman_s = value
+        self._period_read = False
 
 
 def test_a_dying_watchdog_stops_the_robot_at_once(trained, held_out):
-    import io
-
-    buf = io.StringIO()
+    clock = FakeClock()
+    buf = ClockedLines(clock)
     robot = JsonlRobot(stream=buf)
     frames = held_out["gesture:right"][:1] * 10
     decider = _BrokenDeadman(trained["model"], calibration=trained["calibration"],
                              deadman_s=5.0)
-    loop = LiveLoop(Window(), _Stuck(frames, 1.0), robot, decider, MotionController())
+    source = _Stuck(frames, clock, 10.0)
+    loop = LiveLoop(Window(), source, robot, decider, MotionController(), clock=clock)
     with robot:
         t0 = time.monotonic()
         with pytest.raises(LiveLoopError, match="the watchdog tripped"):
             loop.run()
-    lines = [json.loads(x) for x in buf.getvalue().splitlines()]
-    assert any(x["type"] == "twist" for x in lines) and lines[-1]["type"] == "stop"
-    # the stop went out when the watchdog died (0.2 s), not when the source came back (1 s)
-    first_stop = next(x for x in lines if x["type"] == "stop")
-    assert first_stop["t"] - lines[0]["t"] < 0.8, lines[:6]
+    sent = buf.commands()
+    assert any(x["type"] == "twist" for _, x in sent) and sent[-1][1]["type"] == "stop"
+    # the stop went out when the watchdog died (its first check, 5 / 4 s in), not at the
+    # dead-man (5 s) nor when the source came back (10 s after the last frame)
+    first_stop = next(t for t, x in sent if x["type"] == "stop")
+    assert first_stop == pytest.approx(5.0 / 4, abs=1e-6), sent[:12]
+    assert source.back_at == pytest.approx(10 / 30 + 10.0, abs=1e-6)
     assert time.monotonic() - t0 < 5
 
 
 def test_an_exception_in_any_thread_stops_the_robot(trained, held_out):
-    import io
-
-    buf = io.StringIO()
+    clock = FakeClock()
+    buf = ClockedLines(clock)
     robot = JsonlRobot(stream=buf)
     frames = held_out["gesture:right"][:1] * 10
     decider = Decider(trained["model"], calibration=trained["calibration"], deadman_s=5.0)
-    loop = LiveLoop(Window(), _Stuck(frames, 1.0), robot, decider, MotionController())
+    source = _Stuck(frames, clock, 10.0)
+    loop = LiveLoop(Window(), source, robot, decider, MotionController(), clock=clock)
+    started = []
 
     def helper():
-        time.sleep(0.2)
+        clock.wait(threading.Event(), 0.2)  # 0.2 s on the loop's clock
         raise ValueError("a helper thread failed")
 
     def on_frame(loop, frame, d):
         if frame.index == 5:
+            started.append(clock.monotonic())
             threading.Thread(target=helper, name="helper").start()
+            clock.await_waiters(2)  # the watchdog and the helper: on once both wait
 
     loop.on_frame = on_frame
     hook = threading.excepthook
@@ -292,10 +304,12 @@ def test_an_exception_in_any_thread_stops_the_robot(trained, held_out):
         with pytest.raises(LiveLoopError, match="'helper'.*a helper thread failed"):
             loop.run()
     assert threading.excepthook is hook  # restored
-    lines = [json.loads(x) for x in buf.getvalue().splitlines()]
-    assert any(x["type"] == "twist" for x in lines) and lines[-1]["type"] == "stop"
-    stops = [x for x in lines if x["type"] == "stop"]
-    assert stops[0]["t"] - lines[0]["t"] < 0.9  # at once, not after the blocked source
+    sent = buf.commands()
+    assert any(x["type"] == "twist" for _, x in sent) and sent[-1][1]["type"] == "stop"
+    stops = [t for t, x in sent if x["type"] == "stop"]
+    # at once (0.2 s after frame 5), not after the blocked source (10 s after the last frame)
+    assert stops[0] == pytest.approx(started[0] + 0.2, abs=1e-6), sent[:12]
+    assert source.back_at == pytest.approx(10 / 30 + 10.0, abs=1e-6)
 
 
 def test_signals_are_restored_after_the_run(trained, held_out):

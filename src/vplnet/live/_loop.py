@@ -18,10 +18,11 @@ The frame-to-command latency of every frame is measured with ``time.perf_counter
 the moment the loop received the frame from the source, split into preprocessing (the window),
 classification (recognition, rejection and smoothing) and command (the controller and the
 robot call).  A watchdog thread stops the robot when no command has confirmed a motion for
-``deadman_s`` (frames that stop arriving cannot keep it moving).  When the robot's link
-drops, the history is forgotten, so motion resumes only after a fresh k-of-n agreement on
-frames seen after the reconnect.  Ctrl-C stops the robot before :meth:`LiveLoop.run`
-returns (``stats.interrupted``).
+``deadman_s`` (frames that stop arriving cannot keep it moving); it waits and reads the
+time through the loop's ``clock`` (:class:`SystemClock` unless a test gives a fake one).
+When the robot's link drops, the history is forgotten, so motion resumes only after a fresh
+k-of-n agreement on frames seen after the reconnect.  Ctrl-C stops the robot before
+:meth:`LiveLoop.run` returns (``stats.interrupted``).
 
 **Every way a run ends sends a stop** (short of SIGKILL or a power cut, which only the robot
 side's own command timeout covers: see ``docs/security.md``): the source ending, ``max_frames``,
@@ -48,7 +49,7 @@ import numpy as np
 from ._commands import STOP, StabilityPolicy, Twist
 from ._signals import Terminated, stop_on_signals
 
-__all__ = ["LiveLoop", "LiveLoopError", "LoopStats"]
+__all__ = ["LiveLoop", "LiveLoopError", "LoopStats", "SystemClock"]
 
 
 class LiveLoopError(RuntimeError):
@@ -56,6 +57,24 @@ class LiveLoopError(RuntimeError):
     stopped."""
 
 STAGES = ("preprocess", "classify", "command", "total")
+
+
+class SystemClock:
+    """The real clock of the loop's dead-man watchdog: what :class:`LiveLoop` asks of a
+    ``clock``.
+
+    A replacement (a test's fake clock, which moves only when told) has the same two
+    methods, and must be safe to call from the watchdog thread.
+    """
+
+    def monotonic_ns(self):
+        """Now, in ns, on a clock that never goes back (``time.monotonic_ns``)."""
+        return time.monotonic_ns()
+
+    def wait(self, event, timeout):
+        """Wait until ``event`` (a :class:`threading.Event`) is set or ``timeout`` seconds
+        have passed; return whether it is set (``event.wait(timeout)``)."""
+        return event.wait(timeout)
 
 
 @dataclass
@@ -160,11 +179,19 @@ class LiveLoop:
     on_frame : callable, optional
         ``on_frame(loop, frame, decision)`` after every processed frame (the scenarios use
         it to move the world and to end an episode: return True to stop).
+    clock : object, optional
+        The dead-man watchdog's time: ``clock.monotonic_ns()`` (now, in ns) and
+        ``clock.wait(event, timeout)`` (wait for a :class:`threading.Event` or ``timeout``
+        seconds; return whether it is set), called from the watchdog thread and the loop's.
+        Default :class:`SystemClock` (the real one); tests pass a fake clock that moves only
+        when told.  Latencies and ``stats.wall_s`` are always measured on the real
+        ``time.perf_counter``, and decisions use the frames' own ``t_ns``.
     """
 
     def __init__(self, window, source, robot, decider, controller, *, grasp_config=None,
                  stability_policy=None, judge_frames=5, centring=None, centring_every=5,
-                 beep=False, view=None, log=None, max_frames=None, on_frame=None):
+                 beep=False, view=None, log=None, max_frames=None, on_frame=None,
+                 clock=None):
         self.window, self.source, self.robot = window, source, robot
         self.decider, self.controller = decider, controller
         self.grasp_config = grasp_config
@@ -175,6 +202,7 @@ class LiveLoop:
         self._log = log or (lambda msg: None)
         self.max_frames = max_frames
         self.on_frame = on_frame
+        self.clock = SystemClock() if clock is None else clock
         self.stats = LoopStats()
         self.phase = "guide"
         self.cue = None
@@ -223,7 +251,7 @@ class LiveLoop:
             else:
                 self.stats.motion_commands += 1
                 self._moving = True
-                self._last_motion_ns = time.perf_counter_ns()
+                self._last_motion_ns = self.clock.monotonic_ns()
         return ok
 
     def _watchdog(self, stop_event):
@@ -251,10 +279,10 @@ class LiveLoop:
 
     def _watch(self, stop_event):
         period = max(self.decider.deadman_s / 4, 0.01)
-        while not stop_event.wait(period):
+        while not self.clock.wait(stop_event, period):
             with self._send_lock:
                 late = (self._moving and self._last_motion_ns is not None
-                        and time.perf_counter_ns() - self._last_motion_ns
+                        and self.clock.monotonic_ns() - self._last_motion_ns
                         > self.decider.deadman_s * 1e9)
             if late:
                 self.log("dead-man: no frame confirmed the motion for "

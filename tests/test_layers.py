@@ -41,16 +41,6 @@ PRIVATE_ACROSS = {
         "issue 10 item 1: one fold runner owns its BLAS limit",
     ("vplnet.cli.sweep", "vplnet.evaluation._sweep", "_check_writable"):
         "issue 10 item 1/4: the sweep's plan + run, a thin CLI",
-    ("vplnet.cli.predict", "vplnet.data._imageset", "_IMAGE_SUFFIXES"):
-        "issue 10 item 4: a public image reader in vplnet.data",
-    ("vplnet.cli.predict", "vplnet.data._imageset", "_decode_error"):
-        "issue 10 item 4: a public image reader in vplnet.data",
-    ("vplnet.cli.predict", "vplnet.data._imageset", "_read_grey"):
-        "issue 10 item 4: a public image reader in vplnet.data",
-    ("vplnet.live._sources", "vplnet.data._imageset", "_decode_error"):
-        "issue 10 item 4: a public image reader in vplnet.data",
-    ("vplnet.live._sources", "vplnet.data._imageset", "_read_grey"):
-        "issue 10 item 4: a public image reader in vplnet.data",
     ("vplnet.io._model_file", "vplnet.nets._vpl", "_Packed"):
         "issue 10 item 3: the nets own their saved state",
     ("vplnet.plots._common", "vplnet.nets._vpl", "_BaseVPL"):

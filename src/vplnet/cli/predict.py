@@ -38,14 +38,14 @@ def add(subparsers) -> None:
 def _image_files(target):
     from pathlib import Path
 
-    from vplnet.data._imageset import _IMAGE_SUFFIXES
+    from vplnet.data import IMAGE_SUFFIXES
 
     target = Path(target)
     if target.is_file():
         return [target]
     if target.is_dir():
         files = sorted(p for p in target.iterdir() if p.is_file()
-                       and not p.name.startswith(".") and p.suffix.lower() in _IMAGE_SUFFIXES)
+                       and not p.name.startswith(".") and p.suffix.lower() in IMAGE_SUFFIXES)
         if not files:
             raise RunError(f"{target} holds no image files")
         return files
@@ -60,7 +60,7 @@ def run(args) -> int:
     import numpy as np
 
     from vplnet._text import printable
-    from vplnet.data._imageset import _decode_error, _read_grey
+    from vplnet.data import ImageReadError, read_grey_image
 
     if not Path(args.model).is_file():
         raise UsageError(f"MODEL {args.model} does not exist or is not a file")
@@ -76,9 +76,12 @@ def run(args) -> int:
     X = np.empty((len(files), window.n_features), dtype=np.float32)
     for i, f in enumerate(files):
         try:
-            X[i] = window.apply(_read_grey(f)).ravel()
-        except Exception as exc:  # noqa: BLE001 -- any decoder failure: name the file
-            raise RunError(f"{f}: {_decode_error(exc)}") from None
+            X[i] = window.apply(read_grey_image(f)).ravel()
+        except ImageReadError as exc:
+            raise RunError(str(exc)) from None
+        except Exception as exc:  # noqa: BLE001 -- an image the window cannot cut
+            why = f"cannot read the image ({type(exc).__name__}: {exc})"
+            raise RunError(f"{f}: {why}") from None
     result = model.recognise(X)
     rows = []
     for f, kind, label, stab, margin in zip(files, result.kind, result.label,

@@ -55,7 +55,7 @@ _OUR_COLUMNS = ("file",) + TASKS + ("group", "pose")
 # (``outcome``: a simulated grasp's physical outcome, vplnet.sim; read it as the stability
 # target with columns={"stability": "outcome"})
 _KNOWN_EXTRA_COLUMNS = ("outcome",)
-_IMAGE_SUFFIXES = frozenset(
+IMAGE_SUFFIXES = frozenset(
     {".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff", ".pgm", ".ppm", ".pbm",
      ".pnm", ".webp"})
 _WIDE_MODES = ("I", "F")
@@ -120,6 +120,44 @@ def _decode_error(e):
     if isinstance(e, FileRefused):
         return e.reason
     return f"cannot read the image ({type(e).__name__}: {e})"
+
+
+class ImageReadError(ValueError):
+    """An image file that cannot be read: missing, refused (not a regular file, too large)
+    or not decodable.  The message is ``"<path>: <reason>"``; ``path`` and ``reason`` are
+    attributes."""
+
+    def __init__(self, path, reason):
+        self.path, self.reason = path, reason
+        super().__init__(f"{path}: {reason}")
+
+
+def read_grey_image(path):
+    """Read one image file as the 8-bit grey array the windows are cut from.
+
+    The image reader of image sets, ``vplnet predict`` and the live folder source: a regular
+    file (never a FIFO or a device) of at most 256 MiB, at most Pillow's decompression-bomb
+    limit of pixels (checked from the header, before decoding), 8 bits per channel; colour
+    images are converted to grey.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    image : ndarray of shape (height, width), uint8
+
+    Raises
+    ------
+    ImageReadError
+        The file is missing, refused or not an image of 8 bits per channel; the message
+        names the file and why.
+    """
+    try:
+        return _read_grey(path)
+    except Exception as e:  # noqa: BLE001 -- any decoder failure: name the file and why
+        raise ImageReadError(path, _decode_error(e)) from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -414,7 +452,7 @@ def _folder_entries(folder, folders_as):
             not_text.append(d)
             continue
         files = sorted(p for p in d.iterdir() if p.is_file() and not p.name.startswith(".")
-                       and p.suffix.lower() in _IMAGE_SUFFIXES)
+                       and p.suffix.lower() in IMAGE_SUFFIXES)
         if not files:
             empty.append(d)
         for p in files:

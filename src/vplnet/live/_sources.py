@@ -252,7 +252,7 @@ class FolderSource(FrameSource):
 
     def _read(self):
         # the image sets' reader: the same checks (regular files, bounds, 8 bit) and grey
-        from vplnet.data._imageset import _decode_error, _read_grey
+        from vplnet.data import ImageReadError, read_grey_image
 
         if self._i >= len(self.files):
             self.end_reason = f"{self.name}: all {len(self.files)} images shown"
@@ -260,9 +260,9 @@ class FolderSource(FrameSource):
         path = self.files[self._i]
         self._i += 1
         try:
-            return _read_grey(path)
-        except Exception as e:  # noqa: BLE001 -- any decoder failure: name the file
-            raise OSError(f"{self.name}: {path}: {_decode_error(e)}") from None
+            return read_grey_image(path)
+        except ImageReadError as e:
+            raise OSError(f"{self.name}: {e}") from None
 
 
 def open_source(spec, **kwargs):

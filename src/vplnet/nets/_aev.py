@@ -11,6 +11,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _kernels
 from ._common import (
+    SMALL_DATA,
     argmin_random_ties,
     best_matches,
     span_coordinates,
@@ -20,16 +21,14 @@ from ._common import (
 
 _EMPTY = np.empty(0)
 
-# Which coordinates and kernel a fit runs in (``_plan``): a cost model in seconds per
-# operation, measured on the 2-core reference machine (benchmarks/bench_training.py,
-# sections kernels and scaling); only the ratios matter, and they are fixed constants, so
-# the choice -- and with it the result -- does not depend on the machine.
+# Whether a fit of large data runs in span coordinates (``_span_pays``): a cost model in
+# seconds per operation, measured on the 2-core reference machine (benchmarks/
+# bench_training.py, section kernels); only the ratios matter, and they are fixed
+# constants, so the choice -- and with it the result -- does not depend on the machine.
 _STEP_SPAN = 13 / 1.6e9      # one sequential step per span coordinate (wta_pass, float64)
 _STEP_DIRECT = 13 / 4.4e9    # one step per feature (wta_pass_direct, float64; float32: x 2)
 _GEMM = 1 / 2e10             # one multiply-add of the Gram matrix X X^T (one BLAS thread)
 _EIGH = 1.5e-10              # eigh of an n x n matrix: _EIGH * n^3 seconds
-_SMALL = 2**20               # up to this many values (8 MB in float64) the data is copied
-                             # to float64 and runs through the gold-tested wta_pass
 
 
 def _span_pays(n_samples, n_features, steps):
@@ -38,8 +37,9 @@ def _span_pays(n_samples, n_features, steps):
     In span coordinates every one of ``steps`` sequential steps costs ``n_samples``
     coordinates instead of ``n_features``, after a Gram matrix and its eigendecomposition
     (:func:`~vplnet.nets._common.span_coordinates`, ``O(n^2 d + n^3)``): worth it for
-    few windows of many pixels (the paper's 190 of 4779: 25 ms against 134 ms), not for
-    thousands (4000 of 4779: 13 s of eigendecomposition for a rule that takes 2 s).
+    few windows of many pixels (the paper's 190 of 4779), not for thousands (on 4000
+    windows of 4779 pixels the eigendecomposition alone took 10.7 s; the whole fit in
+    feature space now takes 1.6 s, benchmarks/bench_training.py --sections scaling).
     """
     span = (steps * n_samples * _STEP_SPAN + n_samples**2 * n_features * _GEMM
             + n_samples**3 * _EIGH)
@@ -203,7 +203,8 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         in a row.
     refine : bool, default=True
         Finish with batch centroid steps (k-means / Lloyd iterations) from the
-        learned codebook, until the assignment no longer changes (at most 20).
+        learned codebook, until the assignment no longer changes or, for large data,
+        the distortion gains at most ``tol`` (at most 20 steps).
     tol : float, default=1e-4
         Data of more than 2^20 values: the refinement stops once an iteration lowers
         the distortion (the sum of squared distances to the best match) by at most
@@ -406,7 +407,7 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         hi = X.max(axis=0).astype(np.float64)
 
         interval = min(self.interval_epochs * n_samples, self.max_interval)
-        small = n_samples * n_features <= _SMALL
+        small = n_samples * n_features <= SMALL_DATA
         if n_samples < n_features and (
                 small or _span_pays(n_samples, n_features, interval * self.n_intervals / 2)):
             Z, B = span_coordinates(X)  # float64
@@ -449,7 +450,7 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         labels, distortion = nearest()
         if self.refine:
             for _ in range(20):
-                self._centroids(nodes, Z, labels)
+                self._centroids(nodes, Z, labels, large)
                 new, new_distortion = nearest()
                 changed = bool((new != labels).any())
                 gain = None if distortion is None else distortion - new_distortion
@@ -465,9 +466,10 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
                                   inertia=distortion)
 
     @staticmethod
-    def _centroids(nodes, Z, labels):
-        """One batch step: every node that wins a sample moves to the mean of its samples."""
-        if len(Z) * Z.shape[1] <= _SMALL or nodes.B is not None:
+    def _centroids(nodes, Z, labels, large):
+        """One batch step: every node that wins a sample moves to the mean of its samples
+        (of large data, from cell sums accumulated in float64 in one pass)."""
+        if not large:
             for i in np.unique(labels):
                 nodes.centroid(i, Z[labels == i].mean(axis=0))
             return

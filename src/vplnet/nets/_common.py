@@ -4,6 +4,12 @@ import numpy as np
 import scipy.linalg
 
 
+# Training data of up to this many values (8 MB in float64) are fitted in float64 through
+# the gold-tested paths, as the paper-scale fits always were; larger data in their own dtype,
+# without a float64 copy (AEVQuantizer, VPLClassifier.fit)
+SMALL_DATA = 2**20
+
+
 def squared_distances(X, centres, centres_sq=None):
     """Squared Euclidean distances, shape (n_samples, n_centres), in X's dtype.
 

@@ -11,7 +11,8 @@ Each kernel is tested against a plain numpy "gold" loop in
 ``tests/nets/test_kernels.py``.
 
 Prior validation of all arguments is assumed: C-contiguous float64 arrays
-(the inference kernels: float32 or float64, all in one dtype), indices in range.
+(the inference kernels and the large-data training kernels ``wta_pass_direct`` and
+``cell_sums``: float32 or float64, the data and the nodes in one dtype), indices in range.
 The kernels update their array arguments in place.
 """
 

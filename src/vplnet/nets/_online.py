@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
-from threadpoolctl import threadpool_limits
 
 from . import _kernels
 from ._common import squared_distances
@@ -221,9 +220,7 @@ class OnlineVPL:
         est = self.est
         before = set(est.__dict__)
         try:
-            # one BLAS thread, as the partial_fit call that fitted the buffer before did
-            with threadpool_limits(limits=1, user_api="blas"):
-                est._fit_vpl(self.buffer_X, self.buffer_Y)
+            est._fit_vpl(self.buffer_X, self.buffer_Y)  # one BLAS thread, as every fit
         finally:  # what a failed fit left goes with the rest at the next batch
             self.fit_names |= set(est.__dict__) - before
         self.fitted_on = len(self.buffer_X)

@@ -15,7 +15,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _kernels
 from ._aev import AEVQuantizer
-from ._common import argmin_random_ties
+from ._common import SMALL_DATA, argmin_random_ties
 from ._llm import LocalLinearMap
 from ._online import OnlineVPL, llm_statistics
 from ._sanger import SangerPCA
@@ -154,11 +154,11 @@ class _BaseVPL(BaseEstimator):
         linear algebra is a few hundred small problems, where a second thread costs
         more than it brings (one fit: 164 ms with 2 threads, 79 ms with 1), and at
         scale its products are thin (12 reference vectors, 8 components) and bound by
-        memory: 16,000 windows fit in 4.8 s with one thread and 8.8 s with two on the
-        2-core reference machine (benchmarks/bench_training.py, section threads), and
-        fitting the cells in parallel threads was slower too (PCA nets of 64,000
-        windows: 6.1 s in sequence, 7.2 s on two threads).  The result then does not
-        depend on the machine's thread count.
+        memory: 16,000 windows fit in 3.4 s with one thread and 5.1 s with two on the
+        2-core reference machine (benchmarks/bench_training.py --sections threads), and
+        fitting the cells in parallel threads was slower too (the PCA nets of 64,000
+        windows, measured once: 6.1 s in sequence, 7.2 s on two threads).  The result
+        then does not depend on the machine's thread count.
         """
         log = _StageLog(self.verbose)
         self.descriptor_ = None if self.descriptor is None else clone(self.descriptor).fit(X)
@@ -209,7 +209,7 @@ class _BaseVPL(BaseEstimator):
         rs = check_random_state(self.random_state)
         # small data in float64 (as the nets' gold tests run them); large data in their own
         # dtype, never copied whole (each cell is, one at a time)
-        Xf = X if X.size > _SMALL else np.asarray(X, dtype=np.float64)
+        Xf = X if X.size > SMALL_DATA else np.asarray(X, dtype=np.float64)
         Y = np.asarray(Y, dtype=np.float64)
 
         # 1. VQ on the raw windows (unsupervised)
@@ -580,7 +580,6 @@ class _BaseVPL(BaseEstimator):
         return err
 
 
-_SMALL = 2**20  # values of training data fitted in float64 (as AEVQuantizer's _SMALL)
 _TAU_SAMPLE = 4096  # training windows that estimate cell_assignment="soft"'s temperature
 
 

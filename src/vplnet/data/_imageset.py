@@ -38,6 +38,7 @@ import csv
 import io
 import os
 import re
+import warnings
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,7 +47,8 @@ from typing import NamedTuple
 import numpy as np
 from PIL import Image
 
-from vplnet.nets._tasks import TASKS, parse_targets
+from vplnet._files import FileRefused, check_regular, open_regular, read_bounded
+from vplnet.nets._tasks import TASKS, parse_targets, scene_labels
 
 from ._window import Window
 
@@ -89,10 +91,6 @@ def _read_grey(path):
     :class:`~vplnet._files.FileRefused` otherwise), at most ``_MAX_IMAGE_PIXELS``
     pixels (checked from the header, before decoding), 8 bits per channel.
     """
-    import warnings
-
-    from vplnet._files import open_regular
-
     with open_regular(path, max_bytes=_MAX_IMAGE_BYTES, expected="an image file") as f:
         with warnings.catch_warnings():  # the size is checked below, with a clear message
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
@@ -113,8 +111,6 @@ def _read_grey(path):
 
 
 def _decode_error(e):
-    from vplnet._files import FileRefused
-
     if isinstance(e, FileNotFoundError) or getattr(e, "kind", None) == "missing":
         return "the file is missing"
     if isinstance(e, FileRefused):
@@ -246,8 +242,6 @@ class ImageSet:
         -------
         indices : ndarray of shape (n_images,) of int
         """
-        from vplnet.nets._tasks import scene_labels
-
         scene = scene_labels(self.targets)
         poses = np.full(len(self), np.nan) if self.poses is None else self.poses
         out = np.empty(len(self), dtype=int)
@@ -362,8 +356,6 @@ def _check_columns(columns, header, labels_path):
 
 
 def _read_csv(labels_path, columns):
-    from vplnet._files import FileRefused, read_bounded
-
     try:  # a regular file of bounded size: never a FIFO, /dev/zero or a link to one
         data = read_bounded(labels_path, max_bytes=_MAX_LABELS_BYTES,
                             expected="a label CSV file")
@@ -510,8 +502,6 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
         listed twice, an empty class folder, or no images at all -- each naming the file and
         CSV line.  With ``skip_bad=True`` only problems of the whole table raise.
     """
-    from vplnet._files import FileRefused, check_regular
-
     folder = Path(folder)
     if not folder.is_dir():
         raise ValueError(f"image set folder {folder} does not exist or is not a folder.")

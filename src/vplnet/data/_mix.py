@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vplnet._atomic import check_not_input, process_umask
 from vplnet.data._imageset import ImageSet
-from vplnet._atomic import process_umask
 from vplnet.nets._tasks import scene_labels
 
 
@@ -144,8 +144,6 @@ def write_image_set(image_set, folder, *, copy=False, overwrite=False):
     ``labels.csv`` replaced and the old images deleted.  A failed write leaves the old
     output as it was; the input images are never changed.
     """
-    from vplnet._atomic import check_not_input
-
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise ValueError(f"{folder}: exists and is not a folder.")

@@ -25,6 +25,10 @@ deliberately small (the paper's 190 windows are generated in a fraction of a sec
 deliberately not rigged: every class varies in position, rotation, pose, size and lighting,
 the symbolic gestures *come*, *up* and *down* are genuinely similar, and stability is a
 continuous score cut into three bands, so grasps near a band edge are ambiguous.
+
+The shapes, the pixel grid and the camera are drawn by :mod:`vplnet.data._drawing`; this
+module is the scene (hand, fingers, parts, grasps), one module because its renderers
+share the scene's constants.
 """
 
 from __future__ import annotations
@@ -35,6 +39,26 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from ._drawing import (
+    CX,
+    CY,
+    REF_H,
+    Canvas,
+    finish,
+    frame_coords,
+    illumination,
+    norm,
+    paint,
+    regular_polygon,
+    rim,
+    sd_box,
+    sd_capsule,
+    sd_circle,
+    sd_ellipse,
+    sd_polygon,
+    unit,
+)
 
 __all__ = [
     "GESTURE_CLASSES",
@@ -51,10 +75,6 @@ OBJECT_CLASSES: tuple[str, ...] = ("cube", "bolt", "bar", "nut", "rhomb")
 #: Grasp stability classes, shared by all objects (paper, section 4).
 STABILITY_CLASSES: tuple[str, ...] = ("stable", "semi-stable", "unstable")
 
-# The scene is laid out in the pixel units of the paper's 81 x 59 window ("reference
-# pixels"); other window sizes sample the same scene on a finer or coarser grid.
-_REF_W, _REF_H = 81, 59
-_CX, _CY = (_REF_W - 1) / 2.0, (_REF_H - 1) / 2.0
 
 # Directions (image coordinates, y down, degrees) of the three robot fingers seen from the
 # palm camera: an equilateral triangle, one finger at the top, two at the lower corners.
@@ -72,8 +92,6 @@ _OFFSET_REF = 10.0  # reference pixels
 _TILT_REF = 32.0  # degrees
 _STABILITY_BOUNDS = ((0.0, 0.5), (0.5, 1.0), (1.0, 1.6))
 
-_NOISE_SIGMA = 0.012
-
 # Nuisance variation of the gesture windows: the hand is held roughly centred under the
 # camera (uniform shift, reference pixels), turned a little (normal, degrees).
 _HAND_SHIFT = (3.5, 2.5)
@@ -86,8 +104,6 @@ _FINGER_TURN_SD = 5.0
 # tilt directions (degrees); the part's albedo (relative); the fingers' play (degrees).
 _GRASP_JITTER = {"turn_sd": 1.0, "shift_sd": 0.25, "pusher_top": 0.9, "split": (0.3, 0.45),
                  "push_turn_sd": 8.0, "albedo": 0.04, "finger_turn_sd": 1.0}
-# Lighting jitter between windows: relative gain, direction of the gradient (degrees).
-_LIGHT_JITTER = {"gain": 0.05, "turn_sd": 10.0}
 # distance of the open hand's fingertips from the image centre: just inside the borders
 _STRETCHED_TIP_RADII = (26.5, 44.5, 44.5)
 
@@ -120,101 +136,11 @@ class SyntheticSet:
         return int(self.images.shape[0])
 
 
-# ----------------------------------------------------------------------------------------
-# signed distance fields (negative inside), vectorised over arrays of points
-
-
-def _norm(a, b):
-    # sqrt(a^2 + b^2): several times faster than np.hypot, and safe at these magnitudes
-    return np.sqrt(a * a + b * b)
-
-
-def _rot(x, y, ox, oy, angle_deg):
-    """Coordinates of (x, y) in a frame at (ox, oy) whose u axis points at `angle_deg`."""
-    c, s = _unit(angle_deg)
-    dx, dy = x - ox, y - oy
-    return dx * c + dy * s, -dx * s + dy * c
-
-
-def _sd_circle(u, v, r):
-    return _norm(u, v) - r
-
-
-def _sd_ellipse(u, v, a, b):
-    # Quilez's first-order approximation, exact on the boundary.
-    k0 = _norm(u / a, v / b)
-    k1 = _norm(u / (a * a), v / (b * b)) + 1e-9
-    return k0 * (k0 - 1.0) / k1
-
-
-def _sd_box(u, v, hu, hv, r=0.0):
-    qu = np.abs(u) - hu + r
-    qv = np.abs(v) - hv + r
-    outside = _norm(np.maximum(qu, 0.0), np.maximum(qv, 0.0))
-    return outside + np.minimum(np.maximum(qu, qv), 0.0) - r
-
-
-def _sd_capsule(x, y, ax, ay, bx, by, r0, r1=None):
-    """Capsule from a (radius r0) to b (radius r1); a tapered one if r1 differs."""
-    r1 = r0 if r1 is None else r1
-    pax, pay = x - ax, y - ay
-    bax, bay = bx - ax, by - ay
-    h = np.clip((pax * bax + pay * bay) / (bax * bax + bay * bay), 0.0, 1.0)
-    return _norm(pax - bax * h, pay - bay * h) - (r0 + (r1 - r0) * h)
-
-
-def _sd_polygon(u, v, verts):
-    """Exact signed distance to a simple polygon (Quilez)."""
-    verts = [(float(a), float(b)) for a, b in verts]
-    d = (u - verts[0][0]) ** 2 + (v - verts[0][1]) ** 2
-    sign = np.ones_like(u)
-    n = len(verts)
-    for i in range(n):
-        (xi, yi), (xj, yj) = verts[i], verts[i - 1]
-        ex, ey = xj - xi, yj - yi
-        wx, wy = u - xi, v - yi
-        h = np.clip((wx * ex + wy * ey) / (ex * ex + ey * ey), 0.0, 1.0)
-        d = np.minimum(d, (wx - ex * h) ** 2 + (wy - ey * h) ** 2)
-        c1 = v >= yi
-        c2 = v < yj
-        c3 = ex * wy > ey * wx
-        flip = (c1 & c2 & c3) | (~c1 & ~c2 & ~c3)
-        sign = np.where(flip, -sign, sign)
-    return sign * np.sqrt(d)
-
-
-def _regular_polygon(n, r, phase_deg=0.0):
-    a = np.deg2rad(phase_deg) + 2.0 * np.pi * np.arange(n) / n
-    return np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
-
-
-def _unit(angle_deg):
-    # Python floats, so that float32 fields stay float32 (NEP 50)
-    a = math.radians(angle_deg)
-    return math.cos(a), math.sin(a)
-
-
-# ----------------------------------------------------------------------------------------
-# painting
-
-
-class _Canvas:
-    """Pixel-centre grid of one window size, in reference-pixel coordinates."""
+class _Canvas(Canvas):
+    """The scene's canvas: a :class:`Canvas` that keeps the open hand's fingertips."""
 
     def __init__(self, width: int, height: int):
-        sx, sy = _REF_W / width, _REF_H / height
-        xs = (np.arange(width) + 0.5) * sx - 0.5
-        ys = (np.arange(height) + 0.5) * sy - 0.5
-        # float32 halves the memory traffic of every field evaluation
-        self.x, self.y = (g.astype(np.float32) for g in np.meshgrid(xs, ys))
-        self.shape = (height, width)
-        self.scale = (sx, sy)
-        # width of the anti-aliased edge: one output pixel, in reference pixels
-        self.aa = float(max(sx, sy))
-        xn = (self.x - _CX) / (_REF_W / 2.0)
-        yn = (self.y - _CY) / (_REF_H / 2.0)
-        self.xn, self.yn = xn, yn
-        self.vignette = 1.0 - 0.16 * (xn * xn + yn * yn) / 2.0
+        super().__init__(width, height)
         self._stretched = None
 
     def stretched_fingertips(self):
@@ -232,55 +158,16 @@ class _Canvas:
             self._stretched = (cover, colour, tuple(tips))
         return self._stretched
 
-    def shift(self, a, dx, dy):
-        """`a` moved by (dx, dy) reference pixels, rounded to whole output pixels."""
-        jx = int(round(dx / self.scale[0]))
-        jy = int(round(dy / self.scale[1]))
-        h, w = self.shape
-        padded = np.pad(a, ((max(jy, 0), max(-jy, 0)), (max(jx, 0), max(-jx, 0))), mode="edge")
-        y0, x0 = max(-jy, 0), max(-jx, 0)
-        return padded[y0:y0 + h, x0:x0 + w]
-
-    def coverage(self, d, soft=0.0):
-        """Anti-aliased coverage of the shape ``d <= 0``; `soft` widens the edge."""
-        w = self.aa + soft
-        return np.clip(0.5 - d / w, 0.0, 1.0)
-
-
-def _paint(img, cover, colour):
-    img += (colour - img) * cover
-
-
-def _rim(d, colour, depth=0.3, width=1.6):
-    """Darken `colour` towards the inside edge of a shape: reads as an outline / crease."""
-    return colour * (1.0 - depth * np.exp(-((d / width) ** 2)))
-
-
-def _illumination(cv, rng):
-    """Diffuse light: gain jitter, a soft gradient from the upper left, lens vignetting."""
-    gain = 1.0 + rng.uniform(-_LIGHT_JITTER["gain"], _LIGHT_JITTER["gain"])
-    light_dir = rng.normal(-135.0, _LIGHT_JITTER["turn_sd"])  # from the upper left
-    lx, ly = _unit(light_dir)
-    grad = 1.0 + 0.08 * (cv.xn * lx + cv.yn * ly)
-    params = {"light_gain": float(gain), "light_dir_deg": float(light_dir)}
-    return gain * grad * cv.vignette, params
-
-
-def _finish(cv, albedo, light, rng):
-    img = albedo * light + rng.normal(0.0, _NOISE_SIGMA, size=cv.shape).astype(np.float32)
-    # 8-bit camera: clip and quantise to 256 grey levels
-    return np.round(np.clip(img, 0.0, 1.0) * 255.0) / np.float32(255.0)
-
 
 def _robot_finger(cv, direction_deg, r_tip, tip_radius=4.6):
     """One robot finger seen from the palm camera: a tapered bar from the border inwards.
 
     Returns its distance field, its colour field and the tip centre.
     """
-    ux, uy = _unit(direction_deg)
-    tx, ty = _CX + r_tip * ux, _CY + r_tip * uy
-    bx, by = _CX + 70.0 * ux, _CY + 70.0 * uy
-    d = _sd_capsule(cv.x, cv.y, tx, ty, bx, by, tip_radius, tip_radius + 5.0)
+    ux, uy = unit(direction_deg)
+    tx, ty = CX + r_tip * ux, CY + r_tip * uy
+    bx, by = CX + 70.0 * ux, CY + 70.0 * uy
+    d = sd_capsule(cv.x, cv.y, tx, ty, bx, by, tip_radius, tip_radius + 5.0)
     # cylinder shading across the bar with a metallic highlight along its axis
     rx, ry = cv.x - tx, cv.y - ty
     across = np.abs(rx * -uy + ry * ux)
@@ -288,7 +175,7 @@ def _robot_finger(cv, direction_deg, r_tip, tip_radius=4.6):
     t = across / half
     shade = _ROBOT * (0.75 + 0.55 * np.exp(-((t / 0.35) ** 2)))
     # the rubber fingertip pad is darker
-    pad = np.clip(1.0 - _norm(rx, ry) / (tip_radius + 1.5), 0.0, 1.0)
+    pad = np.clip(1.0 - norm(rx, ry) / (tip_radius + 1.5), 0.0, 1.0)
     return d, shade * (1.0 - 0.35 * pad), (float(tx), float(ty))
 
 
@@ -302,8 +189,8 @@ def _hand_params(gesture, rng):
     # forward direction of the hand (knuckles); the forearm leaves towards the user (bottom)
     heading = {"left": 180.0, "right": 0.0}.get(gesture, -90.0)
     heading += rng.normal(0.0, _HAND_TURN_SD)
-    centre = (_CX + rng.uniform(-_HAND_SHIFT[0], _HAND_SHIFT[0]),
-              _CY + rng.uniform(-_HAND_SHIFT[1], _HAND_SHIFT[1]))
+    centre = (CX + rng.uniform(-_HAND_SHIFT[0], _HAND_SHIFT[0]),
+              CY + rng.uniform(-_HAND_SHIFT[1], _HAND_SHIFT[1]))
     return {
         "scale": float(s),
         "heading_deg": float(heading),
@@ -329,7 +216,7 @@ def _hand_parts(cv, gesture, p):
     the right hand is on the -v side with the back of the hand up, on the +v side palm up.
     """
     s = p["scale"]
-    hx, hy = _unit(p["heading_deg"])
+    hx, hy = unit(p["heading_deg"])
     # keep the whole hand (fist plus a pointing finger) near the centre
     cx, cy = p["centre"]
     shift = 5.0 * s if gesture in ("left", "right", "away") else -1.0 * s
@@ -346,14 +233,14 @@ def _hand_parts(cv, gesture, p):
     # forearm: from the wrist straight back, then bending towards the user (bottom border)
     wx, wy = at(-9.0, 0.0)
     ex, ey = cx - 18.0 * s * hx, cy - 18.0 * s * hy + 4.0 * s
-    bx, by = ex - 12.0 * s * hx, _REF_H + 30.0
+    bx, by = ex - 12.0 * s * hx, REF_H + 30.0
     d_forearm = np.minimum(
-        _sd_capsule(x, y, cx, cy, wx, wy, 7.5 * s),
-        _sd_capsule(x, y, wx, wy, ex, ey, 7.5 * s, 8.5 * s))
-    d_forearm = np.minimum(d_forearm, _sd_capsule(x, y, ex, ey, bx, by, 8.5 * s, 10.5 * s))
+        sd_capsule(x, y, cx, cy, wx, wy, 7.5 * s),
+        sd_capsule(x, y, wx, wy, ex, ey, 7.5 * s, 8.5 * s))
+    d_forearm = np.minimum(d_forearm, sd_capsule(x, y, ex, ey, bx, by, 8.5 * s, 10.5 * s))
     # the sleeve starts some way up the forearm (an anti-aliased cuff)
-    cuff = np.clip((_norm(x - wx, y - wy) - p["sleeve_at"] * s) / cv.aa + 0.5, 0.0, 1.0)
-    parts.append((d_forearm, _rim(d_forearm, skin + (_SLEEVE - skin) * cuff, 0.2, 2.0 * s)))
+    cuff = np.clip((norm(x - wx, y - wy) - p["sleeve_at"] * s) / cv.aa + 0.5, 0.0, 1.0)
+    parts.append((d_forearm, rim(d_forearm, skin + (_SLEEVE - skin) * cuff, 0.2, 2.0 * s)))
 
     # the index finger's knuckle, at the thumb-side front corner
     kx, ky = at(7.0, 7.5 * thumb_side)
@@ -362,24 +249,24 @@ def _hand_parts(cv, gesture, p):
         # pointing down at the table: hidden under the hand, at most its tip peeks out in
         # front of the fist (drawn first: the fist covers the rest)
         tipx, tipy = at(9.5 + 3.5 * p["stub_len"], -7.0)
-        d = _sd_capsule(x, y, kx, ky, tipx, tipy, 2.7 * s, 2.3 * s)
-        parts.append((d, _rim(d, skin * 0.82, 0.3, 1.0)))
+        d = sd_capsule(x, y, kx, ky, tipx, tipy, 2.7 * s, 2.3 * s)
+        parts.append((d, rim(d, skin * 0.82, 0.3, 1.0)))
         p["index_tip"] = (float(tipx), float(tipy))
 
-    u, v = _rot(x, y, cx, cy, p["heading_deg"])
-    d_fist = _sd_box(u, v, 10.0 * s, 11.0 * s, 6.0 * s)
+    u, v = frame_coords(x, y, cx, cy, p["heading_deg"])
+    d_fist = sd_box(u, v, 10.0 * s, 11.0 * s, 6.0 * s)
     if p["palm_up"]:
         # the open palm, lighter in the middle, with two creases
         dome = 0.92 + 0.14 * np.clip(-d_fist / (7.0 * s), 0.0, 1.0)
-        colour = _rim(d_fist, skin * dome, 0.25, 1.5 * s)
+        colour = rim(d_fist, skin * dome, 0.25, 1.5 * s)
         for du, a_, b_ in ((1.0, 7.0 * s, 9.5 * s), (-3.0, 6.0 * s, 8.0 * s)):
-            crease = np.abs(_sd_ellipse(u - du * s - 6.0 * s, v, a_, b_)) - 0.5
+            crease = np.abs(sd_ellipse(u - du * s - 6.0 * s, v, a_, b_)) - 0.5
             colour = colour * (1.0 - 0.18 * cv.coverage(np.maximum(crease, d_fist + 3.0 * s)))
         parts.append((d_fist, colour))
     else:
         # the back of the fist
         dome = 0.88 + 0.12 * np.clip(-d_fist / (6.0 * s), 0.0, 1.0)
-        parts.append((d_fist, _rim(d_fist, skin * dome, 0.25, 1.5 * s)))
+        parts.append((d_fist, rim(d_fist, skin * dome, 0.25, 1.5 * s)))
 
     # the other fingers, curled: rolls across the front of the fist (palm up: the curled
     # fingertips, seen as pads); the little finger is shorter
@@ -389,29 +276,29 @@ def _hand_parts(cv, gesture, p):
         front = (9.0 + p["curl"] * (0.3 + 0.2 * k) - (1.5 if k == 3 else 0.0))
         if p["palm_up"]:
             px_, py_ = at(front - 2.5, -vk * thumb_side)
-            d = _sd_circle(x - px_, y - py_, 2.9 * s)
-            parts.append((d, _rim(d, skin * 1.02, 0.35, 1.2 * s)))
+            d = sd_circle(x - px_, y - py_, 2.9 * s)
+            parts.append((d, rim(d, skin * 1.02, 0.35, 1.2 * s)))
         else:
             ax, ay = at(2.0, -vk * thumb_side)
             bx, by = at(front, -vk * thumb_side)
-            d = _sd_capsule(x, y, ax, ay, bx, by, 2.7 * s)
-            parts.append((d, _rim(d, skin * 0.97, 0.35, 1.2 * s)))
+            d = sd_capsule(x, y, ax, ay, bx, by, 2.7 * s)
+            parts.append((d, rim(d, skin * 0.97, 0.35, 1.2 * s)))
 
     # thumb: from the thumb side of the palm, tucked in front or spread out sideways
     t = p["thumb_pose"]
     tbx, tby = at(-3.0, 10.0 * thumb_side)
     ttx, tty = at(5.0 + 2.0 * t, (6.0 + 9.0 * t) * thumb_side)
-    d_thumb = _sd_capsule(x, y, tbx, tby, ttx, tty, 3.4 * s, 3.0 * s)
-    parts.append((d_thumb, _rim(d_thumb, skin, 0.35, 1.3 * s)))
+    d_thumb = sd_capsule(x, y, tbx, tby, ttx, tty, 3.4 * s, 3.0 * s)
+    parts.append((d_thumb, rim(d_thumb, skin, 0.35, 1.3 * s)))
 
     fdir = p["heading_deg"] + p["finger_dev_deg"]
-    fx, fy = _unit(fdir)
+    fx, fy = unit(fdir)
     if gesture in ("left", "right", "away"):
         # pointing: the index finger extended in the direction
         tipx, tipy = kx + full * fx, ky + full * fy
-        d = _sd_capsule(x, y, kx, ky, tipx, tipy, 3.4 * s, 3.0 * s)
-        parts.append((d, _rim(d, skin, 0.35, 1.3 * s)))
-        nail = _sd_ellipse(*_rot(x, y, tipx - 2.2 * s * fx, tipy - 2.2 * s * fy, fdir),
+        d = sd_capsule(x, y, kx, ky, tipx, tipy, 3.4 * s, 3.0 * s)
+        parts.append((d, rim(d, skin, 0.35, 1.3 * s)))
+        nail = sd_ellipse(*frame_coords(x, y, tipx - 2.2 * s * fx, tipy - 2.2 * s * fy, fdir),
                            2.2 * s, 1.9 * s)
         parts.append((nail, skin * 1.08))
         p["index_tip"] = (float(tipx), float(tipy))
@@ -420,26 +307,26 @@ def _hand_parts(cv, gesture, p):
         # as a short bent stub beyond the front of the palm
         length = (0.35 + 0.2 * p["stub_len"]) * full
         tipx, tipy = kx + length * fx, ky + length * fy
-        d = _sd_capsule(x, y, kx, ky, tipx, tipy, 3.4 * s, 3.9 * s)
-        parts.append((d, _rim(d, skin * 1.04, 0.5, 1.5 * s)))
-        pad = _sd_circle(x - tipx, y - tipy, 2.6 * s)
-        parts.append((pad, _rim(pad, skin * 1.1, 0.3, 1.0 * s)))
+        d = sd_capsule(x, y, kx, ky, tipx, tipy, 3.4 * s, 3.9 * s)
+        parts.append((d, rim(d, skin * 1.04, 0.5, 1.5 * s)))
+        pad = sd_circle(x - tipx, y - tipy, 2.6 * s)
+        parts.append((pad, rim(pad, skin * 1.1, 0.3, 1.0 * s)))
         p["index_tip"] = (float(tipx), float(tipy))
     elif gesture == "up":
         # pointing up at the camera: foreshortened to a stub beyond the front of the fist,
         # its tip near the camera and large -- it looks similar to *come*
         length = (0.3 + 0.2 * p["stub_len"]) * full
         tipx, tipy = kx + length * fx, ky + length * fy
-        d = _sd_capsule(x, y, kx, ky, tipx, tipy, 3.8 * s, 4.8 * s)
-        parts.append((d, _rim(d, skin * 1.08, 0.5, 1.6 * s)))
-        nail = _sd_ellipse(*_rot(x, y, tipx, tipy, fdir), 2.8 * s, 2.5 * s)
+        d = sd_capsule(x, y, kx, ky, tipx, tipy, 3.8 * s, 4.8 * s)
+        parts.append((d, rim(d, skin * 1.08, 0.5, 1.6 * s)))
+        nail = sd_ellipse(*frame_coords(x, y, tipx, tipy, fdir), 2.8 * s, 2.5 * s)
         parts.append((nail, skin * 1.16))
         p["index_tip"] = (float(tipx), float(tipy))
     return parts
 
 
 def _render_gesture(cv, gesture, rng):
-    light, lp = _illumination(cv, rng)
+    light, lp = illumination(cv, rng)
     albedo = np.full(cv.shape, _TABLE, dtype=np.float32)
     p = _hand_params(gesture, rng)
     parts = _hand_parts(cv, gesture, p)
@@ -450,14 +337,14 @@ def _render_gesture(cv, gesture, rng):
         silhouette = np.minimum(silhouette, d)
     albedo *= 1.0 - 0.30 * cv.coverage(cv.shift(silhouette, shadow_dx, shadow_dy), soft=6.0)
     for d, colour in parts:
-        _paint(albedo, cv.coverage(d), colour)
+        paint(albedo, cv.coverage(d), colour)
     # the robot hand is open: only the tips of its three fingers show at the borders
     cover, colour, tips = cv.stretched_fingertips()
-    _paint(albedo, cover, colour)
+    paint(albedo, cover, colour)
     p.update(lp)
     p.update({"domain": "gesture", "gesture": gesture, "fingertips": tips,
               "shadow_offset": (float(shadow_dx), float(shadow_dy))})
-    return _finish(cv, albedo, light, rng), p
+    return finish(cv, albedo, light, rng), p
 
 
 # ----------------------------------------------------------------------------------------
@@ -473,8 +360,8 @@ def _object_shape(name, pose):
     """
     if name == "cube":
         # Baufix cube: a wooden cube with a threaded hole in every face
-        outline = lambda u, v: _sd_box(u, v, 12.0, 12.0, 2.0)  # noqa: E731
-        holes = lambda u, v: _sd_circle(u, v, 4.3)  # noqa: E731
+        outline = lambda u, v: sd_box(u, v, 12.0, 12.0, 2.0)  # noqa: E731
+        holes = lambda u, v: sd_circle(u, v, 4.3)  # noqa: E731
         return outline, holes, 24.0, "blind"
     if name == "bolt":
         # Baufix bolt lying in the grip: a flat head and a threaded shaft
@@ -482,37 +369,37 @@ def _object_shape(name, pose):
 
         def outline(u, v):
             us = side * u
-            head = _sd_box(us + 13.0, v, 3.5, 7.5, 2.0)
-            shaft = _sd_capsule(us, v, -10.0, 0.0, 16.0, 0.0, 3.6)
+            head = sd_box(us + 13.0, v, 3.5, 7.5, 2.0)
+            shaft = sd_capsule(us, v, -10.0, 0.0, 16.0, 0.0, 3.6)
             return np.minimum(head, shaft)
 
         def holes(u, v):  # the screw thread: shallow dark grooves across the shaft
             us = side * u
             groove = np.abs(((us + 20.0) % 2.6) - 1.3) - 0.45
-            in_shaft = _sd_capsule(us, v, -8.5, 0.0, 15.0, 0.0, 2.6)
+            in_shaft = sd_capsule(us, v, -8.5, 0.0, 15.0, 0.0, 2.6)
             return np.maximum(groove, in_shaft)
 
         return outline, holes, 7.0, "groove"
     if name == "bar":
         # Baufix slotted bar with three holes
-        outline = lambda u, v: _sd_box(u, v, 18.0, 5.2, 5.2)  # noqa: E731
+        outline = lambda u, v: sd_box(u, v, 18.0, 5.2, 5.2)  # noqa: E731
         holes = lambda u, v: np.minimum(  # noqa: E731
-            _sd_circle(np.abs(u) - 12.0, v, 2.6), _sd_circle(u, v, 2.6))
+            sd_circle(np.abs(u) - 12.0, v, 2.6), sd_circle(u, v, 2.6))
         return outline, holes, 4.0, "through"
     if name == "nut":
-        hexagon = _regular_polygon(6, 10.0, 30.0 * pose)
-        outline = lambda u, v: _sd_polygon(u, v, hexagon)  # noqa: E731
-        holes = lambda u, v: _sd_circle(u, v, 4.2)  # noqa: E731
+        hexagon = regular_polygon(6, 10.0, 30.0 * pose)
+        outline = lambda u, v: sd_polygon(u, v, hexagon)  # noqa: E731
+        holes = lambda u, v: sd_circle(u, v, 4.2)  # noqa: E731
         return outline, holes, 9.0, "through"
     if name == "rhomb":
         rhomb = np.array([[16.0, 0.0], [0.0, 13.0], [-16.0, 0.0], [0.0, -13.0]])
 
         def holes(u, v):
-            d = _sd_circle(u, v, 2.2)
-            d = np.minimum(d, _sd_circle(np.abs(u) - 8.0, v, 2.0))
-            return np.minimum(d, _sd_circle(u, np.abs(v) - 6.5, 2.0))
+            d = sd_circle(u, v, 2.2)
+            d = np.minimum(d, sd_circle(np.abs(u) - 8.0, v, 2.0))
+            return np.minimum(d, sd_circle(u, np.abs(v) - 6.5, 2.0))
 
-        return (lambda u, v: _sd_polygon(u, v, rhomb)), holes, 3.0, "through"
+        return (lambda u, v: sd_polygon(u, v, rhomb)), holes, 3.0, "through"
     raise AssertionError(name)  # pragma: no cover
 
 
@@ -524,29 +411,29 @@ _N_POSES = {"cube": 1, "bolt": 2, "bar": 1, "nut": 1, "rhomb": 1}
 
 def _object_frame(ox, oy, rot_deg, tilt_deg, tilt_dir_deg):
     """Map image points to the part's frame: shift, turn, undo the tilt's foreshortening."""
-    nx, ny = _unit(tilt_dir_deg)
+    nx, ny = unit(tilt_dir_deg)
     squash = 1.0 / math.cos(math.radians(tilt_deg))
 
     def to_local(x, y):
         dx, dy = x - ox, y - oy
         along = dx * nx + dy * ny
         extra = along * (squash - 1.0)
-        return _rot(dx + extra * nx, dy + extra * ny, 0.0, 0.0, rot_deg)
+        return frame_coords(dx + extra * nx, dy + extra * ny, 0.0, 0.0, rot_deg)
 
     return to_local
 
 
 def _contact_radius(sdf_xy, direction_deg, tip_radius, r_min=6.0, r_max=40.0):
     """Close a finger along its ray until its tip touches the part (or fully closes)."""
-    ux, uy = _unit(direction_deg)
+    ux, uy = unit(direction_deg)
     r = np.arange(r_max, r_min - 1e-9, -0.25)
-    d = sdf_xy(_CX + r * ux, _CY + r * uy)
+    d = sdf_xy(CX + r * ux, CY + r * uy)
     touching = np.nonzero(d <= tip_radius - 0.6)[0]  # the rubber pad is pressed a little
     return float(r[touching[0]]) if touching.size else float(r_min)
 
 
 def _render_grasp(cv, name, stability, rng):
-    light, lp = _illumination(cv, rng)
+    light, lp = illumination(cv, rng)
     albedo = np.full(cv.shape, _TABLE, dtype=np.float32)
     k = STABILITY_CLASSES.index(stability)
     lo, hi = _STABILITY_BOUNDS[k]
@@ -561,9 +448,9 @@ def _render_grasp(cv, name, stability, rng):
     tilt = (1.0 - w) * q * _TILT_REF
     off_dir = away + rng.normal(0.0, _GRASP_JITTER["push_turn_sd"])
     tilt_dir = away + rng.normal(0.0, _GRASP_JITTER["push_turn_sd"])
-    ux, uy = _unit(off_dir)
-    ox = _CX + offset * ux + rng.normal(0.0, _GRASP_JITTER["shift_sd"])
-    oy = _CY + offset * uy + rng.normal(0.0, _GRASP_JITTER["shift_sd"])
+    ux, uy = unit(off_dir)
+    ox = CX + offset * ux + rng.normal(0.0, _GRASP_JITTER["shift_sd"])
+    oy = CY + offset * uy + rng.normal(0.0, _GRASP_JITTER["shift_sd"])
     pose = int(rng.integers(_N_POSES[name]))
     rot = _GRASP_ORIENTATION[name] + rng.normal(0.0, _GRASP_JITTER["turn_sd"])
     outline, holes, height, hole_kind = _object_shape(name, pose)
@@ -577,7 +464,7 @@ def _render_grasp(cv, name, stability, rng):
     d_top = sdf_xy(cv.x, cv.y)
     # visible side face: the top face swept towards the tilt direction
     lift = height * math.sin(math.radians(tilt))
-    nx, ny = _unit(tilt_dir)
+    nx, ny = unit(tilt_dir)
     d_side = d_top
     for f in (0.33, 0.66, 1.0):
         d_side = np.minimum(d_side, sdf_xy(cv.x - f * lift * nx, cv.y - f * lift * ny))
@@ -585,13 +472,13 @@ def _render_grasp(cv, name, stability, rng):
     sx, sy = 2.0 + 0.05 * height, 2.5 + 0.05 * height
     d_sh = np.minimum(d_side, sdf_xy(cv.x - sx, cv.y - sy))
     albedo *= 1.0 - 0.35 * cv.coverage(d_sh, soft=2.5)
-    _paint(albedo, cv.coverage(d_side), base * 0.62)
+    paint(albedo, cv.coverage(d_side), base * 0.62)
     # top face: a tilt towards the light brightens it, away from it darkens it
     # (the top face turns away from the visible side face, i.e. towards -n)
-    lx, ly = _unit(-135.0)  # towards the light
+    lx, ly = unit(-135.0)  # towards the light
     facing = 1.0 - 0.45 * math.sin(math.radians(tilt)) * (nx * lx + ny * ly)
     u, v = to_local(cv.x, cv.y)
-    top = _rim(d_top, base * facing * (1.0 + 0.05 * (u / 15.0)), 0.18, 1.2)
+    top = rim(d_top, base * facing * (1.0 + 0.05 * (u / 15.0)), 0.18, 1.2)
     cover_h = cv.coverage(holes(u, v))
     if hole_kind == "blind":
         top = top + (0.10 - top) * cover_h
@@ -599,7 +486,7 @@ def _render_grasp(cv, name, stability, rng):
         top = top + (_TABLE * 0.45 - top) * cover_h
     else:  # groove
         top = top * (1.0 - 0.35 * cover_h)
-    _paint(albedo, cv.coverage(d_top), top)
+    paint(albedo, cv.coverage(d_top), top)
     # the three closed fingers
     contacts = []
     for direction in _FINGER_DIRECTIONS:
@@ -607,7 +494,7 @@ def _render_grasp(cv, name, stability, rng):
         tip_r = 4.6
         r_c = _contact_radius(sdf_xy, direction, tip_r)
         d, colour, tip = _robot_finger(cv, direction, r_c, tip_radius=tip_r)
-        _paint(albedo, cv.coverage(d), colour)
+        paint(albedo, cv.coverage(d), colour)
         contacts.append(tip)
     p = {
         "domain": "object",
@@ -625,7 +512,7 @@ def _render_grasp(cv, name, stability, rng):
         "fingertips": tuple(contacts),
     }
     p.update(lp)
-    return _finish(cv, albedo, light, rng), p
+    return finish(cv, albedo, light, rng), p
 
 
 # ----------------------------------------------------------------------------------------

@@ -11,6 +11,9 @@ nets the paper's online rules converge to.
 
 from __future__ import annotations
 
+from vplnet.features import descriptor_param
+from vplnet.nets import HandCameraClassifier
+
 __all__ = ["PRESETS", "make_classifier", "preset_params"]
 
 # the parameters of each preset; "descriptor" is a parse_descriptor text, made for the window
@@ -37,8 +40,6 @@ def preset_params(preset="recommended", *, window_shape=(59, 81)):
         Keyword arguments of :class:`vplnet.HandCameraClassifier` (``descriptor`` is
         ``None`` for raw windows).
     """
-    from vplnet.features import descriptor_param
-
     if preset not in PRESETS:
         raise ValueError(f"preset={preset!r} is not known; expected one of {sorted(PRESETS)}.")
     params = dict(PRESETS[preset])
@@ -69,7 +70,5 @@ def make_classifier(preset="recommended", *, window_shape=(59, 81), **params):
     >>> make_classifier("paper", random_state=0).get_params()["n_vq"]
     12
     """
-    from vplnet.nets import HandCameraClassifier
-
     return HandCameraClassifier(**{**preset_params(preset, window_shape=window_shape),
                                    **params})

@@ -1,19 +1,49 @@
-"""What the subcommands share: the errors that set the exit code, argument types, the data
-set and model options, and small output helpers."""
+"""What the subcommands share: the errors that set the exit code, the argument types, the
+data set and model options, the loader of a DATASET or the synthetic set, and small output
+helpers."""
 
 from __future__ import annotations
 
 import argparse
+import csv
+import io
 import sys
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from vplnet._atomic import OutputOverlapError, check_not_input, write_text_atomically
+from vplnet._presets import PRESETS, preset_params
+from vplnet.data import (
+    ImageSet,
+    SyntheticSet,
+    Window,
+    load_image_set,
+    make_hand_camera_set,
+)
+from vplnet.evaluation import PROTOCOLS
+from vplnet.features import describe_descriptor, descriptor_param
+from vplnet.io import ModelFileError, load_model, model_info
+from vplnet.nets import HandCameraClassifier
+
+__all__ = [
+    "COLUMN_NAMES", "DEFAULT_N_JOBS", "FULL_SET", "MAX_LIST_VALUES", "PRESET_NAMES", "PROG",
+    "PROTOCOLS", "QUICK_SET", "SCHEDULER_SCHEMES", "SOLVERS", "LoadedSet", "RunError",
+    "UsageError", "add_data_options", "add_model_options", "add_protocol_options",
+    "check_features", "class_names", "classifier", "columns", "configuration", "count",
+    "frame_size", "image_set_inputs", "int_list", "load_hand_camera_model", "load_set",
+    "load_set_or_synthetic", "model_params", "n_jobs", "non_negative_float", "port",
+    "positive", "positive_float", "refuse_input_overlap", "scheduler_address", "seconds",
+    "seed", "set_summary", "write_csv_atomically",
+]
 
 PROG = "vplnet"
 
 # The demo's set sizes: the paper's 130 gestures + 60 grasps, or a small one for tests.
 FULL_SET = {"n_gestures": 130, "n_grasps": 60}
 QUICK_SET = {"n_gestures": 36, "n_grasps": 30}
-# Two leave-one-out workers by default: on the 2-core development machine the full demo
-# runs in 25.0 s with 2 against 25.4 s with 1 (the quick one 5.0 s against 6.1 s); the
-# rates do not depend on the value.
+# Two leave-one-out workers by default; the rates do not depend on the value.
 DEFAULT_N_JOBS = 2
 
 
@@ -25,45 +55,170 @@ class RunError(Exception):
     """A run that failed for a reason the message says in full (exit code 1)."""
 
 
-def seed(text: str) -> int:
+# ----------------------------------------------------------------------------------------
+# argument types: each takes the option's text and returns its value, or raises
+# argparse.ArgumentTypeError with a message that argparse prefixes with the option
+
+def _integer(text: str, hint: str = "") -> int:
     try:
-        value = int(text, 10)
+        return int(text, 10)
     except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not an integer; give a seed such as 0") from None
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer{hint}") from None
+
+
+def _number(text: str, what: str = "a number") -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+
+
+def seed(text: str) -> int:
+    """A seed: an integer in [0, 2**32)."""
+    value = _integer(text, "; give a seed such as 0")
     if not 0 <= value < 2**32:
         raise argparse.ArgumentTypeError(f"{value} should be in [0, 2**32)")
     return value
 
 
 def n_jobs(text: str) -> int:
-    try:
-        value = int(text, 10)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not an integer; give a number of processes, or -1 for all "
-            "cores") from None
+    """A number of processes: a positive integer, or -1 for all cores."""
+    value = _integer(text, "; give a number of processes, or -1 for all cores")
     if value == 0 or value < -1:
         raise argparse.ArgumentTypeError(
             f"{value} should be a positive number of processes, or -1 for all cores")
     return value
 
 
-SOLVERS = {"exact": {"pca_solver": "auto", "llm_solver": "lstsq"},
-            "paper": {"pca_solver": "gha", "llm_solver": "online"}}
-# vplnet.evaluation.PROTOCOLS, spelt out so that the parser imports no scikit-learn
-PROTOCOLS = ("loo", "stratified", "group", "view")
-COLUMN_NAMES = ("file", "gesture", "object", "stability", "group", "pose")
-
-
 def positive(text: str) -> int:
-    try:
-        value = int(text, 10)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    """A positive integer."""
+    value = _integer(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"{value} should be a positive integer")
     return value
+
+
+def count(text: str) -> int:
+    """A count that may be zero: an integer >= 0."""
+    value = _integer(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} should be 0 or more")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """A number > 0."""
+    value = _number(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"{value} should be > 0")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    """A number >= 0."""
+    value = _number(text)
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"{value} should be >= 0")
+    return value
+
+
+def seconds(text: str) -> float:
+    """A positive number of seconds."""
+    value = _number(text, "a number of seconds")
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"{value} should be a positive number of seconds")
+    return value
+
+
+def port(text: str) -> int:
+    """A TCP port in [0, 65535] (0: any free port)."""
+    try:
+        value = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 0 <= value < 65536:
+        raise argparse.ArgumentTypeError(
+            f"{value} should be in [0, 65535] (0: any free port)")
+    return value
+
+
+def frame_size(text: str) -> tuple:
+    """``"162x118"`` -> ``(162, 118)``: width and height in [32, 1024]."""
+    w, x, h = text.lower().partition("x")
+    try:
+        size = (int(w, 10), int(h, 10))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not WIDTHxHEIGHT; write e.g. 162x118") from None
+    if not x or not all(32 <= v <= 1024 for v in size):
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: width and height should be in [32, 1024], e.g. 162x118")
+    return size
+
+
+def class_names(text: str) -> list:
+    """``"five,fist,V"`` -> ``["five", "fist", "V"]`` (at least one name)."""
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"{text!r} names no class; write e.g. five,fist,V")
+    return names
+
+
+MAX_LIST_VALUES = 1000  # values of one grid option: a longer sweep would not end
+
+
+def int_list(text: str) -> list:
+    """``"1-14"``, ``"4,6,8,12"`` or ``"1-4,8"`` -> a list of distinct positive ints, in
+    the order first given; at most ``MAX_LIST_VALUES`` of them (checked before a range is
+    expanded; de-duplicated in linear time)."""
+    out = {}  # an ordered set
+    for part in str(text).split(","):
+        part = part.strip()
+        lo, dash, hi = part.partition("-")
+        try:
+            first = int(lo, 10)
+            last = int(hi, 10) if dash else first
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{part!r} is not an integer or a range; write e.g. 1-14 or 4,6,8,12") from None
+        if last < first:
+            raise argparse.ArgumentTypeError(
+                f"range {part!r} is empty (it runs downwards); write e.g. 1-14")
+        if first < 1:
+            raise argparse.ArgumentTypeError(f"{first} in {text!r} should be a positive "
+                                             "integer")
+        if last - first + 1 > MAX_LIST_VALUES:
+            raise argparse.ArgumentTypeError(
+                f"range {part!r} has {last - first + 1} values; expected at most "
+                f"{MAX_LIST_VALUES} per option")
+        out.update(dict.fromkeys(range(first, last + 1)))
+        if len(out) > MAX_LIST_VALUES:
+            raise argparse.ArgumentTypeError(
+                f"{text[:40]!r}{'...' if len(text) > 40 else ''} has more than "
+                f"{MAX_LIST_VALUES} distinct values; expected at most {MAX_LIST_VALUES} "
+                "per option")
+    return list(out)
+
+
+# Dask's schemes (distributed.comm): the address is checked before a Client is made, since
+# a Client that fails to start hangs in its own shutdown and then prints a traceback
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+
+
+def scheduler_address(text: str) -> str:
+    """``--scheduler``: a Dask address ``SCHEME://HOST[:PORT]`` (tcp, tls, ws, wss, ucx);
+    raises :class:`UsageError` (it is checked after parsing)."""
+    scheme, sep, rest = str(text).partition("://")
+    if not sep or scheme not in SCHEDULER_SCHEMES or not rest or "/" in rest:
+        raise UsageError(f"--scheduler {text}: expected an address such as "
+                         f"tcp://HOST:PORT (a Dask scheduler; schemes "
+                         f"{', '.join(SCHEDULER_SCHEMES)})")
+    return text
+
+
+SOLVERS = {"exact": {"pca_solver": "auto", "llm_solver": "lstsq"},
+            "paper": {"pca_solver": "gha", "llm_solver": "online"}}
+COLUMN_NAMES = ("file", "gesture", "object", "stability", "group", "pose")
 
 
 def columns(text: str) -> dict:
@@ -102,8 +257,6 @@ PRESET_NAMES = ("recommended", "paper")  # vplnet._presets.PRESETS
 def add_model_options(p, *, grid=False) -> None:
     """The classifier's options: a preset and what overrides it (``grid``: the sweep, whose
     N_VQ / N_PCA / N_LLM are lists of its own)."""
-    from vplnet._presets import PRESETS
-
     rec, pap = PRESETS["recommended"], PRESETS["paper"]
     p.add_argument("--preset", choices=PRESET_NAMES, default="recommended",
                    help=f"recommended: the configuration that won across the test beds "
@@ -152,10 +305,6 @@ def add_model_options(p, *, grid=False) -> None:
 def load_set(args, *, windows=True):
     """The image set, its window and (with ``windows``) the windows as one matrix (else
     None); a missing folder is bad usage, a bad set a failed run."""
-    from pathlib import Path
-
-    from vplnet.data import Window, load_image_set
-
     if not Path(args.dataset).is_dir():
         raise UsageError(f"DATASET {args.dataset} does not exist or is not a folder")
     if args.layout == "folders" and args.columns is not None:
@@ -169,13 +318,96 @@ def load_set(args, *, windows=True):
     return image_set, window, X
 
 
+class LoadedSet(NamedTuple):
+    """What :func:`load_set_or_synthetic` returns.
+
+    Attributes
+    ----------
+    X : ndarray of shape (n_windows, n_features), dtype float32
+        The windows.
+    targets : ndarray of shape (n_windows, 3), dtype object
+        The target table (gesture, object, stability).
+    groups : ndarray of shape (n_windows,), or None
+        The group column; None for the synthetic set or a DATASET without one.
+    poses : ndarray of shape (n_windows,) of int, or None
+        :meth:`ImageSet.pose_indices` of a DATASET; None for the synthetic set.
+    data : ImageSet or SyntheticSet
+        The set itself.
+    name : str
+        A short name for results files: the DATASET folder's name, or ``"synthetic set,
+        seed S"``.
+    source : str
+        The set for a title: DATASET as given, or ``"built-in synthetic set (N gestures, M
+        grasps, seed S)"``.
+    summary : str
+        One line for the log: ``"DATASET: <counts>"``, or ``"the synthetic set (N gestures
+        + M grasps, seed S)"``.
+    """
+
+    X: np.ndarray
+    targets: np.ndarray
+    groups: np.ndarray | None
+    poses: np.ndarray | None
+    data: ImageSet | SyntheticSet
+    name: str
+    source: str
+    summary: str
+
+
+def load_set_or_synthetic(args, *, protocol=None) -> LoadedSet:
+    """The set a command runs on: DATASET when given, else the built-in synthetic set.
+
+    ``args`` may carry ``dataset`` (None or absent: the synthetic set), ``layout``,
+    ``columns``, ``quick`` (the small synthetic set), ``synthetic`` (asks for the synthetic
+    set explicitly) and ``seed`` (of the synthetic set).  With ``protocol``, a set that the
+    protocol cannot split (``group`` without groups, ``view`` without poses) is refused.
+
+    Raises
+    ------
+    UsageError
+        For DATASET with ``--synthetic`` or ``--quick``; ``--layout`` or ``--columns``
+        with the synthetic set; a DATASET that is not a folder; a protocol the set cannot
+        be split by.
+    RunError
+        For a DATASET that cannot be read.
+    """
+    dataset = getattr(args, "dataset", None)
+    if dataset is None:
+        if getattr(args, "columns", None) is not None or getattr(args, "layout", "csv") != "csv":
+            raise UsageError("--layout and --columns apply to a DATASET, not to the synthetic "
+                             "set")
+        if protocol == "view":
+            raise UsageError("--protocol view: the synthetic set has no poses; use loo or "
+                             "stratified, or give a DATASET with a pose column")
+        if protocol == "group":
+            raise UsageError("--protocol group: the synthetic set has no groups; use loo or "
+                             "stratified")
+        sizes = QUICK_SET if getattr(args, "quick", False) else FULL_SET
+        random_state = getattr(args, "seed", 0)
+        data = make_hand_camera_set(**sizes, random_state=random_state)
+        g, o = sizes["n_gestures"], sizes["n_grasps"]
+        return LoadedSet(
+            data.X, data.targets, None, None, data,
+            name=f"synthetic set, seed {random_state}",
+            source=f"built-in synthetic set ({g} gestures, {o} grasps, seed {random_state})",
+            summary=f"the synthetic set ({g} gestures + {o} grasps, seed {random_state})")
+    if getattr(args, "synthetic", False):
+        raise UsageError(f"give DATASET ({dataset}) or --synthetic, not both")
+    if getattr(args, "quick", False):
+        raise UsageError("--quick applies to the built-in synthetic set, not to a DATASET")
+    image_set, _, X = load_set(args)
+    if protocol == "group" and image_set.groups is None:
+        raise UsageError(f"--protocol group: {dataset} has no group column (name it with "
+                         "--columns group=<column>)")
+    return LoadedSet(
+        X, image_set.targets, image_set.groups, image_set.pose_indices(), image_set,
+        name=Path(dataset).name or str(dataset), source=str(dataset),
+        summary=f"{dataset}: {set_summary(image_set)}")
+
+
 def model_params(args, window=None) -> dict:
     """The HandCameraClassifier parameters that the options ask for: the preset's, then
     the options given; the descriptor and ``window_shape`` made for ``window``."""
-    from vplnet._presets import preset_params
-    from vplnet.data import Window
-    from vplnet.features import descriptor_param
-
     window = Window() if window is None else window
     shifts = getattr(args, "train_shifts", 0)
     if shifts < 0:
@@ -198,15 +430,11 @@ def model_params(args, window=None) -> dict:
 
 def classifier(args, window=None):
     """The HandCameraClassifier of the model options (see :func:`model_params`)."""
-    from vplnet.nets import HandCameraClassifier
-
     return HandCameraClassifier(**model_params(args, window))
 
 
 def configuration(clf, preset=None) -> str:
     """One line naming a classifier's configuration, for the first lines of a run."""
-    from vplnet.features import describe_descriptor
-
     p = clf.get_params(deep=False)
     solvers = next((k for k, v in SOLVERS.items()
                     if all(p[a] == b for a, b in v.items())), "custom")
@@ -228,11 +456,6 @@ def set_summary(image_set) -> str:
 
 def write_csv_atomically(path, header, rows) -> None:
     """Write ``header`` and ``rows`` to ``path`` through a temporary file and a rename."""
-    import csv
-    import io
-
-    from vplnet._atomic import write_text_atomically
-
     buf = io.StringIO(newline="")
     writer = csv.writer(buf)
     writer.writerow(header)
@@ -244,8 +467,6 @@ def check_features(model, features, window, command):
     """Refuse a model whose descriptor is not the one ``--features`` names (None: any)."""
     if features is None:
         return
-    from vplnet.features import describe_descriptor, descriptor_param
-
     try:
         want = descriptor_param(features, window_shape=window.shape)
     except ValueError as exc:
@@ -263,11 +484,6 @@ def load_hand_camera_model(path, command):
     A missing file is bad usage; a bad file, or a model of another estimator, a failed run.
     A model file without a stored window gets the default 81 x 59 letterbox, with a note.
     """
-    from pathlib import Path
-
-    from vplnet.data import Window
-    from vplnet.io import ModelFileError, load_model, model_info
-
     if not Path(path).is_file():
         raise UsageError(f"MODEL {path} does not exist or is not a file")
     try:
@@ -308,8 +524,6 @@ def refuse_input_overlap(option, path, inputs, *, inside=False) -> None:
     lies inside) one of ``inputs`` (``(label, path)`` pairs): see
     :func:`vplnet._atomic.check_not_input`.  Every command that writes calls it for
     every output before doing any work."""
-    from vplnet._atomic import OutputOverlapError, check_not_input
-
     if path is None:
         return
     try:

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import argparse
-
 from vplnet.cli._common import (
     RunError,
     UsageError,
+    class_names,
     columns,
     image_set_inputs,
     positive,
@@ -14,13 +13,6 @@ from vplnet.cli._common import (
     seed,
     set_summary,
 )
-
-
-def _classes(text: str) -> list:
-    names = [t.strip() for t in text.split(",") if t.strip()]
-    if not names:
-        raise argparse.ArgumentTypeError(f"{text!r} names no class; write e.g. five,fist,V")
-    return names
 
 
 def add(subparsers) -> None:
@@ -45,7 +37,7 @@ def add(subparsers) -> None:
                        help=f"name the {kind} set's CSV columns, e.g. "
                             + ("gesture=class_name,group=subject" if kind == "gesture"
                                else "object=object"))
-        m.add_argument(f"--{kind}-classes", type=_classes, default=None, metavar="A,B,...",
+        m.add_argument(f"--{kind}-classes", type=class_names, default=None, metavar="A,B,...",
                        help=f"the {kind} classes to keep (default: all)")
         m.add_argument(f"--{kind}-group-by-views", type=positive, default=None, metavar="K",
                        help=f"group the {kind} images by K contiguous ranges of their views "

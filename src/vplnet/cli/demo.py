@@ -21,6 +21,7 @@ from vplnet.cli._common import (
     RunError,
     UsageError,
     configuration,
+    load_set_or_synthetic,
     n_jobs,
     seed,
 )
@@ -133,7 +134,6 @@ def run(args) -> int:
     import sklearn
 
     from vplnet._version import __version__
-    from vplnet.data import make_hand_camera_set
     from vplnet.evaluation import format_table, paper_table
 
     sizes = QUICK_SET if args.quick else FULL_SET
@@ -152,7 +152,7 @@ def run(args) -> int:
                      f"n_grasps={sizes['n_grasps']}, seed={args.seed}), 162 x 118 frames "
                      f"-> Window() 81 x 59; {note}")
     else:
-        data = make_hand_camera_set(**sizes, random_state=args.seed)
+        data = load_set_or_synthetic(args).data
         X, targets, outcome = data.X, data.targets, None
         n, (height, width) = len(data), data.images.shape[1:]
         scene_name = "the built-in synthetic hand-camera set"

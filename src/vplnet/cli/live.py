@@ -16,43 +16,16 @@ from vplnet.cli._common import (
     classifier,
     image_set_inputs,
     load_hand_camera_model,
+    non_negative_float,
+    port,
     positive,
+    positive_float,
     refuse_input_overlap,
     seed,
 )
 
 _HELP_SOURCE = "camera:INDEX | video:PATH | folder:PATH | sim"
 _HELP_ROBOT = "jsonl | jsonl:PATH | ros:ws://HOST:PORT | sim"
-
-
-def _fraction(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not v >= 0:
-        raise argparse.ArgumentTypeError(f"{v} should be >= 0")
-    return v
-
-
-def _positive_float(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"{v} should be > 0")
-    return v
-
-
-def _port(text):
-    try:
-        v = int(text, 10)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
-    if not 0 <= v < 65536:
-        raise argparse.ArgumentTypeError(f"{v} should be in [0, 65535] (0: any free port)")
-    return v
 
 
 def add(subparsers) -> None:
@@ -79,7 +52,7 @@ def add(subparsers) -> None:
     p.add_argument("--source", default=None, metavar="SPEC", help=_HELP_SOURCE)
     p.add_argument("--robot", default="jsonl", metavar="SPEC",
                    help=f"{_HELP_ROBOT} (default: jsonl, command lines on stdout)")
-    p.add_argument("--view", nargs="?", const=0, default=None, type=_port, metavar="PORT",
+    p.add_argument("--view", nargs="?", const=0, default=None, type=port, metavar="PORT",
                    help="serve a live view on http://127.0.0.1:PORT/ (PORT omitted or 0: a "
                         "free port, printed)")
     p.add_argument("--max-frames", type=positive, default=None, metavar="N",
@@ -94,12 +67,12 @@ def add(subparsers) -> None:
                    help="column names of --calibrate's labels.csv (as for 'vplnet train')")
     g.add_argument("--no-reject-unknown", action="store_true",
                    help="run without the distance / reconstruction-error rejection")
-    g.add_argument("--margin", type=_fraction, default=0.2, metavar="M",
+    g.add_argument("--margin", type=non_negative_float, default=0.2, metavar="M",
                    help="reject frames whose margin is below M (default: 0.2)")
     g.add_argument("--agree", type=positive, nargs=2, default=(3, 5), metavar=("K", "N"),
                    help="K of the last N frames must agree before the command changes "
                         "(default: 3 5)")
-    g.add_argument("--deadman", type=_positive_float, default=0.5, metavar="S",
+    g.add_argument("--deadman", type=positive_float, default=0.5, metavar="S",
                    help="stop when no frame confirmed the gesture for S seconds "
                         "(default: 0.5)")
     g.add_argument("--centring", action="store_true",
@@ -110,11 +83,11 @@ def add(subparsers) -> None:
     m.add_argument("--mode", choices=("velocity", "step"), default="velocity",
                    help="velocity: move at --speed while a gesture is shown; step: --step "
                         "metres per frame (default: velocity)")
-    m.add_argument("--speed", type=_positive_float, default=0.02, metavar="M_S",
+    m.add_argument("--speed", type=positive_float, default=0.02, metavar="M_S",
                    help="m/s (default: 0.02)")
-    m.add_argument("--step", type=_positive_float, default=0.005, metavar="M",
+    m.add_argument("--step", type=positive_float, default=0.005, metavar="M",
                    help="metres per command in step mode (default: 0.005)")
-    m.add_argument("--speed-limit", type=_positive_float, default=0.05, metavar="M_S",
+    m.add_argument("--speed-limit", type=positive_float, default=0.05, metavar="M_S",
                    help="no command faster than this (default: 0.05)")
     m.add_argument("--workspace", default=None, metavar="X0,Y0,Z0,X1,Y1,Z1",
                    help="keep the tool inside this box (metres, from the start position; "
@@ -136,7 +109,7 @@ def add(subparsers) -> None:
                    help="status topic to subscribe to (std_msgs/String; default: "
                         "/vplnet/status)")
     r.add_argument("--ros2", action="store_true", help="ROS 2 time stamps (sec, nanosec)")
-    r.add_argument("--ros-timeout", type=_positive_float, default=5.0, metavar="S",
+    r.add_argument("--ros-timeout", type=positive_float, default=5.0, metavar="S",
                    help="seconds to wait for the first connection (default: 5)")
     s = p.add_argument_group("simulation")
     s.add_argument("--scenario", choices=("approach",), default=None,

@@ -2,46 +2,21 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
-from vplnet.cli._common import PROG, RunError, UsageError, refuse_input_overlap, seed
+from vplnet.cli._common import (
+    PROG,
+    RunError,
+    UsageError,
+    count,
+    frame_size,
+    n_jobs,
+    refuse_input_overlap,
+    seed,
+)
 
 SIM_INSTALL = 'pip install "vplnet[sim]"'
-
-
-def _count(text):
-    try:
-        value = int(text, 10)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value} should be 0 or more")
-    return value
-
-
-def _size(text):
-    w, x, h = text.lower().partition("x")
-    try:
-        size = (int(w, 10), int(h, 10))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not WIDTHxHEIGHT; write e.g. 162x118") from None
-    if not x or not all(32 <= v <= 1024 for v in size):
-        raise argparse.ArgumentTypeError(
-            f"{text!r}: width and height should be in [32, 1024], e.g. 162x118")
-    return size
-
-
-def _jobs(text):
-    try:
-        value = int(text, 10)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value == 0 or value < -1:
-        raise argparse.ArgumentTypeError(f"{value} should be a positive number or -1")
-    return value
 
 
 def add(subparsers) -> None:
@@ -61,12 +36,12 @@ def add(subparsers) -> None:
             "outcome, group), scene.jsonl (every image's parameters) and meta.json.  "
             "The same seed gives the same set."))
     g.add_argument("--out", required=True, metavar="DIR", help="the folder to create")
-    g.add_argument("--gestures", type=_count, default=130, metavar="N",
+    g.add_argument("--gestures", type=count, default=130, metavar="N",
                    help="gesture images, 0 or >= 6 (default: 130)")
-    g.add_argument("--grasps", type=_count, default=60, metavar="N",
+    g.add_argument("--grasps", type=count, default=60, metavar="N",
                    help="grasp images, 0 or >= 5 (default: 60)")
     g.add_argument("--seed", type=seed, default=0, metavar="S", help="seed (default: 0)")
-    g.add_argument("--size", type=_size, default=(162, 118), metavar="WxH",
+    g.add_argument("--size", type=frame_size, default=(162, 118), metavar="WxH",
                    help="image size in pixels (default: 162x118)")
     g.add_argument("--conditions", default="paper", metavar="SPEC",
                    help="background and lighting: a preset (paper, dark-table, "
@@ -75,7 +50,7 @@ def add(subparsers) -> None:
                         "shadows, jitter); default: paper")
     g.add_argument("--overwrite", action="store_true",
                    help="replace DIR if it exists and is not empty")
-    g.add_argument("--n-jobs", type=_jobs, default=1, metavar="N",
+    g.add_argument("--n-jobs", type=n_jobs, default=1, metavar="N",
                    help="worker processes, -1 for all cores; the files do not depend on "
                         "it.  Each worker starts its own Python and OpenGL context (a few "
                         "seconds), so more than one pays off only for large sets on more "

@@ -48,11 +48,11 @@ def load_bed(name, seed):
     """``(X, Y, protocol kwargs)`` of a test bed."""
     if name == "sim":
         os.environ.setdefault("VPLNET_CACHE_DIR", os.path.expanduser("~/.cache/vplnet"))
-        from vplnet.cli._common import FULL_SET
-        from vplnet.cli.demo import _sim_set
+        from vplnet.data import Window, load_image_set
+        from vplnet.sim import cached_set
 
-        image_set, X, _, _ = _sim_set(FULL_SET, seed, False, 1)
-        return X, image_set.targets, {"protocol": "loo"}
+        image_set = load_image_set(cached_set(130, 60, seed=seed).folder)
+        return image_set.windows(Window()), image_set.targets, {"protocol": "loo"}
     if name == "synthetic":
         from vplnet.data import make_hand_camera_set
 

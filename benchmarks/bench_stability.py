@@ -48,21 +48,12 @@ def sim_set(seed, quick):
     """The demo's set for ``seed`` (from its cache; generated there if missing):
     (X, paper targets, outcome targets, folder)."""
     from vplnet.cli._common import FULL_SET, QUICK_SET
-    from vplnet.cli.demo import cache_dir
     from vplnet.data import Window, load_image_set
-    from vplnet.sim import GENERATOR_VERSION, generate_set
-    from vplnet.sim._render import import_mujoco
+    from vplnet.sim import cached_set
 
     sizes = QUICK_SET if quick else FULL_SET
-    mujoco = import_mujoco()
-    key = (f"sim-v{GENERATOR_VERSION}-mujoco{mujoco.__version__}-g{sizes['n_gestures']}"
-           f"-o{sizes['n_grasps']}-s{seed}-162x118-paper")
-    folder = cache_dir() / key
-    if not ((folder / "labels.csv").is_file() and (folder / "meta.json").is_file()):
-        print(f"generating {folder} ...", flush=True)
-        folder.parent.mkdir(parents=True, exist_ok=True)
-        generate_set(folder, sizes["n_gestures"], sizes["n_grasps"], seed=seed,
-                     size=(162, 118), overwrite=True)
+    folder = cached_set(sizes["n_gestures"], sizes["n_grasps"], seed=seed, size=(162, 118),
+                        on_generate=lambda f: print(f"generating {f} ...", flush=True)).folder
     data = load_image_set(folder)
     outcome = load_image_set(folder, columns={"stability": "outcome"}, verify=False)
     return data.windows(Window()), data.targets, outcome.targets, folder

@@ -5,8 +5,7 @@ import re
 
 import pytest
 
-import vplnet.evaluation
-from vplnet.cli import main
+from vplnet.cli import demo, main
 
 
 @pytest.fixture(autouse=True)
@@ -94,7 +93,7 @@ def test_a_failed_run_is_exit_1_with_one_line(capsys, monkeypatch):
     def broken(*args, **kwargs):
         raise RuntimeError("the classifier fell over")
 
-    monkeypatch.setattr(vplnet.evaluation, "paper_table", broken)
+    monkeypatch.setattr(demo, "paper_table", broken)  # the demo's own binding
     monkeypatch.delenv("VPLNET_TRACEBACK", raising=False)
     assert main(["demo", "--quick", "--scene", "synthetic"]) == 1
     err = capsys.readouterr().err

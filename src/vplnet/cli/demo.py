@@ -2,8 +2,9 @@
 
 The default scenario is the simulated hand camera (``vplnet.sim``, MuJoCo): the paper-sized
 set (130 gestures + 60 grasps of 5 parts) is generated once and cached in the user cache
-directory (``$VPLNET_CACHE_DIR``, else ``$XDG_CACHE_HOME/vplnet``, else ``~/.cache/vplnet``),
-in a folder named after the generator version and the parameters.  ``--scene synthetic``
+directory by :func:`vplnet.sim.cached_set` (``$VPLNET_CACHE_DIR``, else
+``$XDG_CACHE_HOME/vplnet``, else ``~/.cache/vplnet``), in a folder named after the generator
+version and the parameters.  ``--scene synthetic``
 runs the 2-D procedural set (``make_hand_camera_set``), which needs no MuJoCo.
 """
 
@@ -12,7 +13,13 @@ from __future__ import annotations
 import os
 import sys
 import time
+from pathlib import Path
 
+import numpy as np
+import sklearn
+
+from vplnet._presets import make_classifier
+from vplnet._version import __version__
 from vplnet.cli._common import (
     DEFAULT_N_JOBS,
     FULL_SET,
@@ -25,6 +32,21 @@ from vplnet.cli._common import (
     n_jobs,
     seed,
 )
+from vplnet.cli.sim import progress_printer
+from vplnet.data import Window, load_image_set
+from vplnet.evaluation import (
+    FIG8_GRID,
+    PAPER_RESULTS,
+    PaperResult,
+    format_table,
+    paper_table,
+    sweep,
+)
+from vplnet.plots import SweepDisplay
+from vplnet.sim import SimUnavailable, cached_set, default_cache_dir
+
+# the frames the simulated set is rendered at; Window() cuts them to 81 x 59
+SIM_FRAME_SIZE = (162, 118)
 
 
 def add(subparsers) -> None:
@@ -68,54 +90,32 @@ def add(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def cache_dir():
-    """The user cache folder of vplnet (not created)."""
-    from pathlib import Path
-
-    if os.environ.get("VPLNET_CACHE_DIR"):
-        return Path(os.environ["VPLNET_CACHE_DIR"])
-    if os.environ.get("XDG_CACHE_HOME"):
-        return Path(os.environ["XDG_CACHE_HOME"]) / "vplnet"
-    return Path.home() / ".cache" / "vplnet"
-
-
 def _sim_set(sizes, seed, regenerate, n_jobs):
-    """The simulated set from the cache, generated first if missing; (set, X, note,
-    outcome): ``outcome`` is the target table with the physical outcome as the stability."""
-    from vplnet.cli.sim import SIM_INSTALL, progress_printer
-    from vplnet.data import Window, load_image_set
+    """The simulated set from the cache (:func:`vplnet.sim.cached_set`), generated first if
+    missing; (set, X, note, outcome): ``outcome`` is the target table with the physical
+    outcome as the stability."""
+    where = {}
 
-    try:
-        from vplnet.sim import SimUnavailable
-        from vplnet.sim._generate import GENERATOR_VERSION, generate_set
-        from vplnet.sim._render import import_mujoco
-
-        mujoco = import_mujoco()
-    except ImportError as exc:  # pragma: no cover - vplnet.sim is part of the package
-        raise RunError(f"{exc}; {SIM_INSTALL}") from None
-    except SimUnavailable as exc:
-        raise RunError(f"{exc} (or run the demo with --scene synthetic)") from None
-    size = (162, 118)
-    key = (f"sim-v{GENERATOR_VERSION}-mujoco{mujoco.__version__}-g{sizes['n_gestures']}"
-           f"-o{sizes['n_grasps']}-s{seed}-{size[0]}x{size[1]}-paper")
-    folder = cache_dir() / key
-    complete = (folder / "labels.csv").is_file() and (folder / "meta.json").is_file()
-    t0 = time.perf_counter()
-    if regenerate or not complete:
+    def announce(folder):
+        where["folder"] = folder
         print(f"{PROG} demo: generating the simulated set into {folder} (once; it is "
               "cached) ...", file=sys.stderr, flush=True)
-        try:
-            folder.parent.mkdir(parents=True, exist_ok=True)
-            meta = generate_set(folder, sizes["n_gestures"], sizes["n_grasps"], seed=seed,
-                                size=size, overwrite=True, n_jobs=n_jobs,
-                                progress=progress_printer("demo"))
-        except SimUnavailable as exc:
-            raise RunError(f"{exc} (or run the demo with --scene synthetic)") from None
-        except OSError as exc:
-            raise RunError(f"cannot write the cache folder {folder} ({exc}); set "
-                           "VPLNET_CACHE_DIR to a writable folder") from None
+
+    t0 = time.perf_counter()
+    try:
+        cached = cached_set(sizes["n_gestures"], sizes["n_grasps"], seed=seed,
+                            size=SIM_FRAME_SIZE, regenerate=regenerate, n_jobs=n_jobs,
+                            progress=progress_printer("demo"), on_generate=announce)
+    except SimUnavailable as exc:
+        raise RunError(f"{exc} (or run the demo with --scene synthetic)") from None
+    except OSError as exc:
+        folder = where.get("folder", default_cache_dir())
+        raise RunError(f"cannot write the cache folder {folder} ({exc}); set "
+                       "VPLNET_CACHE_DIR to a writable folder") from None
+    folder = cached.folder
+    if cached.generated:
         note = (f"generated in {time.perf_counter() - t0:.1f} s "
-                f"({meta['frames_per_second']:.1f} frames/s), cached in {folder}")
+                f"({cached.meta['frames_per_second']:.1f} frames/s), cached in {folder}")
     else:
         note = f"read from the cache {folder}"
     try:
@@ -130,20 +130,13 @@ def _sim_set(sizes, seed, regenerate, n_jobs):
 
 
 def run(args) -> int:
-    import numpy as np
-    import sklearn
-
-    from vplnet._version import __version__
-    from vplnet.evaluation import format_table, paper_table
-
     sizes = QUICK_SET if args.quick else FULL_SET
     if args.plot is not None:
         _check_plot_path(args.plot)
     t0 = time.perf_counter()
     if args.scene == "sim":
-        # one generating process: on 2 cores a second worker's start-up costs more than it
-        # saves (190 images on a loaded machine: 8.3-10.0 s with 1 worker, 12.3-16.3 s
-        # with 2)
+        # one generating process: on two cores a second worker's start-up (its own Python
+        # and OpenGL context) costs more than it saves on 190 images
         image_set, X, note, outcome = _sim_set(sizes, args.seed, args.regenerate, 1)
         targets = image_set.targets
         n, (height, width) = len(image_set), (59, 81)
@@ -235,9 +228,6 @@ def demo_estimators(seed):
     """The demo's rows: ``[(PaperResult, HandCameraClassifier)]`` -- the paper's VPL and
     plain PCA (raw windows), then the recommended configuration and its N_VQ = 1, each
     beside the paper's figures for VPL and for plain PCA."""
-    from vplnet._presets import make_classifier
-    from vplnet.evaluation import PAPER_RESULTS, PaperResult
-
     vpl, plain = PAPER_RESULTS
     rec = make_classifier("recommended", random_state=seed)
     rec1 = make_classifier("recommended", n_vq=1, random_state=seed)
@@ -276,8 +266,6 @@ def _stability_loo(estimator, X, Y, n_jobs, progress):
 
 
 def _check_plot_path(path):
-    from pathlib import Path
-
     p = Path(path)
     if p.suffix.lower() not in (".png", ".pdf", ".svg"):
         raise UsageError(f"--plot {path}: give a .png, .pdf or .svg file")
@@ -287,24 +275,16 @@ def _check_plot_path(path):
 
 def _fig8(X, targets, path, n_jobs, seed):
     """Run the Fig. 8 grid (stratified 5-fold) and save its plot; returns a summary line."""
-    from pathlib import Path
-
-    try:
-        from vplnet.evaluation import FIG8_GRID, sweep
-        from vplnet.plots import SweepDisplay
-    except ImportError as exc:
-        raise RunError(f"--plot needs matplotlib: pip install \"vplnet[plot]\" ({exc})"
-                       ) from None
     print(f"{PROG} demo: Fig. 8 sweep (N_VQ 1..14 x N_PCA 4, 6, 8, 12, stratified 5-fold) "
           "...", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     result = sweep(X, targets, grid=FIG8_GRID, protocol="stratified", n_splits=5,
                    n_jobs=n_jobs, random_state=seed)
-    disp = SweepDisplay.from_results(result)
-    target = Path(path)
-    from vplnet._atomic import atomic_path
-
-    with atomic_path(target, suffix=target.suffix) as tmp:
-        disp.figure_.savefig(tmp, dpi=120, bbox_inches="tight")
+    try:
+        disp = SweepDisplay.from_results(result)
+    except ImportError as exc:
+        raise RunError(f"--plot needs matplotlib: pip install \"vplnet[plot]\" ({exc})"
+                       ) from None
+    target = disp.save(path, dpi=120, tight=True)
     return (f"  Fig. 8: {target} (stratified 5-fold sweep, "
             f"{time.perf_counter() - t0:.1f} s)")

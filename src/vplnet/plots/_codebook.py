@@ -17,6 +17,7 @@ import numpy as np
 
 from vplnet.plots._common import (
     FeaturePicture,
+    SaveMixin,
     cell_window_means,
     grid,
     hide_unused,
@@ -104,7 +105,7 @@ def _statement(ax, text):
     return fig, ax
 
 
-class CodebookDisplay:
+class CodebookDisplay(SaveMixin):
     """The VQ reference vectors as pictures of the window, one per cell.
 
     Each panel shows the reference vector ``r_n`` of cell ``n`` as an image of the window:
@@ -334,7 +335,7 @@ class CodebookDisplay:
         return self
 
 
-class LocalComponentsDisplay:
+class LocalComponentsDisplay(SaveMixin):
     """Every cell's mean and its local principal components as pictures of the window.
 
     One row per cell: the cell's mean (grey), then its principal components in order, each
@@ -582,7 +583,7 @@ class LocalComponentsDisplay:
         return f": var {v:.3g}"
 
 
-class CodebookUseDisplay:
+class CodebookUseDisplay(SaveMixin):
     """How often each cell wins (its win frequency), stacked by class, with the 1/N line.
 
     AEV adapts the codebook so that every reference vector wins about equally often; the

@@ -1,13 +1,25 @@
-"""What the Displays share: the lazy matplotlib import, the model and its window shape,
-and the label of every row of a target."""
+"""What the Displays share: the lazy matplotlib import, saving a figure, the model and its
+window shape, and the label of every row of a target."""
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import numpy as np
+from sklearn.utils.validation import check_is_fitted
+
+from vplnet._atomic import atomic_path
+from vplnet.data import Window
+from vplnet.evaluation import scene_labels
+from vplnet.features import Raw
+from vplnet.io import load_model, model_info
+from vplnet.nets import HandCameraClassifier, VPLClassifier, parse_targets
 
 _EXTRA = 'pip install "vplnet[plot]"'
+
+#: the file types :meth:`SaveMixin.save` writes
+SAVE_SUFFIXES = (".png", ".svg", ".pdf")
 
 
 def pyplot():
@@ -20,6 +32,56 @@ def pyplot():
     return plt
 
 
+class SaveMixin:
+    """``save(path)`` for a Display whose ``plot`` has set ``figure_``."""
+
+    def save(self, path, *, dpi=120, tight=False, close=False):
+        """Write the figure to ``path`` atomically (a temporary file next to it, renamed
+        into place: ``path`` is never half-written).
+
+        Parameters
+        ----------
+        path : str or path-like
+            A file ending in ``.png``, ``.svg`` or ``.pdf`` (its type); its folder must
+            exist.
+        dpi : float, default 120
+            Resolution of a PNG (and of the images inside an SVG or PDF).
+        tight : bool, default False
+            Crop the margins to what is drawn (``bbox_inches="tight"``).
+        close : bool, default False
+            Close the figure after saving (pyplot keeps every open figure alive).
+
+        Returns
+        -------
+        pathlib.Path
+            ``path``.
+
+        Raises
+        ------
+        ValueError
+            ``path`` has another suffix, or the Display has not been plotted.
+        OSError
+            ``path`` cannot be written.
+        """
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix not in SAVE_SUFFIXES:
+            raise ValueError(f"path={str(path)!r}: expected a file name ending in "
+                             f"{', '.join(SAVE_SUFFIXES)}")
+        fig = getattr(self, "figure_", None)
+        if fig is None:
+            raise ValueError(f"{type(self).__name__} has no figure to save; call plot() "
+                             "first")
+        try:
+            with atomic_path(path, suffix=path.suffix) as tmp:
+                fig.savefig(tmp, dpi=dpi, format=suffix.lstrip("."),
+                            bbox_inches="tight" if tight else None)
+        finally:
+            if close:
+                pyplot().close(fig)
+        return path
+
+
 def model_and_window(estimator):
     """A fitted VPL and the :class:`~vplnet.data.Window` it was saved with (or None).
 
@@ -27,19 +89,12 @@ def model_and_window(estimator):
     :class:`~vplnet.HandCameraClassifier`, or the path of a model file written by
     :func:`vplnet.io.save_model` (then its stored window gives the image shape).
     """
-    from sklearn.utils.validation import check_is_fitted
-
     window = None
     if isinstance(estimator, (str, os.PathLike)):
-        from vplnet.data import Window
-        from vplnet.io import load_model, model_info
-
         info = model_info(estimator)
         window = Window.from_dict(info["window"]) if info.get("window") else None
         estimator = load_model(estimator)
-    from vplnet.nets._vpl import _BaseVPL
-
-    if not isinstance(estimator, _BaseVPL):
+    if not isinstance(estimator, (VPLClassifier, HandCameraClassifier)):
         raise TypeError(
             f"estimator is a {type(estimator).__name__}; expected a fitted VPLClassifier or "
             "HandCameraClassifier, or the path of a model file.")
@@ -115,8 +170,6 @@ class FeaturePicture:
 
     def __init__(self, model, window_shape):
         self.draw = self.space = self.text = self.unpictured = None
-        from vplnet.features import Raw
-
         d = getattr(model, "descriptor_", None)
         if d is None or isinstance(d, Raw):  # the features are the windows' pixels
             self.draw = lambda v: np.asarray(v).reshape(window_shape)
@@ -164,8 +217,6 @@ def row_labels(y):
     a 1-D array of class labels gives ``str`` of each."""
     A = np.asarray(y, dtype=object)
     if A.ndim == 2:
-        from vplnet.nets._tasks import parse_targets
-
         g, o, s = parse_targets(A)
         return np.array([gi if gi else (f"{oi}/{si}" if si else oi)
                          for gi, oi, si in zip(g, o, s)], dtype=object)
@@ -180,8 +231,6 @@ def scene_of(y):
     the label itself for 1-D labels)."""
     A = np.asarray(y, dtype=object)
     if A.ndim == 2:
-        from vplnet.evaluation import scene_labels
-
         return scene_labels(A)
     return np.array([str(v) for v in A], dtype=object)
 

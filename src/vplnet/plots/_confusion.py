@@ -4,15 +4,18 @@ gesture <-> object confusions show), gesture, object and stability."""
 from __future__ import annotations
 
 import numpy as np
+from sklearn.metrics import ConfusionMatrixDisplay, confusion_matrix
 
-from vplnet.plots._common import plain, pyplot
+from vplnet.evaluation import task_report
+from vplnet.nets import parse_targets
+from vplnet.plots._common import SaveMixin, plain, pyplot
 
 __all__ = ["TaskConfusionDisplay"]
 
 TASK_PANELS = ("scene", "gesture", "object", "stability")
 
 
-class TaskConfusionDisplay:
+class TaskConfusionDisplay(SaveMixin):
     """Four confusion matrices of one prediction of the target table.
 
     - ``"scene"``: every window, true against predicted scene over all gesture and object
@@ -75,11 +78,6 @@ class TaskConfusionDisplay:
         -------
         display : TaskConfusionDisplay
         """
-        from sklearn.metrics import confusion_matrix
-
-        from vplnet.evaluation import task_report
-        from vplnet.nets._tasks import parse_targets
-
         r = task_report(y_true, y_pred)
         tg, to, _ = parse_targets(y_true, name="y_true")
         pg, po, _ = parse_targets(y_pred, name="y_pred")
@@ -128,8 +126,6 @@ class TaskConfusionDisplay:
         -------
         self : TaskConfusionDisplay
         """
-        from sklearn.metrics import ConfusionMatrixDisplay
-
         plt = pyplot()
         if ax is None:
             # the scene matrix on top; the three task matrices below, each as wide as its

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from vplnet.plots._common import (
+    SaveMixin,
     grid,
     hide_unused,
     image_axes,
@@ -38,7 +39,7 @@ def _spread(wrong, labels, k):
     return np.sort(np.array(chosen, dtype=int))
 
 
-class ErrorExamplesDisplay:
+class ErrorExamplesDisplay(SaveMixin):
     """The windows a classifier got wrong, as grey images captioned true -> predicted.
 
     A window counts as wrong when its predicted label differs from the true one: for a

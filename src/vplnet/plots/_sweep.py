@@ -8,6 +8,9 @@ import os
 
 import numpy as np
 
+from vplnet.evaluation import SweepResult
+from vplnet.plots._common import SaveMixin
+
 __all__ = ["SweepDisplay"]
 
 _EXTRA = 'pip install "vplnet[plot]"'
@@ -45,7 +48,7 @@ def _curve_label(key, keys):
     return ", ".join(parts)
 
 
-class SweepDisplay:
+class SweepDisplay(SaveMixin):
     """The paper's Fig. 8 from a sweep: a rate against N_VQ, one curve per N_PCA.
 
     Build it with :meth:`from_results`; :meth:`plot` draws it (and returns itself), with
@@ -124,8 +127,6 @@ class SweepDisplay:
             No VPL rows with a finite `metric` (e.g. ``"stability"`` on a set without
             stability labels), or an unknown `metric`.
         """
-        from vplnet.evaluation import SweepResult
-
         if metric not in _METRICS:
             raise ValueError(f"metric={metric!r} is unknown; expected one of {list(_METRICS)}.")
         if isinstance(result, (str, os.PathLike)):

@@ -8,6 +8,8 @@
   :data:`GRIP_FACES`) and its physical outcome (thresholds :data:`SLIP_MM`,
   :data:`TILT_DEG`, :data:`LOST_HEIGHT`);
 * :func:`generate_set` -- a labelled image set (``vplnet sim generate``);
+* :func:`cached_set`, :class:`CachedSet`, :func:`default_cache_dir` -- a set generated once
+  and kept in the user cache folder (``vplnet demo``'s scene);
 * :class:`Conditions`, :func:`parse_conditions`, :data:`CONDITION_PRESETS` -- background and
   lighting.  See docs/sim.md.
 
@@ -21,6 +23,7 @@ import sys as _sys
 if "mujoco" not in _sys.modules:
     _os.environ.setdefault("MUJOCO_GL", "egl")
 
+from vplnet.sim._cache import CachedSet, cached_set, default_cache_dir
 from vplnet.sim._configuration import (
     GRIP_FACES,
     GraspConfiguration,
@@ -44,6 +47,7 @@ from vplnet.sim._scene import CONDITION_PRESETS, Conditions, parse_conditions
 
 __all__ = [  # noqa: RUF022 - sorted(), as the project's other packages
     "CONDITION_PRESETS",
+    "CachedSet",
     "Conditions",
     "GENERATOR_VERSION",
     "GESTURES",
@@ -58,6 +62,8 @@ __all__ = [  # noqa: RUF022 - sorted(), as the project's other packages
     "SLIP_MM",
     "SimUnavailable",
     "TILT_DEG",
+    "cached_set",
+    "default_cache_dir",
     "draw_grasp",
     "generate_set",
     "grasp_configuration",

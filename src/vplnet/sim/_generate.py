@@ -44,14 +44,17 @@ N_INSTRUCTORS = 5
 N_SESSIONS = 4
 
 
-def _check_count(name, value, minimum):
+def check_count(name, value, minimum):
+    """``value`` as an int when it is 0 or an integer >= ``minimum``, else ValueError naming
+    the parameter ``name``."""
     if (isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0
             or (0 < value < minimum)):
         raise ValueError(f"{name}={value!r} should be 0 or an integer >= {minimum}")
     return int(value)
 
 
-def _check_size(size):
+def check_size(size):
+    """``size`` as ``(width, height)`` of ints in [32, 1024], else ValueError."""
     if (not isinstance(size, (tuple, list)) or len(size) != 2
             or any(isinstance(v, bool) or not isinstance(v, numbers.Integral) for v in size)
             or not all(32 <= v <= 1024 for v in size)):
@@ -181,13 +184,13 @@ def generate_set(out, n_gestures=130, n_grasps=60, *, seed=0, size=(162, 118),
     from vplnet.sim._render import import_mujoco
     from vplnet.sim._scene import parse_conditions
 
-    n_gestures = _check_count("n_gestures", n_gestures, 6)
-    n_grasps = _check_count("n_grasps", n_grasps, 5)
+    n_gestures = check_count("n_gestures", n_gestures, 6)
+    n_grasps = check_count("n_grasps", n_grasps, 5)
     if n_gestures + n_grasps == 0:
         raise ValueError("n_gestures=0 and n_grasps=0: the set would be empty")
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**32:
         raise ValueError(f"seed={seed!r} should be an integer in [0, 2**32)")
-    size = _check_size(size)
+    size = check_size(size)
     conditions = parse_conditions(conditions)
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, numbers.Integral) or n_jobs == 0 \
             or n_jobs < -1:
@@ -197,8 +200,8 @@ def generate_set(out, n_gestures=130, n_grasps=60, *, seed=0, size=(162, 118),
     if out.exists() and not out.is_dir():
         raise ValueError(f"{out}: exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise ValueError(f"{out}: folder is not empty; choose another or pass overwrite "
-                         "(--overwrite)")
+        raise ValueError(f"{out}: folder is not empty; choose another or pass "
+                         "overwrite=True")
     parent = out.resolve().parent
     if not parent.is_dir():
         parent.mkdir(parents=True)
@@ -308,7 +311,8 @@ def _replace(tmp, out, overwrite):
     """Move the finished folder ``tmp`` to ``out`` (replacing an old one with overwrite)."""
     if out.is_dir():
         if any(out.iterdir()) and not overwrite:  # appeared meanwhile
-            raise ValueError(f"{out}: folder is not empty; choose another or pass overwrite")
+            raise ValueError(f"{out}: folder is not empty; choose another or pass "
+                             "overwrite=True")
         old = out.with_name(f".{out.name}.old-{os.getpid()}")
         os.replace(out, old)
         try:

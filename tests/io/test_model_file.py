@@ -12,8 +12,8 @@ import pytest
 import vplnet.io._model_file as model_file
 from vplnet import HandCameraClassifier, SangerPCA, VPLClassifier
 from vplnet.cli import main
-from vplnet.data import Window
-from vplnet.io import ModelFileError, data_checksum, load_model, model_info, save_model
+from vplnet.data import Window, data_checksum
+from vplnet.io import ModelFileError, _reader, load_model, model_info, save_model
 
 PARAMS = [
     {},
@@ -373,7 +373,7 @@ def test_read_array_refuses_pickles_itself(model_path):
     with zipfile.ZipFile(model_path) as zf:
         with pytest.raises(ModelFileError, match="array 'classes' has dtype object which "
                                                  "needs pickle"):
-            model_file._read_array(zf, model_path, "classes", None)
+            _reader._read_array(zf, model_path, "classes", None)
     assert CALLS == []
 
 
@@ -425,8 +425,6 @@ def test_round_trip_of_one_cell_and_of_cells_without_a_pca_net(tmp_path, seed, n
 
 
 def test_data_checksum_of_row_blocks_is_that_of_the_stack():
-    from vplnet.io import data_checksum
-
     rng = np.random.default_rng(0)
     X = rng.random((23, 7)).astype(np.float32)
     y = np.array([["left", "", ""]] * 23, dtype=object)

@@ -3,10 +3,12 @@
 The built-in synthetic hand-camera set (:func:`make_hand_camera_set`), a small two-domain
 set drawn with numpy alone (the simulated scene is :mod:`vplnet.sim`); labelled image sets
 read from folders (:func:`load_image_set`, :class:`ImageSet`) and single image files
-(:func:`read_grey_image`, with the bounds every reader applies); and the processing window
-(:class:`Window`) that turns a frame into the classifier's input vector.
+(:func:`read_grey_image`, with the bounds every reader applies); the processing window
+(:class:`Window`) that turns a frame into the classifier's input vector; and the
+fingerprint of training data (:func:`data_checksum`) that model files and sweeps keep.
 """
 
+from vplnet.data._checksum import data_checksum
 from vplnet.data._imageset import (
     IMAGE_SUFFIXES,
     ImageReadError,
@@ -35,6 +37,7 @@ __all__ = [
     "SkippedImage",
     "SyntheticSet",
     "Window",
+    "data_checksum",
     "group_by_views",
     "load_image_set",
     "make_hand_camera_set",

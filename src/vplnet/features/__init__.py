@@ -13,8 +13,9 @@ HOG (block means of the window, for parts that differ in grey level) was measure
 not earn a place (docs/benchmarks.md, "Descriptors").
 """
 
-from ._base import Raw, WindowDescriptor, descriptor_from_dict
+from ._base import Raw, WindowDescriptor
 from ._hog import HOG
+from ._registry import descriptor_from_dict
 from ._spec import describe_descriptor, descriptor_param, parse_descriptor
 
 __all__ = ["HOG", "Raw", "WindowDescriptor", "describe_descriptor", "descriptor_from_dict",

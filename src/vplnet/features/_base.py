@@ -4,7 +4,7 @@ A descriptor maps windows -- the rows of ``X``, each a grey image of ``window_sh
 (height, width) flattened row by row, as :meth:`vplnet.data.Window.apply_many` makes them --
 to feature vectors: ``(n, height * width) -> (n, n_features_out_)``.  It learns nothing
 from the data (``fit`` only checks the shape), so a model file stores its parameters alone,
-as JSON (:meth:`WindowDescriptor.to_dict`, :func:`descriptor_from_dict`), and the same
+as JSON (:meth:`WindowDescriptor.to_dict`, ``_registry.descriptor_from_dict``), and the same
 parameters give the same features on any machine.
 
 Every descriptor is a scikit-learn transformer: it works in a ``Pipeline`` before any
@@ -18,9 +18,10 @@ import numbers
 
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
+from sklearn.utils._param_validation import InvalidParameterError
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-__all__ = ["Raw", "WindowDescriptor", "descriptor_from_dict"]
+__all__ = ["Raw", "WindowDescriptor", "check_window_shape", "feature_rows"]
 
 
 def check_window_shape(window_shape, *, name="window_shape"):
@@ -117,8 +118,6 @@ class WindowDescriptor(TransformerMixin, BaseEstimator):
         ValueError
             Invalid parameters, or windows of that length do not fit them.
         """
-        from sklearn.utils._param_validation import InvalidParameterError
-
         try:
             self._validate_params()
         except InvalidParameterError as e:
@@ -213,70 +212,6 @@ def _jsonable(v):
         return [_jsonable(x) for x in v]
     raise TypeError(f"descriptor parameter value {v!r} ({type(v).__name__}) cannot be "
                     "stored as JSON")
-
-
-def _registry():
-    from . import _registry as reg
-
-    return reg.DESCRIPTORS
-
-
-def descriptor_from_dict(d, *, _depth=0):
-    """The descriptor that :meth:`WindowDescriptor.to_dict` wrote (unfitted).
-
-    Parameters
-    ----------
-    d : mapping
-        ``{"name": <class name>, "params": {...}}``.
-
-    Returns
-    -------
-    descriptor : WindowDescriptor
-
-    Raises
-    ------
-    ValueError
-        ``d`` is not such a mapping, names no known descriptor, or has bad parameters; the
-        message names the field.
-    """
-    from sklearn.utils._param_validation import InvalidParameterError
-
-    if _depth > 8:
-        raise ValueError("descriptor: nested more than 8 levels deep")
-    if not isinstance(d, dict) or set(d) != {"name", "params"}:
-        raise ValueError(f"descriptor {d!r} should be a mapping with the keys 'name' and "
-                         "'params'.")
-    known = _registry()
-    name, params = d["name"], d["params"]
-    if name not in known:
-        raise ValueError(f"descriptor name {name!r} is not known; expected one of "
-                         f"{sorted(known)}.")
-    if not isinstance(params, dict):
-        raise ValueError(f"descriptor {name} params {params!r} should be a mapping.")
-    cls = known[name]
-    allowed = set(cls._get_param_names())
-    unknown = sorted(set(params) - allowed)
-    if unknown:
-        raise ValueError(f"descriptor {name}: unknown parameter(s) {unknown}; expected some "
-                         f"of {sorted(allowed)}.")
-    kwargs = {k: _from_json(v, _depth) for k, v in params.items()}
-    est = cls(**kwargs)
-    try:
-        est._validate_params()
-        if hasattr(est, "window_shape"):
-            check_window_shape(est.window_shape)
-    except (InvalidParameterError, ValueError, TypeError) as e:
-        raise ValueError(f"descriptor {name}: {e}") from None
-    return est
-
-
-def _from_json(v, depth):
-    if isinstance(v, dict):
-        return descriptor_from_dict(v, _depth=depth + 1)
-    if isinstance(v, list):
-        items = [_from_json(x, depth) for x in v]
-        return items if any(isinstance(x, WindowDescriptor) for x in items) else tuple(items)
-    return v
 
 
 class Raw(WindowDescriptor):

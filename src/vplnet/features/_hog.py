@@ -40,7 +40,8 @@ import numpy as np
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_non_negative
 
-from ._base import WindowDescriptor, check_window_shape
+from ._base import WindowDescriptor, check_window_shape, feature_rows
+from ._glyphs import glyph_images
 
 __all__ = ["HOG"]
 
@@ -615,8 +616,6 @@ class HOG(WindowDescriptor):
         >>> int(cols.max() - cols.min()), int(rows.max() - rows.min())   # a horizontal line
         (27, 5)
         """
-        from ._base import feature_rows
-        from ._glyphs import glyph_images
 
         self._validate_params()
         geometry = self._geometry()

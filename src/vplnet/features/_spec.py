@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import re
 
-from ._base import Raw, WindowDescriptor, check_window_shape, descriptor_from_dict
+from ._base import Raw, WindowDescriptor, check_window_shape
+from ._registry import DESCRIPTORS, descriptor_from_dict
 
 __all__ = ["descriptor_param", "describe_descriptor", "parse_descriptor"]
 
@@ -34,8 +35,6 @@ def _value(text):
 
 
 def _names():
-    from ._registry import DESCRIPTORS
-
     return {name.lower(): name for name in DESCRIPTORS if not name.startswith("_")}
 
 
@@ -84,8 +83,6 @@ def parse_descriptor(spec, *, window_shape=(59, 81)):
         if k in params:
             raise ValueError(f"descriptor {spec!r}: parameter {k!r} is given twice.")
         params[k] = _value(v)
-    from ._registry import DESCRIPTORS
-
     cls = DESCRIPTORS[names[key]]
     if "window_shape" in cls._get_param_names():
         if "window_shape" in params:

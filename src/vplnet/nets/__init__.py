@@ -1,6 +1,7 @@
 """The learning machine: AEV vector quantisation, Sanger PCA nets, LLM experts, VPL."""
 
 from ._aev import AEVQuantizer
+from ._classifier import VPLClassifier
 from ._llm import LocalLinearMap
 from ._sanger import SangerPCA
 from ._tasks import (
@@ -10,7 +11,6 @@ from ._tasks import (
     scene_accuracy,
     stability_accuracy,
 )
-from ._vpl import VPLClassifier
 
 __all__ = [
     "AEVQuantizer",

@@ -18,6 +18,7 @@ from ._common import (
     squared_distances,
     squared_norm_sum,
 )
+from ._state import json_params, params_from_json
 
 _EMPTY = np.empty(0)
 
@@ -560,6 +561,30 @@ class AEVQuantizer(ClusterMixin, TransformerMixin, BaseEstimator):
         self.labels_ = argmin_random_ties(d, np.random.default_rng(self._tie_seed))
         self.inertia_ = float(d[np.arange(len(d)), self.labels_].sum())
         return self
+
+    # -- saved state (see vplnet.nets._state) ---------------------------------
+
+    def _get_state(self):
+        """``(arrays, values)``: the codebook and its win frequencies; the tie seed, the
+        inertia and the number of intervals (``labels_`` are the training data's)."""
+        arrays = {"cluster_centers": self.cluster_centers_,
+                  "win_frequencies": np.asarray(self.win_frequencies_, dtype=np.float64)}
+        values = {"params": json_params(self)[0], "tie_seed": int(self._tie_seed),
+                  "inertia": float(self.inertia_), "n_iter": int(self.n_iter_)}
+        return arrays, values
+
+    @classmethod
+    def _from_state(cls, arrays, values):
+        """The fitted quantiser of a :meth:`_get_state` state, without ``labels_``."""
+        vq = cls(**params_from_json(values["params"]))
+        vq.cluster_centers_ = arrays["cluster_centers"].copy()
+        vq.n_features_in_ = vq.cluster_centers_.shape[1]
+        vq.n_nodes_ = len(vq.cluster_centers_)
+        vq.win_frequencies_ = arrays["win_frequencies"]
+        vq.inertia_ = float(values["inertia"])
+        vq.n_iter_ = int(values["n_iter"])
+        vq._tie_seed = int(values["tie_seed"])
+        return vq
 
     # -- inference ------------------------------------------------------------
 

@@ -12,6 +12,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from . import _kernels
 from ._aev import AEVQuantizer
 from ._common import squared_distances
+from ._state import json_params, params_from_json
 
 
 def auto_sigma(centres):
@@ -244,6 +245,35 @@ class LocalLinearMap(MultiOutputMixin, RegressorMixin, BaseEstimator):
         )
         return Y[:, 0] if self._single_output else Y
 
+
+    # -- saved state (see vplnet.nets._state) ---------------------------------
+
+    def _get_state(self):
+        """``(arrays, values)``: centres, output vectors, matrices and the gate width (a
+        0-d array); the epochs and whether ``y`` was one column (``quantizer_``, which
+        placed the centres on the training data, is not kept)."""
+        arrays = {"centers": self.centers_, "outputs": self.outputs_,
+                  "jacobians": self.jacobians_,
+                  "sigma": np.asarray(self.sigma_, dtype=np.float64)}
+        values = {"params": json_params(self)[0], "n_iter": int(self.n_iter_),
+                  "single_output": bool(self._single_output)}
+        return arrays, values
+
+    @classmethod
+    def _from_state(cls, arrays, values):
+        """The fitted net of a :meth:`_get_state` state, with ``quantizer_ = None``; a
+        multi-output net where ``single_output`` is not given."""
+        m = cls(**params_from_json(values["params"]))
+        m.centers_ = arrays["centers"].copy()
+        m.outputs_ = arrays["outputs"].copy()
+        m.jacobians_ = arrays["jacobians"].copy()
+        m.sigma_ = float(arrays["sigma"])
+        m.quantizer_ = None
+        m.n_nodes_ = len(m.centers_)
+        m.n_features_in_ = m.centers_.shape[1]
+        m.n_iter_ = int(values["n_iter"])
+        m._single_output = bool(values.get("single_output", False))
+        return m
 
 def _ridge(Xc, Yc, lam):
     """``A`` minimising ``||Yc - Xc A^T||^2 + lam ||A||^2`` (min-norm when lam = 0)."""

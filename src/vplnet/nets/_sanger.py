@@ -18,6 +18,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _kernels
 from ._common import span_coordinates
+from ._state import json_params, memory_order, params_from_json
 
 
 _EPOCH_BLOCK = 50  # GHA epochs per kernel call
@@ -406,6 +407,40 @@ class SangerPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator
         P = self.transform(X)
         R = self.inverse_transform(P) - np.asarray(X, dtype=P.dtype)
         return np.einsum("ij,ij->i", R, R)
+
+    # -- saved state (see vplnet.nets._state) ---------------------------------
+
+    _SOLVERS = ("gha", "exact", "randomized")
+
+    def _get_state(self):
+        """``(arrays, values)``: components, mean and explained variance; the epochs, the
+        solver that ran, the components' memory order and the samples seen."""
+        arrays = {"components": self.components_, "mean": self.mean_,
+                  "explained_variance": np.asarray(self.explained_variance_,
+                                                   dtype=np.float64)}
+        values = {"params": json_params(self)[0], "n_iter": int(self.n_iter_),
+                  "solver": str(getattr(self, "solver_", self.solver)),
+                  "components_order": memory_order(self.components_),
+                  "n_samples_seen": int(self.n_samples_seen_)}
+        return arrays, values
+
+    @classmethod
+    def _from_state(cls, arrays, values):
+        """The fitted net of a :meth:`_get_state` state (the components in their stored
+        memory order, C where none is given; the solver parameter where no solver is)."""
+        p = cls(**params_from_json(values["params"]))
+        p.components_ = arrays["components"].copy(order=values.get("components_order", "C"))
+        p.mean_ = arrays["mean"].copy()
+        p.explained_variance_ = arrays["explained_variance"].copy()
+        p.n_components_ = len(p.components_)
+        p.n_samples_seen_ = int(values["n_samples_seen"])
+        p.n_features_in_ = len(p.mean_)
+        p.n_iter_ = int(values["n_iter"])
+        solver = values.get("solver", p.solver)
+        if solver not in cls._SOLVERS:
+            raise ValueError(f"PCA solver {solver!r}, expected 'gha', 'exact' or 'randomized'")
+        p.solver_ = solver
+        return p
 
     @property
     def _n_features_out(self):

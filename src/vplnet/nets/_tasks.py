@@ -383,13 +383,17 @@ class HandCameraClassifier(_BaseVPL):
         return self
 
     def _set_channels(self, gestures, objects, stabilities):
-        self.gesture_classes_ = np.array(sorted(gestures), dtype=object)
-        self.object_classes_ = np.array(sorted(objects), dtype=object)
         if stabilities <= set(STABILITY_ORDER):
             stab_classes = [s for s in STABILITY_ORDER if s in stabilities]
         else:
             stab_classes = sorted(stabilities)
-        self.stability_classes_ = np.array(stab_classes, dtype=object)
+        self._set_channel_arrays(sorted(gestures), sorted(objects), stab_classes)
+
+    def _set_channel_arrays(self, gestures, objects, stabilities):
+        """The channel groups' labels, in channel order, and the channel names."""
+        self.gesture_classes_ = np.array(gestures, dtype=object)
+        self.object_classes_ = np.array(objects, dtype=object)
+        self.stability_classes_ = np.array(stabilities, dtype=object)
         self.channel_names_ = np.array(
             [f"gesture:{g}" for g in self.gesture_classes_]
             + [f"object:{o}" for o in self.object_classes_]
@@ -507,6 +511,22 @@ class HandCameraClassifier(_BaseVPL):
     def stability_score(self, X, y):
         """Stability accuracy where an object was detected (see :func:`stability_accuracy`)."""
         return stability_accuracy(y, self.predict(X), labels=self._known_labels())
+
+    # -- saved state (see vplnet.nets._vpl_state) -------------------------------
+
+    def _output_state(self):
+        groups = {"gesture": [str(v) for v in self.gesture_classes_],
+                  "object": [str(v) for v in self.object_classes_],
+                  "stability": [str(v) for v in self.stability_classes_]}
+        return {}, {"classes": None, "channels": {
+            "names": [str(v) for v in self.channel_names_], "groups": groups}}, {}
+
+    def _restore_outputs(self, arrays, values, state):
+        channels = values["channels"]
+        g = channels["groups"]
+        self._set_channel_arrays(g["gesture"], g["object"], g["stability"])
+        if self.channel_names_.tolist() != channels["names"]:
+            raise ValueError("channel names do not match the channel groups")
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()

@@ -27,6 +27,9 @@ e.g. ``arctan2(1e-20, -1)`` rounds to 180 degrees, which ``mod 180`` folds into 
 ``arctan2(-1e-20, 1)`` to 180 exactly, which falls in no bin at all: pixels within 1e-9 of a
 multiple of 45 degrees (and not exactly on it) are binned through ``arctan2`` as scikit-image
 does, which on real data is practically never.
+
+(Over 600 lines: the compiled kernels and the estimator that binds their parameters belong
+together; the pictures of HOG vectors are in ``_glyphs``.)
 """
 
 from __future__ import annotations

@@ -1,4 +1,8 @@
-"""Activity Equalisation Vector quantisation (AEV), with plain WTA and FSCL."""
+"""Activity Equalisation Vector quantisation (AEV), with plain WTA and FSCL.
+
+(Over 600 lines: one estimator whose docstring carries the reconstructed rule; its node
+state, sample stream and cost model are the rule's own parts.)
+"""
 
 import math
 from numbers import Integral, Real

@@ -10,6 +10,9 @@ where the nets spend their time.
 Each kernel is tested against a plain numpy "gold" loop in
 ``tests/nets/test_kernels.py``.
 
+(Over 600 lines: every compiled kernel of the nets in one module, so that numba's cache and
+the gold tests have one place; split, each part would be a list of unrelated loops.)
+
 Prior validation of all arguments is assumed: C-contiguous float64 arrays
 (the inference kernels and the large-data training kernels ``wta_pass_direct`` and
 ``cell_sums``: float32 or float64, the data and the nodes in one dtype), indices in range.

@@ -14,11 +14,14 @@ cell's size (``cell_sizes_``).
 The arrays (``n_cells``, ``d`` the descriptor's features, ``q_max`` the padded components,
 ``C`` the channels, ``L`` the LLM nodes of all cells)::
 
-    cell_sizes (n_cells,) int64      vq/centres (n_cells, d)        vq/centres_sq (n_cells,)
-    vq/win_frequencies (n_cells,)    pca/means (n_cells, d)         pca/components (n_cells, q_max, d)
-    pca/bias (n_cells, q_max)        pca/n_components (n_cells,)    pca/explained_variance (n_cells, q_max)
-    llm/n_nodes (n_cells,)           llm/centres (L, q_max)         llm/outputs (L, C)
-    llm/jacobians (L, C, q_max)      llm/sigmas (n_cells,)          classes (C,) (VPLClassifier)
+    cell_sizes (n_cells,) int64            pca/n_components (n_cells,) int64
+    vq/centres (n_cells, d)                pca/explained_variance (n_cells, q_max)
+    vq/centres_sq (n_cells,)               llm/n_nodes (n_cells,) int64
+    vq/win_frequencies (n_cells,)          llm/centres (L, q_max)
+    pca/means (n_cells, d)                 llm/outputs (L, C)
+    pca/components (n_cells, q_max, d)     llm/jacobians (L, C, q_max)
+    pca/bias (n_cells, q_max)              llm/sigmas (n_cells,)
+    classes (C,) (VPLClassifier only: numbers, bools or str)
 """
 
 import numpy as np

@@ -6,7 +6,13 @@ import json
 import numpy as np
 import pytest
 
-from vplnet import AEVQuantizer, HandCameraClassifier, LocalLinearMap, SangerPCA, VPLClassifier
+from vplnet import (
+    AEVQuantizer,
+    HandCameraClassifier,
+    LocalLinearMap,
+    SangerPCA,
+    VPLClassifier,
+)
 from vplnet.nets._state import StateError
 
 

@@ -10,6 +10,7 @@ from vplnet import HandCameraClassifier, VPLClassifier
 from vplnet.data import make_hand_camera_set
 from vplnet.io import load_model, save_model
 from vplnet.nets._llm import fit_llm_outputs
+from vplnet.nets._vpl import _BaseVPL
 
 
 def _coil_split(coil20):
@@ -157,8 +158,6 @@ def test_streaming_memory_does_not_grow_with_the_stream(coil20_like):
 @pytest.fixture
 def fits(monkeypatch):
     """The number of warm-start fits (calls of ``_fit_vpl``) so far, as a list's length."""
-    from vplnet.nets._vpl import _BaseVPL
-
     calls, fit_vpl = [], _BaseVPL._fit_vpl
 
     def spy(self, X, Y):

@@ -45,6 +45,7 @@ from vplnet._atomic import atomic_path
 from vplnet._version import __version__
 from vplnet.data import Window
 from vplnet.io._reader import (
+    ESTIMATORS,
     FORMAT,
     FORMAT_VERSION,
     METADATA,
@@ -54,12 +55,10 @@ from vplnet.io._reader import (
     read_metadata,
     refuse_pickles,
 )
-from vplnet.nets import HandCameraClassifier, VPLClassifier
 from vplnet.nets._state import StateError
 
 __all__ = ["ModelFileError", "load_model", "model_info", "save_model"]
 
-_CLASSES = {"HandCameraClassifier": HandCameraClassifier, "VPLClassifier": VPLClassifier}
 # the metadata's first fields, in their order; the estimator's other fields follow
 _HEADER = ("format", "format_version", "vplnet_version", "created", "estimator", "params",
            "params_not_stored", "n_features_in", "feature_names_in", "window", "descriptor",
@@ -68,7 +67,7 @@ _HEADER = ("format", "format_version", "vplnet_version", "created", "estimator",
 
 def _check_model(model, path):
     name = type(model).__name__
-    if _CLASSES.get(name) is not type(model):
+    if ESTIMATORS.get(name) is not type(model):
         raise ModelFileError(
             path, f"cannot save a {name}; expected a fitted VPLClassifier or "
                   "HandCameraClassifier.")
@@ -220,7 +219,7 @@ def _build(meta, arrays, path):
     """The estimator of the metadata's class from its state (ModelFileError naming the
     file where the state is not one that vplnet wrote)."""
     try:
-        return _CLASSES[meta["estimator"]]._from_state(arrays, meta)
+        return ESTIMATORS[meta["estimator"]]._from_state(arrays, meta)
     except StateError as e:
         raise ModelFileError(path, str(e)) from None
     except (KeyError, TypeError, ValueError, AttributeError) as e:

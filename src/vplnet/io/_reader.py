@@ -28,14 +28,16 @@ import numpy as np
 from vplnet._files import FileRefused, open_regular
 from vplnet._version import __version__
 from vplnet.data import Window
+from vplnet.nets import HandCameraClassifier, VPLClassifier
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "METADATA", "ModelFileError", "expected_shapes",
-           "open_model", "read_arrays", "read_metadata", "refuse_pickles"]
+__all__ = ["ESTIMATORS", "FORMAT", "FORMAT_VERSION", "METADATA", "ModelFileError",
+           "expected_shapes", "open_model", "read_arrays", "read_metadata", "refuse_pickles"]
 
 FORMAT = "vplnet-model"
 FORMAT_VERSION = 2  # 2: the descriptor stage (fields "descriptor", "n_descriptor_features")
 METADATA = "metadata.json"
-_ESTIMATORS = ("HandCameraClassifier", "VPLClassifier")
+# the estimators a model file may hold, by the name in its field "estimator"
+ESTIMATORS = {"HandCameraClassifier": HandCameraClassifier, "VPLClassifier": VPLClassifier}
 # Bounds of what a model file may hold (see docs/security.md, "Files vplnet reads").
 _MAX_METADATA = 16 * 2**20  # bytes of metadata.json; a larger metadata member is not ours
 _MAX_JSON_DEPTH = 32  # nesting of metadata.json (vplnet writes about 6 levels)
@@ -234,9 +236,9 @@ def read_metadata(zf, path):
                   f"{meta.get('vplnet_version', '?')}; this vplnet {__version__} reads "
                   f"format version {FORMAT_VERSION} and older; upgrade vplnet.")
     name = meta.get("estimator")
-    if name not in _ESTIMATORS:
+    if name not in ESTIMATORS:
         raise ModelFileError(
-            path, f"field 'estimator' is {name!r}; expected one of {list(_ESTIMATORS)}.")
+            path, f"field 'estimator' is {name!r}; expected one of {list(ESTIMATORS)}.")
     if meta.get("window") is not None:
         try:
             window = Window.from_dict(meta["window"])

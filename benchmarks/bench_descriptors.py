@@ -38,7 +38,7 @@ import numpy as np
 
 import _benchlib as bl
 from vplnet import PRESETS, make_classifier
-from vplnet.evaluation import baselines, cross_validate_predict, format_table, table_row
+from vplnet.evaluation import ResultRow, baselines, cross_validate_predict, format_table
 from vplnet.features import describe_descriptor
 
 BEDS = ("sim", "synthetic", "mixed", "mixed-group", "coil20")
@@ -104,7 +104,7 @@ def run_bed(name, args):
         t = time.perf_counter()
         out = cross_validate_predict(est, X, Y, n_jobs=args.n_jobs, **cv)
         Yt, pred = (Y, out) if cv["protocol"] != "view" else (Y[out[1]], out[0])
-        row = table_row(label, Yt, pred, seconds=time.perf_counter() - t)
+        row = ResultRow.from_predictions(label, Yt, pred, seconds=time.perf_counter() - t)
         results.append((kind, row))
         print(f"  {label}: {100 * row.scene:.1f} %", file=sys.stderr, flush=True)
     print(format_table([r for _, r in results]))

@@ -167,7 +167,7 @@ def more_data(seeds, train_seeds, quick):
     """VPL and plain PCA, raw and HOG, fitted on all windows of the ``train_seeds`` sets but
     the test seed's, and scored on each ``seeds`` set (independent draws), on both labels."""
     from vplnet import HandCameraClassifier
-    from vplnet.evaluation import table_row
+    from vplnet.evaluation import ResultRow
 
     sets = {s: sim_set(s, quick) for s in sorted(set(seeds) | set(train_seeds))}
     feats = {s: hog_features(v[0])[0] for s, v in sets.items()}
@@ -183,7 +183,7 @@ def more_data(seeds, train_seeds, quick):
                 cells = []
                 for T_tr, T_te in ((Ytr, Y), (Otr, Y_out)):
                     est = HandCameraClassifier(n_vq, 8, 20, random_state=seed).fit(Xtr, T_tr)
-                    cells.append(table_row(label, T_te, est.predict(Xte)))
+                    cells.append(ResultRow.from_predictions(label, T_te, est.predict(Xte)))
                 v = (cells[0].scene, cells[0].stability, cells[1].stability)
                 sums.setdefault((feat, label), []).append(v)
                 rows.append([seed, ", ".join(map(str, tr)), f"{len(Xtr)} ("

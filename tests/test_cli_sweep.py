@@ -108,7 +108,8 @@ def test_unwritable_out_and_bad_config_exit_2(tmp_path, capsys):
     assert "unknown option 'grid_size'" in capsys.readouterr().err
     cfg.write_text('{"protocol": "kfold"}')
     assert main(["sweep", "--config", str(cfg), "--out", str(tmp_path / "r.csv")]) == 2
-    assert "protocol: 'kfold' is not one of loo, stratified, group" in capsys.readouterr().err
+    assert f"--config {cfg}: argument --protocol: invalid choice: 'kfold'" \
+        in capsys.readouterr().err
     assert main(["sweep", str(tmp_path / "missing"), "--out", str(tmp_path / "r.csv")]) == 2
     assert "does not exist or is not a folder" in capsys.readouterr().err
 

@@ -9,11 +9,10 @@ from sklearn.neighbors import KNeighborsClassifier
 
 from vplnet.evaluation import (
     PAPER_RESULTS,
-    TableRow,
+    ResultRow,
     format_table,
     leave_one_out_predict,
     paper_table,
-    table_row,
 )
 
 
@@ -81,7 +80,7 @@ def _targets(rows):
     return np.array([r.split(",") for r in rows], dtype=object)
 
 
-def test_table_row_scores_like_the_paper():
+def test_result_row_scores_like_the_paper():
     Y = _targets(["left,,", "up,,", "down,,", ",cube,stable", ",nut,unstable", ",bar,semi-stable"])
     P = _targets([
         "left,,",                  # right
@@ -91,7 +90,7 @@ def test_table_row_scores_like_the_paper():
         ",bolt,unstable",          # object wrong, stability right (still evaluated)
         "come,,",                  # an object window seen as a gesture: no stability
     ])
-    row = table_row("x", Y, P, params={"n_vq": 3})
+    row = ResultRow.from_predictions("x", Y, P, n_vq=3)
     assert row.scene == pytest.approx(3 / 6)
     assert row.gesture == pytest.approx(2 / 3) and row.object == pytest.approx(1 / 3)
     assert (row.gesture_errors, row.object_errors) == (1, 2)
@@ -99,15 +98,16 @@ def test_table_row_scores_like_the_paper():
     assert (row.n_gestures, row.n_objects) == (3, 3)
 
 
-def test_table_row_without_object_windows_has_no_stability():
+def test_result_row_without_object_windows_has_no_stability():
     Y = _targets(["left,,", "up,,"])
-    row = table_row("gestures only", Y, Y)
+    row = ResultRow.from_predictions("gestures only", Y, Y)
     assert row.scene == 1.0 and math.isnan(row.stability) and math.isnan(row.object)
 
 
-def test_table_row_checks_the_layout():
-    with pytest.raises(ValueError, match=r"Y has shape \(2,\); expected \(n_samples, 3\)"):
-        table_row("x", np.array(["a", "b"], dtype=object), np.array(["a", "b"], dtype=object))
+def test_result_row_checks_the_layout():
+    with pytest.raises(ValueError, match=r"y_true has shape \(2,\); expected \(n_samples, 3\)"):
+        ResultRow.from_predictions("x", np.array(["a", "b"], dtype=object),
+                                   np.array(["a", "b"], dtype=object))
 
 
 def test_paper_table_and_format_table():
@@ -118,7 +118,7 @@ def test_paper_table_and_format_table():
     rows = paper_table(X, Y, estimators=estimators,
                        callback=lambda label, n: calls.append((label, n)))
     assert calls == [("VPL", 6), ("1-NN", 6)]
-    assert all(isinstance(r, TableRow) for r in rows)
+    assert all(isinstance(r, ResultRow) for r in rows)
     assert rows[0].scene == 1.0 and rows[0].stability == 1.0 and rows[0].seconds >= 0
     assert rows[0].paper is PAPER_RESULTS[0] and rows[1].paper is None
     text = format_table(rows)

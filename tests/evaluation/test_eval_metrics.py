@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from vplnet.evaluation import scene_labels, table_row, task_report
+from vplnet.evaluation import ResultRow, scene_labels, task_report
 
 #: Six windows: a within-gesture error (row 1), a gesture taken for an object (row 2), a
 #: within-object error with a wrong stability (row 4), an object taken for a gesture (row 5).
@@ -34,8 +34,8 @@ def test_task_report_hand_computed():
     assert (r.gesture_as_object, r.object_as_gesture, r.cross_domain_errors) == (1, 1, 2)
 
 
-def test_task_report_agrees_with_table_row():
-    r, row = task_report(TRUE, PRED), table_row("x", TRUE, PRED)
+def test_task_report_agrees_with_the_result_row():
+    r, row = task_report(TRUE, PRED), ResultRow.from_predictions("x", TRUE, PRED)
     assert (r.scene, r.stability, r.gesture, r.object) == (row.scene, row.stability,
                                                            row.gesture, row.object)
     assert (r.gesture_errors, r.object_errors) == (row.gesture_errors, row.object_errors)

@@ -14,7 +14,7 @@ from vplnet.data import make_hand_camera_set
 from vplnet.evaluation import (
     FIG8_GRID,
     SweepResult,
-    _sweep,
+    _runner,
     baselines,
     cross_validate_predict,
     sweep,
@@ -72,7 +72,7 @@ def test_every_row_equals_cross_validate_predict(reference, data):
 
 
 def _sweep_checksum(X, Y):
-    from vplnet.io import data_checksum
+    from vplnet.data import data_checksum
 
     return data_checksum(X, np.asarray(Y, dtype=object))
 
@@ -114,13 +114,13 @@ def test_interrupted_sweep_resumes_without_recomputing(reference, data, tmp_path
     assert [p.done for p in seen] == [1, 2, 3] and seen[-1].total == N_CONFIGS
 
     calls = []
-    real = _sweep._fit_predict
+    real = _runner._fit_predict
 
     def counting(estimator, *args):
         calls.append(estimator)
         return real(estimator, *args)
 
-    monkeypatch.setattr(_sweep, "_fit_predict", counting)
+    monkeypatch.setattr(_runner, "_fit_predict", counting)
     seen.clear()
     r = sweep(X, Y, n_jobs=1, results=path, callback=seen.append, **KW)
     assert len(calls) == (N_CONFIGS - 3) * 3  # 3 folds of each configuration not done
@@ -140,7 +140,7 @@ def test_results_file_of_other_data_or_protocol_is_refused(reference, data, tmp_
     reference.to_json(path)
     X2 = X.copy()
     X2[0, 0] += 0.5
-    with pytest.raises(ValueError, match=r"r\.json was made on other data.*--overwrite"):
+    with pytest.raises(ValueError, match=r"r\.json was made on other data.*overwrite=True"):
         sweep(X2, Y, results=path, **KW)
     with pytest.raises(ValueError, match=r"another protocol \(protocol 'stratified' there, "
                                          r"'loo' here\)"):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 import time
 
+from vplnet._text import printable
 from vplnet.cli._common import (
     DEFAULT_N_JOBS,
     PROG,
@@ -20,6 +21,18 @@ from vplnet.cli._common import (
     positive,
     set_summary,
 )
+from vplnet.evaluation import (
+    ProtocolError,
+    ResultRow,
+    baselines,
+    cross_validate_predict,
+    format_table,
+    make_splitter,
+    nested_cross_validate,
+    task_report,
+)
+from vplnet.evaluation._tune import config_text
+from vplnet.features import describe_descriptor
 
 
 def add(subparsers) -> None:
@@ -55,15 +68,25 @@ def add(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
-    from vplnet._text import printable
-    from vplnet.evaluation import task_report
+def check_protocol(args, groups=None, poses=None) -> None:
+    """Bad usage where :func:`vplnet.evaluation.make_splitter` refuses ``--n-splits`` or
+    ``--every`` for ``--protocol`` (the library's rule, in the options' terms).  What the
+    set lacks (groups, poses) is left to the loader and the run."""
+    try:
+        make_splitter(args.protocol, n_splits=args.n_splits, groups=groups, poses=poses,
+                      every=args.every)
+    except ProtocolError as exc:
+        if exc.parameter == "n_splits":
+            raise UsageError(f"--n-splits {args.n_splits}: {args.protocol} needs at least "
+                             f"{exc.minimum}") from None
+        if exc.parameter == "every":
+            raise UsageError(f"--every {args.every}: the view protocol needs at least "
+                             f"{exc.minimum} (train on every K-th pose, test on the "
+                             "rest)") from None
 
-    if args.protocol == "view" and args.every < 2:
-        raise UsageError(f"--every {args.every}: the view protocol needs at least 2 (train "
-                         "on every K-th pose, test on the rest)")
-    if args.protocol in ("stratified", "group") and args.n_splits < 2:
-        raise UsageError(f"--n-splits {args.n_splits}: {args.protocol} needs at least 2")
+
+def run(args) -> int:
+    check_protocol(args)
     if args.tune and args.protocol == "loo":
         raise UsageError("--tune with --protocol loo would run one inner search per window; "
                          "use --protocol stratified --n-splits 10, or group")
@@ -131,8 +154,6 @@ def run(args) -> int:
 
 def _predict(estimator, X, Y, protocol, args):
     """``(Y_pred, test rows or None)`` of one estimator under the protocol."""
-    from vplnet.evaluation import cross_validate_predict
-
     try:
         out = cross_validate_predict(estimator, X, Y, n_jobs=args.n_jobs, **protocol)
     except ValueError as exc:
@@ -141,11 +162,7 @@ def _predict(estimator, X, Y, protocol, args):
 
 
 def _tune(estimator, X, Y, protocol, args, window):
-    from vplnet.evaluation import nested_cross_validate
-
     def progress(k, n, chosen):
-        from vplnet.evaluation._tune import config_text
-
         print(f"{PROG} evaluate: outer fold {k}/{n}: chose {config_text(chosen)}",
               file=sys.stderr, flush=True)
 
@@ -163,9 +180,6 @@ def _tune(estimator, X, Y, protocol, args, window):
 
 def _baselines(clf, X, Y, protocol, args, vpl_pred, vpl_seconds, tuned):
     """The baselines on the VPL's features and folds, one table with the VPL's row."""
-    from vplnet.evaluation import baselines, format_table, table_row
-    from vplnet.features import describe_descriptor
-
     if tuned is None:
         label, descriptor, vpl = "VPL", clf.descriptor, clf
     else:  # the descriptor most outer folds chose; plain PCA from the same search
@@ -174,14 +188,14 @@ def _baselines(clf, X, Y, protocol, args, vpl_pred, vpl_seconds, tuned):
         best = max(set(texts), key=texts.count)
         descriptor = tuned.chosen[texts.index(best)].get("descriptor", clf.descriptor)
         label, vpl = "VPL (tuned)", None
-    params = {} if vpl is None else vpl.get_params(deep=False)
-    rows = [table_row(label, *vpl_pred, params=params, seconds=vpl_seconds)]
+    rows = [ResultRow.from_predictions(label, *vpl_pred, estimator=vpl, seconds=vpl_seconds)]
     for name, est in baselines(args.seed, descriptor=descriptor, vpl=vpl).items():
         print(f"{PROG} evaluate: baseline {name} ...", file=sys.stderr, flush=True)
         t = time.perf_counter()
         Y_pred, test = _predict(est, X, Y, protocol, args)
-        rows.append(table_row(name, Y if test is None else Y[test], Y_pred,
-                              seconds=time.perf_counter() - t))
+        rows.append(ResultRow.from_predictions(name, Y if test is None else Y[test], Y_pred,
+                                               model="baseline",
+                                               seconds=time.perf_counter() - t))
     print()
     print(f"baselines on the same features ({describe_descriptor(descriptor)}) and the same "
           "folds:")

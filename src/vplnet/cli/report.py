@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import sys
+from pathlib import Path
 
+from vplnet._text import printable
 from vplnet.cli._common import (
     COLUMN_NAMES,
     DEFAULT_N_JOBS,
@@ -17,11 +20,13 @@ from vplnet.cli._common import (
     classifier,
     columns,
     image_set_inputs,
-    load_set,
+    load_set_or_synthetic,
     n_jobs,
     positive,
     refuse_input_overlap,
 )
+from vplnet.cli.evaluate import check_protocol
+from vplnet.report import build_report, check_target, write_report
 
 
 def add(subparsers) -> None:
@@ -82,10 +87,6 @@ def add(subparsers) -> None:
 
 
 def run(args) -> int:
-    from pathlib import Path
-
-    from vplnet._text import printable
-
     synthetic = args.dataset is None
     if args.synthetic and not synthetic:
         raise UsageError(f"give DATASET ({args.dataset}) or --synthetic, not both")
@@ -93,11 +94,7 @@ def run(args) -> int:
         raise UsageError("--quick applies to the built-in synthetic set, not to a DATASET")
     if synthetic and (args.columns is not None or args.layout != "csv"):
         raise UsageError("--layout and --columns apply to a DATASET, not to the synthetic set")
-    if args.protocol in ("stratified", "group") and args.n_splits < 2:
-        raise UsageError(f"--n-splits {args.n_splits}: {args.protocol} needs at least 2")
-    if args.protocol == "view" and args.every < 2:
-        raise UsageError(f"--every {args.every}: the view protocol needs at least 2 (train "
-                         "on every K-th pose, test on the rest)")
+    check_protocol(args)
     if args.protocol == "view" and synthetic:
         raise UsageError("--protocol view: the synthetic set has no poses; use loo or "
                          "stratified, or give a DATASET with a pose column")
@@ -110,10 +107,6 @@ def run(args) -> int:
         raise RunError('the report draws its pictures with matplotlib, which is not '
                        'installed; pip install "vplnet[plot]"') from None
     matplotlib.use("Agg")
-    from vplnet.report import build_report, check_target, write_report
-
-    import os
-
     md = args.format == "md"  # a folder, replaced whole: not inside an input nor around "."
     inputs = [("DATASET", args.dataset), ("--sweep", args.sweep),
               *([("the current folder", os.getcwd())] if md else [])]
@@ -122,27 +115,11 @@ def run(args) -> int:
         check_target(args.out, args.format, overwrite=args.overwrite)
     except ValueError as exc:
         raise UsageError(f"--out {exc}") from None
-    groups = poses = None
-    if synthetic:
-        from vplnet.data import make_hand_camera_set
-
-        sizes = QUICK_SET if args.quick else FULL_SET
-        data = make_hand_camera_set(**sizes, random_state=args.seed)
-        X, Y = data.X, data.targets
-        source = (f"built-in synthetic set ({sizes['n_gestures']} gestures, "
-                  f"{sizes['n_grasps']} grasps, seed {args.seed})")
-        if args.protocol == "group":
-            raise UsageError("--protocol group: the synthetic set has no groups; use loo or "
-                             "stratified")
-    else:
-        image_set, _, X = load_set(args)
-        refuse_input_overlap("--out", args.out, image_set_inputs(image_set), inside=md)
-        Y, groups, source = image_set.targets, image_set.groups, str(args.dataset)
-        if args.protocol == "view":
-            poses = image_set.pose_indices()
-        if args.protocol == "group" and groups is None:
-            raise UsageError(f"--protocol group: {args.dataset} has no group column (name "
-                             "it with --columns group=<column>)")
+    data = load_set_or_synthetic(args, protocol=args.protocol)
+    if not synthetic:
+        refuse_input_overlap("--out", args.out, image_set_inputs(data.data), inside=md)
+    X, Y, groups, source = data.X, data.targets, data.groups, data.source
+    poses = data.poses if args.protocol == "view" else None
 
     def progress(line):
         print(f"{PROG} report: {line}", file=sys.stderr, flush=True)

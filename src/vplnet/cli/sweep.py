@@ -3,17 +3,21 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+import tomllib
 from pathlib import Path
 
+from vplnet._atomic import atomic_path
+from vplnet._files import FileRefused, read_bounded
 from vplnet.cli._common import (
     COLUMN_NAMES,
     DEFAULT_N_JOBS,
     FULL_SET,
+    PRESET_NAMES,
     PROG,
     PROTOCOLS,
     QUICK_SET,
-    PRESET_NAMES,
     SOLVERS,
     RunError,
     UsageError,
@@ -21,13 +25,19 @@ from vplnet.cli._common import (
     columns,
     configuration,
     image_set_inputs,
+    int_list,
+    load_set_or_synthetic,
     n_jobs,
     positive,
     refuse_input_overlap,
+    scheduler_address,
+    seconds,
     seed,
-    set_summary,
 )
-from vplnet._atomic import atomic_path
+from vplnet.cli.evaluate import check_protocol
+from vplnet.data import Window
+from vplnet.evaluation import check_writable, sweep
+from vplnet.plots import SweepDisplay
 
 # option -> default; None in the parser means "not given", so a --config file can fill it
 _DEFAULTS = {
@@ -41,62 +51,7 @@ _PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 _METRICS = ("scene", "stability", "gesture", "object")
 
 
-_MAX_VALUES = 1000  # values of one grid option: a longer sweep would not end
 _MAX_CONFIG_BYTES = 2**20  # --config
-# Dask's schemes (distributed.comm): the address is checked before a Client is made, since
-# a Client that fails to start hangs in its own shutdown and then prints a traceback
-_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
-
-
-def int_list(text: str) -> list:
-    """``"1-14"``, ``"4,6,8,12"`` or ``"1-4,8"`` -> a list of distinct positive ints, in
-    the order first given; at most ``_MAX_VALUES`` of them (checked before a range is
-    expanded; de-duplicated in linear time)."""
-    out = {}  # an ordered set
-    for part in str(text).split(","):
-        part = part.strip()
-        lo, dash, hi = part.partition("-")
-        try:
-            first = int(lo, 10)
-            last = int(hi, 10) if dash else first
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"{part!r} is not an integer or a range; write e.g. 1-14 or 4,6,8,12") from None
-        if last < first:
-            raise argparse.ArgumentTypeError(
-                f"range {part!r} is empty (it runs downwards); write e.g. 1-14")
-        if first < 1:
-            raise argparse.ArgumentTypeError(f"{first} in {text!r} should be a positive "
-                                             "integer")
-        if last - first + 1 > _MAX_VALUES:
-            raise argparse.ArgumentTypeError(
-                f"range {part!r} has {last - first + 1} values; expected at most "
-                f"{_MAX_VALUES} per option")
-        out.update(dict.fromkeys(range(first, last + 1)))
-        if len(out) > _MAX_VALUES:
-            raise argparse.ArgumentTypeError(
-                f"{text[:40]!r}{'...' if len(text) > 40 else ''} has more than "
-                f"{_MAX_VALUES} distinct values; expected at most {_MAX_VALUES} per option")
-    return list(out)
-
-
-def scheduler_address(text: str) -> str:
-    """``--scheduler``: a Dask address ``SCHEME://HOST[:PORT]`` (tcp, tls, ws, wss, ucx)."""
-    scheme, sep, rest = str(text).partition("://")
-    if not sep or scheme not in _SCHEMES or not rest or "/" in rest:
-        raise UsageError(f"--scheduler {text}: expected an address such as "
-                         f"tcp://HOST:PORT (a Dask scheduler; schemes {', '.join(_SCHEMES)})")
-    return text
-
-
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"{value} should be a positive number of seconds")
-    return value
 
 
 def add(subparsers) -> None:
@@ -114,6 +69,12 @@ def add(subparsers) -> None:
                 "--config FILE (JSON or TOML) may give any of: "
                 + ", ".join(sorted(_DEFAULTS)) + "; options on the command line win."),
     )
+    _add_options(p)
+    p.set_defaults(func=run)
+
+
+def _add_options(p) -> None:
+    """The options of ``vplnet sweep``, for its parser and for a --config file's values."""
     p.add_argument("dataset", metavar="DATASET", nargs="?", default=None,
                    help="the image set's folder (labels.csv, or one subfolder per class); "
                         "omit it for the built-in synthetic set")
@@ -156,7 +117,7 @@ def add(subparsers) -> None:
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run the fits on this Dask distributed scheduler instead "
                         '(pip install "vplnet[dask]")')
-    p.add_argument("--connect-timeout", type=_seconds, default=None, metavar="S",
+    p.add_argument("--connect-timeout", type=seconds, default=None, metavar="S",
                    help="seconds to wait for the scheduler (default: 10)")
     p.add_argument("--plot", default=None, metavar="FILE",
                    help="draw Fig. 8 (rate against N_VQ, one curve per N_PCA) to FILE "
@@ -187,24 +148,23 @@ def add(subparsers) -> None:
     p.add_argument("--overwrite", action="store_true",
                    help="replace --out even if it holds a sweep of other data or protocol")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
-    p.set_defaults(func=run)
 
 
-_CONVERT = {
-    "n_vq": int_list, "n_pca": int_list, "n_llm": int_list, "n_splits": positive,
-    "every": positive,
-    "n_jobs": n_jobs, "connect_timeout": _seconds, "seed": seed,
-}
-_CHOICES = {"protocol": PROTOCOLS, "solvers": tuple(SOLVERS), "metric": _METRICS,
-            "preset": PRESET_NAMES, "llm_mode": ("wta", "soft"),
-            "cell_assignment": ("nearest", "reconstruction", "soft")}
+class _ConfigParser(argparse.ArgumentParser):
+    """The sweep's options parsed from a --config file's values: a bad value is bad usage
+    naming the file."""
+
+    def __init__(self, path):
+        super().__init__(prog=f"{PROG} sweep --config", add_help=False)
+        self.path = path
+        _add_options(self)
+
+    def error(self, message):
+        raise UsageError(f"--config {self.path}: {message}")
 
 
 def _read_config(path) -> dict:
-    import json
-
-    from vplnet._files import FileRefused, read_bounded
-
+    """The table of options in a JSON or TOML file."""
     p = Path(path)
     if not p.is_file():
         raise UsageError(f"--config {path} does not exist or is not a file")
@@ -214,8 +174,6 @@ def _read_config(path) -> dict:
         raise UsageError(f"--config {path} {exc.reason}") from None
     try:
         if p.suffix.lower() == ".toml":
-            import tomllib
-
             data = tomllib.loads(raw.decode("utf-8"))
         else:
             data = json.loads(raw.decode("utf-8"))
@@ -228,86 +186,63 @@ def _read_config(path) -> dict:
     if not isinstance(data, dict):
         raise UsageError(f"--config {path}: expected a table of options, got "
                          f"{type(data).__name__}")
-    out = {}
+    return data
+
+
+def _config_argv(path, data) -> list:
+    """A --config file's table as the command-line arguments that say the same
+    (``n_vq = [1, 2]`` -> ``--n-vq=1,2``; ``baselines = false`` -> ``--no-baselines``)."""
+    argv = []
     for key, value in data.items():
-        name = key.replace("-", "_")
+        name = str(key).replace("-", "_")
         if name not in _DEFAULTS:
             raise UsageError(f"--config {path}: unknown option {key!r}; expected some of "
                              f"{', '.join(sorted(_DEFAULTS))}")
-        try:
-            if name in ("n_vq", "n_pca", "n_llm") and isinstance(value, list):
-                value = int_list(",".join(str(v) for v in value))
-            elif name in _CONVERT and value is not None:
-                value = _CONVERT[name](str(value))
-            elif name == "baselines" and not isinstance(value, bool):
-                raise argparse.ArgumentTypeError(f"{value!r} should be true or false")
-            elif name in _CHOICES and value not in _CHOICES[name]:
-                raise argparse.ArgumentTypeError(
-                    f"{value!r} is not one of {', '.join(_CHOICES[name])}")
-            elif name in ("scheduler", "plot", "out", "features") and value is not None \
-                    and not isinstance(value, str):
-                raise argparse.ArgumentTypeError(f"{value!r} should be a string")
-        except argparse.ArgumentTypeError as exc:
-            raise UsageError(f"--config {path}: {key}: {exc}") from None
-        out[name] = value
-    return out
+        flag = "--" + name.replace("_", "-")
+        if value is None:
+            continue
+        if name == "baselines":
+            if not isinstance(value, bool):
+                raise UsageError(f"--config {path}: {key}: {value!r} should be true or false")
+            argv.append(flag if value else "--no-baselines")
+        elif name in ("n_vq", "n_pca", "n_llm") and isinstance(value, list):
+            argv.append(f"{flag}={','.join(str(v) for v in value)}")
+        elif isinstance(value, (str, int, float)) and not isinstance(value, bool):
+            argv.append(f"{flag}={value}")
+        else:
+            raise UsageError(f"--config {path}: {key}: {value!r} should be a string or a "
+                             "number")
+    return argv
 
 
 def _resolve(args) -> None:
-    """Fill the options not given on the command line from --config, then the defaults."""
-    config = _read_config(args.config) if args.config else {}
+    """Fill the options not given on the command line from --config (parsed by the same
+    options as the command line), then the defaults."""
+    given = {}
+    if args.config:
+        parser = _ConfigParser(args.config)
+        given = vars(parser.parse_args(_config_argv(args.config, _read_config(args.config))))
     for name, default in _DEFAULTS.items():
         if getattr(args, name) is None:
-            value = config.get(name, default)
-            if name in ("n_vq", "n_pca", "n_llm") and isinstance(value, str):
-                value = int_list(value)
+            value = given.get(name)
+            if value is None:
+                value = int_list(default) if name in ("n_vq", "n_pca", "n_llm") else default
             setattr(args, name, value)
 
 
 def _check_out(option, path, suffixes=None) -> None:
-    from vplnet.evaluation._sweep import _check_writable
-
     if suffixes is not None and Path(path).suffix.lower() not in suffixes:
         raise UsageError(f"{option} {path}: expected a file name ending in "
                          f"{', '.join(suffixes)}")
     try:
-        _check_writable(path)
+        check_writable(path)
     except ValueError as exc:
         raise UsageError(f"{option}: {exc}") from None
-
-
-def _load(args):
-    """(X, targets, groups, poses, name, summary) of the swept set (poses: None for the
-    synthetic set, else the pose indices of ImageSet.pose_indices)."""
-    from vplnet.cli._common import load_set
-
-    if args.dataset is None:
-        from vplnet.data import make_hand_camera_set
-
-        if args.columns is not None or args.layout != "csv":
-            raise UsageError("--columns and --layout apply to a DATASET folder, not to the "
-                             "synthetic set")
-        sizes = QUICK_SET if args.quick else FULL_SET
-        data = make_hand_camera_set(**sizes, random_state=args.seed)
-        name = f"synthetic set, seed {args.seed}"
-        summary = (f"the synthetic set ({sizes['n_gestures']} gestures + "
-                   f"{sizes['n_grasps']} grasps, seed {args.seed})")
-        return data.X, data.targets, None, None, name, summary
-    if args.quick:
-        raise UsageError("--quick applies to the synthetic set only (omit DATASET)")
-    image_set, _, X = load_set(args)
-    for option in ("--out", "--plot"):
-        refuse_input_overlap(option, getattr(args, option[2:]), image_set_inputs(image_set))
-    name = Path(args.dataset).name or str(args.dataset)
-    return X, image_set.targets, image_set.groups, image_set.pose_indices(), name, \
-        f"{args.dataset}: {set_summary(image_set)}"
 
 
 def _window(X):
     """The processing window of the swept windows (the default one, or the synthetic
     set's of the same size)."""
-    from vplnet.data import Window
-
     w = Window()
     if X.shape[1] != w.n_features:
         raise UsageError(f"the swept windows have {X.shape[1]} pixels, not the "
@@ -316,13 +251,10 @@ def _window(X):
 
 
 def _save_plot(result, path, metric) -> None:
-
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from vplnet.plots._sweep import SweepDisplay
 
     try:
         disp = SweepDisplay.from_results(result, metric=metric)
@@ -349,29 +281,17 @@ def run(args) -> int:
     _check_out("--out", args.out)
     if args.plot is not None:
         _check_out("--plot", args.plot, _PLOT_SUFFIXES)
-    if args.protocol not in PROTOCOLS:
-        raise UsageError(f"--protocol {args.protocol}: expected one of "
-                         f"{', '.join(PROTOCOLS)}")
-    if args.protocol == "view" and args.every < 2:
-        raise UsageError(f"--every {args.every}: the view protocol needs at least 2 (train "
-                         "on every K-th pose, test on the rest)")
-    if args.protocol in ("stratified", "group") and args.n_splits < 2:
-        raise UsageError(f"--n-splits {args.n_splits}: {args.protocol} needs at least 2")
+    check_protocol(args)
     if args.scheduler is not None:
         scheduler_address(args.scheduler)
 
-    X, Y, groups, poses, name, summary = _load(args)
-    if args.protocol == "view" and poses is None:
-        raise UsageError("--protocol view: the synthetic set has no poses; use loo, "
-                         "stratified or a DATASET")
-    if args.protocol == "group" and groups is None:
-        if args.dataset is None:
-            raise UsageError("--protocol group: the synthetic set has no groups; use loo or "
-                             "stratified")
-        raise UsageError(f"--protocol group: {args.dataset} has no group column (name it "
-                         "with --columns group=<column>)")
-
-    from vplnet.evaluation import sweep
+    data = load_set_or_synthetic(args, protocol=args.protocol)
+    if args.dataset is not None:
+        for option in ("--out", "--plot"):
+            refuse_input_overlap(option, getattr(args, option[2:]),
+                                 image_set_inputs(data.data))
+    X, Y, groups, poses, name, summary = (data.X, data.targets, data.groups, data.poses,
+                                          data.name, data.summary)
 
     # the preset and options; the grid sets N_VQ, N_PCA and N_LLM
     base = classifier(argparse.Namespace(**{**vars(args), "n_vq": None, "n_pca": None,
@@ -410,8 +330,8 @@ def run(args) -> int:
         raise
     except (ConnectionError, ImportError) as exc:
         raise RunError(f"--scheduler: {exc}") from None
-    except (ValueError, OSError) as exc:
-        raise RunError(str(exc)) from None
+    except (ValueError, OSError) as exc:  # the library names parameters; we, options
+        raise RunError(str(exc).replace("overwrite=True", "--overwrite")) from None
 
     print(f"{PROG} sweep: {args.protocol}{folds} on {summary}")
     print(result.format_table(metric=args.metric))

@@ -13,8 +13,9 @@ from sklearn.svm import SVC
 from sklearn.utils._param_validation import HasMethods, Interval
 from sklearn.utils.validation import check_consistent_length, check_is_fitted, validate_data
 
-from vplnet.nets._tasks import scenes
-from vplnet.nets._tasks import parse_targets, scene_accuracy
+from vplnet.features import describe_descriptor
+from vplnet.nets import HandCameraClassifier
+from vplnet.nets._tasks import parse_targets, scene_accuracy, scenes
 
 __all__ = ["TableClassifier", "baselines"]
 
@@ -227,9 +228,6 @@ def baselines(random_state=None, *, n_pca=8, n_llm=20, descriptor=None, vpl=None
         ``HOG 1-NN``).  All but the first are :class:`TableClassifier`; the PCAs keep fewer
         components where a training set has fewer windows.
     """
-    from vplnet.features import describe_descriptor
-    from vplnet.nets import HandCameraClassifier
-
     if vpl is not None:
         plain = clone(vpl).set_params(n_vq=1)
         descriptor = plain.descriptor if descriptor is None else descriptor

@@ -18,8 +18,11 @@ import numpy as np
 from sklearn.base import clone
 from sklearn.model_selection import GridSearchCV, GroupKFold
 
-from vplnet.evaluation._splits import SceneStratifiedKFold, _table, make_splitter
+from vplnet.evaluation._checks import target_table
+from vplnet.evaluation._protocols import SceneStratifiedKFold, make_folds
 from vplnet.evaluation._workers import workers_die_with_parent
+from vplnet.features import Raw, WindowDescriptor, describe_descriptor, descriptor_param
+from vplnet.nets import scene_accuracy
 
 __all__ = ["TUNE_GRID", "TuneResult", "nested_cross_validate", "tune_grid"]
 
@@ -55,8 +58,6 @@ def tune_grid(space=None, *, window_shape=(59, 81)):
         ``cell_assignment`` other than ``"nearest"`` is left out (one cell: the same
         model).
     """
-    from vplnet.features import Raw, WindowDescriptor, descriptor_param
-
     space = dict(TUNE_GRID if space is None else space)
     for k, v in space.items():
         if isinstance(v, (str, bytes)) or not hasattr(v, "__len__") or len(v) == 0:
@@ -86,8 +87,6 @@ def tune_grid(space=None, *, window_shape=(59, 81)):
 
 def config_text(params: dict[str, Any]) -> str:
     """A configuration as one short line: ``hog N_VQ=4 N_PCA=32 N_LLM=5 soft reconstruction``."""
-    from vplnet.features import describe_descriptor
-
     parts = []
     if "descriptor" in params:
         parts.append(describe_descriptor(params["descriptor"]))
@@ -141,8 +140,6 @@ class TuneResult:
 
 def _scene_score(estimator, X, Y):
     """Gesture + object rate; a label the fold's model never saw counts as an error."""
-    from vplnet.nets import scene_accuracy
-
     return scene_accuracy(Y, estimator.predict(X))
 
 
@@ -198,22 +195,13 @@ def nested_cross_validate(estimator, X, Y, *, grid=None, protocol="stratified", 
                          "'group'.")
     if grid is None or isinstance(grid, dict):
         grid = tune_grid(grid, window_shape=window_shape)
-    Y = _table(Y)
+    Y = target_table(Y)
     X = np.asarray(X) if not isinstance(X, np.ndarray) else X
     n = len(X)
     if n != len(Y):
         raise ValueError(f"X has {n} rows but Y has {len(Y)}; one target row per window.")
-    cv = make_splitter(protocol, n_splits=n_splits, groups=groups, poses=poses, every=every,
-                       random_state=random_state)
-    if protocol == "view":
-        folds = list(cv.split())
-    elif protocol == "stratified":
-        folds = list(cv.split(X, Y))
-    else:
-        folds = list(cv)
-    from vplnet.evaluation._splits import warn_absent_classes
-
-    warn_absent_classes(Y, folds, protocol)  # the outer folds
+    folds = make_folds(X, Y, protocol, n_splits=n_splits, groups=groups, poses=poses,
+                       every=every, random_state=random_state)  # the outer folds, warned
     groups = None if groups is None else np.asarray(groups)
     t0 = time.perf_counter()
     preds, index, chosen, scores = [], [], [], []

@@ -1,4 +1,5 @@
-"""joblib's worker processes die with the process that started them.
+"""How every fit of the fold runner runs: with one BLAS thread (:class:`LimitedBlas`), and in
+joblib worker processes that die with the process that started them.
 
 joblib's default backend (loky) keeps its worker processes for reuse and ends them after
 ``idle_worker_timeout`` (300 s) without work.  A parent that is SIGKILLed (or dies of the
@@ -21,7 +22,12 @@ import os
 import threading
 import time
 
-__all__ = ["workers_die_with_parent"]
+from joblib import parallel_config
+from joblib.parallel import get_active_backend
+from sklearn.base import BaseEstimator, clone
+from threadpoolctl import threadpool_limits
+
+__all__ = ["LimitedBlas", "workers_die_with_parent"]
 
 _POLL_S = 0.5
 
@@ -42,12 +48,6 @@ def _watch_parent(parent_pid):
 @contextlib.contextmanager
 def workers_die_with_parent():
     """Within the block, joblib's default (loky) workers exit when this process dies."""
-    try:
-        from joblib import parallel_config
-        from joblib.parallel import get_active_backend
-    except ImportError:  # pragma: no cover - joblib comes with scikit-learn
-        yield
-        return
     backend, _ = get_active_backend()
     if type(backend).__name__ != "LokyBackend" or getattr(backend, "backend_kwargs", None):
         yield  # not the default backend (or one configured by the caller): leave it
@@ -55,3 +55,36 @@ def workers_die_with_parent():
     with parallel_config(backend="loky", initializer=_watch_parent,
                          initargs=(os.getpid(),)):
         yield
+
+
+class LimitedBlas(BaseEstimator):
+    """Fit and predict `estimator` with at most `threads` BLAS threads.
+
+    A fold is a small problem (a few hundred windows); multi-threaded BLAS gains nothing
+    there, can slow it down many times over when the threads compete for the cores, and
+    changes the floating-point summation order -- and so, rarely, a prediction -- with the
+    thread count.  One thread per fit, in the main process or in a worker alike, makes the
+    result independent of ``n_jobs``.
+
+    Parameters
+    ----------
+    estimator : estimator object
+        Cloned by ``fit``.
+    threads : int, default=1
+        BLAS threads of ``fit`` and ``predict``.
+    """
+
+    def __init__(self, estimator, threads=1):
+        self.estimator = estimator
+        self.threads = threads
+
+    def fit(self, X, Y):
+        """Fit a clone of `estimator` on ``(X, Y)`` within the thread limit."""
+        with threadpool_limits(limits=self.threads, user_api="blas"):
+            self.estimator_ = clone(self.estimator).fit(X, Y)
+        return self
+
+    def predict(self, X):
+        """The fitted clone's prediction of `X`, within the thread limit."""
+        with threadpool_limits(limits=self.threads, user_api="blas"):
+            return self.estimator_.predict(X)

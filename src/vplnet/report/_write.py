@@ -12,7 +12,7 @@ import tempfile
 from pathlib import Path
 
 from vplnet._atomic import write_text_atomically
-from vplnet.report._build import _ordinal
+from vplnet.report._build import ordinal
 
 __all__ = ["FORMATS", "check_target", "render", "write_report"]
 
@@ -49,7 +49,7 @@ def _sections(report):
     n_test = len(report.y_true)
     n_all = report.n_samples if report.n_samples is not None else n_test
     if report.protocol == "view":
-        folds = (f"view: trained on every {_ordinal(report.every)} pose of each class "
+        folds = (f"view: trained on every {ordinal(report.every)} pose of each class "
                  f"({n_all - n_test} windows), tested on the other {n_test}; every table "
                  "and picture below is of the test windows")
     else:
@@ -180,9 +180,9 @@ def _sections(report):
         table = _Table(("classifier", "model", "N_VQ", "N_PCA", "N_LLM", "gesture + object",
                         "stability"), [], numeric_from=2)
         for r in report.sweep:
-            table.rows.append([r["label"], r["model"], *("-" if r[k] is None else r[k]
-                                                         for k in ("n_vq", "n_pca", "n_llm")),
-                               _pct(r["scene"]), _pct(r["stability"])])
+            table.rows.append([r.label, r.model, *("-" if v is None else v
+                                                   for v in (r.n_vq, r.n_pca, r.n_llm)),
+                               _pct(r.scene), _pct(r.stability)])
         blocks.append(table)
         out.append(("Parameter sweep (the paper's Fig. 8)", blocks))
 

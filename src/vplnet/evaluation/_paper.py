@@ -1,23 +1,24 @@
-"""The paper's results table: VPL against plain PCA, leave-one-out."""
+"""The paper's experiment: its configurations and figures, leave-one-out for each, and its
+results table (VPL against plain PCA)."""
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from vplnet.evaluation._protocols import leave_one_out_predict
+from vplnet.evaluation._results import ResultRow
+from vplnet.evaluation._runner import cross_validate_predict
+from vplnet.nets import HandCameraClassifier
 
 __all__ = [
     "PAPER_RESULTS",
     "PaperResult",
-    "TableRow",
     "format_table",
     "paper_estimators",
     "paper_table",
-    "table_row",
 ]
 
 
@@ -52,52 +53,6 @@ PAPER_RESULTS: tuple[PaperResult, ...] = (
 )
 
 
-@dataclass(frozen=True)
-class TableRow:
-    """Leave-one-out rates of one classifier, next to the paper's where it has them.
-
-    Attributes
-    ----------
-    label : str
-        Row label, e.g. ``"VPL"``.
-    params : dict
-        Parameters of the classifier (its ``get_params()`` where it has one).
-    scene : float
-        Gesture + object recognition rate over all windows (the paper's 91 %).
-    stability : float
-        Stability rate on the object windows that were recognised as an object (84 %);
-        NaN where there were none.
-    gesture : float
-        Recognition rate on the gesture windows alone (NaN without gesture windows).
-    object : float
-        Recognition rate on the object windows alone (NaN without object windows).
-    n_gestures, n_objects : int
-        Number of gesture and object windows.
-    gesture_errors, object_errors : int
-        Misrecognised gesture and object windows ("errors mostly on gestures").
-    n_stability : int
-        Object windows on which stability was evaluated.
-    paper : PaperResult or None
-        The paper's figures for this configuration.
-    seconds : float or None
-        Wall time of the leave-one-out run.
-    """
-
-    label: str
-    params: dict[str, Any]
-    scene: float
-    stability: float
-    gesture: float
-    object: float
-    n_gestures: int
-    n_objects: int
-    gesture_errors: int
-    object_errors: int
-    n_stability: int
-    paper: PaperResult | None = None
-    seconds: float | None = field(default=None, compare=False)
-
-
 def _check_targets(name, Y):
     Y = np.asarray(Y, dtype=object)
     if Y.ndim != 2 or Y.shape[1] != 3:
@@ -105,61 +60,6 @@ def _check_targets(name, Y):
             f"{name} has shape {Y.shape}; expected (n_samples, 3) with columns gesture, "
             "object, stability.")
     return Y
-
-
-def table_row(label, Y, Y_pred, *, params=None, paper=None, seconds=None) -> TableRow:
-    """Score one set of leave-one-out predictions the way the paper does.
-
-    Parameters
-    ----------
-    label : str
-        Row label.
-    Y, Y_pred : array-like of shape (n_samples, 3)
-        True and predicted targets (gesture, object, stability; ``""`` where not
-        applicable), as returned by :func:`leave_one_out_predict`.
-    params : dict, optional
-        Classifier parameters to record with the row.
-    paper : PaperResult, optional
-        The paper's figures for this configuration.
-    seconds : float, optional
-        Wall time to record with the row.
-
-    Returns
-    -------
-    TableRow
-        Rates from :func:`vplnet.scene_accuracy` and :func:`vplnet.stability_accuracy`,
-        overall and per domain.
-    """
-    from vplnet.nets import scene_accuracy, stability_accuracy
-
-    Y = _check_targets("Y", Y)
-    Y_pred = _check_targets("Y_pred", Y_pred)
-    if Y.shape != Y_pred.shape:
-        raise ValueError(f"Y has shape {Y.shape} but Y_pred has shape {Y_pred.shape}.")
-    is_gesture = Y[:, 0] != ""
-    is_object = ~is_gesture
-    detected = is_object & (Y_pred[:, 1] != "")
-
-    def rate(mask):
-        return float(scene_accuracy(Y[mask], Y_pred[mask])) if mask.any() else float("nan")
-
-    gesture, obj = rate(is_gesture), rate(is_object)
-    n_g, n_o = int(is_gesture.sum()), int(is_object.sum())
-    return TableRow(
-        label=label,
-        params=dict(params or {}),
-        scene=float(scene_accuracy(Y, Y_pred)),
-        stability=(float(stability_accuracy(Y, Y_pred)) if detected.any() else float("nan")),
-        gesture=gesture,
-        object=obj,
-        n_gestures=n_g,
-        n_objects=n_o,
-        gesture_errors=int(round((1.0 - gesture) * n_g)) if n_g else 0,
-        object_errors=int(round((1.0 - obj) * n_o)) if n_o else 0,
-        n_stability=int(detected.sum()),
-        paper=paper,
-        seconds=seconds,
-    )
 
 
 def paper_estimators(*, random_state=0) -> list[tuple[PaperResult, Any]]:
@@ -175,8 +75,6 @@ def paper_estimators(*, random_state=0) -> list[tuple[PaperResult, Any]]:
     list of (PaperResult, HandCameraClassifier)
         VPL (N_VQ = 12, N_PCA = 8, N_LLM = 20), then plain PCA (N_VQ = 1).
     """
-    from vplnet.nets import HandCameraClassifier
-
     return [(r, HandCameraClassifier(**r.params, random_state=random_state))
             for r in PAPER_RESULTS]
 
@@ -189,7 +87,7 @@ def paper_table(
     n_jobs=None,
     random_state=0,
     callback: Callable[[str, int], None] | None = None,
-) -> list[TableRow]:
+) -> list[ResultRow]:
     """Run leave-one-out for each classifier and score it as in the paper's table.
 
     Parameters
@@ -210,8 +108,8 @@ def paper_table(
 
     Returns
     -------
-    list of TableRow
-        One row per estimator, in order, each with its wall time.
+    list of ResultRow
+        One row per estimator, in order, each with its wall time (``protocol="loo"``).
     """
     Y = _check_targets("Y", Y)
     if estimators is None:
@@ -222,11 +120,12 @@ def paper_table(
         label = paper.label if paper is not None else str(key)
         if callback is not None:
             callback(label, int(np.shape(X)[0]))
-        params = estimator.get_params(deep=False) if hasattr(estimator, "get_params") else {}
         start = time.perf_counter()
-        Y_pred = leave_one_out_predict(estimator, X, Y, n_jobs=n_jobs)
+        Y_pred = cross_validate_predict(estimator, X, Y, protocol="loo", n_jobs=n_jobs)
         seconds = time.perf_counter() - start
-        rows.append(table_row(label, Y, Y_pred, params=params, paper=paper, seconds=seconds))
+        rows.append(ResultRow.from_predictions(label, Y, Y_pred, estimator=estimator,
+                                               protocol="loo", paper=paper,
+                                               seconds=seconds))
     return rows
 
 
@@ -234,17 +133,12 @@ def _pct(value, digits=1):
     return "  n/a" if value is None or value != value else f"{100.0 * value:.{digits}f} %"
 
 
-def _config(params: dict[str, Any]) -> str:
-    keys = [k for k in ("n_vq", "n_pca", "n_llm") if k in params]
-    return " ".join(f"N_{k[2:].upper()}={params[k]}" for k in keys)
-
-
-def format_table(rows: Sequence[TableRow]) -> str:
+def format_table(rows: Sequence[ResultRow]) -> str:
     """The rows as a plain-text table in the paper's form, our rates beside the paper's.
 
     Parameters
     ----------
-    rows : sequence of TableRow
+    rows : sequence of ResultRow
 
     Returns
     -------
@@ -255,7 +149,7 @@ def format_table(rows: Sequence[TableRow]) -> str:
             "gestures", "objects", "time")
     body = []
     for r in rows:
-        label = f"{r.label} ({_config(r.params)})" if _config(r.params) else r.label
+        label = f"{r.label} ({r.config})" if r.config else r.label
         body.append((
             label,
             _pct(r.scene),

@@ -236,7 +236,7 @@ def read_metadata(zf, path):
                   f"{meta.get('vplnet_version', '?')}; this vplnet {__version__} reads "
                   f"format version {FORMAT_VERSION} and older; upgrade vplnet.")
     name = meta.get("estimator")
-    if name not in ESTIMATORS:
+    if not isinstance(name, str) or name not in ESTIMATORS:
         raise ModelFileError(
             path, f"field 'estimator' is {name!r}; expected one of {list(ESTIMATORS)}.")
     if meta.get("window") is not None:

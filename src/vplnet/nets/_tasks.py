@@ -383,17 +383,13 @@ class HandCameraClassifier(_BaseVPL):
         return self
 
     def _set_channels(self, gestures, objects, stabilities):
+        self.gesture_classes_ = np.array(sorted(gestures), dtype=object)
+        self.object_classes_ = np.array(sorted(objects), dtype=object)
         if stabilities <= set(STABILITY_ORDER):
             stab_classes = [s for s in STABILITY_ORDER if s in stabilities]
         else:
             stab_classes = sorted(stabilities)
-        self._set_channel_arrays(sorted(gestures), sorted(objects), stab_classes)
-
-    def _set_channel_arrays(self, gestures, objects, stabilities):
-        """The channel groups' labels, in channel order, and the channel names."""
-        self.gesture_classes_ = np.array(gestures, dtype=object)
-        self.object_classes_ = np.array(objects, dtype=object)
-        self.stability_classes_ = np.array(stabilities, dtype=object)
+        self.stability_classes_ = np.array(stab_classes, dtype=object)
         self.channel_names_ = np.array(
             [f"gesture:{g}" for g in self.gesture_classes_]
             + [f"object:{o}" for o in self.object_classes_]
@@ -522,10 +518,14 @@ class HandCameraClassifier(_BaseVPL):
             "names": [str(v) for v in self.channel_names_], "groups": groups}}, {}
 
     def _restore_outputs(self, arrays, values, state):
-        channels = values["channels"]
-        g = channels["groups"]
-        self._set_channel_arrays(g["gesture"], g["object"], g["stability"])
-        if self.channel_names_.tolist() != channels["names"]:
+        g = values["channels"]["groups"]
+        self.gesture_classes_ = np.array(g["gesture"], dtype=object)
+        self.object_classes_ = np.array(g["object"], dtype=object)
+        self.stability_classes_ = np.array(g["stability"], dtype=object)
+        self.channel_names_ = np.array(
+            [f"gesture:{v}" for v in g["gesture"]] + [f"object:{v}" for v in g["object"]]
+            + [f"stability:{v}" for v in g["stability"]], dtype=object)
+        if self.channel_names_.tolist() != values["channels"]["names"]:
             raise ValueError("channel names do not match the channel groups")
 
     def __sklearn_tags__(self):

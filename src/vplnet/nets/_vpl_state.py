@@ -237,11 +237,12 @@ class VPLState:
             if ps is None:
                 pca_nets.append(None)
             else:
+                if isinstance(ps, dict):  # (else the net's own error names what is wrong)
+                    ps = {**ps, "n_samples_seen": int(sizes[c])}
                 try:
                     pca_nets.append(SangerPCA._from_state(
                         {"components": comps[c, :q], "mean": means[c],
-                         "explained_variance": arrays["pca/explained_variance"][c, :q]},
-                        {**ps, "n_samples_seen": int(sizes[c])}))
+                         "explained_variance": arrays["pca/explained_variance"][c, :q]}, ps))
                 except ValueError as e:
                     raise ValueError(f"cell {c}: {e}") from None
             rows = slice(int(bounds[c]), int(bounds[c + 1]))

@@ -292,6 +292,12 @@ def test_changed_array_with_a_valid_crc(model_path):
     assert_refused(model_path, r"array 'pca/means' is corrupted: its sha256 is")
 
 
+def _first_pca(meta, edit):
+    """``edit(pca_states, c)`` for the first cell ``c`` that has a PCA net."""
+    pca = meta["state"]["pca"]
+    edit(pca, next(c for c, p in enumerate(pca) if p is not None))
+
+
 @pytest.mark.parametrize("edit, match", [
     (lambda m: m.pop("format"), r"field 'format' is None; expected 'vplnet-model'"),
     (lambda m: m.update(format="other-tool"), r"field 'format' is 'other-tool'; expected"),
@@ -302,6 +308,14 @@ def test_changed_array_with_a_valid_crc(model_path):
     (lambda m: m.update(estimator="RandomForest"),
      r"field 'estimator' is 'RandomForest'; expected one of \['HandCameraClassifier', "
      r"'VPLClassifier'\]"),
+    (lambda m: m.update(estimator=["VPLClassifier"]),
+     r"field 'estimator' is \['VPLClassifier'\]; expected one of"),
+    (lambda m: m.update(state=[]), r"field 'state' is \[\]; expected a JSON object with the "
+                                   r"fitted state"),
+    (lambda m: _first_pca(m, lambda pca, c: pca.__setitem__(c, "x")),
+     r"inconsistent \(string indices"),
+    (lambda m: _first_pca(m, lambda pca, c: pca[c].update(solver="svd")),
+     r"inconsistent \(cell \d+: PCA solver 'svd', expected 'gha', 'exact' or 'randomized'\)"),
     (lambda m: m.update(window={"size": [0, 3]}), r"field 'window' is .*positive integers"),
     (lambda m: m.update(n_cells=m["n_cells"] + 1),
      r"array 'cell_sizes' has shape \(\d+,\); expected \(\d+,\) from the metadata"),

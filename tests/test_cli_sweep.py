@@ -132,3 +132,20 @@ def test_view_protocol_sweep_scores_the_test_views(coil100_a_dir, tmp_path, caps
     assert rows[3].scene == pytest.approx(expected, abs=1e-12)
     assert main(["sweep", "--protocol", "view", "--out", str(tmp_path / "s.csv")]) == 2
     assert "synthetic set has no poses" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("config, message", [
+    ('{"n_vq": "5-2"}', "argument --n-vq: range '5-2' is empty"),
+    ('{"n_pca": [4, 0]}', "argument --n-pca: 0 in '4,0' should be a positive integer"),
+    ('{"n_jobs": "many"}', "argument --n-jobs:"),
+    ('{"baselines": "no"}', "baselines: 'no' should be true or false"),
+    ('{"seed": [1]}', "seed: [1] should be a string or a number"),
+])
+def test_config_values_go_through_the_command_line_parser(tmp_path, capsys, config, message):
+    cfg = tmp_path / "c.json"
+    cfg.write_text(config)
+    assert main(["sweep", "--quick", "--config", str(cfg), "--out", str(tmp_path / "r.csv")]) \
+        == 2
+    err = capsys.readouterr().err
+    assert f"--config {cfg}: {message}" in err and "Traceback" not in err
+    assert not (tmp_path / "r.csv").exists()

@@ -44,10 +44,26 @@ class _Figure:
 
 def _sections(report):
     """``[(heading, [str | _Table | _Figure, ...]), ...]``."""
-    rows = report.rows
-    vpl = report.vpl
+    figs = {f.name: f for f in report.figures}
+    out = [_set_and_protocol(report), *_rate_tables(report), _confusions(report, figs),
+           _codebook(report, figs)]
+    if "errors.png" in figs:
+        out.append(("Examples of errors", [_Figure(figs["errors.png"])]))
+    out.append(_sweep(report, figs))
+    if report.notes:
+        out.append(("Notes", list(report.notes)))
+    return out
+
+
+def _counts(report):
+    """Test windows and all windows of the set."""
     n_test = len(report.y_true)
-    n_all = report.n_samples if report.n_samples is not None else n_test
+    return n_test, report.n_samples if report.n_samples is not None else n_test
+
+
+def _set_and_protocol(report):
+    rows = report.rows
+    n_test, n_all = _counts(report)
     if report.protocol == "view":
         folds = (f"view: trained on every {ordinal(report.every)} pose of each class "
                  f"({n_all - n_test} windows), tested on the other {n_test}; every table "
@@ -56,11 +72,9 @@ def _sections(report):
         folds = ("leave-one-out" if report.protocol == "loo"
                  else f"{report.protocol}, {report.n_splits} folds") \
             + "; every window is predicted by a model that did not see it"
-    out = []
-
     features = rows[0].features if rows else "raw"
     configuration = report.meta.get("configuration")
-    out.append(("Set and protocol", [
+    return ("Set and protocol", [
         f"Data: {report.dataset}" if report.dataset else "Data: (in memory)",
         f"{report.summary}.",
         *([f"Classifier: {configuration}; the baselines run on the same features "
@@ -68,8 +82,13 @@ def _sections(report):
         f"Protocol: {folds}. "
         f"Seed {report.meta.get('random_state')}; vplnet {report.meta.get('vplnet')}; "
         f"{report.meta.get('created')}; {report.meta.get('seconds', float('nan')):.1f} s.",
-    ]))
+    ])
 
+
+def _rate_tables(report):
+    """The paper's table, where the errors fall, per-task and per-class recall."""
+    rows, vpl = report.rows, report.vpl
+    out = []
     table = _Table(("classifier", "features", "configuration", "gesture + object", "paper",
                     "stability", "paper", "gesture windows right", "object windows right",
                     "time"), [], numeric_from=3)
@@ -131,16 +150,23 @@ def _sections(report):
         "Recall of every class: gesture and object classes on the scene (a window taken "
         "for another class or for the other domain is a miss); stability classes on the "
         "object windows recognised as an object (the VPL's count given).", table]))
+    return out
 
-    figs = {f.name: f for f in report.figures}
+
+def _confusions(report, figs):
+    vpl = report.vpl
     blocks = [_Figure(figs["confusion.png"])] if "confusion.png" in figs else []
     table = _Table(["true \\ predicted"] + list(vpl.scene_labels),
                    [[lab] + row for lab, row in zip(vpl.scene_labels,
                                                     vpl.scene_confusion.tolist())])
     blocks += ["The VPL's scene confusion matrix in numbers (rows: true, columns: "
                "predicted):", table]
-    out.append(("Confusion matrices", blocks))
+    return ("Confusion matrices", blocks)
 
+
+def _codebook(report, figs):
+    n_test, n_all = _counts(report)
+    features = report.rows[0].features if report.rows else "raw"
     blocks = [_Figure(figs[n]) for n in ("codebook.png", "codebook_use.png",
                                          "local_components.png") if n in figs]
     space = "" if features == "raw" else f" ({features.partition(':')[0].upper()} space)"
@@ -164,31 +190,25 @@ def _sections(report):
                       ": the variance in a cell's PCs is the share of the total variance of "
                       "its training windows' feature vectors, not of their pixels.")
     blocks.append(table)
-    out.append(("The codebook and the local PCA nets", blocks))
+    return ("The codebook and the local PCA nets", blocks)
 
-    if "errors.png" in figs:
-        out.append(("Examples of errors", [_Figure(figs["errors.png"])]))
 
+def _sweep(report, figs):
     if report.sweep is None:
-        out.append(("Parameter sweep (the paper's Fig. 8)", [
+        return ("Parameter sweep (the paper's Fig. 8)", [
             "No sweep was given. `vplnet sweep DATASET --out results.csv` runs the paper's "
             "Fig. 8 grid (N_VQ = 1..14 x N_PCA = 4, 6, 8, 12); `vplnet report ... --sweep "
-            "results.csv` then adds the curves here."]))
-    else:
-        blocks = [_Figure(figs[n]) for n in ("sweep_scene.png", "sweep_stability.png")
-                  if n in figs]
-        table = _Table(("classifier", "model", "N_VQ", "N_PCA", "N_LLM", "gesture + object",
-                        "stability"), [], numeric_from=2)
-        for r in report.sweep:
-            table.rows.append([r.label, r.model, *("-" if v is None else v
-                                                   for v in (r.n_vq, r.n_pca, r.n_llm)),
-                               _pct(r.scene), _pct(r.stability)])
-        blocks.append(table)
-        out.append(("Parameter sweep (the paper's Fig. 8)", blocks))
-
-    if report.notes:
-        out.append(("Notes", list(report.notes)))
-    return out
+            "results.csv` then adds the curves here."])
+    blocks = [_Figure(figs[n]) for n in ("sweep_scene.png", "sweep_stability.png")
+              if n in figs]
+    table = _Table(("classifier", "model", "N_VQ", "N_PCA", "N_LLM", "gesture + object",
+                    "stability"), [], numeric_from=2)
+    for r in report.sweep:
+        table.rows.append([r.label, r.model, *("-" if v is None else v
+                                               for v in (r.n_vq, r.n_pca, r.n_llm)),
+                           _pct(r.scene), _pct(r.stability)])
+    blocks.append(table)
+    return ("Parameter sweep (the paper's Fig. 8)", blocks)
 
 
 # -- HTML ----------------------------------------------------------------------------------

@@ -268,8 +268,8 @@ def _save_plot(result, path, metric) -> None:
         plt.close(disp.figure_)
 
 
-def run(args) -> int:
-    _resolve(args)
+def _check_usage(args) -> None:
+    """Bad usage, found before any work: the outputs, the protocol options, the scheduler."""
     if args.synthetic and args.dataset is not None:
         raise UsageError("give DATASET or --synthetic, not both")
     if args.out is None:
@@ -285,6 +285,10 @@ def run(args) -> int:
     if args.scheduler is not None:
         scheduler_address(args.scheduler)
 
+
+def run(args) -> int:
+    _resolve(args)
+    _check_usage(args)
     data = load_set_or_synthetic(args, protocol=args.protocol)
     if args.dataset is not None:
         for option in ("--out", "--plot"):
@@ -334,6 +338,12 @@ def run(args) -> int:
         raise RunError(str(exc).replace("overwrite=True", "--overwrite")) from None
 
     print(f"{PROG} sweep: {args.protocol}{folds} on {summary}")
+    _print_result(result, args, where)
+    return 0
+
+
+def _print_result(result, args, where) -> None:
+    """The table, the best configuration, what was computed, and the files written."""
     print(result.format_table(metric=args.metric))
     best = result.best(args.metric)
     if best is not None:
@@ -347,7 +357,6 @@ def run(args) -> int:
     if args.plot is not None:
         _save_plot(result, args.plot, args.metric)
         print(f"wrote {args.plot}")
-    return 0
 
 
 def _spell(values) -> str:

@@ -61,8 +61,12 @@ def test_live_on_a_folder_writes_commands_and_stats(files, capsys):
     assert "all 10 images shown; robot stopped" in err
     # a second run finds the saved calibration; --max-frames stops early
     rc = main(["live", str(files["model"]), "--source", f"folder:{files['frames']}",
-               "--robot", f"jsonl:{out}", "--max-frames", "4"])
-    assert rc == 0 and "--max-frames 4 reached" in capsys.readouterr().err
+               "--robot", f"jsonl:{out}", "--max-frames", "4", "--stats-json", str(stats)])
+    assert rc == 0 and "--max-frames 4 reached; robot stopped" in capsys.readouterr().err
+    # the JSON is LoopStats.to_dict() with the end in the command line's words
+    s = json.loads(stats.read_text())
+    assert s["frames"] == 4 and s["end_reason"] == "--max-frames 4 reached"
+    assert {"objects", "gestures_commanded", "stabilities", "latency_ms_p90"} <= set(s)
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -130,6 +130,42 @@ def test_calibration_file_round_trip_and_refusals(tmp_path, trained):
         Calibration.load(path)
 
 
+def test_calibrations_are_found_and_saved_beside_the_model_file(tmp_path, trained):
+    from vplnet.live import calibrate_and_save, calibration_file, load_calibration
+
+    model, data = trained["model"], trained["data"]
+    model_path = tmp_path / "hands.npz"
+    assert calibration_file(model_path) == tmp_path / "hands.live.json"
+    assert calibration_file(model_path, tmp_path / "c.json") == tmp_path / "c.json"
+    assert calibration_file(path=str(tmp_path / "c.json")) == tmp_path / "c.json"
+    with pytest.raises(ValueError, match=r"model_path=None and path=None"):
+        calibration_file()
+
+    with pytest.raises(FileNotFoundError, match=r"no calibration beside model_path=.*"
+                                                r"hands\.npz.*hands\.live\.json does not "
+                                                r"exist; make one with calibrate_and_save"):
+        load_calibration(model, model_path=model_path)
+    with pytest.raises(FileNotFoundError, match=r"path='.*c\.json': the calibration file "
+                                                r"does not exist"):
+        load_calibration(model, model_path=model_path, path=tmp_path / "c.json")
+
+    cal, where = calibrate_and_save(model, data.X, data.targets, model_path=model_path)
+    assert where == tmp_path / "hands.live.json" and cal == trained["calibration"]
+    assert load_calibration(model, model_path=model_path) == cal
+    assert Calibration.load(where, model) == cal
+    # path= wins over the model's file, for saving and for reading
+    held, there = calibrate_and_save(model, data.X[::2], model_path=model_path,
+                                     path=tmp_path / "c.json", quantile=0.9)
+    assert there == tmp_path / "c.json" and held.quantile == 0.9 and held.n_windows == 95
+    assert load_calibration(model, model_path=model_path, path=there) == held
+    assert load_calibration(model, model_path=model_path) == cal
+    with pytest.raises(ValueError, match="quantile=2"):
+        calibrate_and_save(model, data.X, path=tmp_path / "d.json", quantile=2)
+    assert not (tmp_path / "d.json").exists()
+    with pytest.raises(ValueError, match="model_path=None and path=None"):
+        calibrate_and_save(model, data.X)
+
+
 def test_one_miss_keeps_the_gesture_with_stop_after_2(trained, held_out):
     left = held_out["gesture:left"]
     noise = np.random.default_rng(4).integers(0, 256, (59, 81), dtype=np.uint8)

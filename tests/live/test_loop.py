@@ -48,6 +48,15 @@ def test_video_source_ends_cleanly(tmp_path):
         open_source("webcam")
 
 
+def test_a_bad_source_spec_names_the_parameter():
+    with pytest.raises(ValueError, match=r"^spec='webcam' is not known; expected "
+                                         r"camera:INDEX, video:PATH, folder:PATH or sim$"):
+        open_source("webcam")
+    with pytest.raises(ValueError, match=r"^spec='camera:x': camera index 'x' is not an "
+                                         r"integer; write camera:0$"):
+        open_source("camera:x")
+
+
 def test_folder_source_reads_as_the_image_sets_do(lsa16_dir):
     from PIL import Image
 
@@ -82,6 +91,46 @@ def test_gestures_become_commands_and_nothing_means_no_motion(trained, held_out)
     assert stats.rejected == 6 and stats.frames == len(frames)
     assert stats.end_reason == "recorded frames ended after 17 frames"
     assert len(stats.latency_ns["total"]) == 17
+
+
+def test_max_frames_ends_the_run_naming_the_parameter(trained, held_out):
+    buf = io.StringIO()
+    _, stats, lines = _loop(trained, held_out["gesture:left"][:8], buf, max_frames=3)
+    assert stats.frames == 3 and stats.end_reason == "max_frames=3 reached"
+    assert lines[-1]["type"] == "stop"
+
+
+def test_stats_to_dict_holds_every_figure_as_json():
+    from collections import Counter
+
+    from vplnet.live import LoopStats
+
+    stats = LoopStats(frames=9, processed=7, malformed=2, rejected=3, motion_commands=4,
+                      stops=2, dropped=1, grasps=2, regrasps=1, outcome="accept",
+                      stabilities=["unstable", "stable"], objects=["cube", "cube"],
+                      end_reason="max_frames=9 reached", interrupted=True, signal="SIGTERM",
+                      latency_ns={"preprocess": [1_000_000, 3_000_000], "classify": [],
+                                  "command": [2_000_000], "total": [4_000_000, 6_000_000]},
+                      wall_s=3.0, gestures_commanded=Counter({"left": 3, "away": 1}))
+    d = stats.to_dict()
+    assert json.loads(json.dumps(d)) == json.loads(json.dumps(d))  # plain JSON values
+    # every field of LoopStats, the latencies as median and p90 per stage, and fps
+    fields = set(LoopStats.__dataclass_fields__) - {"latency_ns"}
+    assert set(d) == fields | {"fps", "latency_ms_median", "latency_ms_p90"}
+    assert {k: d[k] for k in fields - {"gestures_commanded"}} == \
+        {k: getattr(stats, k) for k in fields - {"gestures_commanded"}}
+    assert d["gestures_commanded"] == {"away": 1, "left": 3}
+    assert type(d["gestures_commanded"]) is dict and d["fps"] == 3.0
+    assert d["latency_ms_median"]["preprocess"] == 2.0 and d["latency_ms_median"]["total"] == 5.0
+    assert d["latency_ms_p90"]["total"] == pytest.approx(5.8)
+    assert np.isnan(d["latency_ms_median"]["classify"])
+    # what vplnet live --stats-json wrote before to_dict existed: every key is still there
+    assert {"frames", "processed", "malformed", "rejected", "motion_commands", "stops",
+            "dropped", "grasps", "regrasps", "outcome", "stabilities", "end_reason",
+            "interrupted", "signal", "wall_s", "fps", "latency_ms_median",
+            "latency_ms_p90"} <= set(d)
+    d["stabilities"].append("x")
+    assert stats.stabilities == ["unstable", "stable"]  # a copy
 
 
 def test_malformed_frames_are_skipped_and_counted(trained, held_out):

@@ -7,7 +7,8 @@ import time
 import pytest
 
 from rosbridge_server import RosbridgeServer, free_port
-from vplnet.live import GraspPose, JsonlRobot, RobotConnectionError, RosRobot, Twist
+from vplnet.live import (GraspPose, JsonlRobot, RobotConnectionError, RosRobot, Twist,
+                         open_robot)
 
 
 def _lines(buf):
@@ -27,6 +28,13 @@ def test_jsonl_lines_and_the_stop_on_exit_after_an_error():
     assert lines[0]["dt"] == 0.05 and [line["seq"] for line in lines] == [1, 2, 3]
     assert lines[1]["object"] == "cube" and lines[1]["pose"]["yaw_deg"] == 15.0
     assert lines[2]["linear"] == [0.0, 0.0, 0.0]
+
+
+def test_a_bad_robot_spec_names_the_parameter():
+    for spec in ("serial", "ros:"):
+        with pytest.raises(ValueError, match=rf"^spec={spec!r} is not known; expected jsonl, "
+                                             "jsonl:PATH, ros:ws://HOST:PORT or sim$"):
+            open_robot(spec)
 
 
 def test_jsonl_file(tmp_path):

@@ -1,11 +1,13 @@
 """The ``vplnet`` command line: a thin layer that parses, calls the library and prints.
 
 Each subcommand is one module of this package with ``add(subparsers)``, which declares its
-arguments and sets ``func``, and ``run(args) -> int``; heavy imports happen inside ``run``,
-so ``vplnet --help`` stays fast.  What the commands share (errors, argument types, the data
-set and model options) is in ``_common``.  Exit codes: 0 success, 1 a failed run, 2 bad
-usage (argparse's convention), 130 interrupted.  A failed run prints one line; set the
-environment variable ``VPLNET_TRACEBACK=1`` to see the traceback instead.
+arguments and sets ``func``, and ``run(args) -> int``; the library does the work (the
+optional extras -- OpenCV, MuJoCo, matplotlib, rosbridge, Dask -- are imported only when a
+command needs them).  What the commands share (errors, argument types, the data set and
+model options, the loader of a DATASET or the synthetic set) is in ``_common``.  Exit
+codes: 0 success, 1 a failed run, 2 bad usage (argparse's convention), 130 interrupted.  A
+failed run prints one line; set the environment variable ``VPLNET_TRACEBACK=1`` to see the
+traceback instead.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ import os
 import sys
 import warnings
 
+from vplnet._text import printable
+from vplnet._version import __version__
 from vplnet.cli import _common
 
 __all__ = ["main"]
@@ -25,8 +29,6 @@ _COMMANDS = ("demo", "train", "evaluate", "sweep", "report", "predict", "inspect
 
 
 def _build_parser() -> argparse.ArgumentParser:
-    from vplnet._version import __version__
-
     parser = argparse.ArgumentParser(
         prog=_common.PROG,
         description=("View-based recognition for a robot hand camera: the VPL classifier "
@@ -58,7 +60,6 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help / --version (0) or a usage error (2)
         return exc.code if isinstance(exc.code, int) else 2
-    from vplnet._text import printable  # messages name files and classes: no raw escapes
 
     try:
         with warnings.catch_warnings():
@@ -84,7 +85,6 @@ def main(argv: list[str] | None = None) -> int:
 def _warning_printer(command):
     """``warnings.showwarning`` for a run: each warning once, as one line
     ``vplnet COMMAND: warning: ...`` (vplnet's own without their class name)."""
-    from vplnet._text import printable
 
     seen = set()
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import re
 import sys
 from pathlib import Path
 from typing import NamedTuple
@@ -34,7 +35,8 @@ __all__ = [
     "check_features", "class_names", "classifier", "columns", "configuration", "count",
     "frame_size", "image_set_inputs", "int_list", "load_hand_camera_model", "load_set",
     "load_set_or_synthetic", "model_params", "n_jobs", "non_negative_float", "port",
-    "positive", "positive_float", "refuse_input_overlap", "scheduler_address", "seconds",
+    "positive", "positive_float", "refuse_input_overlap", "reword", "scheduler_address",
+    "seconds",
     "seed", "set_summary", "write_csv_atomically",
 ]
 
@@ -517,6 +519,13 @@ def add_protocol_options(p, *, view_note="") -> None:
                    help="folds of stratified and group (default: 5)")
     p.add_argument("--every", type=positive, default=4, metavar="K",
                    help="the view protocol trains on every K-th pose (default: 4)")
+
+
+def reword(message, parameter, option) -> str:
+    """A library message in the command line's words: its first ``parameter=VALUE`` written
+    as ``option VALUE`` (``"spec='webcam' is not known"`` -> ``"--source 'webcam' is not
+    known"``).  The library's messages name its parameters; the CLI, its flags."""
+    return re.sub(rf"(?<![\w.]){re.escape(parameter)}=", f"{option} ", str(message), count=1)
 
 
 def refuse_input_overlap(option, path, inputs, *, inside=False) -> None:

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
+
 from vplnet.cli._common import (
     RunError,
     UsageError,
@@ -12,6 +16,12 @@ from vplnet.cli._common import (
     refuse_input_overlap,
     seed,
     set_summary,
+)
+from vplnet.data import (
+    group_by_views,
+    load_image_set,
+    mix_image_sets,
+    write_image_set,
 )
 
 
@@ -55,17 +65,6 @@ def add(subparsers) -> None:
 
 
 def run(args) -> int:
-    from pathlib import Path
-
-    import numpy as np
-
-    from vplnet.data import (
-        group_by_views,
-        load_image_set,
-        mix_image_sets,
-        write_image_set,
-    )
-
     if args.gestures is None and args.objects is None:
         raise UsageError("give --gestures DIR and/or --objects DIR")
     inputs = [(f"--{kind}s", getattr(args, f"{kind}s")) for kind in ("gesture", "object")]

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import sys
 
+from vplnet._text import printable
 from vplnet.cli._common import PROG
+from vplnet.data import Window
+from vplnet.io import ModelFileError, model_info
 
 
 def add(subparsers) -> None:
@@ -22,9 +25,6 @@ def add(subparsers) -> None:
 
 
 def run(args) -> int:
-    from vplnet._text import printable
-    from vplnet.io import ModelFileError, model_info
-
     try:
         info = model_info(args.model)
         lines = _lines(info)  # all of them first: a bad field gives no partial output
@@ -42,7 +42,6 @@ _MISSING = object()
 def _get(info, key, kinds, what, default=_MISSING, within=None):
     """``info[key]`` if it is one of ``kinds`` (or ``default`` when missing); else a
     ModelFileError naming the field."""
-    from vplnet.io import ModelFileError
 
     v = info.get(key, _MISSING) if isinstance(info, dict) else _MISSING
     if v is _MISSING and default is not _MISSING:
@@ -70,8 +69,6 @@ def _short(v):
 
 
 def _str_list(info, key, within):
-    from vplnet.io import ModelFileError
-
     v = _get(info, key, (list,), "a list of names", [], within)
     if not all(isinstance(x, str) for x in v):
         raise ModelFileError(within.path, f"field '{within}.{key}' is {_short(v)}; expected "
@@ -95,8 +92,6 @@ def _lines(info):
     if info.get("window") is None:
         wtext = "no window stored"
     else:  # model_info has checked it: a Window's dict (missing keys take the defaults)
-        from vplnet.data import Window
-
         window = Window.from_dict(info["window"])
         (w, h), rect = window.size, None if window.rect is None else list(window.rect)
         wtext = (f"window {w} x {h} pixels, rect {rect}, fit {window.fit}, "

@@ -5,8 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import signal
 import sys
+from pathlib import Path
 
+from vplnet._atomic import write_text_atomically
 from vplnet.cli._common import (
     PRESET_NAMES,
     PROG,
@@ -14,6 +17,7 @@ from vplnet.cli._common import (
     UsageError,
     check_features,
     classifier,
+    columns,
     image_set_inputs,
     load_hand_camera_model,
     non_negative_float,
@@ -21,8 +25,30 @@ from vplnet.cli._common import (
     positive,
     positive_float,
     refuse_input_overlap,
+    reword,
     seed,
 )
+from vplnet.data import Window, load_image_set
+from vplnet.live import (
+    CentringSearch,
+    Decider,
+    GraspConfig,
+    LiveLoop,
+    LiveLoopError,
+    LiveView,
+    MotionController,
+    RobotConnectionError,
+    StabilityPolicy,
+    Workspace,
+    calibrate_and_save,
+    calibration_file,
+    load_calibration,
+    open_robot,
+    open_source,
+)
+from vplnet.live._scenario import run_approach, train_scenario_model
+from vplnet.live._signals import Terminated, stop_on_signals
+from vplnet.sim import SimUnavailable
 
 _HELP_SOURCE = "camera:INDEX | video:PATH | folder:PATH | sim"
 _HELP_ROBOT = "jsonl | jsonl:PATH | ros:ws://HOST:PORT | sim"
@@ -141,10 +167,8 @@ def _load(args):
 
 
 def _calibration(args, model, window):
-    from pathlib import Path
-
-    from vplnet.live import Calibration, calibrate, calibration_path
-
+    """The calibration the options ask for (None with --no-reject-unknown): learnt from
+    --calibrate's set and saved (to --calibration, else beside MODEL), or read from there."""
     if args.no_reject_unknown:
         if args.calibrate or args.calibration:
             raise UsageError("--no-reject-unknown contradicts --calibrate / --calibration")
@@ -152,13 +176,10 @@ def _calibration(args, model, window):
               "are not rejected", file=sys.stderr)
         return None
     if args.calibrate:
-        from vplnet.cli._common import columns as parse_columns
-        from vplnet.data import load_image_set
-
         if not Path(args.calibrate).is_dir():
             raise UsageError(f"--calibrate {args.calibrate} does not exist or is not a folder")
         try:
-            cols = parse_columns(args.columns) if args.columns else None
+            cols = columns(args.columns) if args.columns else None
         except argparse.ArgumentTypeError as exc:
             raise UsageError(f"--columns: {exc}") from None
         try:
@@ -169,32 +190,29 @@ def _calibration(args, model, window):
             refuse_input_overlap(option, path, image_set_inputs(data, "--calibrate"))
         try:
             X = data.windows(window)
-            cal = calibrate(model, X, data.targets)
+            cal, out = calibrate_and_save(model, X, data.targets, model_path=args.model,
+                                          path=args.calibration)
         except ValueError as exc:
             raise RunError(f"--calibrate {args.calibrate}: {exc}") from None
-        out = Path(args.calibration) if args.calibration else calibration_path(args.model)
-        cal.save(out)
         print(f"{PROG} live: calibration from {len(X)} windows (out-of-fold): distance "
               f"<= {cal.distance_threshold:.3g}, reconstruction error <= "
               f"{cal.error_threshold:.3g}; saved to {out}", file=sys.stderr)
         return cal
-    path = Path(args.calibration) if args.calibration else calibration_path(args.model)
-    if not path.is_file():
+    try:
+        return load_calibration(model, model_path=args.model, path=args.calibration)
+    except FileNotFoundError:
+        path = calibration_file(args.model, args.calibration)
         if args.calibration:
-            raise UsageError(f"--calibration {path} does not exist")
+            raise UsageError(f"--calibration {path} does not exist") from None
         raise UsageError(
             f"no calibration for {args.model} ({path} does not exist): run once with "
             "--calibrate DATASET (the model's training set), or give --calibration FILE, "
-            "or --no-reject-unknown")
-    try:
-        return Calibration.load(path, model)
+            "or --no-reject-unknown") from None
     except ValueError as exc:
         raise RunError(str(exc)) from None
 
 
 def _robot(args, log=None):
-    from vplnet.live import open_robot
-
     kwargs = {}
     if args.robot.startswith("ros:"):
         kwargs = {"topic": args.ros_topic, "frame_id": args.ros_frame,
@@ -203,12 +221,10 @@ def _robot(args, log=None):
     try:
         return open_robot(args.robot, **kwargs)
     except ValueError as exc:
-        raise UsageError(str(exc)) from None
+        raise UsageError(reword(exc, "spec", "--robot")) from None
 
 
 def _controller(args):
-    from vplnet.live import MotionController, Workspace
-
     ws = None
     if args.workspace:
         try:
@@ -223,29 +239,16 @@ def _controller(args):
 
 
 def _write_json(path, obj):
-
-    from vplnet._atomic import write_text_atomically
-
     write_text_atomically(path, json.dumps(obj, indent=1) + "\n")
 
 
-def stats_dict(stats):
-    return {"frames": stats.frames, "processed": stats.processed,
-            "malformed": stats.malformed, "rejected": stats.rejected,
-            "motion_commands": stats.motion_commands, "stops": stats.stops,
-            "dropped": stats.dropped, "grasps": stats.grasps, "regrasps": stats.regrasps,
-            "outcome": stats.outcome, "stabilities": stats.stabilities,
-            "end_reason": stats.end_reason, "interrupted": stats.interrupted,
-            "signal": stats.signal,
-            "wall_s": stats.wall_s, "fps": stats.fps,
-            "latency_ms_median": {k: stats.latency_ms(k) for k in stats.latency_ns},
-            "latency_ms_p90": {k: stats.latency_ms(k, 90) for k in stats.latency_ns}}
+def _end_reason(args, stats):
+    """The run's end in the command line's words (``--max-frames N reached``)."""
+    return reword(stats.end_reason, "max_frames", "--max-frames")
 
 
 def _inputs(args, source=None):
     """``(label, path)`` of what a live run reads (for the outputs' check)."""
-    from pathlib import Path
-
     items = [("MODEL", args.model), ("--grasps", args.grasps)]
     if args.calibrate:
         items += [("--calibrate", args.calibrate),
@@ -261,15 +264,13 @@ def _inputs(args, source=None):
 
 def _outputs(args):
     """``(option, path)`` of what a live run writes."""
-    from vplnet.live import calibration_path
-
     out = []
     if args.robot.startswith("jsonl:") and args.robot[6:]:
         out.append(("--robot jsonl:", args.robot[6:]))
     if args.stats_json:
         out.append(("--stats-json", args.stats_json))
     if args.calibrate and args.model:
-        out.append(("the calibration", args.calibration or calibration_path(args.model)))
+        out.append(("the calibration", calibration_file(args.model, args.calibration)))
     return out
 
 
@@ -291,8 +292,6 @@ def _safe_log(msg):
 def run(args) -> int:
     """Every way out of a run short of SIGKILL stops the robot: SIGINT / SIGTERM / SIGHUP
     raise in the main thread from here on (exit 128 + the signal's number)."""
-    from vplnet.live._signals import Terminated, stop_on_signals
-
     with stop_on_signals():
         try:
             return _run(args)
@@ -302,8 +301,6 @@ def run(args) -> int:
 
 
 def _run(args) -> int:
-    from pathlib import Path
-
     if args.stats_json is not None and not Path(args.stats_json).parent.is_dir():
         raise UsageError(f"--stats-json {args.stats_json}: the folder "
                          f"{Path(args.stats_json).parent} does not exist")
@@ -324,24 +321,12 @@ def _run(args) -> int:
     if args.source == "sim" or args.robot == "sim":
         raise UsageError("--source sim / --robot sim run with --scenario approach")
 
-    from vplnet.live import (
-        CentringSearch,
-        Decider,
-        GraspConfig,
-        LiveLoop,
-        LiveView,
-        RobotConnectionError,
-        StabilityPolicy,
-        open_source,
-    )
-    from vplnet.live._loop import LiveLoopError
-
     model, window = _load(args)
     cal = _calibration(args, model, window)
     try:
         source = open_source(args.source)
     except (ValueError, FileNotFoundError) as exc:
-        raise UsageError(str(exc)) from None
+        raise UsageError(reword(exc, "spec", "--source")) from None
     _check_outputs(args, source)
     grasps = None
     if args.grasps:
@@ -378,13 +363,12 @@ def _run(args) -> int:
     finally:
         if view is not None:
             view.close()
-    log(f"{stats.end_reason}; robot stopped")
+    end_reason = _end_reason(args, stats)
+    log(f"{end_reason}; robot stopped")
     log(stats.summary())
     if args.stats_json:
-        _write_json(args.stats_json, stats_dict(stats))
+        _write_json(args.stats_json, {**stats.to_dict(), "end_reason": end_reason})
     if stats.interrupted:
-        import signal
-
         return 128 + getattr(signal, stats.signal or "SIGINT", signal.SIGINT)
     return 0
 
@@ -394,18 +378,8 @@ def _run_scenario(args) -> int:
         raise UsageError("--scenario approach runs on the simulator: --source sim --robot sim")
     log = _safe_log
     try:
-        from vplnet.live._scenario import run_approach, train_scenario_model
-        from vplnet.sim import SimUnavailable
-    except ImportError as exc:
-        raise RunError(f"the simulated scenario needs vplnet.sim and MuJoCo ({exc}); "
-                       'pip install "vplnet[sim]"') from None
-    from vplnet.live import LiveView
-
-    try:
         if args.model is None:
             log("training a model on simulated frames (no MODEL given)")
-            from vplnet.data import Window
-
             estimator = classifier(args, Window(normalize="zscore"))
             model, window, cal = train_scenario_model(seed=args.seed, log=log,
                                                       estimator=estimator)

@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
+import numpy as np
+
+from vplnet._text import printable
 from vplnet.cli._common import (
     PROG,
     RunError,
@@ -13,6 +17,7 @@ from vplnet.cli._common import (
     refuse_input_overlap,
     write_csv_atomically,
 )
+from vplnet.data import IMAGE_SUFFIXES, ImageReadError, read_grey_image
 
 
 def add(subparsers) -> None:
@@ -36,10 +41,6 @@ def add(subparsers) -> None:
 
 
 def _image_files(target):
-    from pathlib import Path
-
-    from vplnet.data import IMAGE_SUFFIXES
-
     target = Path(target)
     if target.is_file():
         return [target]
@@ -55,13 +56,6 @@ def _image_files(target):
 
 
 def run(args) -> int:
-    from pathlib import Path
-
-    import numpy as np
-
-    from vplnet._text import printable
-    from vplnet.data import ImageReadError, read_grey_image
-
     if not Path(args.model).is_file():
         raise UsageError(f"MODEL {args.model} does not exist or is not a file")
     if args.csv is not None and not Path(args.csv).parent.is_dir():

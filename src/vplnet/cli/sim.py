@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
+from pathlib import Path
 
 from vplnet.cli._common import (
     PROG,
@@ -15,6 +17,7 @@ from vplnet.cli._common import (
     refuse_input_overlap,
     seed,
 )
+from vplnet.sim import SimUnavailable, generate_set, parse_conditions
 
 SIM_INSTALL = 'pip install "vplnet[sim]"'
 
@@ -77,14 +80,6 @@ def progress_printer(label, quiet=False):
 
 
 def run(args) -> int:
-    import os
-    from pathlib import Path
-
-    try:
-        from vplnet.sim import SimUnavailable, parse_conditions
-        from vplnet.sim._generate import generate_set
-    except ImportError as exc:  # pragma: no cover - the package itself is importable
-        raise RunError(f"{exc}; {SIM_INSTALL}") from None
     if args.gestures and args.gestures < 6:
         raise UsageError(f"--gestures {args.gestures}: give 0 or at least 6 (one per class)")
     if args.grasps and args.grasps < 5:
@@ -100,7 +95,7 @@ def run(args) -> int:
     refuse_input_overlap("--out", out, [("the current folder", os.getcwd())])
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not args.overwrite:
+    if _not_empty(out) and not args.overwrite:
         raise UsageError(f"--out {out}: folder is not empty; choose another or add "
                          "--overwrite")
     try:
@@ -110,6 +105,11 @@ def run(args) -> int:
                             progress=progress_printer("sim generate", args.quiet))
     except SimUnavailable as exc:
         raise RunError(str(exc)) from None
+    except ValueError:  # the folder filled meanwhile (the options were checked above)
+        if _not_empty(out) and not args.overwrite:
+            raise UsageError(f"--out {out}: folder is not empty; choose another or add "
+                             "--overwrite") from None
+        raise
     except PermissionError as exc:
         raise RunError(f"--out {out}: cannot write there ({exc.strerror})") from None
     except OSError as exc:
@@ -124,3 +124,7 @@ def run(args) -> int:
     print(f"  {meta['seconds']:.1f} s, {meta['frames_per_second']:.1f} frames/s "
           f"({meta['n_jobs']} worker{'s' if meta['n_jobs'] != 1 else ''}); seed {args.seed}")
     return 0
+
+
+def _not_empty(folder):
+    return folder.is_dir() and any(folder.iterdir())

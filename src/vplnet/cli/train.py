@@ -6,6 +6,10 @@ import contextlib
 import sys
 import time
 
+from sklearn.exceptions import NotFittedError
+from sklearn.utils.validation import check_is_fitted
+from tqdm import tqdm
+
 from vplnet.cli._common import (
     PROG,
     RunError,
@@ -19,6 +23,7 @@ from vplnet.cli._common import (
     refuse_input_overlap,
     set_summary,
 )
+from vplnet.io import data_checksum, save_model
 
 
 def add(subparsers) -> None:
@@ -50,8 +55,6 @@ def add(subparsers) -> None:
 
 
 def run(args) -> int:
-    from vplnet.io import data_checksum, save_model
-
     refuse_input_overlap("--out", args.out, [("DATASET", args.dataset)])
     image_set, window, X = load_set(args, windows=not args.stream)
     refuse_input_overlap("--out", args.out, image_set_inputs(image_set))
@@ -84,11 +87,6 @@ def run(args) -> int:
 def _stream(clf, image_set, window, args):
     """partial_fit over the set's batches, with a progress bar over the windows on stderr
     (none with --quiet); the data checksum of all of them."""
-    from sklearn.exceptions import NotFittedError
-    from sklearn.utils.validation import check_is_fitted
-    from tqdm import tqdm
-
-    from vplnet.io import data_checksum
 
     clf.set_params(partial_fit_buffer=args.buffer)
     classes = {t: sorted(set(image_set.targets[:, k]) - {""})

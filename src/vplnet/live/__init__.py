@@ -10,7 +10,10 @@ tool-frame :class:`Twist` within a speed limit and a :class:`Workspace`; a
 :class:`GraspConfig` and a :class:`StabilityPolicy` handle objects and grasps; a
 :class:`Robot` (:class:`JsonlRobot`, :class:`RosRobot`) carries the commands and always
 stops on exit; :class:`CentringSearch` tells the user where to move the hand; a
-:class:`LiveView` shows it all in the browser; :class:`LiveLoop` ties it together.
+:class:`LiveView` shows it all in the browser; :class:`LiveLoop` ties it together (and
+raises :class:`LiveLoopError`, after the final stop, when one of its threads failed).
+Calibrations are found and saved beside a model file by :func:`load_calibration` and
+:func:`calibrate_and_save` (:func:`calibration_file` says where).
 ``vplnet live`` is the command line.
 """
 
@@ -29,11 +32,20 @@ from vplnet.live._decision import (
     Decider,
     Decision,
     calibrate,
+    calibrate_and_save,
+    calibration_file,
     calibration_path,
+    load_calibration,
     nearest_reference_distance,
 )
-from vplnet.live._loop import LiveLoop, LoopStats
-from vplnet.live._robots import JsonlRobot, Robot, RobotConnectionError, RosRobot, open_robot
+from vplnet.live._loop import LiveLoop, LiveLoopError, LoopStats
+from vplnet.live._robots import (
+    JsonlRobot,
+    Robot,
+    RobotConnectionError,
+    RosRobot,
+    open_robot,
+)
 from vplnet.live._sources import (
     ArraySource,
     CameraSource,
@@ -46,10 +58,11 @@ from vplnet.live._sources import (
 from vplnet.live._view import LiveView
 
 __all__ = [
-    "ArraySource", "Calibration", "CameraSource", "CentringCue", "CentringSearch", "Decider",
-    "Decision", "FolderSource", "Frame", "FrameSource", "GESTURE_DIRECTIONS", "GraspConfig",
-    "GraspPose", "JsonlRobot", "LiveLoop", "LiveView", "LoopStats", "MotionController",
-    "Robot", "RobotConnectionError", "RosRobot", "StabilityPolicy", "Twist", "VideoSource",
-    "Workspace", "calibrate", "calibration_path", "crop_box", "nearest_reference_distance",
-    "open_robot", "open_source",
+    "ArraySource", "Calibration", "CameraSource", "CentringCue", "CentringSearch",
+    "Decider", "Decision", "FolderSource", "Frame", "FrameSource", "GESTURE_DIRECTIONS",
+    "GraspConfig", "GraspPose", "JsonlRobot", "LiveLoop", "LiveLoopError", "LiveView",
+    "LoopStats", "MotionController", "Robot", "RobotConnectionError", "RosRobot",
+    "StabilityPolicy", "Twist", "VideoSource", "Workspace", "calibrate",
+    "calibrate_and_save", "calibration_file", "calibration_path", "crop_box",
+    "load_calibration", "nearest_reference_distance", "open_robot", "open_source",
 ]

@@ -39,6 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vplnet._files import read_bounded
+
 __all__ = ["GESTURE_DIRECTIONS", "GraspConfig", "GraspPose", "MAX_GRASP_REACH",
            "MotionController", "StabilityPolicy", "Twist", "Workspace"]
 
@@ -329,9 +331,7 @@ class GraspConfig:
     @classmethod
     def load(cls, path):
         path = Path(path)
-        try:
-            from vplnet._files import read_bounded  # a regular file, at most 1 MiB
-
+        try:  # a regular file, at most 1 MiB
             d = json.loads(read_bounded(path, max_bytes=2**20,
                                         expected="a JSON file").decode("utf-8"))
         except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:

@@ -42,8 +42,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from sklearn.base import clone
+from sklearn.model_selection import KFold
 
-__all__ = ["Calibration", "Decider", "Decision", "calibrate", "calibration_path",
+from vplnet._atomic import write_text_atomically
+from vplnet._files import read_bounded
+
+__all__ = ["Calibration", "Decider", "Decision", "calibrate", "calibrate_and_save",
+           "calibration_file", "calibration_path", "load_calibration",
            "nearest_reference_distance"]
 
 _FORMAT = "vplnet-live-calibration"
@@ -107,8 +113,6 @@ class Calibration:
 
     def save(self, path):
         """Write the calibration as JSON, atomically (a temporary file, then a rename)."""
-        from vplnet._atomic import write_text_atomically
-
         return write_text_atomically(path, json.dumps(self.to_dict(), indent=1) + "\n")
 
     @classmethod
@@ -122,9 +126,7 @@ class Calibration:
             names the file.
         """
         path = Path(path)
-        try:
-            from vplnet._files import read_bounded  # a regular file, at most 1 MiB
-
+        try:  # a regular file, at most 1 MiB
             d = json.loads(read_bounded(path, max_bytes=2**20,
                                         expected="a JSON file").decode("utf-8"))
         except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
@@ -155,6 +157,90 @@ def calibration_path(model_path):
     """Where the calibration of a model file lives: ``hands.npz`` -> ``hands.live.json``."""
     p = Path(model_path)
     return p.with_name(p.stem + ".live.json")
+
+
+def calibration_file(model_path=None, path=None):
+    """The calibration file to read or write: ``path`` if given, else the one beside the
+    model file ``model_path`` (:func:`calibration_path`).
+
+    Raises
+    ------
+    ValueError
+        Neither is given.
+    """
+    if path is not None:
+        return Path(path)
+    if model_path is None:
+        raise ValueError("model_path=None and path=None: give the model file (its calibration "
+                         "lies beside it) or the calibration file")
+    return calibration_path(model_path)
+
+
+def load_calibration(model, *, model_path=None, path=None):
+    """The calibration of ``model`` from the file :func:`calibration_file` names.
+
+    Parameters
+    ----------
+    model : fitted HandCameraClassifier
+        The calibration must have been made for it (its reference vectors' checksum).
+    model_path : str or path, optional
+        The model's file: its calibration is read from beside it (``hands.npz`` ->
+        ``hands.live.json``) unless ``path`` is given.
+    path : str or path, optional
+        The calibration file.
+
+    Returns
+    -------
+    Calibration
+
+    Raises
+    ------
+    FileNotFoundError
+        The file does not exist (the message names it).
+    ValueError
+        Not a calibration file, a bad field, or another model's calibration (see
+        :meth:`Calibration.load`); neither ``model_path`` nor ``path`` given.
+    """
+    file = calibration_file(model_path, path)
+    if not file.is_file():
+        if path is not None:
+            raise FileNotFoundError(f"path={str(file)!r}: the calibration file does not exist")
+        raise FileNotFoundError(
+            f"no calibration beside model_path={str(model_path)!r}: {file} does not exist; "
+            "make one with calibrate_and_save(model, X, Y, model_path=...)")
+    return Calibration.load(file, model)
+
+
+def calibrate_and_save(model, X, Y=None, *, model_path=None, path=None, **kwargs):
+    """:func:`calibrate` ``model`` on ``X`` (and ``Y``) and save the calibration where
+    :func:`load_calibration` finds it.
+
+    Parameters
+    ----------
+    model, X, Y, **kwargs
+        As in :func:`calibrate` (``cv``, ``quantile``, ``slack``, ``random_state``).
+    model_path : str or path, optional
+        The model's file: the calibration is saved beside it unless ``path`` is given.
+    path : str or path, optional
+        The calibration file to write (atomically).
+
+    Returns
+    -------
+    calibration : Calibration
+    path : Path
+        Where it was saved.
+
+    Raises
+    ------
+    ValueError
+        As :func:`calibrate`; neither ``model_path`` nor ``path`` given (checked first).
+    OSError
+        The file cannot be written.
+    """
+    file = calibration_file(model_path, path)
+    cal = calibrate(model, X, Y, **kwargs)
+    cal.save(file)
+    return cal, file
 
 
 def calibrate(model, X, Y=None, *, cv=5, quantile=0.99, slack=1.25, random_state=0):
@@ -199,9 +285,6 @@ def calibrate(model, X, Y=None, *, cv=5, quantile=0.99, slack=1.25, random_state
         d = nearest_reference_distance(model, X)
         e = model.reconstruction_error(X).astype(np.float64)
     else:
-        from sklearn.base import clone
-        from sklearn.model_selection import KFold
-
         if isinstance(cv, bool) or not isinstance(cv, int) or cv < 2:
             raise ValueError(f"cv={cv!r} should be an integer >= 2")
         Y = np.asarray(Y, dtype=object)

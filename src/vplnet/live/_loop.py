@@ -102,6 +102,8 @@ class LoopStats:
     latency_ns : dict of str to list of int
         Per processed frame, per stage (``preprocess``, ``classify``, ``command``, ``total``).
     wall_s : float
+    gestures_commanded : Counter of str
+        Frames on which each gesture moved the robot.
     """
 
     frames: int = 0
@@ -130,6 +132,33 @@ class LoopStats:
     def latency_ms(self, stage="total", q=50):
         v = self.latency_ns[stage]
         return float(np.percentile(v, q)) / 1e6 if v else float("nan")
+
+    def to_dict(self):
+        """Every figure as plain JSON-able values (what ``vplnet live --stats-json`` writes).
+
+        The per-frame latencies are summarised per stage: ``latency_ms_median`` and
+        ``latency_ms_p90`` (ms; NaN for a stage without frames); ``fps`` is added.
+
+        Returns
+        -------
+        dict
+            ``frames``, ``processed``, ``malformed``, ``rejected``, ``motion_commands``,
+            ``stops``, ``dropped``, ``grasps``, ``regrasps``, ``outcome``, ``stabilities``,
+            ``objects``, ``gestures_commanded``, ``end_reason``, ``interrupted``,
+            ``signal``, ``wall_s``, ``fps``, ``latency_ms_median``, ``latency_ms_p90``.
+        """
+        return {"frames": self.frames, "processed": self.processed,
+                "malformed": self.malformed, "rejected": self.rejected,
+                "motion_commands": self.motion_commands, "stops": self.stops,
+                "dropped": self.dropped, "grasps": self.grasps, "regrasps": self.regrasps,
+                "outcome": self.outcome, "stabilities": list(self.stabilities),
+                "objects": list(self.objects),
+                "gestures_commanded": {str(k): int(v)
+                                       for k, v in sorted(self.gestures_commanded.items())},
+                "end_reason": self.end_reason, "interrupted": self.interrupted,
+                "signal": self.signal, "wall_s": self.wall_s, "fps": self.fps,
+                "latency_ms_median": {k: self.latency_ms(k) for k in self.latency_ns},
+                "latency_ms_p90": {k: self.latency_ms(k, 90) for k in self.latency_ns}}
 
     def summary(self):
         lat = ", ".join(f"{s} {self.latency_ms(s):.2f}" for s in STAGES)
@@ -429,7 +458,7 @@ class LiveLoop:
 
     def _done(self, frame):
         if self.max_frames is not None and self.stats.frames >= self.max_frames:
-            self.stats.end_reason = f"--max-frames {self.max_frames} reached"
+            self.stats.end_reason = f"max_frames={self.max_frames} reached"
             return True
         return False
 

@@ -509,5 +509,5 @@ def open_robot(spec, **kwargs):
         return JsonlRobot(arg or None)
     if kind == "ros" and arg:
         return RosRobot(arg, **kwargs)
-    raise ValueError(f"--robot {spec!r} is not known; expected jsonl, jsonl:PATH, "
+    raise ValueError(f"spec={spec!r} is not known; expected jsonl, jsonl:PATH, "
                      "ros:ws://HOST:PORT or sim")

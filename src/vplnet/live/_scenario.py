@@ -38,6 +38,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from sklearn.base import clone
+
+from vplnet.data import Window, load_image_set
+from vplnet.nets import HandCameraClassifier
+from vplnet.sim import GESTURE_HEIGHT, OBJECTS, HandCameraScene, generate_set
 
 from ._commands import GraspConfig, MotionController, StabilityPolicy, Workspace
 from ._decision import Decider, calibrate
@@ -50,9 +55,6 @@ GESTURE_TO_WORLD = {"right": (1, 0), "left": (-1, 0), "away": (0, 1), "come": (0
 
 
 def _none_views(scene, n, rng, window):
-    from vplnet.sim import OBJECTS
-    from vplnet.sim._hand_camera import GESTURE_HEIGHT
-
     names = list(OBJECTS)
     rows = []
     for i in range(n):
@@ -78,12 +80,6 @@ def train_scenario_model(*, n_gestures=360, n_grasps=60, n_none=60, seed=0, size
     -------
     model, window, calibration
     """
-    from sklearn.base import clone
-
-    from vplnet.nets import HandCameraClassifier
-    from vplnet.data import Window, load_image_set
-    from vplnet.sim import HandCameraScene, generate_set
-
     log = log or (lambda msg: None)
     window = Window(normalize="zscore")
     t = time.perf_counter()
@@ -206,9 +202,6 @@ class ScenarioReport:
 def run_approach(model, window, calibration, *, episodes=10, seed=0, view=None, log=None,
                  size=(162, 118), frame_period=1 / 30, time_limit=30.0, max_regrasps=2):
     """Run the approach scenario; returns a :class:`ScenarioReport`."""
-    from vplnet.sim import OBJECTS, HandCameraScene
-    from vplnet.sim._hand_camera import GESTURE_HEIGHT
-
     log = log or (lambda msg: None)
     rng = np.random.default_rng(seed)
     grasps = GraspConfig.from_dict({"default": {"descend": 0.0}})

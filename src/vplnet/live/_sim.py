@@ -21,6 +21,8 @@ import math
 
 import numpy as np
 
+from vplnet.sim import run_grasp
+
 from ._robots import Robot
 from ._sources import FrameSource
 
@@ -134,8 +136,6 @@ class SimRobot(Robot):
         return True
 
     def _action(self, message):
-        from vplnet.sim import run_grasp
-
         if message["type"] == "release":
             self.scene.open_hand()
             return True

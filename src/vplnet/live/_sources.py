@@ -20,6 +20,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from vplnet.data import ImageReadError, read_grey_image
+
 __all__ = ["ArraySource", "CameraSource", "Frame", "FolderSource", "FrameSource",
            "VideoSource", "open_source"]
 
@@ -252,8 +254,6 @@ class FolderSource(FrameSource):
 
     def _read(self):
         # the image sets' reader: the same checks (regular files, bounds, 8 bit) and grey
-        from vplnet.data import ImageReadError, read_grey_image
-
         if self._i >= len(self.files):
             self.end_reason = f"{self.name}: all {len(self.files)} images shown"
             return None
@@ -280,12 +280,12 @@ def open_source(spec, **kwargs):
         try:
             index = int(arg or "0", 10)
         except ValueError:
-            raise ValueError(f"--source {spec!r}: camera index {arg!r} is not an integer; "
+            raise ValueError(f"spec={spec!r}: camera index {arg!r} is not an integer; "
                              "write camera:0") from None
         return CameraSource(index, **kwargs)
     if kind == "video" and arg:
         return VideoSource(arg)
     if kind == "folder" and arg:
         return FolderSource(arg)
-    raise ValueError(f"--source {spec!r} is not known; expected camera:INDEX, video:PATH, "
+    raise ValueError(f"spec={spec!r} is not known; expected camera:INDEX, video:PATH, "
                      "folder:PATH or sim")

@@ -24,11 +24,15 @@ from __future__ import annotations
 import html
 import io
 import json
+import sys
 import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import numpy as np
+from PIL import Image
+
+from ._centring import crop_box
 
 __all__ = ["LiveView", "COLOURS"]
 
@@ -251,8 +255,6 @@ class LiveView:
         self._server.serve_forever()
 
     def _request_failed(self):
-        import sys
-
         exc = sys.exc_info()[1]
         if isinstance(exc, (BrokenPipeError, ConnectionResetError)):
             return  # the browser went away mid-answer
@@ -303,8 +305,6 @@ class LiveView:
 
     def update(self, image, loop, decision):
         """Called by the loop after every processed frame."""
-        from ._centring import crop_box
-
         names = decision and loop.decider.channel_names
         H, W = image.shape[:2]
         x0, y0, x1, y1 = crop_box(loop.window, H, W)
@@ -334,8 +334,6 @@ class LiveView:
             return dict(self._state)
 
     def frame_png(self):
-        from PIL import Image
-
         with self._lock:
             image = self._image
         if image is None:

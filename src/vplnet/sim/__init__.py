@@ -2,7 +2,7 @@
 
 * :class:`HandCameraScene` -- the scene, usable step by step (``reset``, ``set_base``,
   ``move_base``, ``render``, ``segmentation``, ``place_object``, ``show_gesture``,
-  ``grasp``);
+  ``grasp``), and :data:`GESTURE_HEIGHT`, the hand base's height for a gesture view;
 * :func:`draw_grasp`, :func:`run_grasp`, :class:`GraspOutcome` -- one grasp episode, its
   configuration (the paper's stability label: :func:`grasp_configuration`, the grip faces
   :data:`GRIP_FACES`) and its physical outcome (thresholds :data:`SLIP_MM`,
@@ -39,7 +39,7 @@ from vplnet.sim._grasp import (
     draw_grasp,
     run_grasp,
 )
-from vplnet.sim._hand_camera import HandCameraScene
+from vplnet.sim._hand_camera import GESTURE_HEIGHT, HandCameraScene
 from vplnet.sim._human import GESTURES, INSTRUCTORS
 from vplnet.sim._objects import OBJECTS
 from vplnet.sim._render import SimUnavailable
@@ -51,6 +51,7 @@ __all__ = [  # noqa: RUF022 - sorted(), as the project's other packages
     "Conditions",
     "GENERATOR_VERSION",
     "GESTURES",
+    "GESTURE_HEIGHT",
     "GRIP_FACES",
     "GraspConfiguration",
     "GraspOutcome",

@@ -24,16 +24,27 @@ a pose and, rarely, in a grasp's outcome.
 
 from __future__ import annotations
 
+import csv
 import json
 import math
+import multiprocessing as mp
 import numbers
 import os
 import shutil
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
+
+from vplnet.sim._grasp import draw_grasp, run_grasp
+from vplnet.sim._hand_camera import HandCameraScene
+from vplnet.sim._human import GESTURES
+from vplnet.sim._objects import OBJECTS
+from vplnet.sim._render import import_mujoco
+from vplnet.sim._scene import parse_conditions
 
 __all__ = ["GENERATOR_VERSION", "generate_set", "plan"]
 
@@ -64,8 +75,6 @@ def check_size(size):
 
 def plan(n_gestures, n_grasps, seed):
     """The images to make: a list of (kind, index, class, group, SeedSequence)."""
-    from vplnet.sim._human import GESTURES
-    from vplnet.sim._objects import OBJECTS
 
     g_ss, o_ss = np.random.SeedSequence(seed).spawn(2)
     items = []
@@ -87,16 +96,12 @@ _SCENE = None
 
 def _init_worker(size, conditions):
     global _SCENE
-    from vplnet.sim._hand_camera import HandCameraScene
 
     _SCENE = HandCameraScene(width=size[0], height=size[1], conditions=conditions)
 
 
 def _make_one(item, folder):
     """Render (and for grasps simulate) one image; write its PNG; return its rows."""
-    from PIL import Image
-
-    from vplnet.sim._grasp import draw_grasp, run_grasp
 
     kind, i, cls, group, ss = item
     rng = np.random.default_rng(ss)
@@ -181,8 +186,6 @@ def generate_set(out, n_gestures=130, n_grasps=60, *, seed=0, size=(162, 118),
     vplnet.sim.SimUnavailable
         MuJoCo or an OpenGL context is missing (the message says what to install).
     """
-    from vplnet.sim._render import import_mujoco
-    from vplnet.sim._scene import parse_conditions
 
     n_gestures = check_count("n_gestures", n_gestures, 6)
     n_grasps = check_count("n_grasps", n_grasps, 5)
@@ -262,8 +265,6 @@ def _run(items, folder, size, conditions, n_jobs, progress):
             if _SCENE is not None:
                 _SCENE.close()
                 _SCENE = None
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
 
     # small chunks interleaved over the workers, so the slow grasps spread evenly
     chunks = [items[k:k + 4] for k in range(0, total, 4)]
@@ -274,7 +275,6 @@ def _run(items, folder, size, conditions, n_jobs, progress):
                              initializer=_init_worker,
                              initargs=(size, conditions)) as pool:
         futures = {pool.submit(_make_many, c, str(folder)): k for k, c in enumerate(chunks)}
-        from concurrent.futures import as_completed
 
         for f in as_completed(futures):
             results[futures[f]] = f.result()
@@ -285,8 +285,6 @@ def _run(items, folder, size, conditions, n_jobs, progress):
 
 
 def _write_tables(folder, results):
-    import csv
-
     with open(folder / "labels.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(["file", "gesture", "object", "stability", "outcome", "group"])

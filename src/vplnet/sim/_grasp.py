@@ -40,7 +40,7 @@ import numpy as np
 
 from vplnet.sim._configuration import grasp_configuration
 from vplnet.sim._objects import OBJECTS
-from vplnet.sim._scene import TIP_DEPTH
+from vplnet.sim._scene import FINGER_RADIUS, TIP_DEPTH
 
 __all__ = ["LOST_HEIGHT", "SLIP_MM", "TILT_DEG", "GraspOutcome", "draw_grasp", "run_grasp"]
 
@@ -62,7 +62,6 @@ def _per_finger(grip):
 
 def _base_angle(radius):
     """Base-joint angle that brings a stretched finger's tip to ``radius`` from the axis."""
-    from vplnet.sim._scene import FINGER_RADIUS
 
     return math.asin(float(np.clip((FINGER_RADIUS - radius) / _ARM, -0.3, 0.9)))
 

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from vplnet.sim._grasp import draw_grasp, run_grasp
 from vplnet.sim._human import GESTURES, gesture_pose
 from vplnet.sim._objects import OBJECTS, parked_position
 from vplnet.sim._render import import_mujoco, make_renderer
@@ -370,7 +371,6 @@ class HandCameraScene:
             closing, before lifting), ``slip_mm``, ``tilt_deg``, ``height``, ``contacts``,
             ``params``.
         """
-        from vplnet.sim._grasp import draw_grasp, run_grasp
 
         unknown = set(params) - {"dx", "dy", "yaw_error", "pose_yaw"}
         if unknown:

@@ -10,6 +10,7 @@ packages that provide them.
 from __future__ import annotations
 
 import os
+import sys
 
 __all__ = ["SimUnavailable", "import_mujoco", "make_renderer"]
 
@@ -27,8 +28,6 @@ _LATE = []  # set when mujoco was imported (by someone else) before MUJOCO_GL wa
 
 def import_mujoco():
     """Import and return :mod:`mujoco`, choosing ``MUJOCO_GL=egl`` unless already set."""
-    import sys
-
     if "mujoco" in sys.modules and "MUJOCO_GL" not in os.environ:
         _LATE.append(True)
     os.environ.setdefault("MUJOCO_GL", "egl")

@@ -19,7 +19,7 @@ import numpy as np
 from joblib import Parallel, delayed
 from sklearn.base import clone
 
-from vplnet.evaluation._checks import check_int, target_table
+from vplnet.evaluation._checks import target_table
 from vplnet.evaluation._protocols import make_folds, warn_absent_classes
 from vplnet.evaluation._workers import LimitedBlas, workers_die_with_parent
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vplnet.data import data_checksum
 from vplnet.evaluation._checks import check_int, target_table
 from vplnet.evaluation._plan import FIG8_GRID, plan
 from vplnet.evaluation._progress import SweepProgress
@@ -29,12 +30,11 @@ from vplnet.evaluation._protocols import PROTOCOLS, ProtocolError, make_folds
 from vplnet.evaluation._results import (
     ResultRow,
     SweepResult,
-    config_of,
     check_writable,
+    config_of,
     signature_mismatch,
 )
 from vplnet.evaluation._runner import dask_client, run_folds
-from vplnet.data import data_checksum
 from vplnet.nets import HandCameraClassifier
 
 __all__ = ["sweep"]

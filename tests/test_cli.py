@@ -41,6 +41,19 @@ def test_demo_quick_prints_the_table_next_to_the_papers_numbers(capsys):
     assert re.search(r"wall time: \d+\.\d s", out)
 
 
+def test_demo_plot_writes_the_sweep_figure(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(demo, "FIG8_GRID", {"n_vq": [1, 2], "n_pca": [4]})  # a small grid
+    for name, magic in (("fig8.png", b"\x89PNG\r\n\x1a\n"), ("fig8.svg", b"<?xml")):
+        path = tmp_path / name
+        assert main(["demo", "--quick", "--scene", "synthetic", "--n-jobs", "1",
+                     "--plot", str(path)]) == 0
+        out = capsys.readouterr().out
+        assert path.read_bytes().startswith(magic)
+        assert re.search(rf"  Fig\. 8: {re.escape(str(path))} \(stratified 5-fold sweep, "
+                         r"\d+\.\d s\)", out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig8.png", "fig8.svg"]  # no temporary
+
+
 def test_demo_stability_folds_equal_the_full_leave_one_out(seed):
     from vplnet import make_classifier
     from vplnet.cli.demo import _stability_loo

@@ -8,7 +8,13 @@ from pathlib import Path
 import pytest
 
 from vplnet.data import load_image_set
-from vplnet.sim import GENERATOR_VERSION, CachedSet, cached_set, default_cache_dir, generate_set
+from vplnet.sim import (
+    GENERATOR_VERSION,
+    CachedSet,
+    cached_set,
+    default_cache_dir,
+    generate_set,
+)
 from vplnet.sim._render import import_mujoco
 
 

@@ -87,17 +87,7 @@ def add(subparsers) -> None:
 
 
 def run(args) -> int:
-    synthetic = args.dataset is None
-    if args.synthetic and not synthetic:
-        raise UsageError(f"give DATASET ({args.dataset}) or --synthetic, not both")
-    if args.quick and not synthetic:
-        raise UsageError("--quick applies to the built-in synthetic set, not to a DATASET")
-    if synthetic and (args.columns is not None or args.layout != "csv"):
-        raise UsageError("--layout and --columns apply to a DATASET, not to the synthetic set")
     check_protocol(args)
-    if args.protocol == "view" and synthetic:
-        raise UsageError("--protocol view: the synthetic set has no poses; use loo or "
-                         "stratified, or give a DATASET with a pose column")
     if args.sweep is not None and not Path(args.sweep).is_file():
         raise UsageError(f"--sweep {args.sweep} does not exist or is not a file")
 
@@ -116,7 +106,7 @@ def run(args) -> int:
     except ValueError as exc:
         raise UsageError(f"--out {exc}") from None
     data = load_set_or_synthetic(args, protocol=args.protocol)
-    if not synthetic:
+    if args.dataset is not None:
         refuse_input_overlap("--out", args.out, image_set_inputs(data.data), inside=md)
     X, Y, groups, source = data.X, data.targets, data.groups, data.source
     poses = data.poses if args.protocol == "view" else None

@@ -270,8 +270,6 @@ def _save_plot(result, path, metric) -> None:
 
 def _check_usage(args) -> None:
     """Bad usage, found before any work: the outputs, the protocol options, the scheduler."""
-    if args.synthetic and args.dataset is not None:
-        raise UsageError("give DATASET or --synthetic, not both")
     if args.out is None:
         raise UsageError("--out FILE is required (the results file; also resumes an "
                          "interrupted sweep)")

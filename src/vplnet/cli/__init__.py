@@ -18,7 +18,8 @@ import os
 import sys
 import warnings
 
-from vplnet._text import printable
+# messages name files and classes: printed without raw escapes
+from vplnet._text import printable as _printable
 from vplnet._version import __version__
 from vplnet.cli import _common
 
@@ -66,10 +67,10 @@ def main(argv: list[str] | None = None) -> int:
             warnings.showwarning = _warning_printer(args.command)
             return int(args.func(args))
     except _common.UsageError as exc:
-        print(f"{_common.PROG} {args.command}: error: {printable(exc)}", file=sys.stderr)
+        print(f"{_common.PROG} {args.command}: error: {_printable(exc)}", file=sys.stderr)
         return 2
     except _common.RunError as exc:
-        print(f"{_common.PROG} {args.command}: error: {printable(exc)}", file=sys.stderr)
+        print(f"{_common.PROG} {args.command}: error: {_printable(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"{_common.PROG} {args.command}: interrupted", file=sys.stderr)
@@ -77,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # a failed run: one line, no traceback unless asked for
         if os.environ.get("VPLNET_TRACEBACK"):
             raise
-        print(f"{_common.PROG} {args.command}: error: {type(exc).__name__}: {printable(exc)} "
+        print(f"{_common.PROG} {args.command}: error: {type(exc).__name__}: {_printable(exc)} "
               "(set VPLNET_TRACEBACK=1 for the traceback)", file=sys.stderr)
         return 1
 
@@ -89,7 +90,7 @@ def _warning_printer(command):
     seen = set()
 
     def show(message, category, filename, lineno, file=None, line=None):
-        text = printable(message)
+        text = _printable(message)
         if not category.__module__.startswith("vplnet"):
             text = f"{category.__name__}: {text}"
         if text not in seen:

@@ -42,7 +42,7 @@ from vplnet.evaluation import (
     paper_table,
     sweep,
 )
-from vplnet.plots import SweepDisplay
+from vplnet.plots import SAVE_SUFFIXES, SweepDisplay
 from vplnet.sim import SimUnavailable, cached_set, default_cache_dir
 
 # the frames the simulated set is rendered at; Window() cuts them to 81 x 59
@@ -267,7 +267,7 @@ def _stability_loo(estimator, X, Y, n_jobs, progress):
 
 def _check_plot_path(path):
     p = Path(path)
-    if p.suffix.lower() not in (".png", ".pdf", ".svg"):
+    if p.suffix.lower() not in SAVE_SUFFIXES:
         raise UsageError(f"--plot {path}: give a .png, .pdf or .svg file")
     if not p.resolve().parent.is_dir():
         raise UsageError(f"--plot {path}: the folder {p.resolve().parent} does not exist")

@@ -12,6 +12,7 @@ from vplnet.plots._codebook import (
     CodebookUseDisplay,
     LocalComponentsDisplay,
 )
+from vplnet.plots._common import SAVE_SUFFIXES
 from vplnet.plots._confusion import TaskConfusionDisplay
 from vplnet.plots._errors import ErrorExamplesDisplay
 from vplnet.plots._sweep import SweepDisplay
@@ -21,6 +22,7 @@ __all__ = [
     "CodebookUseDisplay",
     "ErrorExamplesDisplay",
     "LocalComponentsDisplay",
+    "SAVE_SUFFIXES",
     "SweepDisplay",
     "TaskConfusionDisplay",
 ]

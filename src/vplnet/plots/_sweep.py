@@ -9,26 +9,16 @@ import os
 import numpy as np
 
 from vplnet.evaluation import SweepResult
-from vplnet.plots._common import SaveMixin
+from vplnet.plots._common import SaveMixin, pyplot
 
 __all__ = ["SweepDisplay"]
 
-_EXTRA = 'pip install "vplnet[plot]"'
 _METRICS = {"scene": "gesture + object recognition rate (%)",
             "stability": "stability rate (%)",
             "gesture": "gesture recognition rate (%)",
             "object": "object recognition rate (%)"}
 _PROTOCOLS = {"loo": "leave-one-out", "stratified": "{k}-fold stratified",
               "group": "{k}-fold by group", "view": "view split"}
-
-
-def _pyplot():
-    try:
-        import matplotlib.pyplot as plt
-    except ImportError as exc:  # pragma: no cover - matplotlib is in the test extra
-        raise ImportError(
-            f"SweepDisplay needs matplotlib, which is not installed; {_EXTRA}") from exc
-    return plt
 
 
 def _curve_key(row):
@@ -175,7 +165,7 @@ class SweepDisplay(SaveMixin):
         -------
         self : SweepDisplay
         """
-        plt = _pyplot()
+        plt = pyplot()
         if ax is None:
             fig, ax = plt.subplots(figsize=(7.5, 4.8), layout="constrained")
         else:

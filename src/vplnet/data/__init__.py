@@ -6,8 +6,20 @@ read from folders (:func:`load_image_set`, :class:`ImageSet`) and single image f
 (:func:`read_grey_image`, with the bounds every reader applies); the processing window
 (:class:`Window`) that turns a frame into the classifier's input vector; and the
 fingerprint of training data (:func:`data_checksum`) that model files and sweeps keep.
+
+Robot-side data: ROS image messages (``sensor_msgs/Image``, ``CompressedImage``) to frames
+and back (:func:`decode_image_message`, :func:`encode_compressed_image`), and ROS 2 bags
+(MCAP; the ``bag`` extra): their image topics (:func:`bag_topics`), their frames
+(:func:`read_bag_frames`) and image sets made from them (:func:`bag_to_image_set`).
 """
 
+from vplnet.data._bag import (
+    BagTopic,
+    TruncatedBagWarning,
+    bag_to_image_set,
+    bag_topics,
+    read_bag_frames,
+)
 from vplnet.data._checksum import data_checksum
 from vplnet.data._imageset import (
     IMAGE_SUFFIXES,
@@ -18,6 +30,12 @@ from vplnet.data._imageset import (
     read_grey_image,
 )
 from vplnet.data._mix import group_by_views, mix_image_sets, write_image_set
+from vplnet.data._ros_images import (
+    ROS_IMAGE_ENCODINGS,
+    StampedFrame,
+    decode_image_message,
+    encode_compressed_image,
+)
 from vplnet.data._synthetic import (
     GESTURE_CLASSES,
     OBJECT_CLASSES,
@@ -28,20 +46,29 @@ from vplnet.data._synthetic import (
 from vplnet.data._window import Window
 
 __all__ = [
+    "BagTopic",
     "GESTURE_CLASSES",
     "IMAGE_SUFFIXES",
     "ImageReadError",
     "ImageSet",
     "OBJECT_CLASSES",
+    "ROS_IMAGE_ENCODINGS",
     "STABILITY_CLASSES",
     "SkippedImage",
+    "StampedFrame",
     "SyntheticSet",
+    "TruncatedBagWarning",
     "Window",
+    "bag_to_image_set",
+    "bag_topics",
     "data_checksum",
+    "decode_image_message",
+    "encode_compressed_image",
     "group_by_views",
     "load_image_set",
     "make_hand_camera_set",
     "mix_image_sets",
+    "read_bag_frames",
     "read_grey_image",
     "write_image_set",
 ]

@@ -11,7 +11,9 @@ The native layout is a folder with ``labels.csv``::
 for all object rows or none) and are empty where a task does not apply; the optional
 ``group`` says who or which session took the image (for grouped cross-validation), and the
 optional ``pose`` is a number giving the view (a turntable angle, a frame index: for the view
-protocol, which trains on every k-th pose).  Other
+protocol, which trains on every k-th pose), and ``stamp`` (a frame's time in nanoseconds,
+from a bag) is accepted and not read.  A table with no label at all is an unlabelled set
+(to be labelled; see :func:`load_image_set`).  Other
 CSV layouts are read by naming their columns (``columns={"gesture": "class_name", "group":
 "subject"}``), and a class-per-subfolder layout with ``layout="folders"``.
 
@@ -55,8 +57,9 @@ from ._window import Window
 _OUR_COLUMNS = ("file",) + TASKS + ("group", "pose")
 # columns of the project's own sets that are known but not read unless named with columns=
 # (``outcome``: a simulated grasp's physical outcome, vplnet.sim; read it as the stability
-# target with columns={"stability": "outcome"})
-_KNOWN_EXTRA_COLUMNS = ("outcome",)
+# target with columns={"stability": "outcome"}; ``stamp``: a frame's time stamp in
+# nanoseconds, in the sets vplnet.data.bag_to_image_set writes)
+_KNOWN_EXTRA_COLUMNS = ("outcome", "stamp")
 IMAGE_SUFFIXES = frozenset(
     {".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff", ".pgm", ".ppm", ".pbm",
      ".pnm", ".webp"})
@@ -77,29 +80,30 @@ def _where(labels_path, line, file):
     return f"file {file!r}"
 
 
-# Bounds of what an image set may hold (see docs/security.md, "Files vplnet reads").
+# Bounds of what an image set may hold (see docs/security.md, "Files vplnet reads"); the
+# image bounds also hold for the images decoded from ROS messages (vplnet.data._ros_images).
 _MAX_LABELS_BYTES = 256 * 2**20  # labels.csv
-_MAX_IMAGE_BYTES = 256 * 2**20  # one image file
-_MAX_IMAGE_PIXELS = Image.MAX_IMAGE_PIXELS or 89_478_485  # Pillow's bomb limit, ~ 9459^2
+MAX_IMAGE_BYTES = 256 * 2**20  # one image file
+MAX_IMAGE_PIXELS = Image.MAX_IMAGE_PIXELS or 89_478_485  # Pillow's bomb limit, ~ 9459^2
 
 
 def _read_grey(path):
     """Decode one image file to an 8-bit grey array of shape (H, W); OSError/ValueError if bad.
 
     The one image reader of vplnet (image sets, ``vplnet predict``, the live folder
-    source): a regular file of at most ``_MAX_IMAGE_BYTES`` (never a FIFO or a device,
-    :class:`~vplnet._files.FileRefused` otherwise), at most ``_MAX_IMAGE_PIXELS``
+    source): a regular file of at most ``MAX_IMAGE_BYTES`` (never a FIFO or a device,
+    :class:`~vplnet._files.FileRefused` otherwise), at most ``MAX_IMAGE_PIXELS``
     pixels (checked from the header, before decoding), 8 bits per channel.
     """
-    with open_regular(path, max_bytes=_MAX_IMAGE_BYTES, expected="an image file") as f:
+    with open_regular(path, max_bytes=MAX_IMAGE_BYTES, expected="an image file") as f:
         with warnings.catch_warnings():  # the size is checked below, with a clear message
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
             im = Image.open(f)
         with im:
             w, h = im.size
-            if w * h > _MAX_IMAGE_PIXELS:
+            if w * h > MAX_IMAGE_PIXELS:
                 raise ValueError(f"the image is {w} x {h} pixels; expected at most "
-                                 f"{_MAX_IMAGE_PIXELS} pixels (a camera frame is far "
+                                 f"{MAX_IMAGE_PIXELS} pixels (a camera frame is far "
                                  "smaller)")
             im.load()
             if im.mode in _WIDE_MODES or im.mode.startswith("I;"):
@@ -493,6 +497,11 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
     Returns
     -------
     image_set : ImageSet
+        A label table in which no row has a gesture, object or stability label (what
+        :func:`~vplnet.data.bag_to_image_set` writes without ``labels``, to be filled in)
+        gives an *unlabelled* set: every target ``""``, for viewing, predicting or
+        labelling, not for training (``fit`` refuses it).  In a table with labels, a row
+        without one is an error naming its line.
 
     Raises
     ------
@@ -532,6 +541,9 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
         labels_path = Path(labels) if Path(labels).is_absolute() else folder / labels
         rows, has_group, has_pose = _read_csv(labels_path, columns)
 
+    # a table without a single label (a set taken from a bag, to be labelled) is read as an
+    # unlabelled set; in a labelled one, a row without a label is a mistake
+    unlabelled = bool(rows) and not any(rec.get(t, "") for _, rec in rows for t in TASKS)
     kept, seen = [], {}
     for line, rec in rows:
         file = rec["file"]
@@ -546,7 +558,7 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
             continue
         seen[file] = line
         g, o, s = (rec.get(t, "") for t in TASKS)
-        problem = _row_problem(g, o, s, where)
+        problem = None if unlabelled else _row_problem(g, o, s, where)
         if problem is not None:
             bad(file, line, problem.replace(where, "label row").strip(), problem)
             continue
@@ -557,7 +569,7 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
             continue
         path = folder / file
         try:  # a regular file, within the bound (a folder, FIFO or device says so)
-            check_regular(path, expected="an image file", max_bytes=_MAX_IMAGE_BYTES)
+            check_regular(path, expected="an image file", max_bytes=MAX_IMAGE_BYTES)
         except FileRefused as e:
             if e.kind == "missing":
                 bad(file, line, "the file is missing", f"{where}: the file is missing ({path}).")
@@ -575,6 +587,8 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
     # The whole-table rule (stability on all object rows or none), with the line named.
     while True:
         table = np.array([k[2] for k in kept], dtype=object).reshape(len(kept), 3)
+        if unlabelled:
+            break
         try:
             parse_targets(table, name="labels")
             break

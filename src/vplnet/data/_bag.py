@@ -1,0 +1,566 @@
+"""ROS 2 bags (MCAP): their image topics, their frames, and image sets made from them.
+
+A ROS 2 bag recorded with ``ros2 bag record -s mcap`` (the default storage since ROS 2
+Iron) is a folder with one ``.mcap`` file, or the file alone; either is accepted.  The
+messages are read with the ``mcap`` and ``mcap-ros2-support`` libraries (the ``bag`` extra:
+``pip install "vplnet[bag]"``), CDR-encoded with a ``ros2msg`` schema; the image topics are
+those of ``sensor_msgs/msg/Image`` and ``sensor_msgs/msg/CompressedImage``, decoded by
+:func:`~vplnet.data.decode_image_message`.
+
+Reading
+    The file is read from the start to the end, record by record, in the order it was
+    written (the recording order), never as a whole: a regular file only (never a FIFO or
+    a device), each record at most 512 MiB and each chunk at most 512 MiB once
+    decompressed (checked while decompressing, so a lying header cannot fill the memory),
+    chunk CRCs checked.  A file that is not an MCAP file says what it is instead (a ROS 1
+    bag, a rosbag2 SQLite ``.db3`` file).
+Truncated bags
+    A file that does not end with the MCAP magic -- a recorder killed mid-way, a copy cut
+    short -- is read up to its last complete record: every frame of the chunks that were
+    written completely comes out, the incomplete last chunk is dropped, and a
+    :class:`TruncatedBagWarning` says so.  A complete file with a bad record in it (a CRC
+    mismatch, a record that cannot be parsed) is an error naming the file.
+Time
+    ``start`` and ``end`` are seconds from the bag's first message (the smallest log time
+    of any message, of any topic), selecting frames logged in ``[start, end)``; the stamp
+    of a frame is its ``header.stamp`` (the camera's time), or its log time where the
+    stamp is zero (a driver that leaves it unset).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import numbers
+import os
+import shutil
+import tempfile
+import warnings
+import zlib
+from pathlib import Path
+from typing import NamedTuple
+
+from PIL import Image
+
+from vplnet._atomic import atomic_path, check_not_input, process_umask
+from vplnet._files import FileRefused, open_regular
+from vplnet.data._ros_images import StampedFrame, decode_image_message
+from vplnet.nets import parse_targets
+
+__all__ = ["BagTopic", "TruncatedBagWarning", "bag_to_image_set", "bag_topics",
+           "read_bag_frames"]
+
+IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+LABEL_COLUMNS = ("gesture", "object", "stability", "group", "pose")
+_MAGIC = b"\x89MCAP0\r\n"
+_MAX_BAG_BYTES = 2**44  # a regular file of any real size: memory is bounded per record
+_MAX_RECORD_BYTES = 512 * 2**20  # one record (a chunk, or a message outside chunks)
+_MAX_CHUNK_BYTES = 512 * 2**20  # one chunk, decompressed
+_EXPECTED = "a ROS 2 bag (an MCAP file)"
+
+
+class BagTopic(NamedTuple):
+    """An image topic of a bag.
+
+    Attributes
+    ----------
+    topic : str
+        E.g. ``"/hand/image/compressed"``.
+    type : str
+        ``"sensor_msgs/msg/Image"`` or ``"sensor_msgs/msg/CompressedImage"``.
+    count : int
+        Its messages in the bag (in the readable part of a truncated bag).
+    """
+
+    topic: str
+    type: str
+    count: int
+
+
+class TruncatedBagWarning(UserWarning):
+    """A bag that ends before its footer (a recording that did not finish): it is read up
+    to its last complete record."""
+
+
+def _mcap():
+    try:
+        from mcap import records, stream_reader
+        from mcap_ros2.decoder import DecoderFactory
+    except ImportError:
+        raise ImportError('reading ROS 2 bags needs the mcap libraries; install them with '
+                          'pip install "vplnet[bag]"') from None
+    return records, stream_reader, DecoderFactory
+
+
+def _bag_file(path):
+    """The MCAP file of ``path``: the file itself, or the one ``.mcap`` of a bag folder."""
+    path = Path(path)
+    if path.is_dir():
+        files = sorted(p for p in path.iterdir() if p.suffix == ".mcap" and p.is_file())
+        if len(files) != 1:
+            found = f"{len(files)}: {', '.join(p.name for p in files)}" if files else "none"
+            raise ValueError(f"bag {path}: is a folder; expected {_EXPECTED} or a rosbag2 "
+                             f"folder holding one .mcap file (found {found})")
+        return files[0]
+    return path
+
+
+def _not_mcap(path, head):
+    if head.startswith(b"#ROSBAG"):
+        what = "a ROS 1 bag; convert it to MCAP first (mcap convert IN.bag OUT.mcap)"
+    elif head.startswith(b"SQLite format 3"):
+        what = ("a rosbag2 SQLite (.db3) bag; convert it to MCAP first (ros2 bag convert, "
+                "with storage_id: mcap)")
+    elif not head:
+        what = "empty"
+    else:
+        what = f"not an MCAP file (it starts with {head[:8]!r})"
+    return ValueError(f"bag {path}: is {what}; expected {_EXPECTED}")
+
+
+def _decompress(path, chunk):
+    """A chunk's records as bytes, decompressed with the bound and the CRC checked."""
+    size = chunk.uncompressed_size
+    if size > _MAX_CHUNK_BYTES:
+        raise ValueError(f"bag {path}: a chunk of {size:,} bytes; expected at most "
+                         f"{_MAX_CHUNK_BYTES:,} (a corrupt file?)")
+    if chunk.compression == "":
+        data = chunk.data
+    elif chunk.compression == "zstd":
+        import zstandard
+
+        parts, got = [], 0
+        with zstandard.ZstdDecompressor().stream_reader(chunk.data) as reader:
+            while got <= size:
+                part = reader.read(size + 1 - got)
+                if not part:
+                    break
+                parts.append(part)
+                got += len(part)
+        data = b"".join(parts)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=size + 1)
+    else:
+        raise ValueError(f"bag {path}: a chunk compressed with {chunk.compression!r}; "
+                         "expected zstd, lz4 or none")
+    if len(data) != size:
+        raise ValueError(f"bag {path}: a chunk decompresses to {len(data):,} bytes, not the "
+                         f"{size:,} its header says")
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise ValueError(f"bag {path}: a chunk's CRC does not match its data")
+    return data
+
+
+class _Bag:
+    """One pass over a bag's messages, in file order, with its schemas and channels."""
+
+    def __init__(self, path, *, warn=True):
+        self.shown = path
+        self.warn = warn
+        self.path = _bag_file(path)
+        self.truncated = False
+        self.channels = {}  # id -> Channel
+        self.schemas = {}  # id -> Schema
+
+    def messages(self):
+        """Yield ``(channel, message)`` for every message, in the order of the file."""
+        records, stream_reader, _ = _mcap()
+        try:
+            fh = open_regular(self.path, max_bytes=_MAX_BAG_BYTES, expected=_EXPECTED)
+        except FileRefused as e:
+            raise ValueError(f"bag {self.shown}: {e.reason}") from None
+        with fh:
+            head = fh.read(len(_MAGIC))
+            if head != _MAGIC:
+                raise _not_mcap(self.shown, head + fh.read(8))
+            fh.seek(-len(_MAGIC), os.SEEK_END)
+            complete = fh.tell() > len(_MAGIC) and fh.read(len(_MAGIC)) == _MAGIC
+            fh.seek(0)
+            reader = stream_reader.StreamReader(fh, emit_chunks=True,
+                                                record_size_limit=_MAX_RECORD_BYTES)
+            it = reader.records
+            while True:
+                try:
+                    record = next(it)
+                    inner = ([record] if not isinstance(record, records.Chunk) else
+                             self._chunk_records(stream_reader, record))
+                except StopIteration:
+                    return
+                except Exception as e:  # noqa: BLE001 -- any parse failure: where and why
+                    if not complete:
+                        self.truncated = True
+                        if self.warn:
+                            warnings.warn(TruncatedBagWarning(
+                                f"bag {self.shown}: ends before its footer (a recording that "
+                                "did not finish?); read up to its last complete record"),
+                                stacklevel=4)
+                        return
+                    detail = str(e) or type(e).__name__
+                    raise ValueError(f"bag {self.shown}: is corrupt near byte "
+                                     f"{fh.tell():,} ({detail})") from None
+                for rec in inner:
+                    if isinstance(rec, records.Schema):
+                        self.schemas[rec.id] = rec
+                    elif isinstance(rec, records.Channel):
+                        self.channels[rec.id] = rec
+                    elif isinstance(rec, records.Message):
+                        channel = self.channels.get(rec.channel_id)
+                        if channel is None:
+                            raise ValueError(f"bag {self.shown}: a message of channel "
+                                             f"{rec.channel_id}, which no record defines")
+                        yield channel, rec
+                    elif isinstance(rec, records.Footer):
+                        return
+
+    def _chunk_records(self, stream_reader, chunk):
+        data = _decompress(self.shown, chunk)
+        plain = type(chunk)(compression="", data=data, message_end_time=0,
+                            message_start_time=0, uncompressed_crc=0,
+                            uncompressed_size=len(data))
+        return stream_reader.breakup_chunk(plain)
+
+    def type_of(self, channel):
+        """The message type of ``channel`` (its schema's name), or ``""``."""
+        schema = self.schemas.get(channel.schema_id)
+        return schema.name if schema is not None else ""
+
+    def is_image(self, channel):
+        schema = self.schemas.get(channel.schema_id)
+        return (schema is not None and schema.name in IMAGE_TYPES
+                and schema.encoding == "ros2msg" and channel.message_encoding == "cdr")
+
+
+class _Survey(NamedTuple):
+    topics: dict  # topic -> (type, [log times]) of the image topics
+    others: dict  # topic -> type of the other topics
+    first: int | None  # the smallest log time of any message
+
+
+def _survey(path):
+    bag = _Bag(path)
+    topics, others, first = {}, {}, None
+    for channel, message in bag.messages():
+        first = message.log_time if first is None else min(first, message.log_time)
+        if bag.is_image(channel):
+            topics.setdefault(channel.topic, (bag.type_of(channel), []))[1].append(
+                message.log_time)
+        else:
+            others.setdefault(channel.topic, bag.type_of(channel) or "(no schema)")
+    return _Survey(topics, others, first)
+
+
+def bag_topics(path):
+    """The image topics of a ROS 2 bag.
+
+    Parameters
+    ----------
+    path : str or path-like
+        An MCAP file, or a rosbag2 folder holding one.
+
+    Returns
+    -------
+    topics : list of BagTopic
+        ``(topic, type, count)`` of every ``sensor_msgs/msg/Image`` and
+        ``sensor_msgs/msg/CompressedImage`` topic, sorted by topic; empty when the bag has
+        none.
+
+    Raises
+    ------
+    ValueError
+        Not a regular file, not an MCAP file, a corrupt bag -- naming the file.
+    ImportError
+        Without the ``bag`` extra.
+    """
+    survey = _survey(path)
+    return [BagTopic(t, ty, len(times)) for t, (ty, times) in sorted(survey.topics.items())]
+
+
+def _list(topics):
+    return ", ".join(f"{t} ({ty})" for t, ty in sorted(topics.items())) or "none"
+
+
+def _choose_topic(path, survey, topic):
+    images = {t: ty for t, (ty, _) in survey.topics.items()}
+    if topic is None:
+        if len(images) == 1:
+            return next(iter(images))
+        if not images:
+            raise ValueError(f"bag {path}: has no image topic ({', '.join(IMAGE_TYPES)}); "
+                             f"its topics: {_list(survey.others)}")
+        raise ValueError(f"bag {path}: has {len(images)} image topics, {_list(images)}; "
+                         "choose one with topic=")
+    if topic not in images:
+        other = (f"; {topic} is {survey.others[topic]}, not an image topic"
+                 if topic in survey.others else "")
+        raise ValueError(f"bag {path}: no image topic {topic!r}{other}; its image topics: "
+                         f"{_list(images)}")
+    return topic
+
+
+def _seconds(value, name):
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) \
+            or not math.isfinite(value) or value < 0:
+        raise ValueError(f"{name}={value!r}; expected seconds from the bag's first message "
+                         "(a number >= 0) or None")
+    return float(value)
+
+
+def _check_range(start, end, every):
+    start, end = _seconds(start, "start"), _seconds(end, "end")
+    if start is not None and end is not None and end <= start:
+        raise ValueError(f"end={end!r} is not after start={start!r}; expected start < end "
+                         "(seconds from the bag's first message)")
+    if isinstance(every, bool) or not isinstance(every, numbers.Integral) or every < 1:
+        raise ValueError(f"every={every!r}; expected a positive integer (1 keeps every frame)")
+    return start, end, int(every)
+
+
+def _window_ns(survey, start, end):
+    """The log-time range ``[lo, hi)`` selected by ``start`` / ``end`` (None: open)."""
+    t0 = survey.first or 0
+    lo = None if start is None else t0 + round(start * 1e9)
+    hi = None if end is None else t0 + round(end * 1e9)
+    return lo, hi
+
+
+def _selected(times, lo, hi, every):
+    """How many of ``times`` lie in ``[lo, hi)``, counting every ``every``-th."""
+    n = sum(1 for t in times if (lo is None or t >= lo) and (hi is None or t < hi))
+    return (n + every - 1) // every
+
+
+class _Plan(NamedTuple):
+    path: object
+    topic: str
+    lo: int | None
+    hi: int | None
+    every: int
+    total: int
+
+
+def _plan(path, topic, start, end, every):
+    start, end, every = _check_range(start, end, every)
+    survey = _survey(path)
+    topic = _choose_topic(path, survey, topic)
+    lo, hi = _window_ns(survey, start, end)
+    total = _selected(survey.topics[topic][1], lo, hi, every)
+    return _Plan(path, topic, lo, hi, every, total)
+
+
+def _frames(plan):
+    _, _, DecoderFactory = _mcap()
+    factory = DecoderFactory()
+    bag = _Bag(plan.path, warn=False)  # the survey has warned
+    k = 0
+    for channel, message in bag.messages():
+        if channel.topic != plan.topic or not bag.is_image(channel):
+            continue
+        if (plan.lo is not None and message.log_time < plan.lo) or \
+                (plan.hi is not None and message.log_time >= plan.hi):
+            continue
+        k += 1
+        if (k - 1) % plan.every:
+            continue
+        name = f"bag {plan.path} {plan.topic} message {k} (log time {message.log_time})"
+        try:
+            decoded = factory.decoder_for(channel.message_encoding,
+                                          bag.schemas[channel.schema_id])(message.data)
+        except Exception as e:  # noqa: BLE001 -- a bad CDR message or schema
+            raise ValueError(f"{name}: cannot be decoded as {bag.type_of(channel)} "
+                             f"({type(e).__name__}: {e})") from None
+        frame = decode_image_message(decoded, name=name)
+        stamp = frame.stamp_ns or message.log_time
+        yield StampedFrame(stamp, frame.image)
+
+
+def read_bag_frames(path, topic=None, *, start=None, end=None, every=1):
+    """The frames of an image topic of a ROS 2 bag, in the order they were recorded.
+
+    The bag, the topic and the arguments are checked when this is called (one pass over
+    the bag, without decoding frames); the frames are then decoded one at a time as the
+    iterator is advanced.
+
+    Parameters
+    ----------
+    path : str or path-like
+        An MCAP file, or a rosbag2 folder holding one.
+    topic : str, optional
+        A ``sensor_msgs/msg/Image`` or ``sensor_msgs/msg/CompressedImage`` topic; by
+        default the bag's one image topic.
+    start, end : float, optional
+        Seconds from the bag's first message (of any topic): the frames logged in
+        ``[start, end)``; ``None`` is the bag's start / end.
+    every : int, default 1
+        Keep every ``every``-th frame of the range (the first, the ``every + 1``-th, ...).
+
+    Returns
+    -------
+    frames : iterator of StampedFrame
+        ``(stamp_ns, image)``: ``header.stamp`` in nanoseconds (the log time where the
+        stamp is zero), and an ``(H, W)`` grey or ``(H, W, 3)`` RGB ``uint8`` frame.
+
+    Raises
+    ------
+    ValueError
+        The bag is not a regular file, not an MCAP file or corrupt; ``topic=None`` and the
+        bag has no image topic or several (named); ``topic`` is not an image topic of the
+        bag (its image topics listed); bad ``start`` / ``end`` / ``every``.  While
+        iterating: a message that cannot be decoded, named with its topic and index.
+    ImportError
+        Without the ``bag`` extra.
+
+    Warns
+    -----
+    TruncatedBagWarning
+        The bag ends before its footer; its frames up to the last complete chunk are read.
+    """
+    return _frames(_plan(path, topic, start, end, every))
+
+
+def _check_labels(labels):
+    """``labels`` as a dict of column -> str, checked against the columns and row rules."""
+    if labels is None:
+        return {}
+    if not hasattr(labels, "items"):
+        raise ValueError(f"labels={labels!r}; expected a mapping of column to value, e.g. "
+                         "{'object': 'cube'}")
+    out = {}
+    for key, value in labels.items():
+        if key not in LABEL_COLUMNS:
+            raise ValueError(f"labels: unknown column {key!r}; expected some of "
+                             f"{', '.join(LABEL_COLUMNS)}")
+        if not isinstance(value, str):
+            raise ValueError(f"labels: {key}={value!r}; expected text")
+        if any(c in value for c in "\r\n"):
+            raise ValueError(f"labels: {key}={value!r} holds a line break")
+        out[key] = value.strip()
+    if out.get("pose"):
+        try:
+            ok = math.isfinite(float(out["pose"]))
+        except ValueError:
+            ok = False
+        if not ok:
+            raise ValueError(f"labels: pose={out['pose']!r}; expected a finite number (an "
+                             "angle, a frame index)")
+    row = [[out.get("gesture", ""), out.get("object", ""), out.get("stability", "")]]
+    if any(row[0]):
+        try:
+            parse_targets(row, name="labels")
+        except ValueError as e:
+            raise ValueError(str(e).replace("labels row 0", "labels").replace(
+                " (1 such row(s))", "")) from None
+    return out
+
+
+def bag_to_image_set(bag, out, *, topic=None, every=1, start=None, end=None, labels=None,
+                     overwrite=False, progress=None):
+    """Write the frames of a bag's image topic as an image set (PNGs and ``labels.csv``).
+
+    The set is ``out/images/000000.png``, ``000001.png``, ... (grey or RGB, lossless) and
+    ``out/labels.csv`` with the columns ``file``, ``stamp`` (the frame's stamp in
+    nanoseconds), ``gesture``, ``object``, ``stability``, ``group`` and ``pose``: empty,
+    to be filled in, except the columns given in ``labels`` (the same value on every row:
+    one bag per object or gesture is how people record).  :func:`load_image_set` reads
+    it; without a gesture or object label it is an unlabelled set.
+
+    Parameters
+    ----------
+    bag : str or path-like
+        An MCAP file, or a rosbag2 folder holding one.
+    out : str or path-like
+        The set's folder; created if missing.  A non-empty folder is refused unless
+        ``overwrite=True`` (then ``images/`` and ``labels.csv`` are replaced); a folder
+        that is, contains or lies inside the bag is refused.
+    topic, every, start, end
+        As :func:`read_bag_frames`.
+    labels : mapping, optional
+        Column -> value for every row, columns among ``gesture``, ``object``,
+        ``stability``, ``group``, ``pose`` (e.g. ``{"object": "cube", "stability":
+        "stable", "group": "session1"}``); checked against the label rules first.
+    overwrite : bool, default False
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each frame written.
+
+    Returns
+    -------
+    labels_path : pathlib.Path
+
+    Raises
+    ------
+    ValueError
+        Everything :func:`read_bag_frames` raises; bad ``labels``; a refused ``out``; no
+        frame in the range -- checked before anything is written.
+
+    Notes
+    -----
+    Atomic as :func:`write_image_set`: the PNGs go to a temporary folder in ``out`` and
+    ``labels.csv`` to a temporary file; only when every frame is written are they moved
+    into place (the old ``images/`` aside first, deleted last).  A failure part-way leaves
+    ``out`` as it was.
+    """
+    labels = _check_labels(labels)
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out {out}: exists and is not a folder")
+    if out.exists() and any(out.iterdir()) and not overwrite:
+        raise ValueError(f"out {out}: folder is not empty; choose an empty one or pass "
+                         "overwrite=True")
+    check_not_input(out, [("the bag", bag)], name="out", inside=True)
+    plan = _plan(bag, topic, start, end, every)
+    if plan.total == 0:
+        raise ValueError(f"bag {bag}: no frame of {plan.topic} in the range start={start!r}, "
+                         f"end={end!r} (seconds from the bag's first message)")
+    out.mkdir(parents=True, exist_ok=True)
+    images, labels_path = out / "images", out / "labels.csv"
+    staged = Path(tempfile.mkdtemp(prefix=".images.", suffix=".tmp", dir=out))
+    old = None
+    try:
+        rows = []
+        for i, frame in enumerate(_frames(plan)):
+            name = f"{i:06d}.png"
+            Image.fromarray(frame.image).save(staged / name, format="PNG")
+            rows.append((f"images/{name}", str(frame.stamp_ns)))
+            if progress is not None:
+                progress(i + 1, plan.total)
+        os.chmod(staged, 0o777 & ~process_umask())
+        text = _labels_csv(rows, labels)
+        with atomic_path(labels_path) as tmp:
+            with open(tmp, "w", encoding="utf-8", newline="") as fh:
+                fh.write(text)
+                fh.flush()
+                os.fsync(fh.fileno())
+            if os.path.lexists(images):
+                old = Path(tempfile.mkdtemp(prefix=".images.old.", suffix=".tmp", dir=out))
+                os.rename(images, old / "images")
+            os.rename(staged, images)
+            staged = None
+    except BaseException:
+        if old is not None and os.path.lexists(old / "images"):  # put the old images back
+            try:
+                if staged is None and os.path.lexists(images):
+                    shutil.rmtree(images)
+                os.rename(old / "images", images)
+            except OSError:
+                old = None  # could not: keep them where they are, never delete them
+        raise
+    finally:
+        for leftover in (staged, old):
+            if leftover is not None:
+                shutil.rmtree(leftover, ignore_errors=True)
+    return labels_path
+
+
+def _labels_csv(rows, labels):
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["file", "stamp", *LABEL_COLUMNS])
+    fill = [labels.get(c, "") for c in LABEL_COLUMNS]
+    for file, stamp in rows:
+        w.writerow([file, stamp, *fill])
+    return buf.getvalue()
+

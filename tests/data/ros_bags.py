@@ -42,7 +42,7 @@ def header(stamp_ns, *, ros=2, frame_id="hand_camera"):
     return {"stamp": stamp, "frame_id": frame_id}
 
 
-def test_frame(height=24, width=32, *, channels=3, seed=0, dtype=np.uint8):
+def make_frame(height=24, width=32, *, channels=3, seed=0, dtype=np.uint8):
     """A deterministic random frame: ``(H, W)`` for ``channels=1``, else ``(H, W, channels)``."""
     rng = np.random.default_rng(seed)
     high = 65536 if dtype == np.uint16 else 256

@@ -1,11 +1,12 @@
 """The ``vplnet`` command line: the demo runs and prints the paper's table; bad usage is
 exit 2 with a message, a failed run exit 1, never a traceback."""
 
+import argparse
 import re
 
 import pytest
 
-from vplnet.cli import demo, main
+from vplnet.cli import _common, demo, main
 
 
 @pytest.fixture(autouse=True)
@@ -112,3 +113,79 @@ def test_a_failed_run_is_exit_1_with_one_line(capsys, monkeypatch):
     err = capsys.readouterr().err
     assert "vplnet demo: error: RuntimeError: the classifier fell over" in err
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("parse, text, value_or_error", [
+    (_common.seed, "7", 7), (_common.seed, "x", "'x' is not an integer; give a seed such as 0"),
+    (_common.n_jobs, "-1", -1),
+    (_common.n_jobs, "0", "0 should be a positive number of processes, or -1 for all cores"),
+    (_common.positive, "0", "0 should be a positive integer"),
+    (_common.count, "0", 0), (_common.count, "-1", "-1 should be 0 or more"),
+    (_common.positive_float, "0", "0.0 should be > 0"),
+    (_common.non_negative_float, "0", 0.0),
+    (_common.non_negative_float, "nan", "nan should be >= 0"),
+    (_common.seconds, "x", "'x' is not a number of seconds"),
+    (_common.seconds, "-2", "-2.0 should be a positive number of seconds"),
+    (_common.port, "65536", "65536 should be in [0, 65535] (0: any free port)"),
+    (_common.port, "0", 0),
+    (_common.frame_size, "162x118", (162, 118)),
+    (_common.frame_size, "162", "'162' is not WIDTHxHEIGHT; write e.g. 162x118"),
+    (_common.frame_size, "20x20",
+     "'20x20': width and height should be in [32, 1024], e.g. 162x118"),
+    (_common.class_names, " five, fist ,", ["five", "fist"]),
+    (_common.class_names, ",", "',' names no class; write e.g. five,fist,V"),
+    (_common.int_list, "1-3,2,8", [1, 2, 3, 8]),
+    (_common.columns, "group=subject", {"group": "subject"}),
+])
+def test_the_argument_types(parse, text, value_or_error):
+    if isinstance(value_or_error, str):
+        with pytest.raises(argparse.ArgumentTypeError) as exc:
+            parse(text)
+        assert str(exc.value) == value_or_error
+    else:
+        assert parse(text) == value_or_error
+
+
+def test_a_scheduler_address_is_checked():
+    assert _common.scheduler_address("tcp://host:8786") == "tcp://host:8786"
+    with pytest.raises(_common.UsageError, match=r"--scheduler host:8786: expected an address"):
+        _common.scheduler_address("host:8786")
+
+
+def test_reword_writes_a_parameter_as_its_option():
+    assert _common.reword("spec='webcam' is not known", "spec", "--source") == \
+        "--source 'webcam' is not known"
+    assert _common.reword("max_frames=4 reached", "max_frames", "--max-frames") == \
+        "--max-frames 4 reached"
+    assert _common.reword("inspec=1; spec=2", "spec", "--s") == "inspec=1; --s 2"
+    assert _common.reword("nothing to do", "spec", "--s") == "nothing to do"
+
+
+def _args(**kw):
+    base = {"dataset": None, "layout": "csv", "columns": None, "quick": True,
+            "synthetic": False, "seed": 4}
+    return argparse.Namespace(**{**base, **kw})
+
+
+def test_the_synthetic_set_or_dataset_loader(tmp_path):
+    got = _common.load_set_or_synthetic(_args())
+    n = _common.QUICK_SET["n_gestures"] + _common.QUICK_SET["n_grasps"]
+    assert got.X.shape == (n, 59 * 81) and got.targets.shape == (n, 3)
+    assert got.groups is None and got.poses is None and len(got.data) == n
+    assert got.name == "synthetic set, seed 4"
+    assert got.source == "built-in synthetic set (36 gestures, 30 grasps, seed 4)"
+    assert got.summary == "the synthetic set (36 gestures + 30 grasps, seed 4)"
+    for kw, protocol, message in [
+        ({"columns": {"group": "g"}}, None, "--layout and --columns apply to a DATASET"),
+        ({"layout": "folders"}, None, "--layout and --columns apply to a DATASET"),
+        ({}, "view", "--protocol view: the synthetic set has no poses"),
+        ({}, "group", "--protocol group: the synthetic set has no groups"),
+        ({"dataset": str(tmp_path), "synthetic": True}, None,
+         f"give DATASET ({tmp_path}) or --synthetic, not both"),
+        ({"dataset": str(tmp_path)}, None,
+         "--quick applies to the built-in synthetic set, not to a DATASET"),
+        ({"dataset": str(tmp_path / "missing"), "quick": False}, None,
+         "does not exist or is not a folder"),
+    ]:
+        with pytest.raises(_common.UsageError, match=re.escape(message)):
+            _common.load_set_or_synthetic(_args(**kw), protocol=protocol)

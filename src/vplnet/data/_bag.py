@@ -119,11 +119,12 @@ def _not_mcap(path, head):
     return ValueError(f"bag {path}: is {what}; expected {_EXPECTED}")
 
 
-def _decompress(path, chunk):
-    """A chunk's records as bytes, decompressed with the bound and the CRC checked."""
+def _decompress(chunk):
+    """A chunk's records as bytes, decompressed with the bound and the CRC checked (the
+    caller names the file)."""
     size = chunk.uncompressed_size
     if size > _MAX_CHUNK_BYTES:
-        raise ValueError(f"bag {path}: a chunk of {size:,} bytes; expected at most "
+        raise ValueError(f"a chunk of {size:,} bytes; expected at most "
                          f"{_MAX_CHUNK_BYTES:,} (a corrupt file?)")
     if chunk.compression == "":
         data = chunk.data
@@ -144,13 +145,13 @@ def _decompress(path, chunk):
 
         data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=size + 1)
     else:
-        raise ValueError(f"bag {path}: a chunk compressed with {chunk.compression!r}; "
+        raise ValueError(f"a chunk compressed with {chunk.compression!r}; "
                          "expected zstd, lz4 or none")
     if len(data) != size:
-        raise ValueError(f"bag {path}: a chunk decompresses to {len(data):,} bytes, not the "
+        raise ValueError(f"a chunk decompresses to {len(data):,} bytes, not the "
                          f"{size:,} its header says")
     if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
-        raise ValueError(f"bag {path}: a chunk's CRC does not match its data")
+        raise ValueError("a chunk's CRC does not match its data")
     return data
 
 
@@ -188,19 +189,14 @@ class _Bag:
                     inner = ([record] if not isinstance(record, records.Chunk) else
                              self._chunk_records(stream_reader, record))
                 except StopIteration:
-                    return
+                    record, inner = None, []
                 except Exception as e:  # noqa: BLE001 -- any parse failure: where and why
                     if not complete:
-                        self.truncated = True
-                        if self.warn:
-                            warnings.warn(TruncatedBagWarning(
-                                f"bag {self.shown}: ends before its footer (a recording that "
-                                "did not finish?); read up to its last complete record"),
-                                stacklevel=4)
+                        self._truncated()
                         return
                     detail = str(e) or type(e).__name__
                     raise ValueError(f"bag {self.shown}: is corrupt near byte "
-                                     f"{fh.tell():,} ({detail})") from None
+                                     f"{fh.tell():,}: {detail}") from None
                 for rec in inner:
                     if isinstance(rec, records.Schema):
                         self.schemas[rec.id] = rec
@@ -212,11 +208,20 @@ class _Bag:
                             raise ValueError(f"bag {self.shown}: a message of channel "
                                              f"{rec.channel_id}, which no record defines")
                         yield channel, rec
-                    elif isinstance(rec, records.Footer):
-                        return
+                if record is None or isinstance(record, records.Footer):
+                    if not complete:
+                        self._truncated()
+                    return
+
+    def _truncated(self):
+        self.truncated = True
+        if self.warn:
+            warnings.warn(TruncatedBagWarning(
+                f"bag {self.shown}: ends before its footer (a recording that did not "
+                "finish?); read up to its last complete record"), stacklevel=5)
 
     def _chunk_records(self, stream_reader, chunk):
-        data = _decompress(self.shown, chunk)
+        data = _decompress(chunk)
         plain = type(chunk)(compression="", data=data, message_end_time=0,
                             message_start_time=0, uncompressed_crc=0,
                             uncompressed_size=len(data))

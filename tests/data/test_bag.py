@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 from mcap.writer import CompressionType
 from PIL import Image
-
 from ros_bags import (
     COMPRESSED_TYPE,
     IMAGE_TYPE,
@@ -22,6 +21,7 @@ from ros_bags import (
     raw_image,
     write_bag,
 )
+
 from vplnet.data import (
     BagTopic,
     TruncatedBagWarning,
@@ -90,8 +90,8 @@ def test_labels_fill_their_columns_and_the_set_trains_as_labelled(tmp_path):
 
 
 @pytest.mark.parametrize("labels, expected", [
-    ({"colour": "red"}, "labels: unknown column 'colour'; expected some of gesture, object, "
-                        "stability, group, pose"),
+    ({"colour": "red"}, ("labels: unknown column 'colour'; expected some of gesture, object, "
+                         "stability, group, pose")),
     ({"file": "x.png"}, "labels: unknown column 'file'"),
     ({"object": 3}, "labels: object=3; expected text"),
     ({"pose": "north"}, "labels: pose='north'; expected a finite number"),

@@ -9,8 +9,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from PIL import Image
+from ros_bags import header, make_frame, raw_image
 
-from ros_bags import header, raw_image, make_frame
 from vplnet.data import (
     ROS_IMAGE_ENCODINGS,
     StampedFrame,
@@ -160,7 +160,7 @@ def _png(im):
 
 def test_other_png_modes_become_grey_or_rgb():
     grey = make_frame(4, 5, channels=1, seed=9)
-    wide = Image.fromarray((grey.astype(np.uint16) * 257))
+    wide = Image.fromarray(grey.astype(np.uint16) * 257)
     assert wide.mode.startswith("I;16")
     msg = {"header": header(0), "format": "png", "data": _png(wide)}
     np.testing.assert_array_equal(decode_image_message(msg).image, grey)

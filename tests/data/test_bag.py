@@ -290,7 +290,7 @@ def test_a_failure_part_way_leaves_the_output_as_it_was(tmp_path):
                                          "\\(sensor_msgs/CompressedImage\\) data is not a "
                                          "readable PNG image"):
         bag_to_image_set(bag, out)
-    assert os.listdir(out) == []  # created, then nothing in it: no half-written set
+    assert not out.exists()  # no half-written set, and not the folder it made
     png_bag(tmp_path / "old.mcap", 2)
     bag_to_image_set(tmp_path / "old.mcap", out, overwrite=True)
     before = {p: (out / p).read_bytes() for p in ("labels.csv", "images/000000.png")}

@@ -29,6 +29,7 @@ Time
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import math
@@ -38,6 +39,7 @@ import shutil
 import tempfile
 import warnings
 import zlib
+from array import array
 from pathlib import Path
 from typing import NamedTuple
 
@@ -239,7 +241,7 @@ class _Bag:
 
 
 class _Survey(NamedTuple):
-    topics: dict  # topic -> (type, [log times]) of the image topics
+    topics: dict  # topic -> (type, array of log times) of the image topics
     others: dict  # topic -> type of the other topics
     first: int | None  # the smallest log time of any message
 
@@ -250,7 +252,7 @@ def _survey(path):
     for channel, message in bag.messages():
         first = message.log_time if first is None else min(first, message.log_time)
         if bag.is_image(channel):
-            topics.setdefault(channel.topic, (bag.type_of(channel), []))[1].append(
+            topics.setdefault(channel.topic, (bag.type_of(channel), array("q")))[1].append(
                 message.log_time)
         else:
             others.setdefault(channel.topic, bag.type_of(channel) or "(no schema)")
@@ -501,12 +503,18 @@ def bag_to_image_set(bag, out, *, topic=None, every=1, start=None, end=None, lab
         Everything :func:`read_bag_frames` raises; bad ``labels``; a refused ``out``; no
         frame in the range -- checked before anything is written.
 
+    Warns
+    -----
+    TruncatedBagWarning
+        The bag ends before its footer; the frames up to its last complete chunk are
+        written.
+
     Notes
     -----
     Atomic as :func:`write_image_set`: the PNGs go to a temporary folder in ``out`` and
     ``labels.csv`` to a temporary file; only when every frame is written are they moved
     into place (the old ``images/`` aside first, deleted last).  A failure part-way leaves
-    ``out`` as it was.
+    ``out`` as it was (a folder this call created is removed again).
     """
     labels = _check_labels(labels)
     out = Path(out)
@@ -520,10 +528,12 @@ def bag_to_image_set(bag, out, *, topic=None, every=1, start=None, end=None, lab
     if plan.total == 0:
         raise ValueError(f"bag {bag}: no frame of {plan.topic} in the range start={start!r}, "
                          f"end={end!r} (seconds from the bag's first message)")
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     images, labels_path = out / "images", out / "labels.csv"
     staged = Path(tempfile.mkdtemp(prefix=".images.", suffix=".tmp", dir=out))
     old = None
+    done = False
     try:
         rows = []
         for i, frame in enumerate(_frames(plan)):
@@ -544,6 +554,7 @@ def bag_to_image_set(bag, out, *, topic=None, every=1, start=None, end=None, lab
                 os.rename(images, old / "images")
             os.rename(staged, images)
             staged = None
+        done = True
     except BaseException:
         if old is not None and os.path.lexists(old / "images"):  # put the old images back
             try:
@@ -557,6 +568,9 @@ def bag_to_image_set(bag, out, *, topic=None, every=1, start=None, end=None, lab
         for leftover in (staged, old):
             if leftover is not None:
                 shutil.rmtree(leftover, ignore_errors=True)
+        if created and not done:
+            with contextlib.suppress(OSError):  # the folder this call made, if still empty
+                out.rmdir()
     return labels_path
 
 

@@ -390,3 +390,17 @@ def test_without_the_bag_extra_the_message_says_what_to_install(tmp_path, monkey
         monkeypatch.setitem(sys.modules, name, None)
     with pytest.raises(ImportError, match='pip install "vplnet\\[bag\\]"'):
         bag_topics(bag)
+
+
+def test_a_partly_labelled_set_still_names_its_unlabelled_row(tmp_path):
+    bag = tmp_path / "bag.mcap"
+    png_bag(bag, 3)
+    bag_to_image_set(bag, tmp_path / "set", labels={"object": "cube"})
+    labels = tmp_path / "set" / "labels.csv"
+    lines = labels.read_text().splitlines()
+    lines[2] = lines[2].replace(",cube,", ",,")  # one row left out while labelling
+    labels.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ValueError, match=f"{labels} line 3 \\(file 'images/000001.png'\\) has "
+                                         "neither a gesture nor an object label"):
+        load_image_set(tmp_path / "set")
+    assert len(load_image_set(tmp_path / "set", skip_bad=True)) == 2

@@ -8,6 +8,8 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from PIL import Image
 from ros_bags import header, make_frame, raw_image
 
@@ -279,3 +281,15 @@ def test_encode_refuses_what_is_not_a_frame():
         encode_compressed_image(np.zeros((4, 4), np.uint8), ros=3)
     with pytest.raises(ValueError, match="stamp_ns=1.5; expected an integer"):
         encode_compressed_image(np.zeros((4, 4), np.uint8), stamp_ns=1.5)
+
+
+@settings(max_examples=150, deadline=None)
+@given(data=st.binary(max_size=300), fmt=st.sampled_from(["png", "jpeg", ""]),
+       prefix=st.sampled_from([b"", b"\x89PNG\r\n\x1a\n", b"\xff\xd8\xff"]))
+def test_any_bytes_either_decode_or_raise_a_value_error(data, fmt, prefix):
+    msg = {"header": header(0), "format": fmt, "data": prefix + data}
+    try:
+        frame = decode_image_message(msg)
+    except ValueError:
+        return
+    assert frame.image.dtype == np.uint8 and frame.image.ndim in (2, 3)

@@ -20,7 +20,7 @@ from PIL import Image
 from vplnet import HandCameraClassifier
 from vplnet.cli import main
 from vplnet.data import Window, load_image_set, make_hand_camera_set
-from vplnet.evaluation import SweepResult, SweepRow, baselines, cross_validate_predict, task_report
+from vplnet.evaluation import ResultRow, SweepResult, baselines, cross_validate_predict, task_report
 
 ODD = 'co<m>e & "x|y"'  # a gesture label that HTML and Markdown must escape
 SMALL = ["--n-vq", "3", "--n-pca", "2", "--n-llm", "2"]  # where the figures are not compared
@@ -306,7 +306,7 @@ def test_sweep_files_become_fig8_and_a_table(tmp_path, capsys):
 
     # a results file of vplnet sweep (the sweep's own type reads it)
     def row(label, model, n_vq, scene):
-        return SweepRow(label=label, model=model, n_vq=n_vq, n_pca=None if n_vq is None else 4,
+        return ResultRow(label=label, model=model, n_vq=n_vq, n_pca=None if n_vq is None else 4,
                         n_llm=None if n_vq is None else 20, params={}, protocol="stratified",
                         n_splits=3, random_state=0, scene=scene, stability=float("nan"),
                         gesture=scene, object=1.0, n_windows=66, n_gestures=36, n_objects=30,

@@ -13,9 +13,10 @@ The layers, bottom up (a module may import from its own layer and the ones below
 Every ``import`` is read from the source with :mod:`ast` -- at module top and inside
 functions alike -- so a lazy import cannot hide an upward one.  Also: no module inside the
 package imports the root facade (``from vplnet import X``: the facade imports everything,
-so a module that uses it depends on every layer), and no private name (``_x``) is imported
-from another package, except the few listed in ``PRIVATE_ACROSS`` with the part of issue 10
-that removes them (the list must only shrink: an entry that no longer occurs fails too).
+so a module that uses it depends on every layer), no private name (``_x``) is imported
+from another package, and every import of vplnet sits at module top (one inside a function
+hides a dependency from the reader; only the optional extras -- matplotlib, MuJoCo, OpenCV,
+roslibpy, Dask, mcap -- are imported where they are used).
 """
 
 import ast
@@ -35,21 +36,6 @@ LAYERS = {
     "": 6, "__main__": 6,
 }
 
-# (importing module, imported module, name): why it is still there
-PRIVATE_ACROSS = {
-    ("vplnet.cli.demo", "vplnet.evaluation._protocols", "_LimitedBlas"):
-        "issue 10 item 1: one fold runner owns its BLAS limit",
-    ("vplnet.cli.sweep", "vplnet.evaluation._sweep", "_check_writable"):
-        "issue 10 item 1/4: the sweep's plan + run, a thin CLI",
-    ("vplnet.io._model_file", "vplnet.nets._vpl", "_Packed"):
-        "issue 10 item 3: the nets own their saved state",
-    ("vplnet.plots._common", "vplnet.nets._vpl", "_BaseVPL"):
-        "issue 10 item 3: a public base class or protocol of the fitted nets",
-    ("vplnet.report._build", "vplnet.evaluation._splits", "_table"):
-        "issue 10 item 1: the target-table reader in its own module",
-}
-
-
 def _modules():
     for path in sorted(SRC.rglob("*.py")):
         parts = path.relative_to(SRC.parent).with_suffix("").parts
@@ -64,11 +50,16 @@ def _package(module):
     return parts[1] if len(parts) > 1 else ""
 
 
-def _imports(module, path):
-    """``(line, imported module, [names])`` of every import of vplnet in the file."""
+def _imports(module, path, *, nested=False):
+    """``(line, imported module, [names])`` of every import of vplnet in the file (with
+    `nested`, only those inside a function or class body)."""
     is_package = path.name == "__init__.py"
     here = module.split(".") if is_package else module.split(".")[:-1]
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    top = {id(n) for n in _top_level(tree.body)}
+    for node in ast.walk(tree):
+        if nested and id(node) in top:
+            continue
         if isinstance(node, ast.ImportFrom):
             if node.level:
                 base = here[:len(here) - node.level + 1]
@@ -81,6 +72,16 @@ def _imports(module, path):
             for a in node.names:
                 if a.name == "vplnet" or a.name.startswith("vplnet."):
                     yield node.lineno, a.name, []
+
+
+def _top_level(body):
+    """The statements at module level, also those under ``if``/``try`` at module level."""
+    for node in body:
+        yield node
+        if isinstance(node, (ast.If, ast.Try)):
+            for part in (node.body, node.orelse, getattr(node, "finalbody", []),
+                         *(h.body for h in getattr(node, "handlers", []))):
+                yield from _top_level(part)
 
 
 MODULES = list(_modules())
@@ -116,12 +117,17 @@ def _private_across():
     return found
 
 
-def test_no_new_private_name_is_taken_across_packages():
-    found = _private_across()
-    new = sorted(found - set(PRIVATE_ACROSS))
-    assert not new, f"private names imported from another package: {new}"
+def test_no_private_name_is_taken_across_packages():
+    found = sorted(_private_across())
+    assert not found, ("private names imported from another package (make the name public "
+                       f"in its module, or move the code): {found}")
 
 
-def test_the_list_of_private_names_across_packages_only_shrinks():
-    gone = sorted(set(PRIVATE_ACROSS) - _private_across())
-    assert not gone, f"no longer imported, remove from PRIVATE_ACROSS: {gone}"
+def _lazy():
+    return {(module, target) for module, path in MODULES
+            for _, target, _ in _imports(module, path, nested=True)}
+
+
+def test_imports_of_vplnet_are_at_module_top():
+    found = sorted(_lazy())
+    assert not found, f"imports of vplnet inside a function (move them to the top): {found}"

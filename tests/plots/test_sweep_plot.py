@@ -9,14 +9,14 @@ import pytest
 
 matplotlib.use("Agg")
 
-from vplnet.evaluation import SweepResult, SweepRow
+from vplnet.evaluation import ResultRow, SweepResult
 from vplnet.plots import SweepDisplay
 
 PARAMS = {"pca_solver": "exact", "random_state": 0}
 
 
 def _row(label, model, n_vq, n_pca, scene, stability=0.5, params=PARAMS, n_llm=20):
-    return SweepRow(label=label, model=model, n_vq=n_vq, n_pca=n_pca,
+    return ResultRow(label=label, model=model, n_vq=n_vq, n_pca=n_pca,
                     n_llm=None if model != "VPL" else n_llm, params=params,
                     protocol="stratified", n_splits=10, random_state=0, scene=scene,
                     stability=stability, gesture=scene, object=1.0, n_windows=190,

@@ -23,7 +23,7 @@ from vplnet.data import (
     load_image_set,
     make_hand_camera_set,
 )
-from vplnet.evaluation import PROTOCOLS
+from vplnet.evaluation import PROTOCOLS, ProtocolError, make_splitter
 from vplnet.features import describe_descriptor, descriptor_param
 from vplnet.io import ModelFileError, load_model, model_info
 from vplnet.nets import HandCameraClassifier
@@ -519,6 +519,23 @@ def add_protocol_options(p, *, view_note="") -> None:
                    help="folds of stratified and group (default: 5)")
     p.add_argument("--every", type=positive, default=4, metavar="K",
                    help="the view protocol trains on every K-th pose (default: 4)")
+
+
+def check_protocol(args, groups=None, poses=None) -> None:
+    """Bad usage where :func:`vplnet.evaluation.make_splitter` refuses ``--n-splits`` or
+    ``--every`` for ``--protocol`` (the library's rule, in the options' terms).  What the
+    set lacks (groups, poses) is left to the loader and the run."""
+    try:
+        make_splitter(args.protocol, n_splits=args.n_splits, groups=groups, poses=poses,
+                      every=args.every)
+    except ProtocolError as exc:
+        if exc.parameter == "n_splits":
+            raise UsageError(f"--n-splits {args.n_splits}: {args.protocol} needs at least "
+                             f"{exc.minimum}") from None
+        if exc.parameter == "every":
+            raise UsageError(f"--every {args.every}: the view protocol needs at least "
+                             f"{exc.minimum} (train on every K-th pose, test on the "
+                             "rest)") from None
 
 
 def reword(message, parameter, option) -> str:

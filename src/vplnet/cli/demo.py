@@ -38,10 +38,12 @@ from vplnet.evaluation import (
     FIG8_GRID,
     PAPER_RESULTS,
     PaperResult,
+    cross_validate_predict,
     format_table,
     paper_table,
     sweep,
 )
+from vplnet.nets import stability_accuracy
 from vplnet.plots import SAVE_SUFFIXES, SweepDisplay
 from vplnet.sim import SimUnavailable, cached_set, default_cache_dir
 
@@ -216,7 +218,7 @@ def run(args) -> int:
     print(data_line)
     if plot_line:
         print(plot_line)
-    print(f"  protocol: sklearn LeaveOneOut + cross_val_predict, n_jobs={args.n_jobs}, "
+    print(f"  protocol: leave-one-out (sklearn LeaveOneOut, joblib), n_jobs={args.n_jobs}, "
           f"one BLAS thread per fold ({os.cpu_count()} CPUs)")
     print(f"  versions: vplnet {__version__}, numpy {np.__version__}, scikit-learn "
           f"{sklearn.__version__}, Python {sys.version.split()[0]}")
@@ -248,20 +250,10 @@ def _stability_loo(estimator, X, Y, n_jobs, progress):
     fitted on all the other windows, so leaving out only the object windows gives exactly
     the rate of the full leave-one-out, in a third of the fits.
     """
-    import numpy as np
-    from joblib import Parallel, delayed
-
-    from vplnet.evaluation._protocols import _LimitedBlas
-    from vplnet.nets import stability_accuracy
-
     rows = np.flatnonzero(Y[:, 1] != "")
     progress(len(rows))
-
-    def one(i):
-        keep = np.arange(len(X)) != i
-        return _LimitedBlas(estimator).fit(X[keep], Y[keep]).predict(X[i:i + 1])[0]
-
-    pred = np.array(Parallel(n_jobs=n_jobs)(delayed(one)(i) for i in rows), dtype=object)
+    pred = cross_validate_predict(estimator, X, Y, protocol="loo", test_rows=rows,
+                                  n_jobs=n_jobs)
     return stability_accuracy(Y[rows], pred)
 
 

@@ -14,6 +14,7 @@ from vplnet.cli._common import (
     add_data_options,
     add_model_options,
     add_protocol_options,
+    check_protocol,
     classifier,
     configuration,
     load_set,
@@ -22,12 +23,10 @@ from vplnet.cli._common import (
     set_summary,
 )
 from vplnet.evaluation import (
-    ProtocolError,
     ResultRow,
     baselines,
     cross_validate_predict,
     format_table,
-    make_splitter,
     nested_cross_validate,
     task_report,
 )
@@ -66,23 +65,6 @@ def add(subparsers) -> None:
                         f"{DEFAULT_N_JOBS})")
     add_model_options(p)
     p.set_defaults(func=run)
-
-
-def check_protocol(args, groups=None, poses=None) -> None:
-    """Bad usage where :func:`vplnet.evaluation.make_splitter` refuses ``--n-splits`` or
-    ``--every`` for ``--protocol`` (the library's rule, in the options' terms).  What the
-    set lacks (groups, poses) is left to the loader and the run."""
-    try:
-        make_splitter(args.protocol, n_splits=args.n_splits, groups=groups, poses=poses,
-                      every=args.every)
-    except ProtocolError as exc:
-        if exc.parameter == "n_splits":
-            raise UsageError(f"--n-splits {args.n_splits}: {args.protocol} needs at least "
-                             f"{exc.minimum}") from None
-        if exc.parameter == "every":
-            raise UsageError(f"--every {args.every}: the view protocol needs at least "
-                             f"{exc.minimum} (train on every K-th pose, test on the "
-                             "rest)") from None
 
 
 def run(args) -> int:

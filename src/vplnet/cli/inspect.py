@@ -121,7 +121,7 @@ def _lines(info):
     if groups:
         parts = []
         for g in groups:
-            v = _str_list(groups, g, _Within(f"channels.groups", path))
+            v = _str_list(groups, g, _Within("channels.groups", path))
             parts.append(f"{g} ({len(v)}): {', '.join(v) if v else '-'}")
         lines.append(f"channels: {len(names)}; " + "; ".join(parts))
     else:

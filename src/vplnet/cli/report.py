@@ -17,6 +17,7 @@ from vplnet.cli._common import (
     UsageError,
     add_model_options,
     add_protocol_options,
+    check_protocol,
     classifier,
     columns,
     image_set_inputs,
@@ -25,7 +26,6 @@ from vplnet.cli._common import (
     positive,
     refuse_input_overlap,
 )
-from vplnet.cli.evaluate import check_protocol
 from vplnet.report import build_report, check_target, write_report
 
 

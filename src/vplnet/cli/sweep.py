@@ -8,7 +8,6 @@ import sys
 import tomllib
 from pathlib import Path
 
-from vplnet._atomic import atomic_path
 from vplnet._files import FileRefused, read_bounded
 from vplnet.cli._common import (
     COLUMN_NAMES,
@@ -21,6 +20,7 @@ from vplnet.cli._common import (
     SOLVERS,
     RunError,
     UsageError,
+    check_protocol,
     classifier,
     columns,
     configuration,
@@ -34,10 +34,9 @@ from vplnet.cli._common import (
     seconds,
     seed,
 )
-from vplnet.cli.evaluate import check_protocol
 from vplnet.data import Window
 from vplnet.evaluation import check_writable, sweep
-from vplnet.plots import SweepDisplay
+from vplnet.plots import SAVE_SUFFIXES, SweepDisplay
 
 # option -> default; None in the parser means "not given", so a --config file can fill it
 _DEFAULTS = {
@@ -47,7 +46,6 @@ _DEFAULTS = {
     "plot": None, "metric": "scene", "solvers": "exact", "seed": 0, "out": None,
     "preset": "recommended", "features": None, "llm_mode": None, "cell_assignment": None,
 }
-_PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 _METRICS = ("scene", "stability", "gesture", "object")
 
 
@@ -254,18 +252,11 @@ def _save_plot(result, path, metric) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     try:
         disp = SweepDisplay.from_results(result, metric=metric)
     except ValueError as exc:
         raise RunError(f"--plot {path}: {exc}") from None
-    path = Path(path)
-    try:
-        with atomic_path(path, suffix=path.suffix) as tmp:
-            disp.figure_.savefig(tmp, dpi=120, format=path.suffix.lstrip(".").lower())
-    finally:
-        plt.close(disp.figure_)
+    disp.save(path, dpi=120, close=True)
 
 
 def _check_usage(args) -> None:
@@ -278,7 +269,7 @@ def _check_usage(args) -> None:
     refuse_input_overlap("--plot", args.plot, [*inputs, ("--out", args.out)])
     _check_out("--out", args.out)
     if args.plot is not None:
-        _check_out("--plot", args.plot, _PLOT_SUFFIXES)
+        _check_out("--plot", args.plot, SAVE_SUFFIXES)
     check_protocol(args)
     if args.scheduler is not None:
         scheduler_address(args.scheduler)

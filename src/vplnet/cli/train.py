@@ -23,7 +23,8 @@ from vplnet.cli._common import (
     refuse_input_overlap,
     set_summary,
 )
-from vplnet.io import data_checksum, save_model
+from vplnet.data import data_checksum
+from vplnet.io import save_model
 
 
 def add(subparsers) -> None:

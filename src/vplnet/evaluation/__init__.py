@@ -36,7 +36,6 @@ from vplnet.evaluation._results import (
     PLAIN_PCA,
     ResultRow,
     SweepResult,
-    SweepRow,
     check_writable,
 )
 from vplnet.evaluation._runner import cross_validate_predict, leave_one_out_predict
@@ -55,7 +54,6 @@ __all__ = [
     "SceneStratifiedKFold",
     "SweepProgress",
     "SweepResult",
-    "SweepRow",
     "TUNE_GRID",
     "TableClassifier",
     "TaskReport",

@@ -10,8 +10,6 @@ import numpy as np
 from sklearn.model_selection import GroupKFold, LeaveOneOut, PredefinedSplit, StratifiedKFold
 
 from vplnet.evaluation._checks import check_int
-# cli/demo.py takes it from here until it calls cross_validate_predict(test_rows=...)
-from vplnet.evaluation._workers import LimitedBlas as _LimitedBlas  # noqa: F401
 from vplnet.nets._tasks import parse_targets, scenes
 
 __all__ = ["PROTOCOLS", "AbsentClassWarning", "ProtocolError", "SceneStratifiedKFold",

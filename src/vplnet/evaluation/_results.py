@@ -20,7 +20,7 @@ from vplnet._atomic import write_text_atomically
 from vplnet._files import FileRefused, read_bounded
 from vplnet.evaluation._metrics import TaskReport, task_report
 
-__all__ = ["GRID_KEYS", "PLAIN_PCA", "ResultRow", "SweepResult", "SweepRow", "check_writable",
+__all__ = ["GRID_KEYS", "PLAIN_PCA", "ResultRow", "SweepResult", "check_writable",
            "config_of",
            "percent", "row_key", "signature_mismatch"]
 
@@ -203,10 +203,6 @@ def _estimator_fields(estimator):
     if all(k in params for k in GRID_KEYS):
         return {"model": "VPL", **{k: params.pop(k) for k in GRID_KEYS}, "params": params}
     return {"model": "baseline", "params": params}
-
-
-#: The sweep's name of :class:`ResultRow`.
-SweepRow = ResultRow
 
 
 def row_key(label, n_vq, n_pca, n_llm, params):

@@ -7,10 +7,7 @@ alone (what ``vplnet inspect`` prints).  The training data's fingerprint that a 
 keeps is :func:`vplnet.data.data_checksum`.
 """
 
-# data_checksum lives in vplnet.data; this name stays until vplnet.cli.train and
-# vplnet.evaluation._sweep import it from there (then it goes: one way)
-from vplnet.data import data_checksum
 from vplnet.io._model_file import load_model, model_info, save_model
 from vplnet.io._reader import ModelFileError
 
-__all__ = ["ModelFileError", "data_checksum", "load_model", "model_info", "save_model"]
+__all__ = ["ModelFileError", "load_model", "model_info", "save_model"]

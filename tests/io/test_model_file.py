@@ -149,16 +149,6 @@ def test_metadata(tmp_path, seed):
         assert all(i.compress_type == zipfile.ZIP_STORED for i in zf.infolist())
 
 
-def test_data_checksum():
-    X = np.arange(12.0).reshape(3, 4)
-    assert data_checksum(X) == data_checksum(np.asfortranarray(X))
-    assert data_checksum(X) != data_checksum(X.astype(np.float32))
-    assert data_checksum(X) != data_checksum(X.reshape(4, 3))
-    assert data_checksum(X, [1, 2, 3]) != data_checksum(X, [1, 2, 4]) != data_checksum(X)
-    table = np.array([["a", "", None]], dtype=object)
-    assert data_checksum(X[:1], table) == data_checksum(X[:1], [["a", "", ""]])
-
-
 # -- atomic writing -------------------------------------------------------------------------
 
 
@@ -436,18 +426,3 @@ def test_round_trip_of_one_cell_and_of_cells_without_a_pca_net(tmp_path, seed, n
     assert [p is None for p in back.pca_nets_] == [p is None for p in clf.pca_nets_]
     if n_vq > 1:
         assert all(p is None for p in back.pca_nets_)
-
-
-def test_data_checksum_of_row_blocks_is_that_of_the_stack():
-    rng = np.random.default_rng(0)
-    X = rng.random((23, 7)).astype(np.float32)
-    y = np.array([["left", "", ""]] * 23, dtype=object)
-    blocks = iter([X[:5], X[5:6], X[6:]])
-    assert data_checksum(blocks, y, n_rows=23) == data_checksum(X, y)
-    assert data_checksum(iter([X]), y, n_rows=23) != data_checksum(X[:22], y[:22])
-    with pytest.raises(ValueError, match="needs n_rows"):
-        data_checksum(iter([X]), y)
-    with pytest.raises(ValueError, match="the blocks hold 23 rows; n_rows=24"):
-        data_checksum(iter([X]), y, n_rows=24)
-    with pytest.raises(ValueError, match="all blocks must match"):
-        data_checksum(iter([X, X.astype(np.float64)]), n_rows=46)

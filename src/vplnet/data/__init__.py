@@ -21,14 +21,8 @@ from vplnet.data._bag import (
     read_bag_frames,
 )
 from vplnet.data._checksum import data_checksum
-from vplnet.data._imageset import (
-    IMAGE_SUFFIXES,
-    ImageReadError,
-    ImageSet,
-    SkippedImage,
-    load_image_set,
-    read_grey_image,
-)
+from vplnet.data._images import IMAGE_SUFFIXES, ImageReadError, read_grey_image
+from vplnet.data._imageset import ImageSet, SkippedImage, load_image_set
 from vplnet.data._mix import group_by_views, mix_image_sets, write_image_set
 from vplnet.data._ros_images import (
     ROS_IMAGE_ENCODINGS,

@@ -40,18 +40,22 @@ import csv
 import io
 import os
 import re
-import warnings
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-from PIL import Image
 
-from vplnet._files import FileRefused, check_regular, open_regular, read_bounded
+from vplnet._files import FileRefused, check_regular, read_bounded
 from vplnet.nets._tasks import TASKS, parse_targets, scene_labels
 
+from ._images import (
+    IMAGE_SUFFIXES,
+    MAX_IMAGE_BYTES,
+    decode_error,
+    read_grey,
+)
 from ._window import Window
 
 _OUR_COLUMNS = ("file",) + TASKS + ("group", "pose")
@@ -60,10 +64,8 @@ _OUR_COLUMNS = ("file",) + TASKS + ("group", "pose")
 # target with columns={"stability": "outcome"}; ``stamp``: a frame's time stamp in
 # nanoseconds, in the sets vplnet.data.bag_to_image_set writes)
 _KNOWN_EXTRA_COLUMNS = ("outcome", "stamp")
-IMAGE_SUFFIXES = frozenset(
-    {".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff", ".pgm", ".ppm", ".pbm",
-     ".pnm", ".webp"})
-_WIDE_MODES = ("I", "F")
+# Bounds of what an image set may hold (see docs/security.md, "Files vplnet reads").
+_MAX_LABELS_BYTES = 256 * 2**20  # labels.csv
 
 
 class SkippedImage(NamedTuple):
@@ -78,86 +80,6 @@ def _where(labels_path, line, file):
     if labels_path is not None and line:
         return f"{labels_path} line {line} (file {file!r})"
     return f"file {file!r}"
-
-
-# Bounds of what an image set may hold (see docs/security.md, "Files vplnet reads"); the
-# image bounds also hold for the images decoded from ROS messages (vplnet.data._ros_images).
-_MAX_LABELS_BYTES = 256 * 2**20  # labels.csv
-MAX_IMAGE_BYTES = 256 * 2**20  # one image file
-MAX_IMAGE_PIXELS = Image.MAX_IMAGE_PIXELS or 89_478_485  # Pillow's bomb limit, ~ 9459^2
-
-
-def _read_grey(path):
-    """Decode one image file to an 8-bit grey array of shape (H, W); OSError/ValueError if bad.
-
-    The one image reader of vplnet (image sets, ``vplnet predict``, the live folder
-    source): a regular file of at most ``MAX_IMAGE_BYTES`` (never a FIFO or a device,
-    :class:`~vplnet._files.FileRefused` otherwise), at most ``MAX_IMAGE_PIXELS``
-    pixels (checked from the header, before decoding), 8 bits per channel.
-    """
-    with open_regular(path, max_bytes=MAX_IMAGE_BYTES, expected="an image file") as f:
-        with warnings.catch_warnings():  # the size is checked below, with a clear message
-            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
-            im = Image.open(f)
-        with im:
-            w, h = im.size
-            if w * h > MAX_IMAGE_PIXELS:
-                raise ValueError(f"the image is {w} x {h} pixels; expected at most "
-                                 f"{MAX_IMAGE_PIXELS} pixels (a camera frame is far "
-                                 "smaller)")
-            im.load()
-            if im.mode in _WIDE_MODES or im.mode.startswith("I;"):
-                raise ValueError(
-                    f"image mode {im.mode!r} is not 8 bit per channel; expected L, RGB, "
-                    "RGBA, P, LA, 1 or CMYK (convert 16-bit or float images to 8 bit first)")
-            grey = im if im.mode == "L" else im.convert("L")
-            return np.array(grey, dtype=np.uint8)
-
-
-def _decode_error(e):
-    if isinstance(e, FileNotFoundError) or getattr(e, "kind", None) == "missing":
-        return "the file is missing"
-    if isinstance(e, FileRefused):
-        return e.reason
-    return f"cannot read the image ({type(e).__name__}: {e})"
-
-
-class ImageReadError(ValueError):
-    """An image file that cannot be read: missing, refused (not a regular file, too large)
-    or not decodable.  The message is ``"<path>: <reason>"``; ``path`` and ``reason`` are
-    attributes."""
-
-    def __init__(self, path, reason):
-        self.path, self.reason = path, reason
-        super().__init__(f"{path}: {reason}")
-
-
-def read_grey_image(path):
-    """Read one image file as the 8-bit grey array the windows are cut from.
-
-    The image reader of image sets, ``vplnet predict`` and the live folder source: a regular
-    file (never a FIFO or a device) of at most 256 MiB, at most Pillow's decompression-bomb
-    limit of pixels (checked from the header, before decoding), 8 bits per channel; colour
-    images are converted to grey.
-
-    Parameters
-    ----------
-    path : str or path-like
-
-    Returns
-    -------
-    image : ndarray of shape (height, width), uint8
-
-    Raises
-    ------
-    ImageReadError
-        The file is missing, refused or not an image of 8 bits per channel; the message
-        names the file and why.
-    """
-    try:
-        return _read_grey(path)
-    except Exception as e:  # noqa: BLE001 -- any decoder failure: name the file and why
-        raise ImageReadError(path, _decode_error(e)) from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -262,9 +184,9 @@ class ImageSet:
         file = self.files[i]
         line = int(self.lines[i]) if self.lines is not None else 0
         try:
-            grey = _read_grey(self.root / file)
+            grey = read_grey(self.root / file)
         except Exception as e:  # any decoder failure is a bad image
-            raise ValueError(f"{_where(self.labels_path, line, file)}: {_decode_error(e)}."
+            raise ValueError(f"{_where(self.labels_path, line, file)}: {decode_error(e)}."
                              ) from None
         try:
             return window.apply(grey).ravel()
@@ -578,9 +500,9 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
             continue
         if verify:
             try:
-                _read_grey(path)
+                read_grey(path)
             except Exception as e:  # any decoder failure is a bad image
-                bad(file, line, _decode_error(e), f"{where}: {_decode_error(e)}.")
+                bad(file, line, decode_error(e), f"{where}: {decode_error(e)}.")
                 continue
         kept.append((line, file, (g, o, s), rec.get("group", ""), pose))
 

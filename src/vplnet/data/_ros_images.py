@@ -48,7 +48,7 @@ from typing import NamedTuple
 import numpy as np
 from PIL import Image
 
-from vplnet.data._imageset import MAX_IMAGE_BYTES, MAX_IMAGE_PIXELS
+from vplnet.data._images import MAX_IMAGE_BYTES, MAX_IMAGE_PIXELS
 
 __all__ = ["ROS_IMAGE_ENCODINGS", "StampedFrame", "decode_image_message",
            "encode_compressed_image"]

@@ -4,6 +4,7 @@ window shape, and the label of every row of a target."""
 from __future__ import annotations
 
 import os
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -266,3 +267,78 @@ def image_grid(n_rows, n_cols, image_shape, *, title_lines=2, panel_width=2.0,
 def image_axes(ax):
     ax.set_xticks([])
     ax.set_yticks([])
+
+
+# -- the panels of the codebook and local-component pictures ---------------------------------
+
+WINDOW_MEANS = ("auto", True, False)
+
+
+def cells_and_labels(model, X, y):
+    """Cell of every window of ``X`` (None without X) and the scene label of each (or None)."""
+    if X is None:
+        if y is not None:
+            raise ValueError("y was given without X; pass the windows X that y labels.")
+        return None, None
+    cells, _ = model.features(X)
+    labels = None
+    if y is not None:
+        labels = scene_of(y)
+        if len(labels) != len(cells):
+            raise ValueError(f"X has {len(cells)} rows but y has {len(labels)}; they must "
+                             "match.")
+    return cells, labels
+
+
+def wants_window_means(window_means, picture, X):
+    """Whether to draw the mean window of every cell: ``"auto"`` where the feature space
+    is not the windows' pixels and windows are given."""
+    if window_means not in WINDOW_MEANS:
+        raise ValueError(f"window_means={window_means!r} should be 'auto', True or False.")
+    if window_means is True and X is None:
+        raise ValueError("window_means=True needs the windows X whose cells are averaged.")
+    if window_means == "auto":
+        return X is not None and not picture.in_pixels
+    return bool(window_means)
+
+
+def panel_axes(ax, n, n_cols, image_shape, title_lines, head_lines=1):
+    """`ax` as a flat array of at least `n` Axes, or a new figure's grid."""
+    if ax is None:
+        n_rows, n_cols = grid(n, n_cols)
+        fig, axes = image_grid(n_rows, n_cols, image_shape, title_lines=title_lines,
+                               head_lines=head_lines)
+        return fig, np.ravel(axes)
+    axes = np.ravel(np.asarray(ax, dtype=object))
+    if len(axes) < n:
+        raise ValueError(f"ax has {len(axes)} Axes but {n} panels are drawn; pass at least "
+                         f"{n} Axes or ax=None.")
+    return axes[0].figure, axes
+
+
+def wrap_lines(lines, width_in, fontsize):
+    """`lines` wrapped to a figure `width_in` inches wide at `fontsize` points."""
+    n = max(40, int(width_in * 72 / (0.58 * fontsize)))
+    return "\n".join(w for line in lines for w in textwrap.wrap(line, n))
+
+
+def suptitle(fig, title, fontsize):
+    """The figure's title; one of several lines (smaller) starts 0.1 inch from the top, in
+    the room :func:`image_grid` left for it."""
+    if "\n" not in title:
+        fig.suptitle(title, fontsize=fontsize)
+    else:
+        fig.suptitle(title, fontsize=9, y=1 - 0.1 / fig.get_figheight())
+
+
+def statement(ax, text):
+    """An Axes (or a new figure) holding only `text`: what could not be drawn and why."""
+    if ax is None:
+        fig, ax = pyplot().subplots(figsize=(8.0, 1.6))
+    else:
+        ax = np.ravel(np.asarray(ax, dtype=object))[0]
+        fig = ax.figure
+    ax.set_axis_off()
+    ax.text(0.5, 0.5, wrap_lines([text], 7.6, 9), ha="center", va="center", fontsize=9,
+            wrap=True, transform=ax.transAxes)
+    return fig, ax

@@ -58,3 +58,53 @@ def test_refuses_a_non_empty_folder_and_bad_arguments(parts, tmp_path):
         mix_image_sets([hands], per_class=0)
     with pytest.raises(ValueError, match="sets is empty"):
         mix_image_sets([])
+
+
+def _listing(folder):
+    return sorted((str(p.relative_to(folder)), p.read_bytes() if p.is_file() else None)
+                  for p in folder.rglob("*"))
+
+
+@pytest.mark.parametrize("fail_at", ["labels", "images"])
+def test_a_failed_install_leaves_the_folder_as_it_was(tmp_path, monkeypatch, fail_at):
+    """install_set_files (write_image_set's and bag_to_image_set's last step): when the
+    labels cannot replace the old ones, or the new images cannot be renamed in, the old
+    images and labels stay, the new images go back to where they were staged."""
+    import os
+
+    from vplnet.data._mix import install_set_files
+
+    out = tmp_path / "set"
+    (out / "images").mkdir(parents=True)
+    (out / "images" / "old.png").write_bytes(b"old image")
+    (out / "labels.csv").write_text("file,gesture\nimages/old.png,left\n")
+    before = _listing(out)
+    staged = out / ".images.new.tmp"
+    staged.mkdir()
+    (staged / "new.png").write_bytes(b"new image")
+    real_replace, real_rename = os.replace, os.rename
+
+    def replace(src, dst):
+        if fail_at == "labels" and str(dst).endswith("labels.csv"):
+            raise OSError("disk full")
+        return real_replace(src, dst)
+
+    def rename(src, dst):
+        if fail_at == "images" and str(src) == str(staged):
+            raise OSError("disk full")
+        return real_rename(src, dst)
+
+    monkeypatch.setattr(os, "replace", replace)
+    monkeypatch.setattr(os, "rename", rename)
+    with pytest.raises(OSError, match="disk full"):
+        install_set_files(out, "file,gesture\nimages/new.png,right\n", staged)
+    monkeypatch.undo()
+    assert (staged / "new.png").read_bytes() == b"new image"  # the caller removes it
+    staged_files = {str(p.relative_to(out)) for p in staged.rglob("*")} | {staged.name}
+    after = [e for e in _listing(out) if e[0].split("/")[0] not in staged_files]
+    assert after == before
+    # and it succeeds: the new images and labels in place, the old images gone, no leftovers
+    labels = install_set_files(out, "file,gesture\nimages/new.png,right\n", staged)
+    assert _listing(out) == [("images", None), ("images/new.png", b"new image"),
+                             ("labels.csv", b"file,gesture\nimages/new.png,right\n")]
+    assert labels == out / "labels.csv"

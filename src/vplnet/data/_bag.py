@@ -45,8 +45,9 @@ from typing import NamedTuple
 
 from PIL import Image
 
-from vplnet._atomic import atomic_path, check_not_input, process_umask
+from vplnet._atomic import check_not_input
 from vplnet._files import FileRefused, open_regular
+from vplnet.data._mix import install_set_files
 from vplnet.data._ros_images import StampedFrame, decode_image_message
 from vplnet.nets import parse_targets
 
@@ -530,9 +531,7 @@ def bag_to_image_set(bag, out, *, topic=None, every=1, start=None, end=None, lab
                          f"end={end!r} (seconds from the bag's first message)")
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
-    images, labels_path = out / "images", out / "labels.csv"
     staged = Path(tempfile.mkdtemp(prefix=".images.", suffix=".tmp", dir=out))
-    old = None
     done = False
     try:
         rows = []
@@ -542,32 +541,10 @@ def bag_to_image_set(bag, out, *, topic=None, every=1, start=None, end=None, lab
             rows.append((f"images/{name}", str(frame.stamp_ns)))
             if progress is not None:
                 progress(i + 1, plan.total)
-        os.chmod(staged, 0o777 & ~process_umask())
-        text = _labels_csv(rows, labels)
-        with atomic_path(labels_path) as tmp:
-            with open(tmp, "w", encoding="utf-8", newline="") as fh:
-                fh.write(text)
-                fh.flush()
-                os.fsync(fh.fileno())
-            if os.path.lexists(images):
-                old = Path(tempfile.mkdtemp(prefix=".images.old.", suffix=".tmp", dir=out))
-                os.rename(images, old / "images")
-            os.rename(staged, images)
-            staged = None
+        labels_path = install_set_files(out, _labels_csv(rows, labels), staged)
         done = True
-    except BaseException:
-        if old is not None and os.path.lexists(old / "images"):  # put the old images back
-            try:
-                if staged is None and os.path.lexists(images):
-                    shutil.rmtree(images)
-                os.rename(old / "images", images)
-            except OSError:
-                old = None  # could not: keep them where they are, never delete them
-        raise
     finally:
-        for leftover in (staged, old):
-            if leftover is not None:
-                shutil.rmtree(leftover, ignore_errors=True)
+        shutil.rmtree(staged, ignore_errors=True)
         if created and not done:
             with contextlib.suppress(OSError):  # the folder this call made, if still empty
                 out.rmdir()

@@ -155,8 +155,7 @@ def write_image_set(image_set, folder, *, copy=False, overwrite=False):
                              *(("an image of the set", p) for p in paths)], name="folder")
     folder.mkdir(parents=True, exist_ok=True)
     folder_abs = folder.resolve()
-    images, labels = folder / "images", folder / "labels.csv"
-    staged = tmp_labels = old = None
+    staged = None
     try:
         if copy:
             staged = Path(tempfile.mkdtemp(prefix=".images.", suffix=".tmp", dir=folder))
@@ -167,38 +166,68 @@ def write_image_set(image_set, folder, *, copy=False, overwrite=False):
                 names.append(f"images/{name}")
         else:
             names = [os.path.relpath(p, folder_abs) for p in paths]
-        tmp_labels = _write_labels_tmp(image_set, names, labels)
-        # everything is written: only now swap the new output in
+        return install_set_files(folder, _labels_text(image_set, names), staged)
+    finally:
         if staged is not None:
+            shutil.rmtree(staged, ignore_errors=True)
+
+
+def install_set_files(folder, labels_text, staged_images=None):
+    """Put a new ``labels.csv`` (and a new ``images/``) in place in ``folder``, all or none.
+
+    ``labels_text`` is written and flushed to a temporary file next to
+    ``folder/labels.csv`` first; then the old ``images/`` is moved aside, the folder
+    ``staged_images`` renamed to ``images/``, ``labels.csv`` replaced, and the old images
+    deleted last.  When a step fails, ``folder`` is left as it was (the old images are put
+    back, the new ones moved back to ``staged_images``, which the caller removes).
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        An existing folder.
+    labels_text : str
+        The new ``labels.csv``.
+    staged_images : pathlib.Path, optional
+        A complete new ``images/`` folder inside ``folder``; None keeps ``images/``.
+
+    Returns
+    -------
+    labels_path : pathlib.Path
+    """
+    images, labels = folder / "images", folder / "labels.csv"
+    tmp_labels = _write_tmp(labels, labels_text)
+    old = None
+    swapped = False
+    try:
+        if staged_images is not None:
+            os.chmod(staged_images, 0o777 & ~process_umask())  # mkdtemp made it 0700
             if os.path.lexists(images):
                 old = Path(tempfile.mkdtemp(prefix=".images.old.", suffix=".tmp", dir=folder))
                 os.rename(images, old / "images")
-            os.rename(staged, images)
-            staged = None
+            os.rename(staged_images, images)
+            swapped = True
         os.replace(tmp_labels, labels)
         tmp_labels = None
     except BaseException:
-        if old is not None and os.path.lexists(old / "images"):  # put the old images back
-            try:
-                if staged is None and os.path.lexists(images):  # the new ones were in place
-                    shutil.rmtree(images)
+        try:
+            if swapped:  # the new images were in place: back to where they were staged
+                os.rename(images, staged_images)
+            if old is not None and os.path.lexists(old / "images"):  # the old ones back
                 os.rename(old / "images", images)
-            except OSError:
-                old = None  # could not: keep them where they are, never delete them
+        except OSError:
+            old = None  # could not: keep the old images where they are, never delete them
         raise
     finally:
-        for leftover in (staged, old):
-            if leftover is not None:
-                shutil.rmtree(leftover, ignore_errors=True)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
         if tmp_labels is not None:
             with contextlib.suppress(OSError):
                 os.unlink(tmp_labels)
     return labels
 
 
-def _write_labels_tmp(image_set, names, labels):
-    """``labels.csv`` of ``image_set`` with ``names`` as its file column, written and
-    flushed to a temporary file next to ``labels`` (returned; the caller renames it)."""
+def _labels_text(image_set, names):
+    """``labels.csv`` of ``image_set`` with ``names`` as its file column."""
     header = ["file", "gesture", "object", "stability"]
     if image_set.groups is not None:
         header.append("group")
@@ -215,11 +244,17 @@ def _write_labels_tmp(image_set, names, labels):
             p = image_set.poses[i]
             row.append("" if np.isnan(p) else f"{p:g}")
         w.writerow(row)
-    fd, tmp = tempfile.mkstemp(prefix=f".{labels.name}.", suffix=".tmp", dir=labels.parent)
+    return buf.getvalue()
+
+
+def _write_tmp(path, text):
+    """``text`` written and flushed to a temporary file next to ``path`` (returned; the
+    caller renames it), with the mode a plain open gives."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        os.chmod(tmp, 0o666 & ~process_umask())  # the mode a plain open gives, as atomic_path does
+        os.chmod(tmp, 0o666 & ~process_umask())
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(buf.getvalue())
+            fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
     except BaseException:

@@ -50,7 +50,9 @@ def test_video_source_ends_cleanly(tmp_path):
 
 def test_a_bad_source_spec_names_the_parameter():
     with pytest.raises(ValueError, match=r"^spec='webcam' is not known; expected "
-                                         r"camera:INDEX, video:PATH, folder:PATH or sim$"):
+                                         r"camera:INDEX, video:PATH, folder:PATH, "
+                                         r"ros:ws://HOST:PORT/TOPIC, mcap:FILE, "
+                                         r"mcap:FILE:TOPIC or sim$"):
         open_source("webcam")
     with pytest.raises(ValueError, match=r"^spec='camera:x': camera index 'x' is not an "
                                          r"integer; write camera:0$"):
@@ -115,8 +117,9 @@ def test_stats_to_dict_holds_every_figure_as_json():
     d = stats.to_dict()
     assert json.loads(json.dumps(d)) == json.loads(json.dumps(d))  # plain JSON values
     # every field of LoopStats, the latencies as median and p90 per stage, and fps
-    fields = set(LoopStats.__dataclass_fields__) - {"latency_ns"}
-    assert set(d) == fields | {"fps", "latency_ms_median", "latency_ms_p90"}
+    fields = set(LoopStats.__dataclass_fields__) - {"latency_ns", "frame_age_ns"}
+    assert set(d) == fields | {"fps", "latency_ms_median", "latency_ms_p90",
+                               "frame_age_ms_median", "frame_age_ms_p90"}
     assert {k: d[k] for k in fields - {"gestures_commanded"}} == \
         {k: getattr(stats, k) for k in fields - {"gestures_commanded"}}
     assert d["gestures_commanded"] == {"away": 1, "left": 3}

@@ -181,7 +181,7 @@ def test_a_failing_source_stops_the_robot(moving, commands, monkeypatch, capsys)
 def test_a_failing_view_update_stops_the_robot(moving, commands, monkeypatch, capsys):
     calls = {"n": 0}
 
-    def update(self, image, loop, decision):
+    def update(self, image, loop, decision, **kwargs):
         calls["n"] += 1
         if calls["n"] > 20:
             raise RuntimeError("the view broke")

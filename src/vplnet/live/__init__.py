@@ -14,6 +14,10 @@ stops on exit; :class:`CentringSearch` tells the user where to move the hand; a
 raises :class:`LiveLoopError`, after the final stop, when one of its threads failed).
 Calibrations are found and saved beside a model file by :func:`load_calibration` and
 :func:`calibrate_and_save` (:func:`calibration_file` says where).
+ROS image topics (:class:`RosImageSource`, latest frame only) and ROS 2 bags
+(:class:`McapSource`) are sources too (:func:`open_source` takes every spec); a
+:class:`McapRecorder` records a run (frames, windows, decisions, commands, status) as a
+ROS 2 bag that :class:`McapSource` replays.
 ``vplnet live`` is the command line.
 """
 
@@ -39,12 +43,20 @@ from vplnet.live._decision import (
     nearest_reference_distance,
 )
 from vplnet.live._loop import LiveLoop, LiveLoopError, LoopStats
+from vplnet.live._recorder import RECORDING_TOPICS, McapRecorder
 from vplnet.live._robots import (
     JsonlRobot,
     Robot,
     RobotConnectionError,
     RosRobot,
     open_robot,
+)
+from vplnet.live._ros_source import (
+    FRAMES_TOPIC,
+    FrameTimeoutError,
+    McapSource,
+    RosImageSource,
+    open_source,
 )
 from vplnet.live._sources import (
     ArraySource,
@@ -53,16 +65,17 @@ from vplnet.live._sources import (
     Frame,
     FrameSource,
     VideoSource,
-    open_source,
 )
 from vplnet.live._view import LiveView
 
 __all__ = [
     "ArraySource", "Calibration", "CameraSource", "CentringCue", "CentringSearch",
-    "Decider", "Decision", "FolderSource", "Frame", "FrameSource", "GESTURE_DIRECTIONS",
-    "GraspConfig", "GraspPose", "JsonlRobot", "LiveLoop", "LiveLoopError", "LiveView",
-    "LoopStats", "MotionController", "Robot", "RobotConnectionError", "RosRobot",
-    "StabilityPolicy", "Twist", "VideoSource", "Workspace", "calibrate",
-    "calibrate_and_save", "calibration_file", "calibration_path", "crop_box",
-    "load_calibration", "nearest_reference_distance", "open_robot", "open_source",
+    "Decider", "Decision", "FRAMES_TOPIC", "FolderSource", "Frame", "FrameSource",
+    "FrameTimeoutError", "GESTURE_DIRECTIONS", "GraspConfig", "GraspPose", "JsonlRobot",
+    "LiveLoop", "LiveLoopError", "LiveView", "LoopStats", "McapRecorder", "McapSource",
+    "MotionController", "RECORDING_TOPICS", "Robot", "RobotConnectionError",
+    "RosImageSource", "RosRobot", "StabilityPolicy", "Twist", "VideoSource",
+    "Workspace", "calibrate", "calibrate_and_save", "calibration_file",
+    "calibration_path", "crop_box", "load_calibration", "nearest_reference_distance",
+    "open_robot", "open_source",
 ]

@@ -33,7 +33,23 @@ thread while the loop runs (the dead-man watchdog, the view's server, the robot'
 that one stops the robot at once from the failing thread, the loop ends before its next
 frame and :meth:`LiveLoop.run` raises :class:`LiveLoopError` after the final stop.  Every
 grasp pose is cut to the workspace (:meth:`MotionController.clamp_grasp`) and every twist
-to the speed limit before it is sent.
+to the speed limit before it is sent; once a thread has failed, no motion leaves (every
+command is a stop).
+
+**Recording** (``recorder=``, e.g. :class:`~vplnet.live.McapRecorder`): the loop calls
+``recorder.start(config)`` once (:meth:`LiveLoop.run_config`), then for every frame, after
+its command has left, ``recorder.frame(frame, window)`` and ``recorder.decision(decision,
+phase, age_ns)``; ``recorder.command(twist, sent)`` for every twist sent (stops included,
+also from the watchdog's thread), ``recorder.action(message, sent)`` for grasps and
+releases, and ``recorder.status(event)`` for the link going down or up, a change of the
+robot's status, a dead-man stop and the run's end.  A recorder that raises is a failing
+thread: the robot is stopped at once and :meth:`LiveLoop.run` raises
+:class:`LiveLoopError` ("the recorder failed (...)").
+
+**Frame age**: where a source gives frames a live stamp (``Frame.stamp_ns``: a ROS topic),
+each frame's age when the loop takes it (now minus the stamp, on the epoch clock) is in
+``stats.frame_age_ns`` and in the view; ``stats.source_dropped`` counts the frames the
+source replaced by newer ones before the loop took them (latest frame only).
 """
 
 from __future__ import annotations
@@ -46,7 +62,10 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from vplnet._version import __version__
+
 from ._commands import STOP, StabilityPolicy, Twist
+from ._decision import model_key
 from ._signals import Terminated, stop_on_signals
 
 __all__ = ["LiveLoop", "LiveLoopError", "LoopStats", "SystemClock"]
@@ -104,6 +123,11 @@ class LoopStats:
     wall_s : float
     gestures_commanded : Counter of str
         Frames on which each gesture moved the robot.
+    frame_age_ns : list of int
+        Per frame of a source with live stamps (a ROS topic): its age when the loop took
+        it (now minus its stamp).
+    source_dropped : int
+        Frames the source replaced by a newer one before the loop took them.
     """
 
     frames: int = 0
@@ -124,6 +148,8 @@ class LoopStats:
     latency_ns: dict = field(default_factory=lambda: {s: [] for s in STAGES})
     wall_s: float = 0.0
     gestures_commanded: Counter = field(default_factory=Counter)
+    frame_age_ns: list = field(default_factory=list)
+    source_dropped: int = 0
 
     @property
     def fps(self):
@@ -133,11 +159,17 @@ class LoopStats:
         v = self.latency_ns[stage]
         return float(np.percentile(v, q)) / 1e6 if v else float("nan")
 
+    def frame_age_ms(self, q=50):
+        """The ``q``-th percentile of the frames' ages (ms; NaN without live stamps)."""
+        v = self.frame_age_ns
+        return float(np.percentile(v, q)) / 1e6 if v else float("nan")
+
     def to_dict(self):
         """Every figure as plain JSON-able values (what ``vplnet live --stats-json`` writes).
 
         The per-frame latencies are summarised per stage: ``latency_ms_median`` and
-        ``latency_ms_p90`` (ms; NaN for a stage without frames); ``fps`` is added.
+        ``latency_ms_p90`` (ms; NaN for a stage without frames), the frames' ages as
+        ``frame_age_ms_median`` and ``frame_age_ms_p90``; ``fps`` is added.
 
         Returns
         -------
@@ -145,7 +177,8 @@ class LoopStats:
             ``frames``, ``processed``, ``malformed``, ``rejected``, ``motion_commands``,
             ``stops``, ``dropped``, ``grasps``, ``regrasps``, ``outcome``, ``stabilities``,
             ``objects``, ``gestures_commanded``, ``end_reason``, ``interrupted``,
-            ``signal``, ``wall_s``, ``fps``, ``latency_ms_median``, ``latency_ms_p90``.
+            ``signal``, ``wall_s``, ``fps``, ``latency_ms_median``, ``latency_ms_p90``,
+            ``frame_age_ms_median``, ``frame_age_ms_p90``, ``source_dropped``.
         """
         return {"frames": self.frames, "processed": self.processed,
                 "malformed": self.malformed, "rejected": self.rejected,
@@ -158,14 +191,19 @@ class LoopStats:
                 "end_reason": self.end_reason, "interrupted": self.interrupted,
                 "signal": self.signal, "wall_s": self.wall_s, "fps": self.fps,
                 "latency_ms_median": {k: self.latency_ms(k) for k in self.latency_ns},
-                "latency_ms_p90": {k: self.latency_ms(k, 90) for k in self.latency_ns}}
+                "latency_ms_p90": {k: self.latency_ms(k, 90) for k in self.latency_ns},
+                "frame_age_ms_median": self.frame_age_ms(), "frame_age_ms_p90":
+                self.frame_age_ms(90), "source_dropped": self.source_dropped}
 
     def summary(self):
         lat = ", ".join(f"{s} {self.latency_ms(s):.2f}" for s in STAGES)
         return (f"{self.frames} frames ({self.malformed} malformed, {self.rejected} rejected) "
                 f"in {self.wall_s:.2f} s, {self.fps:.1f} frames/s; {self.motion_commands} "
                 f"motion commands, {self.stops} stops, {self.dropped} dropped; median "
-                f"latency ms: {lat}")
+                f"latency ms: {lat}"
+                + (f"; frame age median {self.frame_age_ms():.1f} ms, {self.source_dropped} "
+                   "frames dropped by the source (latest frame only)" if self.frame_age_ns
+                   else ""))
 
 
 def _frame_problem(image, first_shape):
@@ -215,12 +253,15 @@ class LiveLoop:
         Default :class:`SystemClock` (the real one); tests pass a fake clock that moves only
         when told.  Latencies and ``stats.wall_s`` are always measured on the real
         ``time.perf_counter``, and decisions use the frames' own ``t_ns``.
+    recorder : object, optional
+        Records the run (:class:`~vplnet.live.McapRecorder`, or any object with its hook
+        methods: see the module's documentation); entered by the caller.
     """
 
     def __init__(self, window, source, robot, decider, controller, *, grasp_config=None,
                  stability_policy=None, judge_frames=5, centring=None, centring_every=5,
                  beep=False, view=None, log=None, max_frames=None, on_frame=None,
-                 clock=None):
+                 clock=None, recorder=None):
         self.window, self.source, self.robot = window, source, robot
         self.decider, self.controller = decider, controller
         self.grasp_config = grasp_config
@@ -232,6 +273,9 @@ class LiveLoop:
         self.max_frames = max_frames
         self.on_frame = on_frame
         self.clock = SystemClock() if clock is None else clock
+        self.recorder = recorder
+        self._recording = recorder is not None
+        self._robot_status = None
         self.stats = LoopStats()
         self.phase = "guide"
         self.cue = None
@@ -270,6 +314,8 @@ class LiveLoop:
 
     def _send(self, twist, dt):
         twist = self._limited(twist)
+        if self._fault is not None:
+            twist = STOP  # a thread failed: no motion leaves any more
         with self._send_lock:
             ok = self.robot.send(twist, dt)
             if not ok:
@@ -281,7 +327,49 @@ class LiveLoop:
                 self.stats.motion_commands += 1
                 self._moving = True
                 self._last_motion_ns = self.clock.monotonic_ns()
+            self._record("command", twist, ok)  # after the command has left
         return ok
+
+    def _record(self, method, *args):
+        """Call ``recorder.<method>(*args)``; a recorder that fails stops the robot and
+        ends the run (and records nothing more)."""
+        if not self._recording:
+            return
+        try:
+            getattr(self.recorder, method)(*args)
+        except Exception as exc:  # noqa: BLE001 - any failure of the recorder ends the run
+            self._recording = False
+            self._thread_failed("recorder", exc)
+
+    def run_config(self):
+        """The run's configuration, as :meth:`run` gives it to ``recorder.start``: the
+        window, the model's key (sha256 of its reference vectors) and channels, the
+        rejection thresholds, the smoothing, the controller, the grasp policy, the source
+        and the robot (plain JSON values)."""
+        d, c = self.decider, self.controller
+        cal = getattr(d, "calibration", None)
+        ws = getattr(c, "workspace", None)
+        try:
+            key = model_key(d.model)
+        except Exception:  # noqa: BLE001 - a stand-in model without reference vectors
+            key = None
+        return {
+            "vplnet": __version__, "window": self.window.to_dict(), "model_key": key,
+            "channels": list(getattr(d, "channel_names", [])),
+            "margin_threshold": getattr(d, "margin_threshold", None),
+            "calibration": None if cal is None else cal.to_dict(),
+            "k": getattr(d, "k", None), "n": getattr(d, "n", None),
+            "deadman_s": getattr(d, "deadman_s", None),
+            "stop_after": getattr(d, "stop_after", None),
+            "controller": {"mode": getattr(c, "mode", None), "speed": getattr(c, "speed", None),
+                           "step": getattr(c, "step", None),
+                           "speed_limit": getattr(c, "speed_limit", None),
+                           "workspace": None if ws is None else [list(ws.lo), list(ws.hi)]},
+            "grasps": None if self.grasp_config is None else "configured",
+            "max_regrasps": getattr(self.policy, "max_regrasps", None),
+            "judge_frames": self.judge_frames, "max_frames": self.max_frames,
+            "source": getattr(self.source, "name", type(self.source).__name__),
+            "robot": getattr(self.robot, "name", type(self.robot).__name__)}
 
     def _watchdog(self, stop_event):
         try:
@@ -317,6 +405,8 @@ class LiveLoop:
                 self.log("dead-man: no frame confirmed the motion for "
                          f"{self.decider.deadman_s:g} s; stopping")
                 self._send(STOP, None)
+                self._record("status", {"event": "dead-man stop",
+                                        "deadman_s": self.decider.deadman_s})
 
     def _stop_if_moving(self):
         if self._moving:
@@ -345,6 +435,7 @@ class LiveLoop:
         threading.excepthook = self._excepthook
         threads = numba.get_num_threads()
         try:
+            self._record("start", self.run_config())
             dog.start()
             # one numba thread: a single window gains nothing from parallel tiles but their
             # hand-over costs, and on a loaded machine a second thread waits for a core
@@ -378,6 +469,10 @@ class LiveLoop:
                     threading.excepthook = hook
                     dog.join(1.0)
                     stats.wall_s = time.perf_counter() - start
+                    stats.source_dropped = self.source_dropped_now()
+        self._record("status", {"event": "end",
+                                "end_reason": self._fault or stats.end_reason,
+                                "stats": stats.to_dict()})
         if self._fault is not None:
             stats.end_reason = self._fault
             raise LiveLoopError(f"{self._fault}; robot stopped")
@@ -400,19 +495,27 @@ class LiveLoop:
             while self._link_events:
                 up = self._link_events.pop(0)
                 self.decider.reset()
+                self._record("status", {"event": "link", "connected": up})
                 if up:
                     self.log("robot link back: waiting for a fresh gesture")
                 else:
                     self._moving = False
                     self.log("robot link lost: motion stopped, reconnecting")
+            self._robot_status_changed()
+            age = None
+            stamp = getattr(frame, "stamp_ns", None)
+            if stamp is not None:
+                age = time.time_ns() - int(stamp)
+                stats.frame_age_ns.append(age)
             tf = frame.t_ns
             dt = 1 / 30 if prev_t is None else min(max((tf - prev_t) / 1e9, 1e-3), 0.5)
             prev_t = tf
             problem = _frame_problem(frame.image, first_shape)
-            x = None
+            x = win = None
             if problem is None:
                 try:
-                    x = self.window.apply(frame.image).ravel()
+                    win = self.window.apply(frame.image)
+                    x = win.ravel()
                 except ValueError as exc:
                     problem = str(exc)
             if problem is not None:
@@ -423,7 +526,9 @@ class LiveLoop:
                 d = self.decider.reject(tf, "malformed frame")
                 d.index = frame.index
                 self._act(d, dt)
-                if self._done(frame):
+                self._record("frame", frame, None)
+                self._record("decision", d, self.phase, age)
+                if self._fault is not None or self._done(frame):
                     return
                 continue
             if first_shape is None:
@@ -441,6 +546,10 @@ class LiveLoop:
             d.latency_ns = lat
             for k, v in lat.items():
                 stats.latency_ns[k].append(v)
+            self._record("frame", frame, win)
+            self._record("decision", d, self.phase, age)
+            if self._fault is not None:
+                return
             if (self.centring is not None and d.active is None
                     and frame.index % max(self.centring_every, 1) == 0):
                 cue = self.centring.search(frame.image)
@@ -449,12 +558,31 @@ class LiveLoop:
                                                         else ""))
                 self.cue = cue
             if self.view is not None:
-                self.view.update(frame.image, self, d)
+                self.view.update(frame.image, self, d, age_ns=age)
             if self.on_frame is not None and self.on_frame(self, frame, d):
                 stats.end_reason = stats.end_reason or "the scenario ended"
                 return
             if self._done(frame):
                 return
+
+    def source_dropped_now(self):
+        """Frames the source has dropped so far (latest frame only; 0 for most sources)."""
+        return int(getattr(self.source, "dropped", 0) or 0)
+
+    def _robot_status_changed(self):
+        status = getattr(self.robot, "status", None)
+        if status is not None and status != self._robot_status:
+            self._robot_status = status
+            self._record("status", {"event": "robot status", "status": status})
+
+    def _grasp_action(self, obj, pose):
+        ok = self.robot.grasp(obj, pose)
+        self._record("action", {"type": "grasp", "object": obj, "pose": pose.to_dict()},
+                     bool(ok) if ok is not None else True)
+
+    def _release_action(self):
+        ok = self.robot.release()
+        self._record("action", {"type": "release"}, bool(ok) if ok is not None else True)
 
     def _done(self, frame):
         if self.max_frames is not None and self.stats.frames >= self.max_frames:
@@ -503,7 +631,7 @@ class LiveLoop:
         self.grasp_object = obj
         self.grasp_pose = self.grasp_config.pose(obj)
         self.log(f"object {obj}: grasping with {self.grasp_pose}")
-        self.robot.grasp(obj, self._bounded(self.grasp_pose))
+        self._grasp_action(obj, self._bounded(self.grasp_pose))
         self.stats.grasps += 1
         self.phase = "judge"
         self._judged, self._judged_objects, self._judge_wait = [], [], 0
@@ -545,14 +673,14 @@ class LiveLoop:
         elif action == "regrasp":
             self.stats.regrasps += 1
             self._attempt_regrasps += 1
-            self.robot.release()
-            self.robot.grasp(self.grasp_object, self._bounded(self.grasp_pose))
+            self._release_action()
+            self._grasp_action(self.grasp_object, self._bounded(self.grasp_pose))
             self.stats.grasps += 1
             self._judged, self._judged_objects, self._judge_wait = [], [], 0
             self.decider.reset()
         else:
             self.stats.outcome = "abort"
-            self.robot.release()
+            self._release_action()
             self.phase = "guide"
             self._attempt_regrasps = 0
             self.decider.reset()

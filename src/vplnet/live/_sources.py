@@ -4,7 +4,9 @@ Every source is a context manager and an iterator of :class:`Frame` (the image, 
 monotonic timestamp in nanoseconds and a running index).  Iteration ends when the source
 has no more frames; :attr:`FrameSource.end_reason` then says why, in words ("the video
 ended after 120 frames", "the camera stopped delivering frames"), so a loop can stop
-cleanly with a message.
+cleanly with a message.  The ROS sources (an image topic, a bag) are in
+:mod:`vplnet.live._ros_source`, with :func:`~vplnet.live.open_source`, which makes any
+source from a command-line spec.
 
 Colour frames are delivered as RGB ``uint8`` arrays of shape ``(H, W, 3)`` (OpenCV's BGR is
 converted); image files are read as :func:`~vplnet.data.load_image_set` reads them (Pillow,
@@ -23,17 +25,33 @@ import numpy as np
 from vplnet.data import ImageReadError, read_grey_image
 
 __all__ = ["ArraySource", "CameraSource", "Frame", "FolderSource", "FrameSource",
-           "VideoSource", "open_source"]
+           "VideoSource"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".gif")
 
 
 class Frame(NamedTuple):
-    """One frame of a source."""
+    """One frame of a source.
+
+    Attributes
+    ----------
+    image : ndarray
+    t_ns : int
+        When the frame was delivered: ``time.perf_counter_ns()``, the simulator's clock,
+        or a bag's recorded stamp (:class:`~vplnet.live.McapSource`); decisions and
+        commands use the gaps between frames' ``t_ns``.
+    index : int
+        A running index.
+    stamp_ns : int or None
+        Where the source is a live stream with its own time (a ROS topic): the camera's
+        ``header.stamp`` in ns since the epoch (its receive time where the stamp is
+        zero), from which the loop measures the frame's age; None otherwise.
+    """
 
     image: np.ndarray
-    t_ns: int  # when the frame was delivered: time.perf_counter_ns(), or the sim's clock
+    t_ns: int
     index: int
+    stamp_ns: int | None = None
 
 
 def _cv2():
@@ -94,7 +112,7 @@ class FrameSource:
                 if self.end_reason is None:
                     self.end_reason = f"{self.name} ended after {self.frames_read} frames"
                 return
-            frame = Frame(image, self._timestamp(), self.frames_read)
+            frame = Frame(image, self._timestamp(), self.frames_read, self._stamp())
             self.frames_read += 1
             yield frame
 
@@ -103,6 +121,11 @@ class FrameSource:
         """The frame's time stamp (ns): ``time.perf_counter_ns()``; the simulator's clock
         for :class:`~vplnet.live._sim.SimSource`."""
         return time.perf_counter_ns()
+
+    def _stamp(self):
+        """The frame's own stamp (ns since the epoch) where the source has one that is
+        live (a ROS topic), else None."""
+        return None
 
     def _open(self):
         pass
@@ -263,29 +286,3 @@ class FolderSource(FrameSource):
             return read_grey_image(path)
         except ImageReadError as e:
             raise OSError(f"{self.name}: {e}") from None
-
-
-def open_source(spec, **kwargs):
-    """A source from a command-line spec: ``camera:INDEX``, ``video:PATH``, ``folder:PATH``.
-
-    ``sim`` is handled by the caller (it needs the scene).
-
-    Raises
-    ------
-    ValueError
-        An unknown kind or a bad index, naming the spec and what is expected.
-    """
-    kind, _, arg = str(spec).partition(":")
-    if kind == "camera":
-        try:
-            index = int(arg or "0", 10)
-        except ValueError:
-            raise ValueError(f"spec={spec!r}: camera index {arg!r} is not an integer; "
-                             "write camera:0") from None
-        return CameraSource(index, **kwargs)
-    if kind == "video" and arg:
-        return VideoSource(arg)
-    if kind == "folder" and arg:
-        return FolderSource(arg)
-    raise ValueError(f"spec={spec!r} is not known; expected camera:INDEX, video:PATH, "
-                     "folder:PATH or sim")

@@ -66,7 +66,8 @@ body {{ font-family: sans-serif; margin: 10px; background: #fff; color: #222; }}
 <div id="bars">{bars}</div>
 <p>centring: <span id="cue">{cue}</span></p>
 <p>last command: <span id="command">{command}</span></p>
-<p>phase: <span id="phase">{phase}</span>, frame <span id="n">{n}</span></p></div>
+<p>phase: <span id="phase">{phase}</span>, frame <span id="n">{n}</span></p>
+<p>frame age: <span id="age">{age}</span></p></div>
 <script src="/view.js"></script></body></html>
 """
 
@@ -97,7 +98,7 @@ function px(v) {{ return Number(v) + 'px'; }}
 async function poll() {{
   try {{
     const s = await (await fetch('/state.json', {{cache: 'no-store'}})).json();
-    for (const k of ['label', 'reason', 'cue', 'command', 'phase', 'n'])
+    for (const k of ['label', 'reason', 'cue', 'command', 'phase', 'n', 'age'])
       document.getElementById(k).textContent = String(s[k]);
     document.getElementById('bars').replaceChildren(bars(s));
     const r = document.getElementById('rect');
@@ -157,7 +158,8 @@ class LiveView:
         self._lock = threading.Lock()
         self._image = None
         self._state = {"n": 0, "label": "waiting for frames", "reason": "", "channels": [],
-                       "cue": "", "command": "none", "phase": "", "rect": [0, 0, 0, 0],
+                       "cue": "", "command": "none", "phase": "", "age": "",
+                       "rect": [0, 0, 0, 0],
                        "frame_size": [320, 240]}
         self._server = None
         self._thread = None
@@ -303,8 +305,9 @@ class LiveView:
             self._image = image
             self._state = {**self._state, **state}
 
-    def update(self, image, loop, decision):
-        """Called by the loop after every processed frame."""
+    def update(self, image, loop, decision, age_ns=None):
+        """Called by the loop after every processed frame; ``age_ns``: the frame's age
+        (now minus its stamp) where the source has live stamps (a ROS topic)."""
         names = decision and loop.decider.channel_names
         H, W = image.shape[:2]
         x0, y0, x1, y1 = crop_box(loop.window, H, W)
@@ -327,7 +330,9 @@ class LiveView:
             "n": int(decision.index), "label": label, "reason": decision.reason,
             "channels": channels, "cue": loop.cue.text if loop.cue is not None else "",
             "command": command, "phase": loop.phase, "rect": [x0, y0, x1 - x0, y1 - y0],
-            "frame_size": [W, H], "active": decision.active or ""})
+            "frame_size": [W, H], "active": decision.active or "",
+            "age": "" if age_ns is None else
+            f"{age_ns / 1e6:.0f} ms ({loop.source_dropped_now()} dropped by the source)"})
 
     def state(self):
         with self._lock:
@@ -363,4 +368,5 @@ class LiveView:
             rw=_num(rw), rh=_num(rh), n=html.escape(str(s["n"]), quote=True),
             label=html.escape(s["label"]), reason=html.escape(s["reason"]),
             bars=_bars_html(s["channels"]), cue=html.escape(s["cue"]),
-            command=html.escape(s["command"]), phase=html.escape(s["phase"]))
+            command=html.escape(s["command"]), phase=html.escape(s["phase"]),
+            age=html.escape(s["age"]))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import re
 import signal
@@ -36,6 +37,8 @@ from vplnet.live import (
     LiveLoop,
     LiveLoopError,
     LiveView,
+    McapRecorder,
+    McapSource,
     MotionController,
     RobotConnectionError,
     StabilityPolicy,
@@ -50,7 +53,10 @@ from vplnet.live._scenario import run_approach, train_scenario_model
 from vplnet.live._signals import Terminated, stop_on_signals
 from vplnet.sim import SimUnavailable
 
-_HELP_SOURCE = "camera:INDEX | video:PATH | folder:PATH | sim"
+_HELP_SOURCE = ("camera:INDEX | video:PATH | folder:PATH | ros:ws://HOST:PORT/TOPIC (a "
+                "sensor_msgs/CompressedImage topic if it ends in /compressed, else "
+                "sensor_msgs/Image; latest frame only) | mcap:FILE[:TOPIC] (a ROS 2 bag: its "
+                "one image topic, or a vplnet recording's frames) | sim")
 _HELP_ROBOT = "jsonl | jsonl:PATH | ros:ws://HOST:PORT | sim"
 
 
@@ -66,7 +72,9 @@ def add(subparsers) -> None:
             "accept, re-grasp or abort by the judged stability.  The robot is always "
             "stopped on exit: end of input, an error in any thread, Ctrl-C, SIGTERM or "
             "SIGHUP (exit 128 + the signal's number).  Nothing can stop it after SIGKILL or "
-            "a power cut: configure the robot side's command timeout (docs/security.md)."),
+            "a power cut: configure the robot side's command timeout (docs/security.md).  "
+            "--record keeps the run as a ROS 2 bag (frames, windows, decisions, commands); "
+            "--source mcap:RUN.mcap replays it."),
     )
     # "--workspace -0.1,-0.1,0,0.1,0.1,0.2": an argument that starts with '-' and a digit
     # is a value, not an option (as argparse does itself from Python 3.13; no option of
@@ -83,6 +91,20 @@ def add(subparsers) -> None:
                         "free port, printed)")
     p.add_argument("--max-frames", type=positive, default=None, metavar="N",
                    help="stop after N frames")
+    p.add_argument("--as-fast-as-possible", action="store_true",
+                   help="with --source mcap:...: deliver the bag's frames as fast as the loop "
+                        "takes them (default: at the recorded speed)")
+    rec = p.add_argument_group("recording")
+    rec.add_argument("--record", default=None, metavar="RUN.mcap",
+                     help="record the run as a ROS 2 bag (MCAP): the frames (lossless PNG), "
+                          "the windows, every decision and command, the robot's status and "
+                          "the configuration; written as it goes, so a killed run leaves a "
+                          "file readable up to its last chunk; an existing file is refused")
+    rec.add_argument("--record-jpeg", type=_quality, default=None, metavar="Q",
+                     help="store the recorded frames as JPEG at quality Q (1-95; smaller, "
+                          "lossy: a replay is then not exact)")
+    rec.add_argument("--record-overwrite", action="store_true",
+                     help="replace an existing --record file")
     g = p.add_argument_group("recognition")
     g.add_argument("--calibration", default=None, metavar="FILE",
                    help="rejection thresholds (JSON); default MODEL with .live.json")
@@ -137,6 +159,9 @@ def add(subparsers) -> None:
     r.add_argument("--ros2", action="store_true", help="ROS 2 time stamps (sec, nanosec)")
     r.add_argument("--ros-timeout", type=positive_float, default=5.0, metavar="S",
                    help="seconds to wait for the first connection (default: 5)")
+    r.add_argument("--ros-frame-timeout", type=positive_float, default=3.0, metavar="S",
+                   help="with --source ros:...: fail the run (robot stopped) when no frame "
+                        "came for S seconds (default: 3)")
     s = p.add_argument_group("simulation")
     s.add_argument("--scenario", choices=("approach",), default=None,
                    help="approach: a scripted instructor guides the hand to an off-centre "
@@ -158,6 +183,14 @@ def add(subparsers) -> None:
     p.add_argument("--stats-json", default=None, metavar="PATH",
                    help="also write the run's figures as JSON (atomically)")
     p.set_defaults(func=run)
+
+
+def _quality(text):
+    """A JPEG quality: an integer from 1 to 95."""
+    value = positive(text)
+    if value > 95:
+        raise argparse.ArgumentTypeError(f"{value} should be from 1 to 95")
+    return value
 
 
 def _load(args):
@@ -224,6 +257,48 @@ def _robot(args, log=None):
         raise UsageError(reword(exc, "spec", "--robot")) from None
 
 
+def _source(args, log):
+    """The source of ``--source`` with the options that apply to it."""
+    kwargs = {}
+    if args.source.startswith("ros:"):
+        kwargs = {"frame_timeout": args.ros_frame_timeout, "connect_timeout": args.ros_timeout,
+                  "log": log}
+    elif args.source.startswith("mcap:"):
+        kwargs = {"realtime": not args.as_fast_as_possible}
+    try:
+        source = open_source(args.source, **kwargs)
+    except (ValueError, FileNotFoundError) as exc:
+        raise UsageError(reword(exc, "spec", "--source")) from None
+    except ImportError as exc:
+        raise RunError(str(exc)) from None
+    if getattr(source, "warning", None):
+        log(f"warning: {source.warning}")
+    return source
+
+
+def _sha256(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _recorder(args, source):
+    """The ``--record`` recorder (None without it), its path checked against the inputs."""
+    if not args.record:
+        return None
+    config = {"model_file": str(args.model), "model_sha256": _sha256(args.model),
+              "source_spec": args.source, "robot_spec": args.robot}
+    try:
+        return McapRecorder(args.record, image_format="png" if args.record_jpeg is None
+                            else "jpeg", jpeg_quality=args.record_jpeg or 90,
+                            overwrite=args.record_overwrite, inputs=_inputs(args, source),
+                            config=config)
+    except (ValueError, FileExistsError) as exc:
+        raise UsageError(reword(exc, "path", "--record")) from None
+
+
 def _controller(args):
     ws = None
     if args.workspace:
@@ -258,6 +333,8 @@ def _inputs(args, source=None):
     kind, _, arg = (args.source or "").partition(":")
     if kind in ("video", "folder") and arg:
         items.append(("--source", arg))
+    if isinstance(source, McapSource):
+        items.append(("--source", source.path))
     items += [("a frame of --source", f) for f in getattr(source, "files", ())]
     return items
 
@@ -271,6 +348,8 @@ def _outputs(args):
         out.append(("--stats-json", args.stats_json))
     if args.calibrate and args.model:
         out.append(("the calibration", calibration_file(args.model, args.calibration)))
+    if args.record:
+        out.append(("--record", args.record))
     return out
 
 
@@ -311,6 +390,22 @@ def _run(args) -> int:
         raise UsageError(f"--agree {k} {n}: need K <= N and 2K > N")
     if args.max_regrasps < 0:
         raise UsageError(f"--max-regrasps {args.max_regrasps} should be >= 0")
+    if (args.record_jpeg is not None or args.record_overwrite) and not args.record:
+        raise UsageError("--record-jpeg / --record-overwrite need --record RUN.mcap")
+    if args.as_fast_as_possible and not (args.source or "").startswith("mcap:"):
+        raise UsageError("--as-fast-as-possible needs --source mcap:FILE")
+    if args.record:
+        if args.scenario is not None:
+            raise UsageError("--record runs with a MODEL and --source (not --scenario)")
+        if Path(args.record).is_dir():
+            raise UsageError(f"--record {args.record} is a folder; expected an .mcap file")
+        if not Path(args.record).parent.is_dir():
+            raise UsageError(f"--record {args.record}: the folder "
+                             f"{Path(args.record).parent} does not exist")
+        if (Path(args.record).exists() or Path(args.record).is_symlink()) \
+                and not args.record_overwrite:
+            raise UsageError(f"--record {args.record} exists; choose a new file or add "
+                             "--record-overwrite")
     _check_outputs(args)
     if args.scenario is not None:
         return _run_scenario(args)
@@ -323,10 +418,7 @@ def _run(args) -> int:
 
     model, window = _load(args)
     cal = _calibration(args, model, window)
-    try:
-        source = open_source(args.source)
-    except (ValueError, FileNotFoundError) as exc:
-        raise UsageError(reword(exc, "spec", "--source")) from None
+    source = _source(args, _safe_log)
     _check_outputs(args, source)
     grasps = None
     if args.grasps:
@@ -344,6 +436,7 @@ def _run(args) -> int:
     decider = Decider(model, calibration=cal, margin_threshold=args.margin, k=k, n=n,
                       deadman_s=args.deadman)
     log = _safe_log
+    recorder = _recorder(args, source)
     robot = _robot(args, log)
     view = LiveView(args.view, log=log) if args.view is not None else None
     try:
@@ -354,9 +447,15 @@ def _run(args) -> int:
             loop = LiveLoop(window, source, robot, decider, controller, grasp_config=grasps,
                             stability_policy=StabilityPolicy(max_regrasps=args.max_regrasps),
                             centring=CentringSearch(model, window) if args.centring else None,
-                            beep=args.beep, view=view, log=log, max_frames=args.max_frames)
-            stats = loop.run()
-    except (RobotConnectionError, LiveLoopError) as exc:
+                            beep=args.beep, view=view, log=log, max_frames=args.max_frames,
+                            recorder=recorder)
+            if recorder is not None:
+                with recorder:
+                    stats = loop.run()
+                log(f"recorded to {args.record} ({sum(recorder.messages.values())} messages)")
+            else:
+                stats = loop.run()
+    except (RobotConnectionError, LiveLoopError, ImportError) as exc:
         raise RunError(str(exc)) from None
     except OSError as exc:
         raise RunError(str(exc)) from None

@@ -7,6 +7,8 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import json
+import math
 import re
 import sys
 from pathlib import Path
@@ -15,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from vplnet._atomic import OutputOverlapError, check_not_input, write_text_atomically
+from vplnet._files import FileRefused, read_bounded
 from vplnet._presets import PRESETS, preset_params
 from vplnet.data import (
     ImageSet,
@@ -29,15 +32,16 @@ from vplnet.io import ModelFileError, load_model, model_info
 from vplnet.nets import HandCameraClassifier
 
 __all__ = [
-    "COLUMN_NAMES", "DEFAULT_N_JOBS", "FULL_SET", "MAX_LIST_VALUES", "PRESET_NAMES", "PROG",
-    "PROTOCOLS", "QUICK_SET", "SCHEDULER_SCHEMES", "SOLVERS", "LoadedSet", "RunError",
-    "UsageError", "add_data_options", "add_model_options", "add_protocol_options",
-    "check_features", "class_names", "classifier", "columns", "configuration", "count",
+    "COLUMN_NAMES", "DEFAULT_N_JOBS", "FITS", "FULL_SET", "MAX_LIST_VALUES", "NORMALIZE",
+    "PRESET_NAMES", "PROG", "PROTOCOLS", "QUICK_SET", "SCHEDULER_SCHEMES", "SOLVERS",
+    "WINDOW_FILE", "LoadedSet", "RunError", "UsageError", "add_data_options",
+    "add_model_options", "add_protocol_options", "add_window_options", "check_features",
+    "check_model_window", "class_names", "classifier", "columns", "configuration", "count",
     "frame_size", "image_set_inputs", "int_list", "load_hand_camera_model", "load_set",
     "load_set_or_synthetic", "model_params", "n_jobs", "non_negative_float", "port",
-    "positive", "positive_float", "refuse_input_overlap", "reword", "scheduler_address",
-    "seconds",
-    "seed", "set_summary", "write_csv_atomically",
+    "positive", "positive_float", "read_set_window", "rect", "refuse_input_overlap",
+    "reword", "scheduler_address", "seconds", "seed", "set_summary", "window_options_given",
+    "window_of", "window_text", "write_csv_atomically",
 ]
 
 PROG = "vplnet"
@@ -253,6 +257,191 @@ def add_data_options(p) -> None:
                         f"(ours: {', '.join(COLUMN_NAMES)})")
 
 
+# ----------------------------------------------------------------------------------------
+# the processing window: --rect, --fit, --normalize
+
+FITS = ("letterbox", "stretch")  # Window.fit
+NORMALIZE = ("zscore", "minmax", "none")  # Window.normalize; none: None
+WINDOW_FILE = "window.json"  # an image set's stored window (vplnet data from-bag --rect)
+_MAX_WINDOW_FILE_BYTES = 64 * 1024
+_RECT_FORM = ("X,Y,W,H: four whole pixels (e.g. 80,40,480,400) or four fractions of the "
+              "frame, each written with a dot (e.g. 0.125,0.1,0.75,0.8)")
+
+
+def rect(text: str) -> tuple:
+    """``--rect X,Y,W,H``: the processing rectangle, left, top, width and height.
+
+    Pixels when all four values are whole numbers without a dot (``80,40,480,400``: ints,
+    x, y >= 0 and w, h >= 1); fractions of the frame's width and height when all four are
+    written with a dot (``0.125,0.1,0.75,0.8``: floats in [0, 1], w, h > 0, x + w <= 1 and
+    y + h <= 1).  A mix of the two is refused, so ``0,0,1,1`` (one pixel) and
+    ``0.0,0.0,1.0,1.0`` (the whole frame) cannot be confused.  Returns the tuple that
+    :class:`vplnet.data.Window` takes as ``rect``.
+    """
+    parts = [t.strip() for t in str(text).split(",")]
+    if len(parts) != 4 or not all(parts):
+        raise argparse.ArgumentTypeError(f"{text!r} is not {_RECT_FORM}")
+    dotted = ["." in t for t in parts]
+    if any(dotted) and not all(dotted):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} mixes pixels and fractions; write all four values with a dot for "
+            "fractions of the frame (e.g. 0.0,0.1,0.8,0.9) or all four as whole pixels "
+            "(e.g. 0,48,512,384)")
+    if all(dotted):
+        values = []
+        for t in parts:
+            try:
+                v = float(t)
+            except ValueError:
+                v = math.nan
+            if not (math.isfinite(v) and 0.0 <= v <= 1.0):
+                raise argparse.ArgumentTypeError(
+                    f"{text!r}: {t!r} is not a fraction in [0, 1]; fractions of the frame "
+                    "are in [0, 1] (whole pixels are written without a dot)")
+            values.append(v)
+        x, y, w, h = values
+        if w == 0 or h == 0:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: the width and height should be > 0")
+        if x + w > 1 + 1e-9 or y + h > 1 + 1e-9:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} reaches outside the frame (x + w = {x + w:g}, y + h = {y + h:g}); "
+                "fractions need x + w <= 1 and y + h <= 1")
+        return (x, y, w, h)
+    values = []
+    for t in parts:
+        try:
+            values.append(int(t, 10))
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: {t!r} is not a whole number of pixels; expected "
+                f"{_RECT_FORM}") from None
+    x, y, w, h = values
+    if x < 0 or y < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: x and y should be >= 0 (pixels from "
+                                         "the frame's left and top edges)")
+    if w < 1 or h < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: the width and height should be at "
+                                         "least 1 pixel")
+    return (x, y, w, h)
+
+
+def add_window_options(p, *, model=False, stored=False) -> None:
+    """``--rect``, ``--fit`` and ``--normalize``: how every image is cut to the 81 x 59
+    window (each left out: the set's stored window's, else the default's).  With
+    ``model`` (predict), they are checks against the model file's window; with ``stored``
+    (data from-bag), they are stored with the set as its ``window.json``."""
+    if model:
+        default = ("a check: the model's own window is always used, and a MODEL trained "
+                   "on another is refused (default: no check)")
+        default_fit = default_norm = default
+    elif stored:
+        default = (f"stored with the set as SET/{WINDOW_FILE}, the frames written whole; "
+                   "default: none stored")
+        default_fit = default_norm = default
+    else:
+        default = f"default: the set's {WINDOW_FILE}, else the whole frame"
+        default_fit = f"default: the set's {WINDOW_FILE}, else letterbox"
+        default_norm = f"default: the set's {WINDOW_FILE}, else none"
+    p.add_argument("--rect", type=rect, default=None, metavar="X,Y,W,H",
+                   help="the processing rectangle cut from every image before it is scaled "
+                        "to the 81 x 59 window: left, top, width, height in whole pixels "
+                        "(80,40,480,400), or as fractions of the frame when all four are "
+                        f"written with a dot (0.125,0.1,0.75,0.8) ({default})")
+    p.add_argument("--fit", choices=FITS, default=None,
+                   help="letterbox: scale the rectangle keeping its aspect ratio, centred "
+                        f"on black; stretch: fill the window ({default_fit})")
+    p.add_argument("--normalize", choices=NORMALIZE, default=None,
+                   help="per-window normalisation after scaling: zscore (zero mean, unit "
+                        "deviation), minmax (stretched to [0, 1]) or none "
+                        f"({default_norm})")
+
+
+def window_options_given(args) -> dict:
+    """The :class:`Window` fields that ``--rect``, ``--fit`` and ``--normalize`` give
+    (those left out are absent)."""
+    given = {}
+    if getattr(args, "rect", None) is not None:
+        given["rect"] = args.rect
+    if getattr(args, "fit", None) is not None:
+        given["fit"] = args.fit
+    if getattr(args, "normalize", None) is not None:
+        given["normalize"] = None if args.normalize == "none" else args.normalize
+    return given
+
+
+def window_of(args, base=None) -> Window:
+    """The window the options ask for: ``base`` (default: ``Window()``), with the fields
+    that ``--rect``, ``--fit`` and ``--normalize`` give replaced."""
+    base = Window() if base is None else base
+    given = window_options_given(args)
+    if not given:
+        return base
+    return Window(**{**base.to_dict(), "size": base.size, **given})
+
+
+def window_text(window) -> str:
+    """A window in words: ``"rect (80, 40, 480, 400) (pixels), letterbox"``."""
+    if window.rect is None:
+        where = "the whole frame"
+    else:
+        unit = "pixels" if all(isinstance(v, int) for v in window.rect) \
+            else "fractions of the frame"
+        where = f"rect ({', '.join(f'{v:g}' for v in window.rect)}) ({unit})"
+    norm = "" if window.normalize is None else f", normalize {window.normalize}"
+    return f"{window.size[0]} x {window.size[1]} from {where}, {window.fit}{norm}"
+
+
+def read_set_window(folder):
+    """The window stored with an image set (``FOLDER/window.json``, written by ``vplnet
+    data from-bag --rect``), or None where there is none.
+
+    Raises
+    ------
+    RunError
+        A window file that cannot be read or does not hold a window, naming the file.
+    """
+    path = Path(folder) / WINDOW_FILE
+    if not path.exists() and not path.is_symlink():
+        return None
+    try:
+        raw = read_bounded(path, max_bytes=_MAX_WINDOW_FILE_BYTES,
+                           expected="a JSON window file")
+        return Window.from_dict(json.loads(raw.decode("utf-8")))
+    except FileRefused as exc:
+        raise RunError(f"{path} {exc.reason}") from None
+    except RecursionError:
+        raise RunError(f"{path}: nests too many levels deep for a window") from None
+    except (ValueError, UnicodeDecodeError) as exc:  # JSONDecodeError, a bad field
+        raise RunError(f"{path}: not a window file ({exc}); expected the JSON of "
+                       "Window.to_dict(), e.g. {\"rect\": [80, 40, 480, 400], \"fit\": "
+                       "\"letterbox\"}") from None
+
+
+def _window_message(message) -> str:
+    """A Window message in the options' words (``Window rect=`` -> ``--rect``)."""
+    return re.sub(r"\bWindow (rect|fit|normalize)=", lambda m: f"--{m.group(1)} ",
+                  str(message))
+
+
+def check_model_window(args, window, path, command) -> None:
+    """Refuse ``--rect`` / ``--fit`` / ``--normalize`` that differ from the window stored in
+    the model file ``path``: ``command`` cuts frames as the model was trained on (given and
+    equal, they pass: a check, as ``--features`` is)."""
+    given = window_options_given(args)
+    if not given:
+        return
+    want = window_of(args, window)
+    if want == window:
+        return
+    flags = " ".join(f"--{k} {getattr(args, k)}" if k != "rect"
+                     else f"--rect {','.join(f'{v:g}' for v in args.rect)}"
+                     for k in ("rect", "fit", "normalize") if k in given)
+    raise UsageError(f"{flags}: the model {path} was trained on windows of "
+                     f"{window_text(window)}; {command} cuts frames as the model was "
+                     "trained (leave these options out, or train a model with them)")
+
+
 PRESET_NAMES = ("recommended", "paper")  # vplnet._presets.PRESETS
 
 
@@ -306,17 +495,21 @@ def add_model_options(p, *, grid=False) -> None:
 
 def load_set(args, *, windows=True):
     """The image set, its window and (with ``windows``) the windows as one matrix (else
-    None); a missing folder is bad usage, a bad set a failed run."""
+    None); a missing folder is bad usage, a bad set a failed run.
+
+    The window is the set's stored one (``DATASET/window.json``, see
+    :func:`read_set_window`) or the default, with the fields ``--rect``, ``--fit`` and
+    ``--normalize`` give replaced (:func:`window_of`)."""
     if not Path(args.dataset).is_dir():
         raise UsageError(f"DATASET {args.dataset} does not exist or is not a folder")
     if args.layout == "folders" and args.columns is not None:
         raise UsageError("--columns applies to --layout csv only")
+    window = window_of(args, read_set_window(args.dataset))
     try:
         image_set = load_image_set(args.dataset, columns=args.columns, layout=args.layout)
-        window = Window()
         X = image_set.windows(window) if windows else None
     except ValueError as exc:
-        raise RunError(str(exc)) from None
+        raise RunError(_window_message(exc)) from None
     return image_set, window, X
 
 
@@ -344,6 +537,9 @@ class LoadedSet(NamedTuple):
     summary : str
         One line for the log: ``"DATASET: <counts>"``, or ``"the synthetic set (N gestures
         + M grasps, seed S)"``.
+    window : Window or None
+        The window the DATASET's images were cut to (see :func:`load_set`); None for the
+        synthetic set, whose windows are made as they are.
     """
 
     X: np.ndarray
@@ -354,6 +550,7 @@ class LoadedSet(NamedTuple):
     name: str
     source: str
     summary: str
+    window: Window | None = None
 
 
 def load_set_or_synthetic(args, *, protocol=None) -> LoadedSet:
@@ -367,8 +564,8 @@ def load_set_or_synthetic(args, *, protocol=None) -> LoadedSet:
     Raises
     ------
     UsageError
-        For DATASET with ``--synthetic`` or ``--quick``; ``--layout`` or ``--columns``
-        with the synthetic set; a DATASET that is not a folder; a protocol the set cannot
+        For DATASET with ``--synthetic`` or ``--quick``; ``--layout``, ``--columns``,
+        ``--rect``, ``--fit`` or ``--normalize`` with the synthetic set; a DATASET that is not a folder; a protocol the set cannot
         be split by.
     RunError
         For a DATASET that cannot be read.
@@ -384,6 +581,9 @@ def load_set_or_synthetic(args, *, protocol=None) -> LoadedSet:
         if protocol == "group":
             raise UsageError("--protocol group: the synthetic set has no groups; use loo or "
                              "stratified")
+        if window_options_given(args):
+            raise UsageError("--rect, --fit and --normalize apply to a DATASET's images, "
+                             "not to the synthetic set (its windows are made as they are)")
         sizes = QUICK_SET if getattr(args, "quick", False) else FULL_SET
         random_state = getattr(args, "seed", 0)
         data = make_hand_camera_set(**sizes, random_state=random_state)
@@ -397,14 +597,14 @@ def load_set_or_synthetic(args, *, protocol=None) -> LoadedSet:
         raise UsageError(f"give DATASET ({dataset}) or --synthetic, not both")
     if getattr(args, "quick", False):
         raise UsageError("--quick applies to the built-in synthetic set, not to a DATASET")
-    image_set, _, X = load_set(args)
+    image_set, window, X = load_set(args)
     if protocol == "group" and image_set.groups is None:
         raise UsageError(f"--protocol group: {dataset} has no group column (name it with "
                          "--columns group=<column>)")
     return LoadedSet(
         X, image_set.targets, image_set.groups, image_set.pose_indices(), image_set,
         name=Path(dataset).name or str(dataset), source=str(dataset),
-        summary=f"{dataset}: {set_summary(image_set)}")
+        summary=f"{dataset}: {set_summary(image_set)}", window=window)
 
 
 def model_params(args, window=None) -> dict:

@@ -14,6 +14,7 @@ from vplnet.cli._common import (
     add_data_options,
     add_model_options,
     add_protocol_options,
+    add_window_options,
     check_protocol,
     classifier,
     configuration,
@@ -21,7 +22,9 @@ from vplnet.cli._common import (
     n_jobs,
     positive,
     set_summary,
+    window_text,
 )
+from vplnet.data import Window
 from vplnet.evaluation import (
     ResultRow,
     baselines,
@@ -45,6 +48,7 @@ def add(subparsers) -> None:
             "split of the errors."),
     )
     add_data_options(p)
+    add_window_options(p)
     add_protocol_options(p)
     p.add_argument("--per-class", action="store_true",
                    help="also print the recall of every class")
@@ -88,6 +92,8 @@ def run(args) -> int:
               f"{args.inner_splits}-fold search (see below)")
     else:
         print(f"configuration: {configuration(clf, args.preset)}")
+    if window != Window():
+        print(f"window: {window_text(window)}")
     sys.stdout.flush()
     protocol = dict(protocol=args.protocol, n_splits=args.n_splits, groups=image_set.groups,
                     poses=image_set.pose_indices() if args.protocol == "view" else None,

@@ -12,7 +12,9 @@ from vplnet.cli._common import (
     PROG,
     RunError,
     UsageError,
+    add_window_options,
     check_features,
+    check_model_window,
     load_hand_camera_model,
     refuse_input_overlap,
     write_csv_atomically,
@@ -27,12 +29,15 @@ def add(subparsers) -> None:
         description=(
             "Load a model written by 'vplnet train', cut every image to the window stored "
             "in the model and print its kind (gesture / object), label, stability and "
-            "margin (best minus second-best scene channel)."),
+            "margin (best minus second-best scene channel). --rect, --fit and --normalize "
+            "are checks: one that differs from the model's window is refused, since the "
+            "model only knows windows cut the way it was trained."),
     )
     p.add_argument("model", metavar="MODEL", help="the model file (.npz)")
     p.add_argument("--features", default=None, metavar="SPEC",
                    help="refuse the model unless it was trained on these features (raw, "
                         "hog[:PARAM=VALUE,...]); the model's own descriptor is always used")
+    add_window_options(p, model=True)
     p.add_argument("images", metavar="IMAGE_OR_FOLDER",
                    help="an image file, or a folder whose image files are all predicted")
     p.add_argument("--csv", metavar="OUT", default=None,
@@ -67,6 +72,7 @@ def run(args) -> int:
                                              *(("the image", f) for f in files)])
     model, window = load_hand_camera_model(args.model, "predict")
     check_features(model, args.features, window, "predict")
+    check_model_window(args, window, args.model, "predict")
     X = np.empty((len(files), window.n_features), dtype=np.float32)
     for i, f in enumerate(files):
         try:

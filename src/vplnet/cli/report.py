@@ -6,6 +6,8 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from vplnet._text import printable
 from vplnet.cli._common import (
     COLUMN_NAMES,
@@ -17,6 +19,7 @@ from vplnet.cli._common import (
     UsageError,
     add_model_options,
     add_protocol_options,
+    add_window_options,
     check_protocol,
     classifier,
     columns,
@@ -26,7 +29,11 @@ from vplnet.cli._common import (
     positive,
     refuse_input_overlap,
 )
+from vplnet.data import Window, read_grey_image
+from vplnet.live import crop_box
 from vplnet.report import build_report, check_target, write_report
+
+FRAMES_SHOWN = 6  # source frames drawn with the processing rectangle
 
 
 def add(subparsers) -> None:
@@ -42,7 +49,9 @@ def add(subparsers) -> None:
             "set (raw windows: as 81 x 59 images; features: as the descriptor draws them, "
             "HOG as orientation glyphs, beside the mean of each cell's windows), its "
             "codebook use, examples of errors and, with --sweep, the results of vplnet "
-            "sweep (the paper's Fig. 8). With --protocol view, all of "
+            "sweep (the paper's Fig. 8). With --rect, --fit, --normalize or a set's "
+            "window.json, the report begins with six of the set's frames, the processing "
+            "rectangle drawn on them and the window cut from each. With --protocol view, all of "
             "it is of the test windows, and the pictured VPL is the one trained on the "
             "training views."),
     )
@@ -62,6 +71,7 @@ def add(subparsers) -> None:
     p.add_argument("--columns", type=columns, default=None, metavar="OURS=CSV,...",
                    help="name the CSV's columns, e.g. gesture=class_name,group=subject "
                         f"(ours: {', '.join(COLUMN_NAMES)})")
+    add_window_options(p)
     p.add_argument("--out", required=True, metavar="PATH",
                    help="html: the report file (e.g. report.html); md: a folder for "
                         "report.md and its PNG files")
@@ -114,14 +124,18 @@ def run(args) -> int:
     def progress(line):
         print(f"{PROG} report: {line}", file=sys.stderr, flush=True)
 
+    window = data.window
+    shown = window is not None and window != Window()
+    frames, titles = _frames(data.data, window) if shown else (None, None)
     try:
         report = build_report(
-            X, Y, estimator=classifier(args), protocol=args.protocol,
+            X, Y, estimator=classifier(args, window), protocol=args.protocol,
             n_splits=args.n_splits, groups=groups, poses=poses, every=args.every,
             random_state=args.seed,
             baselines=not args.no_baselines, sweep=args.sweep, n_jobs=args.n_jobs,
             dataset=source, title=f"vplnet report: {source}",
-            max_errors=args.max_errors, callback=progress)
+            max_errors=args.max_errors, callback=progress,
+            frames=frames, window=window if shown else None, frame_titles=titles)
     except ValueError as exc:
         raise RunError(f"{source}: {exc}") from None
     try:
@@ -149,3 +163,21 @@ def run(args) -> int:
     for note in report.notes:
         print(f"note: {printable(note)}")  # notes may name classes
     return 0
+
+
+def _frames(image_set, window):
+    """Up to six of the set's images, evenly spaced, with the box the window cuts from
+    each; and their file names."""
+    n = len(image_set)
+    rows = sorted(set(np.linspace(0, n - 1, min(n, FRAMES_SHOWN)).round().astype(int)))
+    frames, titles = [], []
+    for i in rows:
+        path = image_set.paths[i]
+        try:
+            image = read_grey_image(path)
+            box = crop_box(window, *image.shape[:2])
+        except ValueError as exc:  # read before, by the windows: not expected here
+            raise RunError(f"{path}: {exc}") from None
+        frames.append((image, box))
+        titles.append(Path(path).name)
+    return frames, titles

@@ -20,6 +20,7 @@ from vplnet.cli._common import (
     SOLVERS,
     RunError,
     UsageError,
+    add_window_options,
     check_protocol,
     classifier,
     columns,
@@ -33,6 +34,7 @@ from vplnet.cli._common import (
     scheduler_address,
     seconds,
     seed,
+    window_text,
 )
 from vplnet.data import Window
 from vplnet.evaluation import check_writable, sweep
@@ -45,6 +47,7 @@ _DEFAULTS = {
     "baselines": True, "n_jobs": DEFAULT_N_JOBS, "scheduler": None, "connect_timeout": 10.0,
     "plot": None, "metric": "scene", "solvers": "exact", "seed": 0, "out": None,
     "preset": "recommended", "features": None, "llm_mode": None, "cell_assignment": None,
+    "rect": None, "fit": None, "normalize": None,
 }
 _METRICS = ("scene", "stability", "gesture", "object")
 
@@ -82,6 +85,7 @@ def _add_options(p) -> None:
     p.add_argument("--columns", type=columns, default=None, metavar="OURS=CSV,...",
                    help="name the CSV's columns, e.g. gesture=class_name,group=subject "
                         f"(ours: {', '.join(COLUMN_NAMES)})")
+    add_window_options(p)
     p.add_argument("--synthetic", action="store_true",
                    help=f"sweep the built-in synthetic set ({FULL_SET['n_gestures']} gestures "
                         f"+ {FULL_SET['n_grasps']} grasps, seeded by --seed)")
@@ -238,10 +242,10 @@ def _check_out(option, path, suffixes=None) -> None:
         raise UsageError(f"{option}: {exc}") from None
 
 
-def _window(X):
-    """The processing window of the swept windows (the default one, or the synthetic
-    set's of the same size)."""
-    w = Window()
+def _window(X, window=None):
+    """The processing window of the swept windows (the DATASET's, see ``load_set``; the
+    default one for the synthetic set, whose windows are of the same size)."""
+    w = Window() if window is None else window
     if X.shape[1] != w.n_features:
         raise UsageError(f"the swept windows have {X.shape[1]} pixels, not the "
                          f"{w.n_features} of the {w.size[0]} x {w.size[1]} window")
@@ -288,7 +292,7 @@ def run(args) -> int:
 
     # the preset and options; the grid sets N_VQ, N_PCA and N_LLM
     base = classifier(argparse.Namespace(**{**vars(args), "n_vq": None, "n_pca": None,
-                                            "n_llm": None}), _window(X))
+                                            "n_llm": None}), _window(X, data.window))
 
     grid = {"n_vq": args.n_vq, "n_pca": args.n_pca, "n_llm": args.n_llm}
     where = (f"Dask scheduler {args.scheduler}" if args.scheduler
@@ -297,6 +301,8 @@ def run(args) -> int:
         args.protocol, f" ({args.n_splits} folds)")
     if not args.quiet:
         print(f"{PROG} sweep: {summary}", file=sys.stderr)
+        if data.window is not None and data.window != Window():
+            print(f"{PROG} sweep: window: {window_text(data.window)}", file=sys.stderr)
         print(f"{PROG} sweep: N_VQ {_spell(args.n_vq)} x N_PCA {_spell(args.n_pca)} x "
               f"N_LLM {_spell(args.n_llm)}{' + baselines' if args.baselines else ''}, "
               f"{args.protocol}{folds}, solvers {args.solvers}, seed {args.seed}, on {where}; "

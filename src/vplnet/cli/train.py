@@ -15,6 +15,7 @@ from vplnet.cli._common import (
     RunError,
     add_data_options,
     add_model_options,
+    add_window_options,
     classifier,
     configuration,
     image_set_inputs,
@@ -22,8 +23,9 @@ from vplnet.cli._common import (
     positive,
     refuse_input_overlap,
     set_summary,
+    window_text,
 )
-from vplnet.data import data_checksum
+from vplnet.data import Window, data_checksum
 from vplnet.io import save_model
 
 
@@ -32,11 +34,14 @@ def add(subparsers) -> None:
         "train",
         help="fit the classifier on a labelled image set and write a model file",
         description=(
-            "Read a labelled image set, cut every image to the default 81 x 59 window "
-            "(letterbox), fit a HandCameraClassifier (gesture, object and grasp stability "
-            "on one VPL) and write it with its window and the data's checksum to MODEL."),
+            "Read a labelled image set, cut every image to the 81 x 59 window (the whole "
+            "frame, letterbox, unless --rect, --fit, --normalize or the set's window.json "
+            "say otherwise), fit a HandCameraClassifier (gesture, object and grasp "
+            "stability on one VPL) and write it with its window and the data's checksum "
+            "to MODEL: 'vplnet predict' and 'vplnet live' cut frames with that window."),
     )
     add_data_options(p)
+    add_window_options(p)
     p.add_argument("--out", required=True, metavar="MODEL",
                    help="the model file to write (.npz; replaced atomically)")
     add_model_options(p)
@@ -78,7 +83,8 @@ def run(args) -> int:
     except (ValueError, OSError) as exc:
         raise RunError(f"cannot write {args.out}: {exc}") from None
     w, h = window.size
-    print(f"trained {configuration(clf, args.preset)} on {set_summary(image_set)}, {w} x {h} pixels each, from {args.dataset}; "
+    cut = "" if window == Window() else f" (cut as {window_text(window)})"
+    print(f"trained {configuration(clf, args.preset)} on {set_summary(image_set)}, {w} x {h} pixels each{cut}, from {args.dataset}; "
           f"{clf.n_cells_} cells; training took {seconds:.2f} s, {rate:,.0f} windows/s"
           + (f" (streamed in batches of {args.batch_size}, warm start {args.buffer})"
              if args.stream else "") + f"; model written to {path}.")

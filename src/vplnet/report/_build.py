@@ -33,6 +33,7 @@ from vplnet.plots import (
     TaskConfusionDisplay,
 )
 from vplnet.plots._common import FeaturePicture, pyplot, resolve_shape
+from vplnet.report._frames import check_frames, frames_figure
 from vplnet.report._sweep import read_sweep, sweep_figures
 
 __all__ = ["Report", "ReportFigure", "build_report", "ordinal", "read_sweep"]
@@ -212,6 +213,7 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
                  groups=None, poses=None, every=4, random_state=0, baselines=True,
                  sweep=None, n_jobs=None,
                  dataset="", title="vplnet report", max_errors=24, dpi=90,
+                 frames=None, window=None, frame_titles=None,
                  callback: Callable[[str], None] | None = None) -> Report:
     """Cross-validate the VPL and the baselines on a set and draw the pictures.
 
@@ -258,6 +260,14 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
         Misrecognised windows shown.
     dpi : int, default=90
         Resolution of the PNG pictures.
+    frames : sequence of (image, (x0, y0, x1, y1)), optional
+        Up to six source frames and the pixel box the window cuts from each (columns
+        ``x0:x1``, rows ``y0:y1``; e.g. :func:`vplnet.live.crop_box`): drawn as the first
+        picture, ``frames.png``, the box outlined on each frame and the window under it.
+    window : vplnet.data.Window, optional
+        The window that made `X` (needed with `frames`); named in ``meta["window"]``.
+    frame_titles : sequence of str, optional
+        A title per frame (e.g. its file name).
     callback : callable, optional
         Called with a line of progress before each step.
 
@@ -282,6 +292,10 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
         raise ValueError(f"X has shape {X.shape} and Y {len(Y)} rows; expected (n_samples, "
                          "n_features) windows and one target row per window.")
     shape = resolve_shape(X.shape[1], image_shape)
+    frames = check_frames(frames or (), window)
+    if frame_titles is not None and len(frame_titles) != len(frames):
+        raise ValueError(f"frame_titles has {len(frame_titles)} titles for {len(frames)} "
+                         "frames; expected one per frame")
     # read it first: a bad file should fail before the long part
     sweep_result = None if sweep is None else read_sweep(sweep)
     if estimator is None:
@@ -319,7 +333,8 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
     codebook = _codebook(model, F, model.features(Xfit)[0], codebook_d, len(Xt))
 
     say("drawing the pictures ...")
-    figures = _model_figures(model, Xt, Yt, y_pred, Xfit, codebook_d, shape, F.shape[1],
+    figures = [_frames_figure(frames, window, frame_titles, dpi)] if frames else []
+    figures += _model_figures(model, Xt, Yt, y_pred, Xfit, codebook_d, shape, F.shape[1],
                              view, dpi)
     errors, notes = _error_figure(Xt, Yt, y_pred, margins, model, estimator, shape,
                                   max_errors, test, dpi)
@@ -344,6 +359,8 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
             "configuration": _configuration(estimator, F.shape[1]),
             "random_state": random_state,
             "seconds": time.perf_counter() - t_start}
+    if window is not None:
+        meta["window"] = window.to_dict()
     return Report(title=title, dataset=str(dataset),
                   summary=_summary(Y, shape, test, train, every), protocol=protocol,
                   n_splits=None if protocol in ("loo", "view") else int(n_splits), rows=rows,
@@ -351,6 +368,26 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
                   sweep=None if sweep_result is None else list(sweep_result.rows),
                   figures=figures, notes=notes, meta=meta,
                   every=int(every) if view else None, test_index=test, n_samples=len(Y))
+
+
+def _frames_figure(frames, window, titles, dpi):
+    """The processing rectangle on the source frames, and the windows cut from them."""
+    if window.rect is None:
+        where = "the whole frame"
+    elif all(isinstance(v, int) for v in window.rect):
+        where = "the rectangle x, y, w, h = " + ", ".join(str(v) for v in window.rect) \
+            + " pixels"
+    else:
+        where = "the rectangle x, y, w, h = " + ", ".join(f"{v:g}" for v in window.rect) \
+            + " of the frame's width and height"
+    norm = "" if window.normalize is None else f", then normalised ({window.normalize})"
+    caption = (f"{len(frames)} source frames of the set, evenly spaced, with the processing "
+               f"rectangle outlined in red ({where}); under each, the {window.size[0]} x "
+               f"{window.size[1]} window the classifier sees ({window.fit}{norm}). "
+               "'vplnet train' stores this window in the model, so 'vplnet predict' and "
+               "'vplnet live' cut frames the same way.")
+    return ReportFigure("frames.png", "The processing rectangle", caption,
+                        _png(frames_figure(frames, window, titles), dpi))
 
 
 def _cross_validate(estimator, others, X, Y, cv, say):

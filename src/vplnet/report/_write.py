@@ -45,7 +45,7 @@ class _Figure:
 def _sections(report):
     """``[(heading, [str | _Table | _Figure, ...]), ...]``."""
     figs = {f.name: f for f in report.figures}
-    out = [_set_and_protocol(report), *_rate_tables(report), _confusions(report, figs),
+    out = [_set_and_protocol(report, figs), *_rate_tables(report), _confusions(report, figs),
            _codebook(report, figs)]
     if "errors.png" in figs:
         out.append(("Examples of errors", [_Figure(figs["errors.png"])]))
@@ -61,7 +61,23 @@ def _counts(report):
     return n_test, report.n_samples if report.n_samples is not None else n_test
 
 
-def _set_and_protocol(report):
+def _window_line(window):
+    """``meta["window"]`` (``Window.to_dict()``) in words, for the report's head."""
+    rect = window.get("rect")
+    if rect is None:
+        where = "the whole frame"
+    elif all(isinstance(v, int) for v in rect):
+        where = f"the rectangle x, y, w, h = {', '.join(str(v) for v in rect)} pixels"
+    else:
+        where = (f"the rectangle x, y, w, h = {', '.join(f'{v:g}' for v in rect)} of the "
+                 "frame")
+    size = window.get("size") or (81, 59)
+    norm = window.get("normalize")
+    return (f"Window: {size[0]} x {size[1]} pixels cut from {where}, {window.get('fit')}"
+            + (f", normalised ({norm})" if norm else "") + ".")
+
+
+def _set_and_protocol(report, figs=None):
     rows = report.rows
     n_test, n_all = _counts(report)
     if report.protocol == "view":
@@ -82,6 +98,8 @@ def _set_and_protocol(report):
         f"Protocol: {folds}. "
         f"Seed {report.meta.get('random_state')}; vplnet {report.meta.get('vplnet')}; "
         f"{report.meta.get('created')}; {report.meta.get('seconds', float('nan')):.1f} s.",
+        *([_window_line(report.meta["window"])] if report.meta.get("window") else []),
+        *([_Figure(figs["frames.png"])] if figs and "frames.png" in figs else []),
     ])
 
 

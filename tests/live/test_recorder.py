@@ -1,0 +1,284 @@
+"""Recording a live run (McapRecorder through LiveLoop's hook, and vplnet live --record):
+what a recording holds, read back with mcap_ros2's reader; a replay of it with the same
+model gives the same decisions and commands; a SIGKILLed run leaves a file readable up to
+its last chunk; a failing recorder stops the robot and fails the run; refused paths."""
+
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import warnings
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from vplnet.cli import main
+from vplnet.data import TruncatedBagWarning, Window, decode_image_message, read_bag_frames
+from vplnet.io import save_model
+from vplnet.live import (RECORDING_TOPICS, ArraySource, Decider, JsonlRobot, LiveLoop,
+                         LiveLoopError, McapRecorder, MotionController)
+
+
+def _messages(path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        return [(c.topic, s.name, m) for s, c, _, m in reader.iter_decoded_messages(
+            log_time_order=False)]
+
+
+def _json(msgs, topic):
+    return [json.loads(m.data) for t, _, m in msgs if t == topic]
+
+
+def _frames(held_out, n_noise=3):
+    rng = np.random.default_rng(4)
+    noise = [rng.integers(0, 256, (59, 81), dtype=np.uint8) for _ in range(2 * n_noise)]
+    return (noise[:n_noise] + held_out["gesture:left"][:6] + noise[n_noise:]
+            + held_out["gesture:away"][:5])
+
+
+def _run(trained, source, *, recorder=None, **kw):
+    buf = io.StringIO()
+    decisions = []
+    dec = Decider(trained["model"], calibration=trained["calibration"], deadman_s=5.0)
+    with JsonlRobot(stream=buf) as robot:
+        loop = LiveLoop(Window(), source, robot, dec, MotionController(speed=0.02),
+                        recorder=recorder, on_frame=lambda lp, f, d: decisions.append(d), **kw)
+        if recorder is not None:
+            with recorder:
+                loop.run()
+        else:
+            loop.run()
+    return loop, decisions, [json.loads(x) for x in buf.getvalue().splitlines()]
+
+
+def test_a_recording_holds_config_frames_windows_decisions_commands_and_status(
+        tmp_path, trained, held_out):
+    path = tmp_path / "run.mcap"
+    frames = _frames(held_out)
+    loop, decisions, lines = _run(trained, ArraySource(frames),
+                                  recorder=McapRecorder(path, config={"model_sha256": "ab"}))
+    msgs = _messages(path)
+    types = {t: ty for t, ty, _ in msgs}
+    # every topic with its ROS 2 type (no grasp in this run)
+    assert types == {t: ty for t, ty in RECORDING_TOPICS.items() if t != "/vplnet/grasp"}
+    assert msgs[0][0] == "/vplnet/config"
+    (config,) = _json(msgs, "/vplnet/config")
+    assert config["format"] == "vplnet-live-recording" and config["version"] == 1
+    assert config["model_sha256"] == "ab" and config["image_format"] == "png"
+    assert config["calibration"]["distance_threshold"] == \
+        trained["calibration"].distance_threshold
+    assert config["model_key"] == trained["calibration"].model_key
+    assert config["margin_threshold"] == 0.2 and (config["k"], config["n"]) == (3, 5)
+    assert config["window"] == Window().to_dict() and config["source"] == "recorded frames"
+    # frames: PNG, exact; windows: 32FC1, exactly the model's input
+    imgs = [m for t, _, m in msgs if t == "/vplnet/camera/compressed"]
+    wins = [m for t, _, m in msgs if t == "/vplnet/window"]
+    assert len(imgs) == len(wins) == len(frames)
+    stamps = []
+    for f, im, w in zip(frames, imgs, wins):
+        got = decode_image_message(im)
+        np.testing.assert_array_equal(got.image, f)
+        assert im.format == "png" and w.encoding == "32FC1" and (w.height, w.width) == (59, 81)
+        np.testing.assert_array_equal(np.frombuffer(bytes(w.data), "<f4").reshape(59, 81),
+                                      Window().apply(f))
+        assert w.header.stamp.sec == im.header.stamp.sec
+        stamps.append(got.stamp_ns)
+    assert abs(stamps[0] - time.time_ns()) < 60e9  # on the epoch clock
+    # decisions: one per frame, as the loop decided them
+    rec = _json(msgs, "/vplnet/decision")
+    assert [(r["index"], r["kind"], r["label"], r["recognised"], r["reason"], r["active"])
+            for r in rec] == [(d.index, d.kind, d.label, d.recognised, d.reason, d.active)
+                              for d in decisions]
+    assert [r["stamp_ns"] for r in rec] == stamps
+    assert all(r["margin"] == d.margin and r["phase"] == "guide" and r["age_ms"] is None
+               for r, d in zip(rec, decisions))
+    assert set(rec[0]["latency_ms"]) == {"preprocess", "classify", "command", "total"}
+    # commands: every twist and stop the robot was sent by the loop, in order
+    cmds = [m for t, _, m in msgs if t == "/vplnet/commands"]
+    sent = [x for x in lines if x["type"] in ("twist", "stop")][:len(cmds)]
+    assert [[c.twist.linear.x, c.twist.linear.y, c.twist.linear.z] for c in cmds] == \
+        [x["linear"] for x in sent]
+    assert all(c.header.frame_id == "tool" for c in cmds)
+    assert len(cmds) == loop.stats.motion_commands + loop.stats.stops
+    status = _json(msgs, "/vplnet/run_status")
+    assert status[-1]["event"] == "end" and status[-1]["stats"]["frames"] == len(frames)
+
+
+def test_jpeg_frames_at_a_quality(tmp_path, trained, held_out):
+    path = tmp_path / "run.mcap"
+    frames = held_out["gesture:left"][:3]
+    _run(trained, ArraySource(frames),
+         recorder=McapRecorder(path, image_format="jpeg", jpeg_quality=80,
+                               record_window=False))
+    msgs = _messages(path)
+    imgs = [m for t, _, m in msgs if t == "/vplnet/camera/compressed"]
+    assert [m.format for m in imgs] == ["jpeg"] * 3
+    assert not [1 for t, _, _ in msgs if t == "/vplnet/window"]
+    assert _json(msgs, "/vplnet/config")[0]["jpeg_quality"] == 80
+
+
+@pytest.fixture
+def files(tmp_path, trained, held_out):
+    model = tmp_path / "hands.npz"
+    save_model(trained["model"], model, window=Window())
+    trained["calibration"].save(tmp_path / "hands.live.json")
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for i, f in enumerate(_frames(held_out)):
+        Image.fromarray(f).save(folder / f"f{i:03d}.png")
+    return {"model": model, "frames": folder, "root": tmp_path}
+
+
+def _streams(path):
+    """The decisions (without times) and the commands of a recording."""
+    msgs = _messages(path)
+    keep = ("index", "kind", "label", "stability", "margin", "distance", "error",
+            "recognised", "reason", "active", "active_stability", "phase")
+    decisions = [{k: r[k] for k in keep} for r in _json(msgs, "/vplnet/decision")]
+    commands = [(m.twist.linear.x, m.twist.linear.y, m.twist.linear.z)
+                for t, _, m in msgs if t == "/vplnet/commands"]
+    return decisions, commands
+
+
+def test_a_replay_gives_the_same_decisions_and_commands(files, capsys):
+    run, replay = files["root"] / "run.mcap", files["root"] / "replay.mcap"
+    a, b = files["root"] / "a.jsonl", files["root"] / "b.jsonl"
+    argv = ["live", str(files["model"])]
+    assert main([*argv, "--source", f"folder:{files['frames']}", "--robot", f"jsonl:{a}",
+                 "--record", str(run)]) == 0, capsys.readouterr().err
+    assert main([*argv, "--source", f"mcap:{run}", "--as-fast-as-possible", "--robot",
+                 f"jsonl:{b}", "--record", str(replay)]) == 0, capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"bag {run} /vplnet/camera/compressed: all 17 frames shown" in err, err
+    decisions, commands = _streams(run)
+    assert len(decisions) == 17 and any(x != (0, 0, 0) for x in commands)
+    assert _streams(replay) == (decisions, commands)
+    lines = [[(x["type"], x["linear"]) for x in map(json.loads, p.read_text().splitlines())]
+             for p in (a, b)]
+    assert lines[0] == lines[1]
+
+
+def test_recording_paths_are_checked(files, tmp_path, trained, held_out, capsys):
+    run = tmp_path / "run.mcap"
+    run.write_bytes(b"old")
+    with pytest.raises(FileExistsError, match=r"path='.*run.mcap' exists; choose a new file "
+                                              r"or pass overwrite=True"):
+        McapRecorder(run)
+    _run(trained, ArraySource(held_out["gesture:left"][:2]),
+         recorder=McapRecorder(run, overwrite=True))
+    assert run.read_bytes()[:8] == b"\x89MCAP0\r\n"
+    with pytest.raises(ValueError, match="is MODEL"):
+        McapRecorder(files["model"], overwrite=True, inputs=[("MODEL", files["model"])])
+    with pytest.raises(ValueError, match="image_format='gif'"):
+        McapRecorder(tmp_path / "x.mcap", image_format="gif")
+    argv = ["live", str(files["model"]), "--source", f"folder:{files['frames']}"]
+    cases = [(["--record", str(run)], "exists; choose a new file or add --record-overwrite"),
+             (["--record", str(files["model"]), "--record-overwrite"], "is MODEL"),
+             (["--record", str(files["frames"] / "f000.png"), "--record-overwrite"],
+              "is a frame of --source"),
+             (["--record-jpeg", "80"], "need --record RUN.mcap"),
+             (["--record", str(tmp_path / "r.mcap"), "--record-jpeg", "99"], "1 to 95")]
+    for extra, message in cases:
+        rc = main([*argv, *extra])
+        err = capsys.readouterr().err
+        assert rc == 2 and message in err and "Traceback" not in err, (extra, err)
+    # the bag a run replays is an input too
+    rc = main(["live", str(files["model"]), "--source", f"mcap:{run}", "--record", str(run),
+               "--record-overwrite"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "is --source" in err, err
+
+
+class _Failing(McapRecorder):
+    def __init__(self, *a, fail_at, **kw):
+        super().__init__(*a, **kw)
+        self.fail_at = fail_at
+
+    def decision(self, decision, phase="", age_ns=None):
+        if decision.index == self.fail_at:
+            raise OSError(28, "No space left on device")
+        super().decision(decision, phase, age_ns)
+
+
+def test_a_failing_recorder_stops_the_robot_and_fails_the_run(tmp_path, trained, held_out):
+    frames = held_out["gesture:left"][:1] * 40
+    rec = _Failing(tmp_path / "run.mcap", fail_at=10)
+    buf = io.StringIO()
+    dec = Decider(trained["model"], calibration=trained["calibration"], deadman_s=5.0)
+    with JsonlRobot(stream=buf) as robot:
+        loop = LiveLoop(Window(), ArraySource(frames), robot, dec, MotionController(),
+                        recorder=rec)
+        with rec:
+            with pytest.raises(LiveLoopError, match=r"^the recorder failed \(OSError: \[Errno "
+                                                    r"28\] No space left on device\); robot "
+                                                    r"stopped$"):
+                loop.run()
+    types = [json.loads(x)["type"] for x in buf.getvalue().splitlines()]
+    # moving until frame 10's decision could not be recorded; stops only from then on
+    assert types[:9] == ["twist"] * 9 and set(types[9:]) == {"stop"}, types
+    assert loop.stats.frames == 11
+    # what was recorded before the failure is a readable bag
+    got = list(read_bag_frames(tmp_path / "run.mcap", "/vplnet/camera/compressed"))
+    assert len(got) == 11
+
+
+def test_a_failing_recorder_in_the_command_line_is_one_line(files, monkeypatch, capsys):
+    def fail(self, decision, phase="", age_ns=None):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(McapRecorder, "decision", fail)
+    out = files["root"] / "cmds.jsonl"
+    rc = main(["live", str(files["model"]), "--source", f"folder:{files['frames']}",
+               "--robot", f"jsonl:{out}", "--record", str(files["root"] / "run.mcap")])
+    err = capsys.readouterr().err
+    # the note when it failed, then the run's one error line
+    assert rc == 1 and err.strip().splitlines()[-1] == (
+        "vplnet live: error: the recorder failed (OSError: [Errno 28] No space left on "
+        "device); robot stopped") and "Traceback" not in err, err
+    assert {json.loads(x)["type"] for x in out.read_text().splitlines()} == {"stop"}
+
+
+def test_a_sigkilled_run_leaves_a_bag_readable_to_its_last_chunk(tmp_path, trained, held_out):
+    model = tmp_path / "hands.npz"
+    save_model(trained["model"], model, window=Window())
+    trained["calibration"].save(tmp_path / "hands.live.json")
+    right = tmp_path / "right.png"
+    frame = held_out["gesture:right"][0]
+    Image.fromarray(frame).save(right)
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for i in range(3000):
+        os.symlink(right, folder / f"f{i:05d}.png")
+    run = tmp_path / "run.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "vplnet", "live", str(model), "--source",
+                             f"folder:{folder}", "--robot", "jsonl:" + str(tmp_path / "c.jsonl"),
+                             "--record", str(run)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        end = time.monotonic() + 60
+        while time.monotonic() < end and proc.poll() is None:
+            if run.exists() and run.stat().st_size > 600_000:  # a few chunks written
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, proc.communicate()[1][-2000:]
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    size = run.stat().st_size
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        frames = list(read_bag_frames(run, "/vplnet/camera/compressed"))
+    assert any(issubclass(w.category, TruncatedBagWarning) for w in caught)
+    assert 10 < len(frames) < 3000, (len(frames), size)
+    assert all(np.array_equal(f.image, frame) for f in frames)

@@ -352,3 +352,38 @@ def test_a_pixel_rect_outside_the_frames_is_refused_before_writing(tmp_path, cap
         f"{TOPIC} (x + w = 72, y + h = 48); choose a rectangle inside them, or give it as "
         "fractions (e.g. 0.1,0.1,0.8,0.8)")
     assert not (tmp_path / "set").exists()
+
+
+def test_data_mix_passes_on_the_window_its_inputs_share_and_refuses_different_ones(
+        tmp_path, capsys):
+    png_bag(tmp_path / "left.mcap", 12, kind="bar")
+    png_bag(tmp_path / "cube.mcap", 12, kind="blob")
+    for name, label in (("left", "gesture=left"), ("cube", "object=cube")):
+        assert main(["data", "from-bag", str(tmp_path / f"{name}.mcap"), "--out",
+                     str(tmp_path / name), "--label", label, "--rect", "0.1,0.0,0.8,1.0",
+                     "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["data", "mix", "--gestures", str(tmp_path / "left"), "--objects",
+                 str(tmp_path / "cube"), "--out", str(tmp_path / "mix")]) == 0
+    window = Window(rect=(0.1, 0.0, 0.8, 1.0))
+    assert f"; {tmp_path / 'mix' / 'window.json'}: 81 x 59 from rect (0.1, 0, 0.8, 1) " \
+           "(fractions of the frame), letterbox" in capsys.readouterr().out
+    assert Window.from_dict(json.loads((tmp_path / "mix" / "window.json").read_text())) == \
+        window
+    assert main(["train", str(tmp_path / "mix"), "--out", str(tmp_path / "m.npz"),
+                 "--preset", "paper", "--n-vq", "2", "--n-pca", "3", "--n-llm", "2"]) == 0
+    assert Window.from_dict(model_info(tmp_path / "m.npz")["window"]) == window
+    capsys.readouterr()
+    # another window on one input: refused, before anything is written
+    assert main(["data", "from-bag", str(tmp_path / "cube.mcap"), "--out",
+                 str(tmp_path / "cube"), "--label", "object=cube", "--overwrite",
+                 "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["data", "mix", "--gestures", str(tmp_path / "left"), "--objects",
+                 str(tmp_path / "cube"), "--out", str(tmp_path / "mix2")]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"vplnet data: error: the inputs store different windows (--gestures "
+        f"{tmp_path / 'left'}: 81 x 59 from rect (0.1, 0, 0.8, 1) (fractions of the frame), "
+        f"letterbox; --objects {tmp_path / 'cube'}: no window.json); the images of one set "
+        "are cut with one window: make the sets with the same --rect, --fit and --normalize")
+    assert not (tmp_path / "mix2").exists()

@@ -25,6 +25,7 @@ from vplnet.cli._common import (
     image_set_inputs,
     non_negative_float,
     positive,
+    read_set_window,
     refuse_input_overlap,
     reword,
     seed,
@@ -87,7 +88,10 @@ def add(subparsers) -> None:
             "class with a seed, written as OUT/labels.csv referring to the original images "
             "(or with --copy, the images copied into OUT/images). The inputs are not "
             "changed: an OUT that is, contains or lies inside an input is refused, and the old "
-            "OUT/images and labels.csv are replaced only once the new ones are complete."),
+            "OUT/images and labels.csv are replaced only once the new ones are complete. "
+            "Inputs that store a window (window.json, from 'vplnet data from-bag --rect') "
+            "pass it on to OUT when they all store the same one, and are refused when they "
+            "differ."),
     )
     for kind in ("gesture", "object"):
         m.add_argument(f"--{kind}s", metavar="DIR", default=None,
@@ -147,14 +151,49 @@ def run(args) -> int:
     for kind, part in zip([k for k in ("gesture", "object") if getattr(args, f"{k}s")], parts):
         refuse_input_overlap("--out", args.out, image_set_inputs(part, f"--{kind}s"),
                              inside=True)
+    window = _mixed_window(args)
     try:
         mixed = mix_image_sets(parts, per_class=args.per_class, random_state=args.seed)
         labels = write_image_set(mixed, args.out, copy=args.copy, overwrite=args.overwrite)
     except (ValueError, OSError) as exc:
         raise RunError(str(exc)) from None
+    window_path = _write_set_window(args.out, window)
     print(f"wrote {labels}: {set_summary(mixed)}"
-          + (" (images copied)" if args.copy else " (referring to the original images)"))
+          + (" (images copied)" if args.copy else " (referring to the original images)")
+          + (f"; {window_path}: {window_text(window)}" if window is not None else ""))
     return 0
+
+
+def _mixed_window(args):
+    """The window the mixed inputs store (their ``window.json``), when they all store the
+    same one; None when none stores one; bad usage when they differ."""
+    stored = [(f"--{kind}s {getattr(args, f'{kind}s')}",
+               read_set_window(getattr(args, f"{kind}s")))
+              for kind in ("gesture", "object") if getattr(args, f"{kind}s") is not None]
+    windows = {w for _, w in stored}
+    if windows == {None}:
+        return None
+    if len(windows) == 1:
+        return windows.pop()
+    said = "; ".join(f"{name}: {'no ' + WINDOW_FILE if w is None else window_text(w)}"
+                     for name, w in stored)
+    raise UsageError(f"the inputs store different windows ({said}); the images of one set "
+                     f"are cut with one window: make the sets with the same --rect, --fit "
+                     "and --normalize")
+
+
+def _write_set_window(folder, window):
+    """``FOLDER/window.json`` holding ``window``, or removed (None: a set without one, and
+    an old set's window is not its own); returns its path."""
+    path = Path(folder) / WINDOW_FILE
+    try:
+        if window is not None:
+            write_text_atomically(path, json.dumps(window.to_dict()) + "\n")
+        elif path.is_file() or path.is_symlink():
+            path.unlink()
+    except OSError as exc:
+        raise RunError(f"cannot write {path}: {exc}") from None
+    return path
 
 
 def _add_from_bag(sub) -> None:
@@ -311,14 +350,7 @@ def run_from_bag(args) -> int:
     finally:
         if bar is not None:
             bar.close()
-    window_path = Path(args.out) / WINDOW_FILE
-    try:
-        if window is not None:
-            write_text_atomically(window_path, json.dumps(window.to_dict()) + "\n")
-        elif window_path.is_file() or window_path.is_symlink():
-            window_path.unlink()  # an old set's window: not this one's
-    except OSError as exc:
-        raise RunError(f"cannot write {window_path}: {exc}") from None
+    window_path = _write_set_window(args.out, window)
     given = ", ".join(f"{k}={v}" for k, v in labels.items())
     print(printable(
         f"wrote {written} images of {topic} from {args.bag} to {args.out} ({labels_path}: "

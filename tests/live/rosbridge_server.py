@@ -126,11 +126,17 @@ class RosbridgeServer:
                 subs.discard(ws)
 
     def publish(self, topic, msg):
-        """Send ``msg`` on ``topic`` to every subscriber, as rosbridge does."""
+        """Send ``msg`` on ``topic`` to every subscriber, as rosbridge does (one whose
+        connection is closing is skipped)."""
+
+        from websockets.exceptions import ConnectionClosed
 
         async def go():
             for ws in list(self.subscriptions.get(topic, ())):
-                await ws.send(json.dumps({"op": "publish", "topic": topic, "msg": msg}))
+                try:
+                    await ws.send(json.dumps({"op": "publish", "topic": topic, "msg": msg}))
+                except ConnectionClosed:  # a subscriber closing now, as rosbridge drops it
+                    pass
 
         self._call(go())
 

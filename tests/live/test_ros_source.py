@@ -79,6 +79,7 @@ def test_every_encoding_arrives_decoded_with_its_stamp():
                 frame = next(iter(src))
             finally:
                 src.close()
+            assert srv.wait_for(lambda: not srv.subscriptions.get(topic))
             assert frame.image.shape == expect.shape, name
             diff = np.abs(frame.image.astype(int) - expect.astype(int))
             assert diff.max() <= tol, (name, diff.max())

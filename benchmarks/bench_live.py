@@ -19,21 +19,42 @@ received the frame (``time.perf_counter_ns``):
 The frame rate is frames over the wall time of the whole loop (the source is in memory, so
 it is the loop's own rate); a second run adds the centring search on every 5th frame.
 
-    python benchmarks/bench_live.py [--frames N] [--quick] [--preset paper recommended]
+``--ros`` (with the first preset) times, in the same process and on the same frames, the
+loop against the same run through the ROS image source and with the MCAP recorder on:
+
+* **in memory**: the frames from an ``ArraySource`` (the baseline);
+* **ROS image source**: a publisher thread sends the frames as 640 x 480
+  ``sensor_msgs/CompressedImage`` JPEG (quality 90, base64 in rosbridge JSON, stamped when
+  published) at 30 frames/s through the loopback rosbridge peer of the tests
+  (``tests/live/rosbridge_server.py``, a real WebSocket server) to a
+  :class:`~vplnet.live.RosImageSource`; *publish -> command* is the frame's age when the
+  loop took it (transport, JPEG decoding, waiting for the loop) plus the loop's own
+  frame-to-command latency;
+* **recorder on**: the in-memory run with a :class:`~vplnet.live.McapRecorder` (PNG
+  frames, the default, and JPEG 90): the recorder writes after each frame's command has
+  left, so the frame-to-command latency should not change; the frame rate does.
+
+    python benchmarks/bench_live.py [--frames N] [--quick] [--preset paper recommended] [--ros]
 """
 
 from __future__ import annotations
 
 import argparse
+import base64
 import os
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
 from vplnet import make_classifier
-from vplnet.data import Window, make_hand_camera_set
+from vplnet.data import Window, encode_compressed_image, make_hand_camera_set
 from vplnet.live import (ArraySource, CentringSearch, Decider, JsonlRobot, LiveLoop,
-                         MotionController, calibrate)
+                         McapRecorder, MotionController, RosImageSource, calibrate)
 
 W, H = 640, 480
 HOLD = 10  # frames per shown view (a third of a second at 30 frames/s)
@@ -50,13 +71,107 @@ def frames_of(images):
     return out
 
 
-def run(model, window, cal, frames, *, centring):
+def run(model, window, cal, frames, *, centring, source=None, recorder=None):
     dec = Decider(model, calibration=cal, k=3, n=5, deadman_s=5.0)
     with open(os.devnull, "w") as sink, JsonlRobot(stream=sink) as robot:
-        loop = LiveLoop(window, ArraySource(frames), robot, dec, MotionController(),
+        loop = LiveLoop(window, ArraySource(frames) if source is None else source, robot, dec,
+                        MotionController(),
                         centring=CentringSearch(model, window) if centring else None,
-                        centring_every=5)
-        return loop.run()
+                        centring_every=5, recorder=recorder)
+        if recorder is None:
+            return loop.run()
+        with recorder:
+            return loop.run()
+
+
+def _med(values):
+    return float(np.median(values)) / 1e6 if len(values) else float("nan")
+
+
+def bench_ros(model, window, cal, frames):
+    """The same frames in memory, through the ROS image source, and with the recorder."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "live"))
+    from rosbridge_server import RosbridgeServer
+
+    n = len(frames)
+    print(f"\n# the ROS image source and the MCAP recorder against the in-memory loop "
+          f"({n} frames of {W} x {H}; same process, same frames)")
+    rows = [("in memory (baseline)", run(model, window, cal, frames, centring=False), None)]
+    jpegs = [encode_compressed_image(f, format="jpeg", quality=90)["data"] for f in frames]
+    print(f"  JPEG frames: {np.mean([len(j) for j in jpegs]) / 1024:.0f} KiB on average")
+    topic = "/hand/image/compressed"
+    with RosbridgeServer() as srv:
+        src = RosImageSource(srv.url, topic, frame_timeout=2.0)
+        done = threading.Event()
+
+        def camera():
+            while not srv.subscriptions.get(topic):
+                time.sleep(0.01)
+            t_next = time.perf_counter()
+            for data in jpegs:
+                sec, nsec = divmod(time.time_ns(), 1_000_000_000)
+                srv.publish(topic, {"header": {"stamp": {"sec": sec, "nanosec": nsec},
+                                               "frame_id": "hand"}, "format": "jpeg",
+                                    "data": base64.b64encode(data).decode("ascii")})
+                t_next += 1 / 30
+                time.sleep(max(0.0, t_next - time.perf_counter()))
+            done.set()
+
+        threading.Thread(target=camera, daemon=True).start()
+        s = run(model, window, cal, frames, centring=False, source=_Until(src, done))
+        rows.append(("ROS image source, 30 frames/s", s, src))
+    with tempfile.TemporaryDirectory() as tmp:
+        for fmt in ("png", "jpeg"):
+            rec = McapRecorder(Path(tmp) / f"run-{fmt}.mcap", image_format=fmt)
+            s = run(model, window, cal, frames, centring=False, recorder=rec)
+            size = (Path(tmp) / f"run-{fmt}.mcap").stat().st_size
+            rows.append((f"recorder on ({fmt.upper()} frames, {size / 2**20:.0f} MiB)", s, None))
+    base = rows[0][1].latency_ms("total")
+    print(f"  {'run':<40}{'frames':>7}{'fps':>6}{'loop ms':>9}{'ratio':>7}{'age ms':>8}"
+          f"{'pub->cmd ms':>12}{'dropped':>8}")
+    for name, s, src in rows:
+        lat = s.latency_ms("total")
+        age = s.frame_age_ms() if s.frame_age_ns else float("nan")
+        if s.frame_age_ns:
+            p2c = _med([a + t for a, t in zip(s.frame_age_ns, s.latency_ns["total"])])
+        else:
+            p2c = float("nan")
+        print(f"  {name:<40}{s.frames:>7}{s.fps:>6.0f}{lat:>9.3f}{lat / base:>7.2f}"
+              f"{age:>8.2f}{p2c:>12.2f}{s.source_dropped:>8}")
+    print("  loop ms: the loop's frame-to-command latency (median; ratio to the baseline); "
+          "age: now - the frame's stamp when the loop took it; pub->cmd: age + loop latency")
+
+
+class _Until:
+    """A source that ends once the publisher has sent everything and the last frame is
+    taken (instead of failing on the frame timeout)."""
+
+    def __init__(self, src, done):
+        self.src, self.done = src, done
+        self.name = src.name
+        self.end_reason = None
+
+    @property
+    def dropped(self):
+        return self.src.dropped
+
+    def __enter__(self):
+        self.src.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        return self.src.__exit__(*exc)
+
+    def __iter__(self):
+        it = iter(self.src)
+        while True:
+            if self.done.is_set() and self.src._pending is None:
+                self.end_reason = "the publisher finished"
+                return
+            try:
+                yield next(it)
+            except TimeoutError:
+                return
 
 
 def main():
@@ -65,12 +180,14 @@ def main():
     p.add_argument("--quick", action="store_true", help="120 frames")
     p.add_argument("--preset", nargs="+", default=["paper", "recommended"],
                    choices=("paper", "recommended"), help="the models timed (default: both)")
+    p.add_argument("--ros", action="store_true",
+                   help="also time the ROS image source and the MCAP recorder (first preset)")
     args = p.parse_args()
-    for preset in args.preset:
-        bench(args, preset)
+    for i, preset in enumerate(args.preset):
+        bench(args, preset, ros=args.ros and i == 0)
 
 
-def bench(args, preset):
+def bench(args, preset, ros=False):
     n = 120 if args.quick else args.frames
     window = Window(fit="stretch")
     train = make_hand_camera_set(130, 60, random_state=0)
@@ -95,6 +212,8 @@ def bench(args, preset):
             med = s.latency_ms("total")
             print(f"  goal: median total <= 5 ms: {'met' if med <= 5 else 'not met'} "
                   f"({med:.2f} ms)")
+    if ros:
+        bench_ros(model, window, cal, frames)
 
 
 if __name__ == "__main__":

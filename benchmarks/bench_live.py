@@ -53,8 +53,17 @@ from PIL import Image
 
 from vplnet import make_classifier
 from vplnet.data import Window, encode_compressed_image, make_hand_camera_set
-from vplnet.live import (ArraySource, CentringSearch, Decider, JsonlRobot, LiveLoop,
-                         McapRecorder, MotionController, RosImageSource, calibrate)
+from vplnet.live import (
+    ArraySource,
+    CentringSearch,
+    Decider,
+    JsonlRobot,
+    LiveLoop,
+    McapRecorder,
+    MotionController,
+    RosImageSource,
+    calibrate,
+)
 
 W, H = 640, 480
 HOLD = 10  # frames per shown view (a third of a second at 30 frames/s)

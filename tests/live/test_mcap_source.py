@@ -8,7 +8,14 @@ import time
 import numpy as np
 import pytest
 from PIL import Image
-from ros_bags import COMPRESSED_TYPE, IMAGE_TYPE, STRING_TYPE, make_frame, raw_image, write_bag
+from ros_bags import (
+    COMPRESSED_TYPE,
+    IMAGE_TYPE,
+    STRING_TYPE,
+    make_frame,
+    raw_image,
+    write_bag,
+)
 
 from vplnet.cli import main
 from vplnet.data import Window, encode_compressed_image

@@ -17,10 +17,23 @@ import pytest
 from PIL import Image
 
 from vplnet.cli import main
-from vplnet.data import TruncatedBagWarning, Window, decode_image_message, read_bag_frames
+from vplnet.data import (
+    TruncatedBagWarning,
+    Window,
+    decode_image_message,
+    read_bag_frames,
+)
 from vplnet.io import save_model
-from vplnet.live import (RECORDING_TOPICS, ArraySource, Decider, JsonlRobot, LiveLoop,
-                         LiveLoopError, McapRecorder, MotionController)
+from vplnet.live import (
+    RECORDING_TOPICS,
+    ArraySource,
+    Decider,
+    JsonlRobot,
+    LiveLoop,
+    LiveLoopError,
+    McapRecorder,
+    MotionController,
+)
 
 
 def _messages(path):

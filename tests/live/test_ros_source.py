@@ -12,14 +12,21 @@ import time
 
 import numpy as np
 import pytest
-from ros_bags import header, make_frame, raw_image
-
+from ros_bags import make_frame, raw_image
 from rosbridge_server import RosbridgeServer, free_port
+
 from vplnet.cli import main
 from vplnet.data import Window, encode_compressed_image
 from vplnet.io import save_model
-from vplnet.live import (Decider, FrameTimeoutError, JsonlRobot, LiveLoop, MotionController,
-                         RosImageSource, open_source)
+from vplnet.live import (
+    Decider,
+    FrameTimeoutError,
+    JsonlRobot,
+    LiveLoop,
+    MotionController,
+    RosImageSource,
+    open_source,
+)
 from vplnet.live._ros_source import topic_type
 
 STAMP = 1_700_000_123_456_789_000
@@ -79,7 +86,7 @@ def test_every_encoding_arrives_decoded_with_its_stamp():
                 frame = next(iter(src))
             finally:
                 src.close()
-            assert srv.wait_for(lambda: not srv.subscriptions.get(topic))
+            assert srv.wait_for(lambda t=topic: not srv.subscriptions.get(t))
             assert frame.image.shape == expect.shape, name
             diff = np.abs(frame.image.astype(int) - expect.astype(int))
             assert diff.max() <= tol, (name, diff.max())

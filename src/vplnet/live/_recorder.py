@@ -76,7 +76,7 @@ from vplnet._atomic import check_not_input
 from vplnet._version import __version__
 from vplnet.data import encode_compressed_image
 
-__all__ = ["McapRecorder", "RECORDING_TOPICS"]
+__all__ = ["RECORDING_TOPICS", "McapRecorder"]
 
 _FORMAT = "vplnet-live-recording"
 _VERSION = 1

@@ -44,7 +44,12 @@ import warnings
 from pathlib import Path
 from urllib.parse import urlparse
 
-from vplnet.data import TruncatedBagWarning, bag_topics, decode_image_message, read_bag_frames
+from vplnet.data import (
+    TruncatedBagWarning,
+    bag_topics,
+    decode_image_message,
+    read_bag_frames,
+)
 
 from ._robots import _roslibpy, _TransportLog
 from ._sources import CameraSource, FolderSource, FrameSource, VideoSource

@@ -186,6 +186,16 @@ def test_predict_with_the_model_s_own_window_passes_and_another_is_refused(
                                    f"the model {rect_model} was trained on windows of ")
 
 
+def test_predict_names_an_image_the_model_s_rect_does_not_fit(rect_model, tmp_path, capsys):
+    small = tmp_path / "small.png"
+    Image.fromarray(np.zeros((40, 60), dtype=np.uint8), mode="L").save(small)
+    assert main(["predict", str(rect_model), str(small)]) == 1
+    assert _err(capsys) == (
+        f"vplnet predict: error: {small}: the model's window does not fit this image: "
+        "rect=(20, 10, 81, 59) (pixels) reaches outside the image of 60 x 40 pixels (width "
+        "x height).")
+
+
 def test_fractions_round_trip_through_the_model_file(framed_set, tmp_path, capsys):
     model = tmp_path / "f.npz"
     assert main(["train", str(framed_set), "--out", str(model), "--rect",

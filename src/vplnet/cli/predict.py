@@ -76,12 +76,17 @@ def run(args) -> int:
     X = np.empty((len(files), window.n_features), dtype=np.float32)
     for i, f in enumerate(files):
         try:
-            X[i] = window.apply(read_grey_image(f)).ravel()
+            image = read_grey_image(f)
         except ImageReadError as exc:
             raise RunError(str(exc)) from None
-        except Exception as exc:  # noqa: BLE001 -- an image the window cannot cut
+        except Exception as exc:  # noqa: BLE001 -- a decoder's failure
             why = f"cannot read the image ({type(exc).__name__}: {exc})"
             raise RunError(f"{f}: {why}") from None
+        try:
+            X[i] = window.apply(image).ravel()
+        except ValueError as exc:  # the model's rectangle outside a smaller image
+            raise RunError(f"{f}: the model's window does not fit this image: "
+                           f"{str(exc).replace('Window rect=', 'rect=')}") from None
     result = model.recognise(X)
     rows = []
     for f, kind, label, stab, margin in zip(files, result.kind, result.label,

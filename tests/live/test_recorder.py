@@ -295,3 +295,28 @@ def test_a_sigkilled_run_leaves_a_bag_readable_to_its_last_chunk(tmp_path, train
     assert any(issubclass(w.category, TruncatedBagWarning) for w in caught)
     assert 10 < len(frames) < 3000, (len(frames), size)
     assert all(np.array_equal(f.image, frame) for f in frames)
+
+
+def test_a_recorder_that_fails_at_the_start_opens_no_source(tmp_path, trained, held_out):
+    class Broken(McapRecorder):
+        def start(self, config):
+            raise OSError("read-only file system")
+
+    opened = []
+
+    class Watched(ArraySource):
+        def _open(self):
+            opened.append(True)
+            super()._open()
+
+    rec = Broken(tmp_path / "run.mcap")
+    buf = io.StringIO()
+    dec = Decider(trained["model"], calibration=trained["calibration"])
+    with JsonlRobot(stream=buf) as robot:
+        loop = LiveLoop(Window(), Watched(held_out["gesture:left"][:5]), robot, dec,
+                        MotionController(), recorder=rec)
+        with rec, pytest.raises(LiveLoopError, match=r"^the recorder failed \(OSError: "
+                                                     r"read-only file system\); robot stopped"):
+            loop.run()
+    assert not opened and loop.stats.frames == 0
+    assert {json.loads(x)["type"] for x in buf.getvalue().splitlines()} == {"stop"}

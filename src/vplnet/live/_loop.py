@@ -442,10 +442,11 @@ class LiveLoop:
             # (one recognise on the shared 2-core machine: 2.0 ms in parallel, 0.2 ms on one)
             numba.set_num_threads(1)
             try:
-                with self.source as source:
-                    self._run(source, signals)
-                    if not stats.end_reason:
-                        stats.end_reason = source.end_reason or "stopped"
+                if self._fault is None:  # (a recorder that failed at the start: no source)
+                    with self.source as source:
+                        self._run(source, signals)
+                        if not stats.end_reason:
+                            stats.end_reason = source.end_reason or "stopped"
             except Exception:
                 # a signal came first: the source's error is its doing (the handler's
                 # exception cut a read short), so the run ends as the signal's

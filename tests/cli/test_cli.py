@@ -6,7 +6,7 @@ import re
 
 import pytest
 
-from vplnet.cli import _common, demo, main
+from vplnet.cli import _common, _types, demo, main
 
 
 @pytest.fixture(autouse=True)
@@ -116,26 +116,26 @@ def test_a_failed_run_is_exit_1_with_one_line(capsys, monkeypatch):
 
 
 @pytest.mark.parametrize("parse, text, value_or_error", [
-    (_common.seed, "7", 7), (_common.seed, "x", "'x' is not an integer; give a seed such as 0"),
-    (_common.n_jobs, "-1", -1),
-    (_common.n_jobs, "0", "0 should be a positive number of processes, or -1 for all cores"),
-    (_common.positive, "0", "0 should be a positive integer"),
-    (_common.count, "0", 0), (_common.count, "-1", "-1 should be 0 or more"),
-    (_common.positive_float, "0", "0.0 should be > 0"),
-    (_common.non_negative_float, "0", 0.0),
-    (_common.non_negative_float, "nan", "nan should be >= 0"),
-    (_common.seconds, "x", "'x' is not a number of seconds"),
-    (_common.seconds, "-2", "-2.0 should be a positive number of seconds"),
-    (_common.port, "65536", "65536 should be in [0, 65535] (0: any free port)"),
-    (_common.port, "0", 0),
-    (_common.frame_size, "162x118", (162, 118)),
-    (_common.frame_size, "162", "'162' is not WIDTHxHEIGHT; write e.g. 162x118"),
-    (_common.frame_size, "20x20",
+    (_types.seed, "7", 7), (_types.seed, "x", "'x' is not an integer; give a seed such as 0"),
+    (_types.n_jobs, "-1", -1),
+    (_types.n_jobs, "0", "0 should be a positive number of processes, or -1 for all cores"),
+    (_types.positive, "0", "0 should be a positive integer"),
+    (_types.count, "0", 0), (_types.count, "-1", "-1 should be 0 or more"),
+    (_types.positive_float, "0", "0.0 should be > 0"),
+    (_types.non_negative_float, "0", 0.0),
+    (_types.non_negative_float, "nan", "nan should be >= 0"),
+    (_types.seconds, "x", "'x' is not a number of seconds"),
+    (_types.seconds, "-2", "-2.0 should be a positive number of seconds"),
+    (_types.port, "65536", "65536 should be in [0, 65535] (0: any free port)"),
+    (_types.port, "0", 0),
+    (_types.frame_size, "162x118", (162, 118)),
+    (_types.frame_size, "162", "'162' is not WIDTHxHEIGHT; write e.g. 162x118"),
+    (_types.frame_size, "20x20",
      "'20x20': width and height should be in [32, 1024], e.g. 162x118"),
-    (_common.class_names, " five, fist ,", ["five", "fist"]),
-    (_common.class_names, ",", "',' names no class; write e.g. five,fist,V"),
-    (_common.int_list, "1-3,2,8", [1, 2, 3, 8]),
-    (_common.columns, "group=subject", {"group": "subject"}),
+    (_types.class_names, " five, fist ,", ["five", "fist"]),
+    (_types.class_names, ",", "',' names no class; write e.g. five,fist,V"),
+    (_types.int_list, "1-3,2,8", [1, 2, 3, 8]),
+    (_types.columns, "group=subject", {"group": "subject"}),
 ])
 def test_the_argument_types(parse, text, value_or_error):
     if isinstance(value_or_error, str):

@@ -15,7 +15,7 @@ import pytest
 from PIL import Image
 
 from vplnet.cli import main
-from vplnet.cli._common import rect
+from vplnet.cli._types import rect
 from vplnet.data import Window, make_hand_camera_set, read_grey_image
 from vplnet.io import load_model, model_info
 from vplnet.live import crop_box

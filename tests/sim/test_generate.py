@@ -68,7 +68,7 @@ def test_stability_is_the_configuration_and_outcome_the_lift(small_set, tmp_path
     default = load_image_set(out)
     assert [s for s in default.targets[:, 2] if s] == [r["stability"] for r in rows
                                                        if r["object"]]
-    from vplnet.cli._common import columns
+    from vplnet.cli._types import columns
 
     mapping = columns("stability=outcome")  # what --columns stability=outcome gives
     assert mapping == {"stability": "outcome"}

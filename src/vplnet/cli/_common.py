@@ -4,11 +4,8 @@ helpers."""
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
-import json
-import math
 import re
 import sys
 from pathlib import Path
@@ -17,14 +14,16 @@ from typing import NamedTuple
 import numpy as np
 
 from vplnet._atomic import OutputOverlapError, check_not_input, write_text_atomically
-from vplnet._files import FileRefused, read_bounded
 from vplnet._presets import PRESETS, preset_params
+from vplnet.cli._types import COLUMN_NAMES, columns, positive, rect, seed
 from vplnet.data import (
+    WINDOW_FILE,
     ImageSet,
     SyntheticSet,
     Window,
     load_image_set,
     make_hand_camera_set,
+    read_set_window,
 )
 from vplnet.evaluation import PROTOCOLS, ProtocolError, make_splitter
 from vplnet.features import describe_descriptor, descriptor_param
@@ -32,16 +31,14 @@ from vplnet.io import ModelFileError, load_model, model_info
 from vplnet.nets import HandCameraClassifier
 
 __all__ = [
-    "COLUMN_NAMES", "DEFAULT_N_JOBS", "FITS", "FULL_SET", "MAX_LIST_VALUES", "NORMALIZE",
-    "PRESET_NAMES", "PROG", "PROTOCOLS", "QUICK_SET", "SCHEDULER_SCHEMES", "SOLVERS",
-    "WINDOW_FILE", "LoadedSet", "RunError", "UsageError", "add_data_options",
-    "add_model_options", "add_protocol_options", "add_window_options", "check_features",
-    "check_model_window", "class_names", "classifier", "columns", "configuration", "count",
-    "frame_size", "image_set_inputs", "int_list", "load_hand_camera_model", "load_set",
-    "load_set_or_synthetic", "model_params", "n_jobs", "non_negative_float", "port",
-    "positive", "positive_float", "read_set_window", "rect", "refuse_input_overlap",
-    "reword", "scheduler_address", "seconds", "seed", "set_summary", "window_options_given",
-    "window_of", "window_text", "write_csv_atomically",
+    "DEFAULT_N_JOBS", "FITS", "FULL_SET", "NORMALIZE", "PRESET_NAMES", "PROG", "PROTOCOLS",
+    "QUICK_SET", "SCHEDULER_SCHEMES", "SOLVERS", "LoadedSet", "RunError", "UsageError",
+    "add_data_options", "add_model_options", "add_protocol_options", "add_window_options",
+    "check_features", "check_model_window", "classifier", "configuration",
+    "image_set_inputs", "load_hand_camera_model", "load_set", "load_set_or_synthetic",
+    "model_params", "refuse_input_overlap", "reword", "scheduler_address", "set_summary", "stored_window",
+    "window_message", "window_of", "window_options_given", "window_text",
+    "write_csv_atomically",
 ]
 
 PROG = "vplnet"
@@ -59,151 +56,6 @@ class UsageError(Exception):
 
 class RunError(Exception):
     """A run that failed for a reason the message says in full (exit code 1)."""
-
-
-# ----------------------------------------------------------------------------------------
-# argument types: each takes the option's text and returns its value, or raises
-# argparse.ArgumentTypeError with a message that argparse prefixes with the option
-
-def _integer(text: str, hint: str = "") -> int:
-    try:
-        return int(text, 10)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer{hint}") from None
-
-
-def _number(text: str, what: str = "a number") -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
-
-
-def seed(text: str) -> int:
-    """A seed: an integer in [0, 2**32)."""
-    value = _integer(text, "; give a seed such as 0")
-    if not 0 <= value < 2**32:
-        raise argparse.ArgumentTypeError(f"{value} should be in [0, 2**32)")
-    return value
-
-
-def n_jobs(text: str) -> int:
-    """A number of processes: a positive integer, or -1 for all cores."""
-    value = _integer(text, "; give a number of processes, or -1 for all cores")
-    if value == 0 or value < -1:
-        raise argparse.ArgumentTypeError(
-            f"{value} should be a positive number of processes, or -1 for all cores")
-    return value
-
-
-def positive(text: str) -> int:
-    """A positive integer."""
-    value = _integer(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} should be a positive integer")
-    return value
-
-
-def count(text: str) -> int:
-    """A count that may be zero: an integer >= 0."""
-    value = _integer(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value} should be 0 or more")
-    return value
-
-
-def positive_float(text: str) -> float:
-    """A number > 0."""
-    value = _number(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"{value} should be > 0")
-    return value
-
-
-def non_negative_float(text: str) -> float:
-    """A number >= 0."""
-    value = _number(text)
-    if not value >= 0:
-        raise argparse.ArgumentTypeError(f"{value} should be >= 0")
-    return value
-
-
-def seconds(text: str) -> float:
-    """A positive number of seconds."""
-    value = _number(text, "a number of seconds")
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"{value} should be a positive number of seconds")
-    return value
-
-
-def port(text: str) -> int:
-    """A TCP port in [0, 65535] (0: any free port)."""
-    try:
-        value = int(text, 10)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
-    if not 0 <= value < 65536:
-        raise argparse.ArgumentTypeError(
-            f"{value} should be in [0, 65535] (0: any free port)")
-    return value
-
-
-def frame_size(text: str) -> tuple:
-    """``"162x118"`` -> ``(162, 118)``: width and height in [32, 1024]."""
-    w, x, h = text.lower().partition("x")
-    try:
-        size = (int(w, 10), int(h, 10))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not WIDTHxHEIGHT; write e.g. 162x118") from None
-    if not x or not all(32 <= v <= 1024 for v in size):
-        raise argparse.ArgumentTypeError(
-            f"{text!r}: width and height should be in [32, 1024], e.g. 162x118")
-    return size
-
-
-def class_names(text: str) -> list:
-    """``"five,fist,V"`` -> ``["five", "fist", "V"]`` (at least one name)."""
-    names = [t.strip() for t in text.split(",") if t.strip()]
-    if not names:
-        raise argparse.ArgumentTypeError(f"{text!r} names no class; write e.g. five,fist,V")
-    return names
-
-
-MAX_LIST_VALUES = 1000  # values of one grid option: a longer sweep would not end
-
-
-def int_list(text: str) -> list:
-    """``"1-14"``, ``"4,6,8,12"`` or ``"1-4,8"`` -> a list of distinct positive ints, in
-    the order first given; at most ``MAX_LIST_VALUES`` of them (checked before a range is
-    expanded; de-duplicated in linear time)."""
-    out = {}  # an ordered set
-    for part in str(text).split(","):
-        part = part.strip()
-        lo, dash, hi = part.partition("-")
-        try:
-            first = int(lo, 10)
-            last = int(hi, 10) if dash else first
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"{part!r} is not an integer or a range; write e.g. 1-14 or 4,6,8,12") from None
-        if last < first:
-            raise argparse.ArgumentTypeError(
-                f"range {part!r} is empty (it runs downwards); write e.g. 1-14")
-        if first < 1:
-            raise argparse.ArgumentTypeError(f"{first} in {text!r} should be a positive "
-                                             "integer")
-        if last - first + 1 > MAX_LIST_VALUES:
-            raise argparse.ArgumentTypeError(
-                f"range {part!r} has {last - first + 1} values; expected at most "
-                f"{MAX_LIST_VALUES} per option")
-        out.update(dict.fromkeys(range(first, last + 1)))
-        if len(out) > MAX_LIST_VALUES:
-            raise argparse.ArgumentTypeError(
-                f"{text[:40]!r}{'...' if len(text) > 40 else ''} has more than "
-                f"{MAX_LIST_VALUES} distinct values; expected at most {MAX_LIST_VALUES} "
-                "per option")
-    return list(out)
 
 
 # Dask's schemes (distributed.comm): the address is checked before a Client is made, since
@@ -224,26 +76,6 @@ def scheduler_address(text: str) -> str:
 
 SOLVERS = {"exact": {"pca_solver": "auto", "llm_solver": "lstsq"},
             "paper": {"pca_solver": "gha", "llm_solver": "online"}}
-COLUMN_NAMES = ("file", "gesture", "object", "stability", "group", "pose")
-
-
-def columns(text: str) -> dict:
-    """``gesture=class_name,group=subject`` -> ``{"gesture": "class_name", ...}``."""
-    out = {}
-    for part in text.split(","):
-        ours, eq, theirs = part.partition("=")
-        ours, theirs = ours.strip(), theirs.strip()
-        if not eq or not ours or not theirs:
-            raise argparse.ArgumentTypeError(
-                f"{part.strip()!r} is not OURS=CSV_COLUMN; write e.g. "
-                "gesture=class_name,group=subject")
-        if ours not in COLUMN_NAMES:
-            raise argparse.ArgumentTypeError(
-                f"{ours!r} is not one of {', '.join(COLUMN_NAMES)}")
-        if ours in out:
-            raise argparse.ArgumentTypeError(f"{ours!r} is named twice")
-        out[ours] = theirs
-    return out
 
 
 def add_data_options(p) -> None:
@@ -262,70 +94,6 @@ def add_data_options(p) -> None:
 
 FITS = ("letterbox", "stretch")  # Window.fit
 NORMALIZE = ("zscore", "minmax", "none")  # Window.normalize; none: None
-WINDOW_FILE = "window.json"  # an image set's stored window (vplnet data from-bag --rect)
-_MAX_WINDOW_FILE_BYTES = 64 * 1024
-_RECT_FORM = ("X,Y,W,H: four whole pixels (e.g. 80,40,480,400) or four fractions of the "
-              "frame, each written with a dot (e.g. 0.125,0.1,0.75,0.8)")
-
-
-def rect(text: str) -> tuple:
-    """``--rect X,Y,W,H``: the processing rectangle, left, top, width and height.
-
-    Pixels when all four values are whole numbers without a dot (``80,40,480,400``: ints,
-    x, y >= 0 and w, h >= 1); fractions of the frame's width and height when all four are
-    written with a dot (``0.125,0.1,0.75,0.8``: floats in [0, 1], w, h > 0, x + w <= 1 and
-    y + h <= 1).  A mix of the two is refused, so ``0,0,1,1`` (one pixel) and
-    ``0.0,0.0,1.0,1.0`` (the whole frame) cannot be confused.  Returns the tuple that
-    :class:`vplnet.data.Window` takes as ``rect``.
-    """
-    parts = [t.strip() for t in str(text).split(",")]
-    if len(parts) != 4 or not all(parts):
-        raise argparse.ArgumentTypeError(f"{text!r} is not {_RECT_FORM}")
-    dotted = ["." in t for t in parts]
-    if any(dotted) and not all(dotted):
-        raise argparse.ArgumentTypeError(
-            f"{text!r} mixes pixels and fractions; write all four values with a dot for "
-            "fractions of the frame (e.g. 0.0,0.1,0.8,0.9) or all four as whole pixels "
-            "(e.g. 0,48,512,384)")
-    if all(dotted):
-        values = []
-        for t in parts:
-            try:
-                v = float(t)
-            except ValueError:
-                v = math.nan
-            if not (math.isfinite(v) and 0.0 <= v <= 1.0):
-                raise argparse.ArgumentTypeError(
-                    f"{text!r}: {t!r} is not a fraction in [0, 1]; fractions of the frame "
-                    "are in [0, 1] (whole pixels are written without a dot)")
-            values.append(v)
-        x, y, w, h = values
-        if w == 0 or h == 0:
-            raise argparse.ArgumentTypeError(
-                f"{text!r}: the width and height should be > 0")
-        if x + w > 1 + 1e-9 or y + h > 1 + 1e-9:
-            raise argparse.ArgumentTypeError(
-                f"{text!r} reaches outside the frame (x + w = {x + w:g}, y + h = {y + h:g}); "
-                "fractions need x + w <= 1 and y + h <= 1")
-        return (x, y, w, h)
-    values = []
-    for t in parts:
-        try:
-            values.append(int(t, 10))
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"{text!r}: {t!r} is not a whole number of pixels; expected "
-                f"{_RECT_FORM}") from None
-    x, y, w, h = values
-    if x < 0 or y < 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: x and y should be >= 0 (pixels from "
-                                         "the frame's left and top edges)")
-    if w < 1 or h < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: the width and height should be at "
-                                         "least 1 pixel")
-    return (x, y, w, h)
-
-
 def add_window_options(p, *, model=False, stored=False) -> None:
     """``--rect``, ``--fit`` and ``--normalize``: how every image is cut to the 81 x 59
     window (each left out: the set's stored window's, else the default's).  With
@@ -392,33 +160,7 @@ def window_text(window) -> str:
     return f"{window.size[0]} x {window.size[1]} from {where}, {window.fit}{norm}"
 
 
-def read_set_window(folder):
-    """The window stored with an image set (``FOLDER/window.json``, written by ``vplnet
-    data from-bag --rect``), or None where there is none.
-
-    Raises
-    ------
-    RunError
-        A window file that cannot be read or does not hold a window, naming the file.
-    """
-    path = Path(folder) / WINDOW_FILE
-    if not path.exists() and not path.is_symlink():
-        return None
-    try:
-        raw = read_bounded(path, max_bytes=_MAX_WINDOW_FILE_BYTES,
-                           expected="a JSON window file")
-        return Window.from_dict(json.loads(raw.decode("utf-8")))
-    except FileRefused as exc:
-        raise RunError(f"{path} {exc.reason}") from None
-    except RecursionError:
-        raise RunError(f"{path}: nests too many levels deep for a window") from None
-    except (ValueError, UnicodeDecodeError) as exc:  # JSONDecodeError, a bad field
-        raise RunError(f"{path}: not a window file ({exc}); expected the JSON of "
-                       "Window.to_dict(), e.g. {\"rect\": [80, 40, 480, 400], \"fit\": "
-                       "\"letterbox\"}") from None
-
-
-def _window_message(message) -> str:
+def window_message(message) -> str:
     """A Window message in the options' words (``Window rect=`` -> ``--rect``)."""
     return re.sub(r"\bWindow (rect|fit|normalize)=", lambda m: f"--{m.group(1)} ",
                   str(message))
@@ -493,23 +235,32 @@ def add_model_options(p, *, grid=False) -> None:
                        help="seed of the classifier (default: 0)")
 
 
+def stored_window(folder):
+    """The window an image set stores (:func:`vplnet.data.read_set_window`), or None; a
+    bad window file is a failed run."""
+    try:
+        return read_set_window(folder)
+    except ValueError as exc:
+        raise RunError(str(exc)) from None
+
+
 def load_set(args, *, windows=True):
     """The image set, its window and (with ``windows``) the windows as one matrix (else
     None); a missing folder is bad usage, a bad set a failed run.
 
     The window is the set's stored one (``DATASET/window.json``, see
-    :func:`read_set_window`) or the default, with the fields ``--rect``, ``--fit`` and
+    :func:`vplnet.data.read_set_window`) or the default, with the fields ``--rect``, ``--fit`` and
     ``--normalize`` give replaced (:func:`window_of`)."""
     if not Path(args.dataset).is_dir():
         raise UsageError(f"DATASET {args.dataset} does not exist or is not a folder")
     if args.layout == "folders" and args.columns is not None:
         raise UsageError("--columns applies to --layout csv only")
-    window = window_of(args, read_set_window(args.dataset))
+    window = window_of(args, stored_window(args.dataset))
     try:
         image_set = load_image_set(args.dataset, columns=args.columns, layout=args.layout)
         X = image_set.windows(window) if windows else None
     except ValueError as exc:
-        raise RunError(_window_message(exc)) from None
+        raise RunError(window_message(exc)) from None
     return image_set, window, X
 
 

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from pathlib import Path
@@ -12,29 +11,24 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from vplnet._atomic import write_text_atomically
 from vplnet._text import printable
 from vplnet.cli._common import (
     PROG,
-    WINDOW_FILE,
     RunError,
     UsageError,
     add_window_options,
-    class_names,
-    columns,
     image_set_inputs,
-    non_negative_float,
-    positive,
-    read_set_window,
     refuse_input_overlap,
     reword,
-    seed,
     set_summary,
+    stored_window,
     window_of,
     window_options_given,
     window_text,
 )
+from vplnet.cli._types import class_names, columns, non_negative_float, positive, seed
 from vplnet.data import (
+    WINDOW_FILE,
     bag_to_image_set,
     bag_topics,
     group_by_views,
@@ -42,6 +36,7 @@ from vplnet.data import (
     mix_image_sets,
     read_bag_frames,
     write_image_set,
+    write_set_window,
 )
 
 # the label columns of a set from a bag (vplnet.data.bag_to_image_set's labels)
@@ -168,7 +163,7 @@ def _mixed_window(args):
     """The window the mixed inputs store (their ``window.json``), when they all store the
     same one; None when none stores one; bad usage when they differ."""
     stored = [(f"--{kind}s {getattr(args, f'{kind}s')}",
-               read_set_window(getattr(args, f"{kind}s")))
+               stored_window(getattr(args, f"{kind}s")))
               for kind in ("gesture", "object") if getattr(args, f"{kind}s") is not None]
     windows = {w for _, w in stored}
     if windows == {None}:
@@ -183,17 +178,11 @@ def _mixed_window(args):
 
 
 def _write_set_window(folder, window):
-    """``FOLDER/window.json`` holding ``window``, or removed (None: a set without one, and
-    an old set's window is not its own); returns its path."""
-    path = Path(folder) / WINDOW_FILE
+    """Store ``window`` with the set in ``folder`` (None: remove an old one); its path."""
     try:
-        if window is not None:
-            write_text_atomically(path, json.dumps(window.to_dict()) + "\n")
-        elif path.is_file() or path.is_symlink():
-            path.unlink()
+        return write_set_window(folder, window)
     except OSError as exc:
-        raise RunError(f"cannot write {path}: {exc}") from None
-    return path
+        raise RunError(f"cannot write {Path(folder) / WINDOW_FILE}: {exc}") from None
 
 
 def _add_from_bag(sub) -> None:

@@ -29,9 +29,8 @@ from vplnet.cli._common import (
     UsageError,
     configuration,
     load_set_or_synthetic,
-    n_jobs,
-    seed,
 )
+from vplnet.cli._types import n_jobs, seed
 from vplnet.cli.sim import progress_printer
 from vplnet.data import Window, load_image_set
 from vplnet.evaluation import (

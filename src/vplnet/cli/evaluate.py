@@ -19,11 +19,10 @@ from vplnet.cli._common import (
     classifier,
     configuration,
     load_set,
-    n_jobs,
-    positive,
     set_summary,
     window_text,
 )
+from vplnet.cli._types import n_jobs, positive
 from vplnet.data import Window
 from vplnet.evaluation import (
     ResultRow,

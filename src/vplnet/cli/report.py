@@ -10,7 +10,6 @@ import numpy as np
 
 from vplnet._text import printable
 from vplnet.cli._common import (
-    COLUMN_NAMES,
     DEFAULT_N_JOBS,
     FULL_SET,
     PROG,
@@ -22,13 +21,11 @@ from vplnet.cli._common import (
     add_window_options,
     check_protocol,
     classifier,
-    columns,
     image_set_inputs,
     load_set_or_synthetic,
-    n_jobs,
-    positive,
     refuse_input_overlap,
 )
+from vplnet.cli._types import COLUMN_NAMES, columns, n_jobs, positive
 from vplnet.data import Window, read_grey_image
 from vplnet.live import crop_box
 from vplnet.report import build_report, check_target, write_report

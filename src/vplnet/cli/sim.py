@@ -7,16 +7,8 @@ import sys
 import time
 from pathlib import Path
 
-from vplnet.cli._common import (
-    PROG,
-    RunError,
-    UsageError,
-    count,
-    frame_size,
-    n_jobs,
-    refuse_input_overlap,
-    seed,
-)
+from vplnet.cli._common import PROG, RunError, UsageError, refuse_input_overlap
+from vplnet.cli._types import count, frame_size, n_jobs, seed
 from vplnet.sim import SimUnavailable, generate_set, parse_conditions
 
 SIM_INSTALL = 'pip install "vplnet[sim]"'

@@ -10,7 +10,6 @@ from pathlib import Path
 
 from vplnet._files import FileRefused, read_bounded
 from vplnet.cli._common import (
-    COLUMN_NAMES,
     DEFAULT_N_JOBS,
     FULL_SET,
     PRESET_NAMES,
@@ -23,19 +22,14 @@ from vplnet.cli._common import (
     add_window_options,
     check_protocol,
     classifier,
-    columns,
     configuration,
     image_set_inputs,
-    int_list,
     load_set_or_synthetic,
-    n_jobs,
-    positive,
     refuse_input_overlap,
     scheduler_address,
-    seconds,
-    seed,
     window_text,
 )
+from vplnet.cli._types import COLUMN_NAMES, columns, int_list, n_jobs, positive, seconds, seed
 from vplnet.data import Window
 from vplnet.evaluation import check_writable, sweep
 from vplnet.plots import SAVE_SUFFIXES, SweepDisplay

@@ -20,11 +20,11 @@ from vplnet.cli._common import (
     configuration,
     image_set_inputs,
     load_set,
-    positive,
     refuse_input_overlap,
     set_summary,
     window_text,
 )
+from vplnet.cli._types import positive
 from vplnet.data import Window, data_checksum
 from vplnet.io import save_model
 

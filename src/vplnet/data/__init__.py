@@ -4,7 +4,8 @@ The built-in synthetic hand-camera set (:func:`make_hand_camera_set`), a small t
 set drawn with numpy alone (the simulated scene is :mod:`vplnet.sim`); labelled image sets
 read from folders (:func:`load_image_set`, :class:`ImageSet`) and single image files
 (:func:`read_grey_image`, with the bounds every reader applies); the processing window
-(:class:`Window`) that turns a frame into the classifier's input vector; and the
+(:class:`Window`) that turns a frame into the classifier's input vector, and the one a set
+stores (:func:`read_set_window`, :func:`write_set_window`); and the
 fingerprint of training data (:func:`data_checksum`) that model files and sweeps keep.
 
 Robot-side data: ROS image messages (``sensor_msgs/Image``, ``CompressedImage``) to frames
@@ -30,6 +31,7 @@ from vplnet.data._ros_images import (
     decode_image_message,
     encode_compressed_image,
 )
+from vplnet.data._set_window import WINDOW_FILE, read_set_window, write_set_window
 from vplnet.data._synthetic import (
     GESTURE_CLASSES,
     OBJECT_CLASSES,
@@ -52,6 +54,7 @@ __all__ = [
     "StampedFrame",
     "SyntheticSet",
     "TruncatedBagWarning",
+    "WINDOW_FILE",
     "Window",
     "bag_to_image_set",
     "bag_topics",
@@ -64,5 +67,7 @@ __all__ = [
     "mix_image_sets",
     "read_bag_frames",
     "read_grey_image",
+    "read_set_window",
     "write_image_set",
+    "write_set_window",
 ]

@@ -18,17 +18,12 @@ from vplnet.cli._common import (
     UsageError,
     check_features,
     classifier,
-    columns,
     image_set_inputs,
     load_hand_camera_model,
-    non_negative_float,
-    port,
-    positive,
-    positive_float,
     refuse_input_overlap,
     reword,
-    seed,
 )
+from vplnet.cli._types import columns, non_negative_float, port, positive, positive_float, seed
 from vplnet.data import Window, load_image_set
 from vplnet.live import (
     CentringSearch,

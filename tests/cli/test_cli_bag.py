@@ -250,8 +250,8 @@ def test_a_range_without_frames_and_a_refused_out(tmp_path, capsys):
     assert main(["data", "from-bag", str(tmp_path / "b.mcap"), "--out", str(tmp_path / "s"),
                  "--start", "100"]) == 1
     err = capsys.readouterr().err
-    assert f"no frame of {TOPIC} in the range --start 100.0, end=None" not in err
-    assert f"no frame of {TOPIC} in the range --start 100.0, --end None" in err
+    assert f"no frame of {TOPIC} in the range --start 100.0 (seconds" in err
+    assert "None" not in err
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "keep.txt").write_text("x")
     assert main(["data", "from-bag", str(tmp_path / "b.mcap"), "--out",

@@ -244,8 +244,7 @@ def test_bad_ranges_are_refused(tmp_path, kw, expected):
 def test_an_empty_range_writes_nothing(tmp_path):
     bag = tmp_path / "bag.mcap"
     png_bag(bag, 3)
-    with pytest.raises(ValueError, match=f"no frame of {TOPIC} in the range start=100, "
-                                         "end=None"):
+    with pytest.raises(ValueError, match=rf"no frame of {TOPIC} in the range start=100 \(seconds"):
         bag_to_image_set(bag, tmp_path / "set", start=100)
     assert not (tmp_path / "set").exists()
 

@@ -527,8 +527,11 @@ def bag_to_image_set(bag, out, *, topic=None, every=1, start=None, end=None, lab
     check_not_input(out, [("the bag", bag)], name="out", inside=True)
     plan = _plan(bag, topic, start, end, every)
     if plan.total == 0:
-        raise ValueError(f"bag {bag}: no frame of {plan.topic} in the range start={start!r}, "
-                         f"end={end!r} (seconds from the bag's first message)")
+        bounds = ", ".join(f"{k}={v!r}" for k, v in (("start", start), ("end", end))
+                           if v is not None)
+        where = (f"in the range {bounds} (seconds from the bag's first message)" if bounds
+                 else "in the bag")
+        raise ValueError(f"bag {bag}: no frame of {plan.topic} {where}")
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     staged = Path(tempfile.mkdtemp(prefix=".images.", suffix=".tmp", dir=out))

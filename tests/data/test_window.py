@@ -177,3 +177,25 @@ def test_pil_images_are_converted_like_files():
                                   np.asarray(pal.convert("L"), dtype=np.float32) / 255)
     with pytest.raises(ValueError, match="not 8 bit"):
         win.apply(Image.fromarray(np.zeros((4, 4), dtype=np.float32)))
+
+
+@pytest.mark.parametrize("rect", [None, (10, 5, 40, 30), (0, 0, 64, 48), (0.125, 0.1, 0.75, 0.8),
+                                  (0.0, 0.0, 1.0, 1.0), (0.999, 0.999, 0.001, 0.001)])
+def test_crop_box_is_the_rectangle_apply_cuts(rect):
+    """Window.crop_box gives the pixels the window is cut from (read off an index grid
+    through the same crop, so a box drawn on a frame is exactly what the model sees)."""
+    H, W = 48, 64
+    win = Window(rect=rect)
+    x0, y0, x1, y1 = win.crop_box(H, W)
+    grid = np.arange(H * W).reshape(H, W)
+    np.testing.assert_array_equal(win._crop(grid), grid[y0:y1, x0:x1])
+    assert 0 <= x0 < x1 <= W and 0 <= y0 < y1 <= H
+    if rect is None:
+        assert (x0, y0, x1, y1) == (0, 0, W, H)
+    elif isinstance(rect[0], int):
+        assert (x0, y0, x1 - x0, y1 - y0) == rect
+
+
+def test_crop_box_refuses_pixels_outside_the_frame():
+    with pytest.raises(ValueError, match=r"reaches outside the image of 64 x 48 pixels"):
+        Window(rect=(10, 5, 60, 30)).crop_box(48, 64)

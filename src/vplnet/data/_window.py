@@ -229,22 +229,43 @@ class Window:
             g = g[:, :, :3] @ _LUMA
         return g.astype(np.float32)
 
-    def _crop(self, g):
-        H, W = g.shape
+    def crop_box(self, height, width):
+        """The processing rectangle in a ``height`` x ``width`` frame, in whole pixels.
+
+        Parameters
+        ----------
+        height, width : int
+            The frame's size.
+
+        Returns
+        -------
+        (x0, y0, x1, y1) : tuple of int
+            The columns ``x0:x1`` and rows ``y0:y1`` that :meth:`apply` cuts (the whole
+            frame without a ``rect``; fractions rounded half up, at least one pixel).
+
+        Raises
+        ------
+        ValueError
+            A ``rect`` in pixels that reaches outside the frame.
+        """
+        H, W = int(height), int(width)
         if self.rect is None:
-            return g
+            return 0, 0, W, H
         if all(isinstance(v, int) for v in self.rect):
             x, y, w, h = self.rect
             if x + w > W or y + h > H:
                 raise ValueError(
                     f"Window rect={self.rect} (pixels) reaches outside the image of "
                     f"{W} x {H} pixels (width x height).")
-            return g[y:y + h, x:x + w]
+            return x, y, x + w, y + h
         fx, fy, fw, fh = self.rect
         x0, y0 = _round_half_up(fx * W), _round_half_up(fy * H)
         x1 = min(W, max(x0 + 1, _round_half_up((fx + fw) * W)))
         y1 = min(H, max(y0 + 1, _round_half_up((fy + fh) * H)))
-        x0, y0 = min(x0, x1 - 1), min(y0, y1 - 1)
+        return min(x0, x1 - 1), min(y0, y1 - 1), x1, y1
+
+    def _crop(self, g):
+        x0, y0, x1, y1 = self.crop_box(*g.shape)
         return g[y0:y1, x0:x1]
 
     def apply(self, image):

@@ -39,8 +39,9 @@ command is a stop).
 **Recording** (``recorder=``, e.g. :class:`~vplnet.live.McapRecorder`): the loop calls
 ``recorder.start(config)`` once (:meth:`LiveLoop.run_config`), then for every frame, after
 its command has left, ``recorder.frame(frame, window)`` and ``recorder.decision(decision,
-phase, age_ns)``; ``recorder.command(twist, sent)`` for every twist sent (stops included,
-also from the watchdog's thread), ``recorder.action(message, sent)`` for grasps and
+phase, age_ns)``; ``recorder.command(twist, sent, t_ns)`` for every twist sent (stops
+included, also from the watchdog's thread; ``t_ns`` when it was sent, ns since the epoch;
+a frame's commands are recorded once the last of them has left), ``recorder.action(message, sent)`` for grasps and
 releases, and ``recorder.status(event)`` for the link going down or up, a change of the
 robot's status, a dead-man stop and the run's end.  A recorder that raises is a failing
 thread: the robot is stopped at once and :meth:`LiveLoop.run` raises
@@ -276,6 +277,8 @@ class LiveLoop:
         self.recorder = recorder
         self._recording = recorder is not None
         self._robot_status = None
+        self._deferred = None  # the commands of the frame being acted on, to record after
+        self._loop_thread = None
         self.stats = LoopStats()
         self.phase = "guide"
         self.cue = None
@@ -327,8 +330,26 @@ class LiveLoop:
                 self.stats.motion_commands += 1
                 self._moving = True
                 self._last_motion_ns = self.clock.monotonic_ns()
-            self._record("command", twist, ok)  # after the command has left
+            # after the command has left; in the loop's own frame, after the frame's last
+            # command (so that recording never adds to the frame-to-command latency)
+            if self._deferred is not None and threading.current_thread() is self._loop_thread:
+                self._deferred.append((twist, ok, time.time_ns()))
+            else:
+                self._record("command", twist, ok, time.time_ns())
         return ok
+
+    def _act_timed(self, d, dt):
+        """:meth:`_act`, its commands recorded once it is done (by the caller)."""
+        self._deferred = []
+        try:
+            self._act(d, dt)
+        finally:
+            deferred, self._deferred = self._deferred, None
+        return deferred
+
+    def _record_commands(self, deferred):
+        for twist, ok, t_ns in deferred:
+            self._record("command", twist, ok, t_ns)
 
     def _record(self, method, *args):
         """Call ``recorder.<method>(*args)``; a recorder that fails stops the robot and
@@ -481,6 +502,7 @@ class LiveLoop:
 
     def _run(self, source, signals):
         stats = self.stats
+        self._loop_thread = threading.current_thread()
         first_shape = None
         prev_t = None
         for frame in source:
@@ -526,7 +548,7 @@ class LiveLoop:
                              f"({stats.malformed} malformed so far)")
                 d = self.decider.reject(tf, "malformed frame")
                 d.index = frame.index
-                self._act(d, dt)
+                self._record_commands(self._act_timed(d, dt))
                 self._record("frame", frame, None)
                 self._record("decision", d, self.phase, age)
                 if self._fault is not None or self._done(frame):
@@ -538,8 +560,9 @@ class LiveLoop:
             d = self.decider.decide(x, tf)
             d.index = frame.index
             t2 = time.perf_counter_ns()
-            self._act(d, dt)
+            deferred = self._act_timed(d, dt)
             t3 = time.perf_counter_ns()
+            self._record_commands(deferred)
             stats.processed += 1
             stats.rejected += int(not d.recognised)
             lat = {"preprocess": t1 - t0, "classify": t2 - t1, "command": t3 - t2,

@@ -52,7 +52,7 @@ Crash safety
 
 The hook in :class:`~vplnet.live.LiveLoop` (``recorder=``) is any object with the methods
 ``start(config)``, ``frame(frame, window)``, ``decision(decision, phase, age_ns)``,
-``command(twist, sent)``, ``action(message, sent)`` and ``status(event)``; the loop calls
+``command(twist, sent, t_ns)``, ``action(message, sent)`` and ``status(event)``; the loop calls
 them from its own thread (``command`` also from the dead-man watchdog's: they must be
 thread-safe) after the command of a frame has left, never before.  A recorder that
 raises ends the run as a failing thread does: the robot is stopped at once, no motion is
@@ -376,12 +376,14 @@ class McapRecorder:
                 "latency_ms": {k: v / 1e6 for k, v in decision.latency_ns.items()}})
             self._maybe_flush()
 
-    def command(self, twist, sent=True):
-        """Record a twist the loop sent (a stop is a zero twist)."""
+    def command(self, twist, sent=True, t_ns=None):
+        """Record a twist the loop sent (a stop is a zero twist) at ``t_ns`` (ns since the
+        epoch; default now)."""
+        t_ns = time.time_ns() if t_ns is None else int(t_ns)
         with self._lock:
             lx, ly, lz = (float(v) for v in twist.linear)
             ax, ay, az = (float(v) for v in twist.angular)
-            self._write(COMMANDS, {"header": _header(time.time_ns(), twist.frame),
+            self._write(COMMANDS, {"header": _header(t_ns, twist.frame),
                                    "twist": {"linear": {"x": lx, "y": ly, "z": lz},
                                              "angular": {"x": ax, "y": ay, "z": az}}})
             if not sent:

@@ -38,6 +38,7 @@
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 import warnings
@@ -155,7 +156,8 @@ class RosImageSource(FrameSource):
     def _open(self):
         roslibpy = _roslibpy()
         self._msg = roslibpy.Message
-        if self._log is not None:
+        if self._log is not None and not any(  # a RosRobot's may be there already
+                isinstance(h, _TransportLog) for h in logging.getLogger("roslibpy").handlers):
             self._transport_log = _TransportLog(self._note)
             self._transport_log.install()
         ros = roslibpy.Ros(self.url, transport="asyncio")

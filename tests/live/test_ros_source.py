@@ -241,3 +241,33 @@ def test_the_command_line_fails_in_one_line_and_the_robot_stays_still(tmp_path, 
     err = capsys.readouterr().err
     assert rc == 2 and "--source 'ros:ws://127.0.0.1:9090': expected ros:ws://HOST:PORT/TOPIC" \
         in err, err
+
+
+def test_the_frame_age_is_in_the_view_and_the_stats(trained, held_out):
+    from vplnet.live import LiveView
+
+    left = held_out["gesture:left"][0]
+    buf = io.StringIO()
+    with RosbridgeServer() as srv, LiveView() as view:
+        src = RosImageSource(srv.url, "/hand/image_raw", frame_timeout=0.4)
+        loop = _loop(trained, src, buf, view=view, max_frames=3)
+
+        def camera():
+            assert _subscribed(srv, "/hand/image_raw")
+            for _ in range(3):  # stamped 50 ms before they are sent
+                srv.publish("/hand/image_raw", _wire(raw_image(
+                    left, "mono8", stamp_ns=time.time_ns() - 50_000_000)))
+                time.sleep(0.05)
+
+        threading.Thread(target=camera, daemon=True).start()
+        with loop.robot:
+            stats = loop.run()
+        state = view.state()
+        page = view.page()
+    assert stats.frames == 3 and len(stats.frame_age_ns) == 3
+    assert all(50e6 <= a < 2e9 for a in stats.frame_age_ns)
+    d = stats.to_dict()
+    assert d["frame_age_ms_median"] >= 50 and d["source_dropped"] == src.dropped
+    assert state["age"].endswith(f" ms ({src.dropped} dropped by the source)"), state["age"]
+    assert int(state["age"].split()[0]) >= 50 and '<span id="age">' in page
+    assert "frame age median" in stats.summary()

@@ -320,3 +320,19 @@ def test_a_recorder_that_fails_at_the_start_opens_no_source(tmp_path, trained, h
             loop.run()
     assert not opened and loop.stats.frames == 0
     assert {json.loads(x)["type"] for x in buf.getvalue().splitlines()} == {"stop"}
+
+
+def test_malformed_frames_are_recorded_where_they_are_images(tmp_path, trained, held_out):
+    left = held_out["gesture:left"]
+    frames = [left[0], np.zeros((10, 10), np.uint8), "not a frame", np.zeros((4, 4, 2)),
+              left[1]]
+    rec = McapRecorder(tmp_path / "run.mcap")
+    loop, _, _ = _run(trained, ArraySource(frames), recorder=rec)
+    assert loop.stats.malformed == 3 and rec.skipped == 2
+    msgs = _messages(tmp_path / "run.mcap")
+    imgs = [decode_image_message(m).image for t, _, m in msgs
+            if t == "/vplnet/camera/compressed"]
+    assert [i.shape for i in imgs] == [(59, 81), (10, 10), (59, 81)]
+    rec_d = _json(msgs, "/vplnet/decision")
+    assert [r["reason"] for r in rec_d][1:4] == ["malformed frame"] * 3
+    assert rec_d[1]["distance"] is None  # NaN as null

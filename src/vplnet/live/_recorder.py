@@ -146,8 +146,12 @@ def _header(stamp_ns, frame_id):
 
 def _eight_bit(image):
     """A frame as an (H, W) or (H, W, 3) uint8 image for the frames topic (the sources'
-    frames are that already; others are converted as the view shows them)."""
-    a = np.asarray(image)
+    frames are that already; others are converted as the view shows them), or None for
+    one that is no image at all (a malformed frame the loop skipped)."""
+    if not isinstance(image, np.ndarray) or image.size == 0 or image.dtype.kind not in "uif" \
+            or not (image.ndim == 2 or (image.ndim == 3 and image.shape[2] in (1, 3, 4))):
+        return None
+    a = image
     if a.ndim == 3 and a.shape[2] == 1:
         a = a[:, :, 0]
     if a.ndim == 3 and a.shape[2] == 4:
@@ -205,6 +209,9 @@ class McapRecorder:
     ----------
     messages : dict of str to int
         Messages written per topic.
+    skipped : int
+        Frames that were no image at all (malformed frames the loop skipped: not an array,
+        a shape no image has); their decisions are recorded, the frames not.
     """
 
     def __init__(self, path, *, image_format="png", jpeg_quality=90, record_window=True,
@@ -242,6 +249,7 @@ class McapRecorder:
                                   "overwrite=True")
         check_not_input(self.path, list(inputs), name="path")
         self.messages = {t: 0 for t in RECORDING_TOPICS}
+        self.skipped = 0
         self._lock = threading.RLock()
         self._writer = None
         self._fh = None
@@ -347,12 +355,13 @@ class McapRecorder:
         """Record a frame (and its window, if any) as the loop received it."""
         with self._lock:
             stamp = self.stamp(frame)
-            if isinstance(frame.image, np.ndarray) and frame.image.size:
-                msg = encode_compressed_image(_eight_bit(frame.image),
-                                              format=self.image_format,
-                                              quality=self.jpeg_quality, stamp_ns=stamp,
-                                              frame_id="hand_camera")
-                self._write(FRAMES, msg)
+            image = _eight_bit(frame.image)
+            if image is None:
+                self.skipped += 1
+            else:
+                self._write(FRAMES, encode_compressed_image(
+                    image, format=self.image_format, quality=self.jpeg_quality,
+                    stamp_ns=stamp, frame_id="hand_camera"))
             if window is not None and self.record_window:
                 w = np.ascontiguousarray(window, dtype="<f4")
                 w = w.reshape(w.shape[0], -1) if w.ndim >= 2 else w.reshape(1, -1)

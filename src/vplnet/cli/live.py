@@ -60,7 +60,8 @@ def add(subparsers) -> None:
         "live",
         help="run the live loop: camera frames -> recognition -> robot commands",
         description=(
-            "Read frames from a camera, a video, an image folder or the simulator, cut each "
+            "Read frames from a camera, a video, an image folder, a ROS image topic "
+            "(through rosbridge), a ROS 2 bag or the simulator, cut each "
             "to the model's window exactly as in training, recognise it (rejecting what the "
             "model does not know), smooth over frames and send end-effector commands to a "
             "robot: tool-frame twists for gestures, a grasp for a recognised object, then "

@@ -18,7 +18,6 @@ from vplnet.cli import main
 from vplnet.cli._types import rect
 from vplnet.data import Window, make_hand_camera_set, read_grey_image
 from vplnet.io import load_model, model_info
-from vplnet.live import crop_box
 from vplnet.report import build_report
 
 # the scene sits at x 20..101, y 10..69 of a 140 x 90 frame
@@ -312,11 +311,11 @@ def test_the_frames_picture_outlines_the_box_the_window_cuts(framed_set):
     image = read_grey_image(framed_set / "img" / "000.png")
     for r in (SCENE, (0.1, 0.2, 0.5, 0.6)):
         window = Window(rect=r)
-        x0, y0, x1, y1 = crop_box(window, *image.shape)
+        x0, y0, x1, y1 = window.crop_box(*image.shape)
         same = Window(rect=r, size=(x1 - x0, y1 - y0), fit="stretch").apply(image)
         np.testing.assert_array_equal(same, image[y0:y1, x0:x1].astype(np.float32) / 255)
     data = make_hand_camera_set(12, 12, random_state=0)
-    frames = [(image, crop_box(Window(rect=SCENE), *image.shape))] * 3
+    frames = [(image, Window(rect=SCENE).crop_box(*image.shape))] * 3
     report = build_report(data.X, data.targets, protocol="stratified", n_splits=2,
                           baselines=False, frames=frames, window=Window(rect=SCENE),
                           frame_titles=["a", "b", "c"])

@@ -199,3 +199,8 @@ def test_crop_box_is_the_rectangle_apply_cuts(rect):
 def test_crop_box_refuses_pixels_outside_the_frame():
     with pytest.raises(ValueError, match=r"reaches outside the image of 64 x 48 pixels"):
         Window(rect=(10, 5, 60, 30)).crop_box(48, 64)
+
+
+def test_crop_box_of_fractions_in_a_camera_frame():
+    assert Window(rect=(0.1, 0.2, 0.5, 0.5)).crop_box(480, 640) == (64, 96, 384, 336)
+    assert Window().crop_box(48, 64) == (0, 0, 64, 48)

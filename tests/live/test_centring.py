@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from vplnet.data import Window
-from vplnet.live import CentringSearch, crop_box
+from vplnet.live import CentringSearch
 
 PAD = 24
 
@@ -20,13 +20,6 @@ def _frame(img, dx, dy):
 def search(trained):
     window = Window(rect=(PAD, PAD, 81, 59))
     return CentringSearch(trained["model"], window, max_shift=3), window
-
-
-def test_crop_box_is_the_window_crop():
-    w = Window(rect=(0.1, 0.2, 0.5, 0.5))
-    x0, y0, x1, y1 = crop_box(w, 480, 640)
-    assert (x0, y0, x1, y1) == (64, 96, 384, 336)
-    assert crop_box(Window(), 48, 64) == (0, 0, 64, 48)
 
 
 def test_unshifted_search_window_matches_apply(search, held_out):

@@ -27,7 +27,6 @@ from vplnet.cli._common import (
 )
 from vplnet.cli._types import COLUMN_NAMES, columns, n_jobs, positive
 from vplnet.data import Window, read_grey_image
-from vplnet.live import crop_box
 from vplnet.report import build_report, check_target, write_report
 
 FRAMES_SHOWN = 6  # source frames drawn with the processing rectangle
@@ -172,7 +171,7 @@ def _frames(image_set, window):
         path = image_set.paths[i]
         try:
             image = read_grey_image(path)
-            box = crop_box(window, *image.shape[:2])
+            box = window.crop_box(*image.shape[:2])
         except ValueError as exc:  # read before, by the windows: not expected here
             raise RunError(f"{path}: {exc}") from None
         frames.append((image, box))

@@ -21,7 +21,7 @@ ROS 2 bag that :class:`McapSource` replays.
 ``vplnet live`` is the command line.
 """
 
-from vplnet.live._centring import CentringCue, CentringSearch, crop_box
+from vplnet.live._centring import CentringCue, CentringSearch
 from vplnet.live._commands import (
     GESTURE_DIRECTIONS,
     GraspConfig,
@@ -76,6 +76,6 @@ __all__ = [
     "MotionController", "RECORDING_TOPICS", "Robot", "RobotConnectionError",
     "RosImageSource", "RosRobot", "StabilityPolicy", "Twist", "VideoSource",
     "Workspace", "calibrate", "calibrate_and_save", "calibration_file",
-    "calibration_path", "crop_box", "load_calibration", "nearest_reference_distance",
+    "calibration_path", "load_calibration", "nearest_reference_distance",
     "open_robot", "open_source",
 ]

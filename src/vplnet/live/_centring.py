@@ -30,24 +30,7 @@ from PIL import Image
 
 from vplnet.data import Window
 
-__all__ = ["CentringCue", "CentringSearch", "crop_box"]
-
-
-def crop_box(window, height, width):
-    """The processing rectangle of ``window`` in a ``height`` x ``width`` frame.
-
-    Returns
-    -------
-    (x0, y0, x1, y1) : int
-        Pixel columns ``x0:x1`` and rows ``y0:y1``, exactly as ``Window.apply`` crops
-        (read off its own crop of an index grid).
-    """
-    grid = np.arange(height * width, dtype=np.int64).reshape(height, width)
-    c = window._crop(grid)
-    first, last = int(c[0, 0]), int(c[-1, -1])
-    y0, x0 = divmod(first, width)
-    y1, x1 = divmod(last, width)
-    return x0, y0, x1 + 1, y1 + 1
+__all__ = ["CentringCue", "CentringSearch"]
 
 
 @dataclass(frozen=True)
@@ -107,7 +90,7 @@ class CentringSearch:
     def _geom(self, height, width):
         key = (height, width)
         if key not in self._geometry:
-            x0, y0, x1, y1 = crop_box(self.window, height, width)
+            x0, y0, x1, y1 = self.window.crop_box(height, width)
             w, h = x1 - x0, y1 - y0
             out_w, out_h = self.window.size
             if self.window.fit == "stretch":

@@ -32,7 +32,6 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 import numpy as np
 from PIL import Image
 
-from ._centring import crop_box
 
 __all__ = ["LiveView", "COLOURS"]
 
@@ -310,7 +309,7 @@ class LiveView:
         (now minus its stamp) where the source has live stamps (a ROS topic)."""
         names = decision and loop.decider.channel_names
         H, W = image.shape[:2]
-        x0, y0, x1, y1 = crop_box(loop.window, H, W)
+        x0, y0, x1, y1 = loop.window.crop_box(H, W)
         best = None
         if decision.kind:
             best = f"{decision.kind}:{decision.label}"

@@ -262,7 +262,7 @@ def build_report(X, Y, *, image_shape=None, estimator=None, protocol="loo", n_sp
         Resolution of the PNG pictures.
     frames : sequence of (image, (x0, y0, x1, y1)), optional
         Up to six source frames and the pixel box the window cuts from each (columns
-        ``x0:x1``, rows ``y0:y1``; e.g. :func:`vplnet.live.crop_box`): drawn as the first
+        ``x0:x1``, rows ``y0:y1``; e.g. :meth:`vplnet.data.Window.crop_box`): drawn as the first
         picture, ``frames.png``, the box outlined on each frame and the window under it.
     window : vplnet.data.Window, optional
         The window that made `X` (needed with `frames`); named in ``meta["window"]``.

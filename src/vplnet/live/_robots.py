@@ -239,6 +239,20 @@ def _roslibpy():
     return roslibpy
 
 
+def open_rosbridge(url, protocols, *, reconnect_initial, reconnect_max):
+    """A roslibpy ``Ros`` client of the rosbridge server at ``url`` (asyncio transport),
+    not yet running, that reconnects with back-off from ``reconnect_initial`` to
+    ``reconnect_max`` seconds (doubling).  Every connection attempt's protocol is appended
+    to the list ``protocols``, so that closing can abort the ones still pending (a
+    handshake that never finishes would otherwise time out later, and say so)."""
+    ros = _roslibpy().Ros(url, transport="asyncio")
+    f = ros.factory
+    make = f.protocol
+    f.protocol = lambda: protocols.append(make()) or protocols[-1]
+    f.initialDelay, f.maxDelay, f.factor = reconnect_initial, reconnect_max, 2.0
+    return ros
+
+
 class RosRobot(Robot):
     """ROS through rosbridge: ``geometry_msgs/TwistStamped`` out, a status topic in.
 
@@ -323,13 +337,8 @@ class RosRobot(Robot):
         if self._log is not None and self._transport_log is None:
             self._transport_log = _TransportLog(self._note)
             self._transport_log.install()
-        ros = roslibpy.Ros(self.url, transport="asyncio")
-        f = ros.factory
-        # every connection attempt's protocol, to abort the ones still pending on close (a
-        # handshake that never finishes would otherwise time out later, and say so)
-        made, make = self._protocols, f.protocol
-        f.protocol = lambda: made.append(make()) or made[-1]
-        f.initialDelay, f.maxDelay, f.factor = self.reconnect_initial, self.reconnect_max, 2.0
+        ros = open_rosbridge(self.url, self._protocols, reconnect_initial=self.reconnect_initial,
+                             reconnect_max=self.reconnect_max)
         self._ros = ros
         ros.on("ready", self._on_ready)
         ros.on("close", self._on_close)
@@ -337,7 +346,7 @@ class RosRobot(Robot):
             ros.on(self.status_topic, self._on_status)
         # in case it connected before the listener was added (a distinct callable: roslibpy's
         # emitter keys listeners by function, so the same one again would replace the first)
-        f.on_ready(lambda proto: self._on_ready(proto))
+        ros.factory.on_ready(lambda proto: self._on_ready(proto))
         if not self._ready.wait(self.connect_timeout):
             self.close()
             raise RobotConnectionError(

@@ -52,7 +52,7 @@ from vplnet.data import (
     read_bag_frames,
 )
 
-from ._robots import _roslibpy, _TransportLog
+from ._robots import _roslibpy, _TransportLog, open_rosbridge
 from ._sources import CameraSource, FolderSource, FrameSource, VideoSource
 
 __all__ = ["FRAMES_TOPIC", "FrameTimeoutError", "McapSource", "RosImageSource", "open_source"]
@@ -160,16 +160,13 @@ class RosImageSource(FrameSource):
                 isinstance(h, _TransportLog) for h in logging.getLogger("roslibpy").handlers):
             self._transport_log = _TransportLog(self._note)
             self._transport_log.install()
-        ros = roslibpy.Ros(self.url, transport="asyncio")
-        f = ros.factory
-        made, make = self._protocols, f.protocol
-        f.protocol = lambda: made.append(make()) or made[-1]
-        f.initialDelay, f.maxDelay, f.factor = self.reconnect_initial, self.reconnect_max, 2.0
+        ros = open_rosbridge(self.url, self._protocols, reconnect_initial=self.reconnect_initial,
+                             reconnect_max=self.reconnect_max)
         self._ros = ros
         ros.on("ready", self._on_ready)
         ros.on("close", self._on_close)
         ros.on(self.topic, self._on_message)
-        f.on_ready(lambda proto: self._on_ready(proto))
+        ros.factory.on_ready(lambda proto: self._on_ready(proto))
         if not self._ready.wait(self.connect_timeout):
             self._close()
             raise ConnectionError(f"{self.name}: cannot reach the rosbridge server at "

@@ -42,7 +42,7 @@ from vplnet.live._decision import (
     load_calibration,
     nearest_reference_distance,
 )
-from vplnet.live._loop import LiveLoop, LiveLoopError, LoopStats
+from vplnet.live._loop import LiveLoop, LiveLoopError
 from vplnet.live._recorder import RECORDING_TOPICS, McapRecorder
 from vplnet.live._robots import (
     JsonlRobot,
@@ -66,6 +66,7 @@ from vplnet.live._sources import (
     FrameSource,
     VideoSource,
 )
+from vplnet.live._stats import LoopStats
 from vplnet.live._view import LiveView
 
 __all__ = [

@@ -32,7 +32,6 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 import numpy as np
 from PIL import Image
 
-
 __all__ = ["LiveView", "COLOURS"]
 
 COLOURS = {"gesture": (31, 119, 180), "object": (255, 127, 14), "stability": (148, 103, 189),

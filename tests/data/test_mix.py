@@ -97,14 +97,48 @@ def test_a_failed_install_leaves_the_folder_as_it_was(tmp_path, monkeypatch, fai
     monkeypatch.setattr(os, "replace", replace)
     monkeypatch.setattr(os, "rename", rename)
     with pytest.raises(OSError, match="disk full"):
-        install_set_files(out, "file,gesture\nimages/new.png,right\n", staged)
+        install_set_files(out, {"labels.csv": "file,gesture\nimages/new.png,right\n"}, staged)
     monkeypatch.undo()
     assert (staged / "new.png").read_bytes() == b"new image"  # the caller removes it
     staged_files = {str(p.relative_to(out)) for p in staged.rglob("*")} | {staged.name}
     after = [e for e in _listing(out) if e[0].split("/")[0] not in staged_files]
     assert after == before
     # and it succeeds: the new images and labels in place, the old images gone, no leftovers
-    labels = install_set_files(out, "file,gesture\nimages/new.png,right\n", staged)
+    labels = install_set_files(out, {"labels.csv": "file,gesture\nimages/new.png,right\n"}, staged)
     assert _listing(out) == [("images", None), ("images/new.png", b"new image"),
                              ("labels.csv", b"file,gesture\nimages/new.png,right\n")]
     assert labels == out / "labels.csv"
+
+
+@pytest.mark.parametrize("new_window", ['{"fit": "stretch"}\n', None])
+def test_a_window_file_is_installed_with_the_labels_or_not_at_all(tmp_path, monkeypatch,
+                                                                  new_window):
+    """A set's window.json is replaced (or, with None, removed) together with its
+    labels.csv: when the labels cannot be replaced, the old window.json is back too."""
+    import os
+
+    from vplnet.data._mix import install_set_files
+
+    out = tmp_path / "set"
+    out.mkdir()
+    (out / "labels.csv").write_text("old labels\n")
+    (out / "window.json").write_text('{"fit": "letterbox"}\n')
+    before = _listing(out)
+    files = {"window.json": new_window, "labels.csv": "new labels\n"}
+    real_replace = os.replace
+
+    def replace(src, dst):
+        if str(dst).endswith("labels.csv"):
+            raise OSError("disk full")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", replace)
+    with pytest.raises(OSError, match="disk full"):
+        install_set_files(out, files)
+    monkeypatch.undo()
+    assert _listing(out) == before  # the old window and labels, no temporary files
+    install_set_files(out, files)
+    want = [("labels.csv", b"new labels\n")]
+    if new_window is not None:
+        want.append(("window.json", new_window.encode()))
+    assert _listing(out) == want

@@ -36,7 +36,6 @@ from vplnet.data import (
     mix_image_sets,
     read_bag_frames,
     write_image_set,
-    write_set_window,
 )
 
 # the label columns of a set from a bag (vplnet.data.bag_to_image_set's labels)
@@ -149,10 +148,11 @@ def run(args) -> int:
     window = _mixed_window(args)
     try:
         mixed = mix_image_sets(parts, per_class=args.per_class, random_state=args.seed)
-        labels = write_image_set(mixed, args.out, copy=args.copy, overwrite=args.overwrite)
+        labels = write_image_set(mixed, args.out, copy=args.copy, overwrite=args.overwrite,
+                                 window=window)
     except (ValueError, OSError) as exc:
         raise RunError(str(exc)) from None
-    window_path = _write_set_window(args.out, window)
+    window_path = Path(args.out) / WINDOW_FILE
     print(f"wrote {labels}: {set_summary(mixed)}"
           + (" (images copied)" if args.copy else " (referring to the original images)")
           + (f"; {window_path}: {window_text(window)}" if window is not None else ""))
@@ -175,14 +175,6 @@ def _mixed_window(args):
     raise UsageError(f"the inputs store different windows ({said}); the images of one set "
                      f"are cut with one window: make the sets with the same --rect, --fit "
                      "and --normalize")
-
-
-def _write_set_window(folder, window):
-    """Store ``window`` with the set in ``folder`` (None: remove an old one); its path."""
-    try:
-        return write_set_window(folder, window)
-    except OSError as exc:
-        raise RunError(f"cannot write {Path(folder) / WINDOW_FILE}: {exc}") from None
 
 
 def _add_from_bag(sub) -> None:
@@ -331,7 +323,8 @@ def run_from_bag(args) -> int:
     try:
         labels_path = bag_to_image_set(args.bag, args.out, topic=topic, every=args.every,
                                        start=args.start, end=args.end, labels=labels,
-                                       overwrite=args.overwrite, progress=progress)
+                                       overwrite=args.overwrite, progress=progress,
+                                       window=window)
     except ImportError as exc:
         raise RunError(str(exc)) from None
     except (ValueError, OSError) as exc:
@@ -339,7 +332,7 @@ def run_from_bag(args) -> int:
     finally:
         if bar is not None:
             bar.close()
-    window_path = _write_set_window(args.out, window)
+    window_path = Path(args.out) / WINDOW_FILE
     given = ", ".join(f"{k}={v}" for k, v in labels.items())
     print(printable(
         f"wrote {written} images of {topic} from {args.bag} to {args.out} ({labels_path}: "

@@ -49,6 +49,7 @@ from vplnet._atomic import check_not_input
 from vplnet._files import FileRefused, open_regular
 from vplnet.data._mix import install_set_files
 from vplnet.data._ros_images import StampedFrame, decode_image_message
+from vplnet.data._set_window import WINDOW_FILE, window_file_text
 from vplnet.nets import parse_targets
 
 __all__ = ["BagTopic", "TruncatedBagWarning", "bag_to_image_set", "bag_topics",
@@ -466,7 +467,7 @@ def _check_labels(labels):
 
 
 def bag_to_image_set(bag, out, *, topic=None, every=1, start=None, end=None, labels=None,
-                     overwrite=False, progress=None):
+                     overwrite=False, progress=None, window=None):
     """Write the frames of a bag's image topic as an image set (PNGs and ``labels.csv``).
 
     The set is ``out/images/000000.png``, ``000001.png``, ... (grey or RGB, lossless) and
@@ -493,6 +494,11 @@ def bag_to_image_set(bag, out, *, topic=None, every=1, start=None, end=None, lab
     overwrite : bool, default False
     progress : callable, optional
         Called as ``progress(done, total)`` after each frame written.
+    window : Window, optional
+        The window the frames are to be cut with (the processing rectangle around the
+        gripper), stored as ``out/window.json`` (:func:`read_set_window`) and installed
+        with ``labels.csv``; the frames are written whole.  None: the set stores none (an
+        old ``window.json`` is removed).
 
     Returns
     -------
@@ -544,7 +550,9 @@ def bag_to_image_set(bag, out, *, topic=None, every=1, start=None, end=None, lab
             rows.append((f"images/{name}", str(frame.stamp_ns)))
             if progress is not None:
                 progress(i + 1, plan.total)
-        labels_path = install_set_files(out, _labels_csv(rows, labels), staged)
+        labels_path = install_set_files(out, {
+            WINDOW_FILE: None if window is None else window_file_text(window),
+            "labels.csv": _labels_csv(rows, labels)}, staged)
         done = True
     finally:
         shutil.rmtree(staged, ignore_errors=True)

@@ -13,6 +13,7 @@ import numpy as np
 
 from vplnet._atomic import check_not_input, process_umask
 from vplnet.data._imageset import ImageSet
+from vplnet.data._set_window import WINDOW_FILE, window_file_text
 from vplnet.nets._tasks import scene_labels
 
 
@@ -118,7 +119,7 @@ def group_by_views(image_set, n_groups):
     return dataclasses.replace(image_set, groups=groups)
 
 
-def write_image_set(image_set, folder, *, copy=False, overwrite=False):
+def write_image_set(image_set, folder, *, copy=False, overwrite=False, window=None):
     """Write ``image_set`` as ``folder/labels.csv`` (+ the images with ``copy=True``).
 
     Parameters
@@ -131,6 +132,10 @@ def write_image_set(image_set, folder, *, copy=False, overwrite=False):
     copy : bool, default False
         Copy the images into ``folder/images/`` (the set is then self-contained);
         otherwise ``labels.csv`` refers to the original files by relative path.
+    window : Window, optional
+        The window the set's images are cut with, stored as ``folder/window.json``
+        (:func:`read_set_window`), installed with ``labels.csv``; None: the set stores
+        none (an old ``window.json`` is removed).
 
     Returns
     -------
@@ -166,64 +171,91 @@ def write_image_set(image_set, folder, *, copy=False, overwrite=False):
                 names.append(f"images/{name}")
         else:
             names = [os.path.relpath(p, folder_abs) for p in paths]
-        return install_set_files(folder, _labels_text(image_set, names), staged)
+        return install_set_files(folder, {
+            WINDOW_FILE: None if window is None else window_file_text(window),
+            "labels.csv": _labels_text(image_set, names)}, staged)
     finally:
         if staged is not None:
             shutil.rmtree(staged, ignore_errors=True)
 
 
-def install_set_files(folder, labels_text, staged_images=None):
-    """Put a new ``labels.csv`` (and a new ``images/``) in place in ``folder``, all or none.
+def install_set_files(folder, files, staged_images=None):
+    """Put a set's new files (and a new ``images/``) in place in ``folder``, all or none.
 
-    ``labels_text`` is written and flushed to a temporary file next to
-    ``folder/labels.csv`` first; then the old ``images/`` is moved aside, the folder
-    ``staged_images`` renamed to ``images/``, ``labels.csv`` replaced, and the old images
-    deleted last.  When a step fails, ``folder`` is left as it was (the old images are put
-    back, the new ones moved back to ``staged_images``, which the caller removes).
+    Every new file is written and flushed to a temporary file in ``folder`` first; then the
+    old ``images/`` is moved aside and ``staged_images`` renamed to ``images/``, and the
+    files are replaced one by one in the order given (each old one kept as a hard link
+    until the end).  When a step fails, ``folder`` is left as it was: the old files and
+    images are put back, the new images moved back to ``staged_images`` (which the caller
+    removes).
 
     Parameters
     ----------
     folder : pathlib.Path
         An existing folder.
-    labels_text : str
-        The new ``labels.csv``.
+    files : dict of str to (str or None)
+        File name in ``folder`` -> its new text, or None to remove the file (e.g. an old
+        set's ``window.json``); ``labels.csv`` last, so that the set is whole once it is
+        replaced.
     staged_images : pathlib.Path, optional
         A complete new ``images/`` folder inside ``folder``; None keeps ``images/``.
 
     Returns
     -------
     labels_path : pathlib.Path
+        ``folder/labels.csv``.
     """
-    images, labels = folder / "images", folder / "labels.csv"
-    tmp_labels = _write_tmp(labels, labels_text)
+    images = folder / "images"
+    tmps = {}
     old = None
-    swapped = False
+    done = []  # (name, had an old one) of what was changed, in order
+    restored = True
     try:
+        for name, text in files.items():
+            if text is not None:
+                tmps[name] = _write_tmp(folder / name, text)
+        old = Path(tempfile.mkdtemp(prefix=".set.old.", suffix=".tmp", dir=folder))
         if staged_images is not None:
             os.chmod(staged_images, 0o777 & ~process_umask())  # mkdtemp made it 0700
             if os.path.lexists(images):
-                old = Path(tempfile.mkdtemp(prefix=".images.old.", suffix=".tmp", dir=folder))
                 os.rename(images, old / "images")
+                done.append(("old images", True))
             os.rename(staged_images, images)
-            swapped = True
-        os.replace(tmp_labels, labels)
-        tmp_labels = None
+            done.append(("new images", False))
+        for name, text in files.items():
+            target = folder / name
+            had = os.path.lexists(target)
+            if had:  # the old file stays reachable (a hard link) until the end
+                os.link(target, old / name, follow_symlinks=False)
+            if text is not None:
+                os.replace(tmps[name], target)
+                del tmps[name]
+            elif had:
+                os.unlink(target)
+            else:
+                continue
+            done.append((name, had))
     except BaseException:
         try:
-            if swapped:  # the new images were in place: back to where they were staged
-                os.rename(images, staged_images)
-            if old is not None and os.path.lexists(old / "images"):  # the old ones back
-                os.rename(old / "images", images)
+            for name, had in reversed(done):
+                if name == "new images":
+                    os.rename(images, staged_images)
+                elif name == "old images":
+                    os.rename(old / "images", images)
+                elif had:
+                    os.replace(old / name, folder / name)
+                else:
+                    os.unlink(folder / name)
         except OSError:
-            old = None  # could not: keep the old images where they are, never delete them
+            restored = False  # could not: keep the old ones where they are, never delete them
         raise
     finally:
-        if old is not None:
+        if old is not None and restored:
             shutil.rmtree(old, ignore_errors=True)
-        if tmp_labels is not None:
+        for tmp in tmps.values():
             with contextlib.suppress(OSError):
-                os.unlink(tmp_labels)
-    return labels
+                os.unlink(tmp)
+    return folder / "labels.csv"
 
 
 def _labels_text(image_set, names):

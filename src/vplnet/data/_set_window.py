@@ -53,6 +53,11 @@ def read_set_window(folder):
                          "\"letterbox\"}") from None
 
 
+def window_file_text(window):
+    """The text of ``window.json`` for ``window``: :meth:`Window.to_dict` as JSON."""
+    return json.dumps(window.to_dict()) + "\n"
+
+
 def write_set_window(folder, window):
     """Store ``window`` with the image set in ``folder`` (atomically), or, with None,
     remove a stored one (an old set's window is not the new set's).
@@ -64,7 +69,7 @@ def write_set_window(folder, window):
     """
     path = Path(folder) / WINDOW_FILE
     if window is not None:
-        write_text_atomically(path, json.dumps(window.to_dict()) + "\n")
+        write_text_atomically(path, window_file_text(window))
     elif path.is_file() or path.is_symlink():
         path.unlink()
     return path

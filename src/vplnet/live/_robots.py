@@ -215,6 +215,16 @@ class _TransportLog(logging.Handler):
         except Exception:  # noqa: BLE001 - a log line must never break the transport
             pass
 
+    @classmethod
+    def install_once(cls, sink):
+        """A handler for ``sink``, installed, or None where one is installed already (the
+        ROS robot and the ROS image source of one run share the transport's loggers)."""
+        if any(isinstance(h, cls) for h in logging.getLogger(cls.LOGGERS[0]).handlers):
+            return None
+        handler = cls(sink)
+        handler.install()
+        return handler
+
     def install(self):
         self._saved = []
         for name in self.LOGGERS:
@@ -335,8 +345,7 @@ class RosRobot(Robot):
         roslibpy = _roslibpy()
         self._msg = roslibpy.Message
         if self._log is not None and self._transport_log is None:
-            self._transport_log = _TransportLog(self._note)
-            self._transport_log.install()
+            self._transport_log = _TransportLog.install_once(self._note)
         ros = open_rosbridge(self.url, self._protocols, reconnect_initial=self.reconnect_initial,
                              reconnect_max=self.reconnect_max)
         self._ros = ros

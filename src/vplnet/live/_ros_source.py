@@ -38,7 +38,6 @@
 
 from __future__ import annotations
 
-import logging
 import threading
 import time
 import warnings
@@ -156,10 +155,8 @@ class RosImageSource(FrameSource):
     def _open(self):
         roslibpy = _roslibpy()
         self._msg = roslibpy.Message
-        if self._log is not None and not any(  # a RosRobot's may be there already
-                isinstance(h, _TransportLog) for h in logging.getLogger("roslibpy").handlers):
-            self._transport_log = _TransportLog(self._note)
-            self._transport_log.install()
+        if self._log is not None:
+            self._transport_log = _TransportLog.install_once(self._note)
         ros = open_rosbridge(self.url, self._protocols, reconnect_initial=self.reconnect_initial,
                              reconnect_max=self.reconnect_max)
         self._ros = ros

@@ -9,7 +9,8 @@ import pytest
 from fake_clock import ClockedLines, ClockSource, FakeClock
 from vplnet.data import Window
 from vplnet.live import (ArraySource, Decider, FolderSource, GraspConfig, JsonlRobot, LiveLoop,
-                         MotionController, StabilityPolicy, VideoSource, open_source)
+                         LiveLoopError, MotionController, StabilityPolicy, VideoSource,
+                         open_source)
 
 
 def _loop(trained, frames, buf, **kw):
@@ -148,6 +149,24 @@ def test_malformed_frames_are_skipped_and_counted(trained, held_out):
     assert "differs from the first frame's (59, 81)" in logs[0]
     # malformed frames vote "nothing": 3 lefts never come within 3 of 5 frames' agreement
     assert all(x["type"] == "stop" for x in lines)
+
+
+def test_a_rectangle_outside_the_frames_ends_the_run_with_the_robot_stopped(trained,
+                                                                          held_out):
+    # the model's window cuts (100, 0, 81, 59) from frames of 81 x 59: no frame of the
+    # source can fit it, so the run ends at the first one, naming both sizes
+    left = held_out["gesture:left"]
+    dec = Decider(trained["model"], calibration=trained["calibration"], k=3, n=5)
+    buf = io.StringIO()
+    with JsonlRobot(stream=buf) as robot:
+        loop = LiveLoop(Window(rect=(100, 0, 81, 59)), ArraySource(list(left[:5])), robot,
+                        dec, MotionController(speed=0.02))
+        with pytest.raises(LiveLoopError, match=r"the model's window does not fit the "
+                           r"frames of .* \(81 x 59 pixels\): rect=\(100, 0, 81, 59\)"):
+            loop.run()
+    lines = [json.loads(x) for x in buf.getvalue().splitlines()]
+    assert lines and all(x["type"] == "stop" for x in lines)
+    assert loop.stats.frames == 1 and loop.stats.processed == 0
 
 
 def test_object_is_grasped_judged_and_regrasped(trained, held_out):

@@ -2,7 +2,8 @@
 
 Per frame: check the frame (a malformed one -- not an array, a dtype or shape the window
 cannot take, or a size other than the first frame's -- is skipped and counted, and votes
-"nothing"), cut the model's window (:meth:`~vplnet.data.Window.apply`, exactly as in
+"nothing"; a first frame the model's rectangle does not fit ends the run, as no frame of the
+source will fit it), cut the model's window (:meth:`~vplnet.data.Window.apply`, exactly as in
 training), decide (:class:`~vplnet.live.Decider`: recognition, rejection, k-of-n smoothing,
 dead-man), and act:
 
@@ -409,6 +410,17 @@ class LiveLoop:
                     win = self.window.apply(frame.image)
                     x = win.ravel()
                 except ValueError as exc:
+                    if first_shape is None:
+                        # the first well-formed frame, and the model's rectangle lies
+                        # outside it: every frame of this source is that size (others are
+                        # malformed), so no frame will ever fit -- end the run, robot stopped
+                        H, W = frame.image.shape[:2]
+                        self._fault = (f"the model's window does not fit the frames of "
+                                       f"{getattr(source, 'name', type(source).__name__)} "
+                                       f"({W} x {H} pixels): "
+                                       f"{str(exc).replace('Window rect=', 'rect=')}")
+                        self.log(f"{self._fault}; stopping the robot")
+                        return
                     problem = str(exc)
             if problem is not None:
                 stats.malformed += 1

@@ -336,3 +336,89 @@ def test_malformed_frames_are_recorded_where_they_are_images(tmp_path, trained, 
     rec_d = _json(msgs, "/vplnet/decision")
     assert [r["reason"] for r in rec_d][1:4] == ["malformed frame"] * 3
     assert rec_d[1]["distance"] is None  # NaN as null
+
+
+class _SimClockSource(ArraySource):
+    """Frames on a clock of their own that begins at 0 in every run (as the simulator's)."""
+
+    def _timestamp(self):
+        return self.frames_read * 33_000_000
+
+
+def test_runs_into_one_recording_keep_its_stamps_increasing(tmp_path, trained, held_out):
+    # the approach scenario runs one loop per episode into one recording: the
+    # configuration once, a "run" event per later run, and stamps that go on
+    path = tmp_path / "runs.mcap"
+    rec = McapRecorder(path)
+    frames = held_out["gesture:left"][:6]
+    dec = Decider(trained["model"], calibration=trained["calibration"], deadman_s=5.0)
+    with rec, JsonlRobot(stream=io.StringIO()) as robot:
+        for _ in range(3):
+            LiveLoop(Window(), _SimClockSource(frames), robot, dec,
+                     MotionController(speed=0.02), recorder=rec).run()
+    msgs = _messages(path)
+    assert len(_json(msgs, "/vplnet/config")) == 1
+    runs = [e for e in _json(msgs, "/vplnet/run_status") if e["event"] == "run"]
+    assert [e["run"] for e in runs] == [2, 3] and all("config" not in e for e in runs)
+    assert sum(e["event"] == "end" for e in _json(msgs, "/vplnet/run_status")) == 3
+    stamps = [decode_image_message(m).stamp_ns for t, _, m in msgs
+              if t == "/vplnet/camera/compressed"]
+    assert len(stamps) == 18 and all(b > a for a, b in zip(stamps, stamps[1:]))
+    # within a run, the gaps are the source's own (33 ms)
+    assert all(b - a == 33_000_000 for a, b in zip(stamps[:6], stamps[1:6]))
+    assert rec.runs == 3
+
+
+class _FailingWriter(McapRecorder):
+    """A recorder whose writer thread fails at the n-th frame it encodes."""
+
+    def __init__(self, *a, fail_at, **kw):
+        super().__init__(*a, **kw)
+        self.fail_at, self.encoded = fail_at, 0
+
+    def _encode_frame(self, image, stamp):
+        self.encoded += 1
+        if self.encoded == self.fail_at:
+            raise OSError(28, "No space left on device")
+        return super()._encode_frame(image, stamp)
+
+
+def test_a_failing_writer_thread_stops_the_robot_and_fails_the_run(tmp_path, trained,
+                                                                   held_out):
+    frames = held_out["gesture:left"][:1] * 200
+    rec = _FailingWriter(tmp_path / "run.mcap", fail_at=10)
+    buf = io.StringIO()
+    dec = Decider(trained["model"], calibration=trained["calibration"], deadman_s=5.0)
+    with JsonlRobot(stream=buf) as robot:
+        loop = LiveLoop(Window(), ArraySource(frames), robot, dec, MotionController(),
+                        recorder=rec)
+        with rec:
+            with pytest.raises(LiveLoopError, match=r"vplnet-recorder.*No space left on "
+                                                    r"device\)+; robot stopped$"):
+                loop.run()
+    types = [json.loads(x)["type"] for x in buf.getvalue().splitlines()]
+    # the loop ended soon after the writer failed, and from then on only stops were sent
+    assert loop.stats.frames < 200 and types[-1] == "stop"
+    first_stop = types.index("stop")
+    assert set(types[first_stop:]) == {"stop"}
+    # what the writer wrote before it failed reads back
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncatedBagWarning)
+        assert len(list(read_bag_frames(tmp_path / "run.mcap", "/vplnet/camera/compressed"))) \
+            == 9
+
+
+def test_a_writer_that_falls_behind_holds_the_loop_up_and_misses_nothing(tmp_path, trained,
+                                                                        held_out):
+    class Slow(McapRecorder):
+        def _encode_frame(self, image, stamp):
+            time.sleep(0.01)
+            return super()._encode_frame(image, stamp)
+
+    frames = held_out["gesture:left"][:6] * 5
+    rec = Slow(tmp_path / "run.mcap", queue_size=2)
+    loop, _, _ = _run(trained, ArraySource(frames), recorder=rec)
+    assert rec.stalls > 0 and rec.stalled_s > 0
+    assert rec.messages["/vplnet/camera/compressed"] == len(frames) == loop.stats.frames
+    got = list(read_bag_frames(tmp_path / "run.mcap", "/vplnet/camera/compressed"))
+    assert all(np.array_equal(g.image, f) for g, f in zip(got, frames)) and len(got) == 30

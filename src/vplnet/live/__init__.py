@@ -43,7 +43,7 @@ from vplnet.live._decision import (
     nearest_reference_distance,
 )
 from vplnet.live._loop import LiveLoop, LiveLoopError
-from vplnet.live._recorder import RECORDING_TOPICS, McapRecorder
+from vplnet.live._recorder import RECORDING_TOPICS, McapRecorder, RecorderError
 from vplnet.live._robots import (
     JsonlRobot,
     Robot,
@@ -74,7 +74,7 @@ __all__ = [
     "Decider", "Decision", "FRAMES_TOPIC", "FolderSource", "Frame", "FrameSource",
     "FrameTimeoutError", "GESTURE_DIRECTIONS", "GraspConfig", "GraspPose", "JsonlRobot",
     "LiveLoop", "LiveLoopError", "LiveView", "LoopStats", "McapRecorder", "McapSource",
-    "MotionController", "RECORDING_TOPICS", "Robot", "RobotConnectionError",
+    "MotionController", "RECORDING_TOPICS", "RecorderError", "Robot", "RobotConnectionError",
     "RosImageSource", "RosRobot", "StabilityPolicy", "Twist", "VideoSource",
     "Workspace", "calibrate", "calibrate_and_save", "calibration_file",
     "calibration_path", "load_calibration", "nearest_reference_distance",

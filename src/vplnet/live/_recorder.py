@@ -40,15 +40,32 @@ Topics of a recording
         changes), ``"command dropped"``, ``"dead-man stop"``, ``"end"`` (``end_reason``
         and the run's figures, :meth:`~vplnet.live.LoopStats.to_dict`).
 
+How it is written
+    The loop's thread only hands each message over: the frame (a copy), the window's
+    bytes, the decision's fields; a writer thread (``vplnet-recorder``) encodes the frames
+    (PNG or JPEG), serialises the messages (CDR, :mod:`vplnet.live._cdr`) and writes them
+    with ``mcap``'s writer, in the order they were handed over, each with the log time of
+    its hand-over.  The queue holds at most ``queue_size`` messages: a writer that falls
+    behind holds the loop up (a recording misses nothing), and the time the loop waited is
+    counted (:attr:`McapRecorder.stalls`, :attr:`McapRecorder.stalled_s`).
+
 Crash safety
-    The file is written as it goes: the chunk in progress is closed and written to the
-    file (not synced to the disk) when it holds ``chunk_bytes`` or is ``flush_s`` old,
-    at the end of a frame's messages; the configuration is written at once.  A run
-    killed mid-way (SIGKILL, a crash) leaves an MCAP file without its footer that
+    The chunk in progress is closed and written to the file (not synced to the disk) when
+    it holds ``chunk_bytes`` or is ``flush_s`` old (checked by the writer thread at least
+    every ``flush_s``, also while no message comes); the configuration is written at once.
+    A run killed mid-way (SIGKILL, a crash) leaves an MCAP file without its footer that
     :func:`~vplnet.data.read_bag_frames` reads up to the last complete chunk (with a
-    :class:`~vplnet.data.TruncatedBagWarning`): at most ``flush_s`` seconds, or
-    ``chunk_bytes``, of the run are lost.  A power cut may lose what the operating system
-    had not written yet.
+    :class:`~vplnet.data.TruncatedBagWarning`): at most ``flush_s`` seconds (or
+    ``chunk_bytes``) of the run, and the messages still queued, are lost.  A power cut may
+    lose what the operating system had not written yet.
+
+Several runs, one recording
+    ``start(config)`` may come again (the ``approach`` scenario runs one loop per episode
+    into one recording): the configuration is recorded the first time; every later start
+    is a ``"run"`` event on ``/vplnet/run_status`` (with ``run``, its number from 1, and
+    ``config`` where it differs from the first), and the frames' stamps go on from the last
+    one (a source's clock may begin again at 0), so the stamps of a recording only ever
+    increase.
 
 The hook in :class:`~vplnet.live.LiveLoop` (``recorder=``) is any object with the methods
 ``start(config)``, ``frame(frame, window)``, ``decision(decision, phase, age_ns)``,
@@ -57,7 +74,10 @@ them from its own thread (``command`` also from the dead-man watchdog's: they mu
 thread-safe) after the command of a frame has left, never before.  A recorder that
 raises ends the run as a failing thread does: the robot is stopped at once, no motion is
 sent after it, and :meth:`~vplnet.live.LiveLoop.run` raises
-:class:`~vplnet.live.LiveLoopError` naming the recorder.
+:class:`~vplnet.live.LiveLoopError` naming the recorder.  When the writer thread of a
+:class:`McapRecorder` fails (a full disk, say), its exception ends that thread -- which
+the loop catches as it catches any failing thread, stopping the robot at once -- and every
+later call of the hook raises :class:`RecorderError`.
 """
 
 from __future__ import annotations
@@ -66,6 +86,7 @@ import json
 import math
 import numbers
 import os
+import queue
 import threading
 import time
 from pathlib import Path
@@ -76,7 +97,9 @@ from vplnet._atomic import check_not_input
 from vplnet._version import __version__
 from vplnet.data import encode_compressed_image
 
-__all__ = ["RECORDING_TOPICS", "McapRecorder"]
+from . import _cdr
+
+__all__ = ["RECORDING_TOPICS", "McapRecorder", "RecorderError"]
 
 _FORMAT = "vplnet-live-recording"
 _VERSION = 1
@@ -110,12 +133,16 @@ _MSGDEFS = {
         "geometry_msgs/Vector3 angular\n" + _SEP
         + "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"),
 }
+_CLOSE_S = 30.0  # how long close() waits for the writer thread to drain its queue
+
+
+class RecorderError(RuntimeError):
+    """The recorder's writer thread failed (its cause chained); the recording ends there."""
 
 
 def _mcap_writer():
     try:
-        from mcap.writer import CompressionType
-        from mcap_ros2.writer import Writer
+        from mcap.writer import CompressionType, Writer
     except ImportError:
         raise ImportError('recording a live run needs the mcap libraries; install them with '
                           'pip install "vplnet[bag]"') from None
@@ -139,11 +166,6 @@ def _json_value(v):
     return str(v)
 
 
-def _header(stamp_ns, frame_id):
-    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
-    return {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": str(frame_id)}
-
-
 def _eight_bit(image):
     """A frame as an (H, W) or (H, W, 3) uint8 image for the frames topic (the sources'
     frames are that already; others are converted as the view shows them), or None for
@@ -163,12 +185,19 @@ def _eight_bit(image):
     return np.ascontiguousarray(a)
 
 
+def _positive_int(name, v):
+    if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1:
+        raise ValueError(f"{name}={v!r}; expected a positive integer")
+    return int(v)
+
+
 class McapRecorder:
     """A live run's recording: a ROS 2 bag (MCAP) written as the run goes.
 
     A context manager (the file is opened on enter, finished on exit); the hook of
     :class:`~vplnet.live.LiveLoop` (``recorder=``).  The topics and the JSON fields are
-    in the module's documentation (:data:`RECORDING_TOPICS`).
+    in the module's documentation (:data:`RECORDING_TOPICS`), as is how it is written (a
+    writer thread) and what a crash loses.
 
     Parameters
     ----------
@@ -191,9 +220,12 @@ class McapRecorder:
     chunk_bytes : int, default 262144
         A chunk is closed and written once it holds this many bytes ...
     flush_s : float, default 0.5
-        ... or is this many seconds old (checked after every frame's messages).
+        ... or is this many seconds old.
     compression : {"zstd", "lz4", "none"}, default "zstd"
         Of the chunks.
+    queue_size : int, default 64
+        Messages handed over and not yet written, at most (a frame is one message, its
+        window another); a full queue holds the loop up.
 
     Raises
     ------
@@ -212,20 +244,23 @@ class McapRecorder:
     skipped : int
         Frames that were no image at all (malformed frames the loop skipped: not an array,
         a shape no image has); their decisions are recorded, the frames not.
+    stalls : int
+        Hand-overs that found the queue full and waited for the writer ...
+    stalled_s : float
+        ... and for how long in all (seconds).
     """
 
     def __init__(self, path, *, image_format="png", jpeg_quality=90, record_window=True,
                  overwrite=False, inputs=(), config=None, chunk_bytes=256 * 1024,
-                 flush_s=0.5, compression="zstd"):
+                 flush_s=0.5, compression="zstd", queue_size=64):
         if image_format not in ("png", "jpeg"):
             raise ValueError(f"image_format={image_format!r}; expected 'png' (lossless) or "
                              "'jpeg'")
         if isinstance(jpeg_quality, bool) or not isinstance(jpeg_quality, numbers.Integral) \
                 or not 1 <= jpeg_quality <= 95:
             raise ValueError(f"jpeg_quality={jpeg_quality!r}; expected an integer from 1 to 95")
-        if isinstance(chunk_bytes, bool) or not isinstance(chunk_bytes, numbers.Integral) \
-                or chunk_bytes < 1:
-            raise ValueError(f"chunk_bytes={chunk_bytes!r}; expected a positive integer")
+        chunk_bytes = _positive_int("chunk_bytes", chunk_bytes)
+        queue_size = _positive_int("queue_size", queue_size)
         if isinstance(flush_s, bool) or not isinstance(flush_s, numbers.Real) \
                 or not flush_s > 0:
             raise ValueError(f"flush_s={flush_s!r}; expected a positive number of seconds")
@@ -239,8 +274,9 @@ class McapRecorder:
         self.record_window = bool(record_window)
         self.overwrite = bool(overwrite)
         self.extra_config = dict(config or {})
-        self.chunk_bytes, self.flush_s = int(chunk_bytes), float(flush_s)
+        self.chunk_bytes, self.flush_s = chunk_bytes, float(flush_s)
         self.compression = compression
+        self.queue_size = queue_size
         if self.path.is_dir():
             raise ValueError(f"path={str(self.path)!r} is a folder; expected an .mcap file "
                              "to write")
@@ -250,12 +286,19 @@ class McapRecorder:
         check_not_input(self.path, list(inputs), name="path")
         self.messages = {t: 0 for t in RECORDING_TOPICS}
         self.skipped = 0
-        self._lock = threading.RLock()
+        self.stalls, self.stalled_s = 0, 0.0
+        self.runs = 0
+        self._lock = threading.RLock()  # the hand-over side: stamps, run count, queue
         self._writer = None
         self._fh = None
+        self._queue = None
+        self._thread = None
+        self._error = None
+        self._first_config = None
         self._offset = None
-        self._pending = 0
-        self._last_flush = time.monotonic()
+        self._last_stamp = None
+        self._channels = {}
+        self._schemas = {}
 
     # -- file -----------------------------------------------------------------------------
     def __enter__(self):
@@ -267,7 +310,7 @@ class McapRecorder:
         return False
 
     def open(self):
-        """Create the file and write the message definitions (idempotent)."""
+        """Create the file, write the MCAP header and start the writer thread (idempotent)."""
         with self._lock:
             if self._writer is not None:
                 return
@@ -281,130 +324,234 @@ class McapRecorder:
             self._fh = os.fdopen(fd, "wb")
             kind = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                     "none": CompressionType.NONE}[self.compression]
-            # the writer's own chunk limit is a backstop: chunks are closed by _maybe_flush
-            self._writer = Writer(self._fh, chunk_size=4 * self.chunk_bytes, compression=kind)
-            self._mcap = getattr(self._writer, "_writer", None)  # mcap's Writer: flush()
-            self._schemas = {ty: self._writer.register_msgdef(ty, _MSGDEFS[ty])
+            # the writer's own chunk limit is a backstop: chunks are closed by _flush_if_due
+            writer = Writer(self._fh, chunk_size=4 * self.chunk_bytes, compression=kind)
+            writer.start(profile="ros2", library=f"vplnet {__version__}")
+            self._schemas = {ty: writer.register_schema(ty, "ros2msg", _MSGDEFS[ty].encode())
                              for ty in dict.fromkeys(RECORDING_TOPICS.values())}
+            self._writer = writer
+            self._error = None
+            self._queue = queue.Queue(self.queue_size)
+            self._thread = threading.Thread(target=self._write_loop, daemon=True,
+                                            name="vplnet-recorder")
+            self._thread.start()
 
     def close(self):
-        """Finish the file (its summary and footer) and close it (idempotent)."""
-        with self._lock:
-            writer, self._writer = self._writer, None
-            fh, self._fh = self._fh, None
-            try:
-                if writer is not None:
-                    writer.finish()
-            finally:
-                if fh is not None:
-                    fh.close()
+        """Write what is queued, finish the file (its summary and footer) and close it
+        (idempotent; bounded: a writer that cannot drain its queue within 30 s is left).
 
-    def _write(self, topic, msg, log_time=None):
+        Raises
+        ------
+        RecorderError
+            The writer thread did not finish in time (the file is closed without its
+            footer: it reads as a killed run's does).
+        """
         with self._lock:
+            writer, thread, q = self._writer, self._thread, self._queue
+            self._writer = self._thread = self._queue = None
+        if writer is None:
+            return
+        fh, self._fh = self._fh, None
+        try:
+            if thread is not None and thread.is_alive():
+                try:
+                    q.put(None, timeout=_CLOSE_S)
+                except queue.Full:
+                    pass
+                thread.join(_CLOSE_S)
+                if thread.is_alive():
+                    raise RecorderError(f"recorder {self.path}: the writer did not finish "
+                                        f"within {_CLOSE_S:g} s; the file ends at its last "
+                                        "chunk")
+            writer.finish()
+        finally:
+            if fh is not None and not (thread is not None and thread.is_alive()):
+                fh.close()
+
+    # -- the writer thread ----------------------------------------------------------------
+    def _write_loop(self):
+        q = self._queue
+        writer = self._writer
+        pending, last_flush = 0, time.monotonic()
+        try:
+            while True:
+                try:
+                    item = q.get(timeout=self.flush_s / 2)
+                except queue.Empty:
+                    item = ()
+                try:
+                    if item is None:
+                        if pending:
+                            writer.flush()
+                        return
+                    if item:
+                        topic, log_time, make, args, now = item
+                        if make is not None:  # (None: a flush only)
+                            data = make(*args)
+                            channel = self._channels.get(topic)
+                            if channel is None:
+                                channel = writer.register_channel(
+                                    topic, "cdr", self._schemas[RECORDING_TOPICS[topic]])
+                                self._channels[topic] = channel
+                            writer.add_message(channel, log_time=log_time, data=data,
+                                               publish_time=log_time)
+                            self.messages[topic] += 1
+                            pending += len(data)
+                        if now:
+                            writer.flush()
+                            pending, last_flush = 0, time.monotonic()
+                            continue
+                    if pending and (pending >= self.chunk_bytes
+                                    or time.monotonic() - last_flush >= self.flush_s):
+                        writer.flush()
+                        pending, last_flush = 0, time.monotonic()
+                    elif not pending:
+                        last_flush = time.monotonic()
+                finally:
+                    if item != ():
+                        q.task_done()
+        except BaseException as exc:
+            self._error = exc
+            while True:  # whoever waits on the queue (a sync, a full put) goes on
+                try:
+                    q.get_nowait()
+                    q.task_done()
+                except queue.Empty:
+                    break
+            raise RecorderError(f"the recorder's writer failed ({type(exc).__name__}: "
+                                f"{exc})") from exc
+
+    def _put(self, topic, make, *args, now=False, log_time=None):
+        """Hand a message over to the writer thread: ``make(*args)`` gives its CDR bytes."""
+        with self._lock:
+            if self._error is not None:
+                raise RecorderError(f"the recorder's writer failed "
+                                    f"({type(self._error).__name__}: {self._error})")
             if self._writer is None:
                 raise ValueError(f"recorder {self.path}: not open (use it as a context "
                                  "manager, or call open())")
-            t = time.time_ns() if log_time is None else int(log_time)
-            self._writer.write_message(topic, self._schemas[RECORDING_TOPICS[topic]], msg,
-                                       log_time=t, publish_time=t)
-            self.messages[topic] += 1
-            data = msg.get("data", b"")
-            self._pending += len(data) + 64
+            q = self._queue
+        item = (topic, time.time_ns() if log_time is None else int(log_time), make, args, now)
+        try:
+            q.put_nowait(item)
+        except queue.Full:
+            t = time.perf_counter()
+            while True:
+                if self._error is not None:
+                    raise RecorderError(f"the recorder's writer failed "
+                                        f"({type(self._error).__name__}: {self._error})")
+                try:
+                    q.put(item, timeout=0.1)
+                    break
+                except queue.Full:
+                    continue
+            self.stalls += 1
+            self.stalled_s += time.perf_counter() - t
 
-    def _json(self, topic, obj):
-        self._write(topic, {"data": json.dumps(_json_value(obj), separators=(",", ":"))})
+    def _json(self, topic, obj, now=False):
+        self._put(topic, _cdr.string, json.dumps(_json_value(obj), separators=(",", ":")),
+                  now=now)
 
     def flush(self):
-        """Close the chunk in progress and write it to the file."""
+        """Wait until everything handed over is written, and close the chunk in progress."""
         with self._lock:
-            if self._writer is None:
-                return
-            if self._mcap is not None and hasattr(self._mcap, "flush"):
-                self._mcap.flush()
-            else:  # pragma: no cover - an mcap_ros2 without its mcap writer
-                self._fh.flush()
-            self._pending = 0
-            self._last_flush = time.monotonic()
-
-    def _maybe_flush(self):
-        if self._pending >= self.chunk_bytes or \
-                time.monotonic() - self._last_flush >= self.flush_s:
-            self.flush()
+            q = self._queue
+        if q is None:
+            return
+        self._put(STATUS, None, now=True)
+        q.join()
+        if self._error is not None:
+            raise RecorderError(f"the recorder's writer failed "
+                                f"({type(self._error).__name__}: {self._error})")
 
     # -- the loop's hook ------------------------------------------------------------------
     def start(self, config):
-        """Record the run's configuration (once, before the first frame), at once."""
+        """Record the run's configuration (the first time; see the module for later runs),
+        written to the file at once."""
+        self.open()
+        config = {**dict(config or {}), **self.extra_config}
         with self._lock:
-            self.open()
+            self.runs += 1
+            run = self.runs
+            self._offset = None  # the new run's clock is put after the last stamp
+        if run == 1:
+            self._first_config = config
             self._json(CONFIG, {"format": _FORMAT, "version": _VERSION,
                                 "vplnet": __version__, "topics": RECORDING_TOPICS,
                                 "image_format": self.image_format,
                                 "jpeg_quality": self.jpeg_quality
-                                if self.image_format == "jpeg" else None,
-                                **dict(config or {}), **self.extra_config})
-            self.flush()
+                                if self.image_format == "jpeg" else None, **config}, now=True)
+        else:
+            event = {"event": "run", "run": run}
+            changed = {k: v for k, v in config.items() if self._first_config.get(k) != v}
+            if changed:
+                event["config"] = changed
+            self.status(event)
+        self.flush()
 
     def stamp(self, frame):
         """The recorded stamp of ``frame``: its ``t_ns`` on the recording's clock."""
         with self._lock:
             if self._offset is None:
-                self._offset = time.time_ns() - int(frame.t_ns)
-            return int(frame.t_ns) + self._offset
+                base = time.time_ns()
+                if self._last_stamp is not None:
+                    base = max(base, self._last_stamp + 1)
+                self._offset = base - int(frame.t_ns)
+            stamp = int(frame.t_ns) + self._offset
+            if self._last_stamp is None or stamp > self._last_stamp:
+                self._last_stamp = stamp
+            return stamp
 
     def frame(self, frame, window=None):
         """Record a frame (and its window, if any) as the loop received it."""
-        with self._lock:
-            stamp = self.stamp(frame)
-            image = _eight_bit(frame.image)
-            if image is None:
+        stamp = self.stamp(frame)
+        image = _eight_bit(frame.image)
+        if image is None:
+            with self._lock:
                 self.skipped += 1
-            else:
-                self._write(FRAMES, encode_compressed_image(
-                    image, format=self.image_format, quality=self.jpeg_quality,
-                    stamp_ns=stamp, frame_id="hand_camera"))
-            if window is not None and self.record_window:
-                w = np.ascontiguousarray(window, dtype="<f4")
-                w = w.reshape(w.shape[0], -1) if w.ndim >= 2 else w.reshape(1, -1)
-                self._write(WINDOW, {"header": _header(stamp, "vplnet_window"),
-                                     "height": w.shape[0], "width": w.shape[1],
-                                     "encoding": "32FC1", "is_bigendian": 0,
-                                     "step": 4 * w.shape[1], "data": w.tobytes()})
+        else:
+            if image is frame.image or not image.flags.owndata:
+                image = image.copy()  # the source may reuse its buffer
+            self._put(FRAMES, self._encode_frame, image, stamp)
+        if window is not None and self.record_window:
+            w = np.ascontiguousarray(window, dtype="<f4")
+            w = w.reshape(w.shape[0], -1) if w.ndim >= 2 else w.reshape(1, -1)
+            self._put(WINDOW, _cdr.image, stamp, "vplnet_window", w.shape[0], w.shape[1],
+                      "32FC1", 0, 4 * w.shape[1], w.tobytes())
+
+    def _encode_frame(self, image, stamp):
+        msg = encode_compressed_image(image, format=self.image_format,
+                                      quality=self.jpeg_quality)
+        return _cdr.compressed_image(stamp, "hand_camera", msg["format"], msg["data"])
 
     def decision(self, decision, phase="", age_ns=None):
-        """Record a frame's decision (JSON, see the module), then close the chunk if due."""
+        """Record a frame's decision (JSON, see the module)."""
         with self._lock:
             stamp = None if self._offset is None else int(decision.t_ns) + self._offset
-            self._json(DECISION, {
-                "index": decision.index, "stamp_ns": stamp, "kind": decision.kind,
-                "label": decision.label, "stability": decision.stability,
-                "margin": decision.margin, "distance": decision.distance,
-                "error": decision.error, "recognised": decision.recognised,
-                "reason": decision.reason, "active": decision.active,
-                "active_stability": decision.active_stability, "phase": phase,
-                "age_ms": None if age_ns is None else age_ns / 1e6,
-                "latency_ms": {k: v / 1e6 for k, v in decision.latency_ns.items()}})
-            self._maybe_flush()
+        self._json(DECISION, {
+            "index": decision.index, "stamp_ns": stamp, "kind": decision.kind,
+            "label": decision.label, "stability": decision.stability,
+            "margin": decision.margin, "distance": decision.distance,
+            "error": decision.error, "recognised": decision.recognised,
+            "reason": decision.reason, "active": decision.active,
+            "active_stability": decision.active_stability, "phase": phase,
+            "age_ms": None if age_ns is None else age_ns / 1e6,
+            "latency_ms": {k: v / 1e6 for k, v in decision.latency_ns.items()}})
 
     def command(self, twist, sent=True, t_ns=None):
         """Record a twist the loop sent (a stop is a zero twist) at ``t_ns`` (ns since the
         epoch; default now)."""
         t_ns = time.time_ns() if t_ns is None else int(t_ns)
-        with self._lock:
-            lx, ly, lz = (float(v) for v in twist.linear)
-            ax, ay, az = (float(v) for v in twist.angular)
-            self._write(COMMANDS, {"header": _header(t_ns, twist.frame),
-                                   "twist": {"linear": {"x": lx, "y": ly, "z": lz},
-                                             "angular": {"x": ax, "y": ay, "z": az}}})
-            if not sent:
-                self.status({"event": "command dropped", "stop": twist.is_zero})
+        self._put(COMMANDS, _cdr.twist_stamped, t_ns, str(twist.frame),
+                  tuple(float(v) for v in twist.linear), tuple(float(v) for v in twist.angular))
+        if not sent:
+            self.status({"event": "command dropped", "stop": twist.is_zero})
 
     def action(self, message, sent=True):
         """Record a grasp or release action."""
         self._json(GRASP, {**message, "sent": bool(sent)})
 
     def status(self, event):
-        """Record a status event (a dict with ``event``; ``t_ns`` is added)."""
-        with self._lock:
-            self._json(STATUS, {"t_ns": time.time_ns(), **event})
-            if event.get("event") == "end":
-                self.flush()
+        """Record a status event (a dict with ``event``; ``t_ns`` is added); the run's end
+        closes the chunk at once."""
+        self._json(STATUS, {"t_ns": time.time_ns(), **event}, now=event.get("event") == "end")

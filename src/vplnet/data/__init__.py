@@ -5,7 +5,8 @@ set drawn with numpy alone (the simulated scene is :mod:`vplnet.sim`); labelled 
 read from folders (:func:`load_image_set`, :class:`ImageSet`) and single image files
 (:func:`read_grey_image`, with the bounds every reader applies); the processing window
 (:class:`Window`) that turns a frame into the classifier's input vector, and the one a set
-stores (:func:`read_set_window`, :func:`write_set_window`); and the
+stores (:func:`read_set_window`, :func:`write_set_window`); a set that grows one durable
+capture at a time (:class:`SetAppender`, what collecting and teaching write); and the
 fingerprint of training data (:func:`data_checksum`) that model files and sweeps keep.
 
 Robot-side data: ROS image messages (``sensor_msgs/Image``, ``CompressedImage``) to frames
@@ -14,6 +15,7 @@ and back (:func:`decode_image_message`, :func:`encode_compressed_image`), and RO
 (:func:`read_bag_frames`) and image sets made from them (:func:`bag_to_image_set`).
 """
 
+from vplnet.data._append import AppendedRow, SetAppender, parse_class_list
 from vplnet.data._bag import (
     BagTopic,
     TruncatedBagWarning,
@@ -42,6 +44,7 @@ from vplnet.data._synthetic import (
 from vplnet.data._window import Window
 
 __all__ = [
+    "AppendedRow",
     "BagTopic",
     "GESTURE_CLASSES",
     "IMAGE_SUFFIXES",
@@ -50,6 +53,7 @@ __all__ = [
     "OBJECT_CLASSES",
     "ROS_IMAGE_ENCODINGS",
     "STABILITY_CLASSES",
+    "SetAppender",
     "SkippedImage",
     "StampedFrame",
     "SyntheticSet",
@@ -65,6 +69,7 @@ __all__ = [
     "load_image_set",
     "make_hand_camera_set",
     "mix_image_sets",
+    "parse_class_list",
     "read_bag_frames",
     "read_grey_image",
     "read_set_window",

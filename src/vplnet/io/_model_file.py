@@ -63,6 +63,7 @@ __all__ = ["ModelFileError", "load_model", "model_info", "save_model"]
 _HEADER = ("format", "format_version", "vplnet_version", "created", "estimator", "params",
            "params_not_stored", "n_features_in", "feature_names_in", "window", "descriptor",
            "n_descriptor_features", "data_checksum")
+_MAX_EXTRA = 64 * 1024  # characters of JSON of save_model's extra=
 
 
 def _check_model(model, path):
@@ -82,7 +83,7 @@ def _check_model(model, path):
                                    "before save_model.")
 
 
-def save_model(model, path, *, window=None, data_checksum=None):
+def save_model(model, path, *, window=None, data_checksum=None, extra=None):
     """Write a fitted classifier to ``path`` atomically (no pickle).
 
     The file is written to a temporary file in the same folder, flushed to disk and moved
@@ -100,6 +101,12 @@ def save_model(model, path, *, window=None, data_checksum=None):
         ``predict`` can use the same steps.  Its ``n_features`` must equal the model's.
     data_checksum : str, optional
         sha256 hex digest of the training data (see :func:`vplnet.data.data_checksum`).
+    extra : dict, optional
+        A JSON object (str keys; str, numbers, bools, None, lists and objects) stored as
+        the metadata's ``extra`` field, e.g. where the model came from (what
+        ``vplnet live --teach`` records: the set, its rows and checksum, the scores);
+        :func:`model_info` returns it.  Not stored when None (the file is then the same as
+        without the argument).  At most 64 KiB of JSON.
 
     Returns
     -------
@@ -131,6 +138,19 @@ def save_model(model, path, *, window=None, data_checksum=None):
                 path, f"data_checksum={data_checksum!r} is not a sha256 hex digest; expected "
                       "64 lower-case hexadecimal digits (see vplnet.data.data_checksum) or "
                       "None.")
+    if extra is not None:
+        if not isinstance(extra, dict):
+            raise ModelFileError(path, f"extra={extra!r} is not a dict; expected a JSON "
+                                       "object (a dict with str keys) or None.")
+        try:
+            size = len(json.dumps(extra, allow_nan=False, ensure_ascii=False))
+        except (TypeError, ValueError) as e:
+            raise ModelFileError(path, f"extra is not plain JSON ({e}); expected str keys "
+                                       "and str, number, bool, None, list or dict values."
+                                 ) from None
+        if size > _MAX_EXTRA:
+            raise ModelFileError(path, f"extra is {size} characters of JSON; expected at "
+                                       f"most {_MAX_EXTRA}.")
     folder = path.parent
     if not folder.is_dir():
         raise ModelFileError(path, f"folder {str(folder)!r} does not exist; create it first.")
@@ -162,6 +182,8 @@ def save_model(model, path, *, window=None, data_checksum=None):
         entries[name] = {"dtype": a.dtype.str, "shape": list(a.shape),
                          "sha256": hashlib.sha256(a.tobytes()).hexdigest()}
     meta["arrays"] = entries
+    if extra is not None:
+        meta["extra"] = json.loads(json.dumps(extra))  # a copy: plain JSON, as read back
     text = json.dumps(meta, indent=1, allow_nan=False, ensure_ascii=False).encode("utf-8")
 
     with atomic_path(path) as tmp, open(tmp, "wb") as f:

@@ -1,0 +1,356 @@
+"""The live view's server: Starlette on uvicorn, in a thread with its own event loop.
+
+:class:`WebServer` binds the socket in the caller's thread (so that a port in use is a
+clear error there, naming ``host:port``), then runs uvicorn on it in a daemon thread
+``vplnet-view``.  An exception that ends that thread goes to ``threading.excepthook``: a
+:class:`~vplnet.live.LiveLoop` running then stops the robot and fails the run.  A server
+that stops while nobody asked it to raises too, so that it ends the same way.
+
+The routes (every one behind the Host check; every response with the view's security
+headers):
+
+* ``GET``/``HEAD`` ``/``, ``/view.js``, ``/view.css``, ``/state.json``, ``/frame.png``,
+  ``/window.png``;
+* ``/ws``: a WebSocket (its upgrade also needs this server's ``Origin``) on which the
+  server pushes, whenever the view has something new and at most ``max_fps`` times a
+  second, the state (a text message, JSON), the frame (binary: ``b"F"`` + JPEG) and the
+  window (binary: ``b"W"`` + PNG); only the latest of each, one client's send at a time,
+  so a slow client skips frames instead of queueing them; a message from the client
+  closes it (1003: input goes by POST);
+* ``POST /input`` (with controls only; 405 without): ``{"action": ..., "label": ...}``.
+
+Starlette and uvicorn are the ``live`` extra; they are imported when a view starts.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import socket
+import threading
+import time
+
+__all__ = ["CSP", "MAX_BODY", "TOKEN_HEADER", "WebServer"]
+
+# Scripts only from the view itself (no inline script, no eval, no inline event handlers);
+# fetches and the WebSocket only to it; images from it and from the blob: URLs its script
+# makes of pushed frames; styles from it and inline (the server-rendered page positions
+# the rectangle, the strip and the bars with style attributes); no framing, no forms.
+CSP = ("default-src 'none'; script-src 'self'; connect-src 'self'; img-src 'self' blob:; "
+       "style-src 'self' 'unsafe-inline'; base-uri 'none'; form-action 'none'; "
+       "frame-ancestors 'none'")
+MAX_BODY = 1024  # bytes of a POST /input body
+TOKEN_HEADER = "X-VPLNet-Token"
+
+SECURITY_HEADERS = {
+    "Cache-Control": "no-store", "X-Content-Type-Options": "nosniff",
+    "X-Frame-Options": "DENY", "Referrer-Policy": "no-referrer",
+    "Cross-Origin-Resource-Policy": "same-origin",
+}
+START_TIMEOUT_S = 10.0
+CLOSE_TIMEOUT_S = 3.0
+
+
+def _imports():
+    try:
+        import starlette  # noqa: F401
+        import uvicorn  # noqa: F401
+    except ImportError as exc:
+        raise ImportError(f"the live view needs Starlette and uvicorn ({exc}); install "
+                          "them with: pip install 'vplnet[live]'") from None
+
+
+class WebServer:
+    """Serves one :class:`~vplnet.live.LiveView` (its checks, state and images).
+
+    Parameters
+    ----------
+    view : LiveView
+    max_fps : float, default 30
+        At most this many pushes a second to each client.
+    """
+
+    def __init__(self, view, *, max_fps=30.0):
+        self.view = view
+        self.min_interval = 1.0 / float(max_fps)
+        self.loop = None
+        self._server = None
+        self._thread = None
+        self._stopping = False
+        self._pending = False
+        self._changed = None  # an asyncio.Event, replaced after every wake
+        self.clients = 0
+
+    # -- the caller's side -----------------------------------------------------------------
+    def start(self, host, port):
+        """Bind ``host:port``, start serving; returns the port (the chosen one for 0)."""
+        _imports()
+        import uvicorn
+
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        sock = socket.socket(family, socket.SOCK_STREAM)
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            sock.bind((host, port))
+            sock.listen(64)
+            sock.setblocking(False)
+        except OSError as exc:
+            sock.close()
+            raise OSError(f"the live view cannot listen on {host}:{port} ({exc.strerror or exc})"
+                          ) from None
+        port = sock.getsockname()[1]
+        config = uvicorn.Config(self._app(), log_config=None, log_level="critical",
+                                access_log=False, lifespan="off", loop="asyncio", http="h11",
+                                ws="websockets-sansio", ws_max_size=4096,
+                                timeout_graceful_shutdown=1, server_header=False,
+                                date_header=False)
+        self._server = uvicorn.Server(config)
+        started = threading.Event()
+        self._thread = threading.Thread(target=self._serve, args=(sock, started),
+                                        daemon=True, name="vplnet-view")
+        self._thread.start()
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while not self._server.started:
+            if not self._thread.is_alive() or time.monotonic() > deadline:
+                self._server.should_exit = True
+                self._thread.join(1.0)
+                sock.close()
+                raise RuntimeError(f"the live view did not start on {host}:{port} "
+                                   f"within {START_TIMEOUT_S:g} s")
+            started.wait(0.01)
+        return port
+
+    def stop(self):
+        """Stop serving: bounded (:data:`CLOSE_TIMEOUT_S`), also when the thread has died."""
+        self._stopping = True
+        server, thread = self._server, self._thread
+        if server is None:
+            return
+        server.should_exit = True
+        self.wake()
+        if thread is not None:
+            thread.join(CLOSE_TIMEOUT_S)
+            if thread.is_alive() and self.loop is not None:
+                server.force_exit = True
+                try:
+                    self.loop.call_soon_threadsafe(self.loop.stop)
+                except RuntimeError:
+                    pass
+                thread.join(1.0)
+
+    def wake(self):
+        """Tell the pushers there is something new (from any thread; cheap: at most one
+        call into the event loop is pending)."""
+        loop = self.loop
+        if loop is None or self._pending:
+            return
+        self._pending = True
+        try:
+            loop.call_soon_threadsafe(self._notify)
+        except RuntimeError:  # the loop has closed
+            pass
+
+    # -- the server's thread --------------------------------------------------------------
+    def _serve(self, sock, started):
+        """The server thread's body (an exception here ends the thread; a
+        :class:`~vplnet.live.LiveLoop` running then stops the robot and fails the run)."""
+        loop = asyncio.new_event_loop()
+        asyncio.set_event_loop(loop)
+        self.loop = loop
+        self._changed = asyncio.Event()
+        try:
+            loop.run_until_complete(self._server.serve(sockets=[sock]))
+        finally:
+            self.loop = None
+            try:
+                loop.close()
+            except Exception:  # noqa: BLE001
+                pass
+            sock.close()
+        if not self._stopping:
+            raise RuntimeError("the live view's server stopped by itself")
+
+    def _notify(self):
+        self._pending = False
+        ev, self._changed = self._changed, asyncio.Event()
+        ev.set()
+
+    def _app(self):
+        from starlette.applications import Starlette
+        from starlette.responses import JSONResponse, PlainTextResponse, Response
+        from starlette.routing import Route, WebSocketRoute
+        from starlette.websockets import WebSocketDisconnect
+
+        view = self
+
+        def headers(extra=()):
+            h = dict(SECURITY_HEADERS)
+            h["Content-Security-Policy"] = CSP
+            h.update(extra)
+            return h
+
+        def refuse(code, text, extra=(), count=True):
+            if count:
+                self.view.refused += 1
+            return PlainTextResponse("vplnet view: " + text + "\n", status_code=code,
+                                     headers=headers(extra))
+
+        def answer(body, kind):
+            return Response(body, media_type=kind, headers=headers())
+
+        async def page(request):
+            return answer(view.view.page(), "text/html; charset=utf-8")
+
+        async def script(request):
+            return answer(view.view.script(), "text/javascript; charset=utf-8")
+
+        async def css(request):
+            return answer(view.view.stylesheet(), "text/css; charset=utf-8")
+
+        async def state(request):
+            return answer(json.dumps(view.view.state()), "application/json")
+
+        async def frame(request):
+            return answer(view.view.frame_png(), "image/png")
+
+        async def window(request):
+            data = view.view._image("window")[1]
+            if data is None:
+                return refuse(404, "no window yet", count=False)
+            return answer(data, "image/png")
+
+        async def read_only(request):
+            return refuse(405, "read-only (GET and HEAD only)", [("Allow", "GET, HEAD")])
+
+        async def post_input(request):
+            v = view.view
+            if v.controls is None:
+                return await read_only(request)
+            if not v.origin_allowed(request.headers.get("origin")):
+                return refuse(403, "this Origin may not send input (only the view's own "
+                                   "page)")
+            if not v.token_ok(request.headers.get(TOKEN_HEADER.lower())):
+                return refuse(403, f"a missing or wrong {TOKEN_HEADER} header (the token "
+                                   "printed on the terminal)")
+            length = request.headers.get("content-length")
+            if length is not None and (not length.isdigit() or int(length) > MAX_BODY):
+                return refuse(413, f"the body is over {MAX_BODY} bytes", count=False)
+            body = b""
+            async for chunk in request.stream():
+                body += chunk
+                if len(body) > MAX_BODY:
+                    return refuse(413, f"the body is over {MAX_BODY} bytes", count=False)
+            kind = request.headers.get("content-type", "").split(";")[0].strip().lower()
+            if kind != "application/json":
+                return refuse(415, f"Content-Type {kind!r}: expected application/json",
+                              count=False)
+            try:
+                msg = json.loads(body)
+                action, label = msg["action"], msg["label"]
+            except (ValueError, TypeError, KeyError):
+                return refuse(400, 'the body should be JSON {"action": ..., "label": ...}',
+                              count=False)
+            status, text = v.handle_input(action, label)
+            if status != 200:
+                return refuse(status, text, count=False)
+            return JSONResponse({"ok": True, "note": text}, headers=headers())
+
+        async def ws(websocket):
+            v = view.view
+            if not v.origin_allowed(websocket.headers.get("origin")):
+                v.refused += 1
+                await websocket.close(code=1008)  # before accept: a 403 to the upgrade
+                return
+            await websocket.accept()
+            view.clients += 1
+            done = asyncio.Event()
+
+            async def receive():
+                try:
+                    msg = await websocket.receive()
+                    if msg.get("type") == "websocket.receive":
+                        await websocket.close(code=1003)  # input goes by POST
+                except (WebSocketDisconnect, RuntimeError):
+                    pass
+                done.set()
+
+            reader = asyncio.ensure_future(receive())
+            sent = {"state": None, "frame": None, "window": None}
+            try:
+                while not done.is_set() and not view._stopping:
+                    t0 = time.monotonic()
+                    ver = v._version
+                    if sent["state"] != ver:
+                        await websocket.send_text(json.dumps(v.state()))
+                        sent["state"] = ver
+                    for kind, tag in (("frame", b"F"), ("window", b"W")):
+                        if sent[kind] != ver:
+                            ver_i, data = v._image(kind)
+                            if data is not None:
+                                await websocket.send_bytes(tag + data)
+                            sent[kind] = ver_i
+                    if v._version == ver:  # nothing newer meanwhile: wait for it
+                        changed = view._changed
+                        waiter = asyncio.ensure_future(changed.wait())
+                        await asyncio.wait({waiter, reader}, timeout=0.5,
+                                           return_when=asyncio.FIRST_COMPLETED)
+                        waiter.cancel()
+                        if not changed.is_set() and not done.is_set():
+                            sent["state"] = None  # a tick: the state's ages move on
+                    rest = view.min_interval - (time.monotonic() - t0)
+                    if rest > 0:
+                        await asyncio.sleep(rest)
+            except (WebSocketDisconnect, RuntimeError, OSError):
+                pass
+            finally:
+                reader.cancel()
+                view.clients -= 1
+                if view.clients == 0 and v.controls is not None:
+                    v.release_all()  # the last page went away: nothing stays held
+
+        routes = [Route(p, f, methods=["GET", "HEAD"]) for p, f in
+                  (("/", page), ("/view.js", script), ("/view.css", css),
+                   ("/state.json", state), ("/frame.png", frame), ("/window.png", window))]
+        routes.append(Route("/input", post_input, methods=["POST"]))
+        routes.append(WebSocketRoute("/ws", ws))
+        inner = Starlette(routes=routes)
+
+        async def app(scope, receive, send):
+            """The Host check and the refusals in front of every route; a failure is one
+            log line (rate-limited), not a traceback."""
+            if scope["type"] not in ("http", "websocket"):
+                return await inner(scope, receive, send)
+            hdrs = {k.decode("latin-1").lower(): v.decode("latin-1")
+                    for k, v in scope.get("headers", [])}
+            v = view.view
+            if not v.host_allowed(hdrs.get("host")):
+                v.refused += 1
+                if scope["type"] == "websocket":
+                    await send({"type": "websocket.close", "code": 1008})
+                    return
+                return await refuse(403, "this Host is not served (use "
+                                    f"http://127.0.0.1:{v.port}/)", count=False)(
+                    scope, receive, send)
+            if scope["type"] == "http":
+                method, path = scope["method"], scope["path"]
+                known = {"/", "/view.js", "/view.css", "/state.json", "/frame.png",
+                         "/window.png", "/input"}
+                if path not in known:
+                    return await refuse(404, "not found", count=False)(scope, receive, send)
+                if method not in ("GET", "HEAD") and not (path == "/input" and method == "POST"
+                                                          and v.controls is not None):
+                    allow = "GET, HEAD" if path != "/input" or v.controls is None else "POST"
+                    return await refuse(405, "read-only (GET and HEAD only)" if allow ==
+                                        "GET, HEAD" else "POST only", [("Allow", allow)])(
+                        scope, receive, send)
+                if path == "/input" and method in ("GET", "HEAD"):
+                    return await refuse(405, "POST only" if v.controls else
+                                        "read-only (GET and HEAD only)",
+                                        [("Allow", "POST" if v.controls else "GET, HEAD")])(
+                        scope, receive, send)
+            try:
+                await inner(scope, receive, send)
+            except Exception as exc:  # noqa: BLE001 - one line, and the server goes on
+                v._request_failed(exc)
+
+        return app

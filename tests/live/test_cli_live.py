@@ -130,3 +130,36 @@ def test_a_grasp_file_out_of_range_is_refused_at_start(files, trained, tmp_path,
     grasps.write_text(json.dumps({"default": {"offset": [0.03, 0, 0]}}))
     assert main([*argv, "--workspace", "-0.1,-0.1,-0.1,0.1,0.1,0.1"]) == 0
     capsys.readouterr()
+
+
+def test_window_options_check_the_models_window(files, tmp_path, trained, capsys):
+    argv = ["live", str(files["model"]), "--source", f"folder:{files['frames']}",
+            "--robot", f"jsonl:{tmp_path / 'c.jsonl'}", "--no-reject-unknown"]
+    # the model's own window passes (a check, as --features is) ...
+    assert main([*argv, "--fit", "letterbox"]) == 0
+    capsys.readouterr()
+    # ... another is refused before any frame is read, naming the model's
+    refused = tmp_path / "refused.jsonl"
+    rc = main([*argv[:4], "--robot", f"jsonl:{refused}", *argv[6:], "--rect", "10,10,40,30"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--rect 10,10,40,30: the model" in err and \
+        "was trained on windows of 81 x 59 from the whole frame, letterbox" in err, err
+    assert not refused.exists()
+    # with --scenario and no MODEL there is no model window to check
+    rc = main(["live", "--scenario", "approach", "--normalize", "zscore"])
+    assert rc == 2 and "check a MODEL's window" in capsys.readouterr().err
+
+
+def test_a_model_window_outside_the_frames_is_one_error_line(files, tmp_path, trained,
+                                                             capsys):
+    path = tmp_path / "cut.npz"
+    save_model(trained["model"], path, window=Window(rect=(100, 0, 81, 59)))
+    out = tmp_path / "c.jsonl"
+    rc = main(["live", str(path), "--source", f"folder:{files['frames']}", "--robot",
+               f"jsonl:{out}", "--no-reject-unknown"])
+    err = capsys.readouterr().err
+    assert rc == 1 and err.strip().splitlines()[-1] == (
+        f"vplnet live: error: the model's window does not fit the frames of image folder "
+        f"{files['frames']} (81 x 59 pixels): rect=(100, 0, 81, 59) (pixels) reaches "
+        "outside the image of 81 x 59 pixels (width x height); robot stopped"), err
+    assert {json.loads(x)["type"] for x in out.read_text().splitlines()} == {"stop"}

@@ -16,8 +16,11 @@ from vplnet.cli._common import (
     PROG,
     RunError,
     UsageError,
+    add_window_options,
     check_features,
+    check_model_window,
     classifier,
+    window_options_given,
     image_set_inputs,
     load_hand_camera_model,
     refuse_input_overlap,
@@ -35,6 +38,7 @@ from vplnet.live import (
     McapRecorder,
     McapSource,
     MotionController,
+    RecorderError,
     RobotConnectionError,
     StabilityPolicy,
     Workspace,
@@ -104,6 +108,7 @@ def add(subparsers) -> None:
     g = p.add_argument_group("recognition")
     g.add_argument("--calibration", default=None, metavar="FILE",
                    help="rejection thresholds (JSON); default MODEL with .live.json")
+    add_window_options(g, model=True)
     g.add_argument("--calibrate", default=None, metavar="DATASET",
                    help="learn the rejection thresholds from the model's training set "
                         "(labels.csv layout), out-of-fold, and save them beside MODEL")
@@ -192,6 +197,7 @@ def _quality(text):
 def _load(args):
     model, window = load_hand_camera_model(args.model, "live")
     check_features(model, args.features, window, "live")
+    check_model_window(args, window, args.model, "live")
     return model, window
 
 
@@ -284,8 +290,12 @@ def _recorder(args, source):
     """The ``--record`` recorder (None without it), its path checked against the inputs."""
     if not args.record:
         return None
-    config = {"model_file": str(args.model), "model_sha256": _sha256(args.model),
+    config = {"model_file": None if args.model is None else str(args.model),
+              "model_sha256": None if args.model is None else _sha256(args.model),
               "source_spec": args.source, "robot_spec": args.robot}
+    if args.scenario is not None:
+        config["scenario"] = {"name": args.scenario, "episodes": args.episodes,
+                              "seed": args.seed}
     try:
         return McapRecorder(args.record, image_format="png" if args.record_jpeg is None
                             else "jpeg", jpeg_quality=args.record_jpeg or 90,
@@ -391,8 +401,6 @@ def _run(args) -> int:
     if args.as_fast_as_possible and not (args.source or "").startswith("mcap:"):
         raise UsageError("--as-fast-as-possible needs --source mcap:FILE")
     if args.record:
-        if args.scenario is not None:
-            raise UsageError("--record runs with a MODEL and --source (not --scenario)")
         if Path(args.record).is_dir():
             raise UsageError(f"--record {args.record} is a folder; expected an .mcap file")
         if not Path(args.record).parent.is_dir():
@@ -474,6 +482,10 @@ def _run_scenario(args) -> int:
     log = _safe_log
     try:
         if args.model is None:
+            if window_options_given(args):
+                raise UsageError("--rect / --fit / --normalize check a MODEL's window; the "
+                                 "scenario trains its model on the simulator's whole "
+                                 "frames, z-scored")
             log("training a model on simulated frames (no MODEL given)")
             estimator = classifier(args, Window(normalize="zscore"))
             model, window, cal = train_scenario_model(seed=args.seed, log=log,
@@ -481,17 +493,28 @@ def _run_scenario(args) -> int:
         else:
             model, window = _load(args)
             cal = _calibration(args, model, window)
+        recorder = _recorder(args, None)
         view = LiveView(args.view) if args.view is not None else None
         try:
             if view is not None:
                 view.__enter__()
                 log(f"view on {view.url}")
-            report = run_approach(model, window, cal, episodes=args.episodes, seed=args.seed,
-                                  view=view, log=log, max_regrasps=args.max_regrasps)
+            if recorder is not None:
+                with recorder:
+                    report = run_approach(model, window, cal, episodes=args.episodes,
+                                          seed=args.seed, view=view, log=log,
+                                          max_regrasps=args.max_regrasps, recorder=recorder)
+                log(f"recorded to {args.record} ({sum(recorder.messages.values())} messages)")
+            else:
+                report = run_approach(model, window, cal, episodes=args.episodes,
+                                      seed=args.seed, view=view, log=log,
+                                      max_regrasps=args.max_regrasps)
         finally:
             if view is not None:
                 view.close()
     except SimUnavailable as exc:
+        raise RunError(str(exc)) from None
+    except (LiveLoopError, RecorderError, ImportError, OSError) as exc:
         raise RunError(str(exc)) from None
     s = report.summary()
     print(f"approach scenario, {s['episodes']} episodes (seed {args.seed}):")

@@ -418,7 +418,8 @@ class LiveLoop:
                         self._fault = (f"the model's window does not fit the frames of "
                                        f"{getattr(source, 'name', type(source).__name__)} "
                                        f"({W} x {H} pixels): "
-                                       f"{str(exc).replace('Window rect=', 'rect=')}")
+                                       f"{str(exc).replace('Window rect=', 'rect=')}"
+                                       .rstrip("."))
                         self.log(f"{self._fault}; stopping the robot")
                         return
                     problem = str(exc)

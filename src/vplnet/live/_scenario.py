@@ -200,8 +200,16 @@ class ScenarioReport:
 
 
 def run_approach(model, window, calibration, *, episodes=10, seed=0, view=None, log=None,
-                 size=(162, 118), frame_period=1 / 30, time_limit=30.0, max_regrasps=2):
-    """Run the approach scenario; returns a :class:`ScenarioReport`."""
+                 size=(162, 118), frame_period=1 / 30, time_limit=30.0, max_regrasps=2,
+                 recorder=None):
+    """Run the approach scenario; returns a :class:`ScenarioReport`.
+
+    ``recorder`` (entered by the caller, e.g. a :class:`~vplnet.live.McapRecorder`) records
+    every episode's loop into one recording -- the configuration once, each later
+    episode's start as a ``"run"`` event, the frames on the simulated clock going on from
+    episode to episode -- and after each episode an ``"episode"`` event with what it gave
+    (the object, the target, success, time, motions, grasps, outcomes).
+    """
     log = log or (lambda msg: None)
     rng = np.random.default_rng(seed)
     grasps = GraspConfig.from_dict({"default": {"descend": 0.0}})
@@ -241,7 +249,7 @@ def run_approach(model, window, calibration, *, episodes=10, seed=0, view=None, 
                                 grasp_config=grasps, judge_frames=5,
                                 stability_policy=StabilityPolicy(
                                     accept=("stable", "semi-stable"), max_regrasps=max_regrasps),
-                                view=view, log=None)
+                                view=view, log=None, recorder=recorder)
                 inst.loop = loop
                 stats = loop.run()
                 outcomes = [o.label for o in robot.outcomes]
@@ -270,6 +278,8 @@ def run_approach(model, window, calibration, *, episodes=10, seed=0, view=None, 
                      "judged": stats.stabilities, "identified": stats.objects,
                      "final_error_mm": err_mm, "end": inst.reason or stats.end_reason}
                 report.episodes.append(e)
+                if recorder is not None:
+                    recorder.status({"event": "episode", "episode": ep + 1, **e})
                 log(f"episode {ep + 1}/{episodes}: {name} at {e['target_mm']} mm: "
                     f"{'success' if success else 'failure'} in {e['time_s']:.1f} s; "
                     f"{len(motions)} motions ({wrong} wrong, {without} without gesture); "

@@ -196,13 +196,15 @@ def test_a_failing_view_update_stops_the_robot(moving, commands, monkeypatch, ca
 
 def test_a_dying_view_server_stops_the_robot_and_fails_the_run(moving, commands, monkeypatch,
                                                               capsys):
-    from http.server import ThreadingHTTPServer
+    import asyncio
 
-    def serve(self, poll_interval=0.5):
-        time.sleep(0.3)
+    import uvicorn  # the view's server (vplnet.live._web): its serving loop dies
+
+    async def serve(self):
+        await asyncio.sleep(0.3)
         raise OSError("the view's socket failed")
 
-    monkeypatch.setattr(ThreadingHTTPServer, "serve_forever", serve)
+    monkeypatch.setattr(uvicorn.Server, "main_loop", serve)
     robot, motions = commands
     result = []  # in a thread: a run that hangs (closing a dead server did) fails the test
     runner = threading.Thread(target=lambda: result.append(

@@ -18,6 +18,9 @@ ROS image topics (:class:`RosImageSource`, latest frame only) and ROS 2 bags
 (:class:`McapSource`) are sources too (:func:`open_source` takes every spec); a
 :class:`McapRecorder` records a run (frames, windows, decisions, commands, status) as a
 ROS 2 bag that :class:`McapSource` replays.
+Teaching while running: a :class:`Teacher` labels the loop's frames into a set, refits in a
+background process (:func:`refit_on_set`) and hands the loop a model that is not worse,
+which :meth:`LiveLoop.swap_model` swaps in with the robot stopped.
 ``vplnet live`` is the command line.
 """
 
@@ -38,6 +41,7 @@ from vplnet.live._decision import (
     calibrate,
     calibrate_and_save,
     calibration_file,
+    calibration_from_values,
     calibration_path,
     load_calibration,
     nearest_reference_distance,
@@ -67,6 +71,7 @@ from vplnet.live._sources import (
     VideoSource,
 )
 from vplnet.live._stats import LoopStats
+from vplnet.live._teach import ModelSwap, RefitResult, Teacher, refit_on_set, teach_model_path
 from vplnet.live._view import LiveView
 
 __all__ = [
@@ -74,9 +79,10 @@ __all__ = [
     "Decider", "Decision", "FRAMES_TOPIC", "FolderSource", "Frame", "FrameSource",
     "FrameTimeoutError", "GESTURE_DIRECTIONS", "GraspConfig", "GraspPose", "JsonlRobot",
     "LiveLoop", "LiveLoopError", "LiveView", "LoopStats", "McapRecorder", "McapSource",
-    "MotionController", "RECORDING_TOPICS", "RecorderError", "Robot", "RobotConnectionError",
-    "RosImageSource", "RosRobot", "StabilityPolicy", "Twist", "VideoSource",
-    "Workspace", "calibrate", "calibrate_and_save", "calibration_file",
-    "calibration_path", "load_calibration", "nearest_reference_distance",
-    "open_robot", "open_source",
+    "ModelSwap", "MotionController", "RECORDING_TOPICS", "RecorderError", "RefitResult",
+    "Robot", "RobotConnectionError", "RosImageSource", "RosRobot", "StabilityPolicy",
+    "Teacher", "Twist", "VideoSource", "Workspace", "calibrate", "calibrate_and_save",
+    "calibration_file", "calibration_from_values", "calibration_path",
+    "load_calibration", "nearest_reference_distance", "open_robot", "open_source",
+    "refit_on_set", "teach_model_path",
 ]

@@ -49,8 +49,8 @@ from vplnet._atomic import write_text_atomically
 from vplnet._files import read_bounded
 
 __all__ = ["Calibration", "Decider", "Decision", "calibrate", "calibrate_and_save",
-           "calibration_file", "calibration_path", "load_calibration",
-           "nearest_reference_distance"]
+           "calibration_file", "calibration_from_values", "calibration_path",
+           "load_calibration", "nearest_reference_distance"]
 
 _FORMAT = "vplnet-live-calibration"
 _VERSION = 1
@@ -277,10 +277,7 @@ def calibrate(model, X, Y=None, *, cv=5, quantile=0.99, slack=1.25, random_state
     if X.ndim != 2 or len(X) < 10:
         raise ValueError(f"calibration windows have shape {X.shape}; expected (n, n_features) "
                          "with n >= 10")
-    if not 0 < quantile <= 1:
-        raise ValueError(f"quantile={quantile!r} should be in (0, 1]")
-    if not slack >= 1:
-        raise ValueError(f"slack={slack!r} should be >= 1")
+    _check_quantile_slack(quantile, slack)
     if Y is None:
         d = nearest_reference_distance(model, X)
         e = model.reconstruction_error(X).astype(np.float64)
@@ -295,9 +292,46 @@ def calibrate(model, X, Y=None, *, cv=5, quantile=0.99, slack=1.25, random_state
             m = clone(model).fit(X[train], Y[train])
             d[test] = nearest_reference_distance(m, X[test])
             e[test] = m.reconstruction_error(X[test])
+    return calibration_from_values(model, d, e, quantile=quantile, slack=slack)
+
+
+def _check_quantile_slack(quantile, slack):
+    if not 0 < quantile <= 1:
+        raise ValueError(f"quantile={quantile!r} should be in (0, 1]")
+    if not slack >= 1:
+        raise ValueError(f"slack={slack!r} should be >= 1")
+
+
+def calibration_from_values(model, distances, errors, *, quantile=0.99, slack=1.25):
+    """The :class:`Calibration` of ``model`` from distances and reconstruction errors of
+    windows it should accept, measured by models that had not seen them.
+
+    What :func:`calibrate` does after measuring; for a caller that has fold models
+    already (teaching scores a refit by cross-validation and calibrates on the same folds'
+    out-of-fold values, :class:`~vplnet.live.Teacher`).
+
+    Parameters
+    ----------
+    model : fitted HandCameraClassifier
+        The model the thresholds are for (its key ties the calibration to it).
+    distances, errors : array-like of shape (n_windows,)
+        Out-of-fold nearest-reference distances and reconstruction errors (n >= 10).
+    quantile, slack : float
+        As in :func:`calibrate`.
+
+    Returns
+    -------
+    Calibration
+    """
+    d = np.asarray(distances, dtype=np.float64).ravel()
+    e = np.asarray(errors, dtype=np.float64).ravel()
+    if len(d) != len(e) or len(d) < 10 or not (np.isfinite(d).all() and np.isfinite(e).all()):
+        raise ValueError(f"distances ({len(d)}) and errors ({len(e)}) should be as many "
+                         "finite values, at least 10")
+    _check_quantile_slack(quantile, slack)
     return Calibration(float(slack * np.quantile(d, quantile)),
                        float(slack * np.quantile(e, quantile)), float(quantile), float(slack),
-                       int(len(X)), model_key(model))
+                       int(len(d)), model_key(model))
 
 
 @dataclass
@@ -408,6 +442,31 @@ class Decider:
             raise ValueError(f"stop_after={stop_after!r} should be a positive integer")
         self.stop_after = stop_after
         self.idle = {f"gesture:{g}" for g in idle_gestures}
+        self.channel_names = list(model.channel_names_)
+        self.reset()
+
+    def swap_model(self, model, calibration):
+        """Decide with ``model`` and ``calibration`` from the next frame on, history
+        forgotten (no vote of the old model carries over).
+
+        All or nothing: both are checked first (a fitted HandCameraClassifier; a
+        calibration made for it, or None), then replaced together with the channel names.
+        Call it from the thread that calls :meth:`decide` (the loop's; see
+        :meth:`LiveLoop.swap_model <vplnet.live.LiveLoop.swap_model>`).
+
+        Raises
+        ------
+        ValueError
+            Not a fitted HandCameraClassifier, or a calibration of another model; nothing
+            is changed.
+        """
+        if not hasattr(model, "gesture_classes_"):
+            raise ValueError("swap_model needs a fitted HandCameraClassifier; got "
+                             f"{type(model).__name__}")
+        if calibration is not None and calibration.model_key != model_key(model):
+            raise ValueError("swap_model: the calibration was made for another model (its "
+                             "reference vectors differ)")
+        self.model, self.calibration = model, calibration
         self.channel_names = list(model.channel_names_)
         self.reset()
 

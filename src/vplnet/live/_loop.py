@@ -48,6 +48,16 @@ robot's status, a dead-man stop and the run's end.  A recorder that raises is a 
 thread: the robot is stopped at once and :meth:`LiveLoop.run` raises
 :class:`LiveLoopError` ("the recorder failed (...)").
 
+**Teaching** (``teacher=``, a :class:`~vplnet.live.Teacher`): after every processed frame
+the loop hands it over (``teacher.frame(frame, window, decision)``: what a label button
+labels) and polls (``teacher.poll()``, never blocking); a refit that was accepted is swapped
+in between two frames by :meth:`LiveLoop.swap_model`: the robot is sent a stop first and
+held (no motion command leaves while the model file is loaded and verified and the
+decider's model, channels and calibration are replaced together), the smoothing history is
+forgotten (motion needs ``k`` fresh frames of the new model), and the swap is logged,
+counted (``stats.swaps``) and recorded (``recorder.status({"event": "model swap", ...})``).
+A model file that does not load is logged and the old model kept.
+
 **Frame age**: where a source gives frames a live stamp (``Frame.stamp_ns``: a ROS topic),
 each frame's age when the loop takes it (now minus the stamp, on the epoch clock) is in
 ``stats.frame_age_ns`` and in the view; ``stats.source_dropped`` counts the frames the
@@ -127,12 +137,15 @@ class LiveLoop:
     recorder : object, optional
         Records the run (:class:`~vplnet.live.McapRecorder`, or any object with its hook
         methods: see the module's documentation); entered by the caller.
+    teacher : Teacher, optional
+        Teaching while running (see the module's documentation): given every processed
+        frame, polled after it, its accepted refits swapped in.  Closed by the caller.
     """
 
     def __init__(self, window, source, robot, decider, controller, *, grasp_config=None,
                  stability_policy=None, judge_frames=5, centring=None, centring_every=5,
                  beep=False, view=None, log=None, max_frames=None, on_frame=None,
-                 clock=None, recorder=None):
+                 clock=None, recorder=None, teacher=None):
         self.window, self.source, self.robot = window, source, robot
         self.decider, self.controller = decider, controller
         self.grasp_config = grasp_config
@@ -145,6 +158,8 @@ class LiveLoop:
         self.on_frame = on_frame
         self.clock = SystemClock() if clock is None else clock
         self.recorder = recorder
+        self.teacher = teacher
+        self._swapping = False
         self._recording = recorder is not None
         self._robot_status = None
         self._deferred = None  # the commands of the frame being acted on, to record after
@@ -187,8 +202,8 @@ class LiveLoop:
 
     def _send(self, twist, dt):
         twist = self._limited(twist)
-        if self._fault is not None:
-            twist = STOP  # a thread failed: no motion leaves any more
+        if self._fault is not None or self._swapping:
+            twist = STOP  # a thread failed, or a model is being swapped: no motion leaves
         with self._send_lock:
             ok = self.robot.send(twist, dt)
             if not ok:
@@ -463,6 +478,13 @@ class LiveLoop:
                     self.log(f"centring: {cue.text}" + ("\a" if self.beep and not cue.centred
                                                         else ""))
                 self.cue = cue
+            if self.teacher is not None:
+                self.teacher.frame(frame, win, d)
+                ready = self.teacher.poll()
+                if ready is not None:
+                    self._swap_refit(ready)
+                if self._fault is not None:
+                    return
             if self.view is not None:
                 self.view.update(frame.image, self, d, age_ns=age)
             if self.on_frame is not None and self.on_frame(self, frame, d):
@@ -470,6 +492,80 @@ class LiveLoop:
                 return
             if self._done(frame):
                 return
+
+    # -- swapping the model ------------------------------------------------------------------
+    def swap_model(self, model, calibration, info=None, *, load=None):
+        """Decide with another model from the next frame on; the robot stopped for it.
+
+        Call it from the loop's thread (``on_frame``, or the teacher's poll, which the loop
+        runs), or before :meth:`run`.  In order: a stop is sent (and while the swap lasts,
+        every command is a stop); ``load()``, when given, is called to make ``(model,
+        calibration, info)`` (so that a model file is read and verified while the robot
+        stands); the decider's model, channel names and calibration are replaced at once
+        (:meth:`Decider.swap_model`: checked first, all or nothing) and its history
+        forgotten; the swap is logged, counted in ``stats.swaps`` and recorded as
+        ``{"event": "model swap", ...}`` with ``info``.
+
+        Parameters
+        ----------
+        model : HandCameraClassifier or None
+            The new model (None with ``load``).
+        calibration : Calibration or None
+            Its calibration (made for it), or None for no rejection by distance.
+        info : dict, optional
+            JSON values to log and record with the swap (a model file, scores).
+        load : callable, optional
+            ``load() -> (model, calibration, info)``, called after the stop.
+
+        Returns
+        -------
+        bool
+            Whether the model was swapped: False when ``load`` or the decider refused it
+            (logged; the old model goes on, its history forgotten).
+        """
+        t_stop = time.time_ns()
+        self._swapping = True
+        try:
+            self._send(STOP, None)  # the robot stands before anything of the new model
+            old_key = self._key(self.decider.model)
+            try:
+                if load is not None:
+                    model, calibration, info = load()
+                self.decider.swap_model(model, calibration)
+            except (OSError, ValueError) as exc:
+                self.decider.reset()
+                self.log(f"model swap refused ({exc}); going on with the old model")
+                self._record("status", {"event": "model swap refused", "reason": str(exc)})
+                return False
+            self.stats.swaps += 1
+            info = dict(info or {})
+            event = {"event": "model swap", **info, "model_key": self._key(model),
+                     "previous_model_key": old_key,
+                     "channels": list(self.decider.channel_names),
+                     "stop_ns": t_stop, "swapped_ns": time.time_ns()}
+            self.log(f"model swapped{' to ' + str(info['model_file']) if 'model_file' in info else ''}"
+                     f" (robot stopped; {len(event['channels'])} channels"
+                     + (f", score {info['score']:.3f} vs {info['previous_score']:.3f}"
+                        if "score" in info and "previous_score" in info else "") + ")")
+            self._record("status", event)
+            return True
+        finally:
+            self._swapping = False
+
+    @staticmethod
+    def _key(model):
+        try:
+            return model_key(model)
+        except Exception:  # noqa: BLE001 - a stand-in model without reference vectors
+            return None
+
+    def _swap_refit(self, result):
+        """Swap in the teacher's accepted refit: stop, load and verify its file, swap."""
+        def load():
+            swap = self.teacher.load_swap(result)
+            return swap.model, swap.calibration, swap.info
+
+        self.swap_model(None, None, load=load)
 
     def source_dropped_now(self):
         """Frames the source has dropped so far (latest frame only; 0 for most sources)."""

@@ -65,6 +65,8 @@ class LoopStats:
         it (now minus its stamp).
     source_dropped : int
         Frames the source replaced by a newer one before the loop took them.
+    swaps : int
+        Models swapped in while running (teaching: :meth:`LiveLoop.swap_model`).
     """
 
     frames: int = 0
@@ -87,6 +89,7 @@ class LoopStats:
     gestures_commanded: Counter = field(default_factory=Counter)
     frame_age_ns: list = field(default_factory=list)
     source_dropped: int = 0
+    swaps: int = 0
 
     @property
     def fps(self):
@@ -115,7 +118,7 @@ class LoopStats:
             ``stops``, ``dropped``, ``grasps``, ``regrasps``, ``outcome``, ``stabilities``,
             ``objects``, ``gestures_commanded``, ``end_reason``, ``interrupted``,
             ``signal``, ``wall_s``, ``fps``, ``latency_ms_median``, ``latency_ms_p90``,
-            ``frame_age_ms_median``, ``frame_age_ms_p90``, ``source_dropped``.
+            ``frame_age_ms_median``, ``frame_age_ms_p90``, ``source_dropped``, ``swaps``.
         """
         return {"frames": self.frames, "processed": self.processed,
                 "malformed": self.malformed, "rejected": self.rejected,
@@ -130,7 +133,8 @@ class LoopStats:
                 "latency_ms_median": {k: self.latency_ms(k) for k in self.latency_ns},
                 "latency_ms_p90": {k: self.latency_ms(k, 90) for k in self.latency_ns},
                 "frame_age_ms_median": self.frame_age_ms(), "frame_age_ms_p90":
-                self.frame_age_ms(90), "source_dropped": self.source_dropped}
+                self.frame_age_ms(90), "source_dropped": self.source_dropped,
+                "swaps": self.swaps}
 
     def summary(self):
         lat = ", ".join(f"{s} {self.latency_ms(s):.2f}" for s in STAGES)

@@ -120,8 +120,9 @@ class Browser:
                                     timeout=self.timeout) as r:
             targets = json.load(r)
         page = next(t for t in targets if t.get("type") == "page")
-        self.ws = connect(page["webSocketDebuggerUrl"], max_size=None,
-                          open_timeout=self.timeout)
+        self._connection = connect(page["webSocketDebuggerUrl"], max_size=None,
+                                   open_timeout=self.timeout)
+        self.ws = self._connection.__enter__()
         self.send("Page.enable")
         self.send("Runtime.enable")
         self.send("Emulation.setDeviceMetricsOverride", width=self.width,
@@ -131,7 +132,7 @@ class Browser:
         """Kill the browser (its whole process group) and remove its profile."""
         if self.ws is not None:
             try:
-                self.ws.close()
+                self._connection.__exit__(None, None, None)
             except Exception:  # noqa: BLE001
                 pass
             self.ws = None

@@ -66,11 +66,12 @@ class WebServer:
     Parameters
     ----------
     view : LiveView
-    max_fps : float, default 30
-        At most this many pushes a second to each client.
+    max_fps : float, default 60
+        At most this many pushes a second to each client (above a camera's rate, so that
+        a frame is pushed as soon as it is there; a faster loop is pushed its latest).
     """
 
-    def __init__(self, view, *, max_fps=30.0):
+    def __init__(self, view, *, max_fps=60.0):
         self.view = view
         self.min_interval = 1.0 / float(max_fps)
         self.loop = None
@@ -276,30 +277,32 @@ class WebServer:
 
             reader = asyncio.ensure_future(receive())
             sent = {"state": None, "frame": None, "window": None}
+            last = 0.0  # when this client was last sent something (time.monotonic)
             try:
                 while not done.is_set() and not view._stopping:
-                    t0 = time.monotonic()
+                    if sent["state"] == v._version:  # nothing new: wait for it (or a tick)
+                        changed = view._changed
+                        waiter = asyncio.ensure_future(changed.wait())
+                        await asyncio.wait({waiter, reader}, timeout=0.5,
+                                           return_when=asyncio.FIRST_COMPLETED)
+                        waiter.cancel()
+                        if done.is_set() or view._stopping:
+                            break
+                        if not changed.is_set():
+                            sent["state"] = None  # a tick: the state's ages move on
+                    rest = last + view.min_interval - time.monotonic()
+                    if rest > 0:  # at most max_fps pushes a second; then the latest
+                        await asyncio.sleep(rest)
+                    last = time.monotonic()
                     ver = v._version
-                    if sent["state"] != ver:
-                        await websocket.send_text(json.dumps(v.state()))
-                        sent["state"] = ver
+                    await websocket.send_text(json.dumps(v.state()))
+                    sent["state"] = ver
                     for kind, tag in (("frame", b"F"), ("window", b"W")):
                         if sent[kind] != ver:
                             ver_i, data = v._image(kind)
                             if data is not None:
                                 await websocket.send_bytes(tag + data)
                             sent[kind] = ver_i
-                    if v._version == ver:  # nothing newer meanwhile: wait for it
-                        changed = view._changed
-                        waiter = asyncio.ensure_future(changed.wait())
-                        await asyncio.wait({waiter, reader}, timeout=0.5,
-                                           return_when=asyncio.FIRST_COMPLETED)
-                        waiter.cancel()
-                        if not changed.is_set() and not done.is_set():
-                            sent["state"] = None  # a tick: the state's ages move on
-                    rest = view.min_interval - (time.monotonic() - t0)
-                    if rest > 0:
-                        await asyncio.sleep(rest)
             except (WebSocketDisconnect, RuntimeError, OSError):
                 pass
             finally:

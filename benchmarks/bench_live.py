@@ -30,9 +30,15 @@ loop against the same run through the ROS image source and with the MCAP recorde
   :class:`~vplnet.live.RosImageSource`; *publish -> command* is the frame's age when the
   loop took it (transport, JPEG decoding, waiting for the loop) plus the loop's own
   frame-to-command latency;
-* **recorder on**: the in-memory run with a :class:`~vplnet.live.McapRecorder` (PNG
-  frames, the default, and JPEG 90): the recorder writes after each frame's command has
-  left, so the frame-to-command latency should not change; the frame rate does.
+* **in memory, 30 frames/s**: the same frames from memory, each handed over when a 30
+  frames/s camera would (the paced baseline of the rows below);
+* **ROS image source + recorder**: the ROS run with a :class:`~vplnet.live.McapRecorder`
+  on (PNG frames): the whole robot-side set-up;
+* **recorder on, 30 frames/s**: the paced in-memory run with the recorder (PNG);
+* **recorder on, as fast as possible**: the unpaced in-memory run with the recorder (PNG
+  frames, the default, and JPEG 90): the loop hands each frame over after its command has
+  left and the recorder's writer thread encodes and writes it, so this is the recorder's
+  throughput, and what its thread costs the loop when they share two cores flat out.
 
     python benchmarks/bench_live.py [--frames N] [--quick] [--preset paper recommended] [--ros]
 """
@@ -93,6 +99,23 @@ def run(model, window, cal, frames, *, centring, source=None, recorder=None):
             return loop.run()
 
 
+class _Paced(ArraySource):
+    """Frames from memory, each handed over when a camera at ``fps`` would."""
+
+    def __init__(self, frames, fps=30.0):
+        super().__init__(frames, name=f"recorded frames at {fps:g} frames/s")
+        self.period = 1.0 / fps
+        self._t_next = None
+
+    def _read(self):
+        now = time.perf_counter()
+        if self._t_next is None:
+            self._t_next = now
+        time.sleep(max(0.0, self._t_next - now))
+        self._t_next += self.period
+        return super()._read()
+
+
 def _med(values):
     return float(np.median(values)) / 1e6 if len(values) else float("nan")
 
@@ -108,8 +131,48 @@ def bench_ros(model, window, cal, frames):
     rows = [("in memory (baseline)", run(model, window, cal, frames, centring=False), None)]
     jpegs = [encode_compressed_image(f, format="jpeg", quality=90)["data"] for f in frames]
     print(f"  JPEG frames: {np.mean([len(j) for j in jpegs]) / 1024:.0f} KiB on average")
+    rows.append(("in memory, 30 frames/s", run(model, window, cal, frames, centring=False,
+                                               source=_Paced(frames)), None))
+    tmp = tempfile.TemporaryDirectory()
+    for recording in (False, True):
+        rec = McapRecorder(Path(tmp.name) / "ros.mcap") if recording else None
+        s, src = _ros_run(model, window, cal, frames, jpegs, RosbridgeServer, rec)
+        rows.append(("ROS image source" + (" + recorder" if recording else "")
+                     + ", 30 frames/s", s, src))
+    with tmp:
+        rec = McapRecorder(Path(tmp.name) / "paced.mcap")
+        s = run(model, window, cal, frames, centring=False, source=_Paced(frames), recorder=rec)
+        rows.append(("recorder on, 30 frames/s (PNG)", s, None))
+        for fmt in ("png", "jpeg"):
+            rec = McapRecorder(Path(tmp.name) / f"run-{fmt}.mcap", image_format=fmt)
+            s = run(model, window, cal, frames, centring=False, recorder=rec)
+            size = (Path(tmp.name) / f"run-{fmt}.mcap").stat().st_size
+            rows.append((f"recorder, flat out ({fmt.upper()}, {size / 2**20:.0f} MiB)", s,
+                         None))
+    flat, paced = rows[0][1].latency_ms("total"), rows[1][1].latency_ms("total")
+    print(f"  {'run':<40}{'frames':>7}{'fps':>6}{'loop ms':>9}{'ratio':>7}{'age ms':>8}"
+          f"{'pub->cmd ms':>12}{'dropped':>8}")
+    for name, s, src in rows:
+        lat = s.latency_ms("total")
+        base = flat if "flat out" in name or name.startswith("in memory (") else paced
+        age = s.frame_age_ms() if s.frame_age_ns else float("nan")
+        if s.frame_age_ns:
+            p2c = _med([a + t for a, t in zip(s.frame_age_ns, s.latency_ns["total"])])
+        else:
+            p2c = float("nan")
+        print(f"  {name:<40}{s.frames:>7}{s.fps:>6.0f}{lat:>9.3f}{lat / base:>7.2f}"
+              f"{age:>8.2f}{p2c:>12.2f}{s.source_dropped:>8}")
+    print("  loop ms: the loop's frame-to-command latency (median); ratio: to the in-memory "
+          "run at the same pace (flat out, or 30 frames/s: a loop that waits for its frames "
+          "runs each slower, from cold caches); age: now - the frame's stamp when the loop "
+          "took it; pub->cmd: age + loop latency")
+
+
+def _ros_run(model, window, cal, frames, jpegs, server, recorder):
+    """The loop on the frames published as JPEG at 30 frames/s through the loopback
+    rosbridge peer; returns its stats and the source."""
     topic = "/hand/image/compressed"
-    with RosbridgeServer() as srv:
+    with server() as srv:
         src = RosImageSource(srv.url, topic, frame_timeout=2.0)
         done = threading.Event()
 
@@ -127,28 +190,8 @@ def bench_ros(model, window, cal, frames):
             done.set()
 
         threading.Thread(target=camera, daemon=True).start()
-        s = run(model, window, cal, frames, centring=False, source=_Until(src, done))
-        rows.append(("ROS image source, 30 frames/s", s, src))
-    with tempfile.TemporaryDirectory() as tmp:
-        for fmt in ("png", "jpeg"):
-            rec = McapRecorder(Path(tmp) / f"run-{fmt}.mcap", image_format=fmt)
-            s = run(model, window, cal, frames, centring=False, recorder=rec)
-            size = (Path(tmp) / f"run-{fmt}.mcap").stat().st_size
-            rows.append((f"recorder on ({fmt.upper()} frames, {size / 2**20:.0f} MiB)", s, None))
-    base = rows[0][1].latency_ms("total")
-    print(f"  {'run':<40}{'frames':>7}{'fps':>6}{'loop ms':>9}{'ratio':>7}{'age ms':>8}"
-          f"{'pub->cmd ms':>12}{'dropped':>8}")
-    for name, s, src in rows:
-        lat = s.latency_ms("total")
-        age = s.frame_age_ms() if s.frame_age_ns else float("nan")
-        if s.frame_age_ns:
-            p2c = _med([a + t for a, t in zip(s.frame_age_ns, s.latency_ns["total"])])
-        else:
-            p2c = float("nan")
-        print(f"  {name:<40}{s.frames:>7}{s.fps:>6.0f}{lat:>9.3f}{lat / base:>7.2f}"
-              f"{age:>8.2f}{p2c:>12.2f}{s.source_dropped:>8}")
-    print("  loop ms: the loop's frame-to-command latency (median; ratio to the baseline); "
-          "age: now - the frame's stamp when the loop took it; pub->cmd: age + loop latency")
+        return run(model, window, cal, frames, centring=False, source=_Until(src, done),
+                   recorder=recorder), src
 
 
 class _Until:

@@ -132,7 +132,7 @@ def test_the_loop_state_is_built_from_references():
             w = np.asarray(Image.open(io.BytesIO(r.read())))
         np.testing.assert_array_equal(w, (win * 255 + 0.5).astype(np.uint8))
         time.sleep(0.6)  # no frame for more than the dead-man time: the page says so
-        view._cache = (None, None)  # the state is built once per frame; no frame came
+        view.touch()  # the state is built once per frame (or tick); no frame came
         s = view.state()
         assert s["deadman_tripped"] and "no frame for" in s["deadman"], s["deadman"]
 

@@ -10,7 +10,8 @@ tool-frame :class:`Twist` within a speed limit and a :class:`Workspace`; a
 :class:`GraspConfig` and a :class:`StabilityPolicy` handle objects and grasps; a
 :class:`Robot` (:class:`JsonlRobot`, :class:`RosRobot`) carries the commands and always
 stops on exit; :class:`CentringSearch` tells the user where to move the hand; a
-:class:`LiveView` shows it all in the browser; :class:`LiveLoop` ties it together (and
+:class:`LiveView` shows it all in the browser (with :class:`Controls`: buttons for
+collecting and teaching); :class:`LiveLoop` ties it together (and
 raises :class:`LiveLoopError`, after the final stop, when one of its threads failed).
 Calibrations are found and saved beside a model file by :func:`load_calibration` and
 :func:`calibrate_and_save` (:func:`calibration_file` says where).
@@ -72,11 +73,11 @@ from vplnet.live._sources import (
 )
 from vplnet.live._stats import LoopStats
 from vplnet.live._teach import ModelSwap, RefitResult, Teacher, refit_on_set, teach_model_path
-from vplnet.live._view import LiveView
+from vplnet.live._view import Controls, LiveView
 
 __all__ = [
     "ArraySource", "Calibration", "CameraSource", "CentringCue", "CentringSearch",
-    "Decider", "Decision", "FRAMES_TOPIC", "FolderSource", "Frame", "FrameSource",
+    "Controls", "Decider", "Decision", "FRAMES_TOPIC", "FolderSource", "Frame", "FrameSource",
     "FrameTimeoutError", "GESTURE_DIRECTIONS", "GraspConfig", "GraspPose", "JsonlRobot",
     "LiveLoop", "LiveLoopError", "LiveView", "LoopStats", "McapRecorder", "McapSource",
     "ModelSwap", "MotionController", "RECORDING_TOPICS", "RecorderError", "RefitResult",

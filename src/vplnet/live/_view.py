@@ -293,7 +293,8 @@ class LiveView:
         self._lock = threading.Lock()  # the caller-set state and the derived-state cache
         self._input_lock = threading.Lock()
         self._snapshot = None  # what update / update_frame / set_state handed over last
-        self._version = 0
+        self._version = 0  # of the frame: one more per update
+        self._extra = 0  # of what the caller and the controls set: one more per change
         self._strip = deque(maxlen=1200)  # (t_ns, scene or None) of recent decisions
         self._rate = deque(maxlen=64)  # (perf_counter s, loop frames) of states built
         self._cache = (None, None)  # (version, state)
@@ -412,7 +413,7 @@ class LiveView:
                 self._request_failed(exc)
                 return 500, f"on_input({action!r}, {label!r}) failed: {type(exc).__name__}"
             finally:
-                self._wake()
+                self.touch()
         return 200, "ok"
 
     def release_all(self):
@@ -435,7 +436,7 @@ class LiveView:
                 raise ValueError(f"set_counts: counts[{k!r}]={v!r} should be an integer >= 0")
         with self._lock:
             self._counts = {str(k): int(v) for k, v in counts.items()}
-            self._cache = (None, None)
+            self._extra += 1
         self._wake()
 
     def set_status_text(self, text):
@@ -443,7 +444,7 @@ class LiveView:
         thread-safe."""
         with self._lock:
             self._status_text = str(text)[:500]
-            self._cache = (None, None)
+            self._extra += 1
         self._wake()
 
     @property
@@ -506,9 +507,22 @@ class LiveView:
         with self._lock:
             return dict(self._state_locked())
 
+    def touch(self):
+        """Mark the state as changed (it is built again when next asked for) and wake the
+        pushers: what a tick of the server does so that the ages move on."""
+        with self._lock:
+            self._extra += 1
+        self._wake()
+
+    def state_key(self):
+        """What the state depends on: changes with every frame and every change the
+        caller or the controls make."""
+        return (self._version, self._extra)
+
     def _state_locked(self):
+        key = self.state_key()
         version, state = self._cache
-        if version == self._version and state is not None:
+        if version == key and state is not None:
             return state
         snap = self._snapshot
         s = _empty_state()
@@ -522,7 +536,7 @@ class LiveView:
                   "held": sorted(self._held), "stability_selected": self._stability,
                   "colours": {k: list(v) for k, v in self._colours.items()},
                   "version": self._version})
-        self._cache = (self._version, s)
+        self._cache = (key, s)
         return s
 
     def _frame_state(self, snap):

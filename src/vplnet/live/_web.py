@@ -280,7 +280,7 @@ class WebServer:
             last = 0.0  # when this client was last sent something (time.monotonic)
             try:
                 while not done.is_set() and not view._stopping:
-                    if sent["state"] == v._version:  # nothing new: wait for it (or a tick)
+                    if sent["state"] == v.state_key():  # nothing new: wait for it (or a tick)
                         changed = view._changed
                         waiter = asyncio.ensure_future(changed.wait())
                         await asyncio.wait({waiter, reader}, timeout=0.5,
@@ -289,14 +289,15 @@ class WebServer:
                         if done.is_set() or view._stopping:
                             break
                         if not changed.is_set():
-                            sent["state"] = None  # a tick: the state's ages move on
+                            v.touch()  # a tick: the state's ages (dead-man) move on
                     rest = last + view.min_interval - time.monotonic()
                     if rest > 0:  # at most max_fps pushes a second; then the latest
                         await asyncio.sleep(rest)
                     last = time.monotonic()
-                    ver = v._version
+                    key = v.state_key()
+                    ver = key[0]
                     await websocket.send_text(json.dumps(v.state()))
-                    sent["state"] = ver
+                    sent["state"] = key
                     for kind, tag in (("frame", b"F"), ("window", b"W")):
                         if sent[kind] != ver:
                             ver_i, data = v._image(kind)

@@ -28,6 +28,13 @@ Figures, medians over ``--repeats`` repeats, against baselines measured in the s
   to import it (a fresh interpreter, minus ``python -c pass``).
 
     python benchmarks/bench_view.py [--seconds 4] [--repeats 3]
+
+``--screenshot PATH`` instead takes the picture of ``docs/view.png``: a real
+:class:`~vplnet.live.LiveLoop` (a HandCameraClassifier on the built-in synthetic set, a
+JSON-lines robot) runs on frames of a second synthetic set (each window enlarged x4 into a
+480 x 360 frame, the processing rectangle around it), its view with collection controls
+(counts, a held button, a status line), and tests/browser.py's headless Chromium takes it
+at 1200 x 800.  The loop's ``view.update`` is given ``window=`` here as ``_loop.py`` will.
 """
 
 from __future__ import annotations
@@ -311,11 +318,72 @@ def import_s(code, repeats=5):
                  np.median([run("pass") for _ in range(repeats)]))
 
 
+def screenshot(path):
+    sys.path.insert(0, str(ROOT / "tests"))
+    from browser import Browser
+    from PIL import Image
+
+    from vplnet import HandCameraClassifier
+    from vplnet.data import make_hand_camera_set
+    from vplnet.live import ArraySource, Controls, Decider, JsonlRobot, LiveLoop, \
+        MotionController
+
+    data = make_hand_camera_set(130, 60, random_state=0)
+    model = HandCameraClassifier(12, 8, 20, random_state=0).fit(data.X, data.targets)
+    test = make_hand_camera_set(60, 30, random_state=1)
+    rng = np.random.default_rng(2)
+    order = [i for g in ("come", "up", "left", "left", "right") for i in
+             np.flatnonzero(test.targets[:, 0] == g)[:3]]
+    frames = []
+    for i in order:
+        big = np.asarray(Image.fromarray(np.round(test.images[i] * 255).astype(np.uint8))
+                         .resize((324, 236), Image.Resampling.BILINEAR))
+        f = np.clip(rng.normal(112, 6, (360, 480)), 0, 255).astype(np.uint8)
+        f[62:298, 78:402] = big
+        frames += [f] * 10
+    window = Window(rect=(78, 62, 324, 236))
+    ctl = Controls(["gesture:left", "gesture:right", "gesture:up", "gesture:come",
+                    "gesture:none", "object:cube"], stability=["stable", "semi-stable",
+                                                               "unstable"],
+                   buttons=["refit now", "save"])
+    with LiveView(controls=ctl, on_input=lambda a, l: None) as view:
+        update = view.update
+        view.update = lambda image, loop, d, age_ns=None: update(
+            image, loop, d, age_ns=age_ns, window=window.apply(image))
+        view.set_counts({"gesture:left": 24, "gesture:right": 18, "gesture:up": 20,
+                         "gesture:come": 9, "gesture:none": 31, "object:cube": 12})
+        view.set_status_text("collecting: hold a class button (or its key) to record "
+                             "every 3rd frame")
+
+        class Paced(ArraySource):
+            def __iter__(self):
+                for fr in super().__iter__():
+                    time.sleep(1 / 30)
+                    yield fr
+
+        with JsonlRobot(stream=open(os.devnull, "w")) as robot, Browser(1200, 800) as b:
+            loop = LiveLoop(window, Paced(frames), robot, Decider(model, k=2, n=3),
+                            MotionController(), view=view)
+            runner = threading.Thread(target=loop.run, daemon=True)
+            runner.start()
+            b.navigate(view.url)
+            b.wait_for("document.getElementById('conn').textContent.startsWith('live')")
+            b.mouse_down("button.cls[data-label='gesture:left']")  # held: recording
+            time.sleep(len(frames) / 30 * 0.55)
+            b.screenshot(path)
+            b.mouse_up("button.cls[data-label='gesture:left']")
+            runner.join(30)
+    print(f"wrote {path}")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seconds", type=float, default=4.0)
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--screenshot", metavar="PATH", help="take docs/view.png instead")
     args = p.parse_args(argv)
+    if args.screenshot:
+        return screenshot(args.screenshot)
     fr = frames(60)
     win = np.random.default_rng(1).random((59, 81)).astype(np.float32)
     OldView = old_view_class()

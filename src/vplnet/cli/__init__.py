@@ -26,7 +26,8 @@ from vplnet.cli import _common
 __all__ = ["main"]
 
 # the subcommands in the order ``vplnet --help`` lists them; each is a module of this package
-_COMMANDS = ("demo", "train", "evaluate", "sweep", "report", "predict", "inspect", "data", "live", "sim")
+_COMMANDS = ("demo", "train", "evaluate", "sweep", "report", "predict", "inspect", "data", "live",
+             "collect", "sim")
 
 
 def _build_parser() -> argparse.ArgumentParser:

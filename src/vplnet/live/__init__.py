@@ -22,10 +22,13 @@ ROS 2 bag that :class:`McapSource` replays.
 Teaching while running: a :class:`Teacher` labels the loop's frames into a set, refits in a
 background process (:func:`refit_on_set`) and hands the loop a model that is not worse,
 which :meth:`LiveLoop.swap_model` swaps in with the robot stopped.
-``vplnet live`` is the command line.
+Collecting a set: a :class:`Collector` shows the frames in the view and appends every
+N-th frame to a set while a class button is held (``vplnet collect``).
+``vplnet live`` and ``vplnet collect`` are the command lines.
 """
 
 from vplnet.live._centring import CentringCue, CentringSearch
+from vplnet.live._collect import CollectError, Collector, CollectStats
 from vplnet.live._commands import (
     GESTURE_DIRECTIONS,
     GraspConfig,
@@ -77,6 +80,7 @@ from vplnet.live._view import Controls, LiveView
 
 __all__ = [
     "ArraySource", "Calibration", "CameraSource", "CentringCue", "CentringSearch",
+    "CollectError", "CollectStats", "Collector",
     "Controls", "Decider", "Decision", "FRAMES_TOPIC", "FolderSource", "Frame", "FrameSource",
     "FrameTimeoutError", "GESTURE_DIRECTIONS", "GraspConfig", "GraspPose", "JsonlRobot",
     "LiveLoop", "LiveLoopError", "LiveView", "LoopStats", "McapRecorder", "McapSource",

@@ -1,0 +1,212 @@
+"""The collection loop (vplnet.live.Collector): what a press, a hold and a click record,
+exactly, frame by frame; one class at a time; stability; counts; the window check; the end.
+The browser and the command line are in tests/cli/test_collect.py."""
+
+import numpy as np
+import pytest
+
+from vplnet.data import SetAppender, Window, load_image_set
+from vplnet.live import CollectError, Collector, FrameSource, LiveView
+
+CLASSES = ["gesture:left", "gesture:right", "object:cube"]
+
+
+class Scripted(FrameSource):
+    """``n`` frames (frame k: a 40 x 60 grey image of value k); ``script[k]`` -- a list of
+    (action, label) -- is sent to the collector before frame k is delivered."""
+
+    name = "scripted frames"
+
+    def __init__(self, n, script=None, size=(40, 60)):
+        super().__init__()
+        self.n, self.script, self.size = n, dict(script or {}), size
+        self.collector = None
+        self.k = 0
+        self.closed = 0
+
+    def _read(self):
+        if self.k >= self.n:
+            return None
+        for action, label in self.script.get(self.k, ()):
+            self.collector.on_input(action, label)
+        img = np.full(self.size, self.k % 256, np.uint8)
+        self.k += 1
+        return img
+
+    def _close(self):
+        self.closed += 1
+
+
+def collect(tmp_path, n, script, *, every=5, window=None, classes=CLASSES, **kw):
+    src = Scripted(n, script)
+    with SetAppender(tmp_path / "set", window=window or Window(), classes=classes) as app:
+        c = Collector(src, app, every=every, **kw)
+        src.collector = c
+        stats = c.run()
+    return c, stats, src
+
+
+def rows(tmp_path):
+    data = load_image_set(tmp_path / "set")
+    return data
+
+
+def values(data):
+    """The grey value of every captured frame (= the frame's index)."""
+    return [int(np.asarray(data.windows(Window(size=(60, 40))))[i].max() * 255 + 0.5)
+            for i in range(len(data))]
+
+
+def test_a_hold_records_the_frame_after_the_press_then_every_nth(tmp_path):
+    # pressed before frame 3, released before frame 15: frames 3..14 held (12 frames)
+    c, stats, src = collect(tmp_path, 20, {3: [("press", "gesture:left")],
+                                           15: [("release", "gesture:left")]})
+    data = rows(tmp_path)
+    assert len(data) == 1 + (12 - 1) // 5 == 3
+    assert values(data) == [3, 8, 13]
+    assert list(data.targets[:, 0]) == ["left"] * 3 and set(data.groups) == {"session-1"}
+    assert stats.captures == {"gesture:left": 3, "gesture:right": 0, "object:cube": 0}
+    assert stats.frames == 20 and "ended after 20 frames" in stats.end_reason
+    assert src.closed == 1
+    assert c.counts["gesture:left"] == 3
+
+
+@pytest.mark.parametrize("every,held,expected", [(1, 4, 4), (2, 5, 3), (5, 5, 1), (5, 6, 2)])
+def test_the_number_of_captures_is_one_plus_held_minus_one_over_every(tmp_path, every, held,
+                                                                      expected):
+    collect(tmp_path, 12, {1: [("press", "gesture:right")],
+                           1 + held: [("release", "gesture:right")]}, every=every)
+    assert len(rows(tmp_path)) == expected
+
+
+def test_a_click_quicker_than_a_frame_records_exactly_one(tmp_path):
+    collect(tmp_path, 6, {2: [("press", "gesture:left"), ("release", "gesture:left")],
+                          4: [("press", "object:cube"), ("release", "object:cube")]})
+    data = rows(tmp_path)
+    assert values(data) == [2, 4]
+    assert [tuple(t) for t in data.targets] == [("left", "", ""), ("", "cube", "stable")]
+
+
+def test_one_class_at_a_time_and_the_stability_of_the_press(tmp_path):
+    logs = []
+    c, stats, _ = collect(tmp_path, 10, {
+        1: [("stability", "unstable"), ("press", "object:cube")],
+        2: [("press", "gesture:left")],  # refused: cube is held
+        3: [("stability", "semi-stable")],  # the hold keeps its own
+        4: [("release", "gesture:left"), ("release", "object:cube"),
+            ("press", "object:cube")],
+        5: [("release", "object:cube")]}, every=2, log=logs.append)
+    data = rows(tmp_path)
+    assert [tuple(t) for t in data.targets] == [("", "cube", "unstable")] * 2 + \
+        [("", "cube", "semi-stable")]
+    assert values(data) == [1, 3, 4]
+    assert stats.refused == ["gesture:left not recorded: release object:cube first (one "
+                             "class at a time)"]
+    assert logs == stats.refused
+
+
+def test_counts_include_the_set_s_earlier_rows_and_a_new_session_continues_it(tmp_path):
+    collect(tmp_path, 4, {0: [("press", "gesture:left"), ("release", "gesture:left")]})
+    c, stats, _ = collect(tmp_path, 4, {1: [("press", "gesture:left")],
+                                        3: [("release", "gesture:left")]}, every=1)
+    assert c.counts == {"gesture:left": 3, "gesture:right": 0, "object:cube": 0}
+    assert stats.captures["gesture:left"] == 2
+    data = rows(tmp_path)
+    assert list(data.groups) == ["session-1", "session-2", "session-2"]
+
+
+def test_the_view_gets_every_frame_with_its_window_and_rectangle_and_the_counts(tmp_path):
+    src = Scripted(8, {2: [("press", "gesture:left")], 4: [("release", "gesture:left")]},
+                   size=(40, 60))
+    window = Window(rect=(10, 5, 40, 30))
+    with SetAppender(tmp_path / "set", window=window, classes=CLASSES) as app:
+        c = Collector(src, app, every=1)
+        src.collector = c
+        with LiveView(controls=c.controls, on_input=c.on_input) as view:
+            c.run(view)
+            s = view.state()
+    assert s["rect"] == [10, 5, 40, 30] and s["frame_size"] == [60, 40] and s["has_window"]
+    assert s["counts"] == {"gesture:left": 2, "gesture:right": 0, "object:cube": 0}
+    assert s["status_text"].startswith("saved 2 windows of gesture:left this session")
+    assert c.controls.classes == CLASSES
+    assert c.controls.stability == ["stable", "semi-stable", "unstable"]
+    assert c.controls.keys["gesture:left"] == "1"
+
+
+def test_a_frame_the_window_does_not_fit_ends_the_run_before_any_capture(tmp_path):
+    with pytest.raises(CollectError, match=r"scripted frames: frame 0 \(40x60\): .*rect"):
+        collect(tmp_path, 5, {0: [("press", "gesture:left")]},
+                window=Window(rect=(0, 0, 100, 100)))
+    assert len(open(tmp_path / "set" / "labels.csv").read().splitlines()) == 1
+
+
+def test_max_frames_and_an_interrupt_end_the_run_with_the_source_closed(tmp_path):
+    _, stats, src = collect(tmp_path, 50, {}, max_frames=7)
+    assert stats.frames == 7 and stats.end_reason == "max_frames=7 reached"
+    assert src.closed == 1
+
+    class Interrupted(Scripted):
+        def _read(self):
+            if self.k == 3:
+                raise KeyboardInterrupt
+            return super()._read()
+
+    src = Interrupted(10, {0: [("press", "gesture:left")]})
+    with SetAppender(tmp_path / "set", window=Window(), classes=CLASSES) as app:
+        c = Collector(src, app, every=1)
+        src.collector = c
+        stats = c.run()
+    assert stats.interrupted and stats.end_reason == "interrupted (SIGINT)"
+    assert stats.captures["gesture:left"] == 3 and src.closed == 1
+    assert len(rows(tmp_path)) == 3
+
+
+def test_a_refused_capture_ends_its_hold_and_says_why(tmp_path):
+    # a set whose object rows carry no stability refuses one with a stability
+    with SetAppender(tmp_path / "set", window=Window(), classes=CLASSES) as app:
+        app.append(np.zeros((40, 60), np.uint8), object="cube")
+    logs = []
+    _, stats, _ = collect(tmp_path, 6, {1: [("press", "object:cube")]}, log=logs.append)
+    assert stats.captures["object:cube"] == 0
+    assert len(stats.refused) == 1 and "object:cube not recorded" in stats.refused[0]
+    assert "the set's object rows carry none" in stats.refused[0]
+    assert len(rows(tmp_path)) == 1
+
+
+def test_arguments_are_checked(tmp_path):
+    with SetAppender(tmp_path / "set", window=Window(), classes=CLASSES) as app:
+        with pytest.raises(ValueError, match="every=0 should be an integer >= 1"):
+            Collector(Scripted(1), app, every=0)
+        with pytest.raises(ValueError, match="max_fps=0 should be a number > 0"):
+            Collector(Scripted(1), app, max_fps=0)
+        with pytest.raises(TypeError, match="source: a list; expected a vplnet.live.FrameSource"):
+            Collector([np.zeros((4, 4))], app)
+    with SetAppender(tmp_path / "other", window=Window()) as app:
+        with pytest.raises(ValueError, match="open the SetAppender with classes="):
+            Collector(Scripted(1), app)
+
+
+def test_the_simulated_camera_shows_what_is_held():
+    sim = pytest.importorskip("vplnet.sim")
+    from vplnet.live._collect_sim import CollectSimSource
+
+    try:
+        scene = sim.HandCameraScene(81, 59)
+    except sim.SimUnavailable as exc:
+        pytest.skip(f"no simulator here: {exc}")
+    shown = [None]
+    try:
+        with CollectSimSource(scene, shown=lambda: shown[0], max_frames=40) as src:
+            it = iter(src)
+            empty = next(it).image.astype(float)
+            shown[0] = "gesture:left"
+            left = next(it).image.astype(float)
+            shown[0] = "object:bolt"
+            bolt = next(it).image.astype(float)
+            shown[0] = "object:mug"  # not modelled: the empty table
+            mug = next(it).image.astype(float)
+    finally:
+        scene.close()
+    assert np.abs(left - empty).mean() > 5 and np.abs(bolt - empty).mean() > 1
+    np.testing.assert_array_equal(mug, empty)
+    assert CollectSimSource.known("gesture:up") and not CollectSimSource.known("gesture:wave")

@@ -10,8 +10,13 @@ import time
 import numpy as np
 import pytest
 
-from vplnet.data import (SetAppender, Window, load_image_set, parse_class_list,
-                         read_set_window)
+from vplnet.data import (
+    SetAppender,
+    Window,
+    load_image_set,
+    parse_class_list,
+    read_set_window,
+)
 
 CLASSES = ["gesture:left", "gesture:right", "object:cube", "object:bolt"]
 
@@ -127,9 +132,9 @@ def test_bad_labels_are_refused_naming_them(tmp_path):
 
 
 def test_a_second_appender_and_foreign_folders_are_refused(tmp_path):
-    with SetAppender(tmp_path / "s", window=Window()):
-        with pytest.raises(ValueError, match="open for appending elsewhere"):
-            SetAppender(tmp_path / "s", window=Window())
+    with SetAppender(tmp_path / "s", window=Window()), \
+            pytest.raises(ValueError, match="open for appending elsewhere"):
+        SetAppender(tmp_path / "s", window=Window())
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("x")
     with pytest.raises(ValueError, match="holds files but no labels.csv"):

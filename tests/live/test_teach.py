@@ -14,9 +14,19 @@ import pytest
 from vplnet import HandCameraClassifier
 from vplnet.data import SetAppender, Window, load_image_set, make_hand_camera_set
 from vplnet.io import load_model, model_info, save_model
-from vplnet.live import (ArraySource, Calibration, Decider, JsonlRobot, LiveLoop,
-                         MotionController, Teacher, calibrate, calibration_path,
-                         refit_on_set, teach_model_path)
+from vplnet.live import (
+    ArraySource,
+    Calibration,
+    Decider,
+    JsonlRobot,
+    LiveLoop,
+    MotionController,
+    Teacher,
+    calibrate,
+    calibration_path,
+    refit_on_set,
+    teach_model_path,
+)
 
 KNOWN = ["left", "right", "come", "away"]
 NEW = "up"
@@ -58,7 +68,7 @@ def _append(folder, images, labels, group=None):
 
 # -- the refit and its criterion -------------------------------------------------------------
 def test_teaching_a_new_class_is_accepted_and_written_beside_the_old_model(tmp_path, frames):
-    model, n0, _, _ = _known_set(tmp_path, frames)
+    _, n0, _, _ = _known_set(tmp_path, frames)
     old = (tmp_path / "hands.npz").read_bytes()
     f, g = frames[1]
     n = _append(tmp_path, f[g == NEW][:12], [NEW] * 12, group="session-1")
@@ -87,7 +97,7 @@ def test_teaching_a_new_class_is_accepted_and_written_beside_the_old_model(tmp_p
 
 
 def test_mislabelled_windows_that_make_it_worse_are_not_swapped_in(tmp_path, frames):
-    model, n0, _, _ = _known_set(tmp_path, frames)
+    _, n0, _, _ = _known_set(tmp_path, frames)
     f, g = frames[1]
     rng = np.random.default_rng(0)
     keep = np.isin(g, KNOWN)
@@ -265,7 +275,7 @@ class _Recorder:
 
 
 def test_swap_model_stops_resets_and_refuses_another_models_calibration(tmp_path, frames):
-    model, n0, X, Y = _known_set(tmp_path, frames)
+    model, _, X, Y = _known_set(tmp_path, frames)
     cal = calibrate(model, X, Y)
     other = HandCameraClassifier(6, 4, 4, random_state=1).fit(X, Y)
     dec = Decider(model, calibration=cal)
@@ -314,8 +324,7 @@ def test_teaching_a_fifth_gesture_in_the_running_loop(tmp_path, frames):
             k += 1
             time.sleep(0.01)
         state["swapped_at"] = k
-        for im in list(test_left[:4]) + [im for im in test_up[:8] for _ in range(3)]:
-            yield im
+        yield from list(test_left[:4]) + [im for im in test_up[:8] for _ in range(3)]
 
     buf = io.StringIO()
     rec = _Recorder()

@@ -216,7 +216,7 @@ class SetAppender:
 
     def __init__(self, folder, *, window, classes=None, group=None):
         if not isinstance(window, Window):
-            raise ValueError(f"window={window!r}; expected a vplnet.data.Window")
+            raise TypeError(f"window={window!r}; expected a vplnet.data.Window")
         self.folder = Path(folder)
         self.window = window
         self.classes = None if classes is None else parse_class_list(classes)

@@ -368,7 +368,7 @@ class Teacher:
                  tolerance=0.0, random_state=0, quantile=0.99, slack=1.25, log=None,
                  nice=10, close_timeout_s=2.0):
         if not isinstance(appender, SetAppender):
-            raise ValueError(f"appender={appender!r}; expected a vplnet.data.SetAppender")
+            raise TypeError(f"appender={appender!r}; expected a vplnet.data.SetAppender")
         if isinstance(every, bool) or not isinstance(every, int) or every < 0:
             raise ValueError(f"every={every!r} should be an integer >= 0 (0: refit only "
                              "when asked)")
@@ -420,7 +420,7 @@ class Teacher:
     def log(self, msg):
         try:
             self._log(msg)
-        except Exception:  # noqa: BLE001 - a log that cannot be written stops nothing
+        except Exception:  # noqa: BLE001, S110 - a log that cannot be written stops nothing
             pass
 
     # -- the loop's thread -----------------------------------------------------------------
@@ -565,7 +565,7 @@ class Teacher:
             raise ValueError("the teacher is closed")
         if last is None:
             raise LookupError("no frame to label yet: the loop has processed none")
-        image, index, t_ns, _ = last
+        image, index, _, _ = last
         row = self.appender.append(image, gesture=gesture, object=object,
                                    stability=stability)
         with self._lock:

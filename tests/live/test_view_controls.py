@@ -269,6 +269,32 @@ def test_buttons_and_keys_in_headless_chromium(tmp_path):
         assert not b.console, b.console
 
 
+def test_the_core_imports_without_the_servers_packages():
+    """Starlette and uvicorn are the [live] extra: vplnet.live imports without them, and a
+    view that starts says what to install."""
+    import subprocess
+
+    code = """
+import sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("starlette", "uvicorn"):
+            raise ImportError(f"No module named {name!r}")
+sys.meta_path.insert(0, Block())
+import vplnet, vplnet.live
+from vplnet.live import LiveView
+try:
+    LiveView().__enter__()
+except ImportError as exc:
+    print("refused:", exc)
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "refused: the live view needs Starlette and uvicorn" in r.stdout
+    assert "pip install 'vplnet[live]'" in r.stdout
+
+
 # -- a dying server stops the robot -------------------------------------------------------
 def test_a_dying_view_server_stops_the_robot(trained, held_out, monkeypatch):
     """The view's server thread dies while the robot moves: the failing thread stops the

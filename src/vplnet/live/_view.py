@@ -811,8 +811,8 @@ def _render_page(view, s):
 <tr><th>phase</th><td><span id="phase">{_esc(s["phase"])}</span>, frame
  <span id="n">{_esc(s["n"])}</span>, active <span id="active">{_esc(s.get("active", ""))}
  </span></td></tr>
-<tr><th>centring</th><td id="cue">{_esc(s["cue"])}</td></tr>
-<tr><th>frame age</th><td id="age">{_esc(s["age"])}</td></tr>
+<tr><th>centring</th><td><span id="cue">{_esc(s["cue"])}</span></td></tr>
+<tr><th>frame age</th><td><span id="age">{_esc(s["age"])}</span></td></tr>
 <tr><th>page</th><td id="conn">server-rendered</td></tr>
 </table>
 <div id="bars">{_bars_html(s["channels"])}</div>

@@ -122,7 +122,6 @@
     const url = URL.createObjectURL(new Blob([bytes], {type: type}));
     const old = urls[id];
     urls[id] = url;
-    img.onload = null;
     img.src = url;
     if (old) setTimeout(() => URL.revokeObjectURL(old), 1000);
   }
@@ -224,5 +223,4 @@
       if (document.visibilityState !== 'visible') releaseAll();
     });
   }
-  window.vplnetView = {send: send, pressed: pressed};
 })();

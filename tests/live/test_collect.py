@@ -1,6 +1,6 @@
 """The collection loop (vplnet.live.Collector): what a press, a hold and a click record,
 exactly, frame by frame; one class at a time; stability; counts; the window check; the end.
-The browser and the command line are in tests/cli/test_collect.py."""
+The browser and the command line are in tests/cli/test_cli_collect.py."""
 
 import numpy as np
 import pytest

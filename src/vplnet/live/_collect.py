@@ -79,8 +79,9 @@ class CollectStats:
         return sum(self.captures.values())
 
     def summary(self):
-        per = ", ".join(f"{k} {v}" for k, v in self.captures.items()) or "none"
-        return f"{self.frames} frames, {self.n_captures} windows captured ({per})"
+        per = ", ".join(f"{k} {v}" for k, v in self.captures.items() if v)
+        return (f"{self.frames} frames, {self.n_captures} windows captured"
+                + (f" ({per})" if per else ""))
 
 
 def split_label(label):

@@ -296,9 +296,20 @@ def test_usage_errors_are_one_line_naming_the_option(tmp_path, frames, capsys, e
 
 
 def test_an_output_inside_the_source_folder_or_a_file_is_refused(tmp_path, frames, capsys):
-    assert main(["collect", "--source", f"folder:{frames}", "--out",
-                 str(frames / "set")]) == 2
-    assert "--out" in capsys.readouterr().err and not (frames / "set").exists()
+    before = sorted((p.name, p.read_bytes()) for p in frames.iterdir())
+    for out, relation in ((frames / "set", "lies inside"), (frames, "is")):
+        assert main(["collect", "--source", f"folder:{frames}", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert f"--out {out} {relation} --source {frames}" in err, err
+        assert len(err.strip().splitlines()) == 1
+    assert sorted((p.name, p.read_bytes()) for p in frames.iterdir()) == before
+    # a set around its source: the source is a folder of the set
+    (tmp_path / "s" / "images").mkdir(parents=True)
+    Image.fromarray(np.zeros((60, 80), np.uint8)).save(tmp_path / "s" / "images" / "a.png")
+    assert main(["collect", "--source", f"folder:{tmp_path / 's' / 'images'}", "--out",
+                 str(tmp_path / "s")]) == 2
+    assert "contains --source" in capsys.readouterr().err
+    assert not (tmp_path / "s" / "labels.csv").exists()
     (tmp_path / "file").write_text("x")
     assert main(["collect", "--source", f"folder:{frames}", "--out",
                  str(tmp_path / "file")]) == 2
@@ -319,11 +330,25 @@ def test_a_folder_source_runs_to_its_end_and_a_wide_bind_is_warned_about(tmp_pat
     assert rows(out) == []
 
 
+def test_a_port_in_use_is_a_failed_run_naming_it(tmp_path, frames, capsys):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen(1)
+        port = s.getsockname()[1]
+        assert main(["collect", "--source", f"folder:{frames}", "--out", str(tmp_path / "s"),
+                     "--port", str(port)]) == 1
+    err = capsys.readouterr().err
+    assert f"the live view cannot listen on 127.0.0.1:{port}" in err and "Traceback" not in err
+
+
 def test_a_rectangle_outside_the_frames_is_a_failed_run_before_any_capture(tmp_path, frames,
                                                                           capsys):
     out = tmp_path / "s"
     assert main(["collect", "--source", f"folder:{frames}", "--out", str(out),
                  "--rect", "0,0,100,100"]) == 1
     err = capsys.readouterr().err
-    assert "frame 0 (60x80)" in err and "Traceback" not in err, err
+    assert ("frame 0: --rect (0, 0, 100, 100) (pixels) reaches outside the image of 80 x 60 "
+            "pixels" in err and "Traceback" not in err), err
     assert rows(out) == []

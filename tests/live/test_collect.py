@@ -134,7 +134,8 @@ def test_the_view_gets_every_frame_with_its_window_and_rectangle_and_the_counts(
 
 
 def test_a_frame_the_window_does_not_fit_ends_the_run_before_any_capture(tmp_path):
-    with pytest.raises(CollectError, match=r"scripted frames: frame 0 \(40x60\): .*rect"):
+    with pytest.raises(CollectError, match=r"scripted frames: frame 0: Window rect=\(0, 0, 100, 100\) "
+                       r"\(pixels\) reaches outside the image of 60 x 40 pixels"):
         collect(tmp_path, 5, {0: [("press", "gesture:left")]},
                 window=Window(rect=(0, 0, 100, 100)))
     assert len(open(tmp_path / "set" / "labels.csv").read().splitlines()) == 1

@@ -16,6 +16,7 @@ from vplnet.cli._common import (
     stored_window,
     window_of,
     window_options_given,
+    window_message,
     window_text,
 )
 from vplnet.cli._types import frame_size, port, positive, positive_float, seed
@@ -237,7 +238,7 @@ def _run(args) -> int:
         try:
             stats = collector.run(view)
         except CollectError as exc:
-            raise RunError(str(exc)) from None
+            raise RunError(window_message(exc)) from None
         except OSError as exc:
             raise RunError(f"--out {out}: {exc}") from None
     finally:

@@ -256,9 +256,9 @@ class Collector:
             H, W = np.shape(image)[:2]
             x0, y0, x1, y1 = self.window.crop_box(H, W)
         except ValueError as exc:
-            raise CollectError(f"{self.source.name}: frame {frame.index} "
-                               f"({'x'.join(str(v) for v in np.shape(image))}): {exc}; the "
-                               f"set's window is {self.window.to_dict()}") from None
+            raise CollectError(f"{self.source.name}: frame {frame.index}: "
+                               f"{str(exc).rstrip('.')} (the set's window: "
+                               f"{self.window.to_dict()})") from None
         if self.view is not None:
             self.view.update_frame(image, window=win, rect=(x0, y0, x1 - x0, y1 - y0))
         todo = []

@@ -4,6 +4,7 @@ model gives the same decisions and commands; a SIGKILLed run leaves a file reada
 its last chunk; a failing recorder stops the robot and fails the run; refused paths."""
 
 import io
+import itertools
 import json
 import os
 import signal
@@ -363,9 +364,9 @@ def test_runs_into_one_recording_keep_its_stamps_increasing(tmp_path, trained, h
     assert sum(e["event"] == "end" for e in _json(msgs, "/vplnet/run_status")) == 3
     stamps = [decode_image_message(m).stamp_ns for t, _, m in msgs
               if t == "/vplnet/camera/compressed"]
-    assert len(stamps) == 18 and all(b > a for a, b in zip(stamps, stamps[1:]))
+    assert len(stamps) == 18 and all(b > a for a, b in itertools.pairwise(stamps))
     # within a run, the gaps are the source's own (33 ms)
-    assert all(b - a == 33_000_000 for a, b in zip(stamps[:6], stamps[1:6]))
+    assert all(b - a == 33_000_000 for a, b in itertools.pairwise(stamps[:6]))
     assert rec.runs == 3
 
 
@@ -392,10 +393,9 @@ def test_a_failing_writer_thread_stops_the_robot_and_fails_the_run(tmp_path, tra
     with JsonlRobot(stream=buf) as robot:
         loop = LiveLoop(Window(), ArraySource(frames), robot, dec, MotionController(),
                         recorder=rec)
-        with rec:
-            with pytest.raises(LiveLoopError, match=r"vplnet-recorder.*No space left on "
-                                                    r"device\)+; robot stopped$"):
-                loop.run()
+        with rec, pytest.raises(LiveLoopError, match=r"vplnet-recorder.*No space left on "
+                                                     r"device\)+; robot stopped$"):
+            loop.run()
     types = [json.loads(x)["type"] for x in buf.getvalue().splitlines()]
     # the loop ended soon after the writer failed, and from then on only stops were sent
     assert loop.stats.frames < 200 and types[-1] == "stop"

@@ -78,6 +78,7 @@ def test_approach_scenario_reaches_and_grasps_without_motion_without_a_gesture(s
 
 @pytest.mark.slow
 def test_a_recorded_scenario_holds_every_episode_on_one_increasing_clock(scene, tmp_path):
+    import itertools
     import json
     import warnings
 
@@ -119,7 +120,7 @@ def test_a_recorded_scenario_holds_every_episode_on_one_increasing_clock(scene, 
         frames = list(read_bag_frames(run, "/vplnet/camera/compressed"))
     stamps = [f.stamp_ns for f in frames]
     assert len(frames) == rec.messages["/vplnet/camera/compressed"] > 100
-    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    assert all(b > a for a, b in itertools.pairwise(stamps))
     # the simulated clock: 1/30 s between the frames of an episode
     gaps = np.diff(stamps)
     assert np.median(gaps) == pytest.approx(1e9 / 30, abs=1)

@@ -8,6 +8,7 @@ import json
 import re
 import signal
 import sys
+import time
 from pathlib import Path
 
 from vplnet._atomic import write_text_atomically
@@ -20,14 +21,30 @@ from vplnet.cli._common import (
     check_features,
     check_model_window,
     classifier,
-    window_options_given,
     image_set_inputs,
     load_hand_camera_model,
     refuse_input_overlap,
     reword,
+    window_options_given,
 )
-from vplnet.cli._types import columns, non_negative_float, port, positive, positive_float, seed
-from vplnet.data import Window, load_image_set
+from vplnet.cli._types import (
+    columns,
+    count,
+    non_negative_float,
+    port,
+    positive,
+    positive_float,
+    seed,
+)
+from vplnet.cli.collect import SIM_SIZE
+from vplnet.data import (
+    SetAppender,
+    Window,
+    data_checksum,
+    load_image_set,
+    parse_class_list,
+)
+from vplnet.io import model_info
 from vplnet.live import (
     CentringSearch,
     Decider,
@@ -41,6 +58,8 @@ from vplnet.live import (
     RecorderError,
     RobotConnectionError,
     StabilityPolicy,
+    TeachControls,
+    Teacher,
     Workspace,
     calibrate_and_save,
     calibration_file,
@@ -48,9 +67,10 @@ from vplnet.live import (
     open_robot,
     open_source,
 )
+from vplnet.live._collect_sim import CollectSimSource
 from vplnet.live._scenario import run_approach, train_scenario_model
 from vplnet.live._signals import Terminated, stop_on_signals
-from vplnet.sim import SimUnavailable
+from vplnet.sim import HandCameraScene, SimUnavailable
 
 _HELP_SOURCE = ("camera:INDEX | video:PATH | folder:PATH | ros:ws://HOST:PORT/TOPIC (a "
                 "sensor_msgs/CompressedImage topic if it ends in /compressed, else "
@@ -94,6 +114,28 @@ def add(subparsers) -> None:
     p.add_argument("--as-fast-as-possible", action="store_true",
                    help="with --source mcap:...: deliver the bag's frames as fast as the loop "
                         "takes them (default: at the recorded speed)")
+    t = p.add_argument_group("teaching")
+    t.add_argument("--teach", default=None, metavar="SET",
+                   help="teach while running: the view (on a free port unless --view PORT) "
+                        "gets one button and key per class; a click labels the frame the "
+                        "loop processed last into SET (an image set, created or continued), "
+                        "holding labels every --hold-every-th frame; after every "
+                        "--teach-every new windows (or on the 'refit' button) a background "
+                        "process refits the model's configuration on SET, scores it by "
+                        "cross-validation against the running model and, if it is not worse, "
+                        "the loop swaps to it with the robot held stopped (written beside "
+                        "MODEL as MODEL.teach-NNN.npz; MODEL is kept)")
+    t.add_argument("--teach-every", type=count, default=None, metavar="K",
+                   help="refit after every K new windows (default: 20; 0: only on the "
+                        "'refit' button)")
+    t.add_argument("--teach-classes", default=None, metavar="TASK:LABEL,...",
+                   help="classes to teach beside the model's own (gesture:up,object:nut)")
+    t.add_argument("--hold-every", type=positive, default=None, metavar="N",
+                   help="while a class button is held, label every N-th frame (default: 5)")
+    p.add_argument("--bind", default=None, metavar="HOST",
+                   help="the address the view listens on (default: 127.0.0.1, this machine "
+                        "only; anything else is warned about: every machine that reaches it "
+                        "sees the camera)")
     rec = p.add_argument_group("recording")
     rec.add_argument("--record", default=None, metavar="RUN.mcap",
                      help="record the run as a ROS 2 bag (MCAP): the frames (lossless PNG), "
@@ -222,7 +264,8 @@ def _calibration(args, model, window):
         except ValueError as exc:
             raise RunError(f"--calibrate {args.calibrate}: {exc}") from None
         for option, path in _outputs(args):
-            refuse_input_overlap(option, path, image_set_inputs(data, "--calibrate"))
+            if option != "--teach":  # (teaching appends to the set it was calibrated on)
+                refuse_input_overlap(option, path, image_set_inputs(data, "--calibrate"))
         try:
             X = data.windows(window)
             cal, out = calibrate_and_save(model, X, data.targets, model_path=args.model,
@@ -356,6 +399,8 @@ def _outputs(args):
         out.append(("the calibration", calibration_file(args.model, args.calibration)))
     if args.record:
         out.append(("--record", args.record))
+    if args.teach:
+        out.append(("--teach", args.teach))
     return out
 
 
@@ -364,7 +409,12 @@ def _check_outputs(args, source=None):
     inputs = _inputs(args, source)
     outputs = _outputs(args)
     for i, (option, path) in enumerate(outputs):
-        refuse_input_overlap(option, path, [*inputs, *outputs[:i]])
+        against = inputs
+        if option == "--teach":
+            # the set a model was trained on is where teaching goes on: --calibrate reads
+            # it whole before the first frame, and teaching only appends to it
+            against = [x for x in inputs if not x[0].startswith("--calibrate")]
+        refuse_input_overlap(option, path, [*against, *outputs[:i]])
 
 
 def _safe_log(msg):
@@ -410,6 +460,14 @@ def _run(args) -> int:
                 and not args.record_overwrite:
             raise UsageError(f"--record {args.record} exists; choose a new file or add "
                              "--record-overwrite")
+    if args.teach is None:
+        for name in ("teach_every", "teach_classes", "hold_every"):
+            if getattr(args, name) is not None:
+                raise UsageError(f"--{name.replace('_', '-')} needs --teach SET")
+    elif args.scenario is not None:
+        raise UsageError("--teach runs with a MODEL and --source (not --scenario)")
+    if args.bind is not None and args.view is None and args.teach is None:
+        raise UsageError("--bind is the view's address: it needs --view or --teach")
     _check_outputs(args)
     if args.scenario is not None:
         return _run_scenario(args)
@@ -417,12 +475,28 @@ def _run(args) -> int:
         raise UsageError("MODEL is required (except with --scenario)")
     if args.source is None:
         raise UsageError(f"--source is required: {_HELP_SOURCE}")
-    if args.source == "sim" or args.robot == "sim":
-        raise UsageError("--source sim / --robot sim run with --scenario approach")
+    if (args.source == "sim" and args.teach is None) or args.robot == "sim":
+        raise UsageError("--source sim / --robot sim run with --scenario approach (and "
+                         "--source sim with --teach: the simulated instructor shows the "
+                         "class held)")
 
     model, window = _load(args)
     cal = _calibration(args, model, window)
-    source = _source(args, _safe_log)
+    teaching = _teaching(args, model, window, _safe_log) if args.teach else None
+    try:
+        return _run_live(args, model, window, cal, teaching)
+    finally:
+        if teaching is not None:
+            teaching.teacher.close()
+            teaching.teacher.appender.close()
+
+
+def _run_live(args, model, window, cal, teaching) -> int:
+    k, n = args.agree
+    if args.source == "sim":
+        source = _teach_sim_source(teaching)
+    else:
+        source = _source(args, _safe_log)
     _check_outputs(args, source)
     grasps = None
     if args.grasps:
@@ -442,17 +516,22 @@ def _run(args) -> int:
     log = _safe_log
     recorder = _recorder(args, source)
     robot = _robot(args, log)
-    view = LiveView(args.view, log=log) if args.view is not None else None
+    view = _view(args, log, teaching)
     try:
         with robot:
             if view is not None:
                 view.__enter__()
-                log(f"view on {view.url}")
+                log(f"view on {view.url}" + ("" if view.token is None else
+                                             f" (this run's token: {view.token})"))
+                if teaching is not None:
+                    teaching.attach(view)
             loop = LiveLoop(window, source, robot, decider, controller, grasp_config=grasps,
                             stability_policy=StabilityPolicy(max_regrasps=args.max_regrasps),
                             centring=CentringSearch(model, window) if args.centring else None,
                             beep=args.beep, view=view, log=log, max_frames=args.max_frames,
-                            recorder=recorder)
+                            recorder=recorder,
+                            teacher=None if teaching is None else teaching.teacher,
+                            on_frame=None if teaching is None else teaching.on_frame)
             if recorder is not None:
                 with recorder:
                     stats = loop.run()
@@ -469,11 +548,119 @@ def _run(args) -> int:
     end_reason = _end_reason(args, stats)
     log(f"{end_reason}; robot stopped")
     log(stats.summary())
+    if teaching is not None:
+        t = teaching.teacher
+        log(f"teach: {teaching.labelled} windows labelled into {args.teach} "
+            f"({t.appender.n_rows} in all); {len(t.results)} refits "
+            f"({sum(r.accepted for r in t.results)} accepted, {len(t.failures)} failed), "
+            f"{stats.swaps} swapped in; the model now: {t.model_path}")
     if args.stats_json:
         _write_json(args.stats_json, {**stats.to_dict(), "end_reason": end_reason})
     if stats.interrupted:
         return 128 + getattr(signal, stats.signal or "SIGINT", signal.SIGINT)
     return 0
+
+
+def _teaching(args, model, window, log):
+    """The ``--teach`` set, teacher and controls (the set opened: the caller closes it)."""
+    own = [c for c in model.channel_names_ if c.split(":", 1)[0] in ("gesture", "object")]
+    extra = [c.strip() for c in (args.teach_classes or "").split(",") if c.strip()]
+    classes = list(dict.fromkeys(own + extra))
+    stability = [c.split(":", 1)[1] for c in model.channel_names_
+                 if c.startswith("stability:")]
+    try:
+        parsed = parse_class_list(classes + [f"stability:{s}" for s in stability])
+    except ValueError as exc:
+        raise UsageError(f"--teach-classes: {exc}") from None
+    if not parsed["object"]:
+        stability = []
+    elif not stability:
+        stability = list(parsed["stability"])
+    folder = Path(args.teach)
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"--teach {args.teach} is not a folder")
+    if not folder.parent.is_dir():
+        raise UsageError(f"--teach {args.teach}: the folder {folder.parent} does not exist")
+    try:
+        appender = SetAppender(folder, window=window, classes=parsed)
+    except ValueError as exc:
+        raise UsageError(f"--teach {args.teach}: {exc}") from None
+    try:
+        trained = _trained_rows(args, appender, window, log)
+        teacher = Teacher(args.model, appender,
+                          every=20 if args.teach_every is None else args.teach_every,
+                          trained_rows=trained, log=log)
+        return TeachControls(teacher, classes, stability=stability,
+                             hold_every=args.hold_every or 5, log=log)
+    except ValueError as exc:
+        appender.close()
+        raise UsageError(f"--teach {args.teach}: {exc}") from None
+    except BaseException:
+        appender.close()
+        raise
+
+
+def _trained_rows(args, appender, window, log):
+    """The rows of the ``--teach`` set MODEL was trained on: all of them where MODEL's
+    data checksum is the set's (it was trained on this very set, e.g. by ``vplnet train
+    SET``), or those a taught model records; else 0 (trained elsewhere)."""
+    info = model_info(args.model)
+    taught = ((info.get("extra") or {}).get("teach") or {})
+    if taught:
+        return None  # the teacher reads them from the model file
+    stored = info.get("data_checksum")
+    if not stored or appender.n_rows == 0:
+        return 0
+    data = load_image_set(appender.folder)
+    if data_checksum(data.windows(window), data.targets) == stored:
+        log(f"teach: MODEL was trained on the {appender.n_rows} windows of {args.teach}")
+        return appender.n_rows
+    log(f"teach: MODEL was not trained on {args.teach} (its data checksum differs): its "
+        "predictions on the set count as out of sample")
+    return 0
+
+
+class _PacedSim(CollectSimSource):
+    """The simulated instructor of ``--source sim --teach``, at a camera's 30 frames/s."""
+
+    def __init__(self, scene, shown, fps=30.0):
+        super().__init__(scene, shown=shown)
+        self.period, self._next = 1.0 / fps, None
+
+    def _read(self):
+        now = time.perf_counter()
+        self._next = now if self._next is None else self._next + self.period
+        if self._next > now:
+            time.sleep(self._next - now)
+        else:
+            self._next = now
+        return super()._read()
+
+    def _close(self):
+        super()._close()
+        self.scene.close()
+
+
+def _teach_sim_source(teaching):
+    try:
+        scene = HandCameraScene(*SIM_SIZE)
+    except SimUnavailable as exc:
+        raise RunError(f"--source sim: {exc}") from None
+    return _PacedSim(scene, teaching.showing)
+
+
+def _view(args, log, teaching):
+    """The live view of ``--view`` / ``--teach`` (None without either)."""
+    if args.view is None and teaching is None:
+        return None
+    host = args.bind or "127.0.0.1"
+    try:
+        if teaching is None:
+            return LiveView(args.view, host, log=log)
+        return LiveView(args.view or 0, host, log=log, controls=teaching.controls,
+                        on_input=teaching.on_input, title="vplnet live --teach")
+    except ValueError as exc:
+        raise UsageError(f"--bind {host}: {exc}") from None
 
 
 def _run_scenario(args) -> int:
@@ -494,7 +681,7 @@ def _run_scenario(args) -> int:
             model, window = _load(args)
             cal = _calibration(args, model, window)
         recorder = _recorder(args, None)
-        view = LiveView(args.view) if args.view is not None else None
+        view = _view(args, log, None)
         try:
             if view is not None:
                 view.__enter__()

@@ -76,6 +76,7 @@ from vplnet.live._sources import (
 )
 from vplnet.live._stats import LoopStats
 from vplnet.live._teach import ModelSwap, RefitResult, Teacher, refit_on_set, teach_model_path
+from vplnet.live._teach_view import TeachControls
 from vplnet.live._view import Controls, LiveView
 
 __all__ = [
@@ -86,8 +87,8 @@ __all__ = [
     "LiveLoop", "LiveLoopError", "LiveView", "LoopStats", "McapRecorder", "McapSource",
     "ModelSwap", "MotionController", "RECORDING_TOPICS", "RecorderError", "RefitResult",
     "Robot", "RobotConnectionError", "RosImageSource", "RosRobot", "StabilityPolicy",
-    "Teacher", "Twist", "VideoSource", "Workspace", "calibrate", "calibrate_and_save",
-    "calibration_file", "calibration_from_values", "calibration_path",
+    "TeachControls", "Teacher", "Twist", "VideoSource", "Workspace", "calibrate",
+    "calibrate_and_save", "calibration_file", "calibration_from_values", "calibration_path",
     "load_calibration", "nearest_reference_distance", "open_robot", "open_source",
     "refit_on_set", "teach_model_path",
 ]

@@ -486,7 +486,7 @@ class LiveLoop:
                 if self._fault is not None:
                     return
             if self.view is not None:
-                self.view.update(frame.image, self, d, age_ns=age)
+                self.view.update(frame.image, self, d, age_ns=age, window=win)
             if self.on_frame is not None and self.on_frame(self, frame, d):
                 stats.end_reason = stats.end_reason or "the scenario ended"
                 return

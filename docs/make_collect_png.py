@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-from browser import Browser  # noqa: E402
+from browser import Browser
 
 CLASSES = "gesture:left,gesture:right,gesture:up,object:cube,object:bolt"
 

@@ -21,9 +21,10 @@ from PIL import Image
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/browser.py
 
-from browser import Browser  # noqa: E402
-from vplnet.cli import main  # noqa: E402
-from vplnet.data import load_image_set  # noqa: E402
+from browser import Browser
+
+from vplnet.cli import main
+from vplnet.data import load_image_set
 
 CLASSES = "gesture:left,gesture:right,object:cube"
 FPS = 30
@@ -244,7 +245,7 @@ def test_a_killed_run_leaves_a_set_that_loads_and_a_restart_continues_it(tmp_pat
     before = (out / "labels.csv").read_bytes()
     r = subprocess.run([sys.executable, "-m", "vplnet", "collect", "--source", "sim",
                         "--out", str(out), "--classes", CLASSES, "--rect", "10,10,100,80"],
-                       capture_output=True, text=True, timeout=60)
+                       capture_output=True, text=True, timeout=60, check=False)
     assert r.returncode == 2, r.stderr
     assert ("--rect 10,10,100,80: the set " in r.stderr
             and "stores windows of 81 x 59 from the whole frame, letterbox, not 81 x 59 "

@@ -89,7 +89,7 @@ def test_a_click_quicker_than_a_frame_records_exactly_one(tmp_path):
 
 def test_one_class_at_a_time_and_the_stability_of_the_press(tmp_path):
     logs = []
-    c, stats, _ = collect(tmp_path, 10, {
+    _, stats, _ = collect(tmp_path, 10, {
         1: [("stability", "unstable"), ("press", "object:cube")],
         2: [("press", "gesture:left")],  # refused: cube is held
         3: [("stability", "semi-stable")],  # the hold keeps its own
@@ -97,11 +97,11 @@ def test_one_class_at_a_time_and_the_stability_of_the_press(tmp_path):
             ("press", "object:cube")],
         5: [("release", "object:cube")]}, every=2, log=logs.append)
     data = rows(tmp_path)
-    assert [tuple(t) for t in data.targets] == [("", "cube", "unstable")] * 2 + \
-        [("", "cube", "semi-stable")]
+    assert [tuple(t) for t in data.targets] == [("", "cube", "unstable")] * 2 + [
+        ("", "cube", "semi-stable")]
     assert values(data) == [1, 3, 4]
-    assert stats.refused == ["gesture:left not recorded: release object:cube first (one "
-                             "class at a time)"]
+    assert stats.refused == [("gesture:left not recorded: release object:cube first (one "
+                              "class at a time)")]
     assert logs == stats.refused
 
 
@@ -138,7 +138,7 @@ def test_a_frame_the_window_does_not_fit_ends_the_run_before_any_capture(tmp_pat
                        r"\(pixels\) reaches outside the image of 60 x 40 pixels"):
         collect(tmp_path, 5, {0: [("press", "gesture:left")]},
                 window=Window(rect=(0, 0, 100, 100)))
-    assert len(open(tmp_path / "set" / "labels.csv").read().splitlines()) == 1
+    assert len((tmp_path / "set" / "labels.csv").read_text().splitlines()) == 1
 
 
 def test_max_frames_and_an_interrupt_end_the_run_with_the_source_closed(tmp_path):
@@ -182,9 +182,9 @@ def test_arguments_are_checked(tmp_path):
             Collector(Scripted(1), app, max_fps=0)
         with pytest.raises(TypeError, match="source: a list; expected a vplnet.live.FrameSource"):
             Collector([np.zeros((4, 4))], app)
-    with SetAppender(tmp_path / "other", window=Window()) as app:
-        with pytest.raises(ValueError, match="open the SetAppender with classes="):
-            Collector(Scripted(1), app)
+    with SetAppender(tmp_path / "other", window=Window()) as app, \
+            pytest.raises(ValueError, match="open the SetAppender with classes="):
+        Collector(Scripted(1), app)
 
 
 def test_the_simulated_camera_shows_what_is_held():

@@ -14,13 +14,13 @@ from vplnet.cli._common import (
     refuse_input_overlap,
     reword,
     stored_window,
+    window_message,
     window_of,
     window_options_given,
-    window_message,
     window_text,
 )
 from vplnet.cli._types import frame_size, port, positive, positive_float, seed
-from vplnet.data import SetAppender, Window, parse_class_list
+from vplnet.data import SetAppender, parse_class_list
 from vplnet.live import CollectError, Collector, LiveView, McapSource, open_source
 from vplnet.live._collect_sim import CollectSimSource
 from vplnet.live._signals import Terminated, stop_on_signals

@@ -190,11 +190,10 @@ class Collector:
                     return
                 self._held = (label, self._selected if label.startswith("object:") else "",
                               None)
-            elif action == "release":
-                if self._held is not None and self._held[0] == label:
-                    if self._held[2] is None:  # its first frame has not come yet
-                        self._pending.append(self._held[:2])
-                    self._held = None
+            elif action == "release" and self._held is not None and self._held[0] == label:
+                if self._held[2] is None:  # its first frame has not come yet
+                    self._pending.append(self._held[:2])
+                self._held = None
 
     def showing(self):
         """The class held now (or pressed and not yet captured), or None: what

@@ -163,3 +163,37 @@ def test_a_model_window_outside_the_frames_is_one_error_line(files, tmp_path, tr
         f"{files['frames']} (81 x 59 pixels): rect=(100, 0, 81, 59) (pixels) reaches "
         "outside the image of 81 x 59 pixels (width x height); robot stopped"), err
     assert {json.loads(x)["type"] for x in out.read_text().splitlines()} == {"stop"}
+
+
+def test_teach_usage_errors_are_one_line(files, tmp_path, capsys):
+    base = ["live", str(files["model"]), "--source", f"folder:{files['frames']}",
+            "--no-reject-unknown"]
+    cases = [
+        (["--teach-every", "5"], "--teach-every needs --teach SET"),
+        (["--hold-every", "2"], "--hold-every needs --teach SET"),
+        (["--bind", "0.0.0.0"], "--bind is the view's address: it needs --view or --teach"),
+        (["--teach", str(tmp_path / "t"), "--teach-classes", "wave"],
+         "--teach-classes: classes: 'wave' is not TASK:LABEL"),
+        (["--teach", str(tmp_path / "t"), "--teach-classes", "hand:wave"],
+         "task 'hand' (of hand:wave) is not known"),
+        (["--teach", str(tmp_path / "no" / "t")], "the folder"),
+        (["--teach", str(files["frames"])], "is --source"),
+        (["--teach", str(files["root"])], "holds an input"),
+        (["--teach", str(files["train"] / "images")],
+         "the folder holds files but no labels.csv"),
+    ]
+    for extra, message in cases:
+        rc = main([*base, *extra])
+        err = capsys.readouterr().err
+        assert rc == 2 and message in err and "Traceback" not in err, (extra, err)
+    # a set cut with another window than the model's
+    from vplnet.data import SetAppender
+
+    other = tmp_path / "other"
+    with SetAppender(other, window=Window(rect=(0, 0, 40, 30)), classes=["gesture:left"]):
+        pass
+    rc = main([*base, "--teach", str(other)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "window" in err and str(other) in err, err
+    rc = main(["live", "--scenario", "approach", "--teach", str(tmp_path / "t")])
+    assert rc == 2 and "--teach runs with a MODEL and --source" in capsys.readouterr().err

@@ -123,6 +123,18 @@ CASES = {
                                           "{S}/labels.csv", "--robot", "jsonl:{tmp}/c.jsonl"],
                                          "the calibration {S}/labels.csv is --calibrate's "
                                          "labels"),
+    "live --teach into the frames": (["live", "{M}", "--source", "folder:{F}", "--teach",
+                                      "{F}", "--robot", "jsonl:{tmp}/c.jsonl"],
+                                     "--teach {F} is --source {F}"),
+    "live --teach around the model": (["live", "{M}", "--source", "folder:{F}", "--teach",
+                                       "{tmp}", "--robot", "jsonl:{tmp}/c.jsonl"],
+                                      "--teach {tmp} contains MODEL {M}"),
+    "collect into the frames": (["collect", "--source", "folder:{F}", "--out", "{F}",
+                                 "--classes", "gesture:left"],
+                                "--out {F} is --source {F}"),
+    "collect around the frames": (["collect", "--source", "folder:{F}", "--out", "{tmp}",
+                                   "--classes", "gesture:left"],
+                                  "--out {tmp} contains --source {F}"),
 }
 
 

@@ -28,6 +28,7 @@ from vplnet.data import (
 from vplnet.evaluation import PROTOCOLS, ProtocolError, make_splitter
 from vplnet.features import describe_descriptor, descriptor_param
 from vplnet.io import ModelFileError, load_model, model_info
+from vplnet.live import open_source
 from vplnet.nets import HandCameraClassifier
 
 __all__ = [
@@ -36,8 +37,9 @@ __all__ = [
     "add_data_options", "add_model_options", "add_protocol_options", "add_window_options",
     "check_features", "check_model_window", "classifier", "configuration",
     "image_set_inputs", "load_hand_camera_model", "load_set", "load_set_or_synthetic",
-    "model_params", "refuse_input_overlap", "reword", "scheduler_address", "set_summary", "stored_window",
-    "window_message", "window_of", "window_options_given", "window_text",
+    "model_params", "open_source_option", "refuse_input_overlap", "reword",
+    "scheduler_address", "set_summary", "stored_window",
+    "window_flags", "window_message", "window_of", "window_options_given", "window_text",
     "write_csv_atomically",
 ]
 
@@ -166,6 +168,15 @@ def window_message(message) -> str:
                   str(message))
 
 
+def window_flags(args) -> str:
+    """The ``--rect`` / ``--fit`` / ``--normalize`` given, as written: ``"--rect 10,10,40,30
+    --fit stretch"``."""
+    given = window_options_given(args)
+    return " ".join(f"--{k} {getattr(args, k)}" if k != "rect"
+                    else f"--rect {','.join(f'{v:g}' for v in args.rect)}"
+                    for k in ("rect", "fit", "normalize") if k in given)
+
+
 def check_model_window(args, window, path, command) -> None:
     """Refuse ``--rect`` / ``--fit`` / ``--normalize`` that differ from the window stored in
     the model file ``path``: ``command`` cuts frames as the model was trained on (given and
@@ -176,10 +187,7 @@ def check_model_window(args, window, path, command) -> None:
     want = window_of(args, window)
     if want == window:
         return
-    flags = " ".join(f"--{k} {getattr(args, k)}" if k != "rect"
-                     else f"--rect {','.join(f'{v:g}' for v in args.rect)}"
-                     for k in ("rect", "fit", "normalize") if k in given)
-    raise UsageError(f"{flags}: the model {path} was trained on windows of "
+    raise UsageError(f"{window_flags(args)}: the model {path} was trained on windows of "
                      f"{window_text(window)}; {command} cuts frames as the model was "
                      "trained (leave these options out, or train a model with them)")
 
@@ -513,3 +521,18 @@ def image_set_inputs(image_set, label="DATASET"):
     """The ``(label, path)`` inputs of a loaded image set: its label file and its images."""
     out = [] if image_set.labels_path is None else [(f"{label}'s labels", image_set.labels_path)]
     return out + [(f"an image of {label}", p) for p in image_set.paths]
+
+
+def open_source_option(spec, log, **kwargs):
+    """``--source SPEC`` (:func:`vplnet.live.open_source` with ``kwargs``), its mistakes in
+    the option's words (a usage error; a missing extra: a failed run); a source's warning
+    (a video of unknown frame rate, say) goes to ``log``."""
+    try:
+        source = open_source(spec, **kwargs)
+    except (ValueError, FileNotFoundError) as exc:
+        raise UsageError(reword(exc, "spec", "--source")) from None
+    except ImportError as exc:
+        raise RunError(str(exc)) from None
+    if getattr(source, "warning", None):
+        log(f"warning: {source.warning}")
+    return source

@@ -11,17 +11,18 @@ from vplnet.cli._common import (
     RunError,
     UsageError,
     add_window_options,
+    open_source_option,
     refuse_input_overlap,
     reword,
     stored_window,
+    window_flags,
     window_message,
     window_of,
-    window_options_given,
     window_text,
 )
 from vplnet.cli._types import frame_size, port, positive, positive_float, seed
 from vplnet.data import SetAppender, parse_class_list
-from vplnet.live import CollectError, Collector, LiveView, McapSource, open_source
+from vplnet.live import CollectError, Collector, LiveView, McapSource
 from vplnet.live._collect_sim import CollectSimSource
 from vplnet.live._signals import Terminated, stop_on_signals
 from vplnet.sim import GESTURES, HandCameraScene, SimUnavailable
@@ -143,11 +144,7 @@ def _window(args):
                          "frames are cut with is not known; collect into a new set")
     want = window_of(args, stored)
     if want != stored:
-        given = window_options_given(args)
-        flags = " ".join(f"--{k} {getattr(args, k)}" if k != "rect"
-                         else f"--rect {','.join(f'{v:g}' for v in args.rect)}"
-                         for k in ("rect", "fit", "normalize") if k in given)
-        raise UsageError(f"{flags}: the set {out} stores windows of {window_text(stored)}, "
+        raise UsageError(f"{window_flags(args)}: the set {out} stores windows of {window_text(stored)}, "
                          f"not {window_text(want)}; continue it with its own window (leave "
                          "these options out) or collect into a new set")
     return want
@@ -173,15 +170,7 @@ def _source(args):
     kwargs = {}
     if args.source.startswith("ros:"):
         kwargs = {"log": _log}
-    try:
-        source = open_source(args.source, **kwargs)
-    except (ValueError, FileNotFoundError) as exc:
-        raise UsageError(reword(exc, "spec", "--source")) from None
-    except ImportError as exc:
-        raise RunError(str(exc)) from None
-    if getattr(source, "warning", None):
-        _log(f"warning: {source.warning}")
-    return source
+    return open_source_option(args.source, _log, **kwargs)
 
 
 def run(args) -> int:

@@ -23,6 +23,7 @@ from vplnet.cli._common import (
     classifier,
     image_set_inputs,
     load_hand_camera_model,
+    open_source_option,
     refuse_input_overlap,
     reword,
     window_options_given,
@@ -65,7 +66,6 @@ from vplnet.live import (
     calibration_file,
     load_calibration,
     open_robot,
-    open_source,
 )
 from vplnet.live._collect_sim import CollectSimSource
 from vplnet.live._scenario import run_approach, train_scenario_model
@@ -310,15 +310,7 @@ def _source(args, log):
                   "log": log}
     elif args.source.startswith("mcap:"):
         kwargs = {"realtime": not args.as_fast_as_possible}
-    try:
-        source = open_source(args.source, **kwargs)
-    except (ValueError, FileNotFoundError) as exc:
-        raise UsageError(reword(exc, "spec", "--source")) from None
-    except ImportError as exc:
-        raise RunError(str(exc)) from None
-    if getattr(source, "warning", None):
-        log(f"warning: {source.warning}")
-    return source
+    return open_source_option(args.source, log, **kwargs)
 
 
 def _sha256(path):

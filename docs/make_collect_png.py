@@ -8,7 +8,8 @@ A ``vplnet collect`` process (the simulated hand camera, three gestures and two 
 processing rectangle, a new set in a temporary folder) is driven in headless Chromium
 through tests/browser.py with real mouse events: a few windows of each class are recorded,
 then the picture is taken while ``gesture:left`` is held (the simulated instructor shows
-it, and the windows are being recorded).  Needs the ``sim`` and ``live`` extras and
+it, and the windows are being recorded), once the page is in frame mode (no decision strip,
+motion dial or robot table: a collection run has no loop) and shows the frames' rate.  Needs the ``sim`` and ``live`` extras and
 Chromium; not a test (it rewrites the picture).
 """
 
@@ -67,6 +68,8 @@ def main(path=ROOT / "docs" / "collect.png"):
                 sel = "button.cls[data-label='gesture:left']"
                 b.mouse_down(sel)
                 time.sleep(0.9)
+                b.wait_for("document.body.classList.contains('frame-mode') && "
+                           "Number(document.getElementById('fps').textContent) > 0")
                 b.screenshot(path)
                 b.mouse_up(sel)
         finally:

@@ -213,6 +213,29 @@ def test_a_post_needs_the_token_and_a_label_of_the_class_list(tmp_path):
     assert any(run.token in line for line in run.lines)
 
 
+def test_a_second_class_while_one_is_held_is_refused_409_and_not_held(tmp_path):
+    out = tmp_path / "set"
+    with Collect(out) as run:
+        assert run.post({"action": "press", "label": "gesture:left"})[0] == 200
+        status, body = run.post({"action": "press", "label": "object:cube"})
+        assert status == 409 and b"press of 'object:cube' refused by the caller" in body
+        s = json.loads(_get(run.url + "state.json"))
+        assert s["held"] == ["gesture:left"]
+        assert s["status_text"] == ("object:cube not recorded: release gesture:left first "
+                                    "(one class at a time)")
+        assert run.post({"action": "release", "label": "object:cube"})[0] == 200
+        assert run.post({"action": "release", "label": "gesture:left"})[0] == 200
+        assert wait(lambda: len(rows(out)) >= 1)
+        # the page shows the rate of the frames (--fps 30; over the last 2 s)
+        assert wait(lambda: json.loads(_get(run.url + "state.json"))["n"] >= 3 * FPS)
+        s = json.loads(_get(run.url + "state.json"))
+        assert s["held"] == [] and s["mode"] == "frame"
+        assert 0.6 * FPS < s["fps"] < 1.1 * FPS, s["fps"]
+    assert {r["gesture"] for r in settled(out)} == {"left"}
+    assert not any(r["object"] for r in rows(out))
+    assert any("one class at a time" in line for line in run.lines), run.lines
+
+
 def test_a_killed_run_leaves_a_set_that_loads_and_a_restart_continues_it(tmp_path):
     out = tmp_path / "set"
     run = Collect(out, "--every", "1")

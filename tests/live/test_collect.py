@@ -105,6 +105,30 @@ def test_one_class_at_a_time_and_the_stability_of_the_press(tmp_path):
     assert logs == stats.refused
 
 
+def test_a_refused_press_is_refused_to_the_view_too(tmp_path):
+    """on_input returns False for the second class: the view does not hold it (409), so
+    the page does not show it held; the first stays held and records."""
+    src = Scripted(6)
+    with SetAppender(tmp_path / "set", window=Window(), classes=CLASSES) as app:
+        c = Collector(src, app, every=1)
+        src.collector = c
+        assert c.on_input("press", "gesture:left") is None
+        assert c.on_input("press", "gesture:right") is False
+        assert c.on_input("release", "gesture:left") is None
+        with LiveView(controls=c.controls, on_input=c.on_input) as view:
+            c.view = view
+            assert view.handle_input("press", "gesture:left") == (200, "ok")
+            status, text = view.handle_input("press", "object:cube")
+            assert status == 409 and "'object:cube' refused" in text
+            assert view.held == {"gesture:left"}
+            assert view.state()["status_text"] == ("object:cube not recorded: release "
+                                                   "gesture:left first (one class at a time)")
+            c.run(view)
+            view.handle_input("release", "gesture:left")
+    assert [t[0] for t in rows(tmp_path).targets] == ["left"] * 6
+    assert len(c.stats.refused) == 2
+
+
 def test_counts_include_the_set_s_earlier_rows_and_a_new_session_continues_it(tmp_path):
     collect(tmp_path, 4, {0: [("press", "gesture:left"), ("release", "gesture:left")]})
     c, stats, _ = collect(tmp_path, 4, {1: [("press", "gesture:left")],

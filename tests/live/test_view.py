@@ -363,3 +363,83 @@ def test_the_view_is_read_only_and_sends_a_strict_csp():
         assert status == 405
         assert request(view.url + "state.json", method="HEAD")[0] == 200
         assert request(view.url + "nothing-here")[0] == 404
+
+
+# -- a frame without a loop (update_frame: vplnet collect) -----------------------------------
+LIVE_ONLY = ["#label", "#margin-line", "#strip", "#strip-caption", "#motion", "#arrow",
+             "#row-robot", "#row-status", "#row-deadman", "#row-phase", "#row-cue",
+             "#row-age", "#latency-part", "#bars"]
+SHOWN = ["#img", "#rect", "#window", "#fps", "#status-text"]
+
+
+def _visible(b, selector):
+    """Whether ``selector`` is rendered (itself and every ancestor: computed display and
+    visibility), with a box on the page."""
+    return b.evaluate(f"""(() => {{
+        const e = document.querySelector({json.dumps(selector)});
+        if (!e) return null;
+        for (let a = e; a; a = a.parentElement) {{
+            const c = getComputedStyle(a);
+            if (c.display === 'none' || c.visibility === 'hidden') return false;
+        }}
+        return e.getClientRects().length > 0; }})()""")
+
+
+def _frames(view, n, period, rect=(40, 30, 240, 180)):
+    frame = np.full((240, 320), 90, np.uint8)
+    win = np.zeros((59, 81), np.float32)
+    for _ in range(n):
+        view.update_frame(frame, window=win, rect=rect)
+        time.sleep(period)
+
+
+def test_a_frame_without_a_loop_shows_its_rate_and_hides_what_only_a_loop_fills(tmp_path):
+    """update_frame (a collection run): the state's mode is "frame" and its rate that of
+    the calls (frames 1/50 s apart: at most 50 a second); the page, server-rendered and
+    kept current by the script, hides the decision, margin, strip, arrow, robot, dead-man,
+    phase, centring and frame-age rows, the latency and the bars, and shows the frame, the
+    rectangle, the window and the rate.  A loop's frame afterwards shows them again."""
+    with LiveView() as view, Browser(1200, 800) as b:
+        win = np.zeros((59, 81), np.float32)
+        feed(view, fake_loop(), 5, window=win)  # a loop first: the page shows everything
+        b.navigate(view.url)
+        b.wait_for("document.getElementById('conn').textContent.startsWith('live')")
+        b.wait_for("document.getElementById('n').textContent === '4'")
+        assert [_visible(b, s) for s in LIVE_ONLY + SHOWN] == [True] * len(LIVE_ONLY + SHOWN)
+        # then frames only: the script hides the loop's parts
+        _frames(view, 40, 0.02)
+        s = view.state()
+        assert s["mode"] == "frame" and s["n"] == 40 and s["rect"] == [40, 30, 240, 180]
+        assert 20 <= s["fps"] <= 50.5, s["fps"]
+        b.wait_for("document.body.classList.contains('frame-mode')")
+        b.wait_for("Number(document.getElementById('fps').textContent) > 20")
+        assert {s: _visible(b, s) for s in LIVE_ONLY} == dict.fromkeys(LIVE_ONLY, False)
+        assert {s: _visible(b, s) for s in SHOWN} == dict.fromkeys(SHOWN, True)
+        assert b.evaluate("getComputedStyle(document.getElementById('strip')).display") \
+            == "none"
+        # the page as the server renders it: the same, before any script ran
+        _, _, page = request(view.url)
+        page = page.decode()
+        assert '<body class="frame-mode">' in page
+        assert 'id="label" class="live-only' in page and 'id="bars" class="live-only"' in page
+        b.navigate(view.url)
+        assert b.evaluate("document.body.className") == "frame-mode"
+        assert not any(_visible(b, s) for s in LIVE_ONLY)
+        fps = float(b.evaluate("document.getElementById('fps').textContent"))
+        assert fps > 0, fps
+        shot = np.asarray(Image.open(io.BytesIO(b.screenshot(tmp_path / "frame.png")))
+                          .convert("RGB")).astype(int)
+        fr = b.rect("#img")  # the rectangle, red, where the window cuts the frame
+        _, xs = np.nonzero(_mask(_crop(shot, fr), COLOURS["rect"], tol=30))
+        assert abs((xs.max() - xs.min() + 1) - 240 * fr["width"] / 320) <= 2
+        # no frame for over 2 s: the rate says so (the idle tick rebuilds the state)
+        time.sleep(2.2)
+        view.touch()
+        assert view.state()["fps"] == 0
+        b.wait_for("document.getElementById('fps').textContent === '0.0'", timeout=5)
+        # and a loop again: everything is back
+        feed(view, fake_loop(), 3)
+        b.wait_for("!document.body.classList.contains('frame-mode')")
+        assert all(_visible(b, s) for s in LIVE_ONLY)
+        assert b.evaluate("document.getElementById('label').className") == "live-only ok"
+        assert not b.console, b.console

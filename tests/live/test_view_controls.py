@@ -324,3 +324,79 @@ def test_a_dying_view_server_stops_the_robot(trained, held_out, monkeypatch):
     lines = [json.loads(x) for x in buf.getvalue().splitlines()]
     assert any(x["type"] == "twist" for x in lines) and lines[-1]["type"] == "stop"
     assert loop.stats.frames < len(frames)
+
+
+# -- a press the caller refuses ---------------------------------------------------------------
+class OneAtATime(Events):
+    """An on_input that refuses a press while another class is held (as Collector)."""
+
+    def __init__(self, view=None):
+        super().__init__()
+        self.view, self.holding = view, None
+
+    def __call__(self, action, label):
+        super().__call__(action, label)
+        if action == "press":
+            if self.holding is not None:
+                self.view.set_status_text(f"{label} refused: release {self.holding} first")
+                return False
+            self.holding = label
+        elif action == "release" and label == self.holding:
+            self.holding = None
+        return None
+
+
+def test_a_refused_press_is_not_held_409():
+    ev = OneAtATime()
+    with LiveView(controls=controls(), on_input=ev) as view:
+        ev.view = view
+        assert post(view, {"action": "press", "label": "gesture:left"})[0] == 200
+        status, _, body = post(view, {"action": "press", "label": "gesture:right"})
+        assert status == 409 and body == (b"vplnet view: press of 'gesture:right' refused "
+                                          b"by the caller (not held)\n")
+        assert view.held == {"gesture:left"} and view.state()["held"] == ["gesture:left"]
+        assert view.state()["status_text"] == "gesture:right refused: release gesture:left first"
+        # its release is not passed on (it was never held); pressed again it is asked again
+        assert post(view, {"action": "release", "label": "gesture:right"})[0] == 200
+        assert post(view, {"action": "release", "label": "gesture:left"})[0] == 200
+        assert post(view, {"action": "press", "label": "gesture:right"})[0] == 200
+        assert view.held == {"gesture:right"}
+    assert ev.pairs() == [("press", "gesture:left"), ("press", "gesture:right"),
+                          ("release", "gesture:left"), ("press", "gesture:right")]
+
+
+def test_a_refused_press_is_shown_not_held_in_headless_chromium():
+    """A second class pressed (mouse) while one is held (key): the caller refuses it, the
+    page shows that button not held while the mouse stays down, the 409 and the caller's
+    status line; letting it go sends nothing; the held one is still held."""
+    ev = OneAtATime()
+    with LiveView(controls=controls(), on_input=ev) as view, Browser(1200, 800) as b:
+        ev.view = view
+        feed(view, fake_loop(), 5)
+        b.navigate(view.url)
+        b.wait_for("document.getElementById('conn').textContent.startsWith('live')")
+        right = "button.cls[data-label='gesture:right']"
+        b.key_down("1")  # gesture:left, held
+        assert _wait(lambda: view.held == {"gesture:left"})
+        b.mouse_down(right)
+        assert _wait(lambda: len(ev.pairs()) == 2), ev.pairs()
+        b.wait_for("document.getElementById('input-error').textContent.startsWith('409')")
+        b.wait_for("document.getElementById('status-text').textContent === "
+                   "'gesture:right refused: release gesture:left first'")
+        time.sleep(0.3)  # pushes of the state come and go: still not held
+        assert b.evaluate(f"document.querySelector(\"{right}\").classList.contains('held')") \
+            is False
+        assert b.evaluate("document.querySelector(\"button.cls[data-label='gesture:left']\")"
+                          ".classList.contains('held')") is True
+        assert view.held == {"gesture:left"}
+        b.mouse_up(right)
+        time.sleep(0.3)
+        assert ev.pairs() == [("press", "gesture:left"), ("press", "gesture:right")]
+        b.key_up("1")
+        assert _wait(lambda: view.held == set())
+        b.click(right)  # nothing held now: accepted, then released
+        assert _wait(lambda: len(ev.pairs()) == 5)
+        assert ev.pairs()[2:] == [("release", "gesture:left"), ("press", "gesture:right"),
+                                  ("release", "gesture:right")]
+        b.wait_for("document.getElementById('input-error').textContent === ''")
+        assert not b.console, b.console

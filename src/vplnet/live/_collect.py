@@ -11,11 +11,12 @@ durable before the next).
 press and release quicker than one frame, still records exactly one window), then, while
 the button is held, every ``every``-th frame after it: a hold over ``F`` frames records
 ``1 + (F - 1) // every`` windows.  One class at a time: a press while another class is held
-is refused (a status line says so; the frames would carry two labels).  A hold records one
-label: an object's stability is the one selected in the view's second row *when the button
-was pressed* (the view selects the row's first entry at the start, so an object capture
-always carries one; a set whose earlier object rows carry none refuses it, which is shown
-as a status line and ends that hold).  Gesture captures never carry a stability.
+is refused (a status line says so; the frames would carry two labels): its
+:meth:`Collector.on_input` returns False, so the view does not hold that button (its POST is
+answered 409).  A hold records one label: an object's stability is the one selected in the
+view's second row *when the button was pressed* (the view selects the row's first entry at
+the start, so an object capture always carries one; a set whose earlier object rows carry
+none refuses it, which is shown as a status line and ends that hold).  Gesture captures never carry a stability.
 
 **Counts** (on the class buttons): the set's rows per class, earlier sessions included;
 the status line says what the last capture was.  The run ends at the source's end, after
@@ -177,7 +178,10 @@ class Collector:
 
     # -- the view's side (any thread) ------------------------------------------------------
     def on_input(self, action, label):
-        """A press, release or stability choice (the :class:`Controls` callback)."""
+        """A press, release or stability choice (the :class:`Controls` callback).
+
+        Returns False for a press refused while another class is held (the view then
+        does not hold it: see :class:`Controls`), None otherwise."""
         with self._lock:
             if action == "stability":
                 self._selected = label
@@ -187,7 +191,7 @@ class Collector:
                            "at a time)")
                     self.stats.refused.append(why)
                     self._say(why, warn=True)
-                    return
+                    return False
                 self._held = (label, self._selected if label.startswith("object:") else "",
                               None)
             elif action == "release" and self._held is not None and self._held[0] == label:

@@ -8,7 +8,12 @@ the decision with its margin and, when rejected, why; a strip of the last few se
 decisions (coloured by class, grey where rejected); the commanded motion as an arrow in
 the tool frame (x away from the user is up on the page, y to the user's left is left;
 z as a marker, a stop as a dot); the robot link, the robot's status and the dead-man; the
-frame rate and the latency; the channel outputs as bars.  The page's own script
+frame rate and the latency; the channel outputs as bars.  A frame shown without a loop
+(:meth:`LiveView.update_frame`, a collection run) hides what only a loop fills -- the
+decision, the margin, the strip, the arrow, the robot, dead-man, phase, centring and
+frame-age rows, the latency and the bars -- and shows the frame, the rectangle, the window
+and the rate of the frames handed over (the state's ``"mode"`` is ``"frame"``; the page's
+body has the class ``frame-mode``).  The page's own script
 (``/view.js``, a package data file) then keeps it current from a WebSocket (``/ws``) on
 which the server pushes the state as JSON and the frame and the window as binary messages
 -- only the latest: a slow browser never queues stale frames.
@@ -23,7 +28,8 @@ by measurement).
 (press, hold and release), a second row for the stability of an object, extra action
 buttons, and the counts per class and a status line that the caller sets
 (:meth:`LiveView.set_counts`, :meth:`LiveView.set_status_text`).  What the person does
-reaches the caller as ``on_input(action, label)`` -- see :class:`Controls`.
+reaches the caller as ``on_input(action, label)``, which may refuse a press (it returns
+False; the button is not held and the POST is answered 409) -- see :class:`Controls`.
 
 What it exposes and to whom (``docs/security.md``): it listens on 127.0.0.1 unless
 ``host=`` says otherwise (then a warning through ``log``); every request and the WebSocket
@@ -143,6 +149,14 @@ class Controls:
     work such as a refit to a thread of your own) and thread-safe (it runs beside the
     loop's thread).  An exception in it answers the POST with 500, is logged through the
     view's ``log`` and does not stop the server.
+
+    **Refusing a press.**  ``on_input("press", label)`` may return ``False`` to refuse
+    the press (the caller's rule: "one class at a time"); any other value, None included,
+    accepts it.  A refused press is not held (:attr:`LiveView.held`; no ``"release"``
+    follows it), the POST is answered 409 ("refused by the caller") and the page shows the
+    button not held; say why with :meth:`LiveView.set_status_text` before returning (the
+    page's status line).  Pressing it again is passed on again.  The return value of the
+    other actions is ignored.
     """
 
     def __init__(self, classes, *, stability=(), buttons=(), keys=None):
@@ -254,7 +268,8 @@ class LiveView:
         The buttons (collect, teach); without them the view is read-only.
     on_input : callable, optional
         ``on_input(action, label)``, required with ``controls``: see :class:`Controls`
-        for when it is called, on which thread, and what it must not do.
+        for when it is called, on which thread, what it must not do, and how it refuses
+        a press (it returns False).
     title : str, default "vplnet live"
 
     Attributes
@@ -297,6 +312,8 @@ class LiveView:
         self._extra = 0  # of what the caller and the controls set: one more per change
         self._strip = deque(maxlen=1200)  # (t_ns, scene or None) of recent decisions
         self._rate = deque(maxlen=64)  # (perf_counter s, loop frames) of states built
+        self._frame_times = deque(maxlen=128)  # perf_counter s of update_frame calls
+        self._frames = 0  # update_frame calls
         self._cache = (None, None)  # (version, state)
         self._images = {}  # kind -> (version, bytes)
         self._colours = {}
@@ -391,29 +408,35 @@ class LiveView:
 
     def handle_input(self, action, label):
         """Validate one event and pass it on (on the server thread): returns ``(status,
-        message)``.  Press and release are passed only when they change what is held."""
+        message)``.  Press and release are passed only when they change what is held; a
+        press that ``on_input`` refuses (returns False) is not held: 409."""
         problem = self.controls.check(action, label)
         if problem is not None:
             return 400, problem
         with self._input_lock:
-            if action == "press":
-                if label in self._held:
-                    return 200, "already held"
-                self._held.add(label)
-            elif action == "release":
+            if action == "press" and label in self._held:
+                return 200, "already held"
+            if action == "release":
                 if label not in self._held:
                     return 200, "not held"
                 self._held.discard(label)
             elif action == "stability":
                 self._stability = label
             self.events += 1
+            failed = None
             try:
-                self.on_input(action, label)
+                answer = self.on_input(action, label)
             except Exception as exc:  # noqa: BLE001 - the caller's bug, not the server's
-                self._request_failed(exc)
-                return 500, f"on_input({action!r}, {label!r}) failed: {type(exc).__name__}"
-            finally:
-                self.touch()
+                answer, failed = None, exc
+            refused = action == "press" and failed is None and answer is False
+            if action == "press" and not refused:
+                self._held.add(label)  # (also when on_input failed: its release follows)
+            self.touch()  # after the change: a state built from now on shows it
+        if failed is not None:
+            self._request_failed(failed)
+            return 500, f"on_input({action!r}, {label!r}) failed: {type(failed).__name__}"
+        if refused:
+            return 409, f"press of {label!r} refused by the caller (not held)"
         return 200, "ok"
 
     def release_all(self):
@@ -482,8 +505,15 @@ class LiveView:
 
     def update_frame(self, image, *, window=None, rect=None):
         """Show a frame without a decision (a collection run): ``rect`` is the processing
-        rectangle ``(x, y, width, height)`` in pixels of ``image``; references only."""
-        self._snapshot = ("frame", image, window, rect, time.perf_counter())
+        rectangle ``(x, y, width, height)`` in pixels of ``image``; references only.
+
+        The page then hides what only a loop fills (the decision, the strip, the arrow,
+        the robot and dead-man rows, the bars) and shows the rate of these calls (frames a
+        second over the last 2 s)."""
+        t = time.perf_counter()
+        self._frames += 1
+        self._frame_times.append(t)
+        self._snapshot = ("frame", image, window, rect, self._frames)
         self._version += 1
         self._wake()
 
@@ -540,10 +570,17 @@ class LiveView:
         return s
 
     def _frame_state(self, snap):
-        _, image, window, rect, t = snap
+        _, image, window, rect, frames = snap
         H, W = np.shape(image)[:2]
-        return {"rect": [_num(v) for v in rect] if rect is not None else [0, 0, W, H],
-                "frame_size": [W, H], "label": "", "has_window": window is not None}
+        # the rate: update_frame calls per second over the last 2 s (0 once they stop)
+        now = time.perf_counter()
+        times = [x for x in list(self._frame_times) if now - x <= 2.0]
+        fps = ((len(times) - 1) / (times[-1] - times[0])
+               if len(times) >= 2 and times[-1] > times[0] else 0.0)
+        return {"mode": "frame", "n": int(frames),
+                "rect": [_num(v) for v in rect] if rect is not None else [0, 0, W, H],
+                "frame_size": [W, H], "label": "", "has_window": window is not None,
+                "fps": _num(fps)}
 
     def _loop_state(self, snap):
         (_, image, window, d, loop, age_ns, last, phase, cue, frames, t_up) = snap
@@ -661,13 +698,13 @@ class LiveView:
 
 
 def _empty_state():
-    return {"n": 0, "label": "waiting for frames", "reason": "", "channels": [], "cue": "",
-            "command": "none", "phase": "", "age": "", "rect": [0, 0, 0, 0],
-            "frame_size": [320, 240], "margin": 0, "margin_threshold": 0,
-            "recognised": False, "scene": None, "motion": None, "strip": [], "fps": 0,
-            "latency_ms": 0, "latency_ms_median": 0, "link": "", "robot": "",
-            "robot_status": "", "deadman": "", "deadman_tripped": False, "stale_s": 0,
-            "active": "", "has_window": False}
+    return {"mode": "live", "n": 0, "label": "waiting for frames", "reason": "",
+            "channels": [], "cue": "", "command": "none", "phase": "", "age": "",
+            "rect": [0, 0, 0, 0], "frame_size": [320, 240], "margin": 0,
+            "margin_threshold": 0, "recognised": False, "scene": None, "motion": None,
+            "strip": [], "fps": 0, "latency_ms": 0, "latency_ms_median": 0, "link": "",
+            "robot": "", "robot_status": "", "deadman": "", "deadman_tripped": False,
+            "stale_s": 0, "active": "", "has_window": False}
 
 
 # -- the server-rendered page ----------------------------------------------------------------
@@ -775,47 +812,60 @@ def _render_page(view, s):
     margin = float(s.get("margin") or 0)
     thr = float(s.get("margin_threshold") or 0)
     fps = s.get("fps") or 0
+    # class live-only: what only a loop fills, hidden in frame mode (body.frame-mode)
+    mode = ' class="frame-mode"' if s.get("mode") == "frame" else ""
     return f"""<!doctype html>
 <html><head><meta charset="utf-8"><title>{_esc(view.title)}</title>
 <meta name="vplnet-config" content="{_esc(json.dumps(view.config()))}">{token}
-<link rel="stylesheet" href="/view.css"></head><body>
+<link rel="stylesheet" href="/view.css"></head><body{mode}>
 <div id="left">
 <div id="frame" style="width:{FRAME_PX}px; height:{disp_h}px">
 <img id="img" src="/frame.png?n={n}" alt="camera frame" width="{FRAME_PX}" height="{disp_h}">
 <div id="rect" style="left:{pct[0]:.3f}%; top:{pct[1]:.3f}%; width:{pct[2]:.3f}%;
  height:{pct[3]:.3f}%"></div></div>
-<div id="strip" title="the last {STRIP_S:g} s of decisions">{_strip_html(s, view._colours)}</div>
-<div class="caption">decisions of the last {STRIP_S:g} s (grey: rejected; newest right)</div>
+<div id="strip" class="live-only" title="the last {STRIP_S:g} s of decisions">{
+_strip_html(s, view._colours)}</div>
+<div id="strip-caption" class="caption live-only">decisions of the last {STRIP_S:g} s
+ (grey: rejected; newest right)</div>
 {_controls_html(view, s)}
 <p id="status-text">{_esc(s.get("status_text", ""))}</p>
 </div>
 <div id="side">
-<div id="label" class="{'ok' if s.get('recognised') else 'rej'}">{_esc(s["label"])}</div>
-<div id="margin-line">margin <span id="margin">{margin:.2f}</span>
+<div id="label" class="live-only {'ok' if s.get('recognised') else 'rej'}">{
+_esc(s["label"])}</div>
+<div id="margin-line" class="live-only">margin <span id="margin">{margin:.2f}</span>
  (threshold <span id="threshold">{thr:.2f}</span>)
  <span id="reason">{_esc(s["reason"])}</span></div>
 <div id="pics"><figure><img id="window" src="/window.png?n={n}" alt="the model's window"
  class="{'' if s.get('has_window') else 'none'}"><figcaption>the window the model sees
  </figcaption></figure>
-<figure>{_arrow_svg(s)}<figcaption>motion, tool frame: <span id="command">
-{_esc(s["command"])}</span></figcaption></figure></div>
+<figure id="motion" class="live-only">{_arrow_svg(s)}<figcaption>motion, tool frame:
+ <span id="command">{_esc(s["command"])}</span></figcaption></figure></div>
 <table id="status">
-<tr><th>robot</th><td><span id="robot">{_esc(s.get("robot", ""))}</span>, link
+<tr id="row-robot" class="live-only"><th>robot</th><td><span id="robot">{
+_esc(s.get("robot", ""))}</span>, link
  <span id="link" class="{_esc(s.get("link", ""))}">{_esc(s.get("link", ""))}</span></td></tr>
-<tr><th>status</th><td id="robot-status">{_esc(s.get("robot_status", ""))}</td></tr>
-<tr><th>dead-man</th><td id="deadman" class="{'trip' if s.get('deadman_tripped') else ''}">
+<tr id="row-status" class="live-only"><th>status</th><td id="robot-status">{
+_esc(s.get("robot_status", ""))}</td></tr>
+<tr id="row-deadman" class="live-only"><th>dead-man</th><td id="deadman"
+ class="{'trip' if s.get('deadman_tripped') else ''}">
 {_esc(s.get("deadman", ""))}</td></tr>
-<tr><th>rate</th><td><span id="fps">{float(fps):.1f}</span> frames/s, latency
+<tr><th>rate</th><td><span id="fps">{float(fps):.1f}</span> frames/s<span
+ id="latency-part" class="live-only">, latency
  <span id="latency">{float(s.get("latency_ms") or 0):.2f}</span> ms (median
- <span id="latency-median">{float(s.get("latency_ms_median") or 0):.2f}</span> ms)</td></tr>
-<tr><th>phase</th><td><span id="phase">{_esc(s["phase"])}</span>, frame
+ <span id="latency-median">{float(s.get("latency_ms_median") or 0):.2f}</span> ms)</span>
+</td></tr>
+<tr id="row-phase" class="live-only"><th>phase</th><td><span id="phase">{
+_esc(s["phase"])}</span>, frame
  <span id="n">{_esc(s["n"])}</span>, active <span id="active">{_esc(s.get("active", ""))}
  </span></td></tr>
-<tr><th>centring</th><td><span id="cue">{_esc(s["cue"])}</span></td></tr>
-<tr><th>frame age</th><td><span id="age">{_esc(s["age"])}</span></td></tr>
+<tr id="row-cue" class="live-only"><th>centring</th><td><span id="cue">{
+_esc(s["cue"])}</span></td></tr>
+<tr id="row-age" class="live-only"><th>frame age</th><td><span id="age">{
+_esc(s["age"])}</span></td></tr>
 <tr><th>page</th><td id="conn">server-rendered</td></tr>
 </table>
-<div id="bars">{_bars_html(s["channels"])}</div>
+<div id="bars" class="live-only">{_bars_html(s["channels"])}</div>
 </div>
 <script src="/view.js"></script></body></html>
 """

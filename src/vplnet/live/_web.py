@@ -301,7 +301,10 @@ class WebServer:
                     for kind, tag in (("frame", b"F"), ("window", b"W")):
                         if sent[kind] != ver:
                             ver_i, data = v._image(kind)
-                            if data is not None:
+                            # (version 0: nothing handed over yet; the page has the blank
+                            # /frame.png already, and a push of it could arrive after the
+                            # first real state)
+                            if data is not None and ver_i > 0:
                                 await websocket.send_bytes(tag + data)
                             sent[kind] = ver_i
             except (WebSocketDisconnect, RuntimeError, OSError):

@@ -75,9 +75,14 @@
 
   function show(s) {
     colours = s.colours || colours;
+    // a frame without a loop (a collection run): the parts only a loop fills are hidden
+    document.body.classList.toggle('frame-mode', s.mode === 'frame');
     text('label', s.label);
     const label = $('label');
-    if (label) label.className = s.recognised ? 'ok' : 'rej';
+    if (label) {
+      label.classList.toggle('ok', !!s.recognised);
+      label.classList.toggle('rej', !s.recognised);
+    }
     text('margin', fix(s.margin, 2));
     text('threshold', fix(s.margin_threshold, 2));
     for (const k of ['reason', 'command', 'phase', 'n', 'age', 'cue', 'robot', 'active',
@@ -152,24 +157,33 @@
   connect();
 
   // -- controls: press / hold / release, one POST at a time, in order -------------------
-  const pressed = new Set();
+  // A press the caller refuses (409: "one class at a time") is not held: the button is
+  // shown released at once and its release is not sent (the server never held it).
+  const pressed = new Map();  // label -> the number of its press (a later press is not undone)
+  let presses = 0;
   let chain = Promise.resolve();
-  function send(action, label) {
+  function send(action, label, refused) {
     chain = chain.then(() => fetch('/input', {
       method: 'POST', cache: 'no-store', credentials: 'same-origin',
       headers: {'Content-Type': 'application/json', 'X-VPLNet-Token': TOKEN},
       body: JSON.stringify({action: action, label: label}),
     }).then(async (r) => {
+      if (r.status === 409 && refused) refused();
       text('input-error', r.ok ? '' : (r.status + ': ' + await r.text()));
     }).catch((e) => text('input-error', 'input not sent: ' + e)));
     return chain;
   }
   function press(label) {
     if (pressed.has(label)) return;
-    pressed.add(label);
+    const n = ++presses;
+    pressed.set(label, n);
     const b = buttonFor(label);
     if (b) b.classList.add('held');
-    send('press', label);
+    send('press', label, () => {
+      if (pressed.get(label) !== n) return;  // released (and maybe pressed again) since
+      pressed.delete(label);
+      if (b) b.classList.remove('held');
+    });
   }
   function release(label) {
     if (!pressed.has(label)) return;
@@ -178,7 +192,7 @@
     if (b) b.classList.remove('held');
     send('release', label);
   }
-  function releaseAll() { for (const l of Array.from(pressed)) release(l); }
+  function releaseAll() { for (const l of Array.from(pressed.keys())) release(l); }
   function buttonFor(label) {
     for (const b of document.querySelectorAll('button.cls'))
       if (b.dataset.label === label) return b;

@@ -523,10 +523,11 @@ def image_set_inputs(image_set, label="DATASET"):
     return out + [(f"an image of {label}", p) for p in image_set.paths]
 
 
-def open_source_option(spec, log, **kwargs):
-    """``--source SPEC`` (:func:`vplnet.live.open_source` with ``kwargs``), its mistakes in
-    the option's words (a usage error; a missing extra: a failed run); a source's warning
-    (a video of unknown frame rate, say) goes to ``log``."""
+def open_source_option(spec, warn, /, **kwargs):
+    """``--source SPEC`` (:func:`vplnet.live.open_source` with ``kwargs``, e.g. a ROS
+    source's ``log``), its mistakes in the option's words (a usage error; a missing extra: a
+    failed run); a source's warning (a video of unknown frame rate, say) goes to
+    ``warn``."""
     try:
         source = open_source(spec, **kwargs)
     except (ValueError, FileNotFoundError) as exc:
@@ -534,5 +535,5 @@ def open_source_option(spec, log, **kwargs):
     except ImportError as exc:
         raise RunError(str(exc)) from None
     if getattr(source, "warning", None):
-        log(f"warning: {source.warning}")
+        warn(f"warning: {source.warning}")
     return source

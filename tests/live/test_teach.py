@@ -12,7 +12,14 @@ import numpy as np
 import pytest
 
 from vplnet import HandCameraClassifier
-from vplnet.data import SetAppender, Window, load_image_set, make_hand_camera_set
+from vplnet.cli import main
+from vplnet.data import (
+    SetAppender,
+    Window,
+    data_checksum,
+    load_image_set,
+    make_hand_camera_set,
+)
 from vplnet.io import load_model, model_info, save_model
 from vplnet.live import (
     ArraySource,
@@ -246,6 +253,61 @@ def test_a_teacher_refuses_a_set_of_another_window(tmp_path, frames):
             Teacher(tmp_path / "hands.npz", app)
         with pytest.raises(ValueError, match=r"every=-1 should be an integer >= 0"):
             Teacher(tmp_path / "hands.npz", app, every=-1)
+
+
+# -- which rows the running model was trained on --------------------------------------------
+def test_a_model_trained_by_vplnet_train_was_trained_on_every_row_of_the_unchanged_set(
+        tmp_path, frames, capsys):
+    """``vplnet train SET`` stores the set's data checksum: a teacher on that very set finds
+    every row (and logs it); after one more row the checksum of the whole set differs and
+    it finds none -- the set must be as it was at training (the checksum cannot tell which
+    rows of a grown set the model saw; counting none scores the model on its own training
+    rows, in its favour: a candidate is swapped in more reluctantly, never more readily)."""
+    _, n0, _, _ = _known_set(tmp_path, frames)
+    model = tmp_path / "trained.npz"
+    assert main(["train", str(tmp_path / "set"), "--out", str(model), "--preset", "paper"]) == 0
+    f, g = frames[1]
+    logs = []
+    with SetAppender(tmp_path / "set", window=Window()) as app:
+        with Teacher(model, app, log=logs.append) as teacher:
+            assert (teacher.trained_rows, teacher.trained_rows_from) == (n0, "data checksum")
+        assert f"MODEL was trained on the {n0} windows of {tmp_path / 'set'}" in logs[-1]
+        app.append(f[g == NEW][0], gesture=NEW)
+        with Teacher(model, app, log=logs.append) as teacher:
+            assert (teacher.trained_rows, teacher.trained_rows_from) == (0, "none")
+        assert "was not trained on" in logs[-1] and "data checksum differs" in logs[-1]
+
+
+def test_trained_rows_come_from_teach_metadata_else_the_checksum_else_none(tmp_path, frames):
+    model, n0, X, Y = _known_set(tmp_path, frames)  # hands.npz: saved without a checksum
+    f, g = frames[1]
+    folder = tmp_path / "set"
+    summed = tmp_path / "summed.npz"
+    save_model(model, summed, window=Window(), data_checksum=data_checksum(X, Y))
+    taught = tmp_path / "hands.teach-001.npz"
+    elsewhere = tmp_path / "elsewhere.teach-001.npz"
+    for path, teach_set in ((taught, folder), (elsewhere, tmp_path / "other")):
+        save_model(model, path, window=Window(), data_checksum=data_checksum(X, Y),
+                   extra={"teach": {"set": str(teach_set.resolve()), "rows": n0}})
+
+    logs = []
+
+    def found(path, **kw):
+        with Teacher(path, app, log=logs.append, **kw) as teacher:
+            return teacher.trained_rows, teacher.trained_rows_from
+
+    with SetAppender(folder, window=Window()) as app:
+        assert found(tmp_path / "hands.npz") == (0, "none")
+        assert "MODEL records no data checksum" in logs[-1]
+        assert found(summed) == (n0, "data checksum")
+        assert found(summed, trained_rows=3) == (3, "given")
+        assert found(taught) == (n0, "teach metadata")
+        assert f"taught on the first {n0} windows of {folder}" in logs[-1]
+        assert found(elsewhere) == (n0, "data checksum")  # another set's: the checksum decides
+        app.append(f[g == NEW][0], gesture=NEW)
+        assert found(summed) == (0, "none")
+        assert found(elsewhere) == (0, "none")
+        assert found(taught) == (n0, "teach metadata")  # its rows: the set only grows
 
 
 # -- the swap in the loop --------------------------------------------------------------------

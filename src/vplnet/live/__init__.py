@@ -52,6 +52,7 @@ from vplnet.live._decision import (
 )
 from vplnet.live._loop import LiveLoop, LiveLoopError
 from vplnet.live._recorder import RECORDING_TOPICS, McapRecorder, RecorderError
+from vplnet.live._refit import RefitResult, refit_on_set, teach_model_path
 from vplnet.live._robots import (
     JsonlRobot,
     Robot,
@@ -75,13 +76,7 @@ from vplnet.live._sources import (
     VideoSource,
 )
 from vplnet.live._stats import LoopStats
-from vplnet.live._teach import (
-    ModelSwap,
-    RefitResult,
-    Teacher,
-    refit_on_set,
-    teach_model_path,
-)
+from vplnet.live._teach import ModelSwap, Teacher
 from vplnet.live._teach_view import TeachControls
 from vplnet.live._view import Controls, LiveView
 

@@ -1,0 +1,298 @@
+"""The refit of teaching, run in a child process: fold, score, write if not worse.
+
+:class:`~vplnet.live.Teacher` (``vplnet live MODEL --teach SET``) starts the child
+(:func:`_refit_child`: ``spawn``, one BLAS and one numba thread, a lower priority, so the
+loop keeps its core), which runs :func:`refit_on_set`:
+
+1. the set's first ``n_rows`` rows (a snapshot: rows appended meanwhile wait for the next
+   refit) are loaded and cut with the model's own window;
+2. the **folds**: grouped by the set's ``group`` column (whole sessions held out) when it
+   has three groups or more, ``min(n_splits, groups)`` folds (with two, each fold would
+   train on one session alone, and the current model, trained on the other, could not be
+   refitted on its rows for the comparison); else stratified on the scene label,
+   ``min(n_splits, smallest class)`` folds (a class needs two windows);
+3. the **candidate** -- ``clone`` of the running model: its own configuration -- is fitted
+   on each fold's training rows and predicts the fold's test rows; the **current** model is
+   scored on the *same* test rows, fairly.  A model the teacher made was trained on the
+   set's first ``trained_rows`` rows (the set only grows): on a test row among those, its
+   configuration is refitted on the fold's training rows among those and predicts it; on a
+   row it never saw (a later one; every row for ``trained_rows=0``, a model trained
+   elsewhere) the current model itself predicts it, out of sample -- what keeping it would
+   give.  Rows where that refit cannot be made (the fold holds out every row the model was
+   trained on) are left out of both scores.
+4. the **score** of each is the fraction of the scored rows whose whole target row
+   (gesture, object, stability) is predicted right; the candidate is **accepted when it is
+   not worse**: ``score_candidate >= score_current - tolerance`` (default tolerance 0).
+   Teaching a new class is not blocked by it: the current model cannot predict a class it
+   never saw, while the candidate learns it from the other folds; windows that make the
+   candidate worse -- mislabelled ones -- are refused: on the earlier rows the candidate
+   is then trained on contradicting labels and the refitted current configuration is not,
+   and on the new rows neither predicts labels that contradict the images.
+5. an accepted candidate is fitted on all ``n_rows`` rows, its rejection thresholds are
+   calibrated on the candidate folds' out-of-fold distances and reconstruction errors
+   (:func:`~vplnet.live.calibration_from_values`, as ``vplnet live --calibrate`` does
+   out-of-fold), and the model is written atomically beside the old one --
+   ``hands.npz`` -> ``hands.teach-001.npz`` (:func:`teach_model_path`, the next free
+   number; the old file is kept) with its calibration ``hands.teach-001.live.json`` -- its
+   metadata's ``extra["teach"]`` holding the set, the rows, the set's checksum and both
+   scores.
+
+The child sends its :class:`RefitResult` (or its error) back through a pipe and ends itself
+when the parent is gone.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import glob
+import io
+import os
+import re
+import tempfile
+import threading
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+import numba
+import numpy as np
+from sklearn.base import clone
+from threadpoolctl import threadpool_limits
+
+from vplnet.data import Window, data_checksum, load_image_set
+from vplnet.evaluation import make_splitter, scene_labels
+from vplnet.io import load_model, model_info, save_model
+
+from ._decision import calibration_from_values, calibration_path, model_key
+
+__all__ = ["RefitResult", "refit_on_set", "teach_model_path"]
+
+_TEACH = re.compile(r"\.teach-(\d+)\Z")
+
+
+def teach_model_path(model_path, number):
+    """Where the ``number``-th taught model of ``model_path`` goes: ``hands.npz`` (or
+    ``hands.teach-004.npz``) -> ``hands.teach-<number:03d>.npz``, beside it."""
+    p = Path(model_path)
+    stem = _TEACH.sub("", p.stem)
+    return p.with_name(f"{stem}.teach-{int(number):03d}{p.suffix}")
+
+
+def _next_number(model_path):
+    p = Path(model_path)
+    stem = _TEACH.sub("", p.stem)
+    found = [0]
+    for q in p.parent.glob(f"{glob.escape(stem)}.teach-*"):
+        m = re.match(re.escape(stem) + r"\.teach-(\d+)\.", q.name)
+        if m:
+            found.append(int(m.group(1)))
+    return max(found) + 1
+
+
+@dataclass(frozen=True)
+class RefitResult:
+    """What one background refit found (:func:`refit_on_set`).
+
+    Attributes
+    ----------
+    accepted : bool
+        The candidate is not worse than the current model (and was written).
+    model_path, calibration_path : str or None
+        The new model file and its calibration (None when not accepted).
+    n_rows : int
+        The set's rows the candidate was fitted and scored on.
+    trained_rows : int
+        The rows the current model was trained on (0: none of the set).
+    score_candidate, score_current : float
+        The fraction of the rows whose target row each predicted right, on the same folds.
+    protocol : str
+        ``"group"`` or ``"stratified"``.
+    n_splits : int
+    classes : list of str
+        The candidate's scene channels (``"gesture:left"``, ...).
+    seconds : float
+        The refit's wall time in the child (loading the set to writing the file).
+    reason : str
+        Why it was (not) accepted, in words.
+    """
+
+    accepted: bool
+    model_path: str | None
+    calibration_path: str | None
+    n_rows: int
+    trained_rows: int
+    score_candidate: float
+    score_current: float
+    protocol: str
+    n_splits: int
+    classes: list
+    seconds: float
+    reason: str
+
+    def to_dict(self):
+        return dict(self.__dict__)
+
+
+
+def _snapshot_labels(folder, n_rows, out):
+    """The header and first ``n_rows`` rows of ``folder/labels.csv``, written to ``out``
+    (rows being appended meanwhile are not read: the file is cut at its last newline)."""
+    data = (Path(folder) / "labels.csv").read_bytes()
+    data = data[:data.rfind(b"\n") + 1]
+    rows = list(csv.reader(io.StringIO(data.decode("utf-8-sig"), newline="")))
+    body = [r for r in rows[1:] if any(c.strip() for c in r)]
+    if len(body) < n_rows:
+        raise ValueError(f"set {folder}: {len(body)} rows, fewer than n_rows={n_rows}")
+    buf = io.StringIO(newline="")
+    csv.writer(buf, lineterminator="\r\n").writerows([rows[0], *body[:n_rows]])
+    Path(out).write_text(buf.getvalue(), encoding="utf-8", newline="")
+
+
+def _folds(X, Y, groups, n_splits, random_state):
+    if groups is not None and len(set(groups)) >= 3:
+        k = min(n_splits, len(set(groups)))
+        return "group", make_splitter("group", n_splits=k, groups=groups)
+    labels, counts = np.unique(scene_labels(Y).astype(str), return_counts=True)
+    k = min(n_splits, int(counts.min()))
+    if k < 2:
+        few = [str(c) for c, n in zip(labels, counts) if n < 2]
+        raise ValueError(f"class(es) {few} have a single window; a refit is scored by "
+                         "cross-validation, which needs two windows of every class (label "
+                         "another)")
+    cv = make_splitter("stratified", n_splits=k, random_state=random_state)
+    return "stratified", list(cv.split(X, Y))
+
+
+def _rate(Y, pred):
+    return float(np.mean(np.all(np.asarray(pred, dtype=object).astype(str)
+                                == np.asarray(Y, dtype=object).astype(str), axis=1)))
+
+
+def refit_on_set(model_path, set_folder, *, n_rows, out_path, trained_rows=0, n_splits=5,
+                 tolerance=0.0, random_state=0, quantile=0.99, slack=1.25):
+    """Refit the model of ``model_path`` on a set, score it against the model, write it if
+    it is not worse (what :class:`~vplnet.live.Teacher` runs in its child process; see the
+    module notes for the folds, the fair comparison and the criterion).
+
+    Parameters
+    ----------
+    model_path : str or path
+        The current model file (its configuration, window and, for ``trained_rows=0``, its
+        predictions).
+    set_folder : str or path
+        The set (its ``labels.csv`` rows in order; read, never changed).
+    n_rows : int
+        Use the set's first ``n_rows`` rows.
+    out_path : str or path
+        Where an accepted model goes (its calibration beside it,
+        :func:`~vplnet.live.calibration_path`).
+    trained_rows : int, default 0
+        The current model was trained on the set's first ``trained_rows`` rows (0: on none).
+    n_splits : int, default 5
+    tolerance : float, default 0.0
+        Accept when ``score_candidate >= score_current - tolerance``.
+    random_state : int, default 0
+        The stratified folds' shuffle.
+    quantile, slack : float
+        Of the calibration (:func:`~vplnet.live.calibrate`).
+
+    Returns
+    -------
+    RefitResult
+
+    Raises
+    ------
+    ValueError
+        A set that cannot be scored (a class of one window), a model without a window that
+        fits, too few rows to fit.
+    """
+    start = time.perf_counter()
+    model_path, folder, out_path = Path(model_path), Path(set_folder), Path(out_path)
+    n_rows, trained_rows = int(n_rows), int(trained_rows)
+    if not 0 <= trained_rows <= n_rows:
+        raise ValueError(f"trained_rows={trained_rows} should be in 0..n_rows={n_rows}")
+    current = load_model(model_path)
+    info = model_info(model_path)
+    window = Window() if info.get("window") is None else Window.from_dict(info["window"])
+    with tempfile.TemporaryDirectory(prefix="vplnet-teach-") as tmp:
+        labels = Path(tmp) / "labels.csv"
+        _snapshot_labels(folder, n_rows, labels)
+        data = load_image_set(folder, labels=labels, verify=False)
+    X, Y = data.windows(window), data.targets
+    groups = data.groups
+    protocol, folds = _folds(X, Y, groups, n_splits, random_state)
+    pred_c = np.empty(Y.shape, dtype=object)
+    pred_b = np.empty(Y.shape, dtype=object)
+    scored = np.ones(n_rows, dtype=bool)
+    dist, err = np.empty(n_rows), np.empty(n_rows)
+    new = np.arange(n_rows) >= trained_rows  # rows the current model never saw
+    if new.any():
+        pred_b[new] = current.predict(X[new])  # out of sample: as the model is
+    for train, test in folds:
+        cand = clone(current).fit(X[train], Y[train])
+        r, d, e = cand.assess(X[test])
+        pred_c[test] = r.table()
+        dist[test], err[test] = d, e
+        old = test[test < trained_rows]  # rows it was trained on: its configuration,
+        if not len(old):                 # refitted on the fold's training rows among them
+            continue
+        seen = train[train < trained_rows]
+        try:
+            base = clone(current).fit(X[seen], Y[seen])
+            pred_b[old] = base.predict(X[old])
+        except ValueError:  # too few of them to fit: these rows compare nothing
+            scored[old] = False
+    score_c, score_b = _rate(Y[scored], pred_c[scored]), _rate(Y[scored], pred_b[scored])
+    accepted = score_c >= score_b - tolerance
+    reason = (f"candidate {score_c:.3f} {'>=' if accepted else '<'} current {score_b:.3f}"
+              + (f" - tolerance {tolerance:g}" if tolerance else "")
+              + f" ({protocol} {len(folds)}-fold on {int(scored.sum())} of {n_rows} rows)")
+    model_file = cal_file = None
+    final = None
+    if accepted:
+        final = clone(current).fit(X, Y)
+        cal = calibration_from_values(final, dist, err, quantile=quantile, slack=slack)
+        cal_file = calibration_path(out_path)
+        teach = {"set": str(folder.resolve()), "rows": n_rows,
+                 "set_checksum": data_checksum(X, Y), "protocol": protocol,
+                 "n_splits": len(folds), "score": score_c, "score_current": score_b,
+                 "trained_rows_current": trained_rows, "from_model": str(model_path),
+                 "from_model_key": model_key(current)}
+        cal.save(cal_file)
+        save_model(final, out_path, window=window, data_checksum=teach["set_checksum"],
+                   extra={"teach": teach})
+        model_file, cal_file = str(out_path), str(cal_file)
+    classes = [str(c) for c in (final if final is not None else current).channel_names_
+               if not str(c).startswith("stability:")]
+    return RefitResult(accepted, model_file, cal_file, n_rows, trained_rows, score_c, score_b,
+                       protocol, len(folds), classes, time.perf_counter() - start, reason)
+
+
+def _watch_parent(parent_pid):
+    def watch():
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(1)  # the parent is gone: nobody will swap to what this refit makes
+
+    threading.Thread(target=watch, daemon=True, name="vplnet-teach-parent").start()
+
+
+def _refit_child(job, conn):
+    """The child process: one numba and one BLAS thread, a lower priority; the result (or
+    the error) goes back through ``conn``."""
+    try:
+        _watch_parent(job.pop("parent_pid"))
+        with contextlib.suppress(OSError):
+            os.nice(job.pop("nice"))
+        numba.set_num_threads(1)
+        with threadpool_limits(limits=1):
+            result = refit_on_set(**job)
+        conn.send({"ok": True, "result": result.to_dict()})
+    except BaseException as exc:  # noqa: BLE001 - reported to the parent, which logs it
+        conn.send({"ok": False, "error": f"{type(exc).__name__}: {exc}",
+                   "traceback": traceback.format_exc()})
+    finally:
+        conn.close()
+

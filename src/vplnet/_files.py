@@ -18,10 +18,11 @@ is refused before it is read:
 
 from __future__ import annotations
 
+import hashlib
 import os
 import stat
 
-__all__ = ["FileRefused", "check_regular", "open_regular", "read_bounded"]
+__all__ = ["FileRefused", "check_regular", "file_sha256", "open_regular", "read_bounded"]
 
 _KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
           (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
@@ -154,3 +155,13 @@ def read_bounded(path, *, max_bytes, expected="a regular file"):
         raise FileRefused(path, "large", f"grew beyond {max_bytes:,} bytes while it was "
                                          f"read; expected {expected} of at most that")
     return data
+
+
+def file_sha256(path, *, max_bytes=1 << 34, expected="a regular file"):
+    """The sha256 hex digest of the regular file ``path`` (read in 1 MiB blocks, at most
+    ``max_bytes``: :func:`open_regular`)."""
+    h = hashlib.sha256()
+    with open_regular(path, max_bytes=max_bytes, expected=expected) as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

@@ -235,3 +235,27 @@ def test_the_simulated_camera_shows_what_is_held():
     assert np.abs(left - empty).mean() > 5 and np.abs(bolt - empty).mean() > 1
     np.testing.assert_array_equal(mug, empty)
     assert CollectSimSource.known("gesture:up") and not CollectSimSource.known("gesture:wave")
+
+
+def test_the_simulated_camera_keeps_a_cameras_pace_when_asked():
+    sim = pytest.importorskip("vplnet.sim")
+    import time
+
+    from vplnet.live._collect_sim import CollectSimSource
+
+    try:
+        scene = sim.HandCameraScene(32, 24)
+    except sim.SimUnavailable as exc:
+        pytest.skip(f"no simulator here: {exc}")
+    try:
+        with pytest.raises(ValueError, match=r"fps=0 should be a number > 0"):
+            CollectSimSource(scene, fps=0)
+        with CollectSimSource(scene, fps=50, max_frames=11) as src:
+            t0 = time.perf_counter()
+            stamps = [f.t_ns for f in src]
+            wall = time.perf_counter() - t0
+    finally:
+        scene.close()
+    # 11 frames at 50 frames/s: the 11th is due 10 periods (0.2 s) after the first
+    assert len(stamps) == 11 and wall >= 0.19
+    assert np.median(np.diff(stamps)) >= 0.9 * 20e6

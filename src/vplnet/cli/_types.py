@@ -8,8 +8,8 @@ import argparse
 import math
 
 __all__ = ["COLUMN_NAMES", "MAX_LIST_VALUES", "class_names", "columns", "count", "frame_size",
-           "int_list", "n_jobs", "non_negative_float", "port", "positive", "positive_float",
-           "rect", "seconds", "seed"]
+           "int_list", "jpeg_quality", "n_jobs", "non_negative_float", "port", "positive",
+           "positive_float", "rect", "seconds", "seed"]
 
 
 def _integer(text: str, hint: str = "") -> int:
@@ -48,6 +48,14 @@ def positive(text: str) -> int:
     value = _integer(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"{value} should be a positive integer")
+    return value
+
+
+def jpeg_quality(text: str) -> int:
+    """A JPEG quality: an integer from 1 to 95 (Pillow's useful range)."""
+    value = positive(text)
+    if value > 95:
+        raise argparse.ArgumentTypeError(f"{value} should be from 1 to 95")
     return value
 
 

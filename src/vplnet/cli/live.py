@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import argparse
-import hashlib
+import contextlib
 import json
 import re
 import signal
 import sys
-import time
 from pathlib import Path
 
 from vplnet._atomic import write_text_atomically
+from vplnet._files import file_sha256
 from vplnet.cli._common import (
     PRESET_NAMES,
     PROG,
@@ -31,6 +30,7 @@ from vplnet.cli._common import (
 from vplnet.cli._types import (
     columns,
     count,
+    jpeg_quality,
     non_negative_float,
     port,
     positive,
@@ -38,14 +38,7 @@ from vplnet.cli._types import (
     seed,
 )
 from vplnet.cli.collect import SIM_SIZE
-from vplnet.data import (
-    SetAppender,
-    Window,
-    data_checksum,
-    load_image_set,
-    parse_class_list,
-)
-from vplnet.io import model_info
+from vplnet.data import Window, load_image_set
 from vplnet.live import (
     CentringSearch,
     Decider,
@@ -59,13 +52,12 @@ from vplnet.live import (
     RecorderError,
     RobotConnectionError,
     StabilityPolicy,
-    TeachControls,
-    Teacher,
     Workspace,
     calibrate_and_save,
     calibration_file,
     load_calibration,
     open_robot,
+    open_teaching,
 )
 from vplnet.live._collect_sim import CollectSimSource
 from vplnet.live._scenario import run_approach, train_scenario_model
@@ -142,7 +134,7 @@ def add(subparsers) -> None:
                           "the windows, every decision and command, the robot's status and "
                           "the configuration; written as it goes, so a killed run leaves a "
                           "file readable up to its last chunk; an existing file is refused")
-    rec.add_argument("--record-jpeg", type=_quality, default=None, metavar="Q",
+    rec.add_argument("--record-jpeg", type=jpeg_quality, default=None, metavar="Q",
                      help="store the recorded frames as JPEG at quality Q (1-95; smaller, "
                           "lossy: a replay is then not exact)")
     rec.add_argument("--record-overwrite", action="store_true",
@@ -154,7 +146,7 @@ def add(subparsers) -> None:
     g.add_argument("--calibrate", default=None, metavar="DATASET",
                    help="learn the rejection thresholds from the model's training set "
                         "(labels.csv layout), out-of-fold, and save them beside MODEL")
-    g.add_argument("--columns", default=None, metavar="OURS=CSV,...",
+    g.add_argument("--columns", type=columns, default=None, metavar="OURS=CSV,...",
                    help="column names of --calibrate's labels.csv (as for 'vplnet train')")
     g.add_argument("--no-reject-unknown", action="store_true",
                    help="run without the distance / reconstruction-error rejection")
@@ -228,14 +220,6 @@ def add(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _quality(text):
-    """A JPEG quality: an integer from 1 to 95."""
-    value = positive(text)
-    if value > 95:
-        raise argparse.ArgumentTypeError(f"{value} should be from 1 to 95")
-    return value
-
-
 def _load(args):
     model, window = load_hand_camera_model(args.model, "live")
     check_features(model, args.features, window, "live")
@@ -256,11 +240,7 @@ def _calibration(args, model, window):
         if not Path(args.calibrate).is_dir():
             raise UsageError(f"--calibrate {args.calibrate} does not exist or is not a folder")
         try:
-            cols = columns(args.columns) if args.columns else None
-        except argparse.ArgumentTypeError as exc:
-            raise UsageError(f"--columns: {exc}") from None
-        try:
-            data = load_image_set(args.calibrate, columns=cols)
+            data = load_image_set(args.calibrate, columns=args.columns)
         except ValueError as exc:
             raise RunError(f"--calibrate {args.calibrate}: {exc}") from None
         for option, path in _outputs(args):
@@ -313,20 +293,12 @@ def _source(args, log):
     return open_source_option(args.source, log, **kwargs)
 
 
-def _sha256(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def _recorder(args, source):
     """The ``--record`` recorder (None without it), its path checked against the inputs."""
     if not args.record:
         return None
     config = {"model_file": None if args.model is None else str(args.model),
-              "model_sha256": None if args.model is None else _sha256(args.model),
+              "model_sha256": None if args.model is None else file_sha256(args.model, expected='a model file'),
               "source_spec": args.source, "robot_spec": args.robot}
     if args.scenario is not None:
         config["scenario"] = {"name": args.scenario, "episodes": args.episodes,
@@ -356,11 +328,6 @@ def _controller(args):
 
 def _write_json(path, obj):
     write_text_atomically(path, json.dumps(obj, indent=1) + "\n")
-
-
-def _end_reason(args, stats):
-    """The run's end in the command line's words (``--max-frames N reached``)."""
-    return reword(stats.end_reason, "max_frames", "--max-frames")
 
 
 def _inputs(args, source=None):
@@ -479,8 +446,7 @@ def _run(args) -> int:
         return _run_live(args, model, window, cal, teaching)
     finally:
         if teaching is not None:
-            teaching.teacher.close()
-            teaching.teacher.appender.close()
+            teaching.close()
 
 
 def _run_live(args, model, window, cal, teaching) -> int:
@@ -524,20 +490,18 @@ def _run_live(args, model, window, cal, teaching) -> int:
                             recorder=recorder,
                             teacher=None if teaching is None else teaching.teacher,
                             on_frame=None if teaching is None else teaching.on_frame)
-            if recorder is not None:
-                with recorder:
-                    stats = loop.run()
-                log(f"recorded to {args.record} ({sum(recorder.messages.values())} messages)")
-            else:
+            with recorder if recorder is not None else contextlib.nullcontext():
                 stats = loop.run()
-    except (RobotConnectionError, LiveLoopError, ImportError) as exc:
-        raise RunError(str(exc)) from None
-    except OSError as exc:
+            if recorder is not None:
+                log(f"recorded to {args.record} ({sum(recorder.messages.values())} messages)")
+    except (RobotConnectionError, LiveLoopError, ImportError, OSError) as exc:
         raise RunError(str(exc)) from None
     finally:
         if view is not None:
             view.close()
-    end_reason = _end_reason(args, stats)
+        if args.source == "sim":
+            source.scene.close()
+    end_reason = reword(stats.end_reason, "max_frames", "--max-frames")  # options' words
     log(f"{end_reason}; robot stopped")
     log(stats.summary())
     if teaching is not None:
@@ -554,83 +518,17 @@ def _run_live(args, model, window, cal, teaching) -> int:
 
 
 def _teaching(args, model, window, log):
-    """The ``--teach`` set, teacher and controls (the set opened: the caller closes it)."""
-    own = [c for c in model.channel_names_ if c.split(":", 1)[0] in ("gesture", "object")]
-    extra = [c.strip() for c in (args.teach_classes or "").split(",") if c.strip()]
-    classes = list(dict.fromkeys(own + extra))
-    stability = [c.split(":", 1)[1] for c in model.channel_names_
-                 if c.startswith("stability:")]
+    """The ``--teach`` run's set, teacher and buttons (open: the caller closes them)."""
     try:
-        parsed = parse_class_list(classes + [f"stability:{s}" for s in stability])
-    except ValueError as exc:
-        raise UsageError(f"--teach-classes: {exc}") from None
-    if not parsed["object"]:
-        stability = []
-    elif not stability:
-        stability = list(parsed["stability"])
-    folder = Path(args.teach)
-    if folder.exists() and not folder.is_dir():
-        raise UsageError(f"--teach {args.teach} is not a folder")
-    if not folder.parent.is_dir():
-        raise UsageError(f"--teach {args.teach}: the folder {folder.parent} does not exist")
-    try:
-        appender = SetAppender(folder, window=window, classes=parsed)
-    except ValueError as exc:
-        raise UsageError(f"--teach {args.teach}: {exc}") from None
-    try:
-        trained = _trained_rows(args, appender, window, log)
-        teacher = Teacher(args.model, appender,
-                          every=20 if args.teach_every is None else args.teach_every,
-                          trained_rows=trained, log=log)
-        return TeachControls(teacher, classes, stability=stability,
-                             hold_every=args.hold_every or 5, log=log)
-    except ValueError as exc:
-        appender.close()
-        raise UsageError(f"--teach {args.teach}: {exc}") from None
-    except BaseException:
-        appender.close()
-        raise
-
-
-def _trained_rows(args, appender, window, log):
-    """The rows of the ``--teach`` set MODEL was trained on: all of them where MODEL's
-    data checksum is the set's (it was trained on this very set, e.g. by ``vplnet train
-    SET``), or those a taught model records; else 0 (trained elsewhere)."""
-    info = model_info(args.model)
-    taught = ((info.get("extra") or {}).get("teach") or {})
-    if taught:
-        return None  # the teacher reads them from the model file
-    stored = info.get("data_checksum")
-    if not stored or appender.n_rows == 0:
-        return 0
-    data = load_image_set(appender.folder)
-    if data_checksum(data.windows(window), data.targets) == stored:
-        log(f"teach: MODEL was trained on the {appender.n_rows} windows of {args.teach}")
-        return appender.n_rows
-    log(f"teach: MODEL was not trained on {args.teach} (its data checksum differs): its "
-        "predictions on the set count as out of sample")
-    return 0
-
-
-class _PacedSim(CollectSimSource):
-    """The simulated instructor of ``--source sim --teach``, at a camera's 30 frames/s."""
-
-    def __init__(self, scene, shown, fps=30.0):
-        super().__init__(scene, shown=shown)
-        self.period, self._next = 1.0 / fps, None
-
-    def _read(self):
-        now = time.perf_counter()
-        self._next = now if self._next is None else self._next + self.period
-        if self._next > now:
-            time.sleep(self._next - now)
-        else:
-            self._next = now
-        return super()._read()
-
-    def _close(self):
-        super()._close()
-        self.scene.close()
+        return open_teaching(
+            args.model, model, args.teach, window=window,
+            extra_classes=(args.teach_classes or "").split(","),
+            every=20 if args.teach_every is None else args.teach_every,
+            hold_every=args.hold_every or 5,
+            log=log)
+    except ValueError as exc:  # (the library's messages begin with its parameter's name)
+        msg = re.sub(r"^extra_classes:", "--teach-classes:", str(exc))
+        raise UsageError(re.sub(r"^set_folder:", f"--teach {args.teach}:", msg)) from None
 
 
 def _teach_sim_source(teaching):
@@ -638,7 +536,7 @@ def _teach_sim_source(teaching):
         scene = HandCameraScene(*SIM_SIZE)
     except SimUnavailable as exc:
         raise RunError(f"--source sim: {exc}") from None
-    return _PacedSim(scene, teaching.showing)
+    return CollectSimSource(scene, shown=teaching.showing, fps=30.0)
 
 
 def _view(args, log, teaching):
@@ -678,16 +576,12 @@ def _run_scenario(args) -> int:
             if view is not None:
                 view.__enter__()
                 log(f"view on {view.url}")
-            if recorder is not None:
-                with recorder:
-                    report = run_approach(model, window, cal, episodes=args.episodes,
-                                          seed=args.seed, view=view, log=log,
-                                          max_regrasps=args.max_regrasps, recorder=recorder)
-                log(f"recorded to {args.record} ({sum(recorder.messages.values())} messages)")
-            else:
+            with recorder if recorder is not None else contextlib.nullcontext():
                 report = run_approach(model, window, cal, episodes=args.episodes,
                                       seed=args.seed, view=view, log=log,
-                                      max_regrasps=args.max_regrasps)
+                                      max_regrasps=args.max_regrasps, recorder=recorder)
+            if recorder is not None:
+                log(f"recorded to {args.record} ({sum(recorder.messages.values())} messages)")
         finally:
             if view is not None:
                 view.close()
@@ -695,17 +589,9 @@ def _run_scenario(args) -> int:
         raise RunError(str(exc)) from None
     except (LiveLoopError, RecorderError, ImportError, OSError) as exc:
         raise RunError(str(exc)) from None
-    s = report.summary()
-    print(f"approach scenario, {s['episodes']} episodes (seed {args.seed}):")
-    print(f"  success rate                     {100 * s['success_rate']:.0f} %  (goal >= 90 %)")
-    print(f"  mean time to success             {s['mean_time_s']:.2f} s (simulated)")
-    print(f"  motions                          {s['motions']}")
-    print(f"  motions in a wrong direction     {s['motions_wrong_direction']}")
-    print(f"  motions without a gesture        {s['motions_without_gesture']}  (goal 0)")
-    print(f"  object identified                {100 * s['object_identified_rate']:.0f} %")
-    print(f"  grasps, re-grasps                {s['grasps']}, {s['regrasps']}")
-    print(f"  re-grasps unstable -> stable     {s['regrasps_unstable_to_stable']}")
-    print(f"  hand off the part at the grasp   {s['final_error_mm_median']:.1f} mm (median)")
+    print(f"approach scenario, {report.n} episodes (seed {args.seed}):")
+    print(report.text())
     if args.stats_json:
-        _write_json(args.stats_json, {"summary": s, "episodes": report.episodes})
+        _write_json(args.stats_json, {"summary": report.summary(),
+                                      "episodes": report.episodes})
     return 0

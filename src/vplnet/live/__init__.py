@@ -77,7 +77,7 @@ from vplnet.live._sources import (
 )
 from vplnet.live._stats import LoopStats
 from vplnet.live._teach import ModelSwap, Teacher
-from vplnet.live._teach_view import TeachControls
+from vplnet.live._teach_view import TeachControls, open_teaching
 from vplnet.live._view import Controls, LiveView
 
 __all__ = [
@@ -90,6 +90,6 @@ __all__ = [
     "RosImageSource", "RosRobot", "StabilityPolicy", "TeachControls", "Teacher", "Twist",
     "VideoSource", "Workspace", "calibrate", "calibrate_and_save", "calibration_file",
     "calibration_from_values", "calibration_path", "load_calibration",
-    "nearest_reference_distance", "open_robot", "open_source", "refit_on_set",
+    "nearest_reference_distance", "open_robot", "open_source", "open_teaching", "refit_on_set",
     "teach_model_path"
 ]

@@ -6,6 +6,8 @@ simulator (``vplnet.live`` stays importable without it).
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from vplnet.sim import GESTURE_HEIGHT, GESTURES, INSTRUCTORS, OBJECTS
@@ -37,14 +39,24 @@ class CollectSimSource(FrameSource):
     seed : int, default 0
     max_frames : int, optional
 
-    Frames are stamped with ``time.perf_counter_ns()`` (a collection run is paced in real
-    time by :class:`Collector`'s ``max_fps``).
+    fps : float, optional
+        Deliver at most this many frames a second, as a camera would (``vplnet live
+        --teach --source sim``); None: as fast as they are asked for (a collection run is
+        paced by :class:`Collector`'s ``max_fps``).
+
+    Frames are stamped with ``time.perf_counter_ns()``.
     """
 
     name = "simulated hand camera"
 
-    def __init__(self, scene, *, shown=None, vary_every=6, seed=0, max_frames=None):
+    def __init__(self, scene, *, shown=None, vary_every=6, seed=0, max_frames=None,
+                 fps=None):
+        if fps is not None and not (isinstance(fps, (int, float)) and not isinstance(fps, bool)
+                                    and fps > 0):
+            raise ValueError(f"fps={fps!r} should be a number > 0 (or None)")
         super().__init__()
+        self.period = None if fps is None else 1.0 / float(fps)
+        self._due = None
         self.scene = scene
         self.shown = shown
         self.vary_every = int(vary_every)
@@ -68,6 +80,13 @@ class CollectSimSource(FrameSource):
         self._showing = (None, self._k)
 
     def _read(self):
+        if self.period is not None:
+            now = time.perf_counter()
+            self._due = now if self._due is None else self._due + self.period
+            if self._due > now:
+                time.sleep(self._due - now)
+            else:
+                self._due = now  # late: no burst to catch up
         if self.max_frames is not None and self._k >= self.max_frames:
             self.end_reason = f"{self.name}: {self.max_frames} frames"
             return None

@@ -1,5 +1,9 @@
 """The live loop: frames in, end-effector commands out.
 
+(Over 600 lines: one state machine on one thread -- the frame loop, its phases, the model
+swap and the stop on every way out share the loop's state; apart, the reasoning about
+when the robot stops would be spread over modules.)
+
 Per frame: check the frame (a malformed one -- not an array, a dtype or shape the window
 cannot take, or a size other than the first frame's -- is skipped and counted, and votes
 "nothing"; a first frame the model's rectangle does not fit ends the run, as no frame of the

@@ -198,6 +198,22 @@ class ScenarioReport:
                                                       for e in self.episodes])),
         }
 
+    def text(self):
+        """The summary as the lines ``vplnet live --scenario`` prints, with the goals."""
+        s = self.summary()
+        rows = [
+            ("success rate", f"{100 * s['success_rate']:.0f} %  (goal >= 90 %)"),
+            ("mean time to success", f"{s['mean_time_s']:.2f} s (simulated)"),
+            ("motions", f"{s['motions']}"),
+            ("motions in a wrong direction", f"{s['motions_wrong_direction']}"),
+            ("motions without a gesture", f"{s['motions_without_gesture']}  (goal 0)"),
+            ("object identified", f"{100 * s['object_identified_rate']:.0f} %"),
+            ("grasps, re-grasps", f"{s['grasps']}, {s['regrasps']}"),
+            ("re-grasps unstable -> stable", f"{s['regrasps_unstable_to_stable']}"),
+            ("hand off the part at the grasp", f"{s['final_error_mm_median']:.1f} mm (median)"),
+        ]
+        return "\n".join(f"  {name:<33}{value}" for name, value in rows)
+
 
 def run_approach(model, window, calibration, *, episodes=10, seed=0, view=None, log=None,
                  size=(162, 118), frame_period=1 / 30, time_limit=30.0, max_regrasps=2,

@@ -22,13 +22,15 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 
-from vplnet.data import load_image_set
+from vplnet.data import SetAppender, load_image_set, parse_class_list
 
 from ._collect import split_label
+from ._teach import Teacher
 from ._view import Controls
 
-__all__ = ["TeachControls"]
+__all__ = ["TeachControls", "open_teaching"]
 
 _STATUS_EVERY_S = 0.5
 
@@ -41,6 +43,72 @@ def _counts(appender, classes):
             if key in counts:
                 counts[key] += 1
     return counts
+
+
+def open_teaching(model_path, model, set_folder, *, window, extra_classes=(), every=20,
+                  hold_every=5, trained_rows=None, log=None):
+    """Everything a teaching run needs, opened: the set, the :class:`Teacher`, the buttons.
+
+    Parameters
+    ----------
+    model_path : str or path
+        The running model's file (taught models are written beside it).
+    model : HandCameraClassifier
+        The running model (its ``channel_names_`` give the buttons).
+    set_folder : str or path
+        The set the labels go to: created, or continued (:class:`~vplnet.data.SetAppender`;
+        its window must be ``window``).
+    window : Window
+        The model's window.
+    extra_classes : iterable of str
+        Classes to teach beside the model's gesture and object classes (``"gesture:up"``).
+    every, trained_rows, log
+        Of :class:`Teacher`.
+    hold_every
+        Of :class:`TeachControls`.
+
+    Returns
+    -------
+    TeachControls
+        Its ``teacher`` and ``teacher.appender`` are open: :meth:`TeachControls.close`
+        closes both.
+
+    Raises
+    ------
+    ValueError
+        A bad class (``extra_classes: ...``), a folder that is no set or holds another
+        window (``set_folder: ...``), a bad ``every`` or ``hold_every``.
+    """
+    names = list(model.channel_names_)
+    own = [c for c in names if c.split(":", 1)[0] in ("gesture", "object")]
+    classes = list(dict.fromkeys(own + [str(c).strip() for c in extra_classes
+                                        if str(c).strip()]))
+    stability = [c.split(":", 1)[1] for c in names if c.startswith("stability:")]
+    try:
+        parsed = parse_class_list(classes + [f"stability:{s}" for s in stability])
+    except ValueError as exc:
+        raise ValueError(f"extra_classes: {exc}") from None
+    if not parsed["object"]:
+        stability = []
+    elif not stability:
+        stability = list(parsed["stability"])
+    folder = Path(set_folder)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"set_folder: {folder} is not a folder")
+    if not folder.parent.is_dir():
+        raise ValueError(f"set_folder: the folder {folder.parent} does not exist")
+    try:
+        appender = SetAppender(folder, window=window, classes=parsed)
+    except ValueError as exc:
+        raise ValueError(f"set_folder: {exc}") from None
+    try:
+        teacher = Teacher(model_path, appender, every=every, trained_rows=trained_rows,
+                          log=log)
+        return TeachControls(teacher, classes, stability=stability, hold_every=hold_every,
+                             log=log)
+    except BaseException:
+        appender.close()
+        raise
 
 
 class TeachControls:
@@ -82,6 +150,13 @@ class TeachControls:
         self._stability = self.controls.stability[0] if self.controls.stability else ""
         self._status_t = 0.0
         self._said = ""
+
+    def close(self):
+        """End a running refit and close the set (idempotent)."""
+        try:
+            self.teacher.close()
+        finally:
+            self.teacher.appender.close()
 
     def attach(self, view):
         """Show the counts and the first status line on ``view`` (entered)."""

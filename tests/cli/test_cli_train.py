@@ -196,8 +196,9 @@ def test_train_stream_equals_partial_fit_and_keeps_the_checksum(image_set, model
     captured = capsys.readouterr()
     assert re.search(r"training took \d+\.\d\d s, [\d,]+ windows/s \(streamed in batches of "
                      r"16, warm start 40\)", captured.out)
-    # a progress bar over the windows (tqdm) on stderr, with the rate
-    assert re.search(r"vplnet train: 100%\|.*\| 66/66 windows \[.*, \d+\.\d\d windows/s\]",
+    # a progress bar over the windows (tqdm) on stderr, with the rate (which tqdm pads:
+    # "[00:07<00:00,  8.44 windows/s]" below 10 a second, as on a cold numba cache)
+    assert re.search(r"vplnet train: 100%\|.*\| 66/66 windows \[.*,\s+\d+\.\d\d windows/s\]",
                      captured.err)
     assert "Traceback" not in captured.err
     info = model_info(path)

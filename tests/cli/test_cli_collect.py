@@ -6,11 +6,9 @@ new group; a different window is refused; usage errors are one line."""
 import csv
 import http.client
 import json
-import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 from urllib.parse import urlparse
@@ -22,6 +20,7 @@ from PIL import Image
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/browser.py
 
 from browser import Browser
+from served import ServedCommand
 
 from vplnet.cli import main
 from vplnet.data import load_image_set
@@ -40,32 +39,13 @@ def _simulator():
         pytest.skip(f"no simulator here: {exc}")
 
 
-class Collect:
+class Collect(ServedCommand):
     """A ``vplnet collect --source sim`` process; its URL and token from its stderr."""
 
     def __init__(self, out, *extra, classes=CLASSES):
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "vplnet", "collect", "--source", "sim", "--out", str(out),
-             "--classes", classes, "--every", str(EVERY), "--fps", str(FPS), *extra],
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
-        self.lines = []
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-        deadline = time.monotonic() + 60
-        while not any("view on " in line for line in self.lines):
-            if self.proc.poll() is not None or time.monotonic() > deadline:
-                self.close()
-                raise AssertionError(f"collect did not start: {self.lines}")
-            time.sleep(0.02)
-        line = next(line for line in self.lines if "view on " in line)
-        self.url = line.split("view on ", 1)[1].split()[0]
-        self.token = line.rsplit("(token ", 1)[1].rstrip(")")
+        super().__init__(["collect", "--source", "sim", "--out", out, "--classes", classes,
+                          "--every", EVERY, "--fps", FPS, *extra])
         self.out = Path(out)
-
-    def _read(self):
-        for line in self.proc.stderr:
-            self.lines.append(line.rstrip("\n"))
 
     def post(self, body, *, token=None, origin=None):
         u = urlparse(self.url)
@@ -84,24 +64,6 @@ class Collect:
     def click(self, label):
         assert self.post({"action": "press", "label": label})[0] == 200
         assert self.post({"action": "release", "label": label})[0] == 200
-
-    def close(self):
-        """SIGTERM (the clean end); returns the exit code."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(20)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(5)
-        self._reader.join(5)
-        return self.proc.returncode
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def rows(out):

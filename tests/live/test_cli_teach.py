@@ -6,11 +6,8 @@ refitted model with the robot stopped; after the swap the loop's decisions inclu
 class, and the recording shows only stops between the swap's start and end."""
 
 import json
-import os
 import signal
-import subprocess
 import sys
-import threading
 import time
 import warnings
 from pathlib import Path
@@ -20,6 +17,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/browser.py
 
 from browser import Browser
+from served import ServedCommand
 
 from vplnet.cli import main
 from vplnet.data import SetAppender, TruncatedBagWarning, Window, load_image_set
@@ -54,48 +52,6 @@ def four_gestures(tmp_path_factory):
     return root, model
 
 
-class Live:
-    """A ``vplnet live ... --teach`` process; its view's URL and token from its stderr."""
-
-    def __init__(self, argv):
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        self.proc = subprocess.Popen([sys.executable, "-m", "vplnet", "live", *argv],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                     text=True, env=env)
-        self.lines = []
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-        line = self.wait_line("view on ", 90)
-        self.url = line.split("view on ", 1)[1].split()[0]
-        self.token = line.rsplit("token: ", 1)[1].rstrip(")")
-
-    def _read(self):
-        for line in self.proc.stderr:
-            self.lines.append(line.rstrip("\n"))
-
-    def wait_line(self, text, timeout):
-        deadline = time.monotonic() + timeout
-        while True:
-            found = [x for x in self.lines if text in x]
-            if found:
-                return found[0]
-            if self.proc.poll() is not None or time.monotonic() > deadline:
-                self.close()
-                raise AssertionError(f"no line with {text!r}: {self.lines[-30:]}")
-            time.sleep(0.05)
-
-    def close(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(30)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(5)
-        self._reader.join(5)
-        return self.proc.returncode
-
-
 def _recording(path):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
@@ -116,10 +72,11 @@ def test_a_fifth_gesture_taught_through_the_page_is_recognised_after_the_swap(
 
     shutil.copytree(root / "set", teach_set)
     run_mcap, cmds = tmp_path / "run.mcap", tmp_path / "cmds.jsonl"
-    live = Live([str(model), "--source", "sim", "--teach", str(teach_set),
-                 "--teach-classes", "gesture:up", "--teach-every", "0", "--hold-every", "2",
-                 "--calibrate", str(teach_set), "--robot", f"jsonl:{cmds}",
-                 "--record", str(run_mcap), "--view", "0"])
+    live = ServedCommand(["live", model, "--source", "sim", "--teach", teach_set,
+                          "--teach-classes", "gesture:up", "--teach-every", "0",
+                          "--hold-every", "2", "--calibrate", teach_set,
+                          "--robot", f"jsonl:{cmds}", "--record", run_mcap, "--view", "0"],
+                         start_s=90)
     try:
         assert any(f"MODEL was trained on the 96 windows of {teach_set}" in x
                    for x in live.lines), live.lines

@@ -243,9 +243,9 @@ def _calibration(args, model, window):
             data = load_image_set(args.calibrate, columns=args.columns)
         except ValueError as exc:
             raise RunError(f"--calibrate {args.calibrate}: {exc}") from None
+        calibrate_inputs = image_set_inputs(data, "--calibrate")
         for option, path in _outputs(args):
-            if option != "--teach":  # (teaching appends to the set it was calibrated on)
-                refuse_input_overlap(option, path, image_set_inputs(data, "--calibrate"))
+            refuse_input_overlap(option, path, _inputs_against(option, calibrate_inputs))
         try:
             X = data.windows(window)
             cal, out = calibrate_and_save(model, X, data.targets, model_path=args.model,
@@ -368,12 +368,13 @@ def _check_outputs(args, source=None):
     inputs = _inputs(args, source)
     outputs = _outputs(args)
     for i, (option, path) in enumerate(outputs):
-        against = inputs
-        if option == "--teach":
-            # the set a model was trained on is where teaching goes on: --calibrate reads
-            # it whole before the first frame, and teaching only appends to it
-            against = [x for x in inputs if not x[0].startswith("--calibrate")]
-        refuse_input_overlap(option, path, [*against, *outputs[:i]])
+        refuse_input_overlap(option, path, [*_inputs_against(option, inputs), *outputs[:i]])
+
+
+def _inputs_against(option, inputs):
+    """The inputs ``option``'s output may not be or contain: all, but ``--teach`` may go on
+    with the ``--calibrate`` set (read whole before the first frame; teaching appends)."""
+    return [x for x in inputs if option != "--teach" or not re.search(r"--calibrate\b", x[0])]
 
 
 def _safe_log(msg):

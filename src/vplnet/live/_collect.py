@@ -91,6 +91,14 @@ def split_label(label):
     return task, name
 
 
+def class_counts(appender, classes):
+    """The windows per class (``"gesture:left"``, ``"object:cube"``) the set of
+    ``appender`` holds, earlier sessions included: the counts on the buttons."""
+    held = (load_image_set(appender.folder, verify=False).class_counts()
+            if appender.n_rows else {})
+    return {c: held.get(split_label(c)[0], {}).get(split_label(c)[1], 0) for c in classes}
+
+
 class Collector:
     """The collection loop: source -> window -> view; held class -> the set.
 
@@ -157,7 +165,7 @@ class Collector:
         self.stability = list(cls["stability"]) if cls["object"] else []
         self.controls = Controls(self.classes, stability=self.stability)
         self.stats = CollectStats(captures={c: 0 for c in self.classes})
-        self.counts = self._set_counts()
+        self.counts = class_counts(appender, self.classes)
         self.view = None
         self._lock = threading.Lock()
         self._held = None  # (label, stability, frames since its last capture or None)
@@ -165,16 +173,6 @@ class Collector:
         self._selected = self.stability[0] if self.stability else ""
         self._status = ""
 
-    def _set_counts(self):
-        counts = {c: 0 for c in self.classes}
-        if self.appender.n_rows == 0:
-            return counts
-        data = load_image_set(self.appender.folder, verify=False)
-        for g, o, _ in data.targets:
-            key = f"gesture:{g}" if g else f"object:{o}" if o else None
-            if key in counts:
-                counts[key] += 1
-        return counts
 
     # -- the view's side (any thread) ------------------------------------------------------
     def on_input(self, action, label):

@@ -263,6 +263,22 @@ def open_rosbridge(url, protocols, *, reconnect_initial, reconnect_max):
     return ros
 
 
+def abort_pending(ros, protocols):
+    """Drop every connection attempt of ``ros`` in ``protocols`` (those
+    :func:`open_rosbridge` collected) that is not closed yet: no late handshake timeout, no
+    reconnection."""
+    loop = getattr(getattr(ros.factory, "manager", None), "loop", None)
+    if loop is None:
+        return
+    for proto in protocols:
+        t = getattr(proto, "transport", None)
+        if t is not None and not t.is_closing() and not loop.is_closed():
+            try:
+                loop.call_soon_threadsafe(t.abort)
+            except RuntimeError:  # the loop has stopped
+                pass
+
+
 class RosRobot(Robot):
     """ROS through rosbridge: ``geometry_msgs/TwistStamped`` out, a status topic in.
 
@@ -451,24 +467,8 @@ class RosRobot(Robot):
                     closed.wait(self.close_timeout)
         except Exception:  # noqa: BLE001 - closing must not fail the exit
             pass
-        self._abort_pending(ros)
-
-    def _abort_pending(self, ros):
-        """Drop every connection attempt that is not closed yet (no late handshake
-        timeout, no reconnection)."""
         protocols, self._protocols = self._protocols, []
-        try:
-            loop = ros.factory.manager.loop
-        except AttributeError:
-            return
-        for proto in protocols:
-            t = getattr(proto, "transport", None)
-            if t is not None and not t.is_closing() and loop is not None \
-                    and not loop.is_closed():
-                try:
-                    loop.call_soon_threadsafe(t.abort)
-                except RuntimeError:  # the loop has stopped
-                    pass
+        abort_pending(ros, protocols)
 
     def close(self):
         """Close the connection after what was sent has left (the stop on exit)."""

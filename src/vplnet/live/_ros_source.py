@@ -51,7 +51,7 @@ from vplnet.data import (
     read_bag_frames,
 )
 
-from ._robots import _roslibpy, _TransportLog, open_rosbridge
+from ._robots import _roslibpy, _TransportLog, abort_pending, open_rosbridge
 from ._sources import CameraSource, FolderSource, FrameSource, VideoSource
 
 __all__ = ["FRAMES_TOPIC", "FrameTimeoutError", "McapSource", "RosImageSource", "open_source"]
@@ -222,15 +222,7 @@ class RosImageSource(FrameSource):
                 except Exception:  # noqa: BLE001 - closing must not fail the exit
                     pass
                 protocols, self._protocols = self._protocols, []
-                loop = getattr(getattr(ros.factory, "manager", None), "loop", None)
-                for proto in protocols:
-                    t = getattr(proto, "transport", None)
-                    if t is not None and not t.is_closing() and loop is not None \
-                            and not loop.is_closed():
-                        try:
-                            loop.call_soon_threadsafe(t.abort)
-                        except RuntimeError:
-                            pass
+                abort_pending(ros, protocols)
         finally:
             if self._transport_log is not None:
                 self._transport_log.remove()

@@ -24,25 +24,15 @@ import threading
 import time
 from pathlib import Path
 
-from vplnet.data import SetAppender, load_image_set, parse_class_list
+from vplnet.data import SetAppender, parse_class_list
 
-from ._collect import split_label
+from ._collect import class_counts, split_label
 from ._teach import Teacher
 from ._view import Controls
 
 __all__ = ["TeachControls", "open_teaching"]
 
 _STATUS_EVERY_S = 0.5
-
-
-def _counts(appender, classes):
-    counts = {c: 0 for c in classes}
-    if appender.n_rows:
-        for g, o, _ in load_image_set(appender.folder, verify=False).targets:
-            key = f"gesture:{g}" if g else f"object:{o}" if o else None
-            if key in counts:
-                counts[key] += 1
-    return counts
 
 
 def open_teaching(model_path, model, set_folder, *, window, extra_classes=(), every=20,
@@ -142,7 +132,7 @@ class TeachControls:
         self.controls = Controls(list(classes), stability=list(stability), buttons=["refit"])
         self.hold_every = hold_every
         self._log = log
-        self.counts = _counts(teacher.appender, self.controls.classes)
+        self.counts = class_counts(teacher.appender, self.controls.classes)
         self.labelled = 0
         self.view = None
         self._lock = threading.Lock()

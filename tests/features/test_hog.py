@@ -503,9 +503,21 @@ hypothesis = pytest.importorskip("hypothesis")
 st = pytest.importorskip("hypothesis.strategies")
 hnp = pytest.importorskip("hypothesis.extra.numpy")
 
-# grey values that make exact ties, hair-off ties, tiny and signed gradients
-_VALUES = [0.0, 1.0, -1.0, 0.5, 0.25, 3.0, 1e-20, -1e-20, 1e-300, 1.0 + 2.0**-52,
-           1.0 - 2.0**-53, 2.0, 1e-7]
+# grey values that make exact ties, hair-off ties, tiny and signed gradients -- in the
+# array's own dtype: hypothesis refuses (since 6.17x) an element the dtype cannot hold
+# exactly, and a float64 1e-300 or 1 + 2**-52 would not test float32 arithmetic anyway
+def _values(dtype):
+    info = np.finfo(dtype)
+    values = [0.0, 1.0, -1.0, 0.5, 0.25, 3.0, 1e-20, -1e-20, float(info.smallest_subnormal),
+              1.0 + float(info.eps), 1.0 - float(info.epsneg), 2.0, 1e-7]
+    return sorted({float(dtype(v)) for v in values})
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_fuzz_values_are_held_exactly_by_their_dtype(dtype):
+    for v in _values(dtype):
+        assert float(dtype(v)) == v
+    assert 1.0 + float(np.finfo(dtype).eps) in _values(dtype)  # the hair-off tie survives
 
 
 @st.composite
@@ -514,7 +526,7 @@ def _hog_cases(draw):
     ch, cw = draw(st.integers(1, h)), draw(st.integers(1, w))
     bh, bw = draw(st.integers(1, h // ch)), draw(st.integers(1, w // cw))
     dtype = draw(st.sampled_from([np.float32, np.float64]))
-    values = st.one_of(st.sampled_from(_VALUES),
+    values = st.one_of(st.sampled_from(_values(dtype)),
                        st.floats(-2, 2, allow_nan=False, width=32 if dtype is np.float32
                                  else 64))
     X = draw(hnp.arrays(dtype, (draw(st.integers(1, 3)), h * w), elements=values))

@@ -30,7 +30,7 @@ def test_a_missing_file_names_the_path_and_why(tmp_path):
 def test_a_file_that_is_no_image_is_an_error_not_a_traceback(tmp_path):
     path = tmp_path / "notes.png"
     path.write_text("not an image")
-    with pytest.raises(ImageReadError, match=r"notes.png: cannot read the image \("):
+    with pytest.raises(ImageReadError, match=r"notes.png: not an image Pillow can read "):
         read_grey_image(path)
 
 

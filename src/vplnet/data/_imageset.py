@@ -185,9 +185,9 @@ class ImageSet:
         line = int(self.lines[i]) if self.lines is not None else 0
         try:
             grey = read_grey(self.root / file)
-        except Exception as e:  # any decoder failure is a bad image
-            raise ValueError(f"{_where(self.labels_path, line, file)}: {decode_error(e)}."
-                             ) from None
+        except Exception as e:  # noqa: BLE001 -- any decoder failure is a bad image
+            raise ValueError(f"{_where(self.labels_path, line, file)}: {decode_error(e)} "
+                             f"({self.root / file}).") from None
         try:
             return window.apply(grey).ravel()
         except ValueError as e:
@@ -501,8 +501,8 @@ def load_image_set(folder, *, labels="labels.csv", columns=None, layout="csv",
         if verify:
             try:
                 read_grey(path)
-            except Exception as e:  # any decoder failure is a bad image
-                bad(file, line, decode_error(e), f"{where}: {decode_error(e)}.")
+            except Exception as e:  # noqa: BLE001 -- any decoder failure is a bad image
+                bad(file, line, decode_error(e), f"{where}: {decode_error(e)} ({path}).")
                 continue
         kept.append((line, file, (g, o, s), rec.get("group", ""), pose))
 

@@ -17,6 +17,7 @@ converted); image files are read as :func:`~vplnet.data.load_image_set` reads th
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from pathlib import Path
 from typing import NamedTuple
 
@@ -62,6 +63,27 @@ def _cv2():
             'camera and video sources need OpenCV; install it with pip install "vplnet[live]"'
         ) from None
     return cv2
+
+
+@contextmanager
+def _opencv_silenced(cv2):
+    """OpenCV's own logging off for the block, its level restored after.
+
+    Opening a camera that is not there makes OpenCV's backends print ``[ WARN ...]`` lines
+    on stderr (V4L2's "can't open camera by index", FFmpeg's "should be configured with
+    libavdevice") before vplnet can say "cannot open camera 0" in its one line; the level
+    is process-wide, so the previous one is put back however the block ends.
+    """
+    log = getattr(getattr(cv2, "utils", None), "logging", None)
+    if log is None:  # an OpenCV without the logging module: nothing to silence
+        yield
+        return
+    previous = log.getLogLevel()
+    log.setLogLevel(log.LOG_LEVEL_SILENT)
+    try:
+        yield
+    finally:
+        log.setLogLevel(previous)
 
 
 class FrameSource:
@@ -173,10 +195,13 @@ class _OpenCVSource(FrameSource):
 
     def _open(self):
         cv2 = _cv2()
-        self._cap = self._capture()
-        if not self._cap.isOpened():
-            self._cap.release()
-            self._cap = None
+        with _opencv_silenced(cv2):  # vplnet's own message says what failed, in one line
+            self._cap = self._capture()
+            opened = self._cap.isOpened()
+            if not opened:
+                self._cap.release()
+                self._cap = None
+        if not opened:
             raise OSError(f"cannot open {self.name}")
         self._cvt = cv2.cvtColor
         self._bgr2rgb = cv2.COLOR_BGR2RGB

@@ -68,6 +68,27 @@ def argmin_random_ties(d, rng):
     return best
 
 
+def orient_rows(W, rtol=1e-9):
+    """``W`` with every row's sign fixed so that its largest-magnitude entry is positive.
+
+    An eigenvector's or singular vector's sign is arbitrary, and which one LAPACK returns
+    depends on the BLAS kernel the CPU gets (OpenBLAS picks its kernels by CPU): with a
+    convention, every later step -- a random jump drawn in these coordinates, a bounding
+    box, an LLM centre -- is the same on every machine.  The deciding entry is the first
+    one within ``rtol`` of the row's largest magnitude, so a last-bit difference between
+    two near-equal entries cannot change which one decides.
+    """
+    W = np.asarray(W)
+    if W.size == 0:
+        return W
+    mag = np.abs(W)
+    top = mag.max(axis=1, keepdims=True)
+    cols = np.argmax(mag >= top * (1.0 - rtol), axis=1)
+    signs = np.sign(W[np.arange(len(W)), cols])
+    signs[signs == 0] = 1
+    return W * signs[:, None].astype(W.dtype, copy=False)
+
+
 def span_coordinates(X, rtol=1e-12):
     """An orthonormal basis of the row span of ``X`` and the coordinates in it.
 
@@ -84,6 +105,7 @@ def span_coordinates(X, rtol=1e-12):
     evals, U = scipy.linalg.eigh(X @ X.T, check_finite=False)
     keep = evals > rtol * max(evals[-1], np.finfo(np.float64).tiny)
     evals, U = evals[keep][::-1], U[:, keep][:, ::-1]
+    U = orient_rows(U.T).T  # a sign convention: the same coordinates on every CPU
     root = np.sqrt(evals)
     Z = U * root
     B = (U.T @ X) / root[:, None]

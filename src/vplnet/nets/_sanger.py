@@ -17,7 +17,7 @@ from sklearn.utils.metaestimators import available_if
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _kernels
-from ._common import span_coordinates
+from ._common import orient_rows, span_coordinates
 from ._state import json_params, memory_order, params_from_json
 
 
@@ -68,14 +68,36 @@ def _top_eigenvalue(Xc, rng, n_iter=20):
     return lam
 
 
-def _orient(W):
-    """Fix the sign of every row so its largest-magnitude entry is positive."""
-    W = np.asarray(W)
-    if W.size == 0:
+_COMPLETION_SEED = 20030101  # a fixed seed: the same completion on every machine
+
+
+def _complete(W, short):
+    """``W`` with the rows flagged ``short`` (directions of no variance: the data's rank is
+    below ``n_components``) replaced by an orthonormal completion of the other rows.
+
+    Any orthonormal basis of the null space is exact, and the one a full SVD returns
+    depends on the LAPACK kernel the CPU gets; this one is fixed: Gaussian rows from a
+    fixed seed, projected off the kept rows (twice, against round-off) and orthonormalised
+    in order, so the cell's reconstruction error -- which chooses soft cells -- is the same
+    on every machine.
+    """
+    if not short.any():
         return W
-    signs = np.sign(W[np.arange(len(W)), np.argmax(np.abs(W), axis=1)])
-    signs[signs == 0] = 1
-    return W * signs[:, None]
+    keep = W[~short]
+    G = np.random.default_rng(_COMPLETION_SEED).standard_normal((int(short.sum()), W.shape[1]))
+    for _ in range(2):
+        G -= (G @ keep.T) @ keep
+    Q, R = np.linalg.qr(G.T)
+    Q *= np.where(np.diag(R) < 0, -1.0, 1.0)  # Gram-Schmidt's signs: G's own directions
+    W = W.copy()
+    W[short] = Q.T
+    return W
+
+
+def _orient(W):
+    """Fix the sign of every row so its largest-magnitude entry is positive (one
+    convention on every CPU: :func:`~vplnet.nets._common.orient_rows`)."""
+    return orient_rows(W)
 
 
 class SangerPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator):
@@ -271,14 +293,13 @@ class SangerPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator
             norms[norms == 0] = 1.0
             W /= norms[:, None]
             # exact null directions (rank < q): orthonormal completion
-            short = evals <= 1e-12 * max(evals[0], 1e-300)
-            if short.any():
-                _, _, Vt = scipy.linalg.svd(Xc, full_matrices=True, check_finite=False)
-                W[short] = Vt[np.flatnonzero(short)]
-            return W
+            return _complete(W, evals <= 1e-12 * max(evals[0], 1e-300))
         U, S, Vt = scipy.linalg.svd(Xc, full_matrices=False, check_finite=False)
         U, Vt = svd_flip(U, Vt)
-        return Vt[:q]
+        W = Vt[:q].copy()
+        evals = np.zeros(q)
+        evals[:min(q, len(S))] = S[:q] ** 2
+        return _complete(W, evals <= 1e-12 * max(evals[0], 1e-300))
 
     def _rate(self, lam1, max_norm2):
         if lam1 <= 0.0:

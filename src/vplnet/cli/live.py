@@ -495,6 +495,9 @@ def _run_live(args, model, window, cal, teaching) -> int:
                 stats = loop.run()
             if recorder is not None:
                 log(f"recorded to {args.record} ({sum(recorder.messages.values())} messages)")
+            dropped = robot.dropped
+        # the robot's own stop as it closed, after the loop's last: the summary counts it
+        stats.count_exit_stop(dropped=robot.dropped > dropped)
     except (RobotConnectionError, LiveLoopError, ImportError, OSError) as exc:
         raise RunError(str(exc)) from None
     finally:

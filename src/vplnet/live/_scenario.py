@@ -21,6 +21,13 @@ in a wrong direction (an executed motion while the instructor showed another ges
 motions while no gesture was shown, the object identification rate and the re-grasps that
 turned an unstable (or semi-stable) grasp into a stable one.
 
+The part is **identified** in an episode when every grasp of it that the loop judged (each
+one's identification is the majority over the frames of its closed grip) named the part
+that lies on the table, and at least one grasp was judged: an episode whose first grasp
+said ``bolt`` and whose re-grasp said ``bar`` is not identified, whichever was right, nor is
+one without a judged grasp.  Beside this rate the report counts the judged grasps that
+named the true part (:func:`part_identified`).
+
 The model is trained for the scenario on simulated frames (:func:`train_scenario_model`):
 the simulator's image set (gestures, grasps with their outcome labels) plus views of the
 table *without* the instructor's hand, labelled as the gesture class ``none`` (a trained
@@ -49,7 +56,8 @@ from ._decision import Decider, calibrate
 from ._loop import LiveLoop
 from ._sim import TOOL_TO_WORLD, SimRobot, SimSource
 
-__all__ = ["ApproachInstructor", "ScenarioReport", "run_approach", "train_scenario_model"]
+__all__ = ["ApproachInstructor", "ScenarioReport", "part_identified", "run_approach",
+           "train_scenario_model"]
 
 GESTURE_TO_WORLD = {"right": (1, 0), "left": (-1, 0), "away": (0, 1), "come": (0, -1)}
 
@@ -101,6 +109,13 @@ def train_scenario_model(*, n_gestures=360, n_grasps=60, n_none=60, seed=0, size
     log(f"scenario model: {len(X)} simulated windows ({n_gestures} gestures, {n_grasps} "
         f"grasps, {len(Xn)} without a hand) in {time.perf_counter() - t:.1f} s")
     return model, window, cal
+
+
+def part_identified(part, identified):
+    """Whether an episode identified its part: ``identified`` (the object named by each
+    judged grasp, in order; ``""`` where none was recognised) is not empty and every entry
+    is ``part``."""
+    return bool(identified) and all(seen == part for seen in identified)
 
 
 class ApproachInstructor:
@@ -191,6 +206,9 @@ class ScenarioReport:
             "motions_wrong_direction": self.total("wrong_direction"),
             "motions_without_gesture": self.total("without_gesture"),
             "object_identified_rate": self.rate("object_ok"),
+            "grasps_judged": sum(len(e["identified"]) for e in self.episodes),
+            "grasps_identified": sum(part_identified(e["object"], [seen])
+                                     for e in self.episodes for seen in e["identified"]),
             "grasps": self.total("grasps"),
             "regrasps": self.total("regrasps"),
             "regrasps_unstable_to_stable": self.total("regrasp_fixed"),
@@ -201,13 +219,16 @@ class ScenarioReport:
     def text(self):
         """The summary as the lines ``vplnet live --scenario`` prints, with the goals."""
         s = self.summary()
+        identified = (f"{100 * s['object_identified_rate']:.0f} % of episodes (every judged "
+                      f"grasp named the part; {s['grasps_identified']} of "
+                      f"{s['grasps_judged']} grasps)")
         rows = [
             ("success rate", f"{100 * s['success_rate']:.0f} %  (goal >= 90 %)"),
             ("mean time to success", f"{s['mean_time_s']:.2f} s (simulated)"),
             ("motions", f"{s['motions']}"),
             ("motions in a wrong direction", f"{s['motions_wrong_direction']}"),
             ("motions without a gesture", f"{s['motions_without_gesture']}  (goal 0)"),
-            ("object identified", f"{100 * s['object_identified_rate']:.0f} %"),
+            ("object identified", identified),
             ("grasps, re-grasps", f"{s['grasps']}, {s['regrasps']}"),
             ("re-grasps unstable -> stable", f"{s['regrasps_unstable_to_stable']}"),
             ("hand off the part at the grasp", f"{s['final_error_mm_median']:.1f} mm (median)"),
@@ -288,7 +309,7 @@ def run_approach(model, window, calibration, *, episodes=10, seed=0, view=None, 
                      "success": success, "time_s": inst.t_end if inst.t_end is not None
                      else source.t_s, "motions": len(motions), "wrong_direction": wrong,
                      "without_gesture": without,
-                     "object_ok": bool(stats.objects) and stats.objects[0] == name,
+                     "object_ok": part_identified(name, stats.objects),
                      "grasps": stats.grasps, "regrasps": stats.regrasps,
                      "regrasp_fixed": fixed, "outcomes": outcomes,
                      "judged": stats.stabilities, "identified": stats.objects,

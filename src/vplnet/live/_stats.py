@@ -43,7 +43,9 @@ class LoopStats:
         Frames seen; recognised or rejected by the model; skipped as malformed; rejected
         (low margin or far from the training data).
     motion_commands, stops : int
-        Moving twists and stops sent.
+        Moving twists and stops sent (dropped ones included), by the loop and -- once the
+        caller has counted it with :meth:`count_exit_stop` -- the stop the robot sends as
+        it closes, so that ``stops`` is what the robot was sent.
     dropped : int
         Commands the robot dropped (link down).
     grasps, regrasps, outcome : int, int, str or None
@@ -136,12 +138,25 @@ class LoopStats:
                 self.frame_age_ms(90), "source_dropped": self.source_dropped,
                 "swaps": self.swaps}
 
+    def count_exit_stop(self, *, dropped=False):
+        """Count the stop that :class:`~vplnet.live.Robot` sends as it closes (its
+        ``__exit__``, after the loop's own last stop), ``dropped`` if it did not leave."""
+        self.stops += 1
+        self.dropped += int(bool(dropped))
+
     def summary(self):
+        """One line: frames, rate, the commands sent (stops as the robot got them: with the
+        stop on exit once :meth:`count_exit_stop` counted it), latencies, frame ages."""
         lat = ", ".join(f"{s} {self.latency_ms(s):.2f}" for s in STAGES)
-        return (f"{self.frames} frames ({self.malformed} malformed, {self.rejected} rejected) "
-                f"in {self.wall_s:.2f} s, {self.fps:.1f} frames/s; {self.motion_commands} "
-                f"motion commands, {self.stops} stops, {self.dropped} dropped; median "
-                f"latency ms: {lat}"
-                + (f"; frame age median {self.frame_age_ms():.1f} ms, {self.source_dropped} "
-                   "frames dropped by the source (latest frame only)" if self.frame_age_ns
-                   else ""))
+        return (f"{_n(self.frames, 'frame')} ({self.malformed} malformed, {self.rejected} "
+                f"rejected) in {self.wall_s:.2f} s, {self.fps:.1f} frames/s; "
+                f"{_n(self.motion_commands, 'motion command')}, {_n(self.stops, 'stop')}, "
+                f"{self.dropped} dropped; median latency ms: {lat}"
+                + (f"; frame age median {self.frame_age_ms():.1f} ms, "
+                   f"{_n(self.source_dropped, 'frame')} dropped by the source (latest frame "
+                   "only)" if self.frame_age_ns else ""))
+
+
+def _n(count, noun):
+    """``"1 stop"``, ``"2 stops"``, ``"0 stops"``."""
+    return f"{count} {noun}" if count == 1 else f"{count} {noun}s"

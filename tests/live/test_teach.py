@@ -269,11 +269,11 @@ def test_a_model_trained_by_vplnet_train_was_trained_on_every_row_of_the_unchang
     f, g = frames[1]
     logs = []
     with SetAppender(tmp_path / "set", window=Window()) as app:
-        with Teacher(model, app, log=logs.append) as teacher:
+        with Teacher(model, app, log=logs.append, warm_up=False) as teacher:
             assert (teacher.trained_rows, teacher.trained_rows_from) == (n0, "data checksum")
         assert f"MODEL was trained on the {n0} windows of {tmp_path / 'set'}" in logs[-1]
         app.append(f[g == NEW][0], gesture=NEW)
-        with Teacher(model, app, log=logs.append) as teacher:
+        with Teacher(model, app, log=logs.append, warm_up=False) as teacher:
             assert (teacher.trained_rows, teacher.trained_rows_from) == (0, "none")
         assert "was not trained on" in logs[-1] and "data checksum differs" in logs[-1]
 
@@ -293,7 +293,7 @@ def test_trained_rows_come_from_teach_metadata_else_the_checksum_else_none(tmp_p
     logs = []
 
     def found(path, **kw):
-        with Teacher(path, app, log=logs.append, **kw) as teacher:
+        with Teacher(path, app, log=logs.append, warm_up=False, **kw) as teacher:
             return teacher.trained_rows, teacher.trained_rows_from
 
     with SetAppender(folder, window=Window()) as app:

@@ -1,8 +1,9 @@
-"""The refit of teaching, run in a child process: fold, score, write if not worse.
+"""The refit of teaching, run in a worker process: fold, score, write if not worse.
 
-:class:`~vplnet.live.Teacher` (``vplnet live MODEL --teach SET``) starts the child
-(:func:`_refit_child`: ``spawn``, one BLAS and one numba thread, a lower priority, so the
-loop keeps its core), which runs :func:`refit_on_set`:
+:class:`~vplnet.live.Teacher` (``vplnet live MODEL --teach SET``) starts the worker when it
+starts (:func:`_refit_worker`: ``spawn``, one BLAS and one numba thread, a lower priority,
+so the loop keeps its core); the worker warms up (below) and then serves the teacher's
+refits, one after the other, each :func:`refit_on_set`:
 
 1. the set's first ``n_rows`` rows (a snapshot: rows appended meanwhile wait for the next
    refit) are loaded and cut with the model's own window;
@@ -37,8 +38,25 @@ loop keeps its core), which runs :func:`refit_on_set`:
    metadata's ``extra["teach"]`` holding the set, the rows, the set's checksum and both
    scores.
 
-The child sends its :class:`RefitResult` (or its error) back through a pipe and ends itself
-when the parent is gone.
+The worker sends each :class:`RefitResult` (or its error) back through a pipe and ends
+itself when the parent is gone.
+
+**The warm-up.**  A refit runs numba kernels -- the fits' learning rules and the compiled
+inference of the candidates' scores -- that the running loop never ran (or ran for other
+types: a batch of one frame), so a worker that meets them at the refit compiles them there:
+on a fresh install (numba's cache empty) 25 to 35 s of a 2-core machine's time at 200 and
+1,000 windows, more than the refit itself (issue 20; docs/benchmarks.md); with the cache
+written, the child of a refit still paid its imports and loading every kernel from the
+cache (3 to 5 s each).  So the worker is started with the teacher, imports once, and first
+rehearses a refit of the size the first one will have (:func:`rehearse_refit`: the model's
+configuration on synthetic windows of its window and classes), which compiles -- or loads
+from numba's cache, where that is written: the same ``NUMBA_CACHE_DIR``, inherited -- every
+kernel a refit of that size runs; it works where the cache cannot be written too.  Each
+answer says what numba did meanwhile (``RefitResult.jit``,
+:class:`~vplnet.nets._warmup.JitActivity`): after the warm-up a refit compiles and loads
+nothing.  A refit much larger than the rehearsal can cross a size where a fit takes
+another kernel (large data: float32, another rule), which that refit then compiles, once
+per worker.
 """
 
 from __future__ import annotations
@@ -47,8 +65,10 @@ import contextlib
 import csv
 import glob
 import io
+import itertools
 import os
 import re
+import signal
 import tempfile
 import threading
 import time
@@ -64,12 +84,16 @@ from threadpoolctl import threadpool_limits
 from vplnet.data import Window, data_checksum, load_image_set
 from vplnet.evaluation import make_splitter, scene_labels
 from vplnet.io import load_model, model_info, save_model
+from vplnet.nets import _kernels
+from vplnet.nets._warmup import JitActivity
 
 from ._decision import calibration_from_values, calibration_path, model_key
 
-__all__ = ["RefitResult", "refit_on_set", "teach_model_path"]
+__all__ = ["RefitResult", "refit_on_set", "rehearse_refit", "teach_model_path"]
 
 _TEACH = re.compile(r"\.teach-(\d+)\Z")
+# the rows of one tile of the compiled inference: a larger batch runs the parallel kernels
+_KERNEL_TILE = int(getattr(_kernels, "_TILE", 128))
 
 
 def teach_model_path(model_path, number):
@@ -116,6 +140,12 @@ class RefitResult:
         The refit's wall time in the child (loading the set to writing the file).
     reason : str
         Why it was (not) accepted, in words.
+    jit : dict or None
+        What numba compiled and loaded during the refit, in the refit worker
+        (:meth:`JitActivity.summary <vplnet.nets._warmup.JitActivity.summary>`: ``compiled``,
+        ``from_cache``, ``loaded``, ``compile_s``, the kernels' names); None from
+        :func:`refit_on_set` called directly.  After the worker's warm-up, ``loaded`` is 0:
+        every kernel the refit ran was in memory.
     """
 
     accepted: bool
@@ -130,6 +160,7 @@ class RefitResult:
     classes: list
     seconds: float
     reason: str
+    jit: dict | None = None
 
     def to_dict(self):
         return dict(self.__dict__)
@@ -168,6 +199,41 @@ def _folds(X, Y, groups, n_splits, random_state):
 def _rate(Y, pred):
     return float(np.mean(np.all(np.asarray(pred, dtype=object).astype(str)
                                 == np.asarray(Y, dtype=object).astype(str), axis=1)))
+
+
+def _compare(current, X, Y, groups, *, trained_rows, n_splits, random_state, max_folds=None):
+    """The fair comparison of :func:`refit_on_set` (steps 2 to 4 of the module notes) on the
+    windows ``X`` and targets ``Y``: ``(protocol, n_folds, scored, score_candidate,
+    score_current, dist, err)`` -- the candidate folds' out-of-fold distances and errors
+    for the calibration.  ``max_folds`` runs only the first folds (the warm-up's
+    rehearsal, :func:`rehearse_refit`; the scores are then of those folds' rows)."""
+    n_rows = len(X)
+    protocol, folds = _folds(X, Y, groups, n_splits, random_state)
+    n_folds = len(folds)
+    pred_c = np.empty(Y.shape, dtype=object)
+    pred_b = np.empty(Y.shape, dtype=object)
+    scored = np.zeros(n_rows, dtype=bool)
+    dist, err = np.zeros(n_rows), np.zeros(n_rows)
+    new = np.arange(n_rows) >= trained_rows  # rows the current model never saw
+    if new.any():
+        pred_b[new] = current.predict(X[new])  # out of sample: as the model is
+    for train, test in itertools.islice(folds, max_folds):
+        scored[test] = True
+        cand = clone(current).fit(X[train], Y[train])
+        r, d, e = cand.assess(X[test])
+        pred_c[test] = r.table()
+        dist[test], err[test] = d, e
+        old = test[test < trained_rows]  # rows it was trained on: its configuration,
+        if not len(old):                 # refitted on the fold's training rows among them
+            continue
+        seen = train[train < trained_rows]
+        try:
+            base = clone(current).fit(X[seen], Y[seen])
+            pred_b[old] = base.predict(X[old])
+        except ValueError:  # too few of them to fit: these rows compare nothing
+            scored[old] = False
+    score_c, score_b = _rate(Y[scored], pred_c[scored]), _rate(Y[scored], pred_b[scored])
+    return protocol, n_folds, scored, score_c, score_b, dist, err
 
 
 def refit_on_set(model_path, set_folder, *, n_rows, out_path, trained_rows=0, n_splits=5,
@@ -221,34 +287,13 @@ def refit_on_set(model_path, set_folder, *, n_rows, out_path, trained_rows=0, n_
         _snapshot_labels(folder, n_rows, labels)
         data = load_image_set(folder, labels=labels, verify=False)
     X, Y = data.windows(window), data.targets
-    groups = data.groups
-    protocol, folds = _folds(X, Y, groups, n_splits, random_state)
-    pred_c = np.empty(Y.shape, dtype=object)
-    pred_b = np.empty(Y.shape, dtype=object)
-    scored = np.ones(n_rows, dtype=bool)
-    dist, err = np.empty(n_rows), np.empty(n_rows)
-    new = np.arange(n_rows) >= trained_rows  # rows the current model never saw
-    if new.any():
-        pred_b[new] = current.predict(X[new])  # out of sample: as the model is
-    for train, test in folds:
-        cand = clone(current).fit(X[train], Y[train])
-        r, d, e = cand.assess(X[test])
-        pred_c[test] = r.table()
-        dist[test], err[test] = d, e
-        old = test[test < trained_rows]  # rows it was trained on: its configuration,
-        if not len(old):                 # refitted on the fold's training rows among them
-            continue
-        seen = train[train < trained_rows]
-        try:
-            base = clone(current).fit(X[seen], Y[seen])
-            pred_b[old] = base.predict(X[old])
-        except ValueError:  # too few of them to fit: these rows compare nothing
-            scored[old] = False
-    score_c, score_b = _rate(Y[scored], pred_c[scored]), _rate(Y[scored], pred_b[scored])
+    protocol, n_folds, scored, score_c, score_b, dist, err = _compare(
+        current, X, Y, data.groups, trained_rows=trained_rows, n_splits=n_splits,
+        random_state=random_state)
     accepted = score_c >= score_b - tolerance
     reason = (f"candidate {score_c:.3f} {'>=' if accepted else '<'} current {score_b:.3f}"
               + (f" - tolerance {tolerance:g}" if tolerance else "")
-              + f" ({protocol} {len(folds)}-fold on {int(scored.sum())} of {n_rows} rows)")
+              + f" ({protocol} {n_folds}-fold on {int(scored.sum())} of {n_rows} rows)")
     model_file = cal_file = None
     final = None
     if accepted:
@@ -257,7 +302,7 @@ def refit_on_set(model_path, set_folder, *, n_rows, out_path, trained_rows=0, n_
         cal_file = calibration_path(out_path)
         teach = {"set": str(folder.resolve()), "rows": n_rows,
                  "set_checksum": data_checksum(X, Y), "protocol": protocol,
-                 "n_splits": len(folds), "score": score_c, "score_current": score_b,
+                 "n_splits": n_folds, "score": score_c, "score_current": score_b,
                  "trained_rows_current": trained_rows, "from_model": str(model_path),
                  "from_model_key": model_key(current)}
         cal.save(cal_file)
@@ -267,7 +312,75 @@ def refit_on_set(model_path, set_folder, *, n_rows, out_path, trained_rows=0, n_
     classes = [str(c) for c in (final if final is not None else current).channel_names_
                if not str(c).startswith("stability:")]
     return RefitResult(accepted, model_file, cal_file, n_rows, trained_rows, score_c, score_b,
-                       protocol, len(folds), classes, time.perf_counter() - start, reason)
+                       protocol, n_folds, classes, time.perf_counter() - start, reason)
+
+
+def _synthetic_set(current, n_features, n_rows, n_splits, rng):
+    """Windows and targets of the running model's classes, for :func:`rehearse_refit`: every
+    class (a gesture; an object with one of the model's stabilities) a random prototype with
+    noise, float32 in [0, 1] as a set's windows; ``max(n_rows, n_splits * classes)`` rows, so
+    the folds are the set's ``n_splits``."""
+    names = [str(c) for c in current.channel_names_]
+    stab = [c.split(":", 1)[1] for c in names if c.startswith("stability:")]
+    classes = [(c.split(":", 1)[1], "", "") for c in names if c.startswith("gesture:")]
+    objects = [c.split(":", 1)[1] for c in names if c.startswith("object:")]
+    classes += [("", o, stab[i % len(stab)] if stab else "") for i, o in enumerate(objects)]
+    if not classes:
+        raise ValueError("the model has no gesture or object class to rehearse a refit with")
+    n = max(int(n_rows), n_splits * len(classes), 2 * len(classes))
+    label = rng.permutation(np.arange(n) % len(classes))
+    protos = rng.uniform(0.1, 0.9, size=(len(classes), n_features)).astype(np.float32)
+    X = protos[label] + rng.normal(0, 0.05, size=(n, n_features)).astype(np.float32)
+    np.clip(X, 0, 1, out=X)
+    Y = np.array([classes[k] for k in label], dtype=object)
+    return np.ascontiguousarray(X, dtype=np.float32), Y
+
+
+def rehearse_refit(model_path, *, n_rows, trained_rows, n_splits=5, random_state=0,
+                   quantile=0.99, slack=1.25):
+    """What the refit worker runs when it starts: :func:`refit_on_set`'s computation, with
+    the running model's configuration, on synthetic windows of its window and classes --
+    so that every numba kernel a refit of about ``n_rows`` windows calls is compiled (or
+    loaded from numba's cache) before the first refit is asked for.
+
+    The sizes are the refit's (which kernel a fit calls depends on them: small data in
+    float64, large data in the windows' float32 and another rule; batches of more than one
+    tile of rows in parallel): the first fold of the same protocol (the candidate fitted on
+    its training rows and assessing its test rows, the current configuration refitted on
+    the first ``trained_rows``'s share of them), the current model predicting the rows it
+    never saw, the candidate fitted on all rows and calibrated, and each of those models
+    assessing and predicting a batch of one tile and one of more than one tile.  Nothing is
+    written that outlives the call; the scores mean nothing.
+
+    Returns
+    -------
+    dict
+        ``n_rows`` (rehearsed), ``seconds``.
+    """
+    start = time.perf_counter()
+    model_path = Path(model_path)
+    current = load_model(model_path)
+    info = model_info(model_path)
+    window = Window() if info.get("window") is None else Window.from_dict(info["window"])
+    rng = np.random.default_rng(random_state)
+    X, Y = _synthetic_set(current, window.n_features, n_rows, n_splits, rng)
+    n = len(X)
+    trained_rows = min(int(trained_rows), n - 1)
+    _compare(current, X, Y, None, trained_rows=trained_rows, n_splits=n_splits,
+             random_state=random_state, max_folds=1)
+    final = clone(current).fit(X, Y)
+    _, dist, err = final.assess(X)
+    cal = calibration_from_values(final, dist, err, quantile=quantile, slack=slack)
+    small, big = X[:min(n, _KERNEL_TILE)], np.resize(X, (_KERNEL_TILE + 1, X.shape[1]))
+    for model in (current, final):
+        for batch in (small[:1], small, big):
+            model.assess(batch)
+            model.predict(batch)
+    with tempfile.TemporaryDirectory(prefix="vplnet-teach-warm-") as tmp:
+        out = Path(tmp) / "rehearsal.npz"
+        cal.save(calibration_path(out))
+        save_model(final, out, window=window, data_checksum=data_checksum(X, Y))
+    return {"n_rows": n, "seconds": time.perf_counter() - start}
 
 
 def _watch_parent(parent_pid):
@@ -279,20 +392,53 @@ def _watch_parent(parent_pid):
     threading.Thread(target=watch, daemon=True, name="vplnet-teach-parent").start()
 
 
-def _refit_child(job, conn):
-    """The child process: one numba and one BLAS thread, a lower priority; the result (or
-    the error) goes back through ``conn``."""
+def _error(exc):
+    return {"error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}
+
+
+def _refit_worker(setup, conn):
+    """The refit worker process (:class:`~vplnet.live.Teacher` starts it with ``spawn``):
+    one numba and one BLAS thread, a lower priority, Ctrl-C left to the parent (which ends
+    it).  With ``setup["rehearse"]`` it first warms up (:func:`rehearse_refit`) and sends
+    ``{"kind": "ready", ...}``; then it serves the jobs sent on ``conn``
+    (:func:`refit_on_set`'s arguments; ``None`` ends it), each answered with ``{"kind":
+    "result", "ok": ..., "result": ...}`` or the error.  Every answer carries ``jit``: what
+    numba compiled and loaded meanwhile (:class:`~vplnet.nets._warmup.JitActivity`), so a
+    refit that met a kernel the warm-up had not made ready is seen."""
     try:
-        _watch_parent(job.pop("parent_pid"))
+        _watch_parent(setup["parent_pid"])
+        with contextlib.suppress(OSError, ValueError):
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
         with contextlib.suppress(OSError):
-            os.nice(job.pop("nice"))
+            os.nice(setup["nice"])
         numba.set_num_threads(1)
         with threadpool_limits(limits=1):
-            result = refit_on_set(**job)
-        conn.send({"ok": True, "result": result.to_dict()})
-    except BaseException as exc:  # noqa: BLE001 - reported to the parent, which logs it
-        conn.send({"ok": False, "error": f"{type(exc).__name__}: {exc}",
-                   "traceback": traceback.format_exc()})
+            if setup.get("rehearse") is not None:
+                with JitActivity() as jit:
+                    try:
+                        rehearse_refit(**setup["rehearse"])
+                        msg = {"kind": "ready", "ok": True}
+                    except Exception as exc:  # noqa: BLE001 - reported; the worker serves on
+                        msg = {"kind": "ready", "ok": False, **_error(exc)}
+                conn.send({**msg, "seconds": jit.seconds, "jit": jit.summary()})
+            while True:
+                try:
+                    job = conn.recv()
+                except EOFError:
+                    break
+                if job is None:
+                    break
+                with JitActivity() as jit:
+                    try:
+                        msg = {"kind": "result", "ok": True,
+                               "result": refit_on_set(**job).to_dict()}
+                    except Exception as exc:  # noqa: BLE001 - reported to the parent
+                        msg = {"kind": "result", "ok": False, **_error(exc)}
+                msg["jit"] = jit.summary()
+                if msg["ok"]:
+                    msg["result"]["jit"] = msg["jit"]
+                conn.send(msg)
+    except (EOFError, OSError, BrokenPipeError):
+        pass  # the parent closed its end: nothing to answer
     finally:
         conn.close()
-

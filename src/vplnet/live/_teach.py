@@ -17,6 +17,12 @@ the checksum covers the whole set, so an appended row makes it differ, and the m
 predictions on its own training rows then count as out of sample -- in its favour, so a
 candidate is only swapped in more reluctantly, never more readily).
 
+The refits run in one worker process, started with the teacher (``spawn``, one thread,
+niced), which first warms up -- rehearses a refit on synthetic windows, compiling the numba
+kernels a refit runs (:mod:`vplnet.live._refit`) -- so that the first refit, and every
+other, compiles nothing at the press; it then serves refit after refit.  A worker that dies
+is replaced at the next refit (which then loads its kernels itself).
+
 The loop polls (:meth:`Teacher.poll`, never blocking) and, for an accepted refit, stops the
 robot, loads the file with the normal loader (:func:`~vplnet.io.load_model`, which verifies
 it) and swaps (:meth:`LiveLoop.swap_model <vplnet.live.LiveLoop.swap_model>`).  A refit that
@@ -26,7 +32,7 @@ the old model.
 Threading: :meth:`Teacher.label`, :meth:`Teacher.request_refit` and :meth:`Teacher.status`
 may be called from any thread (a web server's); :meth:`Teacher.frame`, :meth:`Teacher.poll`
 and :meth:`Teacher.load_swap` from the loop's thread; :meth:`Teacher.close` once, at the end
-(it kills a running refit, within ``close_timeout_s``).
+(it ends the worker, a running refit with it, within ``close_timeout_s``).
 """
 
 from __future__ import annotations
@@ -43,7 +49,7 @@ from vplnet.data import SetAppender, Window, data_checksum, load_image_set
 from vplnet.io import load_model, model_info
 
 from ._decision import Calibration
-from ._refit import RefitResult, _next_number, _refit_child, teach_model_path
+from ._refit import RefitResult, _next_number, _refit_worker, teach_model_path
 
 __all__ = ["ModelSwap", "Teacher"]
 
@@ -97,6 +103,12 @@ class Teacher:
         The child's priority offset (``os.nice``).
     close_timeout_s : float, default 2.0
         :meth:`close` waits this long for a child it has told to end, then kills it.
+    warm_up : bool, default True
+        Start the refit worker now and let it warm up (rehearse a refit of ``appender.n_rows
+        + every`` windows on synthetic ones, compiling the numba kernels a refit runs), so
+        that the first refit compiles nothing; the worker's report is ``warm_up_report``
+        (logged).  False: the worker is started by the first refit, which then compiles
+        (or loads from numba's cache) what it runs.
 
     Attributes
     ----------
@@ -112,6 +124,11 @@ class Teacher:
         Every refit's result, in order.
     failures : list of str
         Every failed refit's message.
+    warm_up_report : dict or None
+        The worker's warm-up, once it has reported (:meth:`poll` and :meth:`wait_ready`
+        receive it): ``ok``, ``seconds``, ``error`` and ``jit`` -- what numba compiled and
+        loaded from its cache meanwhile (:meth:`JitActivity.summary
+        <vplnet.nets._warmup.JitActivity.summary>`).  Each refit's own is ``RefitResult.jit``.
 
     Raises
     ------
@@ -123,14 +140,14 @@ class Teacher:
 
     Notes
     -----
-    The child is started with the ``spawn`` method (never ``fork``: the loop has threads),
+    The worker is started with the ``spawn`` method (never ``fork``: the loop has threads),
     so the main module must be importable without side effects (``if __name__ ==
     "__main__":``), as for any ``multiprocessing`` program.
     """
 
     def __init__(self, model_path, appender, *, every=20, trained_rows=None, n_splits=5,
                  tolerance=0.0, random_state=0, quantile=0.99, slack=1.25, log=None,
-                 nice=10, close_timeout_s=2.0):
+                 nice=10, close_timeout_s=2.0, warm_up=True):
         if not isinstance(appender, SetAppender):
             raise TypeError(f"appender={appender!r}; expected a vplnet.data.SetAppender")
         if isinstance(every, bool) or not isinstance(every, int) or every < 0:
@@ -166,13 +183,25 @@ class Teacher:
         self._last = None  # (image, index, t_ns, decision) of the frame the loop processed
         self._new = 0  # windows labelled since the last refit started
         self._asked = False
-        self._proc = self._conn = None
-        self._job = None
+        self._proc = self._conn = None  # the refit worker and our end of its pipe
+        self._job = None  # the job sent to it, until its answer is collected
+        self._answer = None  # the job's answer, received, not yet collected by poll()
         self._started = None
         self._closed = False
         self.results = []  # every RefitResult, in order
         self.failures = []  # every failed refit's message
         self.labelled = 0
+        self.warm_up_report = None  # the worker's warm-up report, once it has sent it
+        self._lost_exit = None  # the exit code of a worker found gone
+        self._spawned = None
+        if warm_up:
+            n = max(appender.n_rows + (every or 20), 1)
+            self._spawn(rehearse={"model_path": str(self.model_path), "n_rows": n,
+                                  "trained_rows": min(self.trained_rows, n),
+                                  "n_splits": self._options["n_splits"],
+                                  "random_state": self._options["random_state"],
+                                  "quantile": self._options["quantile"],
+                                  "slack": self._options["slack"]})
 
     def _find_trained_rows(self, info):
         """``(rows, how)``: the set's first rows the model of ``info`` was trained on, and
@@ -235,7 +264,8 @@ class Teacher:
         """
         if self._closed:
             return None
-        if self._proc is not None:
+        self._pump()
+        if self._job is not None:
             return self._collect()
         with self._lock:
             due = (self._asked or (self.every and self._new >= self.every))
@@ -247,53 +277,126 @@ class Teacher:
         self._start(n_rows)
         return None
 
+    def _spawn(self, rehearse=None):
+        """Start the refit worker (``spawn``; warming up first with ``rehearse``).  Returns
+        whether it started; a failure is logged."""
+        ctx = multiprocessing.get_context("spawn")
+        ours, theirs = ctx.Pipe(duplex=True)
+        proc = ctx.Process(target=_refit_worker, args=(
+            {"parent_pid": os.getpid(), "nice": self._nice, "rehearse": rehearse}, theirs),
+            name="vplnet-teach-refit", daemon=True)
+        try:
+            proc.start()
+        except Exception as exc:  # noqa: BLE001 - teaching goes on with the old model
+            ours.close()
+            theirs.close()
+            self.log(f"teach: the refit worker could not be started ({type(exc).__name__}: "
+                     f"{exc})")
+            return False
+        theirs.close()  # the worker's end: EOF here once it is gone
+        self._proc, self._conn, self._spawned = proc, ours, time.perf_counter()
+        if rehearse is not None:
+            self.log(f"teach: refit worker started; it warms up on {rehearse['n_rows']} "
+                     "synthetic windows of the model's configuration (the first refit then "
+                     "compiles nothing)")
+        return True
+
+    def _pump(self, timeout_s=0.0):
+        """Receive what the worker sent (its warm-up report, the job's answer) without
+        blocking (or up to ``timeout_s`` for the first message); notice a worker gone."""
+        conn = self._conn
+        if conn is None:
+            return
+        try:
+            while conn.poll(timeout_s):
+                timeout_s = 0.0
+                msg = conn.recv()
+                if msg.get("kind") == "ready":
+                    self._ready(msg)
+                elif self._job is not None:
+                    self._answer = msg
+        except (EOFError, OSError):
+            self._lost()
+            return
+        if self._proc is not None and not self._proc.is_alive():
+            with contextlib.suppress(EOFError, OSError):
+                while conn.poll():  # what it sent before it ended
+                    msg = conn.recv()
+                    if msg.get("kind") == "ready":
+                        self._ready(msg)
+                    elif self._job is not None:
+                        self._answer = msg
+            self._lost()
+
+    def _ready(self, msg):
+        jit = msg.get("jit") or {}
+        seconds = float(msg.get("seconds", 0.0))
+        self.warm_up_report = {"ok": bool(msg.get("ok")), "seconds": seconds, "jit": jit,
+                               "error": msg.get("error")}
+        what = (f"numba: {jit.get('compiled', 0)} kernels compiled in "
+                f"{jit.get('compile_s', 0.0):.1f} s, {jit.get('from_cache', 0)} loaded from "
+                "its cache")
+        if msg.get("ok"):
+            self.log(f"teach: refit worker warmed up in {seconds:.1f} s ({what})")
+        else:
+            self.log(f"teach: the refit worker's warm-up failed ({msg.get('error')}; {what}); "
+                     "it serves refits all the same, the first compiling what is left")
+
+    def _lost(self):
+        """The worker is gone (killed, crashed): forget it; a job in flight fails in
+        :meth:`_collect`, the next refit starts another worker."""
+        proc, conn = self._proc, self._conn
+        self._proc = self._conn = None
+        if conn is not None:
+            with contextlib.suppress(Exception):
+                conn.close()
+        if proc is not None:
+            proc.join(1.0)
+            self._lost_exit = proc.exitcode
+            if self._job is None and not self._closed:
+                self.log(f"teach: the refit worker ended (exit code {proc.exitcode}); the next "
+                         "refit starts another")
+
     def _start(self, n_rows):
         out = teach_model_path(self._base_path, _next_number(self._base_path))
         job = {"model_path": str(self.model_path), "set_folder": str(self.appender.folder),
                "n_rows": n_rows, "out_path": str(out), "trained_rows": self.trained_rows,
                **self._options}
-        ctx = multiprocessing.get_context("spawn")
-        recv, send = ctx.Pipe(duplex=False)
-        proc = ctx.Process(target=_refit_child, args=(
-            {**job, "parent_pid": os.getpid(), "nice": self._nice}, send),
-            name="vplnet-teach-refit", daemon=True)
+        if self._proc is None and not self._spawn():
+            self._failed("the refit could not be started (no refit worker)")
+            return
         try:
-            proc.start()
-        except Exception as exc:  # noqa: BLE001 - teaching goes on with the old model
-            recv.close()
-            send.close()
+            self._conn.send(job)
+        except (OSError, ValueError) as exc:
+            self._lost()
             self._failed(f"the refit could not be started ({type(exc).__name__}: {exc})")
             return
-        send.close()  # the child's end: EOF here once the child is gone
-        self._proc, self._conn, self._job = proc, recv, job
+        self._job, self._answer = job, None
         self._started = time.perf_counter()
         self.log(f"teach: refit on {n_rows} windows of {self.appender.folder} started "
                  f"(current model trained on {self.trained_rows} of them)")
 
     def _collect(self):
-        msg = None
-        try:
-            if not self._conn.poll():
-                if self._proc.is_alive():
-                    return None
-                msg = self._conn.recv() if self._conn.poll() else None
-            else:
-                msg = self._conn.recv()
-        except (EOFError, OSError):
-            msg = None
-        proc, self._proc = self._proc, None
-        self._conn.close()
+        msg = self._answer
         if msg is None:
-            proc.join(1.0)
+            if self._proc is not None:
+                return None  # still running
+            self._job = None
             self._failed(f"the refit process ended without a result (exit code "
-                         f"{proc.exitcode})")
+                         f"{self._lost_exit})")
             return None
-        proc.join(5.0)
+        self._job = self._answer = None
         if not msg["ok"]:
             self._failed(f"the refit failed ({msg['error']})")
             return None
         result = RefitResult(**msg["result"])
         self.results.append(result)
+        jit = result.jit or {}
+        if jit.get("loaded"):
+            names = ", ".join(k.rsplit(".", 1)[-1] for k in jit.get("kernels_loaded", []))
+            self.log(f"teach: the refit needed {jit['loaded']} numba kernels its worker did not "
+                     f"hold yet ({jit.get('compiled', 0)} compiled in "
+                     f"{jit.get('compile_s', 0):.1f} s, the rest from numba's cache): {names}")
         if not result.accepted:
             self.log(f"teach: refit not swapped in: {result.reason}")
             return None
@@ -380,49 +483,73 @@ class Teacher:
         """What the teacher is doing, as plain values (safe from any thread; for a view):
         ``set``, ``rows``, ``frame_index`` (the frame :meth:`label` would label, None before
         the first), ``labelled``, ``new_since_refit``, ``every``, ``refitting``,
-        ``model_file``, ``trained_rows``, ``refits``, ``failures`` and ``last`` (the last
-        :class:`RefitResult` as a dict, or None)."""
+        ``model_file``, ``trained_rows``, ``refits``, ``failures``, ``last`` (the last
+        :class:`RefitResult` as a dict, or None) and ``worker`` (``"warming up"``,
+        ``"ready"`` or ``"none"``: not started, or gone)."""
         with self._lock:
             last = self.results[-1] if self.results else None
             return {"set": str(self.appender.folder), "rows": self.appender.n_rows,
                     "frame_index": None if self._last is None else int(self._last[1]),
                     "labelled": self.labelled, "new_since_refit": self._new,
-                    "every": self.every, "refitting": self._proc is not None,
+                    "every": self.every, "refitting": self._job is not None,
+                    "worker": ("none" if self._proc is None else "ready"
+                               if self.warm_up_report is not None else "warming up"),
                     "model_file": str(self.model_path), "trained_rows": self.trained_rows,
                     "refits": len(self.results), "failures": len(self.failures),
                     "last": None if last is None else last.to_dict()}
 
     @property
     def refitting(self):
-        """Whether a refit process is running."""
-        return self._proc is not None
+        """Whether a refit is running (asked of the worker, its result not yet collected by
+        :meth:`poll`)."""
+        return self._job is not None
 
     # -- the end ---------------------------------------------------------------------------
     def close(self):
-        """End a running refit (killed after ``close_timeout_s``); idempotent.  The set is
-        not closed (its owner does that)."""
+        """End the refit worker -- a running refit with it (killed after
+        ``close_timeout_s``); idempotent.  The set is not closed (its owner does that)."""
         self._closed = True
-        proc, self._proc = self._proc, None
+        proc, conn = self._proc, self._conn
+        self._proc = self._conn = None
         if proc is None:
             return
         with contextlib.suppress(Exception):
-            proc.terminate()
-            proc.join(self.close_timeout_s)
+            conn.send(None)  # an idle worker ends at once
+        with contextlib.suppress(Exception):
+            proc.join(0.05 if self._job is None else 0)
+        if proc.is_alive():
+            with contextlib.suppress(Exception):
+                proc.terminate()
+                proc.join(self.close_timeout_s)
         if proc.is_alive():
             with contextlib.suppress(Exception):
                 proc.kill()
                 proc.join(self.close_timeout_s)
         with contextlib.suppress(Exception):
-            self._conn.close()
+            conn.close()
 
     def wait(self, timeout_s):
         """Block until a running refit ends (or ``timeout_s``); for scripts and tests --
-        the loop polls instead.  Returns whether none is running any more."""
-        proc = self._proc
-        if proc is None:
-            return True
-        proc.join(timeout_s)
-        return not proc.is_alive()
+        the loop polls instead.  Returns whether none is running any more (its result, if
+        any, is then collected by the next :meth:`poll`)."""
+        deadline = time.monotonic() + timeout_s
+        while self._job is not None and self._answer is None and self._proc is not None:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return False
+            self._pump(min(left, 0.5))
+        return True
+
+    def wait_ready(self, timeout_s):
+        """Block until the refit worker has warmed up (or ``timeout_s``); for scripts,
+        tests and benchmarks.  Returns the warm-up report (``warm_up_report``) or None."""
+        deadline = time.monotonic() + timeout_s
+        while self.warm_up_report is None and self._proc is not None:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            self._pump(min(left, 0.5))
+        return self.warm_up_report
 
     def __enter__(self):
         return self

@@ -91,12 +91,15 @@ def open_teaching(model_path, model, set_folder, *, window, extra_classes=(), ev
         appender = SetAppender(folder, window=window, classes=parsed)
     except ValueError as exc:
         raise ValueError(f"set_folder: {exc}") from None
+    teacher = None
     try:
         teacher = Teacher(model_path, appender, every=every, trained_rows=trained_rows,
                           log=log)
         return TeachControls(teacher, classes, stability=stability, hold_every=hold_every,
                              log=log)
     except BaseException:
+        if teacher is not None:
+            teacher.close()  # its refit worker, started and warming up
         appender.close()
         raise
 

@@ -99,7 +99,9 @@ def test_bad_usage_is_exit_2_with_a_message(capsys, argv, message):
     assert main(argv) == 2
     captured = capsys.readouterr()
     assert message in captured.err
-    assert "usage: vplnet" in captured.err
+    # one line, the usage block left to --help (issue 20)
+    assert len(captured.err.strip().splitlines()) == 1 and "usage:" not in captured.err
+    assert captured.err.strip().endswith(" --help)")
     assert "Traceback" not in captured.err + captured.out
 
 

@@ -103,15 +103,17 @@ def test_from_bag_sets_labelled_with_label_train_and_predict(tmp_path, capsys):
     model = tmp_path / "m.npz"
     assert main(["train", str(tmp_path / "mix"), "--out", str(model), "--preset", "paper",
                  "--n-vq", "2", "--n-pca", "3", "--n-llm", "2"]) == 0
-    assert "48 windows: 24 gestures (1 classes), 24 objects (1 classes" \
+    assert "48 windows: 24 gestures (1 class), 24 objects (1 class" \
         in capsys.readouterr().out
     assert main(["predict", str(model), str(tmp_path / "left" / "images" / "000003.png"),
                  ]) == 0
     assert "gesture left" in capsys.readouterr().out
 
 
-def test_a_set_with_labels_trains_on_its_own(tmp_path, capsys):
-    # one bag per class, and the labels of the set filled with --label: train works
+def test_a_set_of_one_bag_is_labelled_and_train_asks_for_a_second_class(tmp_path, capsys):
+    # one bag per class, the labels of the set filled with --label: the set is read as
+    # labelled; on its own it is one class, which train refuses (issue 20), naming it and
+    # the mix that makes a set to train on
     png_bag(tmp_path / "bag.mcap", 36)
     assert main(["data", "from-bag", str(tmp_path / "bag.mcap"), "--out",
                  str(tmp_path / "set2"), "--label", "gesture=left", "--quiet"]) == 0
@@ -121,8 +123,11 @@ def test_a_set_with_labels_trains_on_its_own(tmp_path, capsys):
     code = main(["train", str(tmp_path / "set2"), "--out", str(tmp_path / "m.npz"),
                  "--preset", "paper", "--n-vq", "2", "--n-pca", "3", "--n-llm", "2"])
     captured = capsys.readouterr()
-    assert code == 0, captured.err
-    assert "36 windows: 36 gestures (1 classes)" in captured.out
+    assert code == 1, captured.err
+    assert (f"DATASET {tmp_path / 'set2'} (read as --layout csv) yields 1 class, gesture "
+            "'left' (36 windows)") in captured.err
+    assert "vplnet data mix" in captured.err and len(captured.err.strip().splitlines()) == 1
+    assert not (tmp_path / "m.npz").exists()
 
 
 # -- topics ---------------------------------------------------------------------------------
@@ -255,7 +260,7 @@ def test_a_range_without_frames_and_a_refused_out(tmp_path, capsys):
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "keep.txt").write_text("x")
     assert main(["data", "from-bag", str(tmp_path / "b.mcap"), "--out",
-                 str(tmp_path / "full")]) == 1
+                 str(tmp_path / "full")]) == 2  # an output refused for its place
     assert (f"--out {tmp_path / 'full'}: folder is not empty; choose an empty one or pass "
             "--overwrite") in capsys.readouterr().err
     assert main(["data", "from-bag", str(tmp_path / "b.mcap"), "--out",
@@ -263,7 +268,7 @@ def test_a_range_without_frames_and_a_refused_out(tmp_path, capsys):
     assert len(read_labels(tmp_path / "full" / "labels.csv")) == 3
     (tmp_path / "file").write_text("x")
     assert main(["data", "from-bag", str(tmp_path / "b.mcap"), "--out",
-                 str(tmp_path / "file")]) == 1
+                 str(tmp_path / "file")]) == 2
     assert f"--out {tmp_path / 'file'}: exists and is not a folder" in capsys.readouterr().err
 
 
@@ -306,6 +311,17 @@ def test_a_truncated_bag_warns_in_one_line_and_writes_its_complete_chunks(tmp_pa
 
 # -- --rect, --fit and --normalize: stored with the set -------------------------------------
 
+def _second_class(labels):
+    """Relabel the second half of a bag set's rows ``gesture=right``."""
+    rows = read_labels(labels)
+    for r in rows[len(rows) // 2:]:
+        r["gesture"] = "right"
+    with open(labels, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
 def test_rect_is_stored_with_the_set_and_train_cuts_with_it(tmp_path, capsys):
     png_bag(tmp_path / "bag.mcap", 12)
     assert main(["data", "from-bag", str(tmp_path / "bag.mcap"), "--out",
@@ -319,6 +335,7 @@ def test_rect_is_stored_with_the_set_and_train_cuts_with_it(tmp_path, capsys):
     assert Window.from_dict(stored) == want
     # the frames are written whole
     assert Image.open(tmp_path / "set" / "images" / "000000.png").size == (64, 48)
+    _second_class(tmp_path / "set" / "labels.csv")  # a one-class set is not trained on
     assert main(["train", str(tmp_path / "set"), "--out", str(tmp_path / "m.npz"),
                  "--preset", "paper", "--n-vq", "2", "--n-pca", "3", "--n-llm", "2"]) == 0
     assert "(cut as 81 x 59 from rect (8, 4, 48, 40) (pixels), stretch)" \

@@ -30,7 +30,7 @@ def test_data_mix_bad_usage(lsa16_dir, tmp_path, capsys):
     (tmp_path / "full" / "keep.txt").write_text("x")
     assert main(["data", "mix", "--gestures", str(lsa16_dir), "--gesture-columns",
                  "gesture=class_name", "--gesture-classes", "five",
-                 "--out", str(tmp_path / "full")]) == 1
+                 "--out", str(tmp_path / "full")]) == 2  # an output refused for its place
     assert "folder is not empty" in capsys.readouterr().err
 
 

@@ -94,8 +94,8 @@ def test_evaluate_stratified_prints_both_figures_and_the_error_split(image_set, 
                      r"\(paper: 84 %\)", out)
     assert scene and stab
     assert 50.0 <= float(scene.group(1)) <= 100.0
-    assert re.search(r"errors: \d+ of 66 windows: \d+ gestures \(\d+ taken for an object\), "
-                     r"\d+ objects \(\d+ taken for a gesture\)", out)
+    assert re.search(r"errors: \d+ of 66 windows: \d+ gestures? \(\d+ taken for an object\), "
+                     r"\d+ objects? \(\d+ taken for a gesture\)", out)
     assert "stratified, 3 folds" in out
 
 
@@ -146,7 +146,7 @@ def test_evaluate_protocol_choices_match_the_library():
          "no column(s) ['nope']"),
         (["train", "{set}", "--out", "{tmp}/m.npz", "--n-vq", "0"], 2,
          "argument --n-vq: 0 should be a positive integer"),
-        (["train", "{set}", "--out", "{tmp}/no/such/m.npz"], 1, "cannot write"),
+        (["train", "{set}", "--out", "{tmp}/no/such/m.npz"], 2, "cannot write there"),
         (["train", "{set}", "--out", "{tmp}/m.npz", "--stream", "--quiet", "--n-vq", "100"], 1,
          "cannot fit {set}: its 66 windows are fewer than n_vq=100"),
         (["evaluate", "{set}", "--protocol", "kfold"], 2,

@@ -4,10 +4,19 @@ Each subcommand is one module of this package with ``add(subparsers)``, which de
 arguments and sets ``func``, and ``run(args) -> int``; the library does the work (the
 optional extras -- OpenCV, MuJoCo, matplotlib, rosbridge, Dask -- are imported only when a
 command needs them).  What the commands share (errors, argument types, the data set and
-model options, the loader of a DATASET or the synthetic set) is in ``_common``.  Exit
-codes: 0 success, 1 a failed run, 2 bad usage (argparse's convention), 130 interrupted.  A
-failed run prints one line; set the environment variable ``VPLNET_TRACEBACK=1`` to see the
-traceback instead.
+model options, the loader of a DATASET or the synthetic set) is in ``_common``.
+
+Exit codes, one rule for every command: 0 done; 2 bad usage -- the command line is wrong
+(an option, its value, options that do not go together or that ask for what the set lacks,
+argparse's errors included; a path that is missing or of the wrong kind; an output refused
+for its place: over an input, a folder where a file goes, a folder not empty without
+``--overwrite``, a folder that does not exist), found before any work
+(:class:`_common.UsageError`, and argparse through :class:`_common.Parser`); 1 a failed run
+-- the command is well formed but an input is refused for what it holds (a labels.csv, an
+image, a model, window.json or results file; a set that yields one class) or the work
+fails (:class:`_common.RunError`, and any other exception); 128 + N when stopped by signal
+N (130: Ctrl-C).  Either is one line on stderr, ``vplnet COMMAND: error: ...``; set the
+environment variable ``VPLNET_TRACEBACK=1`` to see a failed run's traceback instead.
 """
 
 from __future__ import annotations
@@ -31,7 +40,7 @@ _COMMANDS = ("demo", "train", "evaluate", "sweep", "report", "predict", "inspect
 
 
 def _build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _common.Parser(
         prog=_common.PROG,
         description=("View-based recognition for a robot hand camera: the VPL classifier "
                      "of Heidemann & Ritter (2003)."),
@@ -55,7 +64,8 @@ def main(argv: list[str] | None = None) -> int:
     Returns
     -------
     int
-        Exit code: 0 success, 1 the run failed, 2 bad usage, 130 interrupted.
+        Exit code: 0 success, 2 bad usage, 1 the run failed, 130 interrupted (see the
+        module's docstring).
     """
     parser = _build_parser()
     try:

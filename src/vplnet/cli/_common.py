@@ -4,8 +4,10 @@ helpers."""
 
 from __future__ import annotations
 
+import argparse
 import csv
 import io
+import os
 import re
 import sys
 from pathlib import Path
@@ -15,6 +17,7 @@ import numpy as np
 
 from vplnet._atomic import OutputOverlapError, check_not_input, write_text_atomically
 from vplnet._presets import PRESETS, preset_params
+from vplnet._text import printable
 from vplnet.cli._types import COLUMN_NAMES, columns, positive, rect, seed
 from vplnet.data import (
     WINDOW_FILE,
@@ -33,9 +36,10 @@ from vplnet.nets import HandCameraClassifier
 
 __all__ = [
     "DEFAULT_N_JOBS", "FITS", "FULL_SET", "NORMALIZE", "PRESET_NAMES", "PROG", "PROTOCOLS",
-    "QUICK_SET", "SCHEDULER_SCHEMES", "SOLVERS", "LoadedSet", "RunError", "UsageError",
-    "add_data_options", "add_model_options", "add_protocol_options", "add_window_options",
-    "check_features", "check_model_window", "classifier", "configuration",
+    "QUICK_SET", "SCHEDULER_SCHEMES", "SOLVERS", "LoadedSet", "Parser", "RunError",
+    "UsageError", "add_data_options", "add_model_options", "add_protocol_options",
+    "add_window_options", "check_classes", "check_features", "check_model_window",
+    "check_output_file", "check_output_folder", "classifier", "configuration", "counted",
     "image_set_inputs", "load_hand_camera_model", "load_set", "load_set_or_synthetic",
     "model_params", "open_source_option", "refuse_input_overlap", "reword",
     "scheduler_address", "set_summary", "stored_window",
@@ -58,6 +62,44 @@ class UsageError(Exception):
 
 class RunError(Exception):
     """A run that failed for a reason the message says in full (exit code 1)."""
+
+
+class Parser(argparse.ArgumentParser):
+    """The parser of ``vplnet`` and of every subcommand (``add_subparsers`` makes its
+    subparsers of the parser's own class): a mistake argparse finds is one line, ``vplnet
+    COMMAND: error: argument --n-vq: 0 should be a positive integer (see vplnet COMMAND
+    --help)``, exit 2 -- not the usage block first."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {printable(message)} (see {self.prog} --help)\n")
+
+    def parse_args(self, args=None, namespace=None):
+        # argparse reports unknown arguments from the top parser ("vplnet: error: ..."):
+        # here they are the command's, which the user typed them after
+        args, extras = self.parse_known_args(args, namespace)
+        if extras:
+            self._command_parser(args).error(f"unrecognized arguments: {' '.join(extras)}")
+        return args
+
+    def _command_parser(self, args):
+        """The (sub)parser of the command ``args`` were parsed for (``vplnet data mix``'s
+        for ``data mix``)."""
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                sub = action.choices.get(getattr(args, action.dest, None))
+                if isinstance(sub, Parser):
+                    return sub._command_parser(args)
+        return self
+
+
+def counted(n, noun, plural=None) -> str:
+    """``n`` and ``noun``, plural unless ``n`` is 1: ``counted(1, "class")`` -> ``"1 class"``,
+    ``counted(2, "class")`` -> ``"2 classes"`` (``plural``: an irregular plural)."""
+    if n == 1:
+        return f"1 {noun}"
+    if plural is None:
+        plural = noun + ("es" if noun.endswith(("s", "sh", "ch", "x")) else "s")
+    return f"{n} {plural}"
 
 
 # Dask's schemes (distributed.comm): the address is checked before a Client is made, since
@@ -258,18 +300,112 @@ def load_set(args, *, windows=True):
 
     The window is the set's stored one (``DATASET/window.json``, see
     :func:`vplnet.data.read_set_window`) or the default, with the fields ``--rect``, ``--fit`` and
-    ``--normalize`` give replaced (:func:`window_of`)."""
+    ``--normalize`` give replaced (:func:`window_of`).  A set that gives the classifier
+    fewer than two classes is refused before its windows are cut (:func:`check_classes`)."""
     if not Path(args.dataset).is_dir():
-        raise UsageError(f"DATASET {args.dataset} does not exist or is not a folder")
+        raise UsageError(_not_a_set(args.dataset, getattr(args, "command", None)))
     if args.layout == "folders" and args.columns is not None:
         raise UsageError("--columns applies to --layout csv only")
     window = window_of(args, stored_window(args.dataset))
     try:
         image_set = load_image_set(args.dataset, columns=args.columns, layout=args.layout)
+    except ValueError as exc:
+        raise RunError(window_message(exc)) from None
+    check_classes(image_set, args.dataset, args.layout)
+    try:
         X = image_set.windows(window) if windows else None
     except ValueError as exc:
         raise RunError(window_message(exc)) from None
     return image_set, window, X
+
+
+_SET_FORM = "a set's folder (images + labels.csv, or one subfolder of images per class)"
+
+
+def _not_a_set(path, command=None) -> str:
+    """Why DATASET ``path``, not a folder, is not a set: missing, a model file (it says
+    which command takes one), a label file (its folder is the set) or another file."""
+    p = Path(path)
+    takes = f"{command} takes {_SET_FORM}" if command else f"expected {_SET_FORM}"
+    if not p.is_file():  # missing, or a FIFO, a device, a broken link
+        return f"DATASET {path} does not exist or is not a folder"
+    try:
+        model_info(p)
+    except (ModelFileError, OSError, ValueError):
+        pass
+    else:
+        use = (f"vplnet inspect {path} says what the model is" if command == "train" else
+               f"to run the model on images use vplnet predict {path} IMAGES")
+        return f"DATASET {path} is a model file, not a set: {takes}; {use}"
+    if p.suffix.lower() == ".csv":
+        return (f"DATASET {path} is a label file, not a set: give the set's folder "
+                f"({p.parent}), the one that holds it")
+    return f"DATASET {path} is a file, not a set: {takes}"
+
+
+def check_classes(image_set, dataset, layout="csv") -> None:
+    """Refuse (a failed run) a set that gives the classifier fewer than two classes to
+    tell apart -- its gestures and objects together, the scene it recognises: a one-class
+    model says the same of every window.  The message names the set, the layout, what was
+    found and, where the other layout fits the folder, that layout."""
+    counts = image_set.class_counts()
+    scene = [(task, label, n) for task in ("gesture", "object")
+             for label, n in counts[task].items()]
+    if len(scene) >= 2:
+        return
+    read = f"DATASET {dataset} (read as --layout {layout})"
+    if not scene:
+        raise RunError(f"{read} has no gesture or object label on any of its "
+                       f"{counted(len(image_set), 'image')}: fill in the gesture or object "
+                       "column of its labels.csv (or make it with vplnet data from-bag "
+                       "--label gesture=NAME)")
+    task, label, n = scene[0]
+    found = (f"{read} yields 1 class, {task} {printable(repr(label))} "
+             f"({counted(n, 'window')}); the classifier needs at least 2 gesture or object "
+             "classes to tell apart")
+    folder = Path(dataset)
+    if layout == "folders" and (folder / "labels.csv").is_file():
+        hint = (f"the folder has labels.csv, so its subfolder {printable(repr(label))} was "
+                "taken for a class: use --layout csv (with --columns for other column names)")
+    elif layout == "csv" and _class_folders(folder) >= 2:
+        hint = (f"the folder has {_class_folders(folder)} subfolders: if they are the "
+                "classes, use --layout folders")
+    else:
+        hint = ("mix it with sets of other classes: vplnet data mix --gestures SET "
+                "--objects SET ... --out MIX")
+    raise RunError(f"{found}; {hint}")
+
+
+def _class_folders(folder) -> int:
+    """The subfolders of ``folder`` (not hidden), as ``--layout folders`` would take them."""
+    try:
+        return sum(1 for d in folder.iterdir() if d.is_dir() and not d.name.startswith("."))
+    except OSError:
+        return 0
+
+
+def check_output_file(option, path) -> None:
+    """Bad usage, before any work, when the output file ``path`` of ``option`` cannot be
+    made there: a folder in its place, or a folder to hold it that does not exist."""
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    if p.is_dir():
+        raise UsageError(f"{option} {path} is a folder; expected a file path")
+    if not parent.is_dir():
+        raise UsageError(f"{option} {path}: cannot write there: the folder {parent} does "
+                         "not exist")
+
+
+def check_output_folder(option, path, overwrite=False) -> None:
+    """Bad usage, before any work, when the output folder ``path`` of ``option`` is
+    refused for its place: something else than a folder there, or a folder that is not
+    empty without ``--overwrite``."""
+    p = Path(path)
+    if os.path.lexists(p) and not p.is_dir():
+        raise UsageError(f"{option} {path}: exists and is not a folder")
+    if not overwrite and p.is_dir() and any(p.iterdir()):
+        raise UsageError(f"{option} {path}: folder is not empty; choose an empty one or "
+                         "pass --overwrite")
 
 
 class LoadedSet(NamedTuple):
@@ -407,12 +543,15 @@ def configuration(clf, preset=None) -> str:
 
 
 def set_summary(image_set) -> str:
+    """``"66 windows: 36 gestures (6 classes), 30 objects (5 classes, 3 stability
+    classes)"``, singular where a count is 1."""
     counts = image_set.class_counts()
     n_g = sum(counts["gesture"].values())
     n_o = sum(counts["object"].values())
-    return (f"{len(image_set)} windows: {n_g} gestures ({len(counts['gesture'])} classes), "
-            f"{n_o} objects ({len(counts['object'])} classes, {len(counts['stability'])} "
-            "stability classes)")
+    return (f"{counted(len(image_set), 'window')}: {counted(n_g, 'gesture')} "
+            f"({counted(len(counts['gesture']), 'class')}), {counted(n_o, 'object')} "
+            f"({counted(len(counts['object']), 'class')}, "
+            f"{counted(len(counts['stability']), 'stability class')})")
 
 
 def write_csv_atomically(path, header, rows) -> None:

@@ -17,6 +17,8 @@ from vplnet.cli._common import (
     RunError,
     UsageError,
     add_window_options,
+    check_output_folder,
+    counted,
     image_set_inputs,
     refuse_input_overlap,
     reword,
@@ -75,12 +77,16 @@ def add(subparsers) -> None:
     t.set_defaults(func=run_topics)
     m = sub.add_parser(
         "mix",
-        help="combine a gesture set and an object set into one (the paper-like domain)",
+        help="combine gesture sets and object sets into one (the paper-like domain)",
         description=(
-            "Combine chosen classes of a gesture image set (e.g. LSA16 handshapes) and of an "
-            "object image set (e.g. COIL-100 objects) into one labelled set, subsampled per "
-            "class with a seed, written as OUT/labels.csv referring to the original images "
-            "(or with --copy, the images copied into OUT/images). The inputs are not "
+            "Combine chosen classes of gesture image sets (e.g. LSA16 handshapes, or one set "
+            "per gesture from 'vplnet data from-bag') and of object image sets (e.g. COIL-100 "
+            "objects, or one set per object) into one labelled set, subsampled per class "
+            "with a seed, written as OUT/labels.csv referring to the original images (or "
+            "with --copy, the images copied into OUT/images). --gestures and --objects may "
+            "each be given several times: every row of every set is in the mix; "
+            "--gesture-columns, --gesture-classes and --gesture-group-by-views (and the "
+            "--object-... ones) apply to each set of their kind. The inputs are not "
             "changed: an OUT that is, contains or lies inside an input is refused, and the old "
             "OUT/images and labels.csv are replaced only once the new ones are complete. "
             "Inputs that store a window (window.json, from 'vplnet data from-bag --rect') "
@@ -88,8 +94,9 @@ def add(subparsers) -> None:
             "differ."),
     )
     for kind in ("gesture", "object"):
-        m.add_argument(f"--{kind}s", metavar="DIR", default=None,
-                       help=f"the {kind} set's folder (labels.csv)")
+        m.add_argument(f"--{kind}s", metavar="DIR", action="append", default=None,
+                       help=f"a {kind} set's folder (labels.csv); repeat it for several "
+                            f"sets (e.g. one per {kind})")
         m.add_argument(f"--{kind}-columns", type=columns, default=None, metavar="OURS=CSV,...",
                        help=f"name the {kind} set's CSV columns, e.g. "
                             + ("gesture=class_name,group=subject" if kind == "gesture"
@@ -111,41 +118,49 @@ def add(subparsers) -> None:
     m.set_defaults(func=run)
 
 
+def _mix_inputs(args):
+    """``(kind, option, folder)`` of every set to mix, in the order given: the gesture
+    sets, then the object sets; a folder given twice for one kind is bad usage."""
+    out = []
+    for kind in ("gesture", "object"):
+        seen = {}
+        for folder in getattr(args, f"{kind}s") or ():
+            key = os.path.realpath(folder)
+            if key in seen:
+                raise UsageError(f"--{kind}s {folder} is given twice (also as --{kind}s "
+                                 f"{seen[key]}); give each set once")
+            seen[key] = folder
+            out.append((kind, f"--{kind}s", folder))
+    return out
+
+
 def run(args) -> int:
     if args.gestures is None and args.objects is None:
         raise UsageError("give --gestures DIR and/or --objects DIR")
-    inputs = [(f"--{kind}s", getattr(args, f"{kind}s")) for kind in ("gesture", "object")]
+    sets = _mix_inputs(args)
+    inputs = [(option, folder) for _, option, folder in sets]
     refuse_input_overlap("--out", args.out, inputs, inside=True)
-    parts = []
-    for kind, column in (("gesture", 0), ("object", 1)):
-        folder = getattr(args, f"{kind}s")
-        if folder is None:
-            continue
+    check_output_folder("--out", args.out, args.overwrite)
+    for _, option, folder in sets:
         if not Path(folder).is_dir():
-            raise UsageError(f"--{kind}s {folder} does not exist or is not a folder")
+            raise UsageError(f"{option} {folder} does not exist or is not a folder")
+    parts = []
+    for kind, option, folder in sets:
         try:
-            part = load_image_set(folder, columns=getattr(args, f"{kind}_columns"))
+            parts.append(load_image_set(folder, columns=getattr(args, f"{kind}_columns")))
         except ValueError as exc:
             raise RunError(str(exc)) from None
-        wanted = getattr(args, f"{kind}_classes")
-        if wanted is not None:
-            have = set(part.targets[:, column]) - {""}
-            missing = sorted(set(wanted) - have)
-            if missing:
-                raise UsageError(f"--{kind}-classes: {missing} not in {folder} "
-                                  f"(it has {sorted(have)})")
-            part = part.select(np.isin(part.targets[:, column], wanted))
+    parts = _keep_classes(args, sets, parts)
+    for i, (kind, _, _) in enumerate(sets):
         k = getattr(args, f"{kind}_group_by_views")
         if k is not None:
             try:
-                part = group_by_views(part, k)
+                parts[i] = group_by_views(parts[i], k)
             except ValueError as exc:
                 raise UsageError(f"--{kind}-group-by-views {k}: {exc}") from None
-        parts.append(part)
-    for kind, part in zip([k for k in ("gesture", "object") if getattr(args, f"{k}s")], parts):
-        refuse_input_overlap("--out", args.out, image_set_inputs(part, f"--{kind}s"),
-                             inside=True)
-    window = _mixed_window(args)
+    for (_, option, _), part in zip(sets, parts):
+        refuse_input_overlap("--out", args.out, image_set_inputs(part, option), inside=True)
+    window = _mixed_window(sets)
     try:
         mixed = mix_image_sets(parts, per_class=args.per_class, random_state=args.seed)
         labels = write_image_set(mixed, args.out, copy=args.copy, overwrite=args.overwrite,
@@ -159,12 +174,36 @@ def run(args) -> int:
     return 0
 
 
-def _mixed_window(args):
+def _keep_classes(args, sets, parts):
+    """The parts with only the rows of ``--gesture-classes`` / ``--object-classes`` (where
+    given).  A class that no set of its kind has is bad usage, naming what they have; so
+    is a set of the kind left with none of them (of several sets, each may hold some)."""
+    parts = list(parts)
+    for kind, column in (("gesture", 0), ("object", 1)):
+        wanted = getattr(args, f"{kind}_classes")
+        mine = [i for i, (k, _, _) in enumerate(sets) if k == kind]
+        if wanted is None or not mine:
+            continue
+        have = [set(parts[i].targets[:, column]) - {""} for i in mine]
+        missing = sorted(set(wanted) - set().union(*have))
+        if missing:
+            where = (f"{sets[mine[0]][2]} (it has" if len(mine) == 1 else
+                     f"any of {', '.join(sets[i][2] for i in mine)} (they have")
+            raise UsageError(f"--{kind}-classes: {missing} not in {where} "
+                             f"{sorted(set().union(*have))})")
+        for i, h in zip(mine, have):
+            if not h & set(wanted):
+                raise UsageError(f"--{kind}-classes: --{kind}s {sets[i][2]} has none of "
+                                 f"{sorted(set(wanted))} (it has {sorted(h)}); leave the set "
+                                 "out, or name one of its classes too")
+            parts[i] = parts[i].select(np.isin(parts[i].targets[:, column], wanted))
+    return parts
+
+
+def _mixed_window(sets):
     """The window the mixed inputs store (their ``window.json``), when they all store the
     same one; None when none stores one; bad usage when they differ."""
-    stored = [(f"--{kind}s {getattr(args, f'{kind}s')}",
-               stored_window(getattr(args, f"{kind}s")))
-              for kind in ("gesture", "object") if getattr(args, f"{kind}s") is not None]
+    stored = [(f"{option} {folder}", stored_window(folder)) for _, option, folder in sets]
     windows = {w for _, w in stored}
     if windows == {None}:
         return None
@@ -248,7 +287,7 @@ def _check_bag(path) -> None:
 
 
 def _list_topics(topics) -> str:
-    return ", ".join(f"{t.topic} ({t.type}, {t.count} messages)" for t in topics)
+    return ", ".join(f"{t.topic} ({t.type}, {counted(t.count, 'message')})" for t in topics)
 
 
 def _choose_topic(bag) -> str:
@@ -305,6 +344,7 @@ def run_from_bag(args) -> int:
                              f"{value!r}); give each column once")
         labels[column] = value
     refuse_input_overlap("--out", args.out, [("BAG", args.bag)], inside=True)
+    check_output_folder("--out", args.out, args.overwrite)
     topic = args.topic if args.topic is not None else _choose_topic(args.bag)
     window = _check_window(args, args.bag, topic)
     bar = None
@@ -335,7 +375,8 @@ def run_from_bag(args) -> int:
     window_path = Path(args.out) / WINDOW_FILE
     given = ", ".join(f"{k}={v}" for k, v in labels.items())
     print(printable(
-        f"wrote {written} images of {topic} from {args.bag} to {args.out} ({labels_path}: "
+        f"wrote {counted(written, 'image')} of {topic} from {args.bag} to {args.out} "
+        f"({labels_path}: "
         + (f"labels {given}" if given else "label columns empty, to be filled in")
         + (f"; {window_path}: {window_text(window)}" if window is not None else "") + ")"))
     return 0
@@ -354,5 +395,5 @@ def run_topics(args) -> int:
                         "CompressedImage)"))
         return 0
     for t in topics:
-        print(printable(f"{t.topic}  {t.type}  {t.count} messages"))
+        print(printable(f"{t.topic}  {t.type}  {counted(t.count, 'message')}"))
     return 0

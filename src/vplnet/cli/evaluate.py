@@ -18,6 +18,7 @@ from vplnet.cli._common import (
     check_protocol,
     classifier,
     configuration,
+    counted,
     load_set,
     set_summary,
     window_text,
@@ -32,6 +33,7 @@ from vplnet.evaluation import (
     nested_cross_validate,
     task_report,
 )
+from vplnet.evaluation._paper import paper_result_of
 from vplnet.evaluation._tune import config_text
 from vplnet.features import describe_descriptor
 
@@ -110,7 +112,7 @@ def run(args) -> int:
     seconds = time.perf_counter() - t0
     r = task_report(Y_true, Y_pred)
     if args.protocol == "view":
-        print(f"tested on {len(Y_true)} windows")
+        print(f"tested on {counted(len(Y_true), 'window')}")
     print(f"gesture+object: {100 * r.scene:.1f} % (paper: 91 %)")
     if not (image_set.targets[:, 2] != "").any():
         print("stability: n/a (the set has no stability labels) (paper: 84 %)")
@@ -118,13 +120,15 @@ def run(args) -> int:
         stab = "n/a (no object recognised)" if r.stability != r.stability \
             else f"{100 * r.stability:.1f} %"
         print(f"stability: {stab} on {r.n_stability} recognised object windows (paper: 84 %)")
-    print(f"errors: {r.scene_errors} of {len(Y_true)} windows: {r.gesture_errors} "
-          f"gestures ({r.gesture_as_object} taken for an object), {r.object_errors} objects "
-          f"({r.object_as_gesture} taken for a gesture); {r.cross_domain_errors} across "
-          "the domains")
+    print(f"errors: {r.scene_errors} of {len(Y_true)} "
+          f"{'window' if len(Y_true) == 1 else 'windows'}: "
+          f"{counted(r.gesture_errors, 'gesture')} ({r.gesture_as_object} taken for an "
+          f"object), {counted(r.object_errors, 'object')} ({r.object_as_gesture} taken for "
+          f"a gesture); {r.cross_domain_errors} across the domains")
     if tuned is not None:
-        print(f"configurations chosen by the inner search ({tuned.n_configurations} "
-              f"searched per fold; outer folds that chose each):")
+        print(f"configurations chosen by the inner search "
+              f"({counted(tuned.n_configurations, 'configuration')} searched per fold; outer "
+              "folds that chose each):")
         for text, count in tuned.choices():
             print(f"  {count} x {text}")
     if args.per_class:
@@ -175,13 +179,16 @@ def _baselines(clf, X, Y, protocol, args, vpl_pred, vpl_seconds, tuned):
         best = max(set(texts), key=texts.count)
         descriptor = tuned.chosen[texts.index(best)].get("descriptor", clf.descriptor)
         label, vpl = "VPL (tuned)", None
-    rows = [ResultRow.from_predictions(label, *vpl_pred, estimator=vpl, seconds=vpl_seconds)]
+    # the paper's figures beside the rows of its configurations (the VPL of --preset paper,
+    # and then its N_VQ = 1); format_table leaves the columns out when no row has them
+    rows = [ResultRow.from_predictions(label, *vpl_pred, estimator=vpl, seconds=vpl_seconds,
+                                       paper=paper_result_of(vpl))]
     for name, est in baselines(args.seed, descriptor=descriptor, vpl=vpl).items():
         print(f"{PROG} evaluate: baseline {name} ...", file=sys.stderr, flush=True)
         t = time.perf_counter()
         Y_pred, test = _predict(est, X, Y, protocol, args)
         rows.append(ResultRow.from_predictions(name, Y if test is None else Y[test], Y_pred,
-                                               model="baseline",
+                                               model="baseline", paper=paper_result_of(est),
                                                seconds=time.perf_counter() - t))
     print()
     print(f"baselines on the same features ({describe_descriptor(descriptor)}) and the same "

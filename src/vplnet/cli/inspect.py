@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from vplnet._text import printable
-from vplnet.cli._common import PROG
+from vplnet.cli._common import PROG, UsageError
 from vplnet.data import Window
 from vplnet.io import ModelFileError, model_info
 
@@ -25,6 +26,8 @@ def add(subparsers) -> None:
 
 
 def run(args) -> int:
+    if not Path(args.model).is_file():  # a path, not a file's contents: bad usage
+        raise UsageError(f"MODEL {args.model} does not exist or is not a file")
     try:
         info = model_info(args.model)
         lines = _lines(info)  # all of them first: a bad field gives no partial output

@@ -15,6 +15,7 @@ from vplnet.cli._common import (
     add_window_options,
     check_features,
     check_model_window,
+    counted,
     load_hand_camera_model,
     refuse_input_overlap,
     write_csv_atomically,
@@ -100,6 +101,6 @@ def run(args) -> int:
             write_csv_atomically(args.csv, ["file", "kind", "label", "stability", "margin"], rows)
         except OSError as exc:
             raise RunError(f"cannot write --csv {args.csv}: {exc}") from None
-        print(f"{PROG} predict: {len(rows)} rows written to {printable(args.csv)}",
+        print(f"{PROG} predict: {counted(len(rows), 'row')} written to {printable(args.csv)}",
               file=sys.stderr)
     return 0

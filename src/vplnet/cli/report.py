@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vplnet._atomic import OutputOverlapError, check_not_input
 from vplnet._text import printable
 from vplnet.cli._common import (
     DEFAULT_N_JOBS,
@@ -21,6 +22,7 @@ from vplnet.cli._common import (
     add_window_options,
     check_protocol,
     classifier,
+    counted,
     image_set_inputs,
     load_set_or_synthetic,
     refuse_input_overlap,
@@ -104,9 +106,14 @@ def run(args) -> int:
                        'installed; pip install "vplnet[plot]"') from None
     matplotlib.use("Agg")
     md = args.format == "md"  # a folder, replaced whole: not inside an input nor around "."
-    inputs = [("DATASET", args.dataset), ("--sweep", args.sweep),
-              *([("the current folder", os.getcwd())] if md else [])]
-    refuse_input_overlap("--out", args.out, inputs, inside=md)
+    refuse_input_overlap("--out", args.out, [("DATASET", args.dataset), ("--sweep", args.sweep)],
+                         inside=md)
+    if md:  # the current folder is no input: a folder in it is fine, "." or ".." are not
+        try:
+            check_not_input(args.out, [("the current folder", os.getcwd())], name="--out")
+        except OutputOverlapError as exc:
+            raise UsageError(f"{str(exc).partition(';')[0]}; a Markdown report is a folder, "
+                             "replaced whole: choose a new one (e.g. --out report_md)") from None
     try:  # before the long part: a target that would be refused fails at once
         check_target(args.out, args.format, overwrite=args.overwrite)
     except ValueError as exc:
@@ -144,8 +151,9 @@ def run(args) -> int:
     v = report.vpl
     folds = {"loo": "leave-one-out", "view": "view protocol"}.get(
         args.protocol, f"{args.protocol}, {args.n_splits} folds")
-    print(f"{PROG} report: wrote {path} ({args.format}, {len(report.figures)} pictures, "
-          f"{len(report.rows)} classifiers; {folds} on {report.summary})")
+    print(f"{PROG} report: wrote {path} ({args.format}, "
+          f"{counted(len(report.figures), 'picture')}, "
+          f"{counted(len(report.rows), 'classifier')}; {folds} on {report.summary})")
     for r in report.rows:
         s = r.scores
         stab = "n/a" if s.stability != s.stability else f"{100 * s.stability:.1f} %"
@@ -153,9 +161,11 @@ def run(args) -> int:
                  if r.paper else "")
         print(f"  {r.label}: gesture+object {100 * s.scene:.1f} %, stability {stab}{paper}")
     tested = " test" if args.protocol == "view" else ""
-    print(f"errors (VPL): {v.scene_errors} of {len(report.y_true)}{tested} windows: "
-          f"{v.gesture_errors} gestures ({v.gesture_as_object} taken for an object), "
-          f"{v.object_errors} objects ({v.object_as_gesture} taken for a gesture)")
+    print(f"errors (VPL): {v.scene_errors} of {len(report.y_true)}{tested} "
+          f"{'window' if len(report.y_true) == 1 else 'windows'}: "
+          f"{counted(v.gesture_errors, 'gesture')} ({v.gesture_as_object} taken for an "
+          f"object), {counted(v.object_errors, 'object')} ({v.object_as_gesture} taken for "
+          "a gesture)")
     for note in report.notes:
         print(f"note: {printable(note)}")  # notes may name classes
     return 0

@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from vplnet.cli._common import PROG, RunError, UsageError, refuse_input_overlap
+from vplnet.cli._common import PROG, RunError, UsageError, counted, refuse_input_overlap
 from vplnet.cli._types import count, frame_size, n_jobs, seed
 from vplnet.sim import SimUnavailable, generate_set, parse_conditions
 
@@ -108,13 +108,13 @@ def run(args) -> int:
         raise RunError(f"--out {out}: {exc}") from None
     counts = meta["counts"]
     n = meta["n_gestures"] + meta["n_grasps"]
-    print(f"wrote {n} images of {args.size[0]} x {args.size[1]} pixels to {out} "
+    print(f"wrote {counted(n, 'image')} of {args.size[0]} x {args.size[1]} pixels to {out} "
           f"(labels.csv, scene.jsonl, meta.json)")
     for task in ("gesture", "object", "stability", "outcome"):
         if counts.get(task):
             print(f"  {task}: " + ", ".join(f"{k} {v}" for k, v in counts[task].items()))
     print(f"  {meta['seconds']:.1f} s, {meta['frames_per_second']:.1f} frames/s "
-          f"({meta['n_jobs']} worker{'s' if meta['n_jobs'] != 1 else ''}); seed {args.seed}")
+          f"({counted(meta['n_jobs'], 'worker')}); seed {args.seed}")
     return 0
 
 

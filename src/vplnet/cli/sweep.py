@@ -23,6 +23,7 @@ from vplnet.cli._common import (
     check_protocol,
     classifier,
     configuration,
+    counted,
     image_set_inputs,
     load_set_or_synthetic,
     refuse_input_overlap,
@@ -290,7 +291,7 @@ def run(args) -> int:
 
     grid = {"n_vq": args.n_vq, "n_pca": args.n_pca, "n_llm": args.n_llm}
     where = (f"Dask scheduler {args.scheduler}" if args.scheduler
-             else f"{args.n_jobs} joblib worker{'s' if args.n_jobs != 1 else ''}")
+             else f"{counted(args.n_jobs, 'joblib worker')}")
     folds = {"loo": "", "view": f" (every {args.every}th pose trained)"}.get(
         args.protocol, f" ({args.n_splits} folds)")
     if not args.quiet:
@@ -339,7 +340,7 @@ def _print_result(result, args, where) -> None:
         print(f"* best VPL configuration by {args.metric}: N_VQ={best.n_vq}, "
               f"N_PCA={best.n_pca}, N_LLM={best.n_llm}")
     resumed = len(result.rows) - result.computed
-    print(f"{result.computed} configurations computed"
+    print(f"{counted(result.computed, 'configuration')} computed"
           + (f", {resumed} taken from {args.out}" if resumed else "")
           + f"; wall time {result.wall_seconds:.1f} s on {where}")
     print(f"wrote {args.out}")

@@ -16,8 +16,10 @@ from vplnet.cli._common import (
     add_data_options,
     add_model_options,
     add_window_options,
+    check_output_file,
     classifier,
     configuration,
+    counted,
     image_set_inputs,
     load_set,
     refuse_input_overlap,
@@ -62,6 +64,7 @@ def add(subparsers) -> None:
 
 def run(args) -> int:
     refuse_input_overlap("--out", args.out, [("DATASET", args.dataset)])
+    check_output_file("--out", args.out)
     image_set, window, X = load_set(args, windows=not args.stream)
     refuse_input_overlap("--out", args.out, image_set_inputs(image_set))
     clf = classifier(args, window)
@@ -85,7 +88,7 @@ def run(args) -> int:
     w, h = window.size
     cut = "" if window == Window() else f" (cut as {window_text(window)})"
     print(f"trained {configuration(clf, args.preset)} on {set_summary(image_set)}, {w} x {h} pixels each{cut}, from {args.dataset}; "
-          f"{clf.n_cells_} cells; training took {seconds:.2f} s, {rate:,.0f} windows/s"
+          f"{counted(clf.n_cells_, 'cell')}; training took {seconds:.2f} s, {rate:,.0f} windows/s"
           + (f" (streamed in batches of {args.batch_size}, warm start {args.buffer})"
              if args.stream else "") + f"; model written to {path}.")
     return 0

@@ -11,6 +11,7 @@ import numpy as np
 
 from vplnet.evaluation._results import ResultRow
 from vplnet.evaluation._runner import cross_validate_predict
+from vplnet.features import describe_descriptor
 from vplnet.nets import HandCameraClassifier
 
 __all__ = [
@@ -18,6 +19,7 @@ __all__ = [
     "PaperResult",
     "format_table",
     "paper_estimators",
+    "paper_result_of",
     "paper_table",
 ]
 
@@ -51,6 +53,43 @@ PAPER_RESULTS: tuple[PaperResult, ...] = (
     PaperResult("VPL", {"n_vq": 12, "n_pca": 8, "n_llm": 20}, scene=0.91, stability=0.84),
     PaperResult("plain PCA", {"n_vq": 1, "n_pca": 8, "n_llm": 20}, scene=0.86, stability=0.78),
 )
+
+
+#: What the paper's two configurations share beyond N_VQ, N_PCA and N_LLM: raw grey
+#: windows, winner-take-all LLM nodes, each window in the cell of its best-match
+#: reference vector, no shifted training windows.
+_PAPER_SETTINGS = {"llm_mode": "wta", "cell_assignment": "nearest", "train_shifts": 0}
+
+
+def paper_result_of(estimator) -> PaperResult | None:
+    """The paper's figures for the configuration of ``estimator``, or None.
+
+    A :class:`vplnet.HandCameraClassifier` (or an estimator with its parameters) on raw
+    windows, with the N_VQ, N_PCA and N_LLM of one of :data:`PAPER_RESULTS` and the
+    paper's winner-take-all LLM and nearest-reference-vector cells, gets that row's
+    figures (the VPL of the ``paper`` preset: 91 % / 84 %; with N_VQ = 1: plain PCA, 86 %
+    / 78 %); any other configuration, a baseline or a descriptor, None.
+
+    Parameters
+    ----------
+    estimator : estimator object
+
+    Returns
+    -------
+    PaperResult or None
+    """
+    get = getattr(estimator, "get_params", None)
+    if get is None:
+        return None
+    p = get(deep=False)
+    if "descriptor" not in p or describe_descriptor(p["descriptor"]) != "raw":
+        return None
+    if any(p.get(k, v) != v for k, v in _PAPER_SETTINGS.items()):
+        return None
+    for r in PAPER_RESULTS:
+        if all(p.get(k) == v for k, v in r.params.items()):
+            return r
+    return None
 
 
 def _check_targets(name, Y):
@@ -143,8 +182,11 @@ def format_table(rows: Sequence[ResultRow]) -> str:
     Returns
     -------
     str
-        The table, without a trailing newline.
+        The table, without a trailing newline.  The two "paper" columns are left out when
+        no row has the paper's figures (:func:`paper_result_of`): a column of "-" only
+        says nothing.
     """
+    papers = any(r.paper for r in rows)
     head = ("classifier", "gesture+object", "paper", "stability", "paper",
             "gestures", "objects", "time")
     body = []
@@ -160,6 +202,10 @@ def format_table(rows: Sequence[ResultRow]) -> str:
             f"{r.n_objects - r.object_errors}/{r.n_objects}",
             f"{r.seconds:.1f} s" if r.seconds is not None else "-",
         ))
+    if not papers:
+        keep = [i for i, name in enumerate(head) if name != "paper"]
+        head = tuple(head[i] for i in keep)
+        body = [tuple(row[i] for i in keep) for row in body]
     widths = [max(len(row[i]) for row in (head, *body)) for i in range(len(head))]
     left = {0}
 

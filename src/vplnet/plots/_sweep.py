@@ -38,6 +38,27 @@ def _curve_label(key, keys):
     return ", ".join(parts)
 
 
+# The curves: solid, a colour of matplotlib's cycle and a marker each, the two cycles of
+# coprime lengths (10 and 9; "*" is the best point's), so that no two of the first 90
+# curves look alike.  The baselines: no marker, never solid, a grey of their own (evenly
+# spaced from near-black to mid-grey over however many there are) and one of three dash
+# styles in turn, so that neighbours in the legend differ in both and no two baselines
+# share (colour, style, marker).
+_CURVE_MARKERS = "osD^v<>ph"
+_BASELINE_STYLES = ("--", ":", "-.")
+
+
+def _curve_style(i):
+    """``(colour, marker)`` of the ``i``-th curve."""
+    return f"C{i % 10}", _CURVE_MARKERS[i % len(_CURVE_MARKERS)]
+
+
+def _baseline_style(i, n):
+    """``(colour, linestyle)`` of the ``i``-th of ``n`` baselines: distinct greys."""
+    grey = 0.1 + 0.5 * i / (n - 1) if n > 1 else 0.1
+    return f"{grey:.4f}", _BASELINE_STYLES[i % len(_BASELINE_STYLES)]
+
+
 class SweepDisplay(SaveMixin):
     """The paper's Fig. 8 from a sweep: a rate against N_VQ, one curve per N_PCA.
 
@@ -171,18 +192,18 @@ class SweepDisplay(SaveMixin):
         else:
             fig = ax.figure
         self.lines_ = {}
-        markers = "osD^v<>ph*"
         for i, (label, (x, y)) in enumerate(self.curves.items()):
-            (line,) = ax.plot(x, 100.0 * y, marker=markers[i % len(markers)], markersize=4.5,
-                              linewidth=1.5, label=label)
+            color, marker = _curve_style(i)
+            (line,) = ax.plot(x, 100.0 * y, color=color, marker=marker, markersize=4.5,
+                              linestyle="-", linewidth=1.5, label=label)
             self.lines_[label] = line
         self.baseline_lines_ = {}
-        styles = ["--", ":", "-.", (0, (5, 1, 1, 1))]
         x_all = np.concatenate([x for x, _ in self.curves.values()]) if self.curves \
             else np.array([1.0])
-        for i, (label, v) in enumerate(sorted(self.baselines.items(), key=lambda kv: -kv[1])):
-            line = ax.axhline(100.0 * v, color=f"{0.15 + 0.18 * (i % 4):.2f}",
-                              linestyle=styles[i % len(styles)], linewidth=1.1,
+        ranked = sorted(self.baselines.items(), key=lambda kv: -kv[1])
+        for i, (label, v) in enumerate(ranked):
+            color, style = _baseline_style(i, len(ranked))
+            line = ax.axhline(100.0 * v, color=color, linestyle=style, linewidth=1.1,
                               label=f"{label}: {100 * v:.1f} %")
             self.baseline_lines_[label] = line
         if self.best is not None:

@@ -82,14 +82,14 @@ def kernels_of(env):
 _RATE = re.compile(r"\d+(?:\.\d+)? %|\d+/\d+")
 
 
+_TIME = re.compile(r"\s+\d+(?:\.\d+)? s\b")
+
+
 def table_of(stdout):
-    """The lines of the demo's output that carry results (the table and the outcome rates),
-    without the timing and version lines."""
-    keep = []
-    for line in stdout.splitlines():
-        if line.startswith(("|", "  VPL", "  plain PCA")) and _RATE.search(line):
-            keep.append(line.rstrip())
-    return keep
+    """The lines of the demo's output that carry results (the table's rows and the outcome
+    rates: every line with a rate), the time column taken out."""
+    return [_TIME.sub("", line).rstrip() for line in stdout.splitlines()
+            if " %" in line and not line.startswith(("wall", "note"))]
 
 
 def figures_of(lines):
@@ -106,6 +106,8 @@ def main():
     p.add_argument("--numba", action="store_true",
                    help="also NUMBA_CPU_NAME=generic (numba compiled for baseline x86-64)")
     p.add_argument("--n-jobs", type=int, default=2)
+    p.add_argument("--out-dir", default=None,
+                   help="also write each run's whole output to OUT_DIR/<run>.txt")
     p.add_argument("--repeats", type=int, default=1)  # for print_header
     args = p.parse_args()
     bl.print_header("vplnet demo under every OpenBLAS kernel", args)
@@ -140,6 +142,11 @@ def main():
                   f"{proc.stderr.strip().splitlines()[-1:]}")
             continue
         tables[name] = table_of(proc.stdout)
+        if args.out_dir:
+            os.makedirs(args.out_dir, exist_ok=True)
+            with open(os.path.join(args.out_dir, re.sub(r"[^\w.-]+", "_", name) + ".txt"),
+                      "w") as f:
+                f.write(proc.stdout)
         rows.append([name, got, f"{wall:.0f} s"])
     bl.table(["run", "OpenBLAS kernel the child got", "demo wall"], rows)
     print()

@@ -84,7 +84,6 @@ from threadpoolctl import threadpool_limits
 from vplnet.data import Window, data_checksum, load_image_set
 from vplnet.evaluation import make_splitter, scene_labels
 from vplnet.io import load_model, model_info, save_model
-from vplnet.nets import _kernels
 from vplnet.nets._warmup import JitActivity
 
 from ._decision import calibration_from_values, calibration_path, model_key
@@ -92,8 +91,6 @@ from ._decision import calibration_from_values, calibration_path, model_key
 __all__ = ["RefitResult", "refit_on_set", "rehearse_refit", "teach_model_path"]
 
 _TEACH = re.compile(r"\.teach-(\d+)\Z")
-# the rows of one tile of the compiled inference: a larger batch runs the parallel kernels
-_KERNEL_TILE = int(getattr(_kernels, "_TILE", 128))
 
 
 def teach_model_path(model_path, number):
@@ -348,9 +345,8 @@ def rehearse_refit(model_path, *, n_rows, trained_rows, n_splits=5, random_state
     tile of rows in parallel): the first fold of the same protocol (the candidate fitted on
     its training rows and assessing its test rows, the current configuration refitted on
     the first ``trained_rows``'s share of them), the current model predicting the rows it
-    never saw, the candidate fitted on all rows and calibrated, and each of those models
-    assessing and predicting a batch of one tile and one of more than one tile.  Nothing is
-    written that outlives the call; the scores mean nothing.
+    never saw, the candidate fitted on all rows and calibrated.  Nothing is written that
+    outlives the call; the scores mean nothing.
 
     Returns
     -------
@@ -366,16 +362,12 @@ def rehearse_refit(model_path, *, n_rows, trained_rows, n_splits=5, random_state
     X, Y = _synthetic_set(current, window.n_features, n_rows, n_splits, rng)
     n = len(X)
     trained_rows = min(int(trained_rows), n - 1)
-    _compare(current, X, Y, None, trained_rows=trained_rows, n_splits=n_splits,
-             random_state=random_state, max_folds=1)
+    _, _, scored, _, _, dist, err = _compare(
+        current, X, Y, None, trained_rows=trained_rows, n_splits=n_splits,
+        random_state=random_state, max_folds=1)
     final = clone(current).fit(X, Y)
-    _, dist, err = final.assess(X)
-    cal = calibration_from_values(final, dist, err, quantile=quantile, slack=slack)
-    small, big = X[:min(n, _KERNEL_TILE)], np.resize(X, (_KERNEL_TILE + 1, X.shape[1]))
-    for model in (current, final):
-        for batch in (small[:1], small, big):
-            model.assess(batch)
-            model.predict(batch)
+    rows = scored if scored.any() else slice(None)
+    cal = calibration_from_values(final, dist[rows], err[rows], quantile=quantile, slack=slack)
     with tempfile.TemporaryDirectory(prefix="vplnet-teach-warm-") as tmp:
         out = Path(tmp) / "rehearsal.npz"
         cal.save(calibration_path(out))

@@ -103,12 +103,13 @@ class Teacher:
         The child's priority offset (``os.nice``).
     close_timeout_s : float, default 2.0
         :meth:`close` waits this long for a child it has told to end, then kills it.
-    warm_up : bool, default True
-        Start the refit worker now and let it warm up (rehearse a refit of ``appender.n_rows
-        + every`` windows on synthetic ones, compiling the numba kernels a refit runs), so
-        that the first refit compiles nothing; the worker's report is ``warm_up_report``
-        (logged).  False: the worker is started by the first refit, which then compiles
-        (or loads from numba's cache) what it runs.
+    warm_up : bool or int, default True
+        Start the refit worker now and let it warm up: rehearse a refit of ``appender.n_rows
+        + every`` windows (``every`` 0: + 20; an int: of that many) on synthetic ones,
+        compiling the numba kernels a refit of that size runs, so that the first refit
+        compiles nothing; the worker's report is ``warm_up_report`` (logged).  False (or
+        0): the worker is started by the first refit, which then compiles (or loads from
+        numba's cache) what it runs.
 
     Attributes
     ----------
@@ -194,8 +195,15 @@ class Teacher:
         self.warm_up_report = None  # the worker's warm-up report, once it has sent it
         self._lost_exit = None  # the exit code of a worker found gone
         self._spawned = None
-        if warm_up:
-            n = max(appender.n_rows + (every or 20), 1)
+        if isinstance(warm_up, bool) or warm_up is None:
+            rehearse = (appender.n_rows + (every or 20)) if warm_up else 0
+        elif isinstance(warm_up, int) and warm_up >= 0:
+            rehearse = warm_up
+        else:
+            raise ValueError(f"warm_up={warm_up!r} should be True, False or a number of "
+                             "windows >= 0")
+        if rehearse:
+            n = int(rehearse)
             self._spawn(rehearse={"model_path": str(self.model_path), "n_rows": n,
                                   "trained_rows": min(self.trained_rows, n),
                                   "n_splits": self._options["n_splits"],

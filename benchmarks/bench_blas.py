@@ -37,7 +37,7 @@ import _benchlib as bl
 # the x86-64 kernels of OpenBLAS's DYNAMIC_ARCH builds, oldest first, with the CPU flags each
 # needs: a core type the CPU lacks the instructions of would crash the child
 CORE_TYPES = {
-    "Prescott": {"sse3"},
+    "Prescott": {"pni"},  # SSE3 (cpuinfo calls it pni)
     "Nehalem": {"sse4_2"},
     "Sandybridge": {"avx"},
     "Haswell": {"avx2", "fma"},

@@ -126,9 +126,8 @@ def run(args) -> int:
           f"object), {counted(r.object_errors, 'object')} ({r.object_as_gesture} taken for "
           f"a gesture); {r.cross_domain_errors} across the domains")
     if tuned is not None:
-        print(f"configurations chosen by the inner search "
-              f"({counted(tuned.n_configurations, 'configuration')} searched per fold; outer "
-              "folds that chose each):")
+        print(f"configurations chosen by the inner search ({tuned.n_configurations} "
+              f"searched per fold; outer folds that chose each):")
         for text, count in tuned.choices():
             print(f"  {count} x {text}")
     if args.per_class:

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import os
 import sys
-from pathlib import Path
 
 from vplnet._text import printable
 from vplnet.cli._common import PROG, UsageError
@@ -26,8 +26,8 @@ def add(subparsers) -> None:
 
 
 def run(args) -> int:
-    if not Path(args.model).is_file():  # a path, not a file's contents: bad usage
-        raise UsageError(f"MODEL {args.model} does not exist or is not a file")
+    if not os.path.lexists(args.model):  # a missing path is bad usage, as for every command
+        raise UsageError(f"MODEL {args.model} does not exist")
     try:
         info = model_info(args.model)
         lines = _lines(info)  # all of them first: a bad field gives no partial output

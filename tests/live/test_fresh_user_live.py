@@ -58,6 +58,21 @@ def test_a_missing_camera_is_one_line_of_vplnet_and_no_opencv_warning(calibrated
     assert "stop" in robot.read_text()  # the robot is still stopped on this exit
 
 
+def test_collect_from_a_missing_camera_is_one_line_before_any_view(tmp_path):
+    pytest.importorskip("cv2")
+    if not _no_camera(99):
+        pytest.skip("this machine has a camera 99")
+    out = tmp_path / "SET"
+    r = subprocess.run(
+        [sys.executable, "-m", "vplnet", "collect", "--source", "camera:99", "--out",
+         str(out), "--classes", "gesture:left", "--port", "0"],
+        check=False, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1, r.stderr
+    # no "collecting into", no view URL or token: the run never started
+    assert r.stderr.splitlines() == [
+        "vplnet collect: error: --source camera:99: cannot open camera 99"], r.stderr
+
+
 def test_opening_a_missing_camera_restores_opencvs_log_level():
     cv2 = pytest.importorskip("cv2")
     from vplnet.live import CameraSource

@@ -206,6 +206,10 @@ def _run(args) -> int:
     try:
         source = _source(args)
         refuse_input_overlap("--out", out, _inputs(args, source), inside=True)
+        try:  # a camera that is not there is said before the view starts, in one line
+            source.__enter__()
+        except OSError as exc:
+            raise RunError(f"--source {args.source}: {exc}") from None
         fps = args.fps if args.fps is not None else (30.0 if kind in PACED else None)
         collector = Collector(source, appender, every=args.every, max_frames=args.max_frames,
                               max_fps=fps, log=_log)

@@ -84,18 +84,21 @@ def _one_thread(fn):
 
 def _press(teacher, what):
     """Press 'refit' and wait for the swap: ``(seconds, result)`` -- request -> poll until
-    the result -> the new model loaded and verified, as the loop does it."""
+    the result -> the new model loaded and verified, as the loop does it (a candidate
+    refused as worse: until the result; ``result.accepted`` tells)."""
     t0 = time.perf_counter()
     teacher.request_refit()
     while True:
-        result = teacher.poll()
-        if result is not None or (not teacher.refitting and teacher.results + teacher.failures):
+        accepted = teacher.poll()
+        if accepted is not None or (not teacher.refitting
+                                    and teacher.results + teacher.failures):
             break
         time.sleep(0.005)
-    if result is None:
-        raise SystemExit(f"{what}: no swap: {teacher.failures or teacher.results}")
-    teacher.load_swap(result)
-    return time.perf_counter() - t0, result
+    if not teacher.results:
+        raise SystemExit(f"{what}: the refit failed: {teacher.failures}")
+    if accepted is not None:
+        teacher.load_swap(accepted)
+    return time.perf_counter() - t0, teacher.results[-1]
 
 
 def _cold_child(spec):
@@ -118,7 +121,7 @@ def _cold_child(spec):
                     raise SystemExit(f"the warm-up failed: {report}")
                 out.update(ready_s=time.perf_counter() - t0, warm_up_jit=report["jit"])
             out["cycle_s"], result = _press(teacher, "cold")
-            out.update(refit_s=result.seconds, refit_jit=result.jit)
+            out.update(refit_s=result.seconds, refit_jit=result.jit, accepted=result.accepted)
     print("RESULT " + json.dumps(out), flush=True)
 
 
@@ -205,7 +208,7 @@ def main():
                         cycle_s.append(cyc)
                         refit_jit.append(result.jit)
                         scores.append((result.score_candidate, result.score_current,
-                                       result.seconds))
+                                       result.seconds, result.accepted))
                 for _ in range(args.repeats):
                     t0 = time.perf_counter()
                     _one_thread(lambda X=Xa, T=Ta: make_classifier(
@@ -223,7 +226,8 @@ def main():
             rows.append((n, bl.fmt_s(bl.median(label_s)), bl.fmt_s(cyc), bl.fmt_s(child),
                          bl.fmt_s(fit), bl.fmt_s(part), f"{cyc / part:.0f}x",
                          f"{fit / part:.1f}x",
-                         f"{scores[0][0]:.3f} vs {scores[0][1]:.3f}"))
+                         f"{scores[0][0]:.3f} vs {scores[0][1]:.3f}"
+                         + ("" if scores[0][3] else " (refused: no swap)")))
             print(f"N={n}: cycle {bl.spread(cycle_s)} (worker ready {bl.spread(ready_s)}, "
                   f"numba in its warm-up: {max(j['compiled'] for j in warm_jit)} compiled, "
                   f"{max(j['from_cache'] for j in warm_jit)} from the cache), fit "

@@ -42,12 +42,12 @@ The worker sends each :class:`RefitResult` (or its error) back through a pipe an
 itself when the parent is gone.
 
 **The warm-up.**  A refit runs numba kernels -- the fits' learning rules and the compiled
-inference of the candidates' scores -- that the running loop never ran (or ran for other
-types: a batch of one frame), so a worker that meets them at the refit compiles them there:
-on a fresh install (numba's cache empty) 25 to 35 s of a 2-core machine's time at 200 and
-1,000 windows, more than the refit itself (issue 20; docs/benchmarks.md); with the cache
-written, the child of a refit still paid its imports and loading every kernel from the
-cache (3 to 5 s each).  So the worker is started with the teacher, imports once, and first
+inference of the candidates' scores -- that the running loop may not have run yet (or only
+for other sizes), so a process that meets them at the refit compiles them there: on a fresh
+install (numba's cache empty) 27 s of a busy 2-core machine at 200 windows, 36 s at 1,000,
+more than the refit itself (issue 20; docs/benchmarks.md); with the cache written, a child
+started at the refit still paid its imports (4 to 6 s) and about 3 s loading the kernels
+from the cache.  So the worker is started with the teacher, imports once, and first
 rehearses a refit of the size the first one will have (:func:`rehearse_refit`: the model's
 configuration on synthetic windows of its window and classes), which compiles -- or loads
 from numba's cache, where that is written: the same ``NUMBA_CACHE_DIR``, inherited -- every

@@ -240,7 +240,10 @@ class TeachControls:
 
     def _refresh_status(self, loop):
         s = self.teacher.status()
-        if s["refitting"]:
+        if s["refitting"] and s.get("worker") == "warming up":
+            self._say(f"refit of {s['rows']} windows asked for: it starts when the refit "
+                      "worker has warmed up (compiling its kernels once, in the background)")
+        elif s["refitting"]:
             self._say(f"refit running on {s['rows']} windows ({s['labelled']} labelled in "
                       f"this run); the robot is stopped while a model is swapped in")
         elif s["last"] is not None and s["refits"]:

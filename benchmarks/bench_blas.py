@@ -135,7 +135,7 @@ def main():
         name = core + (f" + NUMBA_CPU_NAME={numba_cpu}" if numba_cpu else "")
         got = kernels_of(env)
         t0 = time.perf_counter()
-        proc = subprocess.run(demo, env=env, capture_output=True, text=True)
+        proc = subprocess.run(demo, env=env, capture_output=True, text=True, check=False)
         wall = time.perf_counter() - t0
         if proc.returncode != 0:
             print(f"{name}: the demo failed (exit {proc.returncode}): "

@@ -108,8 +108,10 @@ def test_exact_pca_completes_a_null_space_the_same_way(monkeypatch):
     other = SangerPCA(10, solver="exact").fit(X)
     np.testing.assert_allclose(other.components_, ref.components_, atol=1e-10)
     # the reconstruction error of new data, which chooses soft cells, is the same
-    err = lambda m: ((probe - m.mean_) ** 2).sum(1) - (m.transform(probe) ** 2).sum(1)  # noqa: E731
-    np.testing.assert_allclose(err(other), err(ref), rtol=1e-10)
+    def residual(m):
+        return ((probe - m.mean_) ** 2).sum(1) - (m.transform(probe) ** 2).sum(1)
+
+    np.testing.assert_allclose(residual(other), residual(ref), rtol=1e-10)
 
 
 @pytest.mark.parametrize("preset", ["paper", "recommended"])

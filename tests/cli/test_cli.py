@@ -44,15 +44,33 @@ def test_demo_quick_prints_the_table_next_to_the_papers_numbers(capsys):
 
 def test_demo_plot_writes_the_sweep_figure(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(demo, "FIG8_GRID", {"n_vq": [1, 2], "n_pca": [4]})  # a small grid
-    for name, magic in (("fig8.png", b"\x89PNG\r\n\x1a\n"), ("fig8.svg", b"<?xml")):
+    # the table (the demo's leave-one-out, tested above) is the same for both files: the
+    # first run computes it, the second takes its rows, so the second pays for its plot only
+    real_table, tables = demo.paper_table, []
+
+    def table_once(*args, **kwargs):
+        if not tables:
+            tables.append(real_table(*args, **kwargs))
+        return tables[0]
+
+    monkeypatch.setattr(demo, "paper_table", table_once)
+    # the default --n-jobs (two workers), then one
+    for name, magic, jobs in (("fig8.png", b"\x89PNG\r\n\x1a\n", []),
+                              ("fig8.svg", b"<?xml", ["--n-jobs", "1"])):
         path = tmp_path / name
-        assert main(["demo", "--quick", "--scene", "synthetic", "--n-jobs", "1",
+        assert main(["demo", "--quick", "--scene", "synthetic", *jobs,
                      "--plot", str(path)]) == 0
         out = capsys.readouterr().out
         assert path.read_bytes().startswith(magic)
         assert re.search(rf"  Fig\. 8: {re.escape(str(path))} \(stratified 5-fold sweep, "
                          r"\d+\.\d s\)", out)
+        assert "VPL (N_VQ=12 N_PCA=8 N_LLM=20)" in out  # the table, then the plot's line
+    assert len(tables) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fig8.png", "fig8.svg"]  # no temporary
+    # a format it cannot write is bad usage, refused before any work
+    assert main(["demo", "--quick", "--plot", str(tmp_path / "fig8.gif")]) == 2
+    assert "--plot" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig8.png", "fig8.svg"]
 
 
 def test_demo_stability_folds_equal_the_full_leave_one_out(seed):

@@ -267,18 +267,3 @@ def test_an_output_under_a_file_is_a_failed_run(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"--out {blocker / 'set'}:" in err and "Traceback" not in err
     assert blocker.read_text() == "not a folder"
-
-
-def test_the_demo_writes_the_fig8_plot(monkeypatch, tmp_path, capsys):
-    import vplnet.evaluation
-
-    # a small grid instead of Fig. 8's 14 x 4, to keep the test short
-    monkeypatch.setattr(vplnet.evaluation, "FIG8_GRID", {"n_vq": (1, 2), "n_pca": (4,),
-                                                         "n_llm": (20,)})
-    plot = tmp_path / "fig8.png"
-    assert main(["demo", "--quick", "--scene", "synthetic", "--plot", str(plot)]) == 0
-    assert f"Fig. 8: {plot}" in capsys.readouterr().out
-    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert [p.name for p in tmp_path.iterdir()] == ["fig8.png"]
-    assert main(["demo", "--quick", "--plot", str(tmp_path / "fig8.gif")]) == 2
-    assert "--plot" in capsys.readouterr().err

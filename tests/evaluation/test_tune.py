@@ -68,8 +68,15 @@ def test_leave_one_out_is_refused(data):
         nested_cross_validate(make_classifier(), X, Y, protocol="loo")
 
 
-def test_evaluate_tune_prints_the_outer_rates_and_the_choices(tmp_path, capsys):
+def test_evaluate_tune_prints_the_outer_rates_and_the_choices(tmp_path, capsys, monkeypatch):
     from PIL import Image
+
+    import vplnet.evaluation._tune as tune
+
+    # the command searches the default space, TUNE_GRID (its 56 configurations: tested
+    # above); here that default is the 6 of SPACE, so the command's plumbing is checked
+    # without 4 x 56 fits
+    monkeypatch.setattr(tune, "TUNE_GRID", SPACE)
 
     d = make_hand_camera_set(36, 30, random_state=4)
     rows = ["file,gesture,object,stability"]
@@ -81,7 +88,7 @@ def test_evaluate_tune_prints_the_outer_rates_and_the_choices(tmp_path, capsys):
                  "--n-splits", "2", "--inner-splits", "2", "--n-jobs", "1"]) == 0
     out = capsys.readouterr().out
     assert "configuration: chosen in every outer fold by an inner 2-fold search" in out
-    assert "configurations chosen by the inner search (56 searched per fold" in out
+    assert "configurations chosen by the inner search (6 searched per fold" in out
     assert "gesture+object:" in out
     assert main(["evaluate", str(tmp_path), "--tune"]) == 2  # leave-one-out: refused
     assert "--tune with --protocol loo" in capsys.readouterr().err

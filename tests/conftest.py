@@ -6,15 +6,25 @@ depend on the windows being real images, take ``coil20_like`` instead of ``coil2
 run once on COIL-20 (under the same rule) and once, always, on ``synthetic`` windows built
 in code (``tests/_windows.py``), so they run without the data too.  The seed is printed in
 the test header; reproduce a run with ``VPLNET_SEED=<seed> pytest``.
+
+BLAS (OpenBLAS, numpy's and scipy's) runs one thread in the tests, and in the processes
+they start, unless ``OPENBLAS_NUM_THREADS`` is set: the suite runs on two cores beside its
+own workers, servers and browsers, and OpenBLAS's second thread, spinning while a core is
+taken, made a 1500 x 1024 SVD 10 times slower (1.5 s -> 16 s).  The library's own thread
+limits are tested inside a wider limit (tests/evaluation/test_paper_table.py).
 """
 
+import csv
 import os
-from pathlib import Path
 
-import numpy as np
-import pytest
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy is imported
 
-import _windows
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import _windows  # noqa: E402
 
 DATA_DIR = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 _SEED = int(os.environ.get("VPLNET_SEED", np.random.SeedSequence().entropy % 10_000))
@@ -68,3 +78,19 @@ def lsa16_dir():
 def coil100_a_dir():
     """The COIL-100 objects 2-50 folder (images/ + labels.csv: file, object, angle_deg)."""
     return _require(DATA_DIR / "coil100_a" / "labels.csv").parent
+
+
+@pytest.fixture(scope="session")
+def coil_six(coil100_a_dir, tmp_path_factory):
+    """COIL-100 objects 2..7 at all 72 angles (432 windows): a labels.csv of those rows
+    next to a link to the shared images folder (nothing copied).  The command-line tests
+    of the view protocol run on it: the same code as on all 49 objects, an eighth of the
+    images to decode."""
+    root = tmp_path_factory.mktemp("coil6")
+    with open(coil100_a_dir / "labels.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    keep = [rows[0]] + [r for r in rows[1:] if r[1] in {"2", "3", "4", "5", "6", "7"}]
+    with open(root / "labels.csv", "w", newline="") as fh:
+        csv.writer(fh).writerows(keep)
+    (root / "images").symlink_to(coil100_a_dir / "images", target_is_directory=True)
+    return root

@@ -354,20 +354,6 @@ def test_without_matplotlib_the_report_names_the_extra(tmp_path, capsys, monkeyp
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.fixture(scope="module")
-def coil_six(coil100_a_dir, tmp_path_factory):
-    """COIL-100 objects 2..7 at all 72 angles (432 windows): a labels.csv of those rows
-    next to a link to the shared images folder (nothing copied)."""
-    root = tmp_path_factory.mktemp("coil6")
-    with open(coil100_a_dir / "labels.csv", newline="") as fh:
-        rows = list(csv.reader(fh))
-    keep = [rows[0]] + [r for r in rows[1:] if r[1] in {"2", "3", "4", "5", "6", "7"}]
-    with open(root / "labels.csv", "w", newline="") as fh:
-        csv.writer(fh).writerows(keep)
-    (root / "images").symlink_to(coil100_a_dir / "images", target_is_directory=True)
-    return root
-
-
 def test_view_protocol_reports_on_the_test_windows(coil_six, tmp_path, capsys):
     from vplnet.evaluation._metrics import scene_labels
 

@@ -114,15 +114,16 @@ def test_unwritable_out_and_bad_config_exit_2(tmp_path, capsys):
     assert "does not exist or is not a folder" in capsys.readouterr().err
 
 
-def test_view_protocol_sweep_scores_the_test_views(coil100_a_dir, tmp_path, capsys):
+def test_view_protocol_sweep_scores_the_test_views(coil_six, tmp_path, capsys):
     from vplnet.data import Window, load_image_set
     from vplnet.evaluation import cross_validate_predict, task_report
 
+    # COIL-100 objects 2..7 (tests/conftest.py): the row is compared with the library's
     out = tmp_path / "view.csv"
-    assert main(["sweep", str(coil100_a_dir), "--columns", "object=object,pose=angle_deg",
+    assert main(["sweep", str(coil_six), "--columns", "object=object,pose=angle_deg",
                  "--protocol", "view", "--every", "6", "--n-vq", "3", "--n-pca", "4",
                  "--n-llm", "4", "--no-baselines", "--out", str(out), "--quiet"]) == 0
-    s = load_image_set(coil100_a_dir, columns={"object": "object", "pose": "angle_deg"})
+    s = load_image_set(coil_six, columns={"object": "object", "pose": "angle_deg"})
     Y_pred, test = cross_validate_predict(  # the default preset, its grid point
         make_classifier("recommended", n_vq=3, n_pca=4, n_llm=4, random_state=0),
         s.windows(Window()), s.targets,

@@ -258,16 +258,17 @@ def test_train_verbose_sets_the_classifiers_verbose(image_set, tmp_path, capsys,
     _no_traceback(captured)
 
 
-def test_evaluate_view_protocol_on_coil100_angles(coil100_a_dir, capsys):
+def test_evaluate_view_protocol_on_coil100_angles(coil_six, capsys):
     from vplnet import make_classifier
     from vplnet.evaluation import cross_validate_predict, task_report
 
-    argv = ["evaluate", str(coil100_a_dir), "--columns", "object=object,pose=angle_deg",
+    # COIL-100 objects 2..7 at their 72 angles (tests/conftest.py), compared with the library
+    argv = ["evaluate", str(coil_six), "--columns", "object=object,pose=angle_deg",
             "--protocol", "view", "--every", "6", "--n-vq", "4", "--n-pca", "4",
             "--n-llm", "4"]
     assert main(argv) == 0
     out = capsys.readouterr().out
-    s = load_image_set(coil100_a_dir, columns={"object": "object", "pose": "angle_deg"})
+    s = load_image_set(coil_six, columns={"object": "object", "pose": "angle_deg"})
     Y_pred, test = cross_validate_predict(
         make_classifier("recommended", n_vq=4, n_pca=4, n_llm=4, random_state=0),
         s.windows(Window()), s.targets,

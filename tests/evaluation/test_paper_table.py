@@ -63,8 +63,11 @@ def test_leave_one_out_runs_each_fold_with_one_blas_thread():
         def predict(self, X):
             return np.array([max(self.threads_, default=1)] * len(X))
 
+    from threadpoolctl import threadpool_limits
+
     X, y = np.arange(4.0)[:, None], np.arange(4)
-    assert leave_one_out_predict(_Probe(), X, y).tolist() == [1, 1, 1, 1]
+    with threadpool_limits(limits=2, user_api="blas"):  # the tests' own limit is 1 (conftest)
+        assert leave_one_out_predict(_Probe(), X, y).tolist() == [1, 1, 1, 1]
     with pytest.raises(ValueError, match="blas_threads=0 should be a positive int or None"):
         leave_one_out_predict(_Probe(), X, y, blas_threads=0)
 

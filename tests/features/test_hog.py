@@ -87,7 +87,8 @@ def coil100_windows(source, request):
     if source == "synthetic":
         return _windows.windows(20, (59, 81), seed=4)
     coil100_a_dir = request.getfixturevalue("coil100_a_dir")
-    data = load_image_set(coil100_a_dir, columns={"object": "object", "pose": "angle_deg"})
+    data = load_image_set(coil100_a_dir, columns={"object": "object", "pose": "angle_deg"},
+                          verify=False)  # the 70 chosen are decoded by windows()
     return data.select(np.arange(0, len(data), 50)).windows(Window())
 
 

@@ -39,8 +39,11 @@ def _close_figures():
 @pytest.fixture(scope="module")
 def mixed(lsa16_dir, coil100_a_dir):
     """6 LSA16 handshapes + 5 COIL-100 objects, 12 images each, as 81 x 59 windows."""
-    g = load_image_set(lsa16_dir, columns={"gesture": "class_name", "group": "subject"})
-    o = load_image_set(coil100_a_dir, columns={"file": "file", "object": "object"})
+    # verify=False: only the 132 images mixed are decoded (by windows()), not all 4298
+    g = load_image_set(lsa16_dir, columns={"gesture": "class_name", "group": "subject"},
+                       verify=False)
+    o = load_image_set(coil100_a_dir, columns={"file": "file", "object": "object"},
+                       verify=False)
     g = g.select(np.isin(g.targets[:, 0], ["five", "fist", "index", "L", "thumb", "V"]))
     o = o.select(np.isin(o.targets[:, 1], ["2", "7", "12", "17", "22"]))
     s = mix_image_sets([g, o], per_class=12, random_state=0)

@@ -19,12 +19,12 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy is imported
 
-from pathlib import Path  # noqa: E402
+from pathlib import Path
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
+import numpy as np
+import pytest
 
-import _windows  # noqa: E402
+import _windows
 
 DATA_DIR = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 _SEED = int(os.environ.get("VPLNET_SEED", np.random.SeedSequence().entropy % 10_000))

@@ -8,7 +8,6 @@ class, and the recording shows only stops between the swap's start and end."""
 import json
 import signal
 import sys
-import time
 import warnings
 from pathlib import Path
 
@@ -85,19 +84,21 @@ def test_a_fifth_gesture_taught_through_the_page_is_recognised_after_the_swap(
             b.wait_for("document.getElementById('conn').textContent.startsWith('live')")
             up = "button.cls[data-label='gesture:up']"
             assert b.evaluate("document.querySelectorAll('button.cls').length") == 5
-            # hold "up" for 2.5 s: the instructor shows it, every 2nd frame is labelled
+            # hold "up" until 15 frames are labelled: the instructor shows it, every 2nd
+            # frame is labelled (not a fixed time: the simulator's frame rate varies)
             b.mouse_down(up)
-            time.sleep(2.5)
+            b.wait_for(f"Number(document.querySelector(\"{up} .count\").textContent) >= 15",
+                       timeout=60)
             b.mouse_up(up)
-            b.wait_for(f"Number(document.querySelector(\"{up} .count\").textContent) >= 15")
             b.click("button.act[data-label='refit']")
             live.wait_line("teach: refit accepted", 120)
             live.wait_line("swapped", 30)
-            # shown again after the swap: the new model's decisions
+            # shown again after the swap until the new model recognises it (its decision
+            # is recorded; the recording is checked below)
             b.mouse_down(up)
-            time.sleep(2.0)
+            b.wait_for("fetch('/state.json').then(r => r.json())"
+                       ".then(s => s.scene === 'gesture:up')", timeout=60)
             b.mouse_up(up)
-            time.sleep(0.3)
             assert not b.console, b.console
     finally:
         rc = live.close()

@@ -1,14 +1,18 @@
-"""`vplnet data mix`: LSA16 handshapes + COIL-100 objects into one labelled set."""
+"""`vplnet data mix`: LSA16 handshapes + COIL-100 objects into one labelled set.
+
+The objects come from ``coil_six`` (tests/conftest.py: COIL-100 objects 2..7, the shared
+images): the command reads and checks every image of its inputs before it keeps the
+classes asked for, and objects 2 and 7 are all these tests mix."""
 
 from vplnet.cli import main
 from vplnet.data import load_image_set
 
 
-def test_data_mix_writes_a_readable_mixed_set(lsa16_dir, coil100_a_dir, tmp_path, capsys):
+def test_data_mix_writes_a_readable_mixed_set(lsa16_dir, coil_six, tmp_path, capsys):
     out = tmp_path / "mixed"
     code = main(["data", "mix", "--gestures", str(lsa16_dir),
                  "--gesture-columns", "gesture=class_name,group=subject",
-                 "--gesture-classes", "five,fist", "--objects", str(coil100_a_dir),
+                 "--gesture-classes", "five,fist", "--objects", str(coil_six),
                  "--object-columns", "object=object", "--object-classes", "2,7",
                  "--per-class", "4", "--seed", "3", "--out", str(out)])
     assert code == 0
@@ -34,13 +38,13 @@ def test_data_mix_bad_usage(lsa16_dir, tmp_path, capsys):
     assert "folder is not empty" in capsys.readouterr().err
 
 
-def test_data_mix_groups_objects_by_view_ranges(lsa16_dir, coil100_a_dir, tmp_path, capsys):
+def test_data_mix_groups_objects_by_view_ranges(lsa16_dir, coil_six, tmp_path, capsys):
     from vplnet.data import load_image_set
 
     out = tmp_path / "mix"
     assert main(["data", "mix", "--gestures", str(lsa16_dir), "--gesture-columns",
                  "gesture=class_name,group=subject", "--gesture-classes", "five,four",
-                 "--objects", str(coil100_a_dir), "--object-columns",
+                 "--objects", str(coil_six), "--object-columns",
                  "object=object,pose=angle_deg", "--object-classes", "2,7",
                  "--object-group-by-views", "4", "--out", str(out)]) == 0
     s = load_image_set(out)
@@ -50,7 +54,7 @@ def test_data_mix_groups_objects_by_view_ranges(lsa16_dir, coil100_a_dir, tmp_pa
     first = obj & (s.groups == "views 1/4") & (s.targets[:, 1] == "2")
     assert s.poses[first].min() == 0 and s.poses[first].max() == 85
     assert set(s.groups[~obj]) == {f"{v}" for v in range(1, 11)}
-    assert main(["data", "mix", "--objects", str(coil100_a_dir), "--object-columns",
+    assert main(["data", "mix", "--objects", str(coil_six), "--object-columns",
                  "object=object", "--object-classes", "2", "--object-group-by-views", "1",
                  "--out", str(tmp_path / "bad")]) == 2
     assert "n_groups=1 should be an integer >= 2" in capsys.readouterr().err

@@ -27,7 +27,10 @@ import pytest
 import _windows
 
 DATA_DIR = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
-_SEED = int(os.environ.get("VPLNET_SEED", np.random.SeedSequence().entropy % 10_000))
+# drawn once, by the first process that reads this (pytest's main one): the environment
+# carries it to the worker processes of pytest-xdist, so every test sees the header's seed
+_SEED = int(os.environ.setdefault("VPLNET_SEED",
+                                  str(np.random.SeedSequence().entropy % 10_000)))
 
 
 def pytest_report_header(config):

@@ -4,6 +4,7 @@ exit 2 with a message, a failed run exit 1, never a traceback."""
 import argparse
 import re
 
+import numpy as np
 import pytest
 
 from vplnet.cli import _common, _types, demo, main
@@ -15,7 +16,30 @@ def _private_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("VPLNET_CACHE_DIR", str(tmp_path / "vplnet-cache"))
 
 
-def test_demo_quick_prints_the_table_next_to_the_papers_numbers(capsys):
+@pytest.fixture(scope="module")
+def demo_tables():
+    """The demo's leave-one-out table computed once per set and rows, for the demo runs of
+    this module: the first run of ``demo --quick --seed 3`` computes it (the real
+    ``paper_table``), the plot test's runs of the same set take its rows and pay for their
+    plots only.  Returns the tables computed, by key."""
+    import hashlib
+
+    real, tables = demo.paper_table, {}
+
+    def paper_table_once(X, Y, *, estimators, **kwargs):
+        estimators = list(estimators)
+        key = (hashlib.sha256(np.ascontiguousarray(X).tobytes()).hexdigest(),
+               "|".join(map(str, np.asarray(Y).ravel())), repr(estimators))
+        if key not in tables:
+            tables[key] = real(X, Y, estimators=estimators, **kwargs)
+        return tables[key]
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(demo, "paper_table", paper_table_once)
+        yield tables
+
+
+def test_demo_quick_prints_the_table_next_to_the_papers_numbers(capsys, demo_tables):
     # the simulated default scenario is tested in tests/sim/test_generate.py
     assert main(["demo", "--quick", "--scene", "synthetic", "--seed", "3"]) == 0
     out = capsys.readouterr().out
@@ -42,30 +66,21 @@ def test_demo_quick_prints_the_table_next_to_the_papers_numbers(capsys):
     assert re.search(r"wall time: \d+\.\d s", out)
 
 
-def test_demo_plot_writes_the_sweep_figure(tmp_path, monkeypatch, capsys):
+def test_demo_plot_writes_the_sweep_figure(tmp_path, monkeypatch, capsys, demo_tables):
     monkeypatch.setattr(demo, "FIG8_GRID", {"n_vq": [1, 2], "n_pca": [4]})  # a small grid
-    # the table (the demo's leave-one-out, tested above) is the same for both files: the
-    # first run computes it, the second takes its rows, so the second pays for its plot only
-    real_table, tables = demo.paper_table, []
-
-    def table_once(*args, **kwargs):
-        if not tables:
-            tables.append(real_table(*args, **kwargs))
-        return tables[0]
-
-    monkeypatch.setattr(demo, "paper_table", table_once)
-    # the default --n-jobs (two workers), then one
+    # the set and table of the test above (demo_tables: computed there, or by the first
+    # run here when this test runs alone); the default --n-jobs (two workers), then one
     for name, magic, jobs in (("fig8.png", b"\x89PNG\r\n\x1a\n", []),
                               ("fig8.svg", b"<?xml", ["--n-jobs", "1"])):
         path = tmp_path / name
-        assert main(["demo", "--quick", "--scene", "synthetic", *jobs,
+        assert main(["demo", "--quick", "--scene", "synthetic", "--seed", "3", *jobs,
                      "--plot", str(path)]) == 0
         out = capsys.readouterr().out
         assert path.read_bytes().startswith(magic)
         assert re.search(rf"  Fig\. 8: {re.escape(str(path))} \(stratified 5-fold sweep, "
                          r"\d+\.\d s\)", out)
         assert "VPL (N_VQ=12 N_PCA=8 N_LLM=20)" in out  # the table, then the plot's line
-    assert len(tables) == 1
+    assert len(demo_tables) == 1  # one set, one table
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fig8.png", "fig8.svg"]  # no temporary
     # a format it cannot write is bad usage, refused before any work
     assert main(["demo", "--quick", "--plot", str(tmp_path / "fig8.gif")]) == 2

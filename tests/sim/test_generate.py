@@ -213,6 +213,10 @@ def test_the_demo_generates_once_then_reads_its_cache(monkeypatch, tmp_path, cap
     monkeypatch.setenv("VPLNET_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(common, "QUICK_SET", {"n_gestures": 12, "n_grasps": 10})
     monkeypatch.setattr(demo, "QUICK_SET", {"n_gestures": 12, "n_grasps": 10})
+    # the paper's two rows (VPL, plain PCA) only: the cache is under test here, the
+    # recommended rows of the table are tested in tests/cli/test_cli.py
+    real_estimators = demo.demo_estimators
+    monkeypatch.setattr(demo, "demo_estimators", lambda seed: real_estimators(seed)[:2])
     # a set cached by an older generator (no outcome column, stability = the outcome) is
     # not reused: the folder name carries the generator's version
     from vplnet.sim import GENERATOR_VERSION

@@ -516,9 +516,18 @@ def _values(dtype):
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
 def test_fuzz_values_are_held_exactly_by_their_dtype(dtype):
-    for v in _values(dtype):
-        assert float(dtype(v)) == v
-    assert 1.0 + float(np.finfo(dtype).eps) in _values(dtype)  # the hair-off tie survives
+    values = _values(dtype)
+    # hypothesis itself accepts every value for an array of this dtype (6.17x refuses one
+    # the dtype cannot hold: the break this guards against)
+    draw = hypothesis.find(hnp.arrays(dtype, len(values), elements=st.sampled_from(values),
+                                      unique=True), lambda a: True)
+    assert sorted(draw.tolist()) == values
+    # the cast kept what the values are for: hair-off ties on both sides of 1, a tiny
+    # value that is not 0, and both signs of a tiny gradient
+    info = np.finfo(dtype)
+    assert {1.0 + float(info.eps), 1.0 - float(info.epsneg), 1.0} <= set(values)
+    assert float(info.smallest_subnormal) in values and float(info.smallest_subnormal) > 0
+    assert float(dtype(1e-20)) in values and -float(dtype(1e-20)) in values
 
 
 @st.composite

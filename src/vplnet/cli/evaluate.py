@@ -31,9 +31,9 @@ from vplnet.evaluation import (
     cross_validate_predict,
     format_table,
     nested_cross_validate,
+    paper_result_of,
     task_report,
 )
-from vplnet.evaluation._paper import paper_result_of
 from vplnet.evaluation._tune import config_text
 from vplnet.features import describe_descriptor
 

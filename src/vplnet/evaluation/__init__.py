@@ -21,6 +21,7 @@ from vplnet.evaluation._paper import (
     PaperResult,
     format_table,
     paper_estimators,
+    paper_result_of,
     paper_table,
 )
 from vplnet.evaluation._plan import FIG8_GRID
@@ -66,6 +67,7 @@ __all__ = [
     "make_splitter",
     "nested_cross_validate",
     "paper_estimators",
+    "paper_result_of",
     "paper_table",
     "scene_labels",
     "sweep",

@@ -15,11 +15,11 @@ from sklearn.base import BaseEstimator, clone
 
 from vplnet._version import __version__
 from vplnet.evaluation import (
-    PAPER_RESULTS,
     PLAIN_PCA,
     PROTOCOLS,
     ResultRow,
     cross_validate_predict,
+    paper_result_of,
     target_table,
 )
 from vplnet.evaluation import baselines as make_baselines
@@ -177,19 +177,6 @@ def _configuration(est, n_features):
     return (f"{type(est).__name__}: features {features}, N_VQ={p['n_vq']}, "
             f"N_PCA={p['n_pca']}, N_LLM={p['n_llm']}, {p['llm_mode']} LLM, cells by "
             f"{p['cell_assignment']}")
-
-
-def _paper_of(est):
-    """The paper's figures for this configuration: its N_VQ, N_PCA and N_LLM on raw
-    windows (the paper had no descriptor), else None."""
-    p = est.get_params(deep=False) if hasattr(est, "get_params") else {}
-    if _features_of(est) != "raw":
-        return None
-    for r in PAPER_RESULTS:
-        if all(p.get(k) == v for k, v in r.params.items()):
-            return r
-    return None
-
 
 
 def _png(fig, dpi):
@@ -400,7 +387,7 @@ def _cross_validate(estimator, others, X, Y, cv, say):
     def row(label, est, y_true, pred, t0):
         return ResultRow.from_predictions(label, y_true, pred, estimator=est, **fields,
                                           seconds=time.perf_counter() - t0,
-                                          paper=_paper_of(est), features=_features_of(est))
+                                          paper=paper_result_of(est), features=_features_of(est))
 
     rows = []
     p = estimator.get_params(deep=False)

@@ -237,9 +237,27 @@ class Browser:
             raise AssertionError(f"no element matches {selector!r}")
         return r
 
-    def _centre(self, selector):
-        r = self.rect(selector)
-        return r["x"] + r["width"] / 2, r["y"] + r["height"] / 2
+    def _centre(self, selector, timeout=10.0):
+        """The centre of ``selector`` once the layout has settled there: the same rectangle
+        twice in a row, and the element (or one inside it) is what a pointer at that point
+        hits.  A page whose first state moves its parts (the frame's height, the window
+        shown) would otherwise take a press computed before the move somewhere else."""
+        deadline = time.monotonic() + timeout
+        prev = None
+        while True:
+            r = self.rect(selector)
+            x, y = r["x"] + r["width"] / 2, r["y"] + r["height"] / 2
+            hit = self.evaluate(
+                f"(() => {{ const e = document.querySelector({json.dumps(selector)});"
+                f" const h = document.elementFromPoint({x}, {y});"
+                " return !!(e && h && e.contains(h)); })()")
+            if hit and r == prev:
+                return x, y
+            if time.monotonic() > deadline:
+                raise AssertionError(f"{selector!r} not settled under the pointer after "
+                                     f"{timeout:g} s (rect {r}, hit {hit})")
+            prev = r
+            time.sleep(0.05)
 
     def mouse_move(self, x, y):
         self.send("Input.dispatchMouseEvent", type="mouseMoved", x=x, y=y, button="none")

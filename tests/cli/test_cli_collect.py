@@ -102,11 +102,14 @@ def test_click_hold_and_key_in_headless_chromium(tmp_path):
     with Collect(out) as run, Browser(1200, 900) as b:
         b.navigate(run.url)
         b.wait_for("document.getElementById('conn').textContent.startsWith('live')")
+        # the first frame shown (its state sets the frame's height: the buttons move)
+        b.wait_for("document.getElementById('window').className === ''", timeout=30)
         assert b.evaluate("document.title") == "vplnet collect"
         left = "button.cls[data-label='gesture:left']"
         right = "button.cls[data-label='gesture:right']"
         b.click(left)
-        assert wait(lambda: len(rows(out)) == 1)
+        assert wait(lambda: len(rows(out)) == 1), (b.evaluate(
+            "document.getElementById('input-error').textContent"), run.lines[-10:])
         got = settled(out)
         assert len(got) == 1
         row = got[0]

@@ -47,12 +47,18 @@ class Frame(NamedTuple):
         Where the source is a live stream with its own time (a ROS topic): the camera's
         ``header.stamp`` in ns since the epoch (its receive time where the stamp is
         zero), from which the loop measures the frame's age; None otherwise.
+    shows : str or None
+        What the frame shows, where the source knows it (the simulated instructor of
+        ``vplnet collect --source sim``: ``"gesture:left"``, ``"object:cube"``, or
+        ``"gesture:none"`` for the empty table); None for a camera, a video, a topic.
+        :class:`~vplnet.live.Collector` captures a held class only on frames that show it.
     """
 
     image: np.ndarray
     t_ns: int
     index: int
     stamp_ns: int | None = None
+    shows: str | None = None
 
 
 def _cv2():
@@ -134,7 +140,8 @@ class FrameSource:
                 if self.end_reason is None:
                     self.end_reason = f"{self.name} ended after {self.frames_read} frames"
                 return
-            frame = Frame(image, self._timestamp(), self.frames_read, self._stamp())
+            frame = Frame(image, self._timestamp(), self.frames_read, self._stamp(),
+                          self._shows())
             self.frames_read += 1
             yield frame
 
@@ -147,6 +154,11 @@ class FrameSource:
     def _stamp(self):
         """The frame's own stamp (ns since the epoch) where the source has one that is
         live (a ROS topic), else None."""
+        return None
+
+    def _shows(self):
+        """What the image ``_read`` returned last shows (``"gesture:left"``), where the
+        source knows it (the simulated instructor); None otherwise."""
         return None
 
     def _open(self):

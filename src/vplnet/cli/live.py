@@ -62,7 +62,7 @@ from vplnet.live import (
 from vplnet.live._collect_sim import CollectSimSource
 from vplnet.live._scenario import run_approach, train_scenario_model
 from vplnet.live._signals import Terminated, stop_on_signals
-from vplnet.sim import HandCameraScene, SimUnavailable
+from vplnet.sim import CONDITION_PRESETS, HandCameraScene, SimUnavailable, parse_conditions
 
 _HELP_SOURCE = ("camera:INDEX | video:PATH | folder:PATH | ros:ws://HOST:PORT/TOPIC (a "
                 "sensor_msgs/CompressedImage topic if it ends in /compressed, else "
@@ -211,6 +211,14 @@ def add(subparsers) -> None:
                         "their object, 61 of 1,711 motions in a wrong direction; "
                         "recommended: 70 %%, no wrong motion, but the bolt is taken for the "
                         "bar in the grip (seed 0; docs/benchmarks.md) (default: paper)")
+    s.add_argument("--conditions", nargs="+", default=None, metavar="SPEC",
+                   help="with --scenario: the background and light of the scene the episodes "
+                        "run in, as vplnet sim generate --conditions takes them (a preset: "
+                        + ", ".join(CONDITION_PRESETS) + "; or key=value,... after an "
+                        "optional preset: table=0..1, texture=none|checker|grain, "
+                        "light=SCALE, lights=1..4, spot=0|1, shadows=0|1, jitter=SD); "
+                        "several SPECs run the episodes under each in turn, the model "
+                        "trained once, in the paper's conditions (default: paper)")
     p.add_argument("--features", default=None, metavar="SPEC",
                    help="with a MODEL: refuse it unless it was trained on these features "
                         "(raw, hog[:PARAM=VALUE,...]); with --scenario and no MODEL: the "
@@ -428,6 +436,9 @@ def _run(args) -> int:
         raise UsageError("--teach runs with a MODEL and --source (not --scenario)")
     if args.bind is not None and args.view is None and args.teach is None:
         raise UsageError("--bind is the view's address: it needs --view or --teach")
+    if args.conditions is not None and args.scenario is None:
+        raise UsageError("--conditions sets the scene of --scenario approach (the simulator's "
+                         "background and light); it needs --scenario")
     _check_outputs(args)
     if args.scenario is not None:
         return _run_scenario(args)
@@ -557,10 +568,25 @@ def _view(args, log, teaching):
         raise UsageError(f"--bind {host}: {exc}") from None
 
 
+def _scenario_conditions(args):
+    """``--conditions``' SPECs, each checked by the simulator's own parser (before training)."""
+    specs = args.conditions or ["paper"]
+    for spec in specs:
+        try:
+            parse_conditions(spec)
+        except ValueError as exc:
+            raise UsageError(f"--conditions {spec!r}: {exc}") from None
+    if len(set(specs)) < len(specs):
+        raise UsageError(f"--conditions {' '.join(specs)}: a SPEC is given twice")
+    return specs
+
+
 def _run_scenario(args) -> int:
     if args.source not in (None, "sim") or args.robot not in ("sim", "jsonl"):
         raise UsageError("--scenario approach runs on the simulator: --source sim --robot sim")
     log = _safe_log
+    specs = _scenario_conditions(args)
+    reports = []
     try:
         if args.model is None:
             if window_options_given(args):
@@ -581,9 +607,13 @@ def _run_scenario(args) -> int:
                 view.__enter__()
                 log(f"view on {view.url}")
             with recorder if recorder is not None else contextlib.nullcontext():
-                report = run_approach(model, window, cal, episodes=args.episodes,
-                                      seed=args.seed, view=view, log=log,
-                                      max_regrasps=args.max_regrasps, recorder=recorder)
+                for spec in specs:
+                    if len(specs) > 1:
+                        log(f"conditions {spec}: {args.episodes} episodes")
+                    reports.append(run_approach(
+                        model, window, cal, episodes=args.episodes, seed=args.seed, view=view,
+                        log=log, max_regrasps=args.max_regrasps, recorder=recorder,
+                        conditions=spec))
             if recorder is not None:
                 log(f"recorded to {args.record} ({sum(recorder.messages.values())} messages)")
         finally:
@@ -593,9 +623,28 @@ def _run_scenario(args) -> int:
         raise RunError(str(exc)) from None
     except (LiveLoopError, RecorderError, ImportError, OSError) as exc:
         raise RunError(str(exc)) from None
-    print(f"approach scenario, {report.n} episodes (seed {args.seed}):")
-    print(report.text())
+    for report in reports:
+        print(f"approach scenario, {report.n} episodes (seed {args.seed}, conditions "
+              f"{report.conditions}):")
+        print(report.text())
+    if len(reports) > 1:
+        print(_conditions_table(reports))
     if args.stats_json:
-        _write_json(args.stats_json, {"summary": report.summary(),
-                                      "episodes": report.episodes})
+        runs = [{"conditions": r.conditions, "summary": r.summary(), "episodes": r.episodes}
+                for r in reports]
+        # one run: its figures at the top, as before; several: one entry per SPEC
+        _write_json(args.stats_json, runs[0] if len(runs) == 1 else {"conditions": runs})
     return 0
+
+
+def _conditions_table(reports):
+    """The scenario under each conditions SPEC, one line each (what docs/sim.md shows)."""
+    head = (f"  {'conditions':<22}{'success':>8}{'wrong':>7}{'no gesture':>11}"
+            f"{'identified':>11}{'motions':>9}")
+    rows = ["by conditions:", head]
+    for r in reports:
+        s = r.summary()
+        rows.append(f"  {r.conditions:<22}{100 * s['success_rate']:>7.0f}%"
+                    f"{s['motions_wrong_direction']:>7}{s['motions_without_gesture']:>11}"
+                    f"{100 * s['object_identified_rate']:>10.0f}%{s['motions']:>9}")
+    return "\n".join(rows)

@@ -49,7 +49,7 @@ from sklearn.base import clone
 
 from vplnet.data import Window, load_image_set
 from vplnet.nets import HandCameraClassifier
-from vplnet.sim import GESTURE_HEIGHT, OBJECTS, HandCameraScene, generate_set
+from vplnet.sim import GESTURE_HEIGHT, OBJECTS, HandCameraScene, generate_set, parse_conditions
 
 from ._commands import GraspConfig, MotionController, StabilityPolicy, Workspace
 from ._decision import Decider, calibrate
@@ -109,6 +109,16 @@ def train_scenario_model(*, n_gestures=360, n_grasps=60, n_none=60, seed=0, size
     log(f"scenario model: {len(X)} simulated windows ({n_gestures} gestures, {n_grasps} "
         f"grasps, {len(Xn)} without a hand) in {time.perf_counter() - t:.1f} s")
     return model, window, cal
+
+
+def _conditions_name(conditions):
+    """The conditions' name for a report: the text as given, ``"paper"`` for the default."""
+    if conditions is None or conditions == "":
+        return "paper"
+    if isinstance(conditions, str):
+        return conditions.strip()
+    c = parse_conditions(conditions).to_dict()
+    return ",".join(f"{k}={v}" for k, v in c.items())
 
 
 def part_identified(part, identified):
@@ -185,6 +195,7 @@ class ScenarioReport:
     """What N episodes of the approach scenario gave (see the module notes)."""
 
     episodes: list = field(default_factory=list)
+    conditions: str = "paper"  # the scene's conditions, as given (see run_approach)
 
     @property
     def n(self):
@@ -199,6 +210,7 @@ class ScenarioReport:
     def summary(self):
         ok = [e["time_s"] for e in self.episodes if e["success"]]
         return {
+            "conditions": self.conditions,
             "episodes": self.n,
             "success_rate": self.rate("success"),
             "mean_time_s": float(np.mean(ok)) if ok else math.nan,
@@ -238,8 +250,15 @@ class ScenarioReport:
 
 def run_approach(model, window, calibration, *, episodes=10, seed=0, view=None, log=None,
                  size=(162, 118), frame_period=1 / 30, time_limit=30.0, max_regrasps=2,
-                 recorder=None):
+                 recorder=None, conditions=None):
     """Run the approach scenario; returns a :class:`ScenarioReport`.
+
+    ``conditions`` (a :class:`~vplnet.sim.Conditions` or its text, as
+    :func:`~vplnet.sim.parse_conditions` reads it: ``"dim"``, ``"checker,lights=2"``) are
+    the background and light of the scene the episodes run in; default the paper's.  The
+    model is whatever the caller trained (the scenario's own, :func:`train_scenario_model`,
+    sees the paper's conditions only), so other conditions measure how it copes with a
+    light or a table it has never seen.
 
     ``recorder`` (entered by the caller, e.g. a :class:`~vplnet.live.McapRecorder`) records
     every episode's loop into one recording -- the configuration once, each later
@@ -250,9 +269,11 @@ def run_approach(model, window, calibration, *, episodes=10, seed=0, view=None, 
     log = log or (lambda msg: None)
     rng = np.random.default_rng(seed)
     grasps = GraspConfig.from_dict({"default": {"descend": 0.0}})
-    report = ScenarioReport()
+    spec = None if conditions is None else parse_conditions(conditions)
+    report = ScenarioReport(conditions=_conditions_name(conditions))
     names = list(OBJECTS)
-    with HandCameraScene(*size) as scene:
+    # the scene of the paper's conditions is built as before (HandCameraScene(*size))
+    with HandCameraScene(*size, **({} if spec is None else {"conditions": spec})) as scene:
         robot = SimRobot(scene, rng=np.random.default_rng([seed, 7]))
         motions = []  # (frame, world displacement direction)
         orig = robot._send

@@ -118,8 +118,10 @@ def test_stats_to_dict_holds_every_figure_as_json():
     d = stats.to_dict()
     assert json.loads(json.dumps(d)) == json.loads(json.dumps(d))  # plain JSON values
     # every field of LoopStats, the latencies as median and p90 per stage, and fps
-    fields = set(LoopStats.__dataclass_fields__) - {"latency_ns", "frame_age_ns"}
+    fields = set(LoopStats.__dataclass_fields__) - {"latency_ns", "frame_age_ns", "latency",
+                                                    "frame_age"}
     assert set(d) == fields | {"fps", "latency_ms_median", "latency_ms_p90",
+                               "latency_ms_mean", "latency_ms_max",
                                "frame_age_ms_median", "frame_age_ms_p90"}
     assert {k: d[k] for k in fields - {"gestures_commanded"}} == \
         {k: getattr(stats, k) for k in fields - {"gestures_commanded"}}
@@ -128,6 +130,8 @@ def test_stats_to_dict_holds_every_figure_as_json():
     assert d["latency_ms_median"]["preprocess"] == 2.0 and d["latency_ms_median"]["total"] == 5.0
     assert d["latency_ms_p90"]["total"] == pytest.approx(5.8)
     assert np.isnan(d["latency_ms_median"]["classify"])
+    assert d["latency_ms_mean"]["total"] == 5.0 and d["latency_ms_max"]["preprocess"] == 3.0
+    assert np.isnan(d["latency_ms_max"]["classify"])
     # what vplnet live --stats-json wrote before to_dict existed: every key is still there
     assert {"frames", "processed", "malformed", "rejected", "motion_commands", "stops",
             "dropped", "grasps", "regrasps", "outcome", "stabilities", "end_reason",

@@ -22,9 +22,10 @@ dead-man), and act:
 The frame-to-command latency of every frame is measured with ``time.perf_counter_ns`` from
 the moment the loop received the frame from the source, split into preprocessing (the window),
 classification (recognition, rejection and smoothing) and command (the controller and the
-robot call).  A watchdog thread stops the robot when no command has confirmed a motion for
-``deadman_s`` (frames that stop arriving cannot keep it moving); it waits and reads the
-time through the loop's ``clock`` (:class:`SystemClock` unless a test gives a fake one).
+robot call), and summarised as it comes (:meth:`LoopStats.add_latency`: streaming summaries
+and the last frames' values, so a run of days keeps the same memory).  A watchdog thread
+stops the robot when no command has confirmed a motion for ``deadman_s`` (frames that stop
+arriving cannot keep it moving); it waits and reads the time through the loop's ``clock`` (:class:`SystemClock` unless a test gives a fake one).
 When the robot's link drops, the history is forgotten, so motion resumes only after a fresh
 k-of-n agreement on frames seen after the reconnect.  Ctrl-C stops the robot before
 :meth:`LiveLoop.run` returns (``stats.interrupted``).
@@ -63,16 +64,17 @@ counted (``stats.swaps``) and recorded (``recorder.status({"event": "model swap"
 A model file that does not load is logged and the old model kept.
 
 **Frame age**: where a source gives frames a live stamp (``Frame.stamp_ns``: a ROS topic),
-each frame's age when the loop takes it (now minus the stamp, on the epoch clock) is in
-``stats.frame_age_ns`` and in the view; ``stats.source_dropped`` counts the frames the
-source replaced by newer ones before the loop took them (latest frame only).
+each frame's age when the loop takes it (now minus the stamp, on the epoch clock) is
+summarised in ``stats.frame_age`` (the last ones in ``stats.frame_age_ns``) and shown in the
+view; ``stats.source_dropped`` counts the frames the source replaced by newer ones before the
+loop took them (latest frame only).
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 
 import numba
 import numpy as np
@@ -171,7 +173,10 @@ class LiveLoop:
         self.stats = LoopStats()
         self.phase = "guide"
         self.cue = None
-        self._link_events = []
+        # the link's ups and downs since the last frame (the robot's transport thread
+        # appends, the loop takes them; bounded: a link that flaps while no frame comes
+        # keeps its last 64 changes, and only the last one says whether it is up)
+        self._link_events = deque(maxlen=64)
         # re-entrant: a signal raised in the main thread just after it took the lock
         # must not keep the final stop (also sent from the main thread) from being sent
         self._send_lock = threading.RLock()
@@ -405,7 +410,7 @@ class LiveLoop:
             t0 = time.perf_counter_ns()  # latency from here; decisions use frame.t_ns
             stats.frames += 1
             while self._link_events:
-                up = self._link_events.pop(0)
+                up = self._link_events.popleft()
                 self.decider.reset()
                 self._record("status", {"event": "link", "connected": up})
                 if up:
@@ -418,7 +423,7 @@ class LiveLoop:
             stamp = getattr(frame, "stamp_ns", None)
             if stamp is not None:
                 age = time.time_ns() - int(stamp)
-                stats.frame_age_ns.append(age)
+                stats.add_frame_age(age)
             tf = frame.t_ns
             dt = 1 / 30 if prev_t is None else min(max((tf - prev_t) / 1e9, 1e-3), 0.5)
             prev_t = tf
@@ -469,8 +474,7 @@ class LiveLoop:
             lat = {"preprocess": t1 - t0, "classify": t2 - t1, "command": t3 - t2,
                    "total": t3 - t0}
             d.latency_ns = lat
-            for k, v in lat.items():
-                stats.latency_ns[k].append(v)
+            stats.add_latency(lat)
             self._record("frame", frame, win)
             self._record("decision", d, self.phase, age)
             if self._fault is not None:
@@ -661,16 +665,12 @@ class LiveLoop:
     def _judge(self):
         votes = Counter(self._judged)
         stability = votes.most_common(1)[0][0] if votes else ""
-        self.stats.stabilities.append(stability)
         objects = Counter(self._judged_objects)
-        if objects:
-            seen = objects.most_common(1)[0][0]
-            self.stats.objects.append(seen)
-            if self.grasp_object is None:  # identified in the grip: its pose from now on
-                self.grasp_object = seen
-                self.grasp_pose = self.grasp_config.pose(seen)
-        else:
-            self.stats.objects.append("")
+        seen = objects.most_common(1)[0][0] if objects else ""
+        self.stats.add_judgement(stability, seen)
+        if seen and self.grasp_object is None:  # identified in the grip: its pose from now on
+            self.grasp_object = seen
+            self.grasp_pose = self.grasp_config.pose(seen)
         action = self.policy.decide(stability, self._attempt_regrasps)
         self.log(f"grasp of {self.grasp_object}: {stability or 'not recognised'} -> {action}")
         if action == "accept":

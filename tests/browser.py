@@ -201,7 +201,9 @@ class Browser:
 
     # -- the page ---------------------------------------------------------------------------
     def navigate(self, url):
-        """Open ``url`` and wait for its load event."""
+        """Open ``url`` and wait for its load event (a served command's ``run.url`` opens
+        its ``.login``: the printed URL that logs the browser in; tests/served.py)."""
+        url = getattr(url, "login", url)
         self.events.clear()
         result = self.send("Page.navigate", url=url)
         if result.get("errorText"):

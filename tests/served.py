@@ -1,6 +1,7 @@
 """A ``python -m vplnet COMMAND`` process that serves the live view (``collect``, ``live
 --teach``), for tests that drive it: its stderr read as it comes, the view's URL and token
-taken from its "view on URL ... token ..." line, a clean end by SIGTERM."""
+taken from its "view on URL ... token ..." line (the URL carries the token: opening it logs
+a browser in), a clean end by SIGTERM."""
 
 from __future__ import annotations
 
@@ -15,6 +16,18 @@ import time
 _VIEW = re.compile(r"view on (\S+).*\btoken:? ([\w-]+)\)")
 
 
+class ViewURL(str):
+    """The view's address ``http://HOST:PORT/`` (so that ``url + "state.json"`` and
+    ``urlparse(url)`` work) that keeps the printed URL, which logs a browser in, as
+    ``.login`` (``?token=...``): tests/browser.py's ``navigate`` opens that one."""
+
+    def __new__(cls, printed):
+        base = printed.split("?", 1)[0]
+        self = super().__new__(cls, base)
+        self.login = printed
+        return self
+
+
 class ServedCommand:
     """``python -m vplnet *argv``, waited for until its view is up (``start_s``)."""
 
@@ -26,7 +39,8 @@ class ServedCommand:
         self.lines = []
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
-        self.url, self.token = _VIEW.search(self.wait_line("view on ", start_s)).groups()
+        url, self.token = _VIEW.search(self.wait_line("view on ", start_s)).groups()
+        self.url = ViewURL(url)
 
     def _read(self):
         for line in self.proc.stderr:

@@ -81,7 +81,8 @@ def request(url, method="GET", host=None, headers=None, body=None):
         h["Host"] = host  # a Host header given replaces http.client's own
     if body is None and method == "POST":
         body = b"x"
-    conn.request(method, u.path or "/", body=body, headers=h)
+    path = (u.path or "/") + (f"?{u.query}" if u.query else "")
+    conn.request(method, path, body=body, headers=h)
     r = conn.getresponse()
     data = r.read()
     conn.close()
@@ -94,10 +95,10 @@ def test_state_and_frame_over_http():
     frame[..., 1] = 128
     with LiveView() as view:
         view.set_state(frame, _state())
-        with urllib.request.urlopen(view.url + "state.json", timeout=5) as r:
+        with urllib.request.urlopen(view.base_url + "state.json", timeout=5) as r:
             s = json.load(r)
         assert s["label"] == "gesture: right" and s["rect"] == [40, 30, 240, 180]
-        with urllib.request.urlopen(view.url + "frame.png", timeout=5) as r:
+        with urllib.request.urlopen(view.base_url + "frame.png", timeout=5) as r:
             img = np.asarray(Image.open(io.BytesIO(r.read())))
         np.testing.assert_array_equal(img, frame)
         with urllib.request.urlopen(view.url, timeout=5) as r:
@@ -128,7 +129,7 @@ def test_the_loop_state_is_built_from_references():
             and scenes.count(None) == 20
         assert s["colours"]["gesture:right"] != s["colours"]["gesture:left"]
         # the window as the model sees it: its PNG is the window, scaled to 0..255
-        with urllib.request.urlopen(view.url + "window.png", timeout=5) as r:
+        with urllib.request.urlopen(view.base_url + "window.png", timeout=5) as r:
             w = np.asarray(Image.open(io.BytesIO(r.read())))
         np.testing.assert_array_equal(w, (win * 255 + 0.5).astype(np.uint8))
         time.sleep(0.6)  # no frame for more than the dead-man time: the page says so
@@ -200,10 +201,10 @@ def test_the_websocket_needs_this_host_and_origin():
         upgrade = {"Upgrade": "websocket", "Connection": "Upgrade",
                    "Sec-WebSocket-Key": "dGhlIHNhbXBsZSBub25jZQ==",
                    "Sec-WebSocket-Version": "13", "Origin": f"http://{host}"}
-        status, _, _ = request(view.url + "ws", host=f"evil.example:{view.port}",
+        status, _, _ = request(view.base_url + "ws", host=f"evil.example:{view.port}",
                                headers=upgrade)
         assert status == 403
-        status, _, _ = request(view.url + "ws", host=host, headers=upgrade)
+        status, _, _ = request(view.base_url + "ws", host=host, headers=upgrade)
         assert status == 101  # the same request with this Host: upgraded
         assert view.refused == 6
 
@@ -324,14 +325,14 @@ def test_only_local_host_headers_are_served():
     with LiveView() as view:
         view.set_state(np.zeros((240, 320), np.uint8), _state())
         for path in ("", "frame.png", "state.json", "view.js"):
-            status, _, body = request(view.url + path, host=f"attacker.example:{view.port}")
+            status, _, body = request(view.base_url + path, host=f"attacker.example:{view.port}")
             assert status == 403 and b"PNG" not in body and b"gesture" not in body, path
-        assert request(view.url + "frame.png", host="attacker.example")[0] == 403
-        assert request(view.url + "frame.png", host=f"127.0.0.1:{view.port + 1}")[0] == 403
-        assert request(view.url + "frame.png", host="")[0] == 403
+        assert request(view.base_url + "frame.png", host="attacker.example")[0] == 403
+        assert request(view.base_url + "frame.png", host=f"127.0.0.1:{view.port + 1}")[0] == 403
+        assert request(view.base_url + "frame.png", host="")[0] == 403
         for host in (f"127.0.0.1:{view.port}", f"localhost:{view.port}",
                      f"LOCALHOST:{view.port}"):
-            status, headers, body = request(view.url + "frame.png", host=host)
+            status, headers, body = request(view.base_url + "frame.png", host=host)
             assert status == 200 and body.startswith(b"\x89PNG"), host
         assert view.refused == 7
 
@@ -345,7 +346,7 @@ def test_the_view_is_read_only_and_sends_a_strict_csp():
         assert status == 200 and script_src.strip() == "'self'" and \
             "frame-ancestors 'none'" in csp and "default-src 'none'" in csp
         assert headers["x-content-type-options"] == "nosniff"
-        status, headers, body = request(view.url + "view.js")
+        status, headers, body = request(view.base_url + "view.js")
         assert status == 200 and headers["content-type"].startswith("text/javascript")
         assert b"innerHTML" not in body and b"textContent" in body and b"eval(" not in body
         _, _, page = request(view.url)
@@ -354,15 +355,15 @@ def test_the_view_is_read_only_and_sends_a_strict_csp():
         assert b"vplnet-token" not in page
         for path in ("state.json", "input", ""):
             for method in ("POST", "PUT", "DELETE"):
-                status, headers, _ = request(view.url + path, method=method)
+                status, headers, _ = request(view.base_url + path, method=method)
                 assert status == 405 and headers["allow"] == "GET, HEAD", (path, method)
         # with the right Origin and JSON too: read-only
-        status, _, _ = request(view.url + "input", "POST", headers={
-            "Origin": view.url.rstrip("/"), "Content-Type": "application/json",
+        status, _, _ = request(view.base_url + "input", "POST", headers={
+            "Origin": view.base_url.rstrip("/"), "Content-Type": "application/json",
             "X-VPLNet-Token": "x"}, body=b'{"action": "press", "label": "a"}')
         assert status == 405
-        assert request(view.url + "state.json", method="HEAD")[0] == 200
-        assert request(view.url + "nothing-here")[0] == 404
+        assert request(view.base_url + "state.json", method="HEAD")[0] == 200
+        assert request(view.base_url + "nothing-here")[0] == 404
 
 
 # -- a frame without a loop (update_frame: vplnet collect) -----------------------------------

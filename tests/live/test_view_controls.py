@@ -48,14 +48,19 @@ class Events:
             return [(a, b) for a, b, _ in self.got]
 
 
+def login(view):
+    """The headers of a logged-in browser (the cookie that the printed URL sets)."""
+    return {"Cookie": f"{view.cookie_name}={view.token}"}
+
+
 def post(view, body, *, token=None, origin=None, host=None, ctype="application/json"):
     headers = {"Content-Type": ctype}
-    headers["Origin"] = origin if origin is not None else view.url.rstrip("/")
+    headers["Origin"] = origin if origin is not None else view.base_url.rstrip("/")
     tok = view.token if token is None else token
     if tok:
         headers["X-VPLNet-Token"] = tok
     data = body if isinstance(body, bytes) else json.dumps(body).encode()
-    return request(view.url + "input", "POST", host=host, headers=headers, body=data)
+    return request(view.base_url + "input", "POST", host=host, headers=headers, body=data)
 
 
 # -- the API ---------------------------------------------------------------------------------
@@ -158,7 +163,7 @@ def test_input_is_checked_token_host_origin_label_size():
         # and the right one, with GET on /input refused
         status, headers, _ = post(view, good)
         assert status == 200 and "content-security-policy" in headers
-        assert request(view.url + "input")[0] == 405
+        assert request(view.base_url + "input")[0] == 405
         assert post(view, good)[0] == 200  # pressed twice: passed on once
         assert post(view, {"action": "release", "label": "gesture:left"})[0] == 200
         assert post(view, {"action": "stability", "label": "unstable"})[0] == 200
@@ -178,7 +183,7 @@ def test_a_failing_callback_answers_500_and_the_server_goes_on():
     with LiveView(controls=controls(), on_input=broken, log=logs.append) as view:
         status, _, body = post(view, {"action": "button", "label": "refit"})
         assert status == 500 and b"on_input('button', 'refit') failed: KeyError" in body
-        assert request(view.url + "state.json")[0] == 200
+        assert request(view.base_url + "state.json")[0] == 200
     assert any("the caller's bug" in m for m in logs)
 
 
@@ -192,9 +197,9 @@ def test_counts_and_status_text_are_validated_and_shown():
             view.set_counts({"gesture:left": -1})
         s = view.state()
         assert s["counts"] == {"gesture:left": 3, "object:cube": 12}
-        page = request(view.url)[2].decode()
+        page = request(view.base_url, headers=login(view))[2].decode()
         assert '<span class="count">12</span>' in page and "refit running &lt;img" in page
-        assert f'<meta name="vplnet-token" content="{view.token}">' in page
+        assert view.token not in page and "vplnet-token" not in page
 
 
 # -- in the browser ----------------------------------------------------------------------------

@@ -313,18 +313,17 @@ def _controls_html(c, s, colours):
     return "".join(rows)
 
 
-def render_page(s, *, title, token, config, controls, colours):
+def render_page(s, *, title, config, controls, colours, note=""):
     """``GET /``: the page for the state ``s``, complete without JavaScript (every text
-    escaped); ``token`` (or None: read-only) and ``config`` go into meta tags for the
-    script, ``controls`` (or None) are drawn as buttons, ``colours`` maps a class to its
-    colour."""
+    escaped); ``config`` goes into a meta tag for the script, ``controls`` (or None:
+    read-only) are drawn as buttons, ``colours`` maps a class to its colour, ``note`` (a
+    line above the status line) says why a page has no controls."""
     fw, fh = s["frame_size"]
     fw, fh = max(_num(fw), 1), max(_num(fh), 1)
     rx, ry, rw, rh = (_num(v) for v in s["rect"])
     pct = [100 * rx / fw, 100 * ry / fh, 100 * rw / fw, 100 * rh / fh]
     disp_h = round(FRAME_PX * fh / fw)
     n = _esc(s.get("version", 0))
-    token = f'<meta name="vplnet-token" content="{_esc(token)}">' if token else ""
     margin = float(s.get("margin") or 0)
     thr = float(s.get("margin_threshold") or 0)
     fps = s.get("fps") or 0
@@ -332,7 +331,7 @@ def render_page(s, *, title, token, config, controls, colours):
     mode = ' class="frame-mode"' if s.get("mode") == "frame" else ""
     return f"""<!doctype html>
 <html><head><meta charset="utf-8"><title>{_esc(title)}</title>
-<meta name="vplnet-config" content="{_esc(json.dumps(config))}">{token}
+<meta name="vplnet-config" content="{_esc(json.dumps(config))}">
 <link rel="stylesheet" href="/view.css"></head><body{mode}>
 <div id="left">
 <div id="frame" style="width:{FRAME_PX}px; height:{disp_h}px">
@@ -343,7 +342,8 @@ def render_page(s, *, title, token, config, controls, colours):
 _strip_html(s, colours)}</div>
 <div id="strip-caption" class="caption live-only">decisions of the last {STRIP_S:g} s
  (grey: rejected; newest right)</div>
-{_controls_html(controls, s, colours)}
+{_controls_html(controls, s, colours)}{
+f'<p id="read-only">{_esc(note)}</p>' if note else ""}
 <p id="status-text">{_esc(s.get("status_text", ""))}</p>
 </div>
 <div id="side">

@@ -40,15 +40,19 @@ False; the button is not held and the POST is answered 409) -- see :class:`Contr
 What it exposes and to whom (``docs/security.md``): it listens on 127.0.0.1 unless
 ``host=`` says otherwise (then a warning through ``log``); every request and the WebSocket
 upgrade must name this server in its ``Host`` header (a DNS-rebinding guard: 403
-otherwise), the WebSocket upgrade and every POST must come from this server's own
-``Origin`` (403); input is a ``POST /input`` of a small JSON body (at most
-:data:`MAX_BODY` bytes, 413) carrying the per-run token (:attr:`LiveView.token`, printed
-by the caller, embedded in the page) in the ``X-VPLNet-Token`` header, compared in
-constant time (403), whose label must be one of the controls' (400).  A view without
-controls is read-only: it answers 405 to every method but ``GET`` and ``HEAD`` and closes a
-WebSocket that sends anything.  Every response carries a Content-Security-Policy that
-allows scripts only from ``/view.js`` (no inline script, no ``eval``, no event-handler
-attributes); every text from the model or the caller is written as a text node.
+otherwise; with a wildcard bind, ``0.0.0.0`` or ``::``, any IP address and this machine's
+name are served), the WebSocket upgrade and every POST must come from this server's own
+``Origin`` (403).  With controls, the per-run token (:attr:`LiveView.token`) goes to the
+person, never to the page: :attr:`LiveView.url` (what the caller prints) carries it as
+``?token=``; opening it sets an HttpOnly, SameSite=Strict login cookie and redirects to
+``/``.  A page fetched without the cookie is read-only (no controls); input is a
+``POST /input`` of a small JSON body (at most :data:`MAX_BODY` bytes, 413) with the cookie
+or the token in the ``X-VPLNet-Token`` header (scripts), compared in constant time (403),
+whose label must be one of the controls' (400).  A view without controls is read-only:
+it answers 405 to every method but ``GET`` and ``HEAD`` and closes a WebSocket that sends
+anything.  Every response carries a Content-Security-Policy that allows scripts only from
+``/view.js`` (no inline script, no ``eval``, no event-handler attributes); every text from
+the model or the caller is written as a text node.
 """
 
 from __future__ import annotations
@@ -56,6 +60,7 @@ from __future__ import annotations
 import hmac
 import ipaddress
 import secrets
+import socket
 import sys
 import threading
 import time
@@ -80,12 +85,48 @@ from ._page import (
     loop_state,
     render_page,
 )
-from ._web import CSP, MAX_BODY, TOKEN_HEADER, WebServer
+from ._web import CSP, MAX_BODY, TOKEN_HEADER, TOKEN_QUERY, WebServer
 
 __all__ = ["COLOURS", "CSP", "MAX_BODY", "STRIP_S", "TOKEN_HEADER", "Controls", "LiveView",
            "arrow_geometry"]
 
 _STATIC = resources.files("vplnet.live") / "static"
+
+
+_WILDCARDS = ("0.0.0.0", "::", "")
+
+
+def _split_host(host):
+    """``(name, port)`` of a Host header (``name`` None when malformed); the port is ""
+    when absent."""
+    if host.startswith("["):
+        end = host.find("]")
+        if end < 0:
+            return None, ""
+        name, rest = host[:end + 1], host[end + 1:]
+    else:
+        name, _, rest = host.partition(":")
+        rest = ":" + rest if _ else ""
+    if rest and not (rest.startswith(":") and rest[1:].isascii() and rest[1:].isdigit()):
+        return None, ""
+    return (name or None), rest[1:]
+
+
+def _is_ip(name):
+    try:
+        ipaddress.ip_address(name[1:-1] if name.startswith("[") else name)
+    except ValueError:
+        return False
+    return name.startswith("[") == (":" in name)
+
+
+def _cookie(header, name):
+    """The value of cookie ``name`` in a ``Cookie`` header (None without it)."""
+    for part in str(header).split(";"):
+        k, eq, v = part.strip().partition("=")
+        if eq and k == name:
+            return v
+    return None
 
 
 def _is_loopback(host):
@@ -108,7 +149,7 @@ class LiveView:
     host : str, default "127.0.0.1"
         The address to listen on.  Anything but a loopback address is logged as a warning
         (every machine that reaches it sees the camera, and can send input if it learns
-        the token).
+        the token); ``"0.0.0.0"`` / ``"::"`` listen on every address.
     log : callable, optional
         ``log(str)``: the warning above, and one line for a request that failed (at most
         one a second), instead of a traceback.
@@ -124,7 +165,8 @@ class LiveView:
     ----------
     token : str or None
         The per-run token that input must carry (``secrets.token_urlsafe(24)``); None for
-        a read-only view.  Print it on the terminal for the person who runs it.
+        a read-only view.  Print :attr:`url` (which carries it) on the terminal for the
+        person who runs it; it is never in the page.
     refused : int
         Requests refused for their Host, Origin, token or method (403, 405).
     events : int
@@ -174,9 +216,27 @@ class LiveView:
             self._colour(c)
 
     @property
-    def url(self):
-        host = f"[{self.host}]" if ":" in self.host else self.host
+    def base_url(self):
+        """``http://HOST:PORT/``: the view's address (a wildcard bind is reached on the
+        loopback address here; from elsewhere, on this machine's address)."""
+        host = {"0.0.0.0": "127.0.0.1", "::": "::1"}.get(self.host, self.host)
+        host = f"[{host}]" if ":" in host else host
         return f"http://{host}:{self.port}/"
+
+    @property
+    def url(self):
+        """The URL to give the person at the robot: :attr:`base_url`, with controls
+        followed by ``?token=TOKEN`` -- opening it logs that browser in (an HttpOnly,
+        SameSite=Strict cookie) and redirects to ``/``; the page never carries the token."""
+        if self.token is None:
+            return self.base_url
+        return f"{self.base_url}?{TOKEN_QUERY}={self.token}"
+
+    @property
+    def cookie_name(self):
+        """The login cookie's name: one per port (a browser's cookies for 127.0.0.1 are
+        shared by every port)."""
+        return f"vplnet-{self.port}"
 
     # -- serving --------------------------------------------------------------------------
     def __enter__(self):
@@ -225,21 +285,27 @@ class LiveView:
 
     # -- the checks (called by the server for every request) -----------------------------
     def _names(self):
-        names = {"127.0.0.1", "localhost", self.host.lower()}
-        if ":" in self.host:  # an IPv6 address is written in brackets
-            names.add(f"[{self.host.lower()}]")
+        """The host names (no port) a request may name: the loopback names, the bound
+        address; with a wildcard bind (``0.0.0.0``, ``::``), also this machine's name and
+        any IP address (an IP literal cannot be a rebound name)."""
+        names = {"127.0.0.1", "localhost", "[::1]"}
+        h = self.host.lower()
+        names.add(f"[{h}]" if ":" in h else h)
+        if h in _WILDCARDS:
+            names.add(socket.gethostname().lower())
         return names
 
     def host_allowed(self, host):
-        """Whether a request's ``Host`` header names this server (DNS-rebinding guard)."""
+        """Whether a request's ``Host`` header names this server (DNS-rebinding guard):
+        one of :meth:`_names` (or, with a wildcard bind, an IP address) and this port."""
         if not host:
             return False
-        host = host.strip().lower()
-        names = self._names()
-        allowed = {f"{n}:{self.port}" for n in names if not n.count(":") > 1}
-        if self.port == 80:
-            allowed |= {n for n in names if not n.count(":") > 1}
-        return host in allowed
+        name, port = _split_host(host.strip().lower())
+        if name is None or port != str(self.port) and not (port == "" and self.port == 80):
+            return False
+        if name in self._names():
+            return True
+        return self.host.lower() in _WILDCARDS and _is_ip(name)
 
     def origin_allowed(self, origin):
         """Whether an ``Origin`` header is this server's own page (``http://`` + an allowed
@@ -247,6 +313,16 @@ class LiveView:
         if not origin or not origin.lower().startswith("http://"):
             return False
         return self.host_allowed(origin[len("http://"):])
+
+    def authorised(self, headers):
+        """Whether a request (its headers: a dict of lower-case names) carries this run's
+        token: the login cookie (:attr:`cookie_name`) or the ``X-VPLNet-Token`` header
+        (scripts).  Always False for a read-only view."""
+        if self.token is None:
+            return False
+        if self.token_ok(headers.get(TOKEN_HEADER.lower())):
+            return True
+        return self.token_ok(_cookie(headers.get("cookie", ""), self.cookie_name))
 
     def token_ok(self, token):
         """Whether ``token`` is this run's (constant time; False for a read-only view)."""
@@ -443,14 +519,22 @@ class LiveView:
         """``/view.css``."""
         return (_STATIC / "view.css").read_text(encoding="utf-8")
 
-    def config(self):
-        """What the page's script needs beyond the state (in a meta tag of the page)."""
+    def config(self, controls=True):
+        """What the page's script needs beyond the state (in a meta tag of the page);
+        ``controls`` False: the read-only page's (no controls)."""
         return {"colours": {k: list(v) for k, v in COLOURS.items()}, "bar_px": BAR_PX,
                 "strip_s": STRIP_S, "window_scale": WINDOW_SCALE, "frame_px": FRAME_PX,
-                "controls": self.controls.to_dict() if self.controls else None}
+                "controls": self.controls.to_dict() if self.controls and controls else None}
 
-    def page(self):
-        """``GET /``: the page, complete from the server's state (every text escaped)."""
+    def page(self, authorised=False):
+        """``GET /``: the page, complete from the server's state (every text escaped); the
+        controls only for a browser that is ``authorised`` (logged in with the token), a
+        read-only page otherwise.  The token itself is never in it."""
         s = self.state()
-        return render_page(s, title=self.title, token=self.token, config=self.config(),
-                           controls=self.controls, colours=self._colours)
+        show = self.controls is not None and authorised
+        note = ("" if show or self.controls is None else
+                "read-only: to use the controls, open the URL printed on the terminal "
+                "(it carries this run's token)")
+        return render_page(s, title=self.title, config=self.config(show),
+                           controls=self.controls if show else None, colours=self._colours,
+                           note=note)

@@ -30,7 +30,7 @@ import socket
 import threading
 import time
 
-__all__ = ["CSP", "MAX_BODY", "TOKEN_HEADER", "WebServer"]
+__all__ = ["CSP", "MAX_BODY", "TOKEN_HEADER", "TOKEN_QUERY", "WebServer"]
 
 # Scripts only from the view itself (no inline script, no eval, no inline event handlers);
 # fetches and the WebSocket only to it; images from it and from the blob: URLs its script
@@ -41,6 +41,7 @@ CSP = ("default-src 'none'; script-src 'self'; connect-src 'self'; img-src 'self
        "frame-ancestors 'none'")
 MAX_BODY = 1024  # bytes of a POST /input body
 TOKEN_HEADER = "X-VPLNet-Token"
+TOKEN_QUERY = "token"  # GET /?token=TOKEN: the printed URL, exchanged for the login cookie
 
 SECURITY_HEADERS = {
     "Cache-Control": "no-store", "X-Content-Type-Options": "nosniff",
@@ -80,7 +81,8 @@ class WebServer:
         self._stopping = False
         self._pending = False
         self._changed = None  # an asyncio.Event, replaced after every wake
-        self.clients = 0
+        self.clients = 0  # WebSocket clients
+        self.owners = 0  # of which logged in (the cookie or the token header)
 
     # -- the caller's side -----------------------------------------------------------------
     def start(self, host, port):
@@ -199,8 +201,22 @@ class WebServer:
         def answer(body, kind):
             return Response(body, media_type=kind, headers=headers())
 
+        def hdrs(request):
+            return {k.lower(): v for k, v in request.headers.items()}
+
         async def page(request):
-            return answer(view.view.page(), "text/html; charset=utf-8")
+            v = view.view
+            given = request.query_params.getlist(TOKEN_QUERY) if v.token else []
+            if given:  # the printed URL: the token for a cookie, then the page without it
+                if len(given) != 1 or not v.token_ok(given[0]):
+                    return refuse(403, "a wrong token in the URL (open the URL printed on "
+                                       "the terminal of this run)")
+                cookie = (f"{v.cookie_name}={v.token}; Path=/; HttpOnly; "
+                          "SameSite=Strict")
+                return Response(b"", status_code=303, headers=headers(
+                    [("Location", "/"), ("Set-Cookie", cookie)]))
+            return answer(v.page(authorised=v.authorised(hdrs(request))),
+                          "text/html; charset=utf-8")
 
         async def script(request):
             return answer(view.view.script(), "text/javascript; charset=utf-8")
@@ -230,9 +246,10 @@ class WebServer:
             if not v.origin_allowed(request.headers.get("origin")):
                 return refuse(403, "this Origin may not send input (only the view's own "
                                    "page)")
-            if not v.token_ok(request.headers.get(TOKEN_HEADER.lower())):
-                return refuse(403, f"a missing or wrong {TOKEN_HEADER} header (the token "
-                                   "printed on the terminal)")
+            if not v.authorised(hdrs(request)):
+                return refuse(403, "no or a wrong token: open the URL printed on the "
+                                   "terminal (its login cookie), or send the token in the "
+                                   f"{TOKEN_HEADER} header")
             length = request.headers.get("content-length")
             if length is not None and (not length.isdigit() or int(length) > MAX_BODY):
                 return refuse(413, f"the body is over {MAX_BODY} bytes", count=False)
@@ -263,7 +280,11 @@ class WebServer:
                 await websocket.close(code=1008)  # before accept: a 403 to the upgrade
                 return
             await websocket.accept()
+            # a logged-in page's socket: while one is open, what it pressed stays held
+            owner = v.controls is not None and v.authorised(
+                {k.lower(): x for k, x in websocket.headers.items()})
             view.clients += 1
+            view.owners += owner
             done = asyncio.Event()
 
             async def receive():
@@ -312,8 +333,9 @@ class WebServer:
             finally:
                 reader.cancel()
                 view.clients -= 1
-                if view.clients == 0 and v.controls is not None:
-                    v.release_all()  # the last page went away: nothing stays held
+                view.owners -= owner
+                if owner and view.owners == 0:
+                    v.release_all()  # the last logged-in page went away: nothing stays held
 
         routes = [Route(p, f, methods=["GET", "HEAD"]) for p, f in
                   (("/", page), ("/view.js", script), ("/view.css", css),
@@ -336,7 +358,7 @@ class WebServer:
                     await send({"type": "websocket.close", "code": 1008})
                     return
                 return await refuse(403, "this Host is not served (use "
-                                    f"http://127.0.0.1:{v.port}/)", count=False)(
+                                    f"{v.base_url})", count=False)(
                     scope, receive, send)
             if scope["type"] == "http":
                 method, path = scope["method"], scope["path"]

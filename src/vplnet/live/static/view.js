@@ -1,7 +1,7 @@
 // The vplnet live view's script (served as /view.js; the page's CSP allows no other).
 // It keeps the server-rendered page current from the WebSocket /ws (the state as JSON,
 // the frame and the window as binary messages) and sends the controls' input as POSTs
-// carrying the per-run token.  Every text from the model or the caller is written with
+// (the login cookie carries the per-run token).  Every text from the model or the caller is written with
 // textContent (a text node), never as HTML.
 "use strict";
 (function () {
@@ -10,7 +10,9 @@
     return m ? m.getAttribute('content') : null;
   };
   const CONFIG = JSON.parse(meta('vplnet-config') || '{}');
-  const TOKEN = meta('vplnet-token');
+  // the controls are on the page only for a logged-in browser (the printed URL set its
+  // HttpOnly cookie, which every POST carries); the page never holds the token
+  const CONTROLS = !!CONFIG.controls;
   const C = CONFIG.colours || {};
   const $ = (id) => document.getElementById(id);
   const rgb = (c) => 'rgb(' + c.map(Number).join(',') + ')';
@@ -165,7 +167,7 @@
   function send(action, label, refused) {
     chain = chain.then(() => fetch('/input', {
       method: 'POST', cache: 'no-store', credentials: 'same-origin',
-      headers: {'Content-Type': 'application/json', 'X-VPLNet-Token': TOKEN},
+      headers: {'Content-Type': 'application/json'},
       body: JSON.stringify({action: action, label: label}),
     }).then(async (r) => {
       if (r.status === 409 && refused) refused();
@@ -198,7 +200,7 @@
       if (b.dataset.label === label) return b;
     return null;
   }
-  if (TOKEN) {
+  if (CONTROLS) {
     for (const b of document.querySelectorAll('button.cls')) {
       const label = b.dataset.label;
       b.addEventListener('pointerdown', (ev) => {

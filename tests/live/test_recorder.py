@@ -7,6 +7,7 @@ import io
 import itertools
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -422,3 +423,162 @@ def test_a_writer_that_falls_behind_holds_the_loop_up_and_misses_nothing(tmp_pat
     assert rec.messages["/vplnet/camera/compressed"] == len(frames) == loop.stats.frames
     got = list(read_bag_frames(tmp_path / "run.mcap", "/vplnet/camera/compressed"))
     assert all(np.array_equal(g.image, f) for g, f in zip(got, frames)) and len(got) == 30
+
+
+# -- split recordings (issue 25) -------------------------------------------------------------
+def _bag_frames(path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", TruncatedBagWarning)  # every file is complete
+        return list(read_bag_frames(path, "/vplnet/camera/compressed"))
+
+
+def test_a_split_recording_replays_frame_for_frame_like_an_unsplit_one(files, capsys):
+    from vplnet.live._rosbag2 import bag_files
+
+    root = files["root"]
+    argv = ["live", str(files["model"]), "--source", f"folder:{files['frames']}"]
+    whole, split = root / "whole.mcap", root / "split"
+    assert main([*argv, "--robot", f"jsonl:{root / 'a.jsonl'}", "--record", str(whole)]) == 0
+    assert main([*argv, "--robot", f"jsonl:{root / 'b.jsonl'}", "--record", str(split),
+                 "--record-max-size", "60K"]) == 0, capsys.readouterr().err
+    err = capsys.readouterr().err
+    parts = bag_files(split)
+    assert [p.name for p in parts] == [f"split_{i}.mcap" for i in range(len(parts))]
+    assert len(parts) >= 4 and f"recorded to {split}/ ({len(parts)} files and metadata.yaml" \
+        in err
+    assert all(p.stat().st_size <= 60_000 for p in parts)
+    # each file reads alone, starts with the run's configuration, and together they are the
+    # unsplit recording's frames, windows and decisions, in order
+    one = _bag_frames(whole)
+    assert [len(_bag_frames(p)) for p in parts] and \
+        sum(len(_bag_frames(p)) for p in parts) == len(one) == 17
+    got = [f for p in parts for f in _bag_frames(p)]
+    assert all(np.array_equal(a.image, b.image) for a, b in zip(got, one))
+    msgs = [_messages(p) for p in parts]
+    assert all(m[0][0] == "/vplnet/config" for m in msgs)
+    assert [d["index"] for m in msgs for d in _json(m, "/vplnet/decision")] == list(range(17))
+    meta = (split / "metadata.yaml").read_text()
+    assert "storage_identifier: mcap" in meta and "relative_file_paths:" in meta
+    assert meta.count("- path: ") == len(parts)
+    # replayed through --source mcap:FOLDER: the same frames, decisions and commands as a
+    # replay of the unsplit file
+    for name, src in (("r1", whole), ("r2", split)):
+        assert main(["live", str(files["model"]), "--source", f"mcap:{src}",
+                     "--as-fast-as-possible", "--robot", f"jsonl:{root / (name + '.jsonl')}",
+                     "--record", str(root / f"{name}.mcap")]) == 0, capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"bag {split} /vplnet/camera/compressed: all 17 frames shown ({len(parts)} files)" \
+        in err, err
+    assert _streams(root / "r1.mcap") == _streams(root / "r2.mcap") == _streams(whole)
+    r1, r2 = _bag_frames(root / "r1.mcap"), _bag_frames(root / "r2.mcap")
+    assert len(r1) == len(r2) == 17 and all(np.array_equal(a.image, b.image)
+                                            for a, b in zip(r1, r2))
+    lines = [(root / f"{n}.jsonl").read_text().splitlines() for n in ("r1", "r2")]
+    strip = [[{k: v for k, v in json.loads(x).items() if k not in ("t", "seq", "dt")}
+              for x in ls] for ls in lines]  # (dt: the two recorded runs' own frame gaps)
+    assert strip[0] == strip[1] and len(strip[0]) > 5
+
+
+def test_a_recording_splits_by_duration(tmp_path, trained, held_out):
+    frames = held_out["gesture:left"][:1] * 24
+    rec = McapRecorder(tmp_path / "run", max_duration_s=0.1)
+    dec = Decider(trained["model"], calibration=trained["calibration"], deadman_s=5.0)
+    with JsonlRobot(stream=io.StringIO()) as robot, rec:
+        LiveLoop(Window(), ArraySource(frames), robot, dec, MotionController(), recorder=rec,
+                 on_frame=lambda lp, f, d: time.sleep(0.02)).run()
+    assert 3 <= len(rec.files) <= 8, rec.files
+    spans = []
+    for p in rec.files:
+        got = _bag_frames(p)
+        stamps = [f.stamp_ns for f in got]
+        spans.append((stamps[-1] - stamps[0]) / 1e9)
+    assert sum(len(_bag_frames(p)) for p in rec.files) == 24
+    assert max(spans) < 0.1 + 0.06  # a file spans 0.1 s, give or take a frame's time
+
+
+def test_a_low_disk_stops_the_recording_not_the_run(tmp_path, trained, held_out, monkeypatch):
+    from vplnet.live import _recorder
+
+    real = shutil.disk_usage
+    calls = {"n": 0}
+
+    def disk_usage(path):
+        calls["n"] += 1
+        u = real(path)
+        # plenty at the start, then the disk fills up under the margin
+        free = 10**12 if calls["n"] <= 3 else 50 * 10**6
+        return type(u)(u.total, u.total - free, free)
+
+    monkeypatch.setattr(_recorder.shutil, "disk_usage", disk_usage)
+    frames = held_out["gesture:left"][:6] * 20
+    said = []
+    rec = McapRecorder(tmp_path / "run.mcap", chunk_bytes=20_000, log=said.append)
+    loop, decisions, lines = _run(trained, ArraySource(frames), recorder=rec)
+    assert loop.stats.frames == len(frames) == len(decisions)  # the run went on
+    assert loop.stats.end_reason == "recorded frames ended after 120 frames"
+    assert lines[-1]["type"] == "stop"
+    assert said == [rec.stopped] and said[0].startswith("recording stopped: 50.0 MB free on "
+                                                         f"the disk of {tmp_path / 'run.mcap'}")
+    assert "under the 100.0 MB margin" in said[0] and "the run goes on unrecorded" in said[0]
+    got = _bag_frames(tmp_path / "run.mcap")  # complete (its footer written), read alone
+    assert 0 < len(got) < len(frames)
+    status = _json(_messages(tmp_path / "run.mcap"), "/vplnet/run_status")
+    assert status[-1]["event"] == "recording stopped" and status[-1]["free_bytes"] == 50 * 10**6
+
+
+def test_a_disk_already_low_refuses_to_start(files, monkeypatch, capsys):
+    from vplnet.live import _recorder
+
+    monkeypatch.setattr(_recorder.shutil, "disk_usage",
+                        lambda p: shutil._ntuple_diskusage(10**9, 10**9 - 5, 5))
+    run = files["root"] / "run.mcap"
+    assert main(["live", str(files["model"]), "--source", f"folder:{files['frames']}",
+                 "--robot", f"jsonl:{files['root'] / 'a.jsonl'}", "--record", str(run),
+                 "--record-min-free", "1G"]) == 1
+    err = capsys.readouterr().err
+    assert f"recorder {run}: 0.0 MB free on its disk, under the 1,000.0 MB margin" in err
+    assert not run.exists()
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--record-max-size", "1M"], ("--record-max-size / --record-max-duration / "
+                                   "--record-min-free need --record")),
+    (["--record", "{root}/r.mcap", "--record-max-size", "1M"],
+     "a split recording is a rosbag2 folder; name the folder (--record {root}/r: r_0.mcap"),
+    (["--record", "{root}/r", "--record-max-duration", "10", "--record-overwrite"],
+     "--record-overwrite with --record-max-size / --record-max-duration"),
+    (["--record", "{root}/frames", "--record-max-size", "1M"],
+     "--record {root}/frames exists; a split recording is written into a new folder"),
+    (["--record", "{root}/r", "--record-max-size", "5Q"],
+     "'5Q' is not a size; expected bytes, e.g. 500000000, 500M, 2G or 512MiB"),
+    (["--record", "{root}/r", "--record-max-duration", "-3"],
+     "'-3' is not a positive number of seconds"),
+])
+def test_split_options_are_checked(files, capsys, extra, message):
+    root = str(files["root"])
+    argv = ["live", str(files["model"]), "--source", f"folder:{files['frames']}",
+            *[x.format(root=root) for x in extra]]
+    assert main(argv) == 2
+    assert message.format(root=root) in capsys.readouterr().err
+    assert not (files["root"] / "r").exists()
+
+
+def test_the_order_of_a_rosbag2_folder(tmp_path):
+    from vplnet.live._rosbag2 import bag_files
+
+    for i in (0, 1, 2, 10, 11):
+        (tmp_path / f"b_{i}.mcap").write_bytes(b"")
+    assert [p.name for p in bag_files(tmp_path)] == [f"b_{i}.mcap" for i in (0, 1, 2, 10, 11)]
+    (tmp_path / "metadata.yaml").write_text(
+        "rosbag2_bagfile_information:\n  version: 5\n  relative_file_paths:\n"
+        "    - b_2.mcap\n    - 'b_0.mcap'\n    - \"b_1.mcap\"\n  files:\n    - path: b_2.mcap\n")
+    assert [p.name for p in bag_files(tmp_path)] == ["b_2.mcap", "b_0.mcap", "b_1.mcap"]
+    (tmp_path / "metadata.yaml").write_text(
+        "rosbag2_bagfile_information:\n  relative_file_paths:\n    - ../b_0.mcap\n")
+    with pytest.raises(ValueError, match=r"metadata.yaml lists '\.\./b_0\.mcap'; expected the "
+                                         r"name of a file in the folder"):
+        bag_files(tmp_path)
+    (tmp_path / "metadata.yaml").write_text(
+        "rosbag2_bagfile_information:\n  relative_file_paths:\n    - b_7.mcap\n")
+    with pytest.raises(ValueError, match=r"lists b_7\.mcap, which is not a file in the folder"):
+        bag_files(tmp_path)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import json
 import re
@@ -60,6 +61,8 @@ from vplnet.live import (
     open_teaching,
 )
 from vplnet.live._collect_sim import CollectSimSource
+from vplnet.live._recorder import MIN_FREE_BYTES
+from vplnet.live._rosbag2 import SplitMcapSource, bag_files
 from vplnet.live._scenario import run_approach, train_scenario_model
 from vplnet.live._signals import Terminated, stop_on_signals
 from vplnet.sim import CONDITION_PRESETS, HandCameraScene, SimUnavailable, parse_conditions
@@ -139,6 +142,21 @@ def add(subparsers) -> None:
                           "lossy: a replay is then not exact)")
     rec.add_argument("--record-overwrite", action="store_true",
                      help="replace an existing --record file")
+    rec.add_argument("--record-max-size", type=_bytes, default=None, metavar="BYTES",
+                     help="split the recording as 'ros2 bag record --max-bag-size' does: "
+                          "--record names a new folder RUN, written as rosbag2 lays a bag "
+                          "out (RUN/RUN_0.mcap, RUN_1.mcap, ... and RUN/metadata.yaml), a new "
+                          "file started before the frame that would take one past BYTES "
+                          "(500M, 2G: powers of 1000; 512MiB, 2GiB: of 1024); each file "
+                          "reads alone, --source mcap:RUN replays them all in order")
+    rec.add_argument("--record-max-duration", type=_seconds, default=None, metavar="SECONDS",
+                     help="split the recording (as --record-max-size) once a file spans "
+                          "SECONDS ('ros2 bag record --max-bag-duration')")
+    rec.add_argument("--record-min-free", type=_bytes, default=None, metavar="BYTES",
+                     help="stop recording (not the run: the robot goes on as without "
+                          "--record) once the disk has less than BYTES free, checked as "
+                          f"every chunk is written (default: {MIN_FREE_BYTES // 10**6}M); the "
+                          "file is finished and one line names it")
     g = p.add_argument_group("recognition")
     g.add_argument("--calibration", default=None, metavar="FILE",
                    help="rejection thresholds (JSON); default MODEL with .live.json")
@@ -298,6 +316,11 @@ def _source(args, log):
                   "log": log}
     elif args.source.startswith("mcap:"):
         kwargs = {"realtime": not args.as_fast_as_possible}
+        split = _split_source(args.source, kwargs["realtime"])
+        if split is not None:
+            if split.warning:
+                log(f"warning: {split.warning}")
+            return split
     return open_source_option(args.source, log, **kwargs)
 
 
@@ -315,9 +338,75 @@ def _recorder(args, source):
         return McapRecorder(args.record, image_format="png" if args.record_jpeg is None
                             else "jpeg", jpeg_quality=args.record_jpeg or 90,
                             overwrite=args.record_overwrite, inputs=_inputs(args, source),
-                            config=config)
+                            config=config, max_bytes=args.record_max_size,
+                            max_duration_s=args.record_max_duration,
+                            min_free_bytes=(MIN_FREE_BYTES if args.record_min_free is None
+                                            else args.record_min_free), log=_safe_log)
     except (ValueError, FileExistsError) as exc:
         raise UsageError(reword(exc, "path", "--record")) from None
+
+
+def _recorded(args, recorder):
+    """The line that says where the run was recorded."""
+    n = sum(recorder.messages.values())
+    if not recorder.split:
+        where = args.record
+    else:
+        k = len(recorder.files)
+        where = f"{args.record}/ ({k} file{'s' if k != 1 else ''} and metadata.yaml)"
+    return (f"recorded to {where} ({n} messages)"
+            + ("; the recording stopped early (the disk ran low)" if recorder.stopped else ""))
+
+
+def _split_source(spec, realtime):
+    """``--source mcap:FOLDER[:TOPIC]`` where FOLDER is a split recording (a rosbag2 folder
+    of several files): all of them in order; None for any other spec."""
+    arg = spec[len("mcap:"):]
+    path, topic = arg, None
+    cut = arg.rfind(":/")
+    if cut > 0:
+        path, topic = arg[:cut], arg[cut + 1:]
+    if not Path(path).is_dir():
+        return None
+    try:
+        if len(bag_files(path)) < 2:
+            return None  # one file: the bag source reads it
+        return SplitMcapSource(path, topic, realtime=realtime)
+    except ValueError as exc:
+        raise UsageError(f"--source {spec}: {exc}") from None
+    except ImportError as exc:
+        raise RunError(str(exc)) from None
+
+
+_UNITS = {"": 1, "B": 1, **{u: 1000**(i + 1) for i, u in enumerate("KMGT")},
+          **{u + "B": 1000**(i + 1) for i, u in enumerate("KMGT")},
+          **{u + "IB": 1024**(i + 1) for i, u in enumerate("KMGT")}}
+
+
+def _bytes(text):
+    """``--record-max-size`` / ``--record-min-free``: bytes, with K M G T (powers of 1000)
+    or KiB MiB GiB TiB (of 1024) after the number."""
+    m = re.fullmatch(r"\s*(\d+(?:\.\d+)?)\s*([A-Za-z]*)\s*", str(text))
+    unit = m.group(2).upper() if m else None
+    if unit not in _UNITS:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a size; expected bytes, e.g. "
+                                         "500000000, 500M, 2G or 512MiB")
+    n = float(m.group(1)) * _UNITS[unit]
+    if n != int(n):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of bytes")
+    return int(n)
+
+
+def _seconds(text):
+    """``--record-max-duration``: a positive number of seconds."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = None
+    if v is None or not 0 < v < float("inf"):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number of seconds "
+                                         "(e.g. 600 for ten minutes)")
+    return v
 
 
 def _controller(args):
@@ -416,9 +505,27 @@ def _run(args) -> int:
         raise UsageError(f"--max-regrasps {args.max_regrasps} should be >= 0")
     if (args.record_jpeg is not None or args.record_overwrite) and not args.record:
         raise UsageError("--record-jpeg / --record-overwrite need --record RUN.mcap")
+    splits = args.record_max_size is not None or args.record_max_duration is not None
+    if (splits or args.record_min_free is not None) and not args.record:
+        raise UsageError("--record-max-size / --record-max-duration / --record-min-free "
+                         "need --record")
+    if splits and args.record:
+        if args.record_overwrite:
+            raise UsageError("--record-overwrite with --record-max-size / "
+                             "--record-max-duration: a split recording is a new folder, "
+                             "never written over")
+        if args.record.endswith(".mcap"):
+            stem = args.record[:-len(".mcap")]
+            raise UsageError(f"--record {args.record} with --record-max-size / "
+                             "--record-max-duration: a split recording is a rosbag2 folder; "
+                             f"name the folder (--record {stem}: {Path(stem).name}_0.mcap, "
+                             f"{Path(stem).name}_1.mcap, ... and metadata.yaml in it)")
+        if Path(args.record).exists() or Path(args.record).is_symlink():
+            raise UsageError(f"--record {args.record} exists; a split recording is written "
+                             "into a new folder: choose a new name")
     if args.as_fast_as_possible and not (args.source or "").startswith("mcap:"):
         raise UsageError("--as-fast-as-possible needs --source mcap:FILE")
-    if args.record:
+    if args.record and not splits:
         if Path(args.record).is_dir():
             raise UsageError(f"--record {args.record} is a folder; expected an .mcap file")
         if not Path(args.record).parent.is_dir():
@@ -505,7 +612,7 @@ def _run_live(args, model, window, cal, teaching) -> int:
             with recorder if recorder is not None else contextlib.nullcontext():
                 stats = loop.run()
             if recorder is not None:
-                log(f"recorded to {args.record} ({sum(recorder.messages.values())} messages)")
+                log(_recorded(args, recorder))
             dropped = robot.dropped
         # the robot's own stop as it closed, after the loop's last: the summary counts it
         stats.count_exit_stop(dropped=robot.dropped > dropped)
@@ -615,7 +722,7 @@ def _run_scenario(args) -> int:
                         log=log, max_regrasps=args.max_regrasps, recorder=recorder,
                         conditions=spec))
             if recorder is not None:
-                log(f"recorded to {args.record} ({sum(recorder.messages.values())} messages)")
+                log(_recorded(args, recorder))
         finally:
             if view is not None:
                 view.close()

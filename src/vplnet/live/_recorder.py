@@ -82,11 +82,13 @@ later call of the hook raises :class:`RecorderError`.
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import numbers
 import os
 import queue
+import shutil
 import threading
 import time
 from pathlib import Path
@@ -98,8 +100,9 @@ from vplnet._version import __version__
 from vplnet.data import encode_compressed_image
 
 from . import _cdr
+from ._rosbag2 import write_metadata
 
-__all__ = ["RECORDING_TOPICS", "McapRecorder", "RecorderError"]
+__all__ = ["MIN_FREE_BYTES", "RECORDING_TOPICS", "McapRecorder", "RecorderError"]
 
 _FORMAT = "vplnet-live-recording"
 _VERSION = 1
@@ -134,6 +137,36 @@ _MSGDEFS = {
         + "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"),
 }
 _CLOSE_S = 30.0  # how long close() waits for the writer thread to drain its queue
+#: The free space a recording leaves on its disk (bytes): under it, the recording stops.
+MIN_FREE_BYTES = 100 * 10**6
+_SUMMARY_BYTES = 16 * 1024  # room kept for a file's summary and footer (beside its chunks)
+
+
+def _mb(n):
+    return f"{n / 1e6:,.1f} MB"
+
+
+class _File:
+    """One file of a recording being written: its writer, channels and counts."""
+
+    def __init__(self, path, fh, writer, schemas):
+        self.path, self.fh, self.writer, self.schemas = path, fh, writer, schemas
+        self.channels = {}
+        self.topics = {}
+        self.first = self.last = None
+        self.messages = 0
+
+    def count(self, topic, log_time):
+        self.topics[topic] = self.topics.get(topic, 0) + 1
+        self.messages += 1
+        if self.first is None:
+            self.first = log_time
+        self.last = log_time if self.last is None else max(self.last, log_time)
+
+    def info(self):
+        """What metadata.yaml says of the file."""
+        return {"path": self.path.name, "first_ns": self.first, "last_ns": self.last,
+                "messages": self.messages, "topics": dict(self.topics)}
 
 
 class RecorderError(RuntimeError):
@@ -252,7 +285,8 @@ class McapRecorder:
 
     def __init__(self, path, *, image_format="png", jpeg_quality=90, record_window=True,
                  overwrite=False, inputs=(), config=None, chunk_bytes=256 * 1024,
-                 flush_s=0.5, compression="zstd", queue_size=64):
+                 flush_s=0.5, compression="zstd", queue_size=64, max_bytes=None,
+                 max_duration_s=None, min_free_bytes=MIN_FREE_BYTES, log=None):
         if image_format not in ("png", "jpeg"):
             raise ValueError(f"image_format={image_format!r}; expected 'png' (lossless) or "
                              "'jpeg'")
@@ -269,6 +303,17 @@ class McapRecorder:
         if config is not None and not isinstance(config, dict):
             raise ValueError(f"config={config!r}; expected a dict (added to the recorded "
                              "configuration)")
+        if max_bytes is not None:
+            max_bytes = _positive_int("max_bytes", max_bytes)
+        if max_duration_s is not None and (
+                isinstance(max_duration_s, bool) or not isinstance(max_duration_s, numbers.Real)
+                or not 0 < max_duration_s < math.inf):
+            raise ValueError(f"max_duration_s={max_duration_s!r}; expected a positive number "
+                             "of seconds")
+        if isinstance(min_free_bytes, bool) or not isinstance(min_free_bytes, numbers.Integral) \
+                or min_free_bytes < 0:
+            raise ValueError(f"min_free_bytes={min_free_bytes!r}; expected a number of bytes "
+                             ">= 0")
         self.path = Path(path)
         self.image_format, self.jpeg_quality = image_format, int(jpeg_quality)
         self.record_window = bool(record_window)
@@ -277,28 +322,50 @@ class McapRecorder:
         self.chunk_bytes, self.flush_s = chunk_bytes, float(flush_s)
         self.compression = compression
         self.queue_size = queue_size
-        if self.path.is_dir():
-            raise ValueError(f"path={str(self.path)!r} is a folder; expected an .mcap file "
-                             "to write")
-        if (self.path.exists() or self.path.is_symlink()) and not self.overwrite:
-            raise FileExistsError(f"path={str(self.path)!r} exists; choose a new file or pass "
-                                  "overwrite=True")
+        self.max_bytes = max_bytes
+        self.max_duration_s = None if max_duration_s is None else float(max_duration_s)
+        self.min_free_bytes = int(min_free_bytes)
+        self.split = max_bytes is not None or max_duration_s is not None
+        self._log = log or (lambda msg: None)
+        if self.split:
+            if self.overwrite:
+                raise ValueError(f"overwrite=True with max_bytes / max_duration_s: a split "
+                                 f"recording is a new folder; {str(self.path)!r} is never "
+                                 "written over")
+            if self.path.suffix == ".mcap":
+                raise ValueError(f"path={str(self.path)!r}: a split recording is a rosbag2 "
+                                 f"folder, not an .mcap file; name the folder (e.g. "
+                                 f"{str(self.path.with_suffix(''))!r}: "
+                                 f"{self.path.stem}/{self.path.stem}_0.mcap, "
+                                 f"{self.path.stem}_1.mcap, ..., metadata.yaml)")
+            if self.path.exists() or self.path.is_symlink():
+                raise FileExistsError(f"path={str(self.path)!r} exists; a split recording "
+                                      "is written into a new folder: choose a new name")
+        else:
+            if self.path.is_dir():
+                raise ValueError(f"path={str(self.path)!r} is a folder; expected an .mcap "
+                                 "file to write")
+            if (self.path.exists() or self.path.is_symlink()) and not self.overwrite:
+                raise FileExistsError(f"path={str(self.path)!r} exists; choose a new file or "
+                                      "pass overwrite=True")
         check_not_input(self.path, list(inputs), name="path")
         self.messages = {t: 0 for t in RECORDING_TOPICS}
         self.skipped = 0
         self.stalls, self.stalled_s = 0, 0.0
         self.runs = 0
+        self.files = []  # every file of the recording, in order (one without a split)
+        self.stopped = None  # why the recording stopped before the run ended (a low disk)
         self._lock = threading.RLock()  # the hand-over side: stamps, run count, queue
-        self._writer = None
-        self._fh = None
+        self._open = False
+        self._file = None  # the file being written (the writer thread's once started)
+        self._done_files = []  # what metadata.yaml says of the files finished
+        self._config_data = None  # the configuration's message, repeated in every file
         self._queue = None
         self._thread = None
         self._error = None
         self._first_config = None
         self._offset = None
         self._last_stamp = None
-        self._channels = {}
-        self._schemas = {}
 
     # -- file -----------------------------------------------------------------------------
     def __enter__(self):
@@ -310,31 +377,94 @@ class McapRecorder:
         return False
 
     def open(self):
-        """Create the file, write the MCAP header and start the writer thread (idempotent)."""
+        """Create the file (the folder and its first file, split), write the MCAP header
+        and start the writer thread (idempotent).
+
+        Raises
+        ------
+        OSError
+            The disk has less than ``min_free_bytes`` free (nothing is created).
+        FileExistsError
+            ``path`` appeared since the recorder was made.
+        """
         with self._lock:
-            if self._writer is not None:
+            if self._open:
                 return
-            Writer, CompressionType = _mcap_writer()
-            flags = os.O_WRONLY | os.O_CREAT | (os.O_TRUNC if self.overwrite else os.O_EXCL)
-            try:
-                fd = os.open(self.path, flags, 0o666)
-            except FileExistsError:
-                raise FileExistsError(f"path={str(self.path)!r} exists; choose a new file or "
-                                      "pass overwrite=True") from None
-            self._fh = os.fdopen(fd, "wb")
-            kind = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                    "none": CompressionType.NONE}[self.compression]
-            # the writer's own chunk limit is a backstop: chunks are closed by _flush_if_due
-            writer = Writer(self._fh, chunk_size=4 * self.chunk_bytes, compression=kind)
-            writer.start(profile="ros2", library=f"vplnet {__version__}")
-            self._schemas = {ty: writer.register_schema(ty, "ros2msg", _MSGDEFS[ty].encode())
-                             for ty in dict.fromkeys(RECORDING_TOPICS.values())}
-            self._writer = writer
+            _mcap_writer()
+            free = self._free_bytes()
+            if free is not None and free < self.min_free_bytes:
+                raise OSError(errno.ENOSPC, f"recorder {self.path}: {_mb(free)} free on its "
+                              f"disk, under the {_mb(self.min_free_bytes)} margin "
+                              "(min_free_bytes); free some space or record elsewhere")
+            if self.split:
+                try:
+                    os.mkdir(self.path)
+                except FileExistsError:
+                    raise FileExistsError(f"path={str(self.path)!r} exists; a split "
+                                          "recording is written into a new folder: choose "
+                                          "a new name") from None
+            self.files, self._done_files = [], []
+            self.stopped = None
+            self._file = self._new_file(0)
+            self._write_metadata()
             self._error = None
             self._queue = queue.Queue(self.queue_size)
             self._thread = threading.Thread(target=self._write_loop, daemon=True,
                                             name="vplnet-recorder")
+            self._open = True
             self._thread.start()
+
+    def _file_path(self, index):
+        if not self.split:
+            return self.path
+        return self.path / f"{self.path.name}_{index}.mcap"
+
+    def _new_file(self, index):
+        """Create file ``index`` and write its header and schemas."""
+        Writer, CompressionType = _mcap_writer()
+        path = self._file_path(index)
+        flags = os.O_WRONLY | os.O_CREAT | (os.O_TRUNC if self.overwrite else os.O_EXCL)
+        try:
+            fd = os.open(path, flags, 0o666)
+        except FileExistsError:
+            raise FileExistsError(f"path={str(path)!r} exists; choose a new file or "
+                                  "pass overwrite=True") from None
+        fh = os.fdopen(fd, "wb")
+        kind = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
+                "none": CompressionType.NONE}[self.compression]
+        # the writer's own chunk limit is a backstop: chunks are closed by the write loop
+        writer = Writer(fh, chunk_size=4 * self.chunk_bytes, compression=kind)
+        writer.start(profile="ros2", library=f"vplnet {__version__}")
+        schemas = {ty: writer.register_schema(ty, "ros2msg", _MSGDEFS[ty].encode())
+                   for ty in dict.fromkeys(RECORDING_TOPICS.values())}
+        self.files.append(path)
+        return _File(path, fh, writer, schemas)
+
+    def _finish_file(self, f):
+        """Write ``f``'s summary and footer and close it."""
+        try:
+            f.writer.finish()
+        finally:
+            f.fh.close()
+        self._done_files.append(f.info())
+
+    def _write_metadata(self):
+        """The folder's ``metadata.yaml`` (split recordings), replaced at once: the files
+        finished and the one being written."""
+        if not self.split:
+            return
+        files = list(self._done_files)
+        if self._file is not None:
+            files.append(self._file.info())
+        write_metadata(self.path, files, RECORDING_TOPICS)
+
+    def _free_bytes(self):
+        """Free bytes on the recording's disk (None where it cannot be told)."""
+        where = self.path if self.split and self.path.is_dir() else self.path.parent
+        try:
+            return shutil.disk_usage(where).free
+        except OSError:
+            return None
 
     def close(self):
         """Write what is queued, finish the file (its summary and footer) and close it
@@ -347,11 +477,11 @@ class McapRecorder:
             footer: it reads as a killed run's does).
         """
         with self._lock:
-            writer, thread, q = self._writer, self._thread, self._queue
-            self._writer = self._thread = self._queue = None
-        if writer is None:
-            return
-        fh, self._fh = self._fh, None
+            if not self._open:
+                return
+            thread, q = self._thread, self._queue
+            self._open = False
+            self._thread = self._queue = None
         try:
             if thread is not None and thread.is_alive():
                 try:
@@ -363,16 +493,20 @@ class McapRecorder:
                     raise RecorderError(f"recorder {self.path}: the writer did not finish "
                                         f"within {_CLOSE_S:g} s; the file ends at its last "
                                         "chunk")
-            writer.finish()
+            f, self._file = self._file, None
+            if f is not None:
+                self._finish_file(f)
         finally:
-            if fh is not None and not (thread is not None and thread.is_alive()):
-                fh.close()
+            f = self._file
+            if f is not None and not (thread is not None and thread.is_alive()):
+                self._file = None
+                f.fh.close()
+        self._write_metadata()
 
     # -- the writer thread ----------------------------------------------------------------
     def _write_loop(self):
         q = self._queue
-        writer = self._writer
-        pending, last_flush = 0, time.monotonic()
+        pending, chunks, last_flush = 0, 0, time.monotonic()
         try:
             while True:
                 try:
@@ -381,30 +515,42 @@ class McapRecorder:
                     item = ()
                 try:
                     if item is None:
-                        if pending:
-                            writer.flush()
+                        if pending and self._file is not None:
+                            self._file.writer.flush()
                         return
+                    f = self._file
+                    if f is None:  # the recording stopped (a low disk): nothing more
+                        continue
                     if item:
                         topic, log_time, make, args, now = item
                         if make is not None:  # (None: a flush only)
                             data = make(*args)
-                            channel = self._channels.get(topic)
-                            if channel is None:
-                                channel = writer.register_channel(
-                                    topic, "cdr", self._schemas[RECORDING_TOPICS[topic]])
-                                self._channels[topic] = channel
-                            writer.add_message(channel, log_time=log_time, data=data,
-                                               publish_time=log_time)
-                            self.messages[topic] += 1
+                            if topic == CONFIG:
+                                self._config_data = data
+                            if self._split_due(f, topic, log_time, len(data), pending,
+                                               chunks):
+                                if pending:
+                                    f.writer.flush()
+                                pending, chunks = 0, 0
+                                f = self._split(f, log_time)
+                                if f is None:
+                                    continue
+                            self._add(f, topic, log_time, data)
                             pending += len(data)
                         if now:
-                            writer.flush()
+                            f.writer.flush()
                             pending, last_flush = 0, time.monotonic()
+                            chunks += 1
+                            if self._disk_low(f):
+                                pending = 0
                             continue
                     if pending and (pending >= self.chunk_bytes
                                     or time.monotonic() - last_flush >= self.flush_s):
-                        writer.flush()
+                        f.writer.flush()
                         pending, last_flush = 0, time.monotonic()
+                        chunks += 1
+                        if self._disk_low(f):
+                            pending = 0
                     elif not pending:
                         last_flush = time.monotonic()
                 finally:
@@ -421,15 +567,82 @@ class McapRecorder:
             raise RecorderError(f"the recorder's writer failed ({type(exc).__name__}: "
                                 f"{exc})") from exc
 
+    def _add(self, f, topic, log_time, data):
+        channel = f.channels.get(topic)
+        if channel is None:
+            channel = f.writer.register_channel(topic, "cdr",
+                                                f.schemas[RECORDING_TOPICS[topic]])
+            f.channels[topic] = channel
+        f.writer.add_message(channel, log_time=log_time, data=data, publish_time=log_time)
+        f.count(topic, log_time)
+        self.messages[topic] += 1
+
+    def _split_due(self, f, topic, log_time, size, pending, chunks):
+        """Whether a new file starts before this message: a frame (so that a frame, its
+        window and its decision stay in one file), the file holding one already, and the
+        file's size with it (the chunk in progress counted uncompressed, and room for the
+        file's summary) past ``max_bytes``, or its time span at ``max_duration_s``."""
+        if not self.split or topic != FRAMES or not f.topics.get(FRAMES):
+            return False
+        if self.max_bytes is not None and (f.fh.tell() + pending + size
+                                           + _SUMMARY_BYTES + 200 * chunks > self.max_bytes):
+            return True
+        return (self.max_duration_s is not None
+                and log_time - f.first >= self.max_duration_s * 1e9)
+
+    def _split(self, f, log_time):
+        """Finish ``f``, check the disk and start the next file with the run's
+        configuration (None: the disk is low, the recording stopped)."""
+        self._finish_file(f)
+        self._file = None
+        free = self._free_bytes()
+        if free is not None and free < self.min_free_bytes:
+            self._stop_recording(free, f.path)
+            return None
+        f = self._new_file(len(self.files))
+        self._file = f
+        if self._config_data is not None:
+            self._add(f, CONFIG, log_time, self._config_data)
+            f.writer.flush()
+        self._write_metadata()
+        return f
+
+    def _disk_low(self, f):
+        """After a chunk was written: stop the recording if the disk is low (True then)."""
+        free = self._free_bytes()
+        if free is None or free >= self.min_free_bytes:
+            return False
+        event = {"t_ns": time.time_ns(), "event": "recording stopped",
+                 "reason": "disk low", "free_bytes": free,
+                 "min_free_bytes": self.min_free_bytes}
+        self._add(f, STATUS, time.time_ns(),
+                  _cdr.string(json.dumps(event, separators=(",", ":"))))
+        self._file = None
+        self._finish_file(f)
+        self._stop_recording(free, f.path)
+        return True
+
+    def _stop_recording(self, free, path):
+        self.stopped = (f"recording stopped: {_mb(free)} free on the disk of {path} (under "
+                        f"the {_mb(self.min_free_bytes)} margin); {path} is complete up to "
+                        "here, the run goes on unrecorded")
+        self._write_metadata()
+        try:
+            self._log(self.stopped)
+        except Exception:  # noqa: BLE001, S110 - a log that cannot be written stops nothing
+            pass
+
     def _put(self, topic, make, *args, now=False, log_time=None):
         """Hand a message over to the writer thread: ``make(*args)`` gives its CDR bytes."""
         with self._lock:
             if self._error is not None:
                 raise RecorderError(f"the recorder's writer failed "
                                     f"({type(self._error).__name__}: {self._error})")
-            if self._writer is None:
+            if not self._open:
                 raise ValueError(f"recorder {self.path}: not open (use it as a context "
                                  "manager, or call open())")
+            if self.stopped is not None:
+                return  # a low disk stopped the recording; the run goes on
             q = self._queue
         item = (topic, time.time_ns() if log_time is None else int(log_time), make, args, now)
         try:

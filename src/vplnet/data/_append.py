@@ -289,11 +289,20 @@ class SetAppender:
             os.ftruncate(self._fd, keep)
             os.fsync(self._fd)
             data = data[:keep]
+        self._size = len(data)
         try:
             text = data.decode("utf-8-sig")
         except UnicodeDecodeError:
             raise ValueError(f"{labels}: not UTF-8 text; cannot continue the set") from None
-        rows = list(csv.reader(io.StringIO(text, newline="")))
+        reader = csv.reader(io.StringIO(text, newline=""))
+        rows, lines = [], []
+        try:
+            for r in reader:
+                rows.append(r)
+                lines.append(reader.line_num)
+        except csv.Error as exc:
+            raise ValueError(f"{labels} line {reader.line_num}: {exc}; cannot continue the "
+                             "set (repair the line first)") from None
         if not rows:
             raise ValueError(f"{labels}: empty (no header); cannot continue the set")
         header = [h.strip() for h in rows[0]]
@@ -306,6 +315,14 @@ class SetAppender:
                 + (f"; missing {missing}" if missing else "")
                 + (f"; unknown {unknown}" if unknown else ""))
         self._header = header
+        for r, line in zip(rows[1:], lines[1:]):
+            if any(c.strip() for c in r) and len(r) != len(header):
+                # a torn or foreign line in the middle: load_image_set refuses the set, so
+                # no capture may be added behind it
+                raise ValueError(
+                    f"{labels} line {line}: {len(r)} cells, expected {len(header)} (the "
+                    f"header's {header}); cannot continue the set (repair or remove the line "
+                    "first)")
         body = [r for r in rows[1:] if any(c.strip() for c in r)]
         col = {c: header.index(c) for c in header}
         self._groups = {r[col["group"]].strip() for r in body if len(r) == len(header)}
@@ -391,6 +408,7 @@ class SetAppender:
         with self._lock:
             if self._fd is None:
                 raise ValueError(f"set {self.folder}: the appender is closed")
+            self._check_still_ours()
             file = self._write_png(png)
             cells = {"file": file, "gesture": g, "object": o, "stability": s,
                      "group": self.group, "stamp": str(stamp)}
@@ -407,6 +425,7 @@ class SetAppender:
                               "of the row were written (disk full?); the capture was not "
                               "added")
             os.fsync(self._fd)
+            self._size += written
             row = AppendedRow(self.n_rows, file, g, o, s, self.group, stamp)
             self.n_rows += 1
             self.n_appended += 1
@@ -414,6 +433,31 @@ class SetAppender:
             if o and self._object_stability is None:
                 self._object_stability = bool(s)
         return row
+
+    def _check_still_ours(self):
+        """Refuse to append when ``SET/labels.csv`` is no longer the file this appender
+        holds open (renamed over or deleted: a row would go to an unlinked file and be
+        lost) or its size is not the one last written (truncated or written by another
+        program: a row would be glued to a torn line)."""
+        labels = self.folder / _LABELS
+        held = os.fstat(self._fd)
+        why = None
+        try:
+            now = os.stat(labels, follow_symlinks=False)
+        except FileNotFoundError:
+            why = "was deleted or renamed since this session opened it"
+        except OSError as exc:
+            why = f"cannot be checked ({exc.strerror or exc})"
+        else:
+            if (now.st_dev, now.st_ino) != (held.st_dev, held.st_ino):
+                why = ("was replaced by another file since this session opened it (an "
+                       "editor or a sync tool renamed a copy over it)")
+        if why is None and held.st_size != self._size:
+            why = (f"changed size since this session last wrote it ({held.st_size} bytes, "
+                   f"expected {self._size}: truncated or written by another program)")
+        if why is not None:
+            raise ValueError(f"{labels} {why}; the capture was not added -- check the set and "
+                             "start again to continue it")
 
     def _write_png(self, png):
         images = self.folder / _IMAGES

@@ -1,0 +1,89 @@
+"""Hostile peers and files on the new surfaces (issue 22): the set being appended to
+replaced or truncated under the appender, a torn middle line in a set to continue, and the
+other file-level items (each test names its item)."""
+
+import csv
+import os
+
+import numpy as np
+import pytest
+
+from vplnet.data import SetAppender, Window, load_image_set
+
+WIN = Window((16, 12))
+
+
+def frame(v=100):
+    return np.full((24, 32), v, np.uint8)
+
+
+def listed(root):
+    with open(root / "labels.csv", newline="", encoding="utf-8") as fh:
+        return [r["file"] for r in csv.DictReader(fh)]
+
+
+# -- item 2: labels.csv replaced or truncated during collect / live --teach ----------------
+def test_a_labels_csv_renamed_over_refuses_every_later_capture(tmp_path):
+    root = tmp_path / "set"
+    with SetAppender(root, window=WIN) as app:
+        for _ in range(3):
+            app.append(frame(), gesture="left")
+        # an editor's save: a copy written beside it and renamed over it
+        copy = root / "labels.csv.tmp"
+        copy.write_bytes((root / "labels.csv").read_bytes())
+        os.replace(copy, root / "labels.csv")
+        pngs = sorted(p.name for p in (root / "images").iterdir())
+        for _ in range(2):
+            with pytest.raises(ValueError, match=r"labels\.csv was replaced by another file "
+                                                 r"since this session opened it.*the capture "
+                                                 r"was not added"):
+                app.append(frame(), gesture="left")
+        assert sorted(p.name for p in (root / "images").iterdir()) == pngs  # no orphan PNG
+        assert app.n_rows == 3
+    assert len(listed(root)) == 3 and len(load_image_set(root, verify=False)) == 3
+
+
+def test_a_labels_csv_deleted_or_truncated_refuses_the_capture(tmp_path):
+    root = tmp_path / "set"
+    with SetAppender(root, window=WIN) as app:
+        app.append(frame(), gesture="left")
+        app.append(frame(), gesture="left")
+        size = (root / "labels.csv").stat().st_size
+        os.truncate(root / "labels.csv", size - 5)  # in place: the last row torn
+        with pytest.raises(ValueError, match=rf"changed size since this session last wrote "
+                                             rf"it \({size - 5} bytes, expected {size}"):
+            app.append(frame(), gesture="left")
+        # another program appending a row of its own: also refused (the size moved)
+        with open(root / "labels.csv", "ab") as fh:
+            fh.write(b"\r\n")
+        with pytest.raises(ValueError, match="changed size"):
+            app.append(frame(), gesture="left")
+    with SetAppender(tmp_path / "b", window=WIN) as app:
+        app.append(frame(), gesture="left")
+        (tmp_path / "b" / "labels.csv").unlink()
+        with pytest.raises(ValueError, match="was deleted or renamed since this session"):
+            app.append(frame(), gesture="left")
+
+
+def test_appends_by_this_appender_alone_keep_passing_the_check(tmp_path):
+    root = tmp_path / "set"
+    with SetAppender(root, window=WIN) as app:
+        for i in range(20):
+            app.append(frame(i), gesture="left" if i % 2 else "right")
+    with SetAppender(root, window=WIN) as app:  # continued: its size is read again
+        app.append(frame(), object="cube")
+    assert len(load_image_set(root, verify=False)) == 21
+
+
+# -- item 21: continuing a set with a torn middle line ------------------------------------
+def test_continuing_a_set_with_a_torn_middle_line_is_refused_naming_the_line(tmp_path):
+    root = tmp_path / "set"
+    with SetAppender(root, window=WIN) as app:
+        for _ in range(3):
+            app.append(frame(), gesture="left")
+    lines = (root / "labels.csv").read_bytes().split(b"\r\n")
+    lines[2] = lines[2][:12]  # the second row cut short, the third still after it
+    (root / "labels.csv").write_bytes(b"\r\n".join(lines))
+    with pytest.raises(ValueError, match=r"labels\.csv line 3: 1 cells, expected 6 .*"
+                                         r"cannot continue the set"):
+        SetAppender(root, window=WIN)

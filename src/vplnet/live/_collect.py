@@ -7,16 +7,36 @@ is held, appends every ``every``-th frame to the set with that label
 (:class:`~vplnet.data.SetAppender`: one PNG and one ``labels.csv`` row per capture, each
 durable before the next).
 
-**What a press records.**  The frame that comes *after* the press is captured (so a click,
-press and release quicker than one frame, still records exactly one window), then, while
-the button is held, every ``every``-th frame after it: a hold over ``F`` frames records
-``1 + (F - 1) // every`` windows.  One class at a time: a press while another class is held
-is refused (a status line says so; the frames would carry two labels): its
-:meth:`Collector.on_input` returns False, so the view does not hold that button (its POST is
-answered 409).  A hold records one label: an object's stability is the one selected in the
-view's second row *when the button was pressed* (the view selects the row's first entry at
-the start, so an object capture always carries one; a set whose earlier object rows carry
-none refuses it, which is shown as a status line and ends that hold).  Gesture captures never carry a stability.
+**What a press records.**  Only frames that show the class.  Where the source knows what
+each frame shows (:attr:`Frame.shows <vplnet.live.Frame>`: the simulated instructor of
+:class:`~vplnet.live._collect_sim.CollectSimSource`), the first capture of a press is the
+first frame whose ``shows`` is the held class -- never the empty table rendered before the
+instructor showed it -- and a frame rendered after the press that shows something else
+(a class the simulator has no model of) ends the hold with a status line, nothing recorded.
+At any other source (a camera, a video, a topic), where a person needs a moment to show
+what they pressed, the first capture is the first frame read ``settle`` seconds (default
+0.3; 0: the frame after the press) or more after the press; the status line says the
+hold is settling, then what each capture saved.  After the first capture, every
+``every``-th frame while the button is held: a hold over ``F`` frames after its first
+capture records ``1 + (F - 1) // every`` windows.  A click -- press and release before the
+first capture, even quicker than a frame -- records exactly one window, the first one a
+hold would have recorded (its class stays shown by the simulated instructor until then);
+pressing the same class again before that frame makes it a hold again.
+
+**One class at a time.**  A press while another class is held, or while another click
+still waits for its window, is refused (a status line says so; the frames would carry two
+labels): its :meth:`Collector.on_input` returns False, so the view does not hold that
+button (its POST is answered 409).  A hold records one label: an object's stability is the
+one selected in the view's second row *when the button was pressed* (the view selects the
+row's first entry at the start, so an object capture always carries one; a set whose
+earlier object rows carry none refuses it, which is shown as a status line and ends that
+hold).  Gesture captures never carry a stability.
+
+**The background class** ``gesture:none`` (:data:`BACKGROUND`: the empty table or scene,
+nothing shown) is a class like any other in the set and the model;
+:class:`~vplnet.live.Decider` treats the gesture ``none`` as idle, so a model that knows
+it keeps the robot still when nothing is shown.  ``vplnet collect`` offers it unless
+``--no-background``.
 
 **Counts** (on the class buttons): the set's rows per class, earlier sessions included;
 the status line says what the last capture was.  The run ends at the source's end, after
@@ -43,7 +63,15 @@ from vplnet.data import SetAppender, load_image_set
 from ._sources import FrameSource
 from ._view import Controls
 
-__all__ = ["CollectError", "CollectStats", "Collector", "split_label"]
+__all__ = ["BACKGROUND", "DEFAULT_SETTLE_S", "CollectError", "CollectStats", "Collector",
+           "background_warning", "split_label"]
+
+BACKGROUND = "gesture:none"
+"""The background class: the empty table or scene, nothing shown (idle for ``Decider``)."""
+
+DEFAULT_SETTLE_S = 0.3
+"""Seconds from a press to its first capture at a source that does not say what its frames
+show (a camera): the time a person takes to show what they pressed."""
 
 
 class CollectError(RuntimeError):
@@ -85,6 +113,25 @@ class CollectStats:
                 + (f" ({per})" if per else ""))
 
 
+def background_warning(gestures, what, *, how=None):
+    """The one line that says ``what`` (a set, a model) has no background class
+    :data:`BACKGROUND` among its ``gestures`` (labels, ``"left"``), why it matters and how
+    to collect one (``how``: the words after "collect one", a default naming ``vplnet
+    collect``); None when it has one."""
+    if "none" in {str(g) for g in gestures}:
+        return None
+    how = how or background_how("SET")
+    return (f"{what} has no background class {BACKGROUND} (the empty table or scene, nothing "
+            "shown): a model without it takes an empty view for one of its classes, and the "
+            f"robot may move while nothing is shown; collect one {how}")
+
+
+def background_how(out):
+    """How to collect the background class into the set ``out``, in words."""
+    return (f"with 'vplnet collect --source ... --out {out} --classes {BACKGROUND},...' "
+            "while nothing is shown (collect offers it unless --no-background)")
+
+
 def split_label(label):
     """``"gesture:left"`` -> ``("gesture", "left")``."""
     task, _, name = str(label).partition(":")
@@ -99,6 +146,19 @@ def class_counts(appender, classes):
     return {c: held.get(split_label(c)[0], {}).get(split_label(c)[1], 0) for c in classes}
 
 
+@dataclass
+class _Hold:
+    """A press being recorded (the collector's lock guards it)."""
+
+    label: str
+    stability: str
+    pressed: float  # the collector's clock at the press (s)
+    frame: int  # frames read before the press
+    released: bool = False  # a click: released before its first capture
+    since: int | None = None  # frames since its last capture; None before the first
+    said: bool = False  # its waiting status line shown
+
+
 class Collector:
     """The collection loop: source -> window -> view; held class -> the set.
 
@@ -109,8 +169,13 @@ class Collector:
         The set to append to (its ``window`` cuts the frames; its ``classes`` are the
         buttons).  The caller opens and closes it.
     every : int, default 5
-        While a class is held, every ``every``-th frame is captured (after the first, which
-        is the frame after the press).
+        While a class is held, every ``every``-th frame is captured after the first
+        capture.
+    settle : float, default 0.3
+        Seconds from a press to its first capture at a source whose frames do not say what
+        they show (a camera; see the module's notes); 0: the frame after the press.  A
+        source that says what each frame shows (the simulator) is captured on the frames
+        that show the class instead.
     max_frames : int, optional
         End after this many frames.
     max_fps : float, optional
@@ -118,6 +183,9 @@ class Collector:
         which would otherwise be read as fast as they come); None: as the source delivers.
     log : callable, optional
         ``log(str)``: refused presses, failed captures.
+    clock : callable, optional
+        ``clock() -> seconds``, monotonic, for the settle time (default
+        :func:`time.perf_counter`; a test's fake clock).
 
     Attributes
     ----------
@@ -136,8 +204,8 @@ class Collector:
     :meth:`on_input` may be called directly (a test, another front end).
     """
 
-    def __init__(self, source, appender, *, every=5, max_frames=None, max_fps=None,
-                 log=None):
+    def __init__(self, source, appender, *, every=5, settle=DEFAULT_SETTLE_S, max_frames=None,
+                 max_fps=None, log=None, clock=None):
         if not isinstance(source, FrameSource):
             raise TypeError(f"source: a {type(source).__name__}; expected a "
                             "vplnet.live.FrameSource")
@@ -154,11 +222,16 @@ class Collector:
         if max_fps is not None and not (isinstance(max_fps, (int, float))
                                         and not isinstance(max_fps, bool) and max_fps > 0):
             raise ValueError(f"max_fps={max_fps!r} should be a number > 0 (or None)")
+        if not (isinstance(settle, (int, float)) and not isinstance(settle, bool)
+                and 0 <= settle < float("inf")):
+            raise ValueError(f"settle={settle!r} should be a number of seconds >= 0")
         self.source, self.appender = source, appender
         self.window = appender.window
         self.every, self.max_frames = int(every), max_frames
+        self.settle = float(settle)
         self.max_fps = None if max_fps is None else float(max_fps)
         self.log = log
+        self._clock = time.perf_counter if clock is None else clock
         cls = appender.classes
         self.classes = [f"gesture:{g}" for g in cls["gesture"]] + \
                        [f"object:{o}" for o in cls["object"]]
@@ -168,42 +241,54 @@ class Collector:
         self.counts = class_counts(appender, self.classes)
         self.view = None
         self._lock = threading.Lock()
-        self._held = None  # (label, stability, frames since its last capture or None)
-        self._pending = []  # presses released before their frame came: (label, stability)
+        self._hold = None  # the press being recorded (_Hold) or None
         self._selected = self.stability[0] if self.stability else ""
         self._status = ""
 
+    @property
+    def source_shows(self):
+        """Whether the source says what each frame shows (``Frame.shows``; the simulator):
+        captures follow it, not the settle time."""
+        return type(self.source)._shows is not FrameSource._shows
 
     # -- the view's side (any thread) ------------------------------------------------------
     def on_input(self, action, label):
         """A press, release or stability choice (the :class:`Controls` callback).
 
-        Returns False for a press refused while another class is held (the view then
-        does not hold it: see :class:`Controls`), None otherwise."""
+        Returns False for a press refused while another class is held or a click of
+        another class still waits for its window (the view then does not hold it: see
+        :class:`Controls`), None otherwise."""
+        why = None
         with self._lock:
+            h = self._hold
             if action == "stability":
                 self._selected = label
             elif action == "press":
-                if self._held is not None:
-                    why = (f"{label} not recorded: release {self._held[0]} first (one class "
-                           "at a time)")
+                if h is not None and h.label == label:
+                    h.released = False  # pressed again before its click's window: a hold
+                elif h is not None:
+                    why = (f"{label} not recorded: "
+                           + (f"{h.label} waits for its window" if h.released else
+                              f"release {h.label} first") + " (one class at a time)")
                     self.stats.refused.append(why)
-                    self._say(why, warn=True)
-                    return False
-                self._held = (label, self._selected if label.startswith("object:") else "",
-                              None)
-            elif action == "release" and self._held is not None and self._held[0] == label:
-                if self._held[2] is None:  # its first frame has not come yet
-                    self._pending.append(self._held[:2])
-                self._held = None
+                else:
+                    self._hold = _Hold(label, self._selected if label.startswith("object:")
+                                       else "", self._clock(), self.stats.frames)
+            elif action == "release" and h is not None and h.label == label:
+                if h.since is None:  # its first capture has not come yet: a click
+                    h.released = True
+                else:
+                    self._hold = None
+        if why is not None:
+            self._say(why, warn=True)
+            return False
+        return None
 
     def showing(self):
-        """The class held now (or pressed and not yet captured), or None: what
+        """The class held now (or clicked and not yet captured), or None: what
         :class:`~vplnet.live._collect_sim.CollectSimSource` shows."""
         with self._lock:
-            if self._pending:  # a click whose frame is the next one
-                return self._pending[0][0]
-            return self._held[0] if self._held is not None else None
+            return None if self._hold is None else self._hold.label
 
     def _say(self, text, *, warn=False):
         self._status = text
@@ -222,7 +307,10 @@ class Collector:
         self.view = view
         if view is not None:
             view.set_counts(self.counts)
-        self._say(f"hold a class button (or its key) to record: the next frame, then "
+        first = ("the first frame that shows it" if self.source_shows else
+                 "the frame after the press" if self.settle == 0 else
+                 f"the first frame {self.settle:g} s after the press (time to show it)")
+        self._say(f"hold a class button (or its key) to record: {first}, then "
                   f"{_every(self.every)} while held; {self.appender.n_rows} windows in "
                   f"{self.appender.folder}")
         period = None if self.max_fps is None else 1.0 / self.max_fps
@@ -262,21 +350,41 @@ class Collector:
                                f"{self.window.to_dict()})") from None
         if self.view is not None:
             self.view.update_frame(image, window=win, rect=(x0, y0, x1 - x0, y1 - y0))
-        todo = []
+        todo = say = None
+        warn = False
+        shows = getattr(frame, "shows", None)
         with self._lock:
-            todo.extend(self._pending)
-            self._pending.clear()
-            if self._held is not None and not (todo and self._held[2] is None):
-                # (a click's frame comes first: a press right after it waits a frame)
-                label, stab, since = self._held
-                if since is None or since + 1 >= self.every:
-                    todo.append((label, stab))
-                    since = 0
+            h = self._hold
+            if h is not None:
+                if shows is not None:  # the source says what the frame shows
+                    ready = shows == h.label
+                    if not ready and self.stats.frames >= h.frame + 2:
+                        # rendered after the press, and not showing it: it cannot be shown
+                        self._hold = None
+                        say = (f"{h.label} not recorded: the frames of the {self.source.name} "
+                               f"show {shows}, not {h.label}")
+                        self.stats.refused.append(say)
+                        warn = True
+                    elif not ready and not h.said:
+                        h.said = True
+                        say = f"{h.label}: waiting for a frame that shows it"
                 else:
-                    since += 1
-                self._held = (label, stab, since)
-        for label, stab in todo:
-            self._capture(image, label, stab, frame.stamp_ns)
+                    ready = self._clock() - h.pressed >= self.settle
+                    if not ready and not h.said:
+                        h.said = True
+                        say = (f"{h.label}: settling -- the first window {self.settle:g} s "
+                               f"after the press, then {_every(self.every)} while held")
+                if ready and self._hold is h:
+                    if h.since is None or h.since + 1 >= self.every:
+                        todo, h.since = (h.label, h.stability), 0
+                    else:
+                        h.since += 1
+                    if h.released:  # a click: its one window
+                        self._hold = None
+        if say is not None:
+            self._say(say, warn=warn)
+        if todo is not None:
+            self._capture(image, *todo, frame.stamp_ns)
 
     def _capture(self, image, label, stability, stamp):
         task, name = split_label(label)
@@ -285,8 +393,8 @@ class Collector:
                                        **{task: name})
         except ValueError as exc:
             with self._lock:  # this hold cannot be recorded: end it
-                if self._held is not None and self._held[0] == label:
-                    self._held = None
+                if self._hold is not None and self._hold.label == label:
+                    self._hold = None
             why = f"{label} not recorded: {exc}"
             self.stats.refused.append(why)
             self._say(why, warn=True)

@@ -12,7 +12,7 @@ import numpy as np
 
 from vplnet.sim import GESTURE_HEIGHT, GESTURES, INSTRUCTORS, OBJECTS
 
-from ._collect import split_label
+from ._collect import BACKGROUND, split_label
 from ._sources import FrameSource
 
 __all__ = ["CollectSimSource"]
@@ -25,9 +25,16 @@ class CollectSimSource(FrameSource):
     the instructor's hand shows it under the camera (one of the five instructors, a new
     random variation every ``vary_every`` frames); an object of the simulator (cube, bolt,
     bar, nut, rhomb) lies on the table under the camera (a new position and turn every
-    ``vary_every`` frames); anything else -- nothing pressed, or a class the simulator has
-    no model of -- shows the empty table.  The simulator cannot show a grip, so an
-    object's stability is only the label the person chooses.
+    ``vary_every`` frames); anything else -- nothing pressed, the background class
+    ``gesture:none``, or a class the simulator has no model of -- shows the empty table.
+    The simulator cannot show a grip, so an object's stability is only the label the
+    person chooses.
+
+    Each frame says what it shows (:attr:`Frame.shows <vplnet.live.Frame>`): the class
+    rendered in it, ``"gesture:none"`` for the empty table.  ``shown()`` is asked once per
+    frame, before the frame is rendered, so a press is shown from the next frame rendered
+    after it on (and the collector captures only frames whose ``shows`` is the held
+    class).
 
     Parameters
     ----------
@@ -67,9 +74,17 @@ class CollectSimSource(FrameSource):
 
     @staticmethod
     def known(label):
-        """Whether the simulator has a model of ``label`` (else it shows the empty table)."""
+        """Whether the simulator can show ``label``: a gesture or part it has a model of,
+        or the background ``gesture:none`` (the empty table).  Anything else shows the
+        empty table, so nothing is captured for it."""
         task, name = split_label(label)
-        return (task == "gesture" and name in GESTURES) or (task == "object" and name in OBJECTS)
+        return (label == BACKGROUND or (task == "gesture" and name in GESTURES)
+                or (task == "object" and name in OBJECTS))
+
+    def _shows(self):
+        """What the frame just rendered shows: its class, ``"gesture:none"`` for the
+        empty table."""
+        return (self._showing[0] or BACKGROUND) if self._showing else None
 
     def _open(self):
         self._empty()
@@ -91,7 +106,7 @@ class CollectSimSource(FrameSource):
             self.end_reason = f"{self.name}: {self.max_frames} frames"
             return None
         label = self.shown() if self.shown is not None else None
-        if label is None or not self.known(label):
+        if label is None or label == BACKGROUND or not self.known(label):
             label = None
         last, since = self._showing
         if label != last or (label is not None and self._k - since >= self.vary_every):

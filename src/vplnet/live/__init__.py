@@ -3,8 +3,8 @@
 Frame sources (:class:`CameraSource`, :class:`VideoSource`, :class:`FolderSource`,
 :class:`ArraySource`; the simulator's camera in :mod:`vplnet.live._sim`) deliver frames; the
 model's :class:`~vplnet.data.Window` cuts each exactly as in training; a :class:`Decider`
-recognises, rejects what the model does not know (low margin, or far from every reference
-vector compared with a :class:`Calibration` of the training windows) and smooths (k of n
+recognises, rejects what the model does not know (a novelty score above, or a margin below,
+what a :class:`Calibration` learnt out of fold on the training windows) and smooths (k of n
 frames, dead-man timer); a :class:`MotionController` turns the active gesture into a
 tool-frame :class:`Twist` within a speed limit and a :class:`Workspace`; a
 :class:`GraspConfig` and a :class:`StabilityPolicy` handle objects and grasps; a

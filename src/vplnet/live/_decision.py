@@ -3,26 +3,35 @@
 A frame's window is recognised by the classifier (:meth:`~vplnet.HandCameraClassifier.recognise`)
 and then *rejected* -- "nothing recognised", so no motion -- when either
 
-* its **margin** (best minus second-best scene channel) is below ``margin_threshold``: the
-  net cannot tell two classes apart; or
-* its **distance** to the nearest reference vector (the VQ stage's best match, Euclidean, in
-  window units) is above the calibrated ``distance_threshold``: the window is far from
-  everything the model was trained on (a strange object, a hand far off centre), where the
-  LLM experts extrapolate and their outputs, however confident they look, mean nothing; or
-* its **reconstruction error** (squared distance to the best-match cell's principal
-  subspace) is above the calibrated ``error_threshold``: the window is near a reference
-  vector but does not look like that cell's training windows (an empty table is the
-  typical case: on the synthetic set its distance is within the training range, its
-  reconstruction error six times the largest training one).
+* its **novelty score** (:meth:`~vplnet.HandCameraClassifier.novelty_score`: minus the
+  log-density of the window under the model's cells read as a mixture of probabilistic
+  PCA, per descriptor feature) is above the calibrated ``novelty_threshold``: the window is
+  unlike everything the model was trained on (a strange object, an unseen hand shape, an
+  empty table, a face, noise), where the LLM experts extrapolate and their outputs,
+  however confident they look, mean nothing; or
+* its **margin** (best minus second-best scene channel) is below the calibrated
+  ``margin_threshold``: the window looks like the training data, but the net cannot tell
+  two known classes apart.
 
 The margin alone does not reject much: the LLM experts fit their training windows exactly
 and keep margins near 1 far from them (noise windows get margin 1.0 on the synthetic set).
-Both thresholds are learned by :func:`calibrate` from windows the model has not seen
-(held-out windows, or out-of-fold on the training set): the ``quantile`` (default 0.99) of
-their values, times ``slack`` (default 1.25).  A :class:`Calibration` is
-small JSON, saved next to a model file (``hands.npz`` -> ``hands.live.json``) and tied to
-the model by a checksum of its reference vectors, so a calibration of another model is
-refused.
+Both thresholds are learned by :func:`calibrate` from windows the model has not seen (the
+training set out of fold: ``cv`` clones fitted on the other folds, as ``vplnet live
+--calibrate`` does; or held-out windows): the novelty threshold is the ``acceptance``
+(default 0.99) quantile of their novelty scores, so it accepts that share of new windows
+of the known classes; the margin threshold is the margin below which rejecting the fold models'
+answers stops the most wrong answers for the right ones it gives up, rejecting at most
+``margin_rejection`` (default 0.01) of the right ones (the margins of the recommended preset's soft experts
+spread differently from the paper's winner-take-all ones: a constant suits neither).  benchmarks/bench_openset.py measures the rejection on open-set beds
+(docs/benchmarks.md, "Open set").
+
+A :class:`Calibration` is small JSON (version 2), saved next to a model file
+(``hands.npz`` -> ``hands.live.json``) and tied to the model by a checksum of its
+reference vectors, so a calibration of another model is refused.  A version-1 file (the
+rule before the novelty score: nearest-reference distance and reconstruction error, each
+above ``slack`` x its ``quantile``, with a constant margin of 0.2) loads and keeps that
+rule (``Calibration.method == "distance-error"``); ``vplnet live MODEL --calibrate SET``
+makes a version-2 one.
 
 :class:`Decider` then smooths: a scene (a gesture or an object) becomes *active* only when
 the current frame and ``k - 1`` of the ``n - 1`` frames before it agree on it (rejected
@@ -47,13 +56,16 @@ from sklearn.model_selection import KFold
 
 from vplnet._atomic import write_text_atomically
 from vplnet._files import read_bounded
+from vplnet.evaluation import scene_labels
 
 __all__ = ["Calibration", "Decider", "Decision", "calibrate", "calibrate_and_save",
            "calibration_file", "calibration_from_values", "calibration_path",
            "load_calibration", "nearest_reference_distance"]
 
 _FORMAT = "vplnet-live-calibration"
-_VERSION = 1
+_VERSION = 2  # 2: the novelty score and the calibrated margin
+_DEFAULT_MARGIN = 0.2  # the margin threshold of a version-1 calibration or none
+_RECALIBRATE = "recalibrate: vplnet live MODEL --calibrate SET"
 
 
 def model_key(model):
@@ -87,15 +99,30 @@ class Calibration:
     Attributes
     ----------
     distance_threshold : float
-        A window farther than this from every reference vector is rejected.
+        ``slack`` x the ``quantile`` of the calibration windows' nearest-reference
+        distances (the rule of ``method="distance-error"``: a window farther is rejected).
     error_threshold : float
-        A window with a larger reconstruction error is rejected.
+        The same of their reconstruction errors.
     quantile, slack : float
-        How they were made: ``slack * quantile(values of the calibration windows)``.
+        How those two were made.
     n_windows : int
         Calibration windows used.
     model_key : str
         sha256 of the model's reference vectors.
+    novelty_threshold : float or None
+        A window with a larger :meth:`~vplnet.HandCameraClassifier.novelty_score` is
+        rejected (``method="likelihood"``); None for the old rule.
+    acceptance : float or None
+        The share of the calibration windows whose novelty score is at most
+        ``novelty_threshold`` (what it was made for: held-out windows of the known classes
+        it accepts).
+    margin_threshold : float or None
+        A window with a smaller scene margin is rejected: two known classes too close to
+        call (below it, the calibration windows recognised wrongly outnumber the right
+        ones most).  None: the decider's constant 0.2 (a version-1 file).
+    margin_rejection : float or None
+        The most of the correctly recognised calibration windows it was allowed to
+        reject.
     """
 
     distance_threshold: float
@@ -104,9 +131,22 @@ class Calibration:
     slack: float
     n_windows: int
     model_key: str
+    novelty_threshold: float | None = None
+    acceptance: float | None = None
+    margin_threshold: float | None = None
+    margin_rejection: float | None = None
+
+    @property
+    def method(self):
+        """``"likelihood"`` (the novelty score) or ``"distance-error"`` (the rule of
+        version-1 files: distance and reconstruction error)."""
+        return "distance-error" if self.novelty_threshold is None else "likelihood"
 
     def to_dict(self):
-        return {"format": _FORMAT, "version": _VERSION,
+        return {"format": _FORMAT, "version": _VERSION, "method": self.method,
+                "novelty_threshold": self.novelty_threshold, "acceptance": self.acceptance,
+                "margin_threshold": self.margin_threshold,
+                "margin_rejection": self.margin_rejection,
                 "distance_threshold": self.distance_threshold,
                 "error_threshold": self.error_threshold, "quantile": self.quantile,
                 "slack": self.slack, "n_windows": self.n_windows, "model_key": self.model_key}
@@ -119,11 +159,15 @@ class Calibration:
     def load(cls, path, model=None):
         """Read a calibration; with ``model``, refuse one made for another model.
 
+        A version-1 file (before the novelty score) loads with its old rule
+        (``method == "distance-error"``).
+
         Raises
         ------
         ValueError
-            Not a calibration file, a bad field, or another model's calibration; the message
-            names the file.
+            Not a calibration file, another version, a bad field, or another model's
+            calibration; the message names the file (and, for another version, how to
+            calibrate again).
         """
         path = Path(path)
         try:  # a regular file, at most 1 MiB
@@ -133,24 +177,45 @@ class Calibration:
             raise ValueError(f"calibration {path}: cannot be read as JSON ({exc})") from None
         if not isinstance(d, dict) or d.get("format") != _FORMAT:
             raise ValueError(f"calibration {path}: not a {_FORMAT} file")
-        if d.get("version") != _VERSION:
-            raise ValueError(f"calibration {path}: version {d.get('version')!r} is not "
-                             f"supported (expected {_VERSION})")
-        thr = {}
-        for key in ("distance_threshold", "error_threshold"):
-            v = d.get(key)
-            if (isinstance(v, bool) or not isinstance(v, (int, float))
-                    or not math.isfinite(v) or v <= 0):
-                raise ValueError(f"calibration {path}: {key}={v!r} should be a positive "
-                                 "number")
-            thr[key] = float(v)
+        version = d.get("version")
+        if isinstance(version, bool) or version not in (1, _VERSION):
+            raise ValueError(f"calibration {path}: version {version!r} is not supported "
+                             f"(expected 1 or {_VERSION}); {_RECALIBRATE}")
+        thr = {key: _number(path, d, key, positive=True)
+               for key in ("distance_threshold", "error_threshold")}
+        extra = {}
+        if version >= 2:
+            method = d.get("method")
+            if method not in ("likelihood", "distance-error"):
+                raise ValueError(f"calibration {path}: method={method!r} should be "
+                                 "'likelihood' or 'distance-error'")
+            if method == "likelihood":
+                extra["novelty_threshold"] = _number(path, d, "novelty_threshold")
+                extra["acceptance"] = _number(path, d, "acceptance", unit=True)
+            for key in ("margin_threshold", "margin_rejection"):
+                if d.get(key) is not None:
+                    extra[key] = _number(path, d, key, unit=key == "margin_rejection",
+                                         nonnegative=True)
         cal = cls(thr["distance_threshold"], thr["error_threshold"],
                   float(d.get("quantile", 0)), float(d.get("slack", 0)),
-                  int(d.get("n_windows", 0)), str(d.get("model_key", "")))
+                  int(d.get("n_windows", 0)), str(d.get("model_key", "")), **extra)
         if model is not None and cal.model_key != model_key(model):
             raise ValueError(f"calibration {path} was made for another model (its reference "
                              "vectors differ); calibrate again for this model")
         return cal
+
+
+def _number(path, d, key, *, positive=False, nonnegative=False, unit=False):
+    """Field ``key`` of a calibration file as a finite float, or a ValueError naming it."""
+    v = d.get(key)
+    ok = (not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+          and (not positive or v > 0) and (not nonnegative or v >= 0)
+          and (not unit or 0 <= v <= 1))
+    if not ok:
+        want = ("a positive number" if positive else "a number in [0, 1]" if unit
+                else "a number >= 0" if nonnegative else "a finite number")
+        raise ValueError(f"calibration {path}: {key}={v!r} should be {want}")
+    return float(v)
 
 
 def calibration_path(model_path):
@@ -243,29 +308,42 @@ def calibrate_and_save(model, X, Y=None, *, model_path=None, path=None, **kwargs
     return cal, file
 
 
-def calibrate(model, X, Y=None, *, cv=5, quantile=0.99, slack=1.25, random_state=0):
+def calibrate(model, X, Y=None, *, cv=5, acceptance=0.99, margin_rejection=0.01,
+              quantile=0.99, slack=1.25, random_state=0):
     """Learn the rejection thresholds from windows the model should accept.
 
     The thresholds must describe *unseen* windows of the known classes: a model explains its
     own training windows far better than new ones (on the synthetic set the local PCA nets
     reconstruct training windows about three times better than new windows of the same
-    classes; thresholds from the training windows rejected 56-63 % of new ones).  So either
-    give held-out windows (``Y=None``), or the training set with its targets ``Y``: then
-    ``cv`` clones of the model are fitted on ``cv - 1`` folds each and measured on the fold
-    left out, and the thresholds come from those out-of-fold values.
+    classes; thresholds from the training windows rejected 56-63 % of new ones).  So give
+    the training set with its targets ``Y``: then ``cv`` clones of the model are fitted on
+    ``cv - 1`` folds each and measured on the fold left out, and the thresholds come from
+    those out-of-fold values (what ``vplnet live --calibrate`` does); or held-out windows
+    (``Y=None``; the margin threshold then stays the decider's constant 0.2).
 
     Parameters
     ----------
     model : fitted HandCameraClassifier
+        Trained by this vplnet (a model file of a vplnet before the novelty score has no
+        cells' variances: retrain it, or use ``calibration_from_values`` without novelty
+        scores for the old rule).
     X : array-like of shape (n_samples, n_features)
         Windows preprocessed like the training windows (at least 10).
     Y : target table, optional
         With it, ``X, Y`` is the training set and the values are out-of-fold.
     cv : int, default 5
         Folds when ``Y`` is given.
+    acceptance : float in (0, 1], default 0.99
+        The novelty threshold is this quantile of the out-of-fold novelty scores: it
+        accepts this share of new windows of the known classes.
+    margin_rejection : float in [0, 1), default 0.01
+        The margin threshold is the margin below which rejecting the out-of-fold answers
+        stops the most wrong ones for the right ones it gives up, rejecting at most this
+        share of the right ones (0: no margin test).  Needs ``Y``; without, the decider's constant 0.2 stays.
     quantile : float in (0, 1], default 0.99
     slack : float >= 1, default 1.25
-        Each threshold is ``slack * quantile(values)``.
+        Of the distance and reconstruction-error thresholds (``slack * quantile(values)``;
+        kept for reference and for the old rule).
     random_state : int, default 0
         Fold assignment.
 
@@ -278,21 +356,53 @@ def calibrate(model, X, Y=None, *, cv=5, quantile=0.99, slack=1.25, random_state
         raise ValueError(f"calibration windows have shape {X.shape}; expected (n, n_features) "
                          "with n >= 10")
     _check_quantile_slack(quantile, slack)
-    if Y is None:
-        d = nearest_reference_distance(model, X)
-        e = model.reconstruction_error(X).astype(np.float64)
+    _check_acceptance(acceptance, margin_rejection)
+    model.novelty_score(X[:1])  # a model without the cells' variances says so first
+    n = len(X)
+    d, e, nov, margin = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    correct = np.ones(n, dtype=bool)
+    if Y is None:  # no targets: right and wrong answers unknown, the margin not calibrated
+        _, d[:], e[:], nov[:] = model.assess(X, novelty=True)
+        margin = None
     else:
         if isinstance(cv, bool) or not isinstance(cv, int) or cv < 2:
             raise ValueError(f"cv={cv!r} should be an integer >= 2")
         Y = np.asarray(Y, dtype=object)
-        if len(Y) != len(X):
-            raise ValueError(f"X has {len(X)} windows but Y has {len(Y)} rows")
-        d, e = np.empty(len(X)), np.empty(len(X))
+        if len(Y) != n:
+            raise ValueError(f"X has {n} windows but Y has {len(Y)} rows")
+        truth = scene_labels(Y)
         for train, test in KFold(cv, shuffle=True, random_state=random_state).split(X):
             m = clone(model).fit(X[train], Y[train])
-            d[test] = nearest_reference_distance(m, X[test])
-            e[test] = m.reconstruction_error(X[test])
-    return calibration_from_values(model, d, e, quantile=quantile, slack=slack)
+            r, d[test], e[test], nov[test] = m.assess(X[test], novelty=True)
+            margin[test] = r.margin
+            correct[test] = scene_labels(r.table()) == truth[test]
+    return calibration_from_values(model, d, e, quantile=quantile, slack=slack, novelty=nov,
+                                   margins=margin, correct=correct, acceptance=acceptance,
+                                   margin_rejection=margin_rejection)
+
+
+def _margin_threshold(margins, correct, margin_rejection):
+    """The calibrated margin threshold ``t``: rejecting the windows with a margin below it
+    gives up the fewest right answers for the wrong ones it stops (the most wrong minus
+    right below ``t``; of equals, the largest ``t``), rejecting at most ``margin_rejection``
+    of the right ones; 0 (no margin test) when no ``t`` stops more wrong answers than it
+    gives up right ones.  ``t`` lies halfway between the last rejected and the first
+    accepted margin."""
+    keep = np.isfinite(margins)  # a model of one scene class has infinite margins
+    m, ok = margins[keep], correct[keep]
+    if not len(m) or margin_rejection <= 0 or ok.all():
+        return 0.0
+    order = np.argsort(m, kind="stable")
+    m, ok = m[order], ok[order]
+    # k windows rejected: those below m[k]; only where the margin changes between k-1, k
+    k = np.flatnonzero(np.diff(m) > 0) + 1
+    right = np.cumsum(ok)[k - 1]
+    gain = (k - right) - right  # wrong answers stopped minus right ones given up
+    gain[right > margin_rejection * ok.sum()] = 0
+    if not len(k) or gain.max() <= 0:
+        return 0.0
+    j = k[np.flatnonzero(gain == gain.max())[-1]]
+    return float(max(0.5 * (m[j - 1] + m[j]), 0.0))
 
 
 def _check_quantile_slack(quantile, slack):
@@ -302,9 +412,22 @@ def _check_quantile_slack(quantile, slack):
         raise ValueError(f"slack={slack!r} should be >= 1")
 
 
-def calibration_from_values(model, distances, errors, *, quantile=0.99, slack=1.25):
-    """The :class:`Calibration` of ``model`` from distances and reconstruction errors of
-    windows it should accept, measured by models that had not seen them.
+def _check_acceptance(acceptance, margin_rejection):
+    if isinstance(acceptance, bool) or not (isinstance(acceptance, (int, float))
+                                            and 0 < acceptance <= 1):
+        raise ValueError(f"acceptance={acceptance!r} should be in (0, 1]: the share of new "
+                         "windows of the known classes to accept")
+    if isinstance(margin_rejection, bool) or not (isinstance(margin_rejection, (int, float))
+                                                  and 0 <= margin_rejection < 1):
+        raise ValueError(f"margin_rejection={margin_rejection!r} should be in [0, 1): the "
+                         "share of correctly recognised windows the margin may reject")
+
+
+def calibration_from_values(model, distances, errors, *, quantile=0.99, slack=1.25,
+                            novelty=None, margins=None, correct=None, acceptance=0.99,
+                            margin_rejection=0.01):
+    """The :class:`Calibration` of ``model`` from values of windows it should accept,
+    measured by models that had not seen them.
 
     What :func:`calibrate` does after measuring; for a caller that has fold models
     already (teaching scores a refit by cross-validation and calibrates on the same folds'
@@ -318,6 +441,18 @@ def calibration_from_values(model, distances, errors, *, quantile=0.99, slack=1.
         Out-of-fold nearest-reference distances and reconstruction errors (n >= 10).
     quantile, slack : float
         As in :func:`calibrate`.
+    novelty : array-like of shape (n_windows,), optional
+        Out-of-fold novelty scores (:meth:`~vplnet.HandCameraClassifier.novelty_score`):
+        with them the calibration rejects by the novelty score (``method="likelihood"``);
+        without, by distance and reconstruction error (the old rule).
+    margins : array-like of shape (n_windows,), optional
+        Out-of-fold scene margins: with them the margin threshold is calibrated (see
+        :func:`calibrate`), else it stays the decider's constant (0.2).
+    correct : array-like of bool of shape (n_windows,), optional
+        Which of them were recognised correctly (default: all, which leaves no margin
+        worth rejecting: threshold 0).
+    acceptance, margin_rejection : float
+        As in :func:`calibrate`.
 
     Returns
     -------
@@ -329,9 +464,34 @@ def calibration_from_values(model, distances, errors, *, quantile=0.99, slack=1.
         raise ValueError(f"distances ({len(d)}) and errors ({len(e)}) should be as many "
                          "finite values, at least 10")
     _check_quantile_slack(quantile, slack)
+    _check_acceptance(acceptance, margin_rejection)
+    extra = {}
+    if novelty is not None:
+        v = np.asarray(novelty, dtype=np.float64).ravel()
+        if len(v) != len(d) or not np.isfinite(v).all():
+            raise ValueError(f"novelty ({len(v)}) should be {len(d)} finite values, one per "
+                             "distance")
+        extra = {"novelty_threshold": float(np.quantile(v, acceptance)),
+                 "acceptance": float(acceptance)}
+    if margins is not None:
+        m = np.asarray(margins, dtype=np.float64).ravel()
+        ok = np.ones(len(m), dtype=bool) if correct is None else np.asarray(correct,
+                                                                          dtype=bool).ravel()
+        if len(m) != len(d) or len(ok) != len(d) or np.isnan(m).any():
+            raise ValueError(f"margins ({len(m)}) and correct ({len(ok)}) should be {len(d)} "
+                             "values each, one per distance, and margins not NaN")
+        extra.update(margin_threshold=_margin_threshold(m, ok, margin_rejection),
+                     margin_rejection=float(margin_rejection))
     return Calibration(float(slack * np.quantile(d, quantile)),
                        float(slack * np.quantile(e, quantile)), float(quantile), float(slack),
-                       int(len(d)), model_key(model))
+                       len(d), model_key(model), **extra)
+
+
+def _check_novelty(model, calibration):
+    """A calibration by the novelty score needs a model that has one (ValueError saying
+    what to do for a model file of a vplnet before it)."""
+    if calibration is not None and calibration.method == "likelihood":
+        model.novelty_score(np.zeros((1, model.n_features_in_), dtype=np.float32))
 
 
 @dataclass
@@ -355,6 +515,8 @@ class Decision:
         The smoothed scene after this frame: ``"gesture:left"``, ``"object:cube"`` or None.
     active_stability : str
         For an active object, the majority stability of its recent frames, else ``""``.
+    novelty : float
+        The window's novelty score (NaN when the calibration does not use it).
     """
 
     index: int
@@ -371,6 +533,7 @@ class Decision:
     active: str | None = None
     active_stability: str = ""
     latency_ns: dict = field(default_factory=dict)
+    novelty: float = float("nan")
 
     @property
     def scene(self):
@@ -401,8 +564,10 @@ class Decider:
     calibration : Calibration or None
         Its thresholds reject windows unlike the training data; ``None`` turns those tests
         off (not recommended: say so to the user).
-    margin_threshold : float, default 0.2
-        Frames with a smaller scene margin are rejected.
+    margin_threshold : float or None, default None
+        Frames with a smaller scene margin are rejected.  None: the calibration's
+        (calibrated for the model, :func:`calibrate`), or 0.2 without one (no calibration,
+        or a version-1 file).
     k, n : int, default 3 and 5
         The active scene changes when ``k`` of the last ``n`` frames agree (``2k > n``, so
         at most one scene can have ``k`` votes).
@@ -418,7 +583,7 @@ class Decider:
         gesture).
     """
 
-    def __init__(self, model, *, calibration=None, margin_threshold=0.2, k=3, n=5,
+    def __init__(self, model, *, calibration=None, margin_threshold=None, k=3, n=5,
                  deadman_s=0.5, stop_after=1, idle_gestures=("none",)):
         for name, v in (("k", k), ("n", n)):
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -426,16 +591,20 @@ class Decider:
         if not (k <= n and 2 * k > n):
             raise ValueError(f"k={k}, n={n}: need k <= n and 2k > n (k of n frames must agree, "
                              "and only one scene can have k votes)")
-        if not (isinstance(margin_threshold, (int, float)) and margin_threshold >= 0):
-            raise ValueError(f"margin_threshold={margin_threshold!r} should be >= 0")
+        if margin_threshold is not None and (
+                isinstance(margin_threshold, bool)
+                or not (isinstance(margin_threshold, (int, float)) and margin_threshold >= 0)):
+            raise ValueError(f"margin_threshold={margin_threshold!r} should be >= 0 (or None: "
+                             "the calibration's)")
         if not (isinstance(deadman_s, (int, float)) and deadman_s > 0):
             raise ValueError(f"deadman_s={deadman_s!r} should be a positive number of seconds")
         if not hasattr(model, "gesture_classes_"):
             raise ValueError("the live loop needs a fitted HandCameraClassifier (gesture, "
                              f"object and stability channels); got {type(model).__name__}")
+        _check_novelty(model, calibration)
         self.model = model
-        self.calibration = calibration
-        self.margin_threshold = float(margin_threshold)
+        self._margin_given = None if margin_threshold is None else float(margin_threshold)
+        self._set_calibration(calibration)
         self.k, self.n = k, n
         self.deadman_s = float(deadman_s)
         if isinstance(stop_after, bool) or not isinstance(stop_after, int) or stop_after < 1:
@@ -466,9 +635,20 @@ class Decider:
         if calibration is not None and calibration.model_key != model_key(model):
             raise ValueError("swap_model: the calibration was made for another model (its "
                              "reference vectors differ)")
-        self.model, self.calibration = model, calibration
+        _check_novelty(model, calibration)
+        self.model = model
+        self._set_calibration(calibration)
         self.channel_names = list(model.channel_names_)
         self.reset()
+
+    def _set_calibration(self, calibration):
+        self.calibration = calibration
+        if self._margin_given is not None:
+            self.margin_threshold = self._margin_given
+        elif calibration is not None and calibration.margin_threshold is not None:
+            self.margin_threshold = float(calibration.margin_threshold)
+        else:
+            self.margin_threshold = _DEFAULT_MARGIN
 
     def reset(self):
         """Forget the history: nothing active (after a reconnect, a grasp, a new episode)."""
@@ -481,26 +661,66 @@ class Decider:
     def decide(self, x, t_ns):
         """One window (flattened, float32) at time ``t_ns`` -> :class:`Decision`."""
         X = np.ascontiguousarray(x, dtype=np.float32).reshape(1, -1)
-        r, dist, err = self.model.assess(X)  # the descriptor once per frame
+        r, dist, err, nov = self._assess(X)  # the descriptor once per frame
         kind, label, stab = str(r.kind[0]), str(r.label[0]), str(r.stability[0])
         margin = float(r.margin[0])
-        dist, err = float(dist[0]), float(err[0])
-        reason = ""
-        cal = self.calibration
-        if margin < self.margin_threshold:
-            reason = f"low margin {margin:.3f} < {self.margin_threshold:g}"
-        elif cal is not None and dist > cal.distance_threshold:
-            reason = (f"far from the training data: distance {dist:.2f} > "
-                      f"{cal.distance_threshold:.2f}")
-        elif cal is not None and err > cal.error_threshold:
-            reason = (f"unlike the training data: reconstruction error {err:.2f} > "
-                      f"{cal.error_threshold:.2f}")
+        reason = self._reasons(np.array([margin]), dist, err, nov)[0]
         d = Decision(index=-1, t_ns=int(t_ns), kind=kind, label=label, stability=stab,
-                     margin=margin, distance=dist, error=err, recognised=not reason,
-                     reason=reason,
-                     channels=r.channels[0].astype(np.float64))
+                     margin=margin, distance=float(dist[0]), error=float(err[0]),
+                     recognised=not reason, reason=reason,
+                     channels=r.channels[0].astype(np.float64), novelty=float(nov[0]))
         self._update(d)
         return d
+
+    def judge(self, X):
+        """Which windows the rejection lets through, without touching the smoothing
+        history (for measuring the rejection on a set: benchmarks/bench_openset.py).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        recognised : ndarray of bool, shape (n_samples,)
+        reasons : list of str
+            Why each rejected window was rejected (``""`` for the others).
+        """
+        X = np.ascontiguousarray(X, dtype=np.float32)
+        if X.ndim != 2:
+            raise ValueError(f"X has shape {X.shape}; expected (n_samples, n_features)")
+        r, dist, err, nov = self._assess(X)
+        reasons = self._reasons(np.asarray(r.margin, dtype=np.float64), dist, err, nov)
+        return np.array([not s for s in reasons], dtype=bool), reasons
+
+    def _assess(self, X):
+        """``(recognition, distance, error, novelty)``; novelty NaN unless the calibration
+        rejects by it."""
+        cal = self.calibration
+        if cal is not None and cal.method == "likelihood":
+            return self.model.assess(X, novelty=True)
+        r, dist, err = self.model.assess(X)
+        return r, dist, err, np.full(len(X), np.nan)
+
+    def _reasons(self, margin, dist, err, nov):
+        """The rejection reason of every window (``""``: recognised)."""
+        cal, out = self.calibration, []
+        for m, d, e, v in zip(margin, dist, err, nov):
+            reason = ""
+            if cal is not None and cal.method == "likelihood":
+                if not v <= cal.novelty_threshold:
+                    reason = (f"unlike the training data: novelty {v:.3f} > "
+                              f"{cal.novelty_threshold:.3f}")
+            elif cal is not None and d > cal.distance_threshold:
+                reason = (f"far from the training data: distance {d:.2f} > "
+                          f"{cal.distance_threshold:.2f}")
+            elif cal is not None and e > cal.error_threshold:
+                reason = (f"unlike the training data: reconstruction error {e:.2f} > "
+                          f"{cal.error_threshold:.2f}")
+            if not reason and m < self.margin_threshold:
+                reason = f"low margin {m:.3f} < {self.margin_threshold:.3g}"
+            out.append(reason)
+        return out
 
     def reject(self, t_ns, reason):
         """Count a frame that could not be recognised at all (e.g. malformed) as nothing."""

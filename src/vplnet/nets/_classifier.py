@@ -111,6 +111,10 @@ class VPLClassifier(ClassifierMixin, _BaseVPL):
         Number of cells kept.
     cell_sizes_ : ndarray of shape (n_cells_,)
         Training windows per cell.
+    cell_variances_ : ndarray of shape (n_cells_,)
+        Each cell's total variance on its training windows (the trace of their covariance,
+        in the descriptor's space): with the PCA nets' variances, the cells' probabilistic
+        PCA of :meth:`novelty_score`.
     n_features_in_ : int
 
     References

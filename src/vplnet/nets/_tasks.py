@@ -289,7 +289,7 @@ class HandCameraClassifier(_BaseVPL):
         stable, semi-stable, unstable when those are the labels; else sorted).
     channel_names_ : ndarray of shape (n_channels,)
         ``"gesture:<label>"``, ``"object:<label>"``, ``"stability:<label>"``.
-    reference_vectors_, quantizer_, pca_nets_, llm_nets_, n_cells_, cell_sizes_
+    reference_vectors_, quantizer_, pca_nets_, llm_nets_, n_cells_, cell_sizes_, cell_variances_
         As in :class:`VPLClassifier`.
 
     Examples
@@ -430,13 +430,15 @@ class HandCameraClassifier(_BaseVPL):
         """
         return self._recognition(self.channel_outputs(X))
 
-    def assess(self, X):
-        """The recognition of every window with the two measures of how unlike the training
+    def assess(self, X, *, novelty=False):
+        """The recognition of every window with the measures of how unlike the training
         data it is, the descriptor applied once (what a live decision needs per frame).
 
         Parameters
         ----------
         X : array-like of shape (n_samples, n_features)
+        novelty : bool, default False
+            Also the :meth:`novelty_score` (a fourth result).
 
         Returns
         -------
@@ -446,10 +448,13 @@ class HandCameraClassifier(_BaseVPL):
             As :meth:`reference_distance`.
         error : ndarray of shape (n_samples,)
             As :meth:`reconstruction_error`.
+        novelty : ndarray of shape (n_samples,)
+            With ``novelty=True`` only: as :meth:`novelty_score`.
         """
         F = self._input_features(X)
-        return (self._recognition(self._channels(F)), self._reference_distance(F),
-                self._reconstruction_error(F))
+        out = (self._recognition(self._channels(F)), self._reference_distance(F),
+               self._reconstruction_error(F))
+        return out + (self._novelty_score(F),) if novelty else out
 
     def _recognition(self, Y):
         """The :class:`Recognition` of the channel outputs ``Y`` (n, n_channels)."""

@@ -179,6 +179,7 @@ class _BaseVPL(VPLState, BaseEstimator):
         q_max = min(self.n_pca, n_features)
         means = np.zeros((n_cells, n_features))
         comps = np.zeros((n_cells, q_max, n_features))
+        variances = np.zeros(n_cells)  # each cell's total variance (novelty_score)
         pca_nets, llm_nets, llm_stats = [], [], []
         centres, outputs, jacobians, sigmas = [], [], [], []
         for c, idx in _groups(labels):  # every cell wins windows: c = 0, 1, ..., n_cells - 1
@@ -197,6 +198,7 @@ class _BaseVPL(VPLState, BaseEstimator):
                 means[c] = Xc.mean(axis=0, dtype=np.float64)
                 P = np.zeros((len(Xc), q_max))
             pca_nets.append(pca)
+            variances[c] = _total_variance(Xc, means[c])
             t1 = time.perf_counter()
             pca_time += t1 - t0
             # 3. the cell's LLM expert (supervised)
@@ -223,6 +225,8 @@ class _BaseVPL(VPLState, BaseEstimator):
         self.reference_vectors_ = vq.cluster_centers_.astype(X.dtype)
         self.n_cells_ = n_cells
         self.cell_sizes_ = np.bincount(labels, minlength=n_cells)
+        self.cell_variances_ = variances
+        self.__dict__.pop("_ppca", None)  # the novelty score's parameters of a former fit
         self._packed = pack(vq.cluster_centers_, means, comps, centres, outputs, jacobians,
                              sigmas)
         self._tie_seed = int(rs.randint(2**31))
@@ -535,6 +539,152 @@ class _BaseVPL(VPLState, BaseEstimator):
             R = X[idx] - pk.means[c] - P[idx] @ pk.comps[c]
             err[idx] = np.einsum("ij,ij->i", R, R)
         return err
+
+
+    # -- novelty: the cells as a mixture of probabilistic PCA ------------------
+
+    def cell_log_likelihoods(self, X):
+        """Log-density of every window under every cell's probabilistic PCA model.
+
+        Each cell ``c`` is read as Tipping & Bishop's probabilistic PCA (the mixture of
+        local PCA that the VPL's cells form): a Gaussian with mean ``m_c`` and covariance
+        ``U_c diag(l_c) U_c^T + s_c (I - U_c U_c^T)``, ``U_c`` the cell's ``q_c`` principal
+        components, ``l_c`` their variances on the cell's training windows
+        (``pca_nets_[c].explained_variance_``, at least ``s_c``) and ``s_c`` the residual
+        variance per discarded dimension: the cell's total variance (``cell_variances_``)
+        less the retained ones, over ``d - q_c``, times ``(n_c - 1) / (n_c - 1 - q_c)`` for
+        the ``n_c`` training windows of the cell.  (That factor is 1 for a cell of many
+        windows; with fewer windows than features -- the paper's cells: tens of windows of
+        4,779 pixels -- the components fitted to the cell took up most of its windows'
+        spread, and their residual is that much smaller than a new window's: measured on
+        the synthetic set, without it 2.5 % fewer held-out windows of the known classes
+        were accepted and a blank window was.)  A cell whose windows all lie in its
+        subspace -- no more windows than components -- takes the residual variance of the
+        other cells, pooled by their degrees of freedom.  So::
+
+            log p_c(x) = -1/2 [ sum_j y_j^2 / l_cj + r_c(x) / s_c
+                                + sum_j log l_cj + (d - q_c) log s_c + d log(2 pi) ]
+
+        with ``y = U_c (x - m_c)`` the window's features in the cell and ``r_c(x)`` its
+        squared reconstruction residual there; measured in the descriptor's space
+        (``d`` its features), in float64.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        log_likelihood : ndarray of shape (n_samples, n_cells_), float64
+
+        Raises
+        ------
+        ValueError
+            A model read from a file written before vplnet kept the cells' variances
+            (retrain it).
+        """
+        return self._cell_log_likelihoods(self._input_features(X))
+
+    def novelty_score(self, X):
+        """How unlike the training windows each window is: higher = more novel.
+
+        The negative log-density of the window under the cells' mixture of probabilistic
+        PCA, ``-log sum_c pi_c p_c(x)``, with ``p_c`` as in :meth:`cell_log_likelihoods`
+        and the cells' priors ``pi_c`` their shares of the training windows
+        (``cell_sizes_``), in nats per descriptor feature (the sum over the ``d`` features
+        divided by ``d``: comparable between descriptors).  (scikit-learn's
+        ``score_samples`` convention is the opposite sign: this is ``-score_samples / d``.)
+        The live loop rejects a window whose score is above the calibrated threshold
+        (:func:`vplnet.live.calibrate`).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        score : ndarray of shape (n_samples,), float64
+
+        Raises
+        ------
+        ValueError
+            As :meth:`cell_log_likelihoods`.
+        """
+        return self._novelty_score(self._input_features(X))
+
+    def _novelty_score(self, F):
+        """:meth:`novelty_score` of validated features ``F``."""
+        L = self._cell_log_likelihoods(F)
+        sizes = np.asarray(self.cell_sizes_, dtype=np.float64)
+        L += np.log(np.maximum(sizes, 1e-300) / sizes.sum())[None]
+        top = L.max(axis=1)
+        log_p = top + np.log(np.exp(L - top[:, None]).sum(axis=1))
+        return -log_p / F.shape[1]
+
+    def _cell_log_likelihoods(self, F):
+        """:meth:`cell_log_likelihoods` of validated features ``F``."""
+        lam, s2, q = self._ppca_parameters()
+        F = np.asarray(F, dtype=np.float64)
+        pk = self._packed[np.dtype(np.float64)]
+        d = F.shape[1]
+        E, P_all = self._cell_residuals(F, pk)  # residuals up to ||x||^2; features (c, n, q)
+        r = np.maximum(E + np.einsum("ij,ij->i", F, F)[:, None], 0.0)
+        maha = np.einsum("cnq,cq->nc", P_all * P_all, 1.0 / lam)  # padded: 1/lam = 0
+        logdet = np.log(np.where(np.isfinite(lam), lam, 1.0)).sum(axis=1) + (d - q) * np.log(s2)
+        return -0.5 * (maha + r / s2[None] + logdet[None] + d * np.log(2 * np.pi))
+
+    def _ppca_parameters(self):
+        """``(lam, s2, q)``: every cell's component variances (n_cells, q_max; ``inf``
+        in the padding, so that ``1 / lam`` is 0 there), residual variance per discarded
+        dimension (n_cells,) and number of components (n_cells,); cached."""
+        cached = self.__dict__.get("_ppca")
+        if cached is not None:
+            return cached
+        if "cell_variances_" not in self.__dict__ and not hasattr(self, "cell_variances_"):
+            raise ValueError(
+                f"this {type(self).__name__} has no cell_variances_ (its model file was "
+                "written by a vplnet before 0.2's novelty score, which did not keep them), "
+                "so it has no novelty score; train it again (vplnet train SET) and "
+                "calibrate the new model (vplnet live MODEL --calibrate SET).")
+        pk = self._packed[np.dtype(np.float64)]
+        n_cells, q_max, d = pk.comps.shape
+        q = np.zeros(n_cells, dtype=np.int64)
+        ev = np.zeros((n_cells, q_max))
+        for c, pca in enumerate(self.pca_nets_):
+            if pca is not None:
+                q[c] = len(pca.explained_variance_)
+                ev[c, :q[c]] = pca.explained_variance_
+        total = np.asarray(self.cell_variances_, dtype=np.float64)
+        resid = np.maximum(total - ev.sum(axis=1), 0.0)
+        sizes = np.asarray(self.cell_sizes_, dtype=np.float64)
+        free = (d - q) > 0
+        own = free & (sizes - 1 > q)  # windows left outside the subspace
+        dof = np.where(own, sizes - 1 - q, 0.0)  # the residual's degrees of freedom
+        with np.errstate(divide="ignore", invalid="ignore"):
+            own_s2 = np.where(own, resid / np.maximum(d - q, 1)
+                              * (sizes - 1) / np.maximum(dof, 1), 0.0)
+        if dof.sum() > 0:
+            pooled = float((dof * own_s2).sum() / dof.sum())
+        else:
+            pooled = float(total.sum() / max(n_cells * d, 1))
+        s2 = np.where(own, own_s2, pooled)
+        floor = max(1e-12 * float(total.max(initial=0.0)) / d, 1e-300)
+        s2 = np.maximum(s2, floor)
+        lam = np.full((n_cells, q_max), np.inf)
+        for c in range(n_cells):
+            lam[c, :q[c]] = np.maximum(ev[c, :q[c]], s2[c])
+        self._ppca = (lam, s2, q)
+        return self._ppca
+
+
+def _total_variance(Xc, mean):
+    """The trace of the covariance of the windows ``Xc`` about ``mean`` (``n - 1``
+    normalised, as the PCA nets' variances; 0 for one window), in float64 blocks."""
+    total = 0.0
+    for start in range(0, len(Xc), 1024):
+        D = np.asarray(Xc[start:start + 1024], dtype=np.float64) - mean
+        total += float(np.einsum("ij,ij->", D, D))
+    return total / max(len(Xc) - 1, 1)
 
 
 _TAU_SAMPLE = 4096  # training windows that estimate cell_assignment="soft"'s temperature

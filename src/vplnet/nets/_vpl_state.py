@@ -80,7 +80,8 @@ class VPLState:
     ``params``, ``params_not_stored``, ``n_features_in``, ``feature_names_in``,
     ``descriptor`` (the fitted one), ``n_descriptor_features``, ``n_cells``, ``q_max``,
     ``classes``, ``channels``, ``n_channels``, ``n_training_windows`` and ``state`` (the
-    fitted values: fit dtype, tie seed, the soft cells' temperature, and the nested nets').
+    fitted values: fit dtype, tie seed, the soft cells' temperature, the cells' total
+    variances, and the nested nets').
     A subclass gives its outputs' part (``_output_state`` / ``_restore_outputs``).
     """
 
@@ -140,6 +141,9 @@ class VPLState:
             "pca": [None if s is None else _without(s[1], _PCA_ELSEWHERE) for s in pcas],
             "llm": [_without(v, _LLM_ELSEWHERE) for _, v in llms],
         }
+        if hasattr(self, "cell_variances_"):  # the cells' total variances (novelty_score);
+            # a model read from an older file has none, and writes the file it was read from
+            state["cell_variances"] = [float(v) for v in self.cell_variances_]
         out_arrays, fields, out_state = self._output_state()
         arrays.update(out_arrays)
         state.update(out_state)
@@ -166,7 +170,7 @@ class VPLState:
     @classmethod
     def _from_state(cls, arrays, values):
         """The fitted VPL of a :meth:`_get_state` state (or of an older one: without a
-        descriptor, cell temperature, PCA solver or component order).
+        descriptor, cell temperature, cells' variances, PCA solver or component order).
 
         ``arrays`` must have the names, kinds and shapes of the module notes, and
         ``values`` ``n_cells``, ``n_features_in`` and ``q_max`` as integers (the model
@@ -269,6 +273,18 @@ class VPLState:
             pk.bias = np.ascontiguousarray(arrays["pca/bias"], dtype=dt)
             model._packed[np.dtype(dt)] = pk
         model._tie_seed = int(state["tie_seed"])
+        variances = state.get("cell_variances")
+        if variances is not None:  # (older files have none: novelty_score then refuses)
+            try:
+                v = np.asarray(variances, dtype=np.float64) if isinstance(variances,
+                                                                          list) else None
+            except (TypeError, ValueError):
+                v = None
+            if (v is None or v.shape != (n_cells,) or not np.isfinite(v).all()
+                    or (v < 0).any()):
+                raise StateError(f"field 'state.cell_variances' is {variances!r}; expected "
+                                 f"{n_cells} finite numbers >= 0 (one per cell).")
+            model.cell_variances_ = v
         model._cell_tau = float(state.get("cell_tau", 0.0))
         if model.cell_assignment == "soft" and not model._cell_tau > 0:
             raise ValueError(f"cell_tau={state.get('cell_tau')!r}; cell_assignment='soft' "

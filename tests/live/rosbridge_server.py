@@ -140,6 +140,16 @@ class RosbridgeServer:
 
         self._call(go())
 
+    def send_raw(self, text):
+        """Send ``text`` (a str: one WebSocket text message) to every connected client, as
+        a hostile or buggy peer would: any op, any topic, any size."""
+
+        async def go():
+            for ws in list(self._clients):
+                await ws.send(text)
+
+        self._call(go(), timeout=30)
+
     def messages(self, op=None, topic=None):
         with self._lock:
             return [(c, m) for c, m in self.received

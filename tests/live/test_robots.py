@@ -175,3 +175,71 @@ def test_the_stop_on_exit_is_published_before_the_connection_closes():
         twists = _twists(srv)
         assert [_lin(m) for _, m in twists][-1] == (0, 0, 0)
         assert [_lin(m) for _, m in twists] == [(0, 0, 0), (0.01, 0, 0), (0, 0, 0)]
+
+
+# -- hostile rosbridge peers (issue 22, items 3 and 7) ------------------------------------
+def _hostile_close_messages():
+    return [{"op": "publish", "topic": "close", "msg": {}},
+            {"op": "publish", "topic": "ready", "msg": {}},
+            {"op": "call_service", "service": "close", "id": "x", "args": {}}]
+
+
+def test_a_topic_or_service_named_close_does_not_drop_the_link():
+    """Item 3: roslibpy emits incoming topics and services on the emitter its own 'close'
+    uses; the robot listens to the factory's callbacks instead, so the link stays up,
+    later commands and the stop on exit go out, and no "link lost" is announced."""
+    changes = []
+    with RosbridgeServer() as srv:
+        with RosRobot(srv.url, reconnect_initial=0.05) as r:
+            r.on_connection_change(changes.append)
+            assert r.send(Twist((0.0, 0.02, 0.0)))
+            for m in _hostile_close_messages():
+                srv.send_raw(json.dumps(m))
+            time.sleep(0.3)
+            assert r.connected and r.disconnects == 0 and changes == []
+            assert r.send(Twist((0.0, 0.01, 0.0)))  # not dropped
+            assert r.dropped == 0
+        assert srv.wait_for(lambda: len(_twists(srv)) >= 4)
+    lins = [_lin(m) for _, m in _twists(srv)]
+    # the connection's first stop, the two motions, then the stop on exit, one connection
+    assert lins == [(0, 0, 0), (0, 0.02, 0), (0, 0.01, 0), (0, 0, 0)], lins
+    assert {c for c, _ in _twists(srv)} == {1} and srv.connections == 1
+
+
+def test_a_real_link_loss_is_still_seen_and_the_first_message_after_it_is_a_stop():
+    changes = []
+    with RosbridgeServer() as srv:
+        with RosRobot(srv.url, reconnect_initial=0.05) as r:
+            r.on_connection_change(changes.append)
+            srv.drop()
+            assert srv.wait_for(lambda: changes[:2] == [False, True], timeout=10), changes
+            assert r.disconnects == 1 and r.reconnects == 1
+        assert srv.wait_for(lambda: len(_twists(srv)) >= 3)
+    assert [(c, _lin(m)) for c, m in _twists(srv)][:2] == [(1, (0, 0, 0)), (2, (0, 0, 0))]
+
+
+@pytest.mark.parametrize("kind", ["huge", "compressed bomb"])
+def test_a_message_over_the_bound_closes_the_connection_before_it_is_held(kind, monkeypatch):
+    """Item 7: autobahn's message and frame payload limits are set (to MAX_ROS_MESSAGE,
+    256 KiB here); a bigger message -- incompressible, or deflate-compressed to a few KB --
+    closes that connection (1009, counted as the first message past the bound, never
+    held whole) and the robot reconnects; the message is never delivered."""
+    import os
+
+    from vplnet.live import _robots
+
+    assert _robots.MAX_ROS_MESSAGE >= (256 << 20) * 4 // 3  # a 256 MiB image as base64
+    monkeypatch.setattr(_robots, "MAX_ROS_MESSAGE", 256 << 10)
+    changes = []
+    with RosbridgeServer() as srv:
+        with RosRobot(srv.url, reconnect_initial=0.05) as r:
+            r.on_connection_change(changes.append)
+            body = os.urandom(512 << 10).hex() if kind == "huge" else "0" * (16 << 20)
+            text = json.dumps({"op": "publish", "topic": "/vplnet/status",
+                               "msg": {"data": body}})
+            srv.send_raw(text)
+            assert srv.wait_for(lambda: changes[:2] == [False, True], timeout=20), changes
+            assert r.status is None and r.disconnects == 1  # never delivered
+            assert r.send(Twist((0.0, 0.0, 0.01)))
+        # and a message within the bound still is
+        assert srv.connections == 2

@@ -271,3 +271,21 @@ def test_the_frame_age_is_in_the_view_and_the_stats(trained, held_out):
     assert state["age"].endswith(f" ms ({src.dropped} dropped by the source)"), state["age"]
     assert int(state["age"].split()[0]) >= 50 and '<span id="age">' in page
     assert "frame age median" in stats.summary()
+
+
+def test_a_topic_named_close_does_not_drop_the_image_link():
+    """Issue 22, item 3 (the source side): a peer publishing on 'close' or 'ready' is not
+    the link going down; the frames after it are delivered, on the one connection."""
+    with RosbridgeServer() as srv:
+        src = _open(srv, "/hand/image/compressed")
+        try:
+            for m in ({"op": "publish", "topic": "close", "msg": {}},
+                      {"op": "publish", "topic": "ready", "msg": {}},
+                      {"op": "call_service", "service": "close", "id": "x"}):
+                srv.send_raw(json.dumps(m))
+            srv.publish("/hand/image/compressed", _compressed(RGB, "png"))
+            frame = next(iter(src))
+            assert np.array_equal(frame.image, RGB)
+            assert src.disconnects == 0 and srv.connections == 1
+        finally:
+            src.__exit__(None, None, None)

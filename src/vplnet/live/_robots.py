@@ -34,6 +34,12 @@ from urllib.parse import urlparse
 
 from ._commands import STOP, Twist
 
+#: The most bytes of one rosbridge WebSocket message (and frame) the ROS link takes: an
+#: image message's data is bounded at 256 MiB (``vplnet.data.MAX_IMAGE_BYTES``), which
+#: rosbridge sends as base64 (4/3 as many bytes), plus 1 MiB for the rest of the JSON.
+#: autobahn closes the connection (1009) on a bigger one, before it is held whole.
+MAX_ROS_MESSAGE = (256 << 20) * 4 // 3 + (1 << 20)
+
 __all__ = ["JsonlRobot", "Robot", "RobotConnectionError", "RosRobot", "open_robot"]
 
 
@@ -249,17 +255,45 @@ def _roslibpy():
     return roslibpy
 
 
-def open_rosbridge(url, protocols, *, reconnect_initial, reconnect_max):
+def open_rosbridge(url, protocols, *, reconnect_initial, reconnect_max, on_ready=None,
+                   on_close=None):
     """A roslibpy ``Ros`` client of the rosbridge server at ``url`` (asyncio transport),
-    not yet running, that reconnects with back-off from ``reconnect_initial`` to
+    connecting, that reconnects with back-off from ``reconnect_initial`` to
     ``reconnect_max`` seconds (doubling).  Every connection attempt's protocol is appended
     to the list ``protocols``, so that closing can abort the ones still pending (a
-    handshake that never finishes would otherwise time out later, and say so)."""
+    handshake that never finishes would otherwise time out later, and say so).
+
+    ``on_ready(proto)`` and ``on_close(proto)`` are called when a connection opens and
+    when it is lost -- from the factory's own callbacks, never through roslibpy's event
+    emitter: that emitter also carries every incoming topic and service by its name, so a
+    peer publishing on a topic named ``close`` (or ``ready``) would fire a listener of that
+    event.  A connection that opened before the hooks were in place is announced by the
+    caller (``ros.factory.on_ready``); ``on_ready`` must accept the same one twice.  Every
+    WebSocket message (and frame) is at most :data:`MAX_ROS_MESSAGE` bytes: a bigger one
+    closes the connection (1009) before it is kept whole in memory."""
     ros = _roslibpy().Ros(url, transport="asyncio")
     f = ros.factory
     make = f.protocol
     f.protocol = lambda: protocols.append(make()) or protocols[-1]
     f.initialDelay, f.maxDelay, f.factor = reconnect_initial, reconnect_max, 2.0
+    f.setProtocolOptions(maxMessagePayloadSize=MAX_ROS_MESSAGE,
+                         maxFramePayloadSize=MAX_ROS_MESSAGE)
+    ready, lost = f.ready, f.connection_lost
+
+    def hooked_ready(proto):
+        ready(proto)
+        if on_ready is not None:
+            on_ready(proto)
+
+    def hooked_lost(proto):
+        if on_close is not None:
+            try:
+                on_close(proto)
+            except Exception:  # noqa: BLE001 - the reconnection must still be scheduled
+                pass
+        lost(proto)
+
+    f.ready, f.connection_lost = hooked_ready, hooked_lost
     return ros
 
 
@@ -346,6 +380,7 @@ class RosRobot(Robot):
         self._proto = None
         self._lock = threading.RLock()  # re-entrant: see LiveLoop._send_lock
         self._ready = threading.Event()
+        self._link_closed = threading.Event()
         self._seq = 0
         self._last_proto = None
         self._protocols = []
@@ -362,11 +397,11 @@ class RosRobot(Robot):
         self._msg = roslibpy.Message
         if self._log is not None and self._transport_log is None:
             self._transport_log = _TransportLog.install_once(self._note)
+        self._link_closed.clear()
         ros = open_rosbridge(self.url, self._protocols, reconnect_initial=self.reconnect_initial,
-                             reconnect_max=self.reconnect_max)
+                             reconnect_max=self.reconnect_max, on_ready=self._on_ready,
+                             on_close=self._on_close)
         self._ros = ros
-        ros.on("ready", self._on_ready)
-        ros.on("close", self._on_close)
         if self.status_topic:
             ros.on(self.status_topic, self._on_status)
         # in case it connected before the listener was added (a distinct callable: roslibpy's
@@ -403,7 +438,10 @@ class RosRobot(Robot):
         return proto
 
     def _on_close(self, proto):
+        self._link_closed.set()
         with self._lock:
+            if proto is not self._last_proto:
+                return  # not the connection in use (an attempt that never opened)
             was = self._proto is not None
             self._proto = None
         if was:
@@ -456,12 +494,10 @@ class RosRobot(Robot):
         if ros is None:
             return
         ros.factory._stop = True  # no more reconnection attempts (roslibpy has no public call)
-        closed = threading.Event()
+        closed = self._link_closed  # set by the factory's own callback (not by a topic)
         try:
-            ros.off("ready")
-            ros.off("close")
             if ros.is_connected:
-                ros.factory.once("close", lambda proto: closed.set())
+                closed.clear()
                 ros.close()
                 if wait:  # the server has the close frame (and all before it)
                     closed.wait(self.close_timeout)

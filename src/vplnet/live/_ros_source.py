@@ -158,10 +158,9 @@ class RosImageSource(FrameSource):
         if self._log is not None:
             self._transport_log = _TransportLog.install_once(self._note)
         ros = open_rosbridge(self.url, self._protocols, reconnect_initial=self.reconnect_initial,
-                             reconnect_max=self.reconnect_max)
+                             reconnect_max=self.reconnect_max, on_ready=self._on_ready,
+                             on_close=self._on_close)
         self._ros = ros
-        ros.on("ready", self._on_ready)
-        ros.on("close", self._on_close)
         ros.on(self.topic, self._on_message)
         ros.factory.on_ready(lambda proto: self._on_ready(proto))
         if not self._ready.wait(self.connect_timeout):
@@ -215,8 +214,6 @@ class RosImageSource(FrameSource):
             if ros is not None:
                 ros.factory._stop = True  # no more reconnection attempts
                 try:
-                    ros.off("ready")
-                    ros.off("close")
                     if ros.is_connected:
                         ros.close()
                 except Exception:  # noqa: BLE001 - closing must not fail the exit

@@ -59,6 +59,32 @@ Crash safety
     ``chunk_bytes``) of the run, and the messages still queued, are lost.  A power cut may
     lose what the operating system had not written yet.
 
+Split recordings
+    With ``max_bytes`` and / or ``max_duration_s`` (``vplnet live --record-max-size`` /
+    ``--record-max-duration``, as ``ros2 bag record --max-bag-size`` / ``--max-bag-duration``)
+    ``path`` is a new folder written as rosbag2 lays a bag out: ``RUN/RUN_0.mcap``,
+    ``RUN_1.mcap``, ... and ``RUN/metadata.yaml`` (:mod:`vplnet.live._rosbag2`, rewritten at
+    every new file, so a killed run's folder lists every file it began).  A new file starts
+    before the frame that would take the file past ``max_bytes`` (the chunk in progress
+    counted uncompressed, with room for the file's summary: a file stays under the limit
+    unless one frame alone is larger) or once the file spans ``max_duration_s`` (log time);
+    so a frame, its window and its decision stay in one file.  Every file is complete (its
+    summary and footer written when the next begins), reads alone and starts with the run's
+    configuration (repeated, as a latched topic would be); ``--source mcap:RUN`` replays them
+    all in order.  The writer's index of a file is freed with it, so a split recording keeps
+    the same memory however long it runs (one unsplit file keeps an index entry per chunk,
+    about 200 bytes per 256 KiB, until it is finished).
+A disk that runs low
+    Before every split and as every chunk is written, the free space of the recording's disk
+    is checked (``shutil.disk_usage``): under ``min_free_bytes`` (default
+    :data:`MIN_FREE_BYTES`, 100 MB) the recording stops -- the file is finished (a
+    ``"recording stopped"`` event is its last message), one line naming it goes to ``log``,
+    :attr:`McapRecorder.stopped` says so, and every later hook call records nothing -- while
+    the run goes on as without a recorder (the robot's safety is not the recording's).  A
+    disk already under the margin refuses to start (``open`` raises ``OSError``).  A write
+    that fails all the same (another process filled the disk) is a failing writer thread, as
+    below.
+
 Several runs, one recording
     ``start(config)`` may come again (the ``approach`` scenario runs one loop per episode
     into one recording): the configuration is recorded the first time; every later start
@@ -259,6 +285,15 @@ class McapRecorder:
     queue_size : int, default 64
         Messages handed over and not yet written, at most (a frame is one message, its
         window another); a full queue holds the loop up.
+    max_bytes : int, optional
+        Split the recording (see the module): ``path`` is then a new folder, each file at
+        most about this size.
+    max_duration_s : float, optional
+        Split the recording once a file spans this many seconds.
+    min_free_bytes : int, default MIN_FREE_BYTES
+        Stop recording (not the run) once the disk has less free.
+    log : callable, optional
+        ``log(str)``: the line that says the recording stopped.
 
     Raises
     ------
@@ -281,6 +316,10 @@ class McapRecorder:
         Hand-overs that found the queue full and waited for the writer ...
     stalled_s : float
         ... and for how long in all (seconds).
+    files : list of Path
+        The recording's files, in order (``[path]`` unsplit).
+    stopped : str or None
+        Why the recording stopped before the run ended (a low disk), else None.
     """
 
     def __init__(self, path, *, image_format="png", jpeg_quality=90, record_window=True,

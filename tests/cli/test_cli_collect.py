@@ -95,7 +95,7 @@ def settled(out, quiet=0.6, timeout=10.0):
 
 def test_click_hold_and_key_in_headless_chromium(tmp_path):
     """A click on a class button adds one PNG and one row with that label and the run's
-    group; holding it adds the frame after the press and then every 5th frame (never more
+    group; holding it adds the first frame that shows it and then every 5th frame (never more
     than the frames the hold lasted allow, at least one per 5 frames of a 30 frames/s
     camera); its key does the same; the counts and the status line show it."""
     out = tmp_path / "set"
@@ -174,8 +174,56 @@ def test_a_post_needs_the_token_and_a_label_of_the_class_list(tmp_path):
         assert rows(out) == []  # nothing was recorded
         run.click("gesture:left")
         assert wait(lambda: len(rows(out)) == 1)
-    assert [r["gesture"] for r in rows(out)] == ["left"]
+        # the background class is offered by default, and is the empty table
+        s = json.loads(_get(run.url + "state.json"))
+        assert s["counts"] == {"gesture:left": 1, "gesture:right": 0, "gesture:none": 0,
+                               "object:cube": 0}
+        run.click("gesture:none")
+        assert wait(lambda: len(rows(out)) == 2)
+    assert [r["gesture"] for r in rows(out)] == ["left", "none"]
     assert any(run.token in line for line in run.lines)
+    with Image.open(out / rows(out)[1]["file"]) as im:
+        none = np.asarray(im.convert("L"), float)
+    with Image.open(out / rows(out)[0]["file"]) as im:
+        left = np.asarray(im.convert("L"), float)
+    empty = _empty_table()
+    assert np.abs(none - empty).mean() < 1 and np.abs(left - empty).mean() > 5
+
+
+def _empty_table():
+    """The simulated camera's empty table (162 x 118), grey as the set's PNGs are read."""
+    from vplnet.live._collect_sim import CollectSimSource
+    from vplnet.sim import HandCameraScene
+
+    scene = HandCameraScene(162, 118)
+    try:
+        with CollectSimSource(scene, max_frames=1) as src:
+            image = next(iter(src)).image
+    finally:
+        scene.close()
+    return np.asarray(Image.fromarray(image).convert("L"), float)
+
+
+def test_the_background_class_and_the_settle_time_on_the_command_line(tmp_path, capsys):
+    from argparse import Namespace
+
+    from vplnet.cli.collect import _classes
+
+    def classes(text, no_background=False):
+        got = _classes(Namespace(classes=text, stability=None, no_background=no_background))
+        return got["gesture"], got["object"]
+
+    assert classes("gesture:left,object:cube") == (["left", "none"], ["cube"])
+    assert classes("object:cube") == (["none"], ["cube"])
+    assert classes("gesture:none,gesture:left") == (["none", "left"], [])
+    assert classes("gesture:left,object:cube", True) == (["left"], ["cube"])
+    # in the simulator the frames say what they show: no settle time to give
+    assert main(["collect", "--source", "sim", "--out", str(tmp_path / "s"),
+                 "--settle", "0.5"]) == 2
+    err = capsys.readouterr().err
+    assert ("--settle applies to a camera, video, folder or ROS source: in the simulator a "
+            "press records from the first frame that shows it") in err, err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "s").exists()
 
 
 def test_a_second_class_while_one_is_held_is_refused_409_and_not_held(tmp_path):
@@ -271,6 +319,9 @@ def frames(tmp_path):
     (["--classes", "object:cube", "--stability", "o\x01k"], "--stability: stability:o"),
     (["--seed", "3"], "--seed applies to --source sim only"),
     (["--group", " "], "--group '' should name the session"),
+    (["--settle", "-1"], "argument --settle: -1.0 should be >= 0"),
+    (["--settle", "inf"], "--settle inf: give a number of seconds such as 0.3"),
+    (["--settle", "0", "--no-background"], None),
 ])
 def test_usage_errors_are_one_line_naming_the_option(tmp_path, frames, capsys, extra,
                                                      message):

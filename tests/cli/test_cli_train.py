@@ -226,8 +226,36 @@ def test_train_stream_quiet_has_no_progress_bar(image_set, tmp_path, capsys):
     assert main(["train", str(image_set), "--out", str(path), "--n-vq", "6", "--stream",
                  "--batch-size", "16", "--buffer", "40", "--quiet"]) == 0
     captured = capsys.readouterr()
-    assert captured.err == ""
+    assert captured.err == _warning(image_set)  # no bar: only the background warning
     assert "windows/s (streamed in batches of 16" in captured.out and path.exists()
+
+
+def _warning(image_set):
+    return (f"vplnet train: warning: {image_set} has no background class gesture:none (the "
+            "empty table or scene, nothing shown): a model without it takes an empty view "
+            "for one of its classes, and the robot may move while nothing is shown; collect "
+            f"one with 'vplnet collect --source ... --out {image_set} --classes "
+            "gesture:none,...' while nothing is shown (collect offers it unless "
+            "--no-background)\n")
+
+
+def test_train_warns_about_a_set_without_the_background_class(image_set, tmp_path, capsys):
+    """One line on stderr (issue 21): a set without gesture:none; none with it, which
+    trains as a class like any other."""
+    assert main(["train", str(image_set), "--out", str(tmp_path / "a.npz"), "--n-vq",
+                 "6"]) == 0
+    assert capsys.readouterr().err == _warning(image_set)
+    # the same set with its 'left' rows relabelled 'none': no warning, a class like any other
+    other = tmp_path / "with-none"
+    other.mkdir()
+    (other / "img").symlink_to(image_set / "img")
+    text = (image_set / "labels.csv").read_text()
+    (other / "labels.csv").write_text(text.replace(",left,", ",none,"))
+    assert ",none," in (other / "labels.csv").read_text()
+    assert main(["train", str(other), "--out", str(tmp_path / "b.npz"), "--n-vq", "6"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == "" and "36 gestures (6 classes)" in captured.out
+    assert "none" in load_model(tmp_path / "b.npz").gesture_classes_
 
 
 def test_train_verbose_sets_the_classifiers_verbose(image_set, tmp_path, capsys,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import signal
 import sys
 from pathlib import Path
@@ -20,9 +21,10 @@ from vplnet.cli._common import (
     window_of,
     window_text,
 )
-from vplnet.cli._types import frame_size, port, positive, positive_float, seed
+from vplnet.cli._types import frame_size, non_negative_float, port, positive, positive_float, seed
 from vplnet.data import SetAppender, parse_class_list
 from vplnet.live import CollectError, Collector, LiveView, McapSource
+from vplnet.live._collect import BACKGROUND, DEFAULT_SETTLE_S
 from vplnet.live._collect_sim import CollectSimSource
 from vplnet.live._signals import Terminated, stop_on_signals
 from vplnet.sim import GESTURES, HandCameraScene, SimUnavailable
@@ -35,7 +37,8 @@ _HELP_SOURCE = ("camera:INDEX | video:PATH | folder:PATH | ros:ws://HOST:PORT/TO
                 "mcap:FILE[:TOPIC] (as for 'vplnet live') | sim (the simulated hand camera: "
                 "while a class is held, the simulated instructor shows it -- a gesture of "
                 f"{', '.join(GESTURES)}, or a part on the table, cube, bolt, bar, nut or "
-                "rhomb; anything else and nothing held: the empty table)")
+                f"rhomb; {BACKGROUND} and nothing held: the empty table; a class it has no "
+                "model of is not recorded)")
 
 
 def add(subparsers) -> None:
@@ -45,8 +48,11 @@ def add(subparsers) -> None:
         description=(
             "Show a camera in the browser with the processing rectangle and the window as a "
             "model would see it, one button (and one key) per class and the windows per "
-            "class so far.  While a class button is held, the frame after the press and "
-            "then every N-th frame (--every) are appended to the set SET: the whole frame "
+            f"class so far, the background class {BACKGROUND} (nothing shown) among them "
+            "unless --no-background.  While a class button is held, the first frame that "
+            "shows it (at a camera: the first one --settle seconds after the press; in the "
+            "simulator: the first the instructor shows it in) and then every N-th frame "
+            "(--every) are appended to the set SET: the whole frame "
             "as a PNG and one labels.csv row (file, gesture, object, stability, group, "
             "stamp), each made durable before the next, earlier rows never rewritten, so a "
             "killed run loses at most the frame being written.  An object's capture carries "
@@ -64,13 +70,23 @@ def add(subparsers) -> None:
                    help="the class buttons, e.g. gesture:left,gesture:right,object:cube "
                         "(tasks gesture and object; labels without commas, quotes or "
                         "control characters) (default: the six gestures, "
-                        f"{DEFAULT_CLASSES})")
+                        f"{DEFAULT_CLASSES}); {BACKGROUND} is added unless --no-background")
+    p.add_argument("--no-background", action="store_true",
+                   help=f"no {BACKGROUND} button: the background class (the empty table or "
+                        "scene, nothing shown), which a model needs to keep the robot still "
+                        "when nothing is shown; 'vplnet train' warns about a set without it")
     p.add_argument("--stability", default=None, metavar="NAME,...",
                    help="the second row of buttons, the stability an object capture carries "
                         "(the first is selected at the start); only with an object class "
                         f"(default: {DEFAULT_STABILITY})")
     p.add_argument("--every", type=positive, default=5, metavar="N",
                    help="while a class is held, record every N-th frame (default: 5)")
+    p.add_argument("--settle", type=non_negative_float, default=None, metavar="S",
+                   help="a press records from S seconds after it on, the time it takes to "
+                        "show what was pressed (a click: the first frame after S); the page's "
+                        f"status line says when it is settling (default: {DEFAULT_SETTLE_S:g}; "
+                        "0: the frame after the press; not with --source sim, whose frames "
+                        "say what they show)")
     p.add_argument("--group", default=None, metavar="NAME",
                    help="the group column of this run's rows (default: session-K, one more "
                         "than the set's highest)")
@@ -106,6 +122,8 @@ def _classes(args):
     if not entries:
         raise UsageError(f"--classes {args.classes!r} names no class; write e.g. "
                          "gesture:left,gesture:right,object:cube")
+    if not args.no_background and BACKGROUND not in entries:
+        entries.append(BACKGROUND)
     stab = [e for e in entries if e.partition(":")[0].strip() == "stability"]
     if stab:
         raise UsageError(f"--classes: {', '.join(stab)}: give the stability row with "
@@ -196,6 +214,12 @@ def _run(args) -> int:
     for name in ("sim_size", "seed"):
         if kind != "sim" and getattr(args, name) is not None:
             raise UsageError(f"--{name.replace('_', '-')} applies to --source sim only")
+    if args.settle is not None and not math.isfinite(args.settle):
+        raise UsageError(f"--settle {args.settle:g}: give a number of seconds such as "
+                         f"{DEFAULT_SETTLE_S:g}")
+    if kind == "sim" and args.settle is not None:
+        raise UsageError("--settle applies to a camera, video, folder or ROS source: in the "
+                         "simulator a press records from the first frame that shows it")
     # what the source reads is checked before anything is opened
     refuse_input_overlap("--out", out, _inputs(args, None), inside=True)
     try:
@@ -211,14 +235,16 @@ def _run(args) -> int:
         except OSError as exc:
             raise RunError(f"--source {args.source}: {exc}") from None
         fps = args.fps if args.fps is not None else (30.0 if kind in PACED else None)
-        collector = Collector(source, appender, every=args.every, max_frames=args.max_frames,
-                              max_fps=fps, log=_log)
+        settle = DEFAULT_SETTLE_S if args.settle is None else args.settle
+        collector = Collector(source, appender, every=args.every, settle=settle,
+                              max_frames=args.max_frames, max_fps=fps, log=_log)
         if isinstance(source, CollectSimSource):
             source.shown = collector.showing
             odd = [c for c in collector.classes if not source.known(c)]
             if odd:
                 _log(f"note: the simulator has no model of {', '.join(odd)}; while held it "
-                     "shows the empty table")
+                     "shows the empty table, so nothing is recorded for "
+                     + ("them" if len(odd) > 1 else "it"))
         view = LiveView(args.port, args.bind, log=_log, controls=collector.controls,
                         on_input=collector.on_input, title="vplnet collect")
         try:

@@ -29,6 +29,7 @@ from vplnet.cli._common import (
 from vplnet.cli._types import positive
 from vplnet.data import Window, data_checksum
 from vplnet.io import save_model
+from vplnet.live._collect import background_how, background_warning
 
 
 def add(subparsers) -> None:
@@ -85,6 +86,11 @@ def run(args) -> int:
         path = save_model(clf, args.out, window=window, data_checksum=checksum)
     except (ValueError, OSError) as exc:
         raise RunError(f"cannot write {args.out}: {exc}") from None
+    # after the fit (a run that fails says only why): the one line about the background
+    warning = background_warning(image_set.class_counts()["gesture"], args.dataset,
+                                 how=background_how(args.dataset))
+    if warning is not None:
+        print(f"{PROG} train: warning: {warning}", file=sys.stderr, flush=True)
     w, h = window.size
     cut = "" if window == Window() else f" (cut as {window_text(window)})"
     print(f"trained {configuration(clf, args.preset)} on {set_summary(image_set)}, {w} x {h} pixels each{cut}, from {args.dataset}; "

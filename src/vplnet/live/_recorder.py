@@ -72,8 +72,9 @@ Split recordings
     summary and footer written when the next begins), reads alone and starts with the run's
     configuration (repeated, as a latched topic would be); ``--source mcap:RUN`` replays them
     all in order.  The writer's index of a file is freed with it, so a split recording keeps
-    the same memory however long it runs (one unsplit file keeps an index entry per chunk,
-    about 200 bytes per 256 KiB, until it is finished).
+    the same memory however long it runs (one unsplit file keeps an index entry per chunk in
+    memory until it is finished: about 440 bytes per chunk, measured with ``mcap`` 1.6 --
+    at 30 frames/s of 640 x 480 PNG frames, two to four chunks a second, 40-150 MB a day).
 A disk that runs low
     Before every split and as every chunk is written, the free space of the recording's disk
     is checked (``shutil.disk_usage``): under ``min_free_bytes`` (default

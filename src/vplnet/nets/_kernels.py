@@ -510,6 +510,7 @@ def vq_project(X, refs, refs_sq, comps, bias, zero, D, cells, P):
     cells : ndarray of shape (n,) of intp, output
     P : ndarray of shape (n, q), output
     """
+    X = np.ascontiguousarray(X)  # one compiled layout (sliced and F-ordered inputs copied)
     f = _vq_project_serial if len(X) <= _TILE else _vq_project_parallel
     return f(X, refs, refs_sq, comps, bias, zero, D, cells, P)
 
@@ -530,15 +531,16 @@ def _vq_tiles(X, t0, t1, refs, refs_sq, comps, bias, zero, D, cells, tied, P):
 def _vq_project_parallel(X, refs, refs_sq, comps, bias, zero, D, cells, P):
     tied = np.empty(X.shape[0], np.bool_)
     for t in numba.prange((X.shape[0] + _TILE - 1) // _TILE):
-        _vq_tiles(X, t, t + 1, refs, refs_sq, comps, bias, zero, D, cells, tied, P)
+        _vq_tiles(X, np.int64(t), np.int64(t + 1), refs, refs_sq, comps, bias, zero, D, cells,
+                  tied, P)
     return tied
 
 
 @_fast
 def _vq_project_serial(X, refs, refs_sq, comps, bias, zero, D, cells, P):
     tied = np.empty(X.shape[0], np.bool_)
-    _vq_tiles(X, 0, (X.shape[0] + _TILE - 1) // _TILE, refs, refs_sq, comps, bias, zero, D,
-              cells, tied, P)
+    _vq_tiles(X, np.int64(0), np.int64((X.shape[0] + _TILE - 1) // _TILE), refs, refs_sq,
+              comps, bias, zero, D, cells, tied, P)
     return tied
 
 
@@ -607,6 +609,7 @@ def vpl_channels(X, refs, refs_sq, comps, bias, centres, outputs, jacobians, n_n
         Soft-max gating (else winner-take-all).
     Y : ndarray of shape (n, n_outputs), output
     """
+    X = np.ascontiguousarray(X)  # one compiled layout (sliced and F-ordered inputs copied)
     f = _vpl_channels_serial if len(X) <= _TILE else _vpl_channels_parallel
     return f(X, refs, refs_sq, comps, bias, centres, outputs, jacobians, n_nodes, sigmas, soft,
              zero, D, cells, P, Y)
@@ -629,8 +632,8 @@ def _vpl_channels_parallel(X, refs, refs_sq, comps, bias, centres, outputs, jaco
                            sigmas, soft, zero, D, cells, P, Y):
     tied = np.empty(X.shape[0], np.bool_)
     for t in numba.prange((X.shape[0] + _TILE - 1) // _TILE):
-        _channel_tiles(X, t, t + 1, refs, refs_sq, comps, bias, centres, outputs, jacobians,
-                       n_nodes, sigmas, soft, zero, D, cells, tied, P, Y)
+        _channel_tiles(X, np.int64(t), np.int64(t + 1), refs, refs_sq, comps, bias, centres,
+                       outputs, jacobians, n_nodes, sigmas, soft, zero, D, cells, tied, P, Y)
     return tied
 
 
@@ -638,8 +641,9 @@ def _vpl_channels_parallel(X, refs, refs_sq, comps, bias, centres, outputs, jaco
 def _vpl_channels_serial(X, refs, refs_sq, comps, bias, centres, outputs, jacobians, n_nodes,
                          sigmas, soft, zero, D, cells, P, Y):
     tied = np.empty(X.shape[0], np.bool_)
-    _channel_tiles(X, 0, (X.shape[0] + _TILE - 1) // _TILE, refs, refs_sq, comps, bias,
-                   centres, outputs, jacobians, n_nodes, sigmas, soft, zero, D, cells, tied, P, Y)
+    _channel_tiles(X, np.int64(0), np.int64((X.shape[0] + _TILE - 1) // _TILE), refs, refs_sq,
+                   comps, bias, centres, outputs, jacobians, n_nodes, sigmas, soft, zero, D,
+                   cells, tied, P, Y)
     return tied
 
 
@@ -686,6 +690,7 @@ def recon_cells(G, bias, means_sq, E, cells, P):
     of exact ties), ``P[i] = W_c (x - m_c)`` of that cell.  Returns ``tied`` as
     :func:`vq_project`.  In parallel above one tile of rows.
     """
+    G = np.ascontiguousarray(G)
     f = _recon_cells_serial if len(G) <= _TILE else _recon_cells_parallel
     return f(G, bias, means_sq, E, cells, P)
 
@@ -710,7 +715,7 @@ def _recon_rows(G, i0, i1, bias, means_sq, E, cells, tied, P):
 @_fast
 def _recon_cells_serial(G, bias, means_sq, E, cells, P):
     tied = np.empty(G.shape[0], np.bool_)
-    _recon_rows(G, 0, G.shape[0], bias, means_sq, E, cells, tied, P)
+    _recon_rows(G, np.int64(0), np.int64(G.shape[0]), bias, means_sq, E, cells, tied, P)
     return tied
 
 
@@ -719,7 +724,8 @@ def _recon_cells_parallel(G, bias, means_sq, E, cells, P):
     n = G.shape[0]
     tied = np.empty(n, np.bool_)
     for t in numba.prange((n + _TILE - 1) // _TILE):
-        _recon_rows(G, t * _TILE, min((t + 1) * _TILE, n), bias, means_sq, E, cells, tied, P)
+        _recon_rows(G, np.int64(t * _TILE), np.int64(min((t + 1) * _TILE, n)), bias, means_sq,
+                    E, cells, tied, P)
     return tied
 
 
@@ -727,6 +733,7 @@ def recon_channels(G, bias, means_sq, centres, outputs, jacobians, n_nodes, sigm
                    cells, P, Y):
     """:func:`recon_cells` and then every row's LLM expert (``Y``, as :func:`vpl_channels`),
     in the same pass over the tiles.  Returns ``tied``."""
+    G = np.ascontiguousarray(G)
     f = _recon_channels_serial if len(G) <= _TILE else _recon_channels_parallel
     return f(G, bias, means_sq, centres, outputs, jacobians, n_nodes, sigmas, soft, E, cells,
              P, Y)
@@ -745,8 +752,8 @@ def _recon_channel_rows(G, i0, i1, bias, means_sq, centres, outputs, jacobians, 
 def _recon_channels_serial(G, bias, means_sq, centres, outputs, jacobians, n_nodes, sigmas,
                            soft, E, cells, P, Y):
     tied = np.empty(G.shape[0], np.bool_)
-    _recon_channel_rows(G, 0, G.shape[0], bias, means_sq, centres, outputs, jacobians, n_nodes,
-                        sigmas, soft, E, cells, tied, P, Y)
+    _recon_channel_rows(G, np.int64(0), np.int64(G.shape[0]), bias, means_sq, centres,
+                        outputs, jacobians, n_nodes, sigmas, soft, E, cells, tied, P, Y)
     return tied
 
 
@@ -756,6 +763,7 @@ def _recon_channels_parallel(G, bias, means_sq, centres, outputs, jacobians, n_n
     n = G.shape[0]
     tied = np.empty(n, np.bool_)
     for t in numba.prange((n + _TILE - 1) // _TILE):
-        _recon_channel_rows(G, t * _TILE, min((t + 1) * _TILE, n), bias, means_sq, centres,
-                            outputs, jacobians, n_nodes, sigmas, soft, E, cells, tied, P, Y)
+        _recon_channel_rows(G, np.int64(t * _TILE), np.int64(min((t + 1) * _TILE, n)), bias,
+                            means_sq, centres, outputs, jacobians, n_nodes, sigmas, soft, E,
+                            cells, tied, P, Y)
     return tied

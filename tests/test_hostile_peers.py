@@ -7,6 +7,7 @@ import os
 
 import numpy as np
 import pytest
+from hostile import bounded
 
 from vplnet.data import SetAppender, Window, load_image_set
 
@@ -87,3 +88,53 @@ def test_continuing_a_set_with_a_torn_middle_line_is_refused_naming_the_line(tmp
     with pytest.raises(ValueError, match=r"labels\.csv line 3: 1 cells, expected 6 .*"
                                          r"cannot continue the set"):
         SetAppender(root, window=WIN)
+
+
+# -- item 11: window.json size unbounded ----------------------------------------------------
+def test_a_window_json_with_a_huge_size_is_refused_naming_the_file_and_field(tmp_path):
+    import json
+
+    from vplnet.data import read_set_window
+    from vplnet.data._set_window import MAX_WINDOW_PIXELS
+
+    root = tmp_path / "set"
+    with SetAppender(root, window=WIN) as app:
+        app.append(frame(), gesture="left")
+    (root / "window.json").write_text(json.dumps({"size": [30000, 30000]}))
+    with bounded(2, 50):
+        with pytest.raises(ValueError, match=r"window\.json: size \[30000, 30000\] is "
+                                             r"900,000,000 pixels a window; at most "
+                                             r"1,048,576"):
+            read_set_window(root)
+    (root / "window.json").write_text(json.dumps({"size": [1024, 1024]}))
+    assert read_set_window(root).size == (1024, 1024) and 1024 * 1024 == MAX_WINDOW_PIXELS
+
+
+# -- items 12 and 13: a labels.csv header of many columns, a file of millions of rows -------
+def test_a_header_of_many_columns_is_checked_in_linear_time_and_named_briefly(tmp_path):
+    root = tmp_path / "set"
+    root.mkdir()
+    cols = ["file", "gesture"] + [f"c{i}" for i in range(100_000)]
+    (root / "labels.csv").write_text(",".join(cols) + "\n")
+    with bounded(5, 400):
+        with pytest.raises(ValueError) as e:
+            load_image_set(root, verify=False)
+    msg = str(e.value)
+    assert "unknown column(s) ['c0', 'c1'," in msg and "and 99,990 more" in msg
+    assert len(msg) < 600, len(msg)
+    (root / "labels.csv").write_text(",".join(["file", "gesture"] + ["x"] * 100_000) + "\n")
+    with bounded(5, 400), pytest.raises(ValueError, match=r"duplicate column\(s\) \['x'\]"):
+        load_image_set(root, verify=False)
+
+
+def test_a_labels_csv_of_millions_of_rows_is_refused_before_parsing(tmp_path):
+    from vplnet.data._imageset import MAX_LABEL_LINES
+
+    root = tmp_path / "set"
+    root.mkdir()
+    (root / "labels.csv").write_bytes(b"file,gesture\n" + b"a,b\n" * MAX_LABEL_LINES)
+    with bounded(3, 60):
+        with pytest.raises(ValueError, match=rf"label file {root / 'labels.csv'} has "
+                                             rf"{MAX_LABEL_LINES + 1:,} lines; at most "
+                                             rf"{MAX_LABEL_LINES - 1:,} rows"):
+            load_image_set(root, verify=False)

@@ -66,6 +66,18 @@ _OUR_COLUMNS = ("file",) + TASKS + ("group", "pose")
 _KNOWN_EXTRA_COLUMNS = ("outcome", "stamp")
 # Bounds of what an image set may hold (see docs/security.md, "Files vplnet reads").
 _MAX_LABELS_BYTES = 256 * 2**20  # labels.csv
+#: The most lines a labels.csv may have (its rows and header; counted before parsing, so
+#: that a 170 MB file of tiny rows is refused at once instead of parsed into gigabytes).
+MAX_LABEL_LINES = 1_000_001
+_SHOWN = 10  # column names shown in a refusal
+
+
+def _names_text(names):
+    """A list of column names for a message: the first few, then how many more."""
+    names = list(names)
+    if len(names) <= _SHOWN:
+        return str(names)
+    return f"{names[:_SHOWN]} and {len(names) - _SHOWN:,} more"
 
 
 class SkippedImage(NamedTuple):
@@ -246,10 +258,12 @@ class ImageSet:
 
 def _check_columns(columns, header, labels_path):
     if columns is None:
-        unknown = [c for c in header if c not in _OUR_COLUMNS + _KNOWN_EXTRA_COLUMNS]
+        known = set(_OUR_COLUMNS + _KNOWN_EXTRA_COLUMNS)
+        unknown = [c for c in header if c not in known]
         if unknown:
             raise ValueError(
-                f"{labels_path} line 1: unknown column(s) {unknown}; expected some of "
+                f"{labels_path} line 1: unknown column(s) {_names_text(unknown)}; expected "
+                "some of "
                 f"{list(_OUR_COLUMNS)} (name other layouts' columns with columns=, e.g. "
                 "columns={'gesture': 'class_name'}).")
         mapping = {k: k for k in _OUR_COLUMNS if k in header}
@@ -266,18 +280,20 @@ def _check_columns(columns, header, labels_path):
         missing = sorted(v for v in mapping.values() if v not in header)
         if missing:
             raise ValueError(f"{labels_path} line 1: no column(s) {missing}; the CSV has "
-                             f"{header}.")
+                             f"{_names_text(header)}.")
         used = list(mapping.values())
         twice = sorted({v for v in used if used.count(v) > 1})
         if twice:
             raise ValueError(f"columns: CSV column(s) {twice} mapped to more than one of our "
                              f"names ({mapping}).")
     if "file" not in mapping:
-        raise ValueError(f"{labels_path} line 1: no 'file' column; the CSV has {header} "
+        raise ValueError(f"{labels_path} line 1: no 'file' column; the CSV has "
+                         f"{_names_text(header)} "
                          "(name it with columns={'file': ...}).")
     if not any(t in mapping for t in TASKS):
         raise ValueError(f"{labels_path} line 1: no label column; expected one of "
-                         f"{list(TASKS)} (or name them with columns=); the CSV has {header}.")
+                         f"{list(TASKS)} (or name them with columns=); the CSV has "
+                         f"{_names_text(header)}.")
     return mapping
 
 
@@ -289,6 +305,11 @@ def _read_csv(labels_path, columns):
         if e.kind == "missing":
             raise ValueError(f"label file {labels_path} is missing.") from None
         raise ValueError(f"label file {labels_path} {e.reason}.") from None
+    lines = data.count(b"\n") + (not data.endswith(b"\n"))
+    if lines > MAX_LABEL_LINES:
+        raise ValueError(f"label file {labels_path} has {lines:,} lines; at most "
+                         f"{MAX_LABEL_LINES - 1:,} rows and the header (a set holds every "
+                         "row in memory; split it into several sets)")
     if data.startswith(b"\xef\xbb\xbf"):
         data = data[3:]  # the UTF-8 byte order mark some editors write
     try:
@@ -310,9 +331,10 @@ def _read_csv(labels_path, columns):
                              f"with columns {list(_OUR_COLUMNS)}.") from None
         except csv.Error as e:
             raise ValueError(f"{labels_path} line 1: not a readable CSV ({e}).") from None
-        dup = sorted({h for h in header if header.count(h) > 1})
+        counted = Counter(header)  # (not header.count per column: quadratic)
+        dup = sorted(h for h, n in counted.items() if n > 1)
         if dup:
-            raise ValueError(f"{labels_path} line 1: duplicate column(s) {dup}.")
+            raise ValueError(f"{labels_path} line 1: duplicate column(s) {_names_text(dup)}.")
         mapping = _check_columns(columns, header, labels_path)
         index = {k: header.index(v) for k, v in mapping.items()}
         rows = []

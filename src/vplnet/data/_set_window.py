@@ -15,6 +15,9 @@ __all__ = ["WINDOW_FILE", "read_set_window", "write_set_window"]
 
 WINDOW_FILE = "window.json"
 _MAX_WINDOW_FILE_BYTES = 64 * 1024
+#: The most pixels a stored window may have (width x height): every window of the set is
+#: this many features, as float64 (8 MiB a window at the bound; the paper's is 81 x 59).
+MAX_WINDOW_PIXELS = 1 << 20
 
 
 def read_set_window(folder):
@@ -24,7 +27,8 @@ def read_set_window(folder):
     ----------
     folder : str or path-like
         The set's folder; its ``window.json`` (a regular file of at most 64 KiB) holds
-        :meth:`Window.to_dict`'s JSON.
+        :meth:`Window.to_dict`'s JSON, whose ``size`` is at most :data:`MAX_WINDOW_PIXELS`
+        pixels.
 
     Returns
     -------
@@ -42,7 +46,7 @@ def read_set_window(folder):
     try:
         raw = read_bounded(path, max_bytes=_MAX_WINDOW_FILE_BYTES,
                            expected="a JSON window file")
-        return Window.from_dict(json.loads(raw.decode("utf-8")))
+        window = Window.from_dict(json.loads(raw.decode("utf-8")))
     except FileRefused as exc:
         raise ValueError(f"{path} {exc.reason}") from None
     except RecursionError:
@@ -51,6 +55,12 @@ def read_set_window(folder):
         raise ValueError(f"{path}: not a window file ({exc}); expected the JSON of "
                          "Window.to_dict(), e.g. {\"rect\": [80, 40, 480, 400], \"fit\": "
                          "\"letterbox\"}") from None
+    w, h = window.size
+    if w * h > MAX_WINDOW_PIXELS:
+        raise ValueError(f"{path}: size {[w, h]} is {w * h:,} pixels a window; at most "
+                         f"{MAX_WINDOW_PIXELS:,} (width x height; every window is that many "
+                         "features, e.g. [81, 59])")
+    return window
 
 
 def window_file_text(window):

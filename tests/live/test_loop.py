@@ -273,3 +273,14 @@ def test_the_loop_feeds_the_view(trained, held_out):
     assert winners == ["gesture:left"]
     assert s["command"] == "v = (+0.000, +0.020, +0.000) m/s, tool frame"
     assert s["cue"]  # the centring search ran while nothing was active (the first frames)
+
+
+def test_link_events_between_two_frames_are_bounded(trained):
+    """A link that flaps while no frame comes (a stalled camera) keeps the last 64 changes,
+    the latest last: the loop's memory does not grow with the flapping (issue 25)."""
+    robot = JsonlRobot(stream=io.StringIO())
+    loop = LiveLoop(Window(), ArraySource([]), robot, Decider(trained["model"]),
+                    MotionController())
+    for i in range(10_001):
+        robot._notify(i % 2 == 1)
+    assert len(loop._link_events) == 64 and loop._link_events[-1] is False

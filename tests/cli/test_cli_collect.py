@@ -392,3 +392,33 @@ def test_a_rectangle_outside_the_frames_is_a_failed_run_before_any_capture(tmp_p
     assert ("frame 0: --rect (0, 0, 100, 100) (pixels) reaches outside the image of 80 x 60 "
             "pixels" in err and "Traceback" not in err), err
     assert rows(out) == []
+
+
+def test_live_teach_warns_when_the_model_has_no_background_class(monkeypatch):
+    """``live --teach`` says in one line that the model has no gesture:none, why it matters
+    and how to teach it there; nothing when the model has it (the teaching itself, its
+    set and its refit worker, is the teach tests' business: replaced here)."""
+    from argparse import Namespace
+    from types import SimpleNamespace
+
+    import vplnet.cli.live as live
+
+    monkeypatch.setattr(live, "open_teaching", lambda *a, **k: "teaching")
+    said = []
+
+    def teach(gestures, teach_classes):
+        args = Namespace(model="hands.npz", teach="hands", teach_classes=teach_classes,
+                         teach_every=None, hold_every=None)
+        model = SimpleNamespace(gesture_classes_=np.array(gestures, dtype=object))
+        said.clear()
+        assert live._teaching(args, model, None, said.append) == "teaching"
+        return said
+
+    head = ("warning: the model hands.npz has no background class gesture:none (the empty "
+            "table or scene, nothing shown): a model without it takes an empty view for one "
+            "of its classes, and the robot may move while nothing is shown; collect one here: ")
+    assert teach(["left", "right"], "gesture:up") == [
+        head + "add gesture:none to --teach-classes and hold it while nothing is shown"]
+    assert teach(["left", "right"], "gesture:up, gesture:none") == [
+        head + "hold its button while nothing is shown, then refit"]
+    assert teach(["left", "none"], None) == []

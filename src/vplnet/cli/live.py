@@ -60,6 +60,7 @@ from vplnet.live import (
     open_robot,
     open_teaching,
 )
+from vplnet.live._collect import BACKGROUND, background_warning
 from vplnet.live._collect_sim import CollectSimSource
 from vplnet.live._recorder import MIN_FREE_BYTES
 from vplnet.live._rosbag2 import SplitMcapSource, bag_files
@@ -642,7 +643,7 @@ def _run_live(args, model, window, cal, teaching) -> int:
 def _teaching(args, model, window, log):
     """The ``--teach`` run's set, teacher and buttons (open: the caller closes them)."""
     try:
-        return open_teaching(
+        teaching = open_teaching(
             args.model, model, args.teach, window=window,
             extra_classes=(args.teach_classes or "").split(","),
             every=20 if args.teach_every is None else args.teach_every,
@@ -651,6 +652,15 @@ def _teaching(args, model, window, log):
     except ValueError as exc:  # (the library's messages begin with its parameter's name)
         msg = re.sub(r"^extra_classes:", "--teach-classes:", str(exc))
         raise UsageError(re.sub(r"^set_folder:", f"--teach {args.teach}:", msg)) from None
+    # issue 21: one line when the model has no background class, and how to teach it
+    listed = BACKGROUND in [c.strip() for c in (args.teach_classes or "").split(",")]
+    warning = background_warning(
+        model.gesture_classes_, f"the model {args.model}",
+        how=("here: hold its button while nothing is shown, then refit" if listed else
+             f"here: add {BACKGROUND} to --teach-classes and hold it while nothing is shown"))
+    if warning is not None:
+        log(f"warning: {warning}")
+    return teaching
 
 
 def _teach_sim_source(teaching):

@@ -91,3 +91,28 @@ def test_scaled_frame_reports_frame_pixels(trained, held_out):
     s = CentringSearch(trained["model"], window, max_shift=3)
     cue = s.search(np.roll(big, 8, axis=1))  # 8 frame pixels = 2 window pixels right
     assert (cue.dx, cue.dy) == (8, 0) and cue.text == "move the hand 8 px left"
+
+
+def test_a_component_that_hardly_lowers_the_error_is_dropped():
+    """The cue's rule (issue 21): the best shift (2, -1) keeps its y component only when the
+    shift without it, (2, 0), explains the window clearly worse (> 1.12 x the best error);
+    with ``min_axis_gain=0`` the plain minimum is kept."""
+    shifts = [(dx, dy) for dy in (-1, 0, 1) for dx in (-2, -1, 0, 1, 2)]
+    at = {s: i for i, s in enumerate(shifts)}
+
+    def errors(e_without_dy):
+        err = np.full(len(shifts), 10.0)
+        err[at[(2, -1)]], err[at[(2, 0)]], err[at[(0, -1)]] = 5.0, e_without_dy, 9.0
+        return err
+
+    s = CentringSearch(None, Window(), max_shift=2)
+    assert s.pick(shifts, errors(5.5)) == ((2, 0), 5.5, 10.0)  # flat along y: dropped
+    assert s.pick(shifts, errors(5.7)) == ((2, -1), 5.0, 10.0)  # 5.7 > 1.12 x 5: kept
+    plain = CentringSearch(None, Window(), max_shift=2, min_axis_gain=0)
+    assert plain.pick(shifts, errors(5.5)) == ((2, -1), 5.0, 10.0)
+    # not clearly better than no shift (min_gain): centred
+    flat = np.full(len(shifts), 10.0)
+    flat[at[(2, -1)]] = 9.5
+    assert s.pick(shifts, flat) == ((0, 0), 10.0, 10.0)
+    with pytest.raises(ValueError, match=r"min_axis_gain=-1 should be a number in \[0, 10\)"):
+        CentringSearch(None, Window(), min_axis_gain=-1)

@@ -8,6 +8,17 @@ window to its best-match cell's principal subspace; low means "looks like the tr
 data").  If the best shift is clearly better than no shift, the hand sits off centre by
 that shift, and the cue says which way to move it.
 
+Along an axis where the error hardly changes, the best shift's component is noise: a
+descriptor's cells (HOG pools 8 x 8 pixels) make the error surface flat across the
+direction the hand is really off, so the plain minimum told a hand 4 px right of centre to
+move "4 px left, 1 px towards you" and got the sign of one axis wrong half the time.  So
+the cue keeps a component only when the shift without it explains the window clearly
+worse (its error more than ``1 + min_axis_gain`` times the best's); otherwise it gives the
+smaller correction.  Measured by ``benchmarks/bench_centring.py`` (4 px shifts of 60
+held-out synthetic hands, both signs right): the recommended (HOG) model 0.50-0.53 across
+and 0.28-0.32 along before, 0.95 and 0.83-0.85 with the rule; the paper's raw windows
+0.65 / 0.77-0.78 before, 0.87-0.90 / 0.88-0.90 with it.
+
 For speed the search resamples the processing rectangle, grown by the largest shift on
 every side, **once** at the window's scale and cuts the shifted windows out of that one
 image, so shifts are whole window pixels (at 640 x 480 one window pixel is about 6-8 frame
@@ -74,16 +85,25 @@ class CentringSearch:
         are tried.
     min_gain : float, default 0.1
         A shift must lower the error by this fraction to count as off-centre.
+    min_axis_gain : float, default 0.12
+        The best shift's component along x (or y) is kept only when the shift without it
+        has an error above ``(1 + min_axis_gain)`` times the best's (see the module notes);
+        0 keeps the plain minimum.
     """
 
-    def __init__(self, model, window, *, max_shift=3, min_gain=0.1):
+    def __init__(self, model, window, *, max_shift=3, min_gain=0.1, min_axis_gain=0.12):
         if isinstance(max_shift, bool) or not isinstance(max_shift, int) or max_shift < 1:
             raise ValueError(f"max_shift={max_shift!r} should be a positive integer "
                              "(window pixels)")
         if not 0 <= min_gain < 1:
             raise ValueError(f"min_gain={min_gain!r} should be in [0, 1)")
+        if not (isinstance(min_axis_gain, (int, float)) and not isinstance(min_axis_gain, bool)
+                and 0 <= min_axis_gain < 10):
+            raise ValueError(f"min_axis_gain={min_axis_gain!r} should be a number in [0, 10) "
+                             "(a fraction of the best shift's error)")
         self.model, self.window = model, window
         self.max_shift, self.min_gain = max_shift, float(min_gain)
+        self.min_axis_gain = float(min_axis_gain)
         self._geometry = {}
         self._neutral = Window(size=window.size, rect=None, fit="stretch", normalize=None)
 
@@ -147,12 +167,7 @@ class CentringSearch:
         grey = self._neutral._grey(image)
         shifts, X, (sx, sy) = self.windows(grey)
         err = self.model.reconstruction_error(X).astype(np.float64)
-        centre = shifts.index((0, 0))
-        best = int(np.argmin(err))
-        e0, eb = float(err[centre]), float(err[best])
-        if not eb < (1.0 - self.min_gain) * e0:
-            best, eb = centre, e0
-        dxw, dyw = shifts[best]
+        (dxw, dyw), eb, e0 = self.pick(shifts, err)
         dx, dy = int(round(dxw / sx)), int(round(dyw / sy))
         centred = (dxw, dyw) == (0, 0)
         if centred:
@@ -165,3 +180,21 @@ class CentringSearch:
                 parts.append(f"{abs(dy)} px {'away from you' if dy > 0 else 'towards you'}")
             text = "move the hand " + ", ".join(parts)
         return CentringCue(dx, dy, eb, e0, centred, text)
+
+    def pick(self, shifts, errors):
+        """The shift the cue reports from every shift's error: ``((dx, dy), error,
+        error_centre)`` in window pixels (the rule of the module notes)."""
+        err = np.asarray(errors, dtype=np.float64)
+        at = {s: i for i, s in enumerate(shifts)}
+        e0 = float(err[at[(0, 0)]])
+        best = int(np.argmin(err))
+        eb = float(err[best])
+        if not eb < (1.0 - self.min_gain) * e0:
+            return (0, 0), e0, e0
+        bx, by = shifts[best]
+        if bx and by and self.min_axis_gain > 0:
+            limit = (1.0 + self.min_axis_gain) * eb
+            ex, ey = float(err[at[(bx, 0)]]), float(err[at[(0, by)]])  # without dy / dx
+            if ex <= limit or ey <= limit:  # one component explains it: drop the other
+                (bx, by), eb = ((bx, 0), ex) if ex <= ey else ((0, by), ey)
+        return (bx, by), eb, e0

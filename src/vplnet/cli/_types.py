@@ -12,16 +12,35 @@ __all__ = ["COLUMN_NAMES", "MAX_LIST_VALUES", "class_names", "columns", "count",
            "positive_float", "rect", "seconds", "seed"]
 
 
+# The integer and number options take ASCII text only: Python's int() and float() also
+# take digit-group underscores ("1_0" is 10) and the digits of every script (full-width
+# "\uff11" is 1), so a typo or a pasted look-alike would pass as another value.
+def _to_int(text) -> int:
+    """``int(text, 10)`` of ASCII digits only (no underscores); ValueError otherwise."""
+    t = str(text)
+    if not t.isascii() or "_" in t:
+        raise ValueError(f"{text!r} is not written in ASCII digits")
+    return int(t, 10)
+
+
+def _to_float(text) -> float:
+    """``float(text)`` of ASCII text only (no underscores); ValueError otherwise."""
+    t = str(text)
+    if not t.isascii() or "_" in t:
+        raise ValueError(f"{text!r} is not written in ASCII digits")
+    return float(t)
+
+
 def _integer(text: str, hint: str = "") -> int:
     try:
-        return int(text, 10)
+        return _to_int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer{hint}") from None
 
 
 def _number(text: str, what: str = "a number") -> float:
     try:
-        return float(text)
+        return _to_float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
 
@@ -94,7 +113,7 @@ def seconds(text: str) -> float:
 def port(text: str) -> int:
     """A TCP port in [0, 65535] (0: any free port)."""
     try:
-        value = int(text, 10)
+        value = _to_int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
     if not 0 <= value < 65536:
@@ -107,7 +126,7 @@ def frame_size(text: str) -> tuple:
     """``"162x118"`` -> ``(162, 118)``: width and height in [32, 1024]."""
     w, x, h = text.lower().partition("x")
     try:
-        size = (int(w, 10), int(h, 10))
+        size = (_to_int(w), _to_int(h))
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"{text!r} is not WIDTHxHEIGHT; write e.g. 162x118") from None
@@ -137,8 +156,8 @@ def int_list(text: str) -> list:
         part = part.strip()
         lo, dash, hi = part.partition("-")
         try:
-            first = int(lo, 10)
-            last = int(hi, 10) if dash else first
+            first = _to_int(lo)
+            last = _to_int(hi) if dash else first
         except ValueError:
             raise argparse.ArgumentTypeError(
                 f"{part!r} is not an integer or a range; write e.g. 1-14 or 4,6,8,12") from None
@@ -210,7 +229,7 @@ def rect(text: str) -> tuple:
         values = []
         for t in parts:
             try:
-                v = float(t)
+                v = _to_float(t)
             except ValueError:
                 v = math.nan
             if not (math.isfinite(v) and 0.0 <= v <= 1.0):
@@ -230,7 +249,7 @@ def rect(text: str) -> tuple:
     values = []
     for t in parts:
         try:
-            values.append(int(t, 10))
+            values.append(_to_int(t))
         except ValueError:
             raise argparse.ArgumentTypeError(
                 f"{text!r}: {t!r} is not a whole number of pixels; expected "

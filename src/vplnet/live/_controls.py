@@ -103,7 +103,7 @@ class Controls:
         """The error message for an event that is not one of these controls' (or None)."""
         rows = {"press": self.classes, "release": self.classes,
                 "stability": self.stability, "button": self.buttons}
-        if action not in rows:
+        if not isinstance(action, str) or action not in rows:  # (a dict is unhashable)
             return (f"action {action!r} is not one of {sorted(rows)}")
         if not isinstance(label, str) or label not in rows[action]:
             return (f"label {label!r} is not one of the {action!r} labels "

@@ -264,10 +264,13 @@ class WebServer:
                               count=False)
             try:
                 msg = json.loads(body)
-                action, label = msg["action"], msg["label"]
-            except (ValueError, TypeError, KeyError):
-                return refuse(400, 'the body should be JSON {"action": ..., "label": ...}',
-                              count=False)
+            except (ValueError, RecursionError):  # (a body of 1,000 nested lists)
+                msg = None
+            if not isinstance(msg, dict) or not isinstance(msg.get("action"), str) \
+                    or not isinstance(msg.get("label"), str):
+                return refuse(400, 'the body should be JSON {"action": ..., "label": ...} '
+                                   "of two strings", count=False)
+            action, label = msg["action"], msg["label"]
             status, text = v.handle_input(action, label)
             if status != 200:
                 return refuse(status, text, count=False)
@@ -342,7 +345,14 @@ class WebServer:
                    ("/state.json", state), ("/frame.png", frame), ("/window.png", window))]
         routes.append(Route("/input", post_input, methods=["POST"]))
         routes.append(WebSocketRoute("/ws", ws))
-        inner = Starlette(routes=routes)
+
+        async def failed(request, exc):
+            # an unexpected error in a route: a 500 with the view's headers (Starlette's own
+            # has none); the exception goes on to ``app`` below, which logs one line
+            return refuse(500, "the request failed (the terminal of this run says why)",
+                          count=False)
+
+        inner = Starlette(routes=routes, exception_handlers={Exception: failed})
 
         async def app(scope, receive, send):
             """The Host check and the refusals in front of every route; a failure is one

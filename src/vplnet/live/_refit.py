@@ -81,7 +81,9 @@ import numpy as np
 from sklearn.base import clone
 from threadpoolctl import threadpool_limits
 
+from vplnet._files import FileRefused, read_bounded
 from vplnet.data import Window, data_checksum, load_image_set
+from vplnet.data._imageset import _MAX_LABELS_BYTES as MAX_LABELS_BYTES
 from vplnet.evaluation import make_splitter, scene_labels
 from vplnet.io import load_model, model_info, save_model
 from vplnet.nets._warmup import JitActivity
@@ -166,16 +168,46 @@ class RefitResult:
 
 def _snapshot_labels(folder, n_rows, out):
     """The header and first ``n_rows`` rows of ``folder/labels.csv``, written to ``out``
-    (rows being appended meanwhile are not read: the file is cut at its last newline)."""
-    data = (Path(folder) / "labels.csv").read_bytes()
+    (rows being appended meanwhile are not read: the file is cut at its last newline).
+
+    The file is read as every label file is (:func:`~vplnet._files.read_bounded`: a regular
+    file of at most 256 MiB -- never a FIFO, ``/dev/zero`` or a link to one).  The copy is
+    the file's own bytes up to the end of its ``n_rows``-th row, so that its line numbers
+    are the set's (:func:`refit_on_set` names the set's file in an error, not the copy).
+    """
+    labels = Path(folder) / "labels.csv"
+    try:
+        data = read_bounded(labels, max_bytes=MAX_LABELS_BYTES, expected="a label CSV file")
+    except FileRefused as exc:
+        raise ValueError(f"label file {labels} "
+                         + ("is missing" if exc.kind == "missing" else exc.reason)) from None
     data = data[:data.rfind(b"\n") + 1]
-    rows = list(csv.reader(io.StringIO(data.decode("utf-8-sig"), newline="")))
-    body = [r for r in rows[1:] if any(c.strip() for c in r)]
-    if len(body) < n_rows:
-        raise ValueError(f"set {folder}: {len(body)} rows, fewer than n_rows={n_rows}")
-    buf = io.StringIO(newline="")
-    csv.writer(buf, lineterminator="\r\n").writerows([rows[0], *body[:n_rows]])
-    Path(out).write_text(buf.getvalue(), encoding="utf-8", newline="")
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise ValueError(f"{labels} line {line}: not UTF-8 text") from None
+    lines = list(io.StringIO(text, newline=""))  # the lines as the set's reader counts them
+    reader = csv.reader(iter(lines))
+    found, end = -1, 0  # rows found (the header first), and the lines they take
+    try:
+        for row in reader:
+            if found < 0 or any(c.strip() for c in row):
+                found += 1
+                end = reader.line_num
+                if found == n_rows:
+                    break
+    except csv.Error as exc:
+        raise ValueError(f"{labels} line {reader.line_num}: {exc}") from None
+    if found < n_rows:
+        raise ValueError(f"set {folder}: {max(found, 0)} rows, fewer than n_rows={n_rows}")
+    Path(out).write_text("".join(lines[:end]), encoding="utf-8", newline="")
+
+
+def _named(exc, copy, labels):
+    """``exc``'s message with the path of the snapshot ``copy`` replaced by the set's own
+    ``labels.csv`` (an error of :func:`~vplnet.data.load_image_set` on the copy)."""
+    return ValueError(str(exc).replace(str(copy), str(labels)))
 
 
 def _folds(X, Y, groups, n_splits, random_state):
@@ -282,7 +314,10 @@ def refit_on_set(model_path, set_folder, *, n_rows, out_path, trained_rows=0, n_
     with tempfile.TemporaryDirectory(prefix="vplnet-teach-") as tmp:
         labels = Path(tmp) / "labels.csv"
         _snapshot_labels(folder, n_rows, labels)
-        data = load_image_set(folder, labels=labels, verify=False)
+        try:
+            data = load_image_set(folder, labels=labels, verify=False)
+        except ValueError as exc:  # its line numbers are the set's: name the set's file
+            raise _named(exc, labels, folder / "labels.csv") from None
     X, Y = data.windows(window), data.targets
     protocol, n_folds, scored, score_c, score_b, dist, err = _compare(
         current, X, Y, data.groups, trained_rows=trained_rows, n_splits=n_splits,

@@ -23,11 +23,14 @@ kernels a refit runs (:mod:`vplnet.live._refit`) -- so that the first refit, and
 other, compiles nothing at the press; it then serves refit after refit.  A worker that dies
 is replaced at the next refit (which then loads its kernels itself).
 
-The loop polls (:meth:`Teacher.poll`, never blocking) and, for an accepted refit, stops the
-robot, loads the file with the normal loader (:func:`~vplnet.io.load_model`, which verifies
-it) and swaps (:meth:`LiveLoop.swap_model <vplnet.live.LiveLoop.swap_model>`).  A refit that
-fails -- an exception in the child, the child killed -- is logged and teaching goes on with
-the old model.
+The loop polls (:meth:`Teacher.poll`, never blocking: it only reads what the worker has
+already sent, and learns that a worker is gone without waiting for it to exit -- a worker
+still exiting is reaped at a later poll) and, for an accepted refit, stops the robot, then
+logs the refit, loads the file with the normal loader (:func:`~vplnet.io.load_model`, which
+verifies it) and swaps (:meth:`LiveLoop.swap_model <vplnet.live.LiveLoop.swap_model>`;
+:meth:`Teacher.load_swap`).  A refit that fails -- an exception in the child, the child
+killed, a refit that runs past ``refit_timeout_s`` (its worker is then killed and the next
+refit starts another) -- is logged in one line and teaching goes on with the old model.
 
 Threading: :meth:`Teacher.label`, :meth:`Teacher.request_refit` and :meth:`Teacher.status`
 may be called from any thread (a web server's); :meth:`Teacher.frame`, :meth:`Teacher.poll`
@@ -52,6 +55,10 @@ from ._decision import Calibration
 from ._refit import RefitResult, _next_number, _refit_worker, teach_model_path
 
 __all__ = ["ModelSwap", "Teacher"]
+
+#: How long a worker whose pipe closed may take to exit before its refit is reported
+#: failed without its exit code (and the worker killed): polls meanwhile never wait for it.
+_EXIT_GRACE_S = 5.0
 
 
 @dataclass
@@ -103,6 +110,14 @@ class Teacher:
         The child's priority offset (``os.nice``).
     close_timeout_s : float, default 2.0
         :meth:`close` waits this long for a child it has told to end, then kills it.
+    refit_timeout_s : float or None, default 600.0
+        A refit still running this many seconds after the worker could start it (the job
+        sent, and the worker's warm-up done) is killed with its worker (said in one line;
+        the next refit starts another worker).  The default is about six times the
+        slowest refit measured (5,000 windows on a busy 2-core machine, 96 s warm, 127 s
+        without a warm-up: docs/benchmarks.md) -- a refit is a set's rows read back and
+        eleven fits, so one that runs ten minutes is stuck (a set file that never ends,
+        a hung disk) rather than slow.  None: no limit.
     warm_up : bool or int, default True
         Start the refit worker now and let it warm up: rehearse a refit of ``appender.n_rows
         + every`` windows (``every`` 0: + 20; an int: of that many) on synthetic ones,
@@ -136,8 +151,9 @@ class Teacher:
     TypeError
         ``appender`` is not a :class:`~vplnet.data.SetAppender`.
     ValueError
-        A bad ``every``, ``tolerance`` or ``trained_rows``; a set of another window than the
-        model's; a set that cannot be read for the data checksum comparison.
+        A bad ``every``, ``tolerance``, ``trained_rows`` or ``refit_timeout_s``; a set of
+        another window than the model's; a set that cannot be read for the data checksum
+        comparison.
 
     Notes
     -----
@@ -148,7 +164,7 @@ class Teacher:
 
     def __init__(self, model_path, appender, *, every=20, trained_rows=None, n_splits=5,
                  tolerance=0.0, random_state=0, quantile=0.99, slack=1.25, log=None,
-                 nice=10, close_timeout_s=2.0, warm_up=True):
+                 nice=10, close_timeout_s=2.0, refit_timeout_s=600.0, warm_up=True):
         if not isinstance(appender, SetAppender):
             raise TypeError(f"appender={appender!r}; expected a vplnet.data.SetAppender")
         if isinstance(every, bool) or not isinstance(every, int) or every < 0:
@@ -156,6 +172,13 @@ class Teacher:
                              "when asked)")
         if not (isinstance(tolerance, (int, float)) and 0 <= tolerance < 1):
             raise ValueError(f"tolerance={tolerance!r} should be in [0, 1)")
+        if refit_timeout_s is not None and (
+                isinstance(refit_timeout_s, bool)
+                or not isinstance(refit_timeout_s, (int, float))
+                or not 0 < refit_timeout_s < float("inf")):
+            raise ValueError(f"refit_timeout_s={refit_timeout_s!r} should be a number of "
+                             "seconds > 0 (or None: no limit)")
+        self.refit_timeout_s = None if refit_timeout_s is None else float(refit_timeout_s)
         self.model_path = Path(model_path)
         info = model_info(self.model_path)
         window = Window() if info.get("window") is None else Window.from_dict(info["window"])
@@ -193,8 +216,14 @@ class Teacher:
         self.failures = []  # every failed refit's message
         self.labelled = 0
         self.warm_up_report = None  # the worker's warm-up report, once it has sent it
-        self._lost_exit = None  # the exit code of a worker found gone
+        self._lost_proc = None  # a worker found gone (its pipe closed), maybe still exiting
+        self._lost_t = None
+        self._reaping = []  # workers killed or gone, not yet reaped (never waited for)
+        self._rehearsing = False  # the worker has not reported its warm-up yet
+        self._clock = None  # when the job's refit could start (for refit_timeout_s)
+        self._deferred_logs = []  # an accepted refit's lines: logged after the robot's stop
         self._spawned = None
+        self._job_rows = 0
         if isinstance(warm_up, bool) or warm_up is None:
             rehearse = (appender.n_rows + (every or 20)) if warm_up else 0
         elif isinstance(warm_up, int) and warm_up >= 0:
@@ -268,13 +297,20 @@ class Teacher:
         RefitResult or None
             An *accepted* refit, to load (:meth:`load_swap`) while the robot is stopped;
             None otherwise (a refused or failed refit is logged and recorded in
-            ``results`` / ``failures``).
+            ``results`` / ``failures``).  An accepted refit's own lines are logged by
+            :meth:`load_swap` (after the loop has stopped the robot: a log can wait on its
+            terminal), or by the next poll.
         """
         if self._closed:
             return None
+        self._flush_logs()
+        self._reap()
         self._pump()
         if self._job is not None:
-            return self._collect()
+            got = self._collect()
+            if got is None and self._job is not None:
+                self._check_timeout()
+            return got
         with self._lock:
             due = (self._asked or (self.every and self._new >= self.every))
             n_rows = self.appender.n_rows
@@ -303,6 +339,7 @@ class Teacher:
             return False
         theirs.close()  # the worker's end: EOF here once it is gone
         self._proc, self._conn, self._spawned = proc, ours, time.perf_counter()
+        self._rehearsing = rehearse is not None
         if rehearse is not None:
             self.log(f"teach: refit worker started; it warms up on {rehearse['n_rows']} "
                      "synthetic windows of the model's configuration (the first refit then "
@@ -337,6 +374,9 @@ class Teacher:
             self._lost()
 
     def _ready(self, msg):
+        self._rehearsing = False
+        if self._job is not None and self._clock is None:
+            self._clock = time.perf_counter()  # the worker starts the job now
         jit = msg.get("jit") or {}
         seconds = float(msg.get("seconds", 0.0))
         self.warm_up_report = {"ok": bool(msg.get("ok")), "seconds": seconds, "jit": jit,
@@ -351,19 +391,56 @@ class Teacher:
                      "it serves refits all the same, the first compiling what is left")
 
     def _lost(self):
-        """The worker is gone (killed, crashed): forget it; a job in flight fails in
+        """The worker is gone (killed, crashed, its pipe closed): forget it, never waiting
+        for it (one still exiting is reaped at a later poll); a job in flight fails in
         :meth:`_collect`, the next refit starts another worker."""
         proc, conn = self._proc, self._conn
         self._proc = self._conn = None
+        self._rehearsing = False
         if conn is not None:
             with contextlib.suppress(Exception):
                 conn.close()
         if proc is not None:
-            proc.join(1.0)
-            self._lost_exit = proc.exitcode
+            self._lost_proc, self._lost_t = proc, time.perf_counter()
+            self._reaping.append(proc)
+            code = proc.exitcode  # (a poll, WNOHANG: None while it is still exiting)
             if self._job is None and not self._closed:
-                self.log(f"teach: the refit worker ended (exit code {proc.exitcode}); the next "
-                         "refit starts another")
+                self.log("teach: the refit worker ended ("
+                         + (f"exit code {code}" if code is not None else "its pipe closed")
+                         + "); the next refit starts another")
+
+    def _reap(self):
+        """Reap the workers that have exited since (never waiting)."""
+        for proc in list(self._reaping):
+            with contextlib.suppress(Exception):
+                if proc.is_alive():  # (a poll, WNOHANG: reaps one that has exited)
+                    continue
+            self._reaping.remove(proc)
+
+    def _check_timeout(self):
+        """Kill a refit that has run past ``refit_timeout_s`` (its worker with it)."""
+        limit, clock = self.refit_timeout_s, self._clock
+        if limit is None or clock is None or time.perf_counter() - clock <= limit:
+            return
+        proc, conn = self._proc, self._conn
+        self._proc = self._conn = None
+        self._rehearsing = False
+        if proc is not None:
+            with contextlib.suppress(Exception):
+                proc.kill()  # SIGKILL; reaped at a later poll, never waited for here
+            self._reaping.append(proc)
+        if conn is not None:
+            with contextlib.suppress(Exception):
+                conn.close()
+        self._job = self._answer = self._clock = None
+        self._failed(f"the refit on {self._job_rows} windows ran past refit_timeout_s="
+                     f"{limit:g} s and was killed with its worker (the next refit starts "
+                     "another)")
+
+    def _flush_logs(self):
+        logs, self._deferred_logs = self._deferred_logs, []
+        for msg in logs:
+            self.log(msg)
 
     def _start(self, n_rows):
         out = teach_model_path(self._base_path, _next_number(self._base_path))
@@ -379,8 +456,10 @@ class Teacher:
             self._lost()
             self._failed(f"the refit could not be started ({type(exc).__name__}: {exc})")
             return
-        self._job, self._answer = job, None
+        self._job, self._answer, self._job_rows = job, None, n_rows
         self._started = time.perf_counter()
+        # the timeout runs from when the worker can start the job: now, or once warmed up
+        self._clock = None if self._rehearsing else self._started
         self.log(f"teach: refit on {n_rows} windows of {self.appender.folder} started "
                  f"(current model trained on {self.trained_rows} of them)")
 
@@ -389,26 +468,41 @@ class Teacher:
         if msg is None:
             if self._proc is not None:
                 return None  # still running
-            self._job = None
-            self._failed(f"the refit process ended without a result (exit code "
-                         f"{self._lost_exit})")
+            lost = self._lost_proc
+            code = None if lost is None else lost.exitcode  # (WNOHANG)
+            if code is None and lost is not None:
+                if time.perf_counter() - self._lost_t < _EXIT_GRACE_S:
+                    return None  # its pipe closed, it is still exiting: its code later
+                with contextlib.suppress(Exception):
+                    lost.kill()
+            self._job = self._clock = None
+            self._failed("the refit process ended without a result ("
+                         + (f"exit code {code}" if code is not None else
+                            f"still running {_EXIT_GRACE_S:g} s after it closed its pipe; "
+                            "killed") + ")")
             return None
-        self._job = self._answer = None
+        self._job = self._answer = self._clock = None
         if not msg["ok"]:
             self._failed(f"the refit failed ({msg['error']})")
             return None
         result = RefitResult(**msg["result"])
         self.results.append(result)
         jit = result.jit or {}
+        lines = []
         if jit.get("loaded"):
             names = ", ".join(k.rsplit(".", 1)[-1] for k in jit.get("kernels_loaded", []))
-            self.log(f"teach: the refit needed {jit['loaded']} numba kernels its worker did not "
-                     f"hold yet ({jit.get('compiled', 0)} compiled in "
-                     f"{jit.get('compile_s', 0):.1f} s, the rest from numba's cache): {names}")
+            lines.append(f"teach: the refit needed {jit['loaded']} numba kernels its worker "
+                         f"did not hold yet ({jit.get('compiled', 0)} compiled in "
+                         f"{jit.get('compile_s', 0):.1f} s, the rest from numba's cache): "
+                         f"{names}")
         if not result.accepted:
+            for line in lines:
+                self.log(line)
             self.log(f"teach: refit not swapped in: {result.reason}")
             return None
-        self.log(f"teach: refit accepted: {result.reason}; {result.model_path}")
+        # logged once the loop has stopped the robot (load_swap), or at the next poll
+        lines.append(f"teach: refit accepted: {result.reason}; {result.model_path}")
+        self._deferred_logs.extend(lines)
         return result
 
     def _failed(self, message):
@@ -430,6 +524,7 @@ class Teacher:
             the set's, or its calibration is another model's; the teacher keeps the old
             model.
         """
+        self._flush_logs()  # the refit's own lines, now that the loop has stopped the robot
         model = load_model(result.model_path)
         info = model_info(result.model_path)
         window = Window() if info.get("window") is None else Window.from_dict(info["window"])
@@ -517,8 +612,14 @@ class Teacher:
         """End the refit worker -- a running refit with it (killed after
         ``close_timeout_s``); idempotent.  The set is not closed (its owner does that)."""
         self._closed = True
+        self._flush_logs()
         proc, conn = self._proc, self._conn
         self._proc = self._conn = None
+        for gone in self._reaping:  # workers killed or gone, not yet reaped
+            with contextlib.suppress(Exception):
+                gone.kill()
+                gone.join(self.close_timeout_s)
+        self._reaping = []
         if proc is None:
             return
         with contextlib.suppress(Exception):

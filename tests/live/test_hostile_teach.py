@@ -1,0 +1,200 @@
+"""Teaching against a hostile or broken set (issue 22): the refit reads SET/labels.csv
+bounded and names the set's file in its errors, a refit that hangs is killed after
+``refit_timeout_s`` and the next one runs, ``Teacher.poll`` never waits on a worker, and a
+capture the disk refuses is one line naming the file while the run goes on."""
+
+import os
+import shutil
+import signal
+import time
+
+import numpy as np
+import pytest
+from hostile import probe
+
+from vplnet import HandCameraClassifier
+from vplnet.data import SetAppender, Window, load_image_set, make_hand_camera_set
+from vplnet.io import save_model
+from vplnet.live import Teacher, refit_on_set
+from vplnet.live import _teach
+
+KNOWN = ["left", "right", "come", "away"]
+NEW = "up"
+POLL_S = 0.1  # the most one poll may take (a frame at 30 fps is 33 ms; the dead-man 0.5 s)
+
+
+class _Frame:
+    def __init__(self, image, index):
+        self.image, self.index, self.t_ns = image, index, index * 33_000_000
+
+
+@pytest.fixture(scope="module")
+def known(tmp_path_factory):
+    """A small set of four gestures (59 x 81 frames: the window is the frame), a model
+    trained on it, and frames of a fifth gesture to teach."""
+    root = tmp_path_factory.mktemp("hostile-teach")
+    d = make_hand_camera_set(60, 0, random_state=0)
+    frames = np.round(d.images * 255).astype(np.uint8)
+    with SetAppender(root / "set", window=Window()) as app:
+        for im, g in zip(frames, d.targets[:, 0]):
+            if g in KNOWN:
+                app.append(im, gesture=g)
+        n0 = app.n_rows
+    data = load_image_set(root / "set")
+    model = HandCameraClassifier(12, 8, 20, random_state=0).fit(data.windows(Window()),
+                                                                 data.targets)
+    save_model(model, root / "hands.npz", window=Window())
+    d1 = make_hand_camera_set(60, 0, random_state=1)
+    ups = np.round(d1.images[d1.targets[:, 0] == NEW] * 255).astype(np.uint8)
+    return root, n0, ups
+
+
+def _copy(known, tmp_path):
+    root, n0, ups = known
+    shutil.copytree(root / "set", tmp_path / "set")
+    shutil.copy(root / "hands.npz", tmp_path / "hands.npz")
+    return n0, ups
+
+
+class _Timed:
+    """``teacher.poll()``, each call timed."""
+
+    def __init__(self, teacher):
+        self.teacher, self.times = teacher, []
+
+    def __call__(self):
+        t = time.perf_counter()
+        got = self.teacher.poll()
+        self.times.append(time.perf_counter() - t)
+        return got
+
+    def until_done(self, timeout):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            got = self()
+            if got is not None or not self.teacher.refitting:
+                return got
+            time.sleep(0.02)
+        raise AssertionError(f"no refit result in {timeout} s: {self.teacher.failures}")
+
+
+# -- item 5: the refit reads labels.csv bounded --------------------------------------------
+def test_the_refit_refuses_a_labels_csv_that_is_dev_zero_or_a_fifo(tmp_path):
+    zero, fifo = tmp_path / "zero", tmp_path / "fifo"
+    for folder in (zero, fifo):
+        folder.mkdir()
+    (zero / "labels.csv").symlink_to("/dev/zero")
+    os.mkfifo(fifo / "labels.csv")
+    code = ("from vplnet.live._refit import _snapshot_labels\n"
+            "_snapshot_labels({folder!r}, 1, {out!r})\n")
+    got = probe([{"id": name, "code": code.format(folder=str(folder),
+                                                  out=str(tmp_path / f"{name}.csv")),
+                  "timeout": 20, "unblock": [str(fifo / "labels.csv")]}
+                 for name, folder in (("zero", zero), ("fifo", fifo))], memory_mb=1500)
+    for name, kind in (("zero", "a character device (a symbolic link to /dev/zero)"),
+                       ("fifo", "a FIFO (named pipe)")):
+        box = got[name]
+        assert not box.get("hung"), f"{name}: the refit's read of labels.csv hung"
+        assert box["error"] == (f"ValueError: label file {tmp_path / name / 'labels.csv'} is "
+                                f"{kind}, not a regular file; expected a label CSV file"), box
+        assert box["seconds"] < 5, box
+
+
+def test_the_refit_refuses_a_labels_csv_over_the_label_file_bound(tmp_path, monkeypatch):
+    from vplnet.live import _refit
+
+    monkeypatch.setattr(_refit, "MAX_LABELS_BYTES", 1000)  # 256 MiB in earnest
+    (tmp_path / "set").mkdir()
+    (tmp_path / "set" / "labels.csv").write_bytes(b"file,gesture\r\n" + b"x.png,a\r\n" * 200)
+    with pytest.raises(ValueError, match=r"^label file .*labels\.csv is 1,814 bytes; expected "
+                                         r"a label CSV file of at most 1,000 bytes$"):
+        _refit._snapshot_labels(tmp_path / "set", 1, tmp_path / "copy.csv")
+
+
+# -- item 18: refit errors name the set's labels.csv -----------------------------------------
+def test_a_refit_error_names_the_sets_labels_csv_and_its_line(tmp_path, known):
+    n0, _ = _copy(known, tmp_path)
+    labels = tmp_path / "set" / "labels.csv"
+    first = labels.read_text(encoding="utf-8").splitlines()[1]
+    with open(labels, "a", encoding="utf-8", newline="") as fh:
+        fh.write("\r\n" + first + "\r\n")  # a blank line, then row 2 again
+    line = n0 + 3  # the header, n0 rows, the blank line
+    with pytest.raises(ValueError) as err:
+        refit_on_set(tmp_path / "hands.npz", tmp_path / "set", n_rows=n0 + 1,
+                     out_path=tmp_path / "hands.teach-001.npz", trained_rows=n0)
+    msg = str(err.value)
+    assert msg.startswith(f"{labels} line {line} (file 'images/000000.png'): listed twice "
+                          "(first at line 2)"), msg
+    assert "vplnet-teach-" not in msg
+
+
+# -- items 5 and 8: a refit that hangs is killed; poll never waits ---------------------------
+@pytest.mark.slow
+def test_a_refit_past_its_timeout_is_killed_and_the_next_one_runs(tmp_path, known):
+    n0, ups = _copy(known, tmp_path)
+    logs = []
+    with SetAppender(tmp_path / "set", window=Window()) as app, \
+            Teacher(tmp_path / "hands.npz", app, every=0, trained_rows=n0, warm_up=False,
+                    refit_timeout_s=2.0, log=logs.append) as teacher:
+        poll = _Timed(teacher)
+        for i, im in enumerate(ups[:6]):
+            teacher.frame(_Frame(im, i), None, None)
+            teacher.label(gesture=NEW)
+        teacher.request_refit()
+        assert poll() is None and teacher.refitting
+        hung = teacher._proc
+        os.kill(hung.pid, signal.SIGSTOP)  # a refit that never answers (a hung read)
+        t0 = time.monotonic()
+        assert poll.until_done(30) is None
+        assert 2.0 <= time.monotonic() - t0 < 10
+        killed = [m for m in logs if "refit_timeout_s" in m]
+        assert killed == [f"teach: the refit on {n0 + 6} windows ran past refit_timeout_s=2 s "
+                          "and was killed with its worker (the next refit starts another); "
+                          f"teaching goes on with {tmp_path / 'hands.npz'}"], logs
+        assert teacher.failures[-1].startswith("the refit on")
+        assert not teacher.refitting and teacher.status()["worker"] == "none"
+        deadline = time.monotonic() + 10
+        while hung.exitcode is None and time.monotonic() < deadline:
+            poll()  # reaped by a later poll, never waited for
+            time.sleep(0.05)
+        assert hung.exitcode == -signal.SIGKILL
+        # a later refit starts (another worker), runs and is collected
+        teacher.request_refit()
+        assert poll() is None and teacher.refitting and teacher._proc is not hung
+        teacher.refit_timeout_s = 600.0
+        result = poll.until_done(300)
+        assert result is not None and result.accepted, (teacher.failures, logs)
+        # an accepted refit's lines are logged after the loop has stopped the robot (by
+        # load_swap), not by the poll that collects it
+        assert not any("refit accepted" in m for m in logs)
+        teacher.load_swap(result)
+        assert any("refit accepted" in m for m in logs)
+        assert teacher.model_path.name == "hands.teach-001.npz"
+    assert max(poll.times) < POLL_S, sorted(poll.times)[-5:]
+
+
+def _lingering_worker(setup, conn):
+    """A refit worker that closes its pipe at the job and takes 1.5 s to exit (as a worker
+    that fails and tears its interpreter down does), with exit code 3."""
+    conn.recv()
+    conn.close()
+    time.sleep(1.5)
+    os._exit(3)
+
+
+@pytest.mark.slow
+def test_poll_never_waits_for_a_worker_that_is_still_exiting(tmp_path, known, monkeypatch):
+    n0, ups = _copy(known, tmp_path)
+    monkeypatch.setattr(_teach, "_refit_worker", _lingering_worker)
+    logs = []
+    with SetAppender(tmp_path / "set", window=Window()) as app, \
+            Teacher(tmp_path / "hands.npz", app, every=0, trained_rows=n0, warm_up=False,
+                    log=logs.append) as teacher:
+        poll = _Timed(teacher)
+        teacher.frame(_Frame(ups[0], 0), None, None)
+        teacher.label(gesture=NEW)
+        teacher.request_refit()
+        assert poll() is None and teacher.refitting
+        assert poll.until_done(60) is None
+        assert teacher.failures == ["the refit process ended without a result (exit code 3)"]
+    assert max(poll.times) < POLL_S, sorted(poll.times)[-5:]

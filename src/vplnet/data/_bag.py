@@ -12,7 +12,11 @@ Reading
     written (the recording order), never as a whole: a regular file only (never a FIFO or
     a device), each record at most 512 MiB and each chunk at most 512 MiB once
     decompressed (checked while decompressing, so a lying header cannot fill the memory),
-    chunk CRCs checked.  A file that is not an MCAP file says what it is instead (a ROS 1
+    chunk CRCs checked.  A chunk's records are walked one at a time from their opcode +
+    length framing, and a chunk of more than 1,000,000 records is refused, naming the
+    file and the chunk's offset: a chunk of mcap's default size (768 KiB for rosbag2, 1 MiB
+    for the Python writer) holds at most 33,825, while 16 million one-byte messages fit in
+    47 KB of zstd.  A file that is not an MCAP file says what it is instead (a ROS 1
     bag, a rosbag2 SQLite ``.db3`` file).
 Truncated bags
     A file that does not end with the MCAP magic -- a recorder killed mid-way, a copy cut
@@ -36,6 +40,7 @@ import math
 import numbers
 import os
 import shutil
+import struct
 import tempfile
 import warnings
 import zlib
@@ -61,6 +66,12 @@ _MAGIC = b"\x89MCAP0\r\n"
 _MAX_BAG_BYTES = 2**44  # a regular file of any real size: memory is bounded per record
 _MAX_RECORD_BYTES = 512 * 2**20  # one record (a chunk, or a message outside chunks)
 _MAX_CHUNK_BYTES = 512 * 2**20  # one chunk, decompressed
+# Records in one chunk: a 1 MiB chunk (mcap's default; rosbag2 writes 768 KiB) holds at most
+# 33,825 (31-byte empty messages); 16 million of them fit in 47 KB of zstd.
+_MAX_CHUNK_RECORDS = 1_000_000
+_FRAME = struct.Struct("<BQ")  # a record's opcode and length
+_MESSAGE_HEAD = struct.Struct("<H4xQ8x")  # channel id, (sequence), log time, (publish time)
+_SCHEMA, _CHANNEL, _MESSAGE = 0x03, 0x04, 0x05
 _EXPECTED = "a ROS 2 bag (an MCAP file)"
 
 
@@ -159,6 +170,10 @@ def _decompress(chunk):
     return data
 
 
+class _TooManyRecords(ValueError):
+    """A chunk of more records than ``_MAX_CHUNK_RECORDS`` (refused in a truncated bag too)."""
+
+
 class _Bag:
     """One pass over a bag's messages, in file order, with its schemas and channels."""
 
@@ -171,7 +186,7 @@ class _Bag:
         self.schemas = {}  # id -> Schema
 
     def messages(self):
-        """Yield ``(channel, message)`` for every message, in the order of the file."""
+        """Yield ``(channel, log_time, data)`` for every message, in the order of the file."""
         records, stream_reader, _ = _mcap()
         try:
             fh = open_regular(self.path, max_bytes=_MAX_BAG_BYTES, expected=_EXPECTED)
@@ -188,12 +203,16 @@ class _Bag:
                                                 record_size_limit=_MAX_RECORD_BYTES)
             it = reader.records
             while True:
+                at = fh.tell() or len(_MAGIC)  # where the next record starts
                 try:
                     record = next(it)
-                    inner = ([record] if not isinstance(record, records.Chunk) else
-                             self._chunk_records(stream_reader, record))
+                    inner = (iter([record]) if not isinstance(record, records.Chunk) else
+                             self._chunk_records(records, record, at))
+                    rec = next(inner, None)
                 except StopIteration:
-                    record, inner = None, []
+                    record, inner, rec = None, iter(()), None
+                except _TooManyRecords as e:
+                    raise ValueError(f"bag {self.shown}: {e}") from None
                 except Exception as e:  # noqa: BLE001 -- any parse failure: where and why
                     if not complete:
                         self._truncated()
@@ -201,17 +220,31 @@ class _Bag:
                     detail = str(e) or type(e).__name__
                     raise ValueError(f"bag {self.shown}: is corrupt near byte "
                                      f"{fh.tell():,}: {detail}") from None
-                for rec in inner:
-                    if isinstance(rec, records.Schema):
-                        self.schemas[rec.id] = rec
-                    elif isinstance(rec, records.Channel):
-                        self.channels[rec.id] = rec
+                while rec is not None:
+                    if type(rec) is tuple:  # a message in a chunk: (channel id, time, data)
+                        channel = self.channels.get(rec[0])
+                        if channel is None:
+                            raise ValueError(f"bag {self.shown}: a message of channel "
+                                             f"{rec[0]}, which no record defines")
+                        yield channel, rec[1], rec[2]
                     elif isinstance(rec, records.Message):
                         channel = self.channels.get(rec.channel_id)
                         if channel is None:
                             raise ValueError(f"bag {self.shown}: a message of channel "
                                              f"{rec.channel_id}, which no record defines")
-                        yield channel, rec
+                        yield channel, rec.log_time, rec.data
+                    elif isinstance(rec, records.Schema):
+                        self.schemas[rec.id] = rec
+                    elif isinstance(rec, records.Channel):
+                        self.channels[rec.id] = rec
+                    try:
+                        rec = next(inner, None)
+                    except Exception as e:  # noqa: BLE001 -- a bad record in a chunk
+                        if not complete:
+                            self._truncated()
+                            return
+                        raise ValueError(f"bag {self.shown}: is corrupt in the chunk at "
+                                         f"byte {at:,}: {e}") from None
                 if record is None or isinstance(record, records.Footer):
                     if not complete:
                         self._truncated()
@@ -224,12 +257,43 @@ class _Bag:
                 f"bag {self.shown}: ends before its footer (a recording that did not "
                 "finish?); read up to its last complete record"), stacklevel=5)
 
-    def _chunk_records(self, stream_reader, chunk):
+    @staticmethod
+    def _chunk_records(records, chunk, offset):
+        """The schemas, channels and messages of a chunk, one at a time (never a list of
+        them all: a small chunk of millions of tiny records would fill the memory): its
+        records are counted first, from their opcode + length framing, and a chunk of more
+        than ``_MAX_CHUNK_RECORDS`` is refused, naming its byte ``offset`` in the file."""
         data = _decompress(chunk)
-        plain = type(chunk)(compression="", data=data, message_end_time=0,
-                            message_start_time=0, uncompressed_crc=0,
-                            uncompressed_size=len(data))
-        return stream_reader.breakup_chunk(plain)
+        end, n, pos = len(data), 0, 0
+        while pos < end:
+            if pos + 9 > end:
+                raise ValueError(f"a chunk's record at byte {pos:,} of its data is cut off")
+            n += 1
+            if n > _MAX_CHUNK_RECORDS:
+                raise _TooManyRecords(
+                    f"the chunk at byte {offset:,} holds more than {_MAX_CHUNK_RECORDS:,} "
+                    "records; expected at most that many (a corrupt or hostile file? a "
+                    "bag of many tiny messages can be rewritten with smaller chunks)")
+            pos += 9 + _FRAME.unpack_from(data, pos)[1]
+        if pos != end:
+            raise ValueError(f"a chunk's last record runs {pos - end:,} bytes past its data")
+        pos, head, message, least = 0, _MESSAGE_HEAD.unpack_from, _MESSAGE, _MESSAGE_HEAD.size
+        while pos < end:
+            opcode, length = _FRAME.unpack_from(data, pos)
+            pos += 9
+            if opcode == message:
+                if length < least:
+                    raise ValueError(f"a message record of {length} bytes; expected at "
+                                     f"least {least}")
+                channel_id, log_time = head(data, pos)
+                yield channel_id, log_time, data[pos + least:pos + length]
+            elif opcode in (_SCHEMA, _CHANNEL):
+                from mcap.data_stream import ReadDataStream
+
+                stream = ReadDataStream(io.BytesIO(data[pos:pos + length]))
+                kind = records.Schema if opcode == _SCHEMA else records.Channel
+                yield kind.read(stream)
+            pos += length  # any other record (unknown to a chunk) is skipped, as mcap does
 
     def type_of(self, channel):
         """The message type of ``channel`` (its schema's name), or ``""``."""
@@ -251,13 +315,18 @@ class _Survey(NamedTuple):
 def _survey(path):
     bag = _Bag(path)
     topics, others, first = {}, {}, None
-    for channel, message in bag.messages():
-        first = message.log_time if first is None else min(first, message.log_time)
-        if bag.is_image(channel):
-            topics.setdefault(channel.topic, (bag.type_of(channel), array("q")))[1].append(
-                message.log_time)
-        else:
-            others.setdefault(channel.topic, bag.type_of(channel) or "(no schema)")
+    last = times = None
+    for channel, log_time, _ in bag.messages():
+        if first is None or log_time < first:
+            first = log_time
+        if channel is not last:  # messages of one channel come in runs: look it up once
+            last, times = channel, None
+            if bag.is_image(channel):
+                times = topics.setdefault(channel.topic, (bag.type_of(channel), array("q")))[1]
+            else:
+                others.setdefault(channel.topic, bag.type_of(channel) or "(no schema)")
+        if times is not None:
+            times.append(log_time)
     return _Survey(topics, others, first)
 
 
@@ -366,24 +435,24 @@ def _frames(plan):
     factory = DecoderFactory()
     bag = _Bag(plan.path, warn=False)  # the survey has warned
     k = 0
-    for channel, message in bag.messages():
+    for channel, log_time, data in bag.messages():
         if channel.topic != plan.topic or not bag.is_image(channel):
             continue
-        if (plan.lo is not None and message.log_time < plan.lo) or \
-                (plan.hi is not None and message.log_time >= plan.hi):
+        if (plan.lo is not None and log_time < plan.lo) or \
+                (plan.hi is not None and log_time >= plan.hi):
             continue
         k += 1
         if (k - 1) % plan.every:
             continue
-        name = f"bag {plan.path} {plan.topic} message {k} (log time {message.log_time})"
+        name = f"bag {plan.path} {plan.topic} message {k} (log time {log_time})"
         try:
             decoded = factory.decoder_for(channel.message_encoding,
-                                          bag.schemas[channel.schema_id])(message.data)
+                                          bag.schemas[channel.schema_id])(data)
         except Exception as e:  # noqa: BLE001 -- a bad CDR message or schema
             raise ValueError(f"{name}: cannot be decoded as {bag.type_of(channel)} "
                              f"({type(e).__name__}: {e})") from None
         frame = decode_image_message(decoded, name=name)
-        stamp = frame.stamp_ns or message.log_time
+        stamp = frame.stamp_ns or log_time
         yield StampedFrame(stamp, frame.image)
 
 

@@ -1,9 +1,13 @@
 """Teaching against a hostile or broken set (issue 22): the refit reads SET/labels.csv
 bounded and names the set's file in its errors, a refit that hangs is killed after
 ``refit_timeout_s`` and the next one runs, ``Teacher.poll`` never waits on a worker, and a
-capture the disk refuses is one line naming the file while the run goes on."""
+capture the disk refuses is one line naming the file while the run goes on (so is a
+``--record`` disk that fills up)."""
 
+import errno
+import io
 import os
+import re
 import shutil
 import signal
 import time
@@ -15,8 +19,19 @@ from hostile import probe
 from vplnet import HandCameraClassifier
 from vplnet.data import SetAppender, Window, load_image_set, make_hand_camera_set
 from vplnet.io import save_model
-from vplnet.live import Teacher, refit_on_set
+from vplnet.live import (
+    ArraySource,
+    Decider,
+    JsonlRobot,
+    LiveLoop,
+    LiveLoopError,
+    McapRecorder,
+    MotionController,
+    Teacher,
+    refit_on_set,
+)
 from vplnet.live import _teach
+from vplnet.live._teach_view import TeachControls
 
 KNOWN = ["left", "right", "come", "away"]
 NEW = "up"
@@ -198,3 +213,77 @@ def test_poll_never_waits_for_a_worker_that_is_still_exiting(tmp_path, known, mo
         assert poll.until_done(60) is None
         assert teacher.failures == ["the refit process ended without a result (exit code 3)"]
     assert max(poll.times) < POLL_S, sorted(poll.times)[-5:]
+
+
+# -- item 17: a full disk names the file, once ------------------------------------------------
+def _enospc(*args):
+    raise OSError(errno.ENOSPC, "No space left on device")
+
+
+@pytest.mark.parametrize("where", ["labels.csv", "png"])
+def test_a_capture_the_full_disk_refuses_is_one_line_naming_the_file_and_teaching_goes_on(
+        tmp_path, known, monkeypatch, where):
+    n0, ups = _copy(known, tmp_path)
+    labels, images = tmp_path / "set" / "labels.csv", tmp_path / "set" / "images"
+    before = sorted(p.name for p in images.iterdir())
+    logs = []
+    with SetAppender(tmp_path / "set", window=Window()) as app, \
+            Teacher(tmp_path / "hands.npz", app, every=0, trained_rows=n0,
+                    warm_up=False) as teacher:
+        teach = TeachControls(teacher, [f"gesture:{g}" for g in KNOWN + [NEW]],
+                              log=logs.append)
+        teacher.frame(_Frame(ups[0], 0), None, None)
+        real_write, real_fsync = os.write, os.fsync
+        with monkeypatch.context() as m:
+            if where == "labels.csv":  # the row's write on the set's labels.csv
+                m.setattr(os, "write", lambda fd, data: _enospc() if fd == app._fd
+                          else real_write(fd, data))
+                named = labels
+            else:  # the PNG's flush to the disk
+                m.setattr(os, "fsync", lambda fd: real_fsync(fd) if fd == app._fd
+                          else _enospc())
+                named = images / f"{n0:06d}.png"
+            teach.on_input("press", f"gesture:{NEW}")  # a click: refused, nothing raised
+            teach.on_frame(None, None, None)  # the loop's next frame: nothing raised
+        assert logs == [f"teach: gesture:{NEW} not labelled: {named} could not be written "
+                        "(No space left on device); the capture was not added"]
+        assert teach.showing() is None  # the hold ended with the refused capture
+        assert app.n_rows == n0 and teacher.labelled == 0
+        # the set is as it was (no row, no PNG listed nowhere) and loads
+        assert sorted(p.name for p in images.iterdir()) == before
+        assert len(load_image_set(tmp_path / "set").targets) == n0
+        # the disk has room again: the next capture is added
+        teach.on_input("press", f"gesture:{NEW}")
+        teach.on_input("release", f"gesture:{NEW}")
+        assert app.n_rows == n0 + 1 and teacher.labelled == 1
+    assert len(load_image_set(tmp_path / "set").targets) == n0 + 1
+
+
+def test_a_full_record_disk_is_one_line_naming_the_file_once(tmp_path, trained, held_out,
+                                                             monkeypatch):
+    real_add, count = McapRecorder._add, {"n": 0}
+
+    def add(self, f, topic, log_time, data):  # the writer thread's write to the bag
+        count["n"] += 1
+        if count["n"] == 30:
+            _enospc()
+        return real_add(self, f, topic, log_time, data)
+
+    monkeypatch.setattr(McapRecorder, "_add", add)
+    bag = tmp_path / "run.mcap"
+    logs = []
+    frames = held_out["gesture:left"][:1] * 400
+    dec = Decider(trained["model"], calibration=trained["calibration"], deadman_s=5.0)
+    with JsonlRobot(stream=io.StringIO()) as robot, McapRecorder(bag) as rec:
+        loop = LiveLoop(Window(), ArraySource(frames), robot, dec, MotionController(),
+                        recorder=rec, log=logs.append)
+        with pytest.raises(LiveLoopError) as err:
+            loop.run()
+    said = (f"the recorder's writer failed writing {bag} (OSError: [Errno 28] No space left "
+            "on device)")
+    # (whichever sees it first: the writer thread's exception, or the next hook call)
+    where = r"(the thread 'vplnet-recorder'|the recorder) failed \(RecorderError: "
+    assert re.fullmatch(where + re.escape(said) + r"\); robot stopped", str(err.value))
+    failed = [m for m in logs if "failed" in m]
+    assert len(failed) == 1, logs
+    assert re.fullmatch(where + re.escape(said) + r"\); stopping the robot", failed[0])

@@ -167,6 +167,20 @@ def _png_bytes(image):
     return buf.getvalue()
 
 
+class _CaptureNotWritten(OSError):
+    """A capture the disk refused (full, read-only, failing): its ``str`` is one line naming
+    the file (``SET/labels.csv`` or the capture's PNG), the cause and that the capture was
+    not added; ``errno`` is the cause's."""
+
+    def __init__(self, path, cause):
+        super().__init__(cause.errno, cause.strerror or str(cause), str(path))
+        self.message = (f"{path} could not be written ({cause.strerror or cause}); the "
+                        "capture was not added")
+
+    def __str__(self):
+        return self.message
+
+
 def _fsync_dir(folder):
     with contextlib.suppress(OSError):
         fd = os.open(folder, os.O_RDONLY)
@@ -394,8 +408,10 @@ class SetAppender:
             Bad labels (naming the label and the classes), a frame the window does not
             fit, a bad frame, or an appender that is closed.
         OSError
-            The disk refused a write (the set is left as it was before the capture, but for
-            a PNG no row lists).
+            The disk refused a write (full, read-only, failing): one line naming the file
+            it refused (``SET/labels.csv`` or the capture's PNG) and the cause; the set is
+            left as it was before the capture (a row it could not make durable is cut off,
+            its PNG removed), and the appender goes on (a later capture may succeed).
         """
         g, o, s = self._labels(gesture, object, stability)
         try:  # a frame the set's window cannot cut is refused now, not when it is read
@@ -410,29 +426,48 @@ class SetAppender:
                 raise ValueError(f"set {self.folder}: the appender is closed")
             self._check_still_ours()
             file = self._write_png(png)
-            cells = {"file": file, "gesture": g, "object": o, "stability": s,
-                     "group": self.group, "stamp": str(stamp)}
-            buf = io.StringIO(newline="")
-            csv.writer(buf, lineterminator="\r\n").writerow(
-                [cells.get(c, "") for c in self._header])
-            line = buf.getvalue().encode("utf-8")
-            written = os.write(self._fd, line)  # one write on O_APPEND: the row or nothing
-            if written != len(line):
-                # a short write (a full disk): cut it off, so that the set keeps loading
-                size = os.fstat(self._fd).st_size
-                os.ftruncate(self._fd, size - written)
-                raise OSError(f"{self.folder / _LABELS}: only {written} of {len(line)} bytes "
-                              "of the row were written (disk full?); the capture was not "
-                              "added")
-            os.fsync(self._fd)
-            self._size += written
+            try:
+                written = self._write_row(file, g, o, s, stamp)
+            except BaseException:
+                with contextlib.suppress(OSError):
+                    os.unlink(self.folder / file)  # listed nowhere: not part of the set
+                raise
             row = AppendedRow(self.n_rows, file, g, o, s, self.group, stamp)
+            self._size += written
             self.n_rows += 1
             self.n_appended += 1
             self._files.add(file)
             if o and self._object_stability is None:
                 self._object_stability = bool(s)
         return row
+
+    def _write_row(self, file, g, o, s, stamp):
+        """Append the capture's ``labels.csv`` line and make it durable (or cut it off)."""
+        labels = self.folder / _LABELS
+        cells = {"file": file, "gesture": g, "object": o, "stability": s,
+                 "group": self.group, "stamp": str(stamp)}
+        buf = io.StringIO(newline="")
+        csv.writer(buf, lineterminator="\r\n").writerow(
+            [cells.get(c, "") for c in self._header])
+        line = buf.getvalue().encode("utf-8")
+        try:
+            written = os.write(self._fd, line)  # one write on O_APPEND: all or nothing
+        except OSError as exc:
+            raise _CaptureNotWritten(labels, exc) from None
+        if written != len(line):
+            # a short write (a full disk): cut it off, so that the set keeps loading
+            with contextlib.suppress(OSError):
+                os.ftruncate(self._fd, self._size)
+            raise OSError(f"{labels}: only {written} of {len(line)} bytes of the row were "
+                          "written (disk full?); the capture was not added")
+        try:
+            os.fsync(self._fd)
+        except OSError as exc:
+            # the row may not be on the disk: cut it off (the capture is not added)
+            with contextlib.suppress(OSError):
+                os.ftruncate(self._fd, self._size)
+            raise _CaptureNotWritten(labels, exc) from None
+        return written
 
     def _check_still_ours(self):
         """Refuse to append when ``SET/labels.csv`` is no longer the file this appender
@@ -461,13 +496,19 @@ class SetAppender:
 
     def _write_png(self, png):
         images = self.folder / _IMAGES
-        fd, tmp = tempfile.mkstemp(prefix=_TMP_PREFIX, suffix=".png", dir=images)
         try:
-            os.fchmod(fd, 0o666 & ~process_umask())
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(png)
-                fh.flush()
-                os.fsync(fh.fileno())
+            fd, tmp = tempfile.mkstemp(prefix=_TMP_PREFIX, suffix=".png", dir=images)
+        except OSError as exc:
+            raise _CaptureNotWritten(self._png_name(), exc) from None
+        try:
+            try:
+                os.fchmod(fd, 0o666 & ~process_umask())
+                with os.fdopen(fd, "wb") as fh:
+                    fh.write(png)
+                    fh.flush()
+                    os.fsync(fh.fileno())
+            except OSError as exc:
+                raise _CaptureNotWritten(self._png_name(), exc) from None
             while True:
                 name = f"{self._next:06d}.png"
                 self._next += 1
@@ -478,11 +519,21 @@ class SetAppender:
                     break
                 except FileExistsError:
                     continue
+                except OSError as exc:
+                    raise _CaptureNotWritten(images / name, exc) from None
         finally:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
         _fsync_dir(images)
         return f"{_IMAGES}/{name}"
+
+    def _png_name(self):
+        """The PNG the capture being written would be (for a message: the name is taken
+        when it is linked)."""
+        n = self._next
+        while f"{_IMAGES}/{n:06d}.png" in self._files:
+            n += 1
+        return self.folder / _IMAGES / f"{n:06d}.png"
 
     # -- closing ---------------------------------------------------------------------------
     def close(self):

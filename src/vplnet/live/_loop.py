@@ -183,6 +183,7 @@ class LiveLoop:
         self._last_motion_ns = None
         self._moving = False
         self._fault = None  # what failed in another thread, if anything
+        self._faults_said = set()  # the failures logged
         robot.on_connection_change(self._link_event)
 
     def log(self, msg):
@@ -297,7 +298,10 @@ class LiveLoop:
         the loop ends before its next frame (and :meth:`run` raises)."""
         if self._fault is None:
             self._fault = f"the {where} failed ({type(exc).__name__}: {exc})"
-        self.log(f"{self._fault}; stopping the robot")
+        said = f"{type(exc).__name__}: {exc}"  # one line per failure (a recorder whose
+        if said not in self._faults_said:      # writer failed also fails the next hook)
+            self._faults_said.add(said)
+            self.log(f"the {where} failed ({said}); stopping the robot")
         try:
             self._send(STOP, None)
         except Exception:  # noqa: BLE001 - the robot itself may be what failed

@@ -403,6 +403,7 @@ class McapRecorder:
         self._queue = None
         self._thread = None
         self._error = None
+        self._error_text = None
         self._first_config = None
         self._offset = None
         self._last_stamp = None
@@ -448,6 +449,7 @@ class McapRecorder:
             self._file = self._new_file(0)
             self._write_metadata()
             self._error = None
+            self._error_text = None
             self._queue = queue.Queue(self.queue_size)
             self._thread = threading.Thread(target=self._write_loop, daemon=True,
                                             name="vplnet-recorder")
@@ -597,6 +599,12 @@ class McapRecorder:
                     if item != ():
                         q.task_done()
         except BaseException as exc:
+            f = self._file
+            # the file it was writing (a full disk: which disk), in the one line every later
+            # hook call repeats
+            self._error_text = (f"the recorder's writer failed writing "
+                                f"{f.path if f is not None else self.path} "
+                                f"({type(exc).__name__}: {exc})")
             self._error = exc
             while True:  # whoever waits on the queue (a sync, a full put) goes on
                 try:
@@ -604,8 +612,7 @@ class McapRecorder:
                     q.task_done()
                 except queue.Empty:
                     break
-            raise RecorderError(f"the recorder's writer failed ({type(exc).__name__}: "
-                                f"{exc})") from exc
+            raise RecorderError(self._error_text) from exc
 
     def _add(self, f, topic, log_time, data):
         channel = f.channels.get(topic)
@@ -676,8 +683,7 @@ class McapRecorder:
         """Hand a message over to the writer thread: ``make(*args)`` gives its CDR bytes."""
         with self._lock:
             if self._error is not None:
-                raise RecorderError(f"the recorder's writer failed "
-                                    f"({type(self._error).__name__}: {self._error})")
+                raise RecorderError(self._error_text)
             if not self._open:
                 raise ValueError(f"recorder {self.path}: not open (use it as a context "
                                  "manager, or call open())")
@@ -691,8 +697,7 @@ class McapRecorder:
             t = time.perf_counter()
             while True:
                 if self._error is not None:
-                    raise RecorderError(f"the recorder's writer failed "
-                                        f"({type(self._error).__name__}: {self._error})")
+                    raise RecorderError(self._error_text)
                 try:
                     q.put(item, timeout=0.1)
                     break
@@ -714,8 +719,7 @@ class McapRecorder:
         self._put(STATUS, None, now=True)
         q.join()
         if self._error is not None:
-            raise RecorderError(f"the recorder's writer failed "
-                                f"({type(self._error).__name__}: {self._error})")
+            raise RecorderError(self._error_text)
 
     # -- the loop's hook ------------------------------------------------------------------
     def start(self, config):

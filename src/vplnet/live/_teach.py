@@ -557,7 +557,9 @@ class Teacher:
         LookupError
             No frame processed yet.
         ValueError
-            Bad labels (naming them), or the teacher is closed.
+            Bad labels (naming them), the teacher is closed, or the disk refused the
+            capture (full, read-only: naming the file, ``SET/labels.csv`` or the PNG; the
+            set is as it was and a later label may succeed).
         """
         with self._lock:
             last = self._last
@@ -566,8 +568,11 @@ class Teacher:
         if last is None:
             raise LookupError("no frame to label yet: the loop has processed none")
         image, index, _, _ = last
-        row = self.appender.append(image, gesture=gesture, object=object,
-                                   stability=stability)
+        try:
+            row = self.appender.append(image, gesture=gesture, object=object,
+                                       stability=stability)
+        except OSError as exc:  # a full disk: this capture is refused, teaching goes on
+            raise ValueError(str(exc)) from None
         with self._lock:
             self._new += 1
             self.labelled += 1

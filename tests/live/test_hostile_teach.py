@@ -126,6 +126,18 @@ def test_the_refit_refuses_a_labels_csv_over_the_label_file_bound(tmp_path, monk
         _refit._snapshot_labels(tmp_path / "set", 1, tmp_path / "copy.csv")
 
 
+def test_the_refit_refuses_a_labels_csv_of_more_lines_than_a_set_holds(tmp_path,
+                                                                        monkeypatch):
+    from vplnet.live import _refit
+
+    monkeypatch.setattr(_refit, "MAX_LABEL_LINES", 101)  # a million and one in earnest
+    (tmp_path / "set").mkdir()
+    (tmp_path / "set" / "labels.csv").write_bytes(b"file,gesture\r\n" + b"\r\n" * 200)
+    with pytest.raises(ValueError, match=r"^label file .*labels\.csv has 201 lines; at most "
+                                         r"100 rows and the header$"):
+        _refit._snapshot_labels(tmp_path / "set", 1, tmp_path / "copy.csv")
+
+
 # -- item 18: refit errors name the set's labels.csv -----------------------------------------
 def test_a_refit_error_names_the_sets_labels_csv_and_its_line(tmp_path, known):
     n0, _ = _copy(known, tmp_path)

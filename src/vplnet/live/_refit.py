@@ -83,6 +83,7 @@ from threadpoolctl import threadpool_limits
 
 from vplnet._files import FileRefused, read_bounded
 from vplnet.data import Window, data_checksum, load_image_set
+from vplnet.data._imageset import MAX_LABEL_LINES
 from vplnet.data._imageset import _MAX_LABELS_BYTES as MAX_LABELS_BYTES
 from vplnet.evaluation import make_splitter, scene_labels
 from vplnet.io import load_model, model_info, save_model
@@ -171,7 +172,8 @@ def _snapshot_labels(folder, n_rows, out):
     (rows being appended meanwhile are not read: the file is cut at its last newline).
 
     The file is read as every label file is (:func:`~vplnet._files.read_bounded`: a regular
-    file of at most 256 MiB -- never a FIFO, ``/dev/zero`` or a link to one).  The copy is
+    file of at most 256 MiB -- never a FIFO, ``/dev/zero`` or a link to one -- and of at
+    most a million rows).  The copy is
     the file's own bytes up to the end of its ``n_rows``-th row, so that its line numbers
     are the set's (:func:`refit_on_set` names the set's file in an error, not the copy).
     """
@@ -182,6 +184,10 @@ def _snapshot_labels(folder, n_rows, out):
         raise ValueError(f"label file {labels} "
                          + ("is missing" if exc.kind == "missing" else exc.reason)) from None
     data = data[:data.rfind(b"\n") + 1]
+    n_lines = data.count(b"\n")
+    if n_lines > MAX_LABEL_LINES:  # (before any line is made an object)
+        raise ValueError(f"label file {labels} has {n_lines:,} lines; at most "
+                         f"{MAX_LABEL_LINES - 1:,} rows and the header")
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:

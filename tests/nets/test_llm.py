@@ -78,3 +78,27 @@ def test_single_output_shape_and_float32():
     llm = LocalLinearMap(3, random_state=0).fit(X, X[:, 0])
     out = llm.predict(X)
     assert out.shape == (50,) and out.dtype == np.float32
+
+
+def test_the_soft_width_ignores_centres_that_coincide_up_to_rounding():
+    """A cell whose windows are copies of one view (issue 21's teach flow: the empty table
+    rendered twice) had two centres 1e-16 apart as its median nearest distance: width
+    1e-16, every gate's exponent overflowed in float32 and the expert's outputs were NaN."""
+    from vplnet.nets._llm import auto_sigma
+
+    rng = np.random.default_rng(0)
+    base = rng.normal(size=(2, 5)) * 10
+    centres = np.vstack([base[0], base[0] + 1e-15, base[1], base[1] + 1e-15, base[0] + np.r_[3.0, 0, 0, 0, 0]])
+    sigma = auto_sigma(centres)
+    assert sigma == pytest.approx(3.0)  # the one distinct nearest distance (|3| in 5-d)
+    # distinct centres: the median nearest distance, as before
+    spread = rng.normal(size=(6, 4))
+    d = np.sqrt(((spread[:, None] - spread[None]) ** 2).sum(-1))
+    np.fill_diagonal(d, np.inf)
+    assert auto_sigma(spread) == pytest.approx(np.sqrt(np.median(d.min(axis=1) ** 2)))
+    assert auto_sigma(np.ones((3, 4))) == 1.0  # all one point: any width, 1.0
+    # the soft LLM fitted on such copies answers finite values far from them too
+    X = np.repeat(rng.normal(size=(3, 4)), [4, 4, 1], axis=0).astype(np.float32)
+    Y = np.eye(3, dtype=np.float32)[np.repeat([0, 1, 2], [4, 4, 1])]
+    net = LocalLinearMap(n_nodes=3, mode="soft", random_state=0).fit(X, Y)
+    assert np.isfinite(net.predict(X * 1000)).all()

@@ -205,3 +205,24 @@ def test_verbose_prints_each_stage_and_the_windows_per_second(coil20_like, capsy
     assert out[-1].startswith("[VPL] fit: 400 windows in ") and out[-1].endswith("windows/s)")
     VPLClassifier(random_state=0).fit(X, y)
     assert capsys.readouterr().out == ""
+
+
+@pytest.mark.parametrize("n_copies", [5, 7])
+def test_a_cell_of_copies_of_one_window_answers_finite_values(n_copies):
+    """Issue 21's teach flow: the empty table rendered again and again made a cell of
+    identical windows; its 32 PCA directions were rounding noise (projections ~1e-16), the
+    soft expert's width 1e-16, and every other window the cell took got NaN outputs
+    (calibrate then refused the NaN margins).  Such a cell has rank 0, like a cell of one
+    window."""
+    rng = np.random.default_rng(0)
+    empty = (rng.random(64) * 0.3 + 0.1).astype(np.float32)
+    X = np.vstack([np.repeat(empty[None], n_copies, axis=0),
+                   rng.random((24, 64)) + np.repeat([0.0, 2.0], 12)[:, None]])
+    X = X.astype(np.float32)
+    y = np.r_[["none"] * n_copies, ["a"] * 12, ["b"] * 12]
+    clf = VPLClassifier(n_vq=3, n_pca=32, n_llm=3, llm_mode="soft", cell_assignment="soft",
+                        random_state=0).fit(X, y)
+    assert sorted(clf.cell_sizes_) == sorted([n_copies, 12, 12])
+    probe = np.vstack([X, rng.random((20, 64)) * 3]).astype(np.float32)
+    assert np.isfinite(clf.decision_function(probe)).all()
+    assert (clf.predict(X[:n_copies]) == "none").all()

@@ -16,12 +16,26 @@ from ._state import json_params, params_from_json
 
 
 def auto_sigma(centres):
-    """Soft-max width: the median distance from a centre to its nearest other centre."""
+    """Soft-max width: the median distance from a centre to its nearest other centre.
+
+    Centres that coincide up to rounding (within 1e-6 of the centres' spread: a cell whose
+    windows are copies of one view, such as an empty table rendered twice) do not count
+    when they are the median: a width of rounding noise (1e-16) makes every gate's
+    exponent overflow and the expert's output NaN.  Without two distinct centres: 1.0 (the
+    gates are then all equal anyway)."""
     if len(centres) < 2:
         return 1.0
-    d = squared_distances(np.asarray(centres, dtype=np.float64), centres)
+    c = np.asarray(centres, dtype=np.float64)
+    d = squared_distances(c, c)
     np.fill_diagonal(d, np.inf)
-    sigma = float(np.sqrt(np.median(d.min(axis=1))))
+    nearest = d.min(axis=1)
+    spread = float(np.mean(np.sum((c - c.mean(axis=0)) ** 2, axis=1)))
+    tiny = 1e-12 * spread  # (1e-6 of the spread, squared)
+    sigma2 = float(np.median(nearest))
+    if not sigma2 > tiny:
+        distinct = nearest[nearest > tiny]
+        sigma2 = float(np.median(distinct)) if len(distinct) else 0.0
+    sigma = float(np.sqrt(sigma2))
     return sigma if sigma > 0 else 1.0
 
 

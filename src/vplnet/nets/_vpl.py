@@ -184,9 +184,12 @@ class _BaseVPL(VPLState, BaseEstimator):
         centres, outputs, jacobians, sigmas = [], [], [], []
         for c, idx in _groups(labels):  # every cell wins windows: c = 0, 1, ..., n_cells - 1
             Xc, Yc = Xf[idx], Y[idx]
-            # 2. the cell's PCA net (unsupervised); a cell of n windows has rank n - 1
-            q = min(q_max, len(Xc) - 1)
+            # 2. the cell's PCA net (unsupervised); a cell of n windows has rank n - 1, and
+            # rank 0 when they are copies of one window (an empty table rendered again and
+            # again): its principal directions would be rounding noise, and the expert's
+            # Jacobians fitted to that noise overflow to NaN outputs for any other window
             t0 = time.perf_counter()
+            q = min(q_max, len(Xc) - 1) if not _copies_of_one(Xc) else 0
             if q > 0:
                 pca = SangerPCA(q, solver=self.pca_solver, random_state=rs.randint(2**31)).fit(Xc)
                 means[c] = pca.mean_
@@ -675,6 +678,16 @@ class _BaseVPL(VPLState, BaseEstimator):
             lam[c, :q[c]] = np.maximum(ev[c, :q[c]], s2[c])
         self._ppca = (lam, s2, q)
         return self._ppca
+
+
+def _copies_of_one(Xc):
+    """Whether the windows ``Xc`` are one window up to rounding: their spread about their
+    mean under 1e-6 of the mean's norm (float32 windows carry about 7 digits)."""
+    if len(Xc) < 2:
+        return True
+    mean = Xc.mean(axis=0, dtype=np.float64)
+    spread = _total_variance(Xc, mean) * (len(Xc) - 1) / len(Xc)
+    return spread <= 1e-12 * max(float(mean @ mean), np.finfo(np.float64).tiny)
 
 
 def _total_variance(Xc, mean):

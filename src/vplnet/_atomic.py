@@ -19,8 +19,8 @@ import stat
 import tempfile
 from pathlib import Path
 
-__all__ = ["OutputOverlapError", "atomic_path", "check_not_input", "process_umask",
-           "write_bytes_atomically", "write_text_atomically"]
+__all__ = ["OutputOverlapError", "atomic_path", "check_distinct_outputs", "check_not_input",
+           "process_umask", "write_bytes_atomically", "write_text_atomically"]
 
 
 def process_umask():
@@ -151,6 +151,7 @@ def check_not_input(output, inputs, *, name="output", inside=False):
     ancestors = {str(a) for a in out.parents}
     out, below = str(out), os.path.join(str(out), "")
     real_of = _Resolver()
+    within = None  # the first input folder the output lies inside (with ``inside``)
     for item in inputs:
         label, path = item if isinstance(item, tuple) else ("the input", item)
         if path is None:
@@ -178,7 +179,51 @@ def check_not_input(output, inputs, *, name="output", inside=False):
             raise OutputOverlapError(
                 f"{name} {output} contains {shown}; refusing to replace a folder that holds "
                 "an input (choose a path outside the inputs)")
-        if inside and real in ancestors and os.path.isdir(real):
-            raise OutputOverlapError(
-                f"{name} {output} lies inside {shown}; refusing to write into an input "
-                "folder (choose a folder outside the inputs)")
+        if inside and within is None and real in ancestors and os.path.isdir(real):
+            within = shown  # said after the loop: an input it *is* is the likelier mistake
+    if within is not None:
+        raise OutputOverlapError(
+            f"{name} {output} lies inside {within}; refusing to write into an input "
+            "folder (choose a folder outside the inputs)")
+
+
+def check_distinct_outputs(outputs):
+    """Refuse two outputs of one run that are one path (also through a symbolic or hard
+    link, existing or not yet) or of which one lies inside the other; call it before any
+    output is opened.
+
+    Parameters
+    ----------
+    outputs : iterable of (str, path-like)
+        ``(option, path)`` of every output of the run (e.g. ``("--record", "run.mcap")``);
+        a None path is skipped.
+
+    Raises
+    ------
+    OutputOverlapError
+        One line naming both options and their paths.
+    """
+    seen = []  # (option, path, resolved, (dev, ino) or None)
+    for option, path in outputs:
+        if path is None:
+            continue
+        real = str(_real(path))
+        try:
+            st = os.stat(path)
+            key = (st.st_dev, st.st_ino)
+        except (OSError, ValueError):
+            key = None
+        for other, other_path, other_real, other_key in seen:
+            if real == other_real or (key is not None and key == other_key):
+                raise OutputOverlapError(
+                    f"{option} {os.fspath(path)} is also {other} {os.fspath(other_path)}; "
+                    "two outputs of one run cannot be one file (choose another path for "
+                    "one of them)")
+            for a, pa, ra, b, pb, rb in ((option, path, real, other, other_path, other_real),
+                                         (other, other_path, other_real, option, path, real)):
+                if ra.startswith(os.path.join(rb, "")):
+                    raise OutputOverlapError(
+                        f"{a} {os.fspath(pa)} lies inside {b} {os.fspath(pb)}; two outputs "
+                        "of one run cannot be a folder and a file in it (choose another "
+                        "path for one of them)")
+        seen.append((option, path, real, key))

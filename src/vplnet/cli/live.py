@@ -10,7 +10,7 @@ import signal
 import sys
 from pathlib import Path
 
-from vplnet._atomic import write_text_atomically
+from vplnet._atomic import OutputOverlapError, check_distinct_outputs, write_text_atomically
 from vplnet._files import file_sha256
 from vplnet.cli._common import (
     PRESET_NAMES,
@@ -439,6 +439,8 @@ def _inputs(args, source=None):
     kind, _, arg = (args.source or "").partition(":")
     if kind in ("video", "folder") and arg:
         items.append(("--source", arg))
+    if kind == "mcap" and arg:  # mcap:FILE[:TOPIC], FILE a bag or a rosbag2 folder
+        items.append(("--source", arg[:arg.rfind(":/")] if arg.rfind(":/") > 0 else arg))
     if isinstance(source, McapSource):
         items.append(("--source", source.path))
     items += [("a frame of --source", f) for f in getattr(source, "files", ())]
@@ -462,11 +464,23 @@ def _outputs(args):
 
 
 def _check_outputs(args, source=None):
-    """No output is, or contains, an input or another output."""
+    """No output is, contains or lies inside an input, nor is (or lies inside) another
+    output -- all checked before any output is opened.  Before the source is open (no
+    ``source``), an output inside the source's folder is refused again once it is, then
+    with its frames known ("is a frame of --source" says more), except the outputs
+    written before then (the calibration, --teach's set)."""
     inputs = _inputs(args, source)
     outputs = _outputs(args)
-    for i, (option, path) in enumerate(outputs):
-        refuse_input_overlap(option, path, [*_inputs_against(option, inputs), *outputs[:i]])
+    for option, path in outputs:
+        against = _inputs_against(option, inputs)
+        if source is None and option not in ("the calibration", "--teach"):
+            refuse_input_overlap(option, path, against)
+            against = [x for x in against if x[0] != "--source"]
+        refuse_input_overlap(option, path, against, inside=True)
+    try:
+        check_distinct_outputs(outputs)
+    except OutputOverlapError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _inputs_against(option, inputs):

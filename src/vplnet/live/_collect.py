@@ -182,7 +182,9 @@ class Collector:
         Read at most this many frames a second (for a video, a folder or the simulator,
         which would otherwise be read as fast as they come); None: as the source delivers.
     log : callable, optional
-        ``log(str)``: refused presses, failed captures.
+        ``log(str)``: refused presses, failed captures (a capture that fails -- the set
+        changed under it, a full disk, no file descriptor left -- ends its hold with a
+        status line and this log line; the run goes on).
     clock : callable, optional
         ``clock() -> seconds``, monotonic, for the settle time (default
         :func:`time.perf_counter`; a test's fake clock).
@@ -391,11 +393,17 @@ class Collector:
         try:
             row = self.appender.append(image, stamp=stamp, stability=stability,
                                        **{task: name})
-        except ValueError as exc:
-            with self._lock:  # this hold cannot be recorded: end it
+        except (ValueError, OSError) as exc:
+            # refused (a bad frame, the set changed under it) or the disk or the process
+            # refused a write (full, out of file descriptors): this hold cannot be
+            # recorded; end it, say so, and go on with the run
+            with self._lock:
                 if self._hold is not None and self._hold.label == label:
                     self._hold = None
             why = f"{label} not recorded: {exc}"
+            if isinstance(exc, OSError) and not exc.filename \
+                    and str(self.appender.folder) not in why:
+                why += f" (writing to the set {self.appender.folder})"
             self.stats.refused.append(why)
             self._say(why, warn=True)
             return

@@ -266,7 +266,8 @@ class LiveView:
         if web is not None:
             web.stop()
 
-    def _request_failed(self, exc=None):
+    def _request_failed(self, exc=None, what="a request failed"):
+        """One log line ``view: WHAT (Error: message)``, at most one a second."""
         exc = exc if exc is not None else sys.exc_info()[1]
         if isinstance(exc, (BrokenPipeError, ConnectionResetError)):
             return  # the browser went away mid-answer
@@ -274,7 +275,7 @@ class LiveView:
         if self.log is not None and now - self._last_error >= 1.0:
             self._last_error = now
             try:
-                self.log(f"view: a request failed ({type(exc).__name__}: {exc})")
+                self.log(f"view: {what} ({type(exc).__name__}: {exc})")
             except Exception:  # noqa: BLE001
                 pass
 

@@ -19,6 +19,17 @@ headers):
   closes it (1003: input goes by POST);
 * ``POST /input`` (with controls only; 405 without): ``{"action": ..., "label": ...}``.
 
+What a client that never saw the token can hold (``docs/security.md``): at most
+:attr:`WebServer.max_connections` connections at once (HTTP and WebSocket; fewer where the
+process may open few files); a connection over it evicts the oldest one that is waiting
+for a request (idle or trickling a request's head), or is answered 503 and closed when
+every one is busy; a connection has :data:`HEAD_TIMEOUT_S` from its connect, and from the
+end of each response, to send a complete request head (uvicorn's own keep-alive timeout
+closes an idle one sooner), and a ``POST /input`` body must come within
+:data:`BODY_TIMEOUT_S` (408); at most :data:`MAX_VIEWERS` read-only WebSockets (a
+logged-in page's socket is always taken).  A failure of the server's event loop (an
+``accept`` out of file descriptors) is one log line a second, not a traceback.
+
 Starlette and uvicorn are the ``live`` extra; they are imported when a view starts.
 """
 
@@ -30,7 +41,8 @@ import socket
 import threading
 import time
 
-__all__ = ["CSP", "MAX_BODY", "TOKEN_HEADER", "TOKEN_QUERY", "WebServer"]
+__all__ = ["BODY_TIMEOUT_S", "CSP", "HEAD_TIMEOUT_S", "MAX_BODY", "MAX_CONNECTIONS",
+           "MAX_VIEWERS", "TOKEN_HEADER", "TOKEN_QUERY", "WebServer"]
 
 # Scripts only from the view itself (no inline script, no eval, no inline event handlers);
 # fetches and the WebSocket only to it; images from it and from the blob: URLs its script
@@ -50,6 +62,125 @@ SECURITY_HEADERS = {
 }
 START_TIMEOUT_S = 10.0
 CLOSE_TIMEOUT_S = 3.0
+MAX_CONNECTIONS = 128  # open at once, HTTP and WebSocket (fewer under a low RLIMIT_NOFILE)
+HEAD_TIMEOUT_S = 10.0  # from a connect or a response's end to a complete request head
+BODY_TIMEOUT_S = 5.0  # to read a POST /input body
+MAX_VIEWERS = 16  # read-only WebSockets at once (a logged-in page's socket: always)
+BACKLOG = 64  # connections accepted in one event-loop tick (file descriptors at once)
+LISTEN_QUEUE = 1024  # connections the kernel holds until they are accepted (no descriptor)
+LINGER_S = 1.0  # a refused connection's 503 has this long to be read
+MAX_LINGERING = 16  # refused connections lingering at once; beyond, closed without a 503
+
+
+def max_connections(limit=MAX_CONNECTIONS):
+    """``limit``, or fewer where this process may open few files: a quarter of what the
+    soft ``RLIMIT_NOFILE`` leaves after :data:`BACKLOG` and 64 for everything else (the
+    set's files, the source, the model), at least 8."""
+    try:
+        import resource
+
+        soft = resource.getrlimit(resource.RLIMIT_NOFILE)[0]
+    except (ImportError, OSError, ValueError):
+        return limit
+    if soft == resource.RLIM_INFINITY:
+        return limit
+    return max(8, min(limit, (soft - BACKLOG - 64) // 4))
+
+
+_BUSY_TEXT = b"vplnet view: too many connections; try it again\n"
+_BUSY = (b"HTTP/1.1 503 Service Unavailable\r\nContent-Type: text/plain; charset=utf-8\r\n"
+         + "".join(f"{k}: {v}\r\n" for k, v in
+                   {**SECURITY_HEADERS, "Content-Security-Policy": CSP}.items()).encode()
+         + b"Retry-After: 1\r\nConnection: close\r\nContent-Length: %d\r\n\r\n%s"
+         % (len(_BUSY_TEXT), _BUSY_TEXT))
+
+
+def _protocol(web):
+    """uvicorn's h11 protocol with the bounds of :class:`WebServer` ``web``: the number of
+    connections, and the time a connection may take to send a request head."""
+    from uvicorn.protocols.http.h11_impl import H11Protocol
+
+    class Bounded(H11Protocol):
+        def connection_made(self, transport):
+            super().connection_made(transport)
+            self._upgraded = False
+            self._since = time.monotonic()
+            self._timer = None
+            self._waited = None
+            self._arm()
+            if len(self.connections) <= web.max_connections:
+                return
+            idle = [c for c in self.connections if isinstance(c, Bounded) and c is not self
+                    and c._idle()]
+            if idle:  # the oldest that never sent a request goes first, then keep-alives
+                victim = min(idle, key=lambda c: (c.cycle is not None, c._since))
+                web.evicted += 1
+                victim._close()
+            else:  # every connection is busy: this one is refused
+                web.busy += 1
+                self._refuse()
+
+        def _refuse(self):
+            """A 503, then the connection closed: at once when many refused ones still
+            linger, else after LINGER_S (closed at once, a request the client sent and we
+            did not read makes the kernel send a reset, which discards the 503)."""
+            self._disarm()
+            self.connections.discard(self)
+            if len(web.lingering) >= MAX_LINGERING or not self.transport.can_write_eof():
+                self.transport.abort()
+                return
+            transport = self.transport
+            web.lingering.add(transport)
+            transport.write(_BUSY)
+            transport.write_eof()
+
+            def close():
+                web.lingering.discard(transport)
+                transport.abort()
+
+            self.loop.call_later(LINGER_S, close)
+
+        def _idle(self):
+            """Waiting for a request head (none sent yet, or a response complete)."""
+            return (not self._upgraded and not self.transport.is_closing()
+                    and (self.cycle is None or self.cycle.response_complete))
+
+        def _close(self):
+            self._disarm()
+            self.connections.discard(self)
+            self.transport.close()
+
+        def _arm(self):
+            """Give the connection HEAD_TIMEOUT_S for its next request head."""
+            self._disarm()
+            self._waited = self.cycle
+            self._timer = self.loop.call_later(web.head_timeout_s, self._late)
+
+        def _disarm(self):
+            if self._timer is not None:
+                self._timer.cancel()
+                self._timer = None
+
+        def _late(self):
+            self._timer = None
+            if self.cycle is self._waited and self._idle():  # no request head came
+                web.timed_out += 1
+                self._close()
+
+        def connection_lost(self, exc):
+            self._disarm()
+            super().connection_lost(exc)
+
+        def on_response_complete(self):
+            self._arm()
+            super().on_response_complete()
+
+        def handle_websocket_upgrade(self, event):
+            self._disarm()
+            self._upgraded = True
+            super().handle_websocket_upgrade(event)
+
+    return Bounded
 
 
 def _imports():
@@ -83,6 +214,12 @@ class WebServer:
         self._changed = None  # an asyncio.Event, replaced after every wake
         self.clients = 0  # WebSocket clients
         self.owners = 0  # of which logged in (the cookie or the token header)
+        self.max_connections = max_connections()
+        self.head_timeout_s = HEAD_TIMEOUT_S
+        self.evicted = 0  # connections closed for a newer one, waiting for a request
+        self.busy = 0  # connections answered 503: every one busy
+        self.timed_out = 0  # connections closed without a request head in time
+        self.lingering = set()  # transports of refused connections, their 503 read
 
     # -- the caller's side -----------------------------------------------------------------
     def start(self, host, port):
@@ -95,7 +232,7 @@ class WebServer:
         try:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             sock.bind((host, port))
-            sock.listen(64)
+            sock.listen(LISTEN_QUEUE)
             sock.setblocking(False)
         except OSError as exc:
             sock.close()
@@ -103,7 +240,8 @@ class WebServer:
                           ) from None
         port = sock.getsockname()[1]
         config = uvicorn.Config(self._app(), log_config=None, log_level="critical",
-                                access_log=False, lifespan="off", loop="asyncio", http="h11",
+                                access_log=False, lifespan="off", loop="asyncio",
+                                http=_protocol(self), backlog=BACKLOG,
                                 ws="websockets-sansio", ws_max_size=4096,
                                 timeout_graceful_shutdown=1, server_header=False,
                                 date_header=False)
@@ -121,6 +259,11 @@ class WebServer:
                 raise RuntimeError(f"the live view did not start on {host}:{port} "
                                    f"within {START_TIMEOUT_S:g} s")
             started.wait(0.01)
+        try:  # asyncio listened again with the backlog it accepts per tick: a flood of
+            # connects then overflows that queue and a page's connect waits out a SYN retry
+            sock.listen(LISTEN_QUEUE)
+        except OSError:
+            pass
         return port
 
     def stop(self):
@@ -159,6 +302,7 @@ class WebServer:
         :class:`~vplnet.live.LiveLoop` running then stops the robot and fails the run)."""
         loop = asyncio.new_event_loop()
         asyncio.set_event_loop(loop)
+        loop.set_exception_handler(self._loop_error)
         self.loop = loop
         self._changed = asyncio.Event()
         try:
@@ -166,12 +310,27 @@ class WebServer:
         finally:
             self.loop = None
             try:
+                if self.lingering:  # refused ones whose close is pending: closed now
+                    for transport in list(self.lingering):
+                        transport.abort()
+                    loop.run_until_complete(asyncio.sleep(0))  # (their sockets close)
+            except Exception:  # noqa: BLE001
+                pass
+            try:
                 loop.close()
             except Exception:  # noqa: BLE001
                 pass
             sock.close()
         if not self._stopping:
             raise RuntimeError("the live view's server stopped by itself")
+
+    def _loop_error(self, loop, context):
+        """The event loop's errors (an accept out of file descriptors, a callback that
+        raised): one log line a second through the view, not a traceback each."""
+        exc = context.get("exception")
+        what = str(context.get("message") or "the event loop failed")
+        self.view._request_failed(exc if exc is not None else RuntimeError(what),
+                                  what=f"the server: {what}")
 
     def _notify(self):
         self._pending = False
@@ -254,10 +413,16 @@ class WebServer:
             if length is not None and (not length.isdigit() or int(length) > MAX_BODY):
                 return refuse(413, f"the body is over {MAX_BODY} bytes", count=False)
             body = b""
-            async for chunk in request.stream():
-                body += chunk
-                if len(body) > MAX_BODY:
-                    return refuse(413, f"the body is over {MAX_BODY} bytes", count=False)
+            try:
+                async with asyncio.timeout(BODY_TIMEOUT_S):
+                    async for chunk in request.stream():
+                        body += chunk
+                        if len(body) > MAX_BODY:
+                            return refuse(413, f"the body is over {MAX_BODY} bytes",
+                                          count=False)
+            except TimeoutError:
+                return refuse(408, f"the body did not come within {BODY_TIMEOUT_S:g} s",
+                              [("Connection", "close")], count=False)
             kind = request.headers.get("content-type", "").split(";")[0].strip().lower()
             if kind != "application/json":
                 return refuse(415, f"Content-Type {kind!r}: expected application/json",
@@ -282,12 +447,20 @@ class WebServer:
                 v.refused += 1
                 await websocket.close(code=1008)  # before accept: a 403 to the upgrade
                 return
-            await websocket.accept()
             # a logged-in page's socket: while one is open, what it pressed stays held
             owner = v.controls is not None and v.authorised(
                 {k.lower(): x for k, x in websocket.headers.items()})
-            view.clients += 1
+            if not owner and view.clients - view.owners >= MAX_VIEWERS:
+                await websocket.close(code=1013)  # before accept: try again later
+                return
+            view.clients += 1  # (before the accept's await: counted when checked above)
             view.owners += owner
+            try:
+                await websocket.accept()
+            except BaseException:
+                view.clients -= 1
+                view.owners -= owner
+                raise
             done = asyncio.Event()
 
             async def receive():

@@ -5,7 +5,7 @@ cannot forge an output line."""
 
 from __future__ import annotations
 
-__all__ = ["printable"]
+__all__ = ["log_line", "printable"]
 
 _NAMED = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
 
@@ -42,3 +42,22 @@ def printable(text) -> str:
     if s.isprintable():
         return s
     return "".join(ch if ch.isprintable() else _escape(ch) for ch in s)
+
+
+def log_line(text) -> str:
+    """:func:`printable` of ``text``, but for one BEL (``"\\a"``) at its end, which is kept:
+    the one control character vplnet writes on purpose (``vplnet live --beep``'s centring
+    cue).  What a command's log writes to the terminal goes through it, so a class name
+    from a model or a set (``ri\\u202eght\\x9b[2J``) is shown escaped.
+
+    Examples
+    --------
+    >>> from vplnet._text import log_line
+    >>> log_line("teach: frame 3 labelled gesture:ri\\u202eght")
+    'teach: frame 3 labelled gesture:ri\\\\u202eght'
+    >>> log_line("centring: move left\\a") == "centring: move left\\a"
+    True
+    """
+    s = str(text)
+    bell = s.endswith("\a")
+    return printable(s[:-1] if bell else s) + ("\a" if bell else "")

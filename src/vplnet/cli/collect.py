@@ -7,6 +7,7 @@ import signal
 import sys
 from pathlib import Path
 
+from vplnet._text import printable
 from vplnet.cli._common import (
     PROG,
     RunError,
@@ -68,8 +69,8 @@ def add(subparsers) -> None:
                    help="the image set to create or continue (a folder)")
     p.add_argument("--classes", default=DEFAULT_CLASSES, metavar="TASK:LABEL,...",
                    help="the class buttons, e.g. gesture:left,gesture:right,object:cube "
-                        "(tasks gesture and object; labels without commas, quotes or "
-                        "control characters) (default: the six gestures, "
+                        "(tasks gesture and object; labels of printable text without "
+                        "commas or quotes) (default: the six gestures, "
                         f"{DEFAULT_CLASSES}); {BACKGROUND} is added unless --no-background")
     p.add_argument("--no-background", action="store_true",
                    help=f"no {BACKGROUND} button: the background class (the empty table or "
@@ -110,8 +111,8 @@ def add(subparsers) -> None:
 
 
 def _log(msg):
-    try:
-        print(f"{PROG} collect: {msg}", file=sys.stderr, flush=True)
+    try:  # escaped: the labels of a set being continued may hold terminal escapes
+        print(f"{PROG} collect: {printable(msg)}", file=sys.stderr, flush=True)
     except (OSError, ValueError):  # stderr gone (a closed terminal after SIGHUP)
         pass
 
@@ -143,11 +144,24 @@ def _classes(args):
             raise UsageError(f"--stability {args.stability!r} names no stability; write e.g. "
                              f"{DEFAULT_STABILITY}")
     try:
-        return parse_class_list(entries + [f"stability:{s}" for s in stability])
+        parsed = parse_class_list(entries + [f"stability:{s}" for s in stability])
     except ValueError as exc:
         msg = str(exc).removeprefix("classes: ")
         raise UsageError(f"--{'stability' if 'stability:' in msg else 'classes'}: {msg}"
                          ) from None
+    # beyond the set's own rule (no C0 control, DEL, comma or quote): a label is shown on
+    # the terminal and the page, so C1 controls (U+009B: a terminal's CSI), bidirectional
+    # overrides (U+202E), line and paragraph separators (U+2028) are refused too
+    for option, task, names in (("--classes", "gesture", parsed["gesture"]),
+                                ("--classes", "object", parsed["object"]),
+                                ("--stability", "stability", parsed["stability"])):
+        for name in names:
+            bad = next((ch for ch in name if not ch.isprintable()), None)
+            if bad is not None:
+                raise UsageError(f"{option}: {task}:{name}: label {name!r} has U+{ord(bad):04X}, "
+                                 "not a printable character (no control, format or "
+                                 "separator characters but the space)")
+    return parsed
 
 
 def _window(args):

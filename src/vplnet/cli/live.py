@@ -12,6 +12,7 @@ from pathlib import Path
 
 from vplnet._atomic import OutputOverlapError, check_distinct_outputs, write_text_atomically
 from vplnet._files import file_sha256
+from vplnet._text import log_line
 from vplnet.cli._common import (
     PRESET_NAMES,
     PROG,
@@ -490,8 +491,8 @@ def _inputs_against(option, inputs):
 
 
 def _safe_log(msg):
-    try:
-        print(f"{PROG} live: {msg}", file=sys.stderr, flush=True)
+    try:  # escaped: class names from a model or a set may hold terminal escapes
+        print(f"{PROG} live: {log_line(msg)}", file=sys.stderr, flush=True)
     except (OSError, ValueError):  # stderr gone (a closed terminal after SIGHUP)
         pass
 

@@ -40,6 +40,7 @@ from vplnet.live import (
     FrameSource,
     JsonlRobot,
     LiveLoop,
+    RECORDING_TOPICS,
     LiveView,
     McapRecorder,
     MotionController,
@@ -51,6 +52,14 @@ WARM = 10_000  # growth is counted from here on
 EVERY = 1_000  # frames between two memory samples
 
 
+def _load():
+    """The machine's load average (1, 5, 15 min), as a string."""
+    try:
+        return " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "?"
+
+
 def rss_bytes():
     """This process's resident memory (bytes)."""
     try:
@@ -59,6 +68,51 @@ def rss_bytes():
         with open("/proc/self/statm") as fh:
             return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
     return psutil.Process().memory_info().rss
+
+
+def chunk_index_bytes(n=5_000):
+    """The memory the MCAP writer keeps per chunk until its file is finished (its chunk
+    index, for the file's summary): bytes traced per chunk over ``n`` chunks, each with a
+    message on each of the recording's topics, written to a stream that keeps nothing."""
+    import gc
+    import io
+    import tracemalloc
+
+    from mcap.writer import CompressionType, Writer
+
+    class Null(io.RawIOBase):
+        pos = 0
+
+        def writable(self):
+            return True
+
+        def write(self, b):
+            self.pos += len(b)
+            return len(b)
+
+        def tell(self):
+            return self.pos
+
+    w = Writer(Null(), compression=CompressionType.ZSTD)
+    w.start(profile="ros2", library="bench_soak")
+    schema = w.register_schema("std_msgs/msg/String", "ros2msg", b"string data\n")
+    channels = [w.register_channel(t, "cdr", schema) for t in RECORDING_TOPICS]
+
+    def chunks(k):
+        for i in range(k):
+            for c in channels:
+                w.add_message(c, log_time=i, data=b"x" * 64, publish_time=i)
+            w.flush()
+
+    chunks(100)
+    gc.collect()
+    tracemalloc.start()
+    before = tracemalloc.get_traced_memory()[0]
+    chunks(n)
+    gc.collect()
+    after = tracemalloc.get_traced_memory()[0]
+    tracemalloc.stop()
+    return (after - before) / n
 
 
 class CycleSource(FrameSource):
@@ -117,11 +171,16 @@ def main():
     images = [np.round(im * 255).astype(np.uint8) for im in shown.images]
 
     samples = []  # (frames, rss bytes)
+    tenth = max(args.frames // 10, 1)
 
     def on_frame(loop, frame, d):
         n = loop.stats.frames
         if n % EVERY == 0:
             samples.append((n, rss_bytes()))
+            if n % tenth == 0 or n == WARM:  # as it goes: a run cut short still tells
+                s = time.perf_counter() - t0
+                print(f"  ... {n:>9,} frames, {s:7.0f} s, {n / s:5.0f} frames/s, rss "
+                      f"{samples[-1][1] / 1e6:7.1f} MB, load {_load()}", flush=True)
         return False
 
     tmp = tempfile.TemporaryDirectory(prefix="bench_soak_")
@@ -134,7 +193,8 @@ def main():
     print(f"# bench_soak: {args.frames:,} frames of {images[0].shape[1]} x "
           f"{images[0].shape[0]}, as fast as possible; view "
           f"{'off' if args.no_view else 'on'}, recorder "
-          f"{'off' if recorder is None else f'on (PNG, split at {args.split_bytes:,} B)'}")
+          f"{'off' if recorder is None else f'on (PNG, split at {args.split_bytes:,} B)'}; "
+          f"{os.cpu_count()} CPUs, load average {_load()}", flush=True)
     dec = Decider(model, calibration=cal, k=3, n=5, deadman_s=5.0)
     t0 = time.perf_counter()
     with open(os.devnull, "w") as sink, JsonlRobot(stream=sink) as robot:
@@ -164,7 +224,7 @@ def main():
     peak = max(r for n, r in samples if n >= WARM)
     print(f"frames {stats.frames:,} in {wall:.0f} s ({stats.frames / wall:.0f} frames/s); "
           f"median latency {stats.latency_ms('total'):.2f} ms, p90 "
-          f"{stats.latency_ms('total', 90):.2f} ms")
+          f"{stats.latency_ms('total', 90):.2f} ms; load average {_load()}")
     if recorder is not None:
         print(f"recorder: {sum(recorder.messages.values()):,} messages in "
               f"{len(recorder.files)} files"
@@ -181,6 +241,10 @@ def main():
     print("  frames   rss MB")
     for i in marks:
         print(f"  {samples[i][0]:>9,}  {samples[i][1] / 1e6:8.1f}")
+    if recorder is not None:
+        print(f"the MCAP writer keeps {chunk_index_bytes():.0f} bytes per chunk written "
+              f"(its chunk index) until the file is finished: {len(RECORDING_TOPICS)} "
+              "topics, tracemalloc over 5,000 chunks")
     tmp.cleanup()
 
 

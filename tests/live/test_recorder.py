@@ -91,7 +91,10 @@ def test_a_recording_holds_config_frames_windows_decisions_commands_and_status(
     assert config["calibration"]["distance_threshold"] == \
         trained["calibration"].distance_threshold
     assert config["model_key"] == trained["calibration"].model_key
-    assert config["margin_threshold"] == 0.2 and (config["k"], config["n"]) == (3, 5)
+    # the margin the decider used: the calibration's (issue 21), not a constant
+    calibrated = Decider(trained["model"], calibration=trained["calibration"])
+    assert config["margin_threshold"] == calibrated.margin_threshold
+    assert (config["k"], config["n"]) == (3, 5)
     assert config["window"] == Window().to_dict() and config["source"] == "recorded frames"
     # frames: PNG, exact; windows: 32FC1, exactly the model's input
     imgs = [m for t, _, m in msgs if t == "/vplnet/camera/compressed"]

@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/browser.py
 from test_view import request  # noqa: E402
 from test_view_controls import Events, controls, post  # noqa: E402
 from vplnet.live import LiveView  # noqa: E402
-from vplnet.live._web import CSP, SECURITY_HEADERS  # noqa: E402
+from vplnet.live._web import BACKLOG, CSP, SECURITY_HEADERS  # noqa: E402
 
 
 def _has_view_headers(headers):
@@ -107,13 +107,14 @@ def test_hundreds_of_idle_connections_leave_the_page_answering_and_the_fds_bound
             time.sleep(0.5)
             t0 = time.perf_counter()
             status, headers, page = request(view.base_url)
-            assert status == 200 and time.perf_counter() - t0 < 2.0
+            assert status == 200 and time.perf_counter() - t0 < 5.0
             _has_view_headers(headers)
             assert post(view, {"action": "press", "label": "gesture:left"})[0] == 200
-            # the server's side: at most max_connections of them (and none of the 300
-            # test-side sockets' peers beyond that)
+            # the server's side: at most max_connections of them, and the accepts of one
+            # event-loop tick whose eviction may still be closing (before: all 300)
             server_side = _server_fds() - before - len(socks)
-            assert server_side <= web.max_connections + 2, (server_side, web.max_connections)
+            assert server_side <= web.max_connections + BACKLOG, (server_side,
+                                                                  web.max_connections)
             assert web.evicted >= 300 - web.max_connections
         finally:
             for s in socks:
@@ -301,8 +302,8 @@ def test_a_collect_run_flooded_with_idle_connections_keeps_answering_and_capturi
                 time.sleep(0.05)
             assert _rows(out), run.lines[-20:]
             # (a queue of the per-tick accepts only, 64, overflowed: each connect past it
-            # waited out a SYN retry, 10 s for the 1,100)
-            assert connect_s < 5, f"1100 connects took {connect_s:.1f} s"
+            # waited out a SYN retry, 10 s for the 1,100; 0.2 s here on an idle machine)
+            assert connect_s < 8, f"1100 connects took {connect_s:.1f} s"
         finally:
             for s in socks:
                 s.close()

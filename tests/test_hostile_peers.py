@@ -138,3 +138,27 @@ def test_a_labels_csv_of_millions_of_rows_is_refused_before_parsing(tmp_path):
                                              rf"{MAX_LABEL_LINES + 1:,} lines; at most "
                                              rf"{MAX_LABEL_LINES - 1:,} rows"):
             load_image_set(root, verify=False)
+
+
+def test_an_interrupt_during_the_rows_fsync_keeps_the_png_the_row_lists(tmp_path,
+                                                                         monkeypatch):
+    """SIGINT / SIGTERM (a KeyboardInterrupt or the handler's exception) can land in the
+    row's fsync, after the row is written: the PNG it lists stays, so the set still loads
+    (the cleanup of a refused capture removed it on any exception: 'labels.csv line 17
+    (file images/000015.png): the file is missing' after a killed collect run)."""
+    root = tmp_path / "set"
+    with SetAppender(root, window=WIN) as app:
+        app.append(frame(), gesture="left")
+        real_fsync = os.fsync
+
+        def interrupted(fd):
+            if fd == app._fd:
+                raise KeyboardInterrupt
+            return real_fsync(fd)
+
+        with monkeypatch.context() as m:
+            m.setattr(os, "fsync", interrupted)
+            with pytest.raises(KeyboardInterrupt):
+                app.append(frame(), gesture="right")
+    data = load_image_set(root)
+    assert list(data.targets[:, 0]) == ["left", "right"]

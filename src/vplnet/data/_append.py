@@ -428,10 +428,12 @@ class SetAppender:
             file = self._write_png(png)
             try:
                 written = self._write_row(file, g, o, s, stamp)
-            except BaseException:
+            except OSError:  # the row cut off: the PNG is listed nowhere, not part of the set
                 with contextlib.suppress(OSError):
-                    os.unlink(self.folder / file)  # listed nowhere: not part of the set
+                    os.unlink(self.folder / file)
                 raise
+            # (an interrupt -- SIGINT, SIGTERM -- may land after the row is written: the PNG
+            # then stays, the row it is listed in may be on the disk)
             row = AppendedRow(self.n_rows, file, g, o, s, self.group, stamp)
             self._size += written
             self.n_rows += 1

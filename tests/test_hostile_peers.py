@@ -162,3 +162,35 @@ def test_an_interrupt_during_the_rows_fsync_keeps_the_png_the_row_lists(tmp_path
                 app.append(frame(), gesture="right")
     data = load_image_set(root)
     assert list(data.targets[:, 0]) == ["left", "right"]
+
+
+@pytest.mark.parametrize("label", ["ri\u202eght", "le\x9bft", "u\u2028p", "a\u200bb"])
+def test_a_set_refuses_a_class_label_that_is_not_printable_text(tmp_path, label):
+    """Item 15: the set's own rule (SetAppender's classes and labels, which
+    ``live --teach-classes`` goes through) refuses what collect --classes refuses."""
+    with pytest.raises(ValueError, match=r"label .* holds U\+[0-9A-F]{4}, which is not "
+                                         r"printable text"):
+        SetAppender(tmp_path / "set", window=WIN, classes=[f"gesture:{label}"])
+    with SetAppender(tmp_path / "ok", window=WIN, classes=["gesture:Ärger links"]) as app:
+        app.append(frame(), gesture="Ärger links")
+        with pytest.raises(ValueError, match=r"holds U\+"):
+            app.append(frame(), object=label)
+
+
+def test_live_teach_classes_with_a_bidi_override_is_one_line(tmp_path, capsys):
+    from vplnet import HandCameraClassifier
+    from vplnet.cli import main
+    from vplnet.data import make_hand_camera_set
+    from vplnet.io import save_model
+
+    data = make_hand_camera_set(30, 0, random_state=0)
+    model = HandCameraClassifier(2, 4, 3, random_state=0).fit(data.X, data.targets)
+    save_model(model, tmp_path / "m.npz")
+    with SetAppender(tmp_path / "set", window=Window(), classes=["gesture:left"]) as app:
+        app.append(frame(), gesture="left")
+    assert main(["live", str(tmp_path / "m.npz"), "--source", "sim", "--teach",
+                 str(tmp_path / "set"), "--teach-classes", "gesture:ri\u202eght",
+                 "--no-reject-unknown", "--robot", "jsonl:" + str(tmp_path / "r.jsonl")]) == 2
+    err = capsys.readouterr().err
+    assert "--teach-classes" in err and "U+202E" in err and "Traceback" not in err, err
+    assert "\u202e" not in err

@@ -142,6 +142,11 @@ def _check_label_text(label, where):
     if not label or _BAD_LABEL.search(label) or label != label.strip():
         raise ValueError(f"{where}: label {label!r} should be non-empty text without "
                          "commas, quotes, control characters or surrounding blanks")
+    odd = next((ch for ch in label if not ch.isprintable()), None)
+    if odd is not None:  # U+009B (a terminal's CSI), U+202E (bidi override), U+2028, ...
+        raise ValueError(f"{where}: label {label!r} holds U+{ord(odd):04X}, which is not "
+                         "printable text; expected letters, digits, blanks and punctuation "
+                         "(a label reaches terminals, pages and CSV files)")
 
 
 def _png_bytes(image):

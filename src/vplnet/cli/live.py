@@ -225,12 +225,13 @@ def add(subparsers) -> None:
                    help="episodes of the scenario (default: 10)")
     s.add_argument("--seed", type=seed, default=0, metavar="N",
                    help="seed of the scenario (default: 0)")
-    s.add_argument("--preset", choices=PRESET_NAMES, default="paper",
+    s.add_argument("--preset", choices=PRESET_NAMES, default="recommended",
                    help="the configuration of the model the scenario trains without a "
-                        "MODEL (see vplnet train --help). paper: 95 %% of 20 episodes reach "
-                        "their object, 61 of 1,711 motions in a wrong direction; "
-                        "recommended: 70 %%, no wrong motion, but the bolt is taken for the "
-                        "bar in the grip (seed 0; docs/benchmarks.md) (default: paper)")
+                        "MODEL (see vplnet train --help). recommended: 95 %% of 20 episodes "
+                        "reach their object in the paper's conditions, 100 %% under dim "
+                        "light, no motion in a wrong direction; paper: 100 %%, 57 of 1,705 "
+                        "motions in a wrong direction (seed 0; docs/sim.md) "
+                        "(default: recommended)")
     s.add_argument("--conditions", nargs="+", default=None, metavar="SPEC",
                    help="with --scenario: the background and light of the scene the episodes "
                         "run in, as vplnet sim generate --conditions takes them (a preset: "

@@ -54,7 +54,7 @@ from vplnet.sim import GESTURE_HEIGHT, OBJECTS, HandCameraScene, generate_set, p
 from ._commands import GraspConfig, MotionController, StabilityPolicy, Workspace
 from ._decision import Decider, calibrate
 from ._loop import LiveLoop
-from ._sim import TOOL_TO_WORLD, SimRobot, SimSource
+from ._sim import CAMERA_NOISE_SD, TOOL_TO_WORLD, SimRobot, SimSource, camera_noise
 
 __all__ = ["ApproachInstructor", "ScenarioReport", "part_identified", "run_approach",
            "train_scenario_model"]
@@ -62,7 +62,7 @@ __all__ = ["ApproachInstructor", "ScenarioReport", "part_identified", "run_appro
 GESTURE_TO_WORLD = {"right": (1, 0), "left": (-1, 0), "away": (0, 1), "come": (0, -1)}
 
 
-def _none_views(scene, n, rng, window):
+def _none_views(scene, n, rng, window, noise_rng):
     names = list(OBJECTS)
     rows = []
     for i in range(n):
@@ -73,8 +73,24 @@ def _none_views(scene, n, rng, window):
                                float(rng.uniform(-0.07, 0.07)), float(rng.uniform(0, 360)))
         scene.set_base(float(rng.uniform(-0.03, 0.03)), float(rng.uniform(-0.03, 0.03)),
                        GESTURE_HEIGHT + float(rng.normal(0, 0.005)))
-        rows.append(window.apply(scene.render()).ravel())
+        rows.append(window.apply(camera_noise(scene.render(), CAMERA_NOISE_SD,
+                                              noise_rng)).ravel())
     return np.stack(rows)
+
+
+def _noisy_windows(data, window, rng):
+    """The set's windows, each picture with the scenario camera's noise first (the frames
+    the loop sees carry it: HOG's block normalisation turns it into full-strength
+    gradients on the flat table, so a model trained on noise-free renders found the grip
+    frames unlike its training; measured in docs/sim.md, "The approach scenario")."""
+    from PIL import Image
+
+    X = np.empty((len(data.paths), window.n_features), dtype=np.float32)
+    for i, path in enumerate(data.paths):
+        with Image.open(path) as im:
+            img = np.asarray(im.convert("RGB"))
+        X[i] = window.apply(camera_noise(img, CAMERA_NOISE_SD, rng)).ravel()
+    return X
 
 
 def train_scenario_model(*, n_gestures=360, n_grasps=60, n_none=60, seed=0, size=(162, 118),
@@ -96,10 +112,11 @@ def train_scenario_model(*, n_gestures=360, n_grasps=60, n_none=60, seed=0, size
         # the stability channels learn the physical outcome of lifting and shaking: what
         # the re-grasp decision must foresee, and what an episode's success is judged by
         data = load_image_set(Path(tmp) / "set", columns={"stability": "outcome"})
-        X = data.windows(window)
+        X = _noisy_windows(data, window, np.random.default_rng([seed, 2]))
         Y = np.asarray(data.targets, dtype=object)
     with HandCameraScene(*size) as scene:
-        Xn = _none_views(scene, n_none, np.random.default_rng([seed, 1]), window)
+        Xn = _none_views(scene, n_none, np.random.default_rng([seed, 1]), window,
+                         np.random.default_rng([seed, 3]))
     X = np.vstack([X, Xn]).astype(np.float32)
     Y = np.vstack([Y, np.array([["none", "", ""]] * len(Xn), dtype=object)])
     if estimator is None:
@@ -166,11 +183,9 @@ class ApproachInstructor:
             self.t_end = t_s
             return False
         self.robot.frame_k = k
-        if self.grasped:  # the frames of the closed grip
+        if self.grasped:  # the frames of the closed grip (the source adds the camera noise)
             self.shown_log.append(None)
-            img = self.robot.last_image.astype(np.int16)
-            img = img + self._noise.normal(0, 1.5, img.shape).round().astype(np.int16)
-            return np.clip(img, 0, 255).astype(np.uint8)
+            return self.robot.last_image
         if k % self.reaction == 0:  # re-judged, and the hand presented afresh: a person
             self.shown = self.wanted()  # does not hold one pose still for seconds
             self._pose = None
@@ -296,7 +311,8 @@ def run_approach(model, window, calibration, *, episodes=10, seed=0, view=None, 
                 motions.clear()
                 inst = ApproachInstructor(scene, robot, target, rng, time_limit=time_limit,
                                           instructor=ep % 5)
-                source = SimSource(scene, frame_period=frame_period, before_frame=inst)
+                source = SimSource(scene, frame_period=frame_period, before_frame=inst,
+                                   noise_sd=CAMERA_NOISE_SD, rng=inst._noise)
                 ws = Workspace((-0.12, -0.12, GESTURE_HEIGHT - 0.002),
                                (0.12, 0.12, GESTURE_HEIGHT + 0.002))
                 controller = MotionController(speed=0.03, speed_limit=0.05, workspace=ws,

@@ -3,7 +3,7 @@
 * :class:`SimSource` -- frames are the palm camera's pictures (``HandCameraScene.render``),
   stamped with the *simulated* clock, one every ``frame_period`` simulated seconds; before
   each frame a ``before_frame`` callback (the scripted instructor) may change the scene or
-  end the source.
+  end the source; ``noise_sd`` adds a camera's sensor noise to every frame.
 * :class:`SimRobot` -- the hand base moves by the commands: a tool-frame velocity for ``dt``
   seconds becomes ``HandCameraScene.move_base`` over ``dt`` of simulated time.  Tool frame
   to the scene's world frame (yaw 0): tool ``x`` (away from the user) is world ``+y``, tool
@@ -26,7 +26,11 @@ from vplnet.sim import run_grasp
 from ._robots import Robot
 from ._sources import FrameSource
 
-__all__ = ["SimRobot", "SimSource", "TOOL_TO_WORLD"]
+__all__ = ["CAMERA_NOISE_SD", "SimRobot", "SimSource", "TOOL_TO_WORLD", "camera_noise"]
+
+# the simulated camera's sensor noise in the scenario (grey levels; the grip frames had it
+# from the start, issue 21 gave it to every frame and to the training pictures)
+CAMERA_NOISE_SD = 1.5
 
 # columns: the tool axes (x away, y left, z up) in the scene's world frame (+x right, +y away)
 TOOL_TO_WORLD = np.array([[0.0, -1.0, 0.0],
@@ -48,16 +52,30 @@ class SimSource(FrameSource):
         any), or an image to deliver instead of a fresh render (e.g. the picture taken by a
         grasp episode).
     max_frames : int, optional
+    noise_sd : float, default 0
+        Camera noise: every frame delivered (rendered or given) gets independent Gaussian
+        noise of this sd in grey levels (rounded, clipped to 0..255), as a real camera's
+        sensor adds; the renderer's pictures are noise-free.  ``CAMERA_NOISE_SD`` is the
+        scenario's.
+    rng : numpy.random.Generator, optional
+        Draws the noise.
     """
 
     name = "simulated hand camera"
 
-    def __init__(self, scene, *, frame_period=1 / 30, before_frame=None, max_frames=None):
+    def __init__(self, scene, *, frame_period=1 / 30, before_frame=None, max_frames=None,
+                 noise_sd=0.0, rng=None):
         super().__init__()
+        if not (isinstance(noise_sd, (int, float)) and not isinstance(noise_sd, bool)
+                and 0 <= noise_sd <= 64):
+            raise ValueError(f"noise_sd={noise_sd!r} should be a number in [0, 64] "
+                             "(grey levels)")
         self.scene = scene
         self.frame_period = float(frame_period)
         self.before_frame = before_frame
         self.max_frames = max_frames
+        self.noise_sd = float(noise_sd)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
         self._k = 0
 
     @property
@@ -83,8 +101,17 @@ class SimSource(FrameSource):
                 image = r
         if image is None:
             image = self.scene.render()
+        if self.noise_sd:
+            image = camera_noise(image, self.noise_sd, self.rng)
         self._k += 1
         return image
+
+
+def camera_noise(image, sd, rng):
+    """``image`` (uint8) with Gaussian sensor noise of ``sd`` grey levels, rounded and
+    clipped: what :class:`SimSource` delivers, and what the scenario trains on."""
+    noisy = image.astype(np.int16) + rng.normal(0.0, sd, image.shape).round().astype(np.int16)
+    return np.clip(noisy, 0, 255).astype(np.uint8)
 
 
 class SimRobot(Robot):

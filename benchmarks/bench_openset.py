@@ -20,12 +20,14 @@ pooled over the folds).
 
 Scores (higher = more novel):
 
-- ``likelihood``: the live loop's score, :meth:`~vplnet.HandCameraClassifier.novelty_score`
-  (the cells as a mixture of probabilistic PCA: minus the log-density per feature);
+- ``likelihood``: :meth:`~vplnet.HandCameraClassifier.novelty_score` (the cells as a
+  mixture of probabilistic PCA: minus the log-density per feature; the live rule with
+  ``calibrate(..., score="likelihood")``);
 - ``best cell``: the same with the best cell's log-density instead of the mixture;
 - ``dist+err``: the old rejection, ``max(distance / t_d, error / t_e)`` with ``t_d``,
   ``t_e`` the calibration's out-of-fold 99 % quantiles (reject when > 1.25);
-- ``distance``, ``error``: each alone;
+- ``distance``, ``error``: each alone (``error``, the reconstruction error, is the live
+  loop's default rule: ``calibrate``'s ``score="error"``);
 - ``margin``: minus the scene margin;
 - ``kNN-5``: the anchor, the mean distance to the 5 nearest training windows in the
   model's descriptor space (HOG for the recommended preset, grey values for the paper's).
@@ -52,6 +54,7 @@ import numpy as np
 
 GOAL_KNOWN, GOAL_FA, GOAL_AUROC = 0.97, 0.05, 0.97
 GOAL_SETS = ("objects", "coil20", "faces", "textures", "noise", "blank", "part", "empty")
+LIVE = "error"  # the score of calibrate's default rule
 SCORES = ("likelihood", "best cell", "dist+err", "distance", "error", "margin",
           "kNN-5")
 
@@ -333,13 +336,13 @@ def report(bed, preset, known_s, unk_s, acc_known, right, acc_unk):
     bl.goal(f"{bed}/{preset}: false acceptance <= {100 * GOAL_FA:.0f} % on "
             + ",".join(goal_sets), acc_unk[worst] <= GOAL_FA,
             f"worst {worst} {100 * acc_unk[worst]:.1f} %")
-    au = {u: auroc(known_s["likelihood"], unk_s[u]["likelihood"]) for u in goal_sets}
+    au = {u: auroc(known_s[LIVE], unk_s[u][LIVE]) for u in goal_sets}
     kn = {u: auroc(known_s["kNN-5"], unk_s[u]["kNN-5"]) for u in goal_sets}
     low = min(au, key=au.get)
-    bl.goal(f"{bed}/{preset}: likelihood AUROC >= {GOAL_AUROC}", au[low] >= GOAL_AUROC,
+    bl.goal(f"{bed}/{preset}: {LIVE} AUROC >= {GOAL_AUROC}", au[low] >= GOAL_AUROC,
             f"lowest {low} {au[low]:.3f}")
     behind = [u for u in goal_sets if au[u] < kn[u]]
-    bl.goal(f"{bed}/{preset}: likelihood AUROC ahead of kNN-5 on every set", not behind,
+    bl.goal(f"{bed}/{preset}: {LIVE} AUROC ahead of kNN-5 on every set", not behind,
             "behind on " + (", ".join(f"{u} {au[u]:.3f} < {kn[u]:.3f}" for u in behind)
                             if behind else "none"))
 

@@ -54,8 +54,8 @@ def test_decider_rejects_with_a_reason(trained, blank_frame):
     dec = Decider(trained["model"], calibration=trained["calibration"])
     rng = np.random.default_rng(0)
     d = dec.decide(rng.random(4779).astype(np.float32), 0)
-    assert not d.recognised and "unlike the training data: novelty" in d.reason
-    assert d.active is None and d.novelty > trained["calibration"].novelty_threshold
+    assert not d.recognised and "unlike the training data: reconstruction error" in d.reason
+    assert d.active is None and d.error > trained["calibration"].error_threshold
     high = Decider(trained["model"], calibration=None, margin_threshold=2.0)
     d = high.decide(_x(blank_frame), 0)
     assert not d.recognised and d.reason.startswith("low margin")

@@ -1,6 +1,7 @@
-"""The live rejection by the novelty score (issue 21): an acceptance that means what it
-says on new windows of the known classes, a margin calibrated per model, calibration files
-of version 2 (version 1 keeps its old rule; others are refused with what to do)."""
+"""The live rejection (issue 21): by the reconstruction error (the default) or the novelty
+score, at an acceptance that means what it says on new windows of the known classes, a
+margin calibrated per model, calibration files of version 2 (version 1 keeps its old rule;
+others are refused with what to do)."""
 
 import json
 
@@ -18,36 +19,60 @@ def _unknown(seed):
                       np.full((1, 4779), 0.5)]).astype(np.float32)
 
 
-def test_new_windows_of_known_classes_pass_and_unknown_ones_stop(trained, seed):
+@pytest.fixture(scope="module")
+def liked(trained):
+    """The same model calibrated to reject by the novelty score."""
+    return calibrate(trained["model"], trained["data"].X, trained["data"].targets,
+                     score="likelihood")
+
+
+@pytest.mark.parametrize("score", ["error", "likelihood"])
+def test_new_windows_of_known_classes_pass_and_unknown_ones_stop(trained, liked, seed, score):
     """Measured (paper-like 12/8/20 model of the synthetic set, seed 0): new sets of seeds
     1000-1002 accepted 98.9-100 % (acceptance=0.99); noise, black, white and mid-grey
-    windows 0 of 23 (without the degrees-of-freedom correction of the cells' residual
-    variance the mid-grey one passed)."""
-    model, cal = trained["model"], trained["calibration"]
-    assert cal.method == "likelihood" and cal.acceptance == 0.99
+    windows 0 of 23 by either score (by the novelty score, without the degrees-of-freedom
+    correction of the cells' residual variance the mid-grey one passed)."""
+    model = trained["model"]
+    cal = trained["calibration"] if score == "error" else liked
+    assert cal.method == score and cal.acceptance == 0.99
     dec = Decider(model, calibration=cal)
     new = make_hand_camera_set(130, 60, random_state=1000 + seed % 3)
     ok, _ = dec.judge(new.X)
     assert ok.mean() >= 0.97
     bad, why = dec.judge(_unknown(seed))
     assert not bad.any()
-    assert all(r.startswith("unlike the training data: novelty") for r in why)
+    word = "reconstruction error" if score == "error" else "novelty"
+    assert all(r.startswith(f"unlike the training data: {word}") for r in why)
 
 
-def test_acceptance_is_the_share_of_out_of_fold_windows_accepted(trained):
-    model, data = trained["model"], trained["data"]
-    loose = calibrate(model, data.X, data.targets, acceptance=0.9)
-    assert loose.novelty_threshold < trained["calibration"].novelty_threshold
-    # the same folds as calibrate: its out-of-fold scores, and the quantile of them
+def _out_of_fold(model, data, value):
+    """What calibrate measures: each window's value under the clone fitted on the other
+    folds (the same folds)."""
     from sklearn.base import clone
     from sklearn.model_selection import KFold
 
-    nov = np.empty(len(data.X))
+    out = np.empty(len(data.X))
     for train, test in KFold(5, shuffle=True, random_state=0).split(data.X):
         m = clone(model).fit(data.X[train], data.targets[train])
-        nov[test] = m.novelty_score(data.X[test])
+        out[test] = value(m, data.X[test])
+    return out
+
+
+def test_acceptance_is_the_share_of_out_of_fold_windows_accepted(trained, liked):
+    model, data = trained["model"], trained["data"]
+    loose = calibrate(model, data.X, data.targets, acceptance=0.9)
+    assert loose.method == "error"
+    assert loose.error_threshold < trained["calibration"].error_threshold
+    err = _out_of_fold(model, data, lambda m, X: m.reconstruction_error(X))
+    assert np.mean(err <= loose.error_threshold) == pytest.approx(0.9, abs=0.01)
+    assert trained["calibration"].error_threshold == pytest.approx(np.quantile(err, 0.99))
+    loose = calibrate(model, data.X, data.targets, acceptance=0.9, score="likelihood")
+    assert loose.novelty_threshold < liked.novelty_threshold
+    nov = _out_of_fold(model, data, lambda m, X: m.novelty_score(X))
     assert np.mean(nov <= loose.novelty_threshold) == pytest.approx(0.9, abs=0.01)
-    assert trained["calibration"].novelty_threshold == pytest.approx(np.quantile(nov, 0.99))
+    assert liked.novelty_threshold == pytest.approx(np.quantile(nov, 0.99))
+    with pytest.raises(ValueError, match=r"score='magic' should be 'error' or 'likelihood'"):
+        calibrate(model, data.X, data.targets, score="magic")
 
 
 def test_an_unseen_gesture_is_rejected_by_the_recommended_model():
@@ -70,8 +95,8 @@ def test_the_margin_is_calibrated_per_model():
     ok = np.r_[np.ones(50, bool), [False, False, True, False, True, True]]
     d = np.ones(len(m))
     model = type("M", (), {"reference_vectors_": np.zeros((1, 1))})()
-    cal = calibration_from_values(model, d, d, novelty=d, margins=m, correct=ok,
-                                  margin_rejection=0.05)
+    cal = calibration_from_values(model, d, d, margins=m, correct=ok, margin_rejection=0.05,
+                                  score="error")
     # below 0.02 or 0.3: 2 more wrong than right (0.3, 0.4 are right); of the two the
     # larger, halfway between 0.05 and 0.3 (1 right given up: <= 5 % of the 53)
     assert cal.margin_threshold == pytest.approx(0.175)
@@ -93,16 +118,22 @@ def test_the_decider_takes_the_calibrated_margin_unless_given(trained):
         Decider(model, margin_threshold=-1)
 
 
-def test_judge_is_what_decide_decides_and_leaves_the_history(trained):
-    model, cal, data = trained["model"], trained["calibration"], trained["data"]
+@pytest.mark.parametrize("score", ["error", "likelihood"])
+def test_judge_is_what_decide_decides_and_leaves_the_history(trained, liked, score):
+    model, data = trained["model"], trained["data"]
+    cal = trained["calibration"] if score == "error" else liked
     X = np.vstack([data.X[:8], _unknown(1)[:4]]).astype(np.float32)
     dec = Decider(model, calibration=cal)
     ok, reasons = dec.judge(X)
     assert dec.active is None and len(dec._votes) == 0
+    assert ok[:8].all() and not ok[8:].any()
     for i, x in enumerate(X):
         d = dec.decide(x, i)
         assert d.recognised == ok[i] and d.reason == reasons[i]
-        assert d.novelty == pytest.approx(model.novelty_score(x[None])[0], rel=1e-5)
+        if score == "likelihood":  # measured only where it decides
+            assert d.novelty == pytest.approx(model.novelty_score(x[None])[0], rel=1e-5)
+        else:
+            assert np.isnan(d.novelty)
 
 
 def test_a_version_1_file_keeps_its_old_rule(tmp_path, trained):
@@ -127,12 +158,16 @@ def test_a_version_1_file_keeps_its_old_rule(tmp_path, trained):
     assert Calibration.load(tmp_path / "again.json", model) == old
 
 
-def test_other_versions_and_bad_fields_are_refused_with_what_to_do(tmp_path, trained):
-    cal = trained["calibration"]
+def test_other_versions_and_bad_fields_are_refused_with_what_to_do(tmp_path, trained,
+                                                                   liked):
+    for cal, method in ((trained["calibration"], "error"), (liked, "likelihood")):
+        path = tmp_path / f"{method}.live.json"
+        cal.save(path)
+        good = json.loads(path.read_text())
+        assert good["version"] == 2 and good["method"] == method
+        assert Calibration.load(path, trained["model"]) == cal
     path = tmp_path / "c.live.json"
-    cal.save(path)
-    good = json.loads(path.read_text())
-    assert good["version"] == 2 and good["method"] == "likelihood"
+    good = json.loads((tmp_path / "likelihood.live.json").read_text())
     for change, match in [
         ({"version": 3}, (r"c\.live\.json: version 3 is not supported \(expected 1 or 2\); "
                           r"recalibrate: vplnet live MODEL --calibrate SET")),
@@ -140,8 +175,10 @@ def test_other_versions_and_bad_fields_are_refused_with_what_to_do(tmp_path, tra
         ({"novelty_threshold": None}, r"novelty_threshold=None should be a finite number"),
         ({"novelty_threshold": float("inf")}, r"novelty_threshold=inf should be"),
         ({"acceptance": 1.5}, r"acceptance=1.5 should be a number in \[0, 1\]"),
+        ({"method": "error", "acceptance": None}, r"acceptance=None should be a number"),
         ({"margin_threshold": -0.1}, r"margin_threshold=-0.1 should be a number >= 0"),
-        ({"method": "magic"}, r"method='magic' should be 'likelihood' or 'distance-error'"),
+        ({"method": "magic"}, (r"method='magic' should be 'error', 'likelihood' or "
+                               r"'distance-error'")),
     ]:
         path.write_text(json.dumps({**good, **change}))
         with pytest.raises(ValueError, match=match):
@@ -151,13 +188,16 @@ def test_other_versions_and_bad_fields_are_refused_with_what_to_do(tmp_path, tra
 def test_a_model_without_the_cells_variances_says_what_to_do(trained):
     data = trained["data"]
     model = HandCameraClassifier(6, 4, 5, random_state=0).fit(data.X, data.targets)
-    cal = calibrate(model, data.X, data.targets, cv=3)
+    cal = calibrate(model, data.X, data.targets, cv=3, score="likelihood")
     del model.cell_variances_  # as read from a model file of a vplnet before them
     model.__dict__.pop("_ppca", None)
     with pytest.raises(ValueError, match=r"no cell_variances_.*vplnet train SET"):
         Decider(model, calibration=cal)
     with pytest.raises(ValueError, match=r"no cell_variances_"):
-        calibrate(model, data.X, data.targets)
+        calibrate(model, data.X, data.targets, score="likelihood")
+    # the default rule, by the reconstruction error, needs no variances
+    by_error = calibrate(model, data.X[:60], data.targets[:60], cv=3)
+    assert Decider(model, calibration=by_error).decide(data.X[0], 0).reason == ""
     # the old rule still works for it
     old = calibration_from_values(model, np.ones(10), np.ones(10))
     assert Decider(model, calibration=old).decide(data.X[0], 0).reason != ""

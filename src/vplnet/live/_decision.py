@@ -3,12 +3,14 @@
 A frame's window is recognised by the classifier (:meth:`~vplnet.HandCameraClassifier.recognise`)
 and then *rejected* -- "nothing recognised", so no motion -- when either
 
-* its **novelty score** (:meth:`~vplnet.HandCameraClassifier.novelty_score`: minus the
-  log-density of the window under the model's cells read as a mixture of probabilistic
-  PCA, per descriptor feature) is above the calibrated ``novelty_threshold``: the window is
-  unlike everything the model was trained on (a strange object, an unseen hand shape, an
-  empty table, a face, noise), where the LLM experts extrapolate and their outputs,
-  however confident they look, mean nothing; or
+* its **reconstruction error** (:meth:`~vplnet.HandCameraClassifier.reconstruction_error`:
+  the squared residual of the window's descriptor features in its cell's principal
+  subspace) is above the calibrated ``error_threshold``: the window is unlike everything
+  the model was trained on (a strange object, an unseen hand shape, an empty table, a
+  face, noise), where the LLM experts extrapolate and their outputs, however confident
+  they look, mean nothing (``Calibration.method == "error"``, what :func:`calibrate`
+  makes by default; ``score="likelihood"`` rejects by the cells' mixture of probabilistic
+  PCA instead, :meth:`~vplnet.HandCameraClassifier.novelty_score`); or
 * its **margin** (best minus second-best scene channel) is below the calibrated
   ``margin_threshold``: the window looks like the training data, but the net cannot tell
   two known classes apart.
@@ -17,13 +19,18 @@ The margin alone does not reject much: the LLM experts fit their training window
 and keep margins near 1 far from them (noise windows get margin 1.0 on the synthetic set).
 Both thresholds are learned by :func:`calibrate` from windows the model has not seen (the
 training set out of fold: ``cv`` clones fitted on the other folds, as ``vplnet live
---calibrate`` does; or held-out windows): the novelty threshold is the ``acceptance``
-(default 0.99) quantile of their novelty scores, so it accepts that share of new windows
-of the known classes; the margin threshold is the margin below which rejecting the fold models'
-answers stops the most wrong answers for the right ones it gives up, rejecting at most
-``margin_rejection`` (default 0.01) of the right ones (the margins of the recommended preset's soft experts
-spread differently from the paper's winner-take-all ones: a constant suits neither).  benchmarks/bench_openset.py measures the rejection on open-set beds
-(docs/benchmarks.md, "Open set").
+--calibrate`` does; or held-out windows): the error threshold is the ``acceptance``
+(default 0.99) quantile of their reconstruction errors, so it accepts that share of new
+windows of the known classes; the margin threshold is the margin below which rejecting
+the fold models' answers stops the most wrong answers for the right ones it gives up,
+rejecting at most ``margin_rejection`` (default 0.01) of the right ones (the margins of the
+recommended preset's soft experts spread differently from the paper's winner-take-all
+ones: a constant suits neither).
+benchmarks/bench_openset.py measures the candidate scores side by side on open-set beds
+(docs/benchmarks.md, "Open set"): the reconstruction error separated known from unknown
+windows best across them (the likelihood's residual variances, estimated from cells of
+fewer windows than components, made its out-of-fold threshold too strict for the final
+model: 49.6 % of held-out real windows accepted at acceptance 0.99, against 99.7 %).
 
 A :class:`Calibration` is small JSON (version 2), saved next to a model file
 (``hands.npz`` -> ``hands.live.json``) and tied to the model by a checksum of its
@@ -63,7 +70,7 @@ __all__ = ["Calibration", "Decider", "Decision", "calibrate", "calibrate_and_sav
            "load_calibration", "nearest_reference_distance"]
 
 _FORMAT = "vplnet-live-calibration"
-_VERSION = 2  # 2: the novelty score and the calibrated margin
+_VERSION = 2  # 2: the error or novelty rule at a stated acceptance, the calibrated margin
 _DEFAULT_MARGIN = 0.2  # the margin threshold of a version-1 calibration or none
 _RECALIBRATE = "recalibrate: vplnet live MODEL --calibrate SET"
 
@@ -111,11 +118,12 @@ class Calibration:
         sha256 of the model's reference vectors.
     novelty_threshold : float or None
         A window with a larger :meth:`~vplnet.HandCameraClassifier.novelty_score` is
-        rejected (``method="likelihood"``); None for the old rule.
+        rejected (``method="likelihood"``); None for the other rules.
     acceptance : float or None
-        The share of the calibration windows whose novelty score is at most
-        ``novelty_threshold`` (what it was made for: held-out windows of the known classes
-        it accepts).
+        The share of the calibration windows the rule accepts (``method="error"``: whose
+        reconstruction error is at most ``error_threshold``; ``"likelihood"``: whose
+        novelty score is at most ``novelty_threshold``): what it was made for, held-out
+        windows of the known classes it accepts.
     margin_threshold : float or None
         A window with a smaller scene margin is rejected: two known classes too close to
         call (below it, the calibration windows recognised wrongly outnumber the right
@@ -123,6 +131,11 @@ class Calibration:
     margin_rejection : float or None
         The most of the correctly recognised calibration windows it was allowed to
         reject.
+    score : str or None
+        ``"error"``: the rule rejects by the reconstruction error alone, at
+        ``error_threshold`` (the ``acceptance`` quantile of the calibration windows'
+        errors, no slack); None: by the novelty score when ``novelty_threshold`` is set,
+        else by distance and error (the old rule).
     """
 
     distance_threshold: float
@@ -135,12 +148,16 @@ class Calibration:
     acceptance: float | None = None
     margin_threshold: float | None = None
     margin_rejection: float | None = None
+    score: str | None = None
 
     @property
     def method(self):
-        """``"likelihood"`` (the novelty score) or ``"distance-error"`` (the rule of
-        version-1 files: distance and reconstruction error)."""
-        return "distance-error" if self.novelty_threshold is None else "likelihood"
+        """``"error"`` (the reconstruction error), ``"likelihood"`` (the novelty score) or
+        ``"distance-error"`` (the rule of version-1 files: distance and reconstruction
+        error, each above ``slack`` x its ``quantile``)."""
+        if self.novelty_threshold is not None:
+            return "likelihood"
+        return "error" if self.score == "error" else "distance-error"
 
     def to_dict(self):
         return {"format": _FORMAT, "version": _VERSION, "method": self.method,
@@ -186,12 +203,15 @@ class Calibration:
         extra = {}
         if version >= 2:
             method = d.get("method")
-            if method not in ("likelihood", "distance-error"):
+            if method not in ("error", "likelihood", "distance-error"):
                 raise ValueError(f"calibration {path}: method={method!r} should be "
-                                 "'likelihood' or 'distance-error'")
+                                 "'error', 'likelihood' or 'distance-error'")
             if method == "likelihood":
                 extra["novelty_threshold"] = _number(path, d, "novelty_threshold")
+            if method in ("error", "likelihood"):
                 extra["acceptance"] = _number(path, d, "acceptance", unit=True)
+            if method == "error":
+                extra["score"] = "error"
             for key in ("margin_threshold", "margin_rejection"):
                 if d.get(key) is not None:
                     extra[key] = _number(path, d, key, unit=key == "margin_rejection",
@@ -309,7 +329,7 @@ def calibrate_and_save(model, X, Y=None, *, model_path=None, path=None, **kwargs
 
 
 def calibrate(model, X, Y=None, *, cv=5, acceptance=0.99, margin_rejection=0.01,
-              quantile=0.99, slack=1.25, random_state=0):
+              quantile=0.99, slack=1.25, random_state=0, score="error"):
     """Learn the rejection thresholds from windows the model should accept.
 
     The thresholds must describe *unseen* windows of the known classes: a model explains its
@@ -334,35 +354,44 @@ def calibrate(model, X, Y=None, *, cv=5, acceptance=0.99, margin_rejection=0.01,
     cv : int, default 5
         Folds when ``Y`` is given.
     acceptance : float in (0, 1], default 0.99
-        The novelty threshold is this quantile of the out-of-fold novelty scores: it
-        accepts this share of new windows of the known classes.
+        The error threshold (``score="error"``) or the novelty threshold
+        (``score="likelihood"``) is this quantile of the out-of-fold values: it accepts
+        this share of new windows of the known classes.
     margin_rejection : float in [0, 1), default 0.01
         The margin threshold is the margin below which rejecting the out-of-fold answers
         stops the most wrong ones for the right ones it gives up, rejecting at most this
-        share of the right ones (0: no margin test).  Needs ``Y``; without, the decider's constant 0.2 stays.
+        share of the right ones (0: no margin test).  Needs ``Y``; without, the decider's
+        constant 0.2 stays.
     quantile : float in (0, 1], default 0.99
     slack : float >= 1, default 1.25
         Of the distance and reconstruction-error thresholds (``slack * quantile(values)``;
         kept for reference and for the old rule).
     random_state : int, default 0
         Fold assignment.
+    score : {"error", "likelihood"}, default "error"
+        What the rule rejects by: the reconstruction error, or the novelty score
+        (:meth:`~vplnet.HandCameraClassifier.novelty_score`).
 
     Returns
     -------
     Calibration
     """
+    if score not in ("error", "likelihood"):
+        raise ValueError(f"score={score!r} should be 'error' or 'likelihood'")
     X = np.ascontiguousarray(X)
     if X.ndim != 2 or len(X) < 10:
         raise ValueError(f"calibration windows have shape {X.shape}; expected (n, n_features) "
                          "with n >= 10")
     _check_quantile_slack(quantile, slack)
     _check_acceptance(acceptance, margin_rejection)
-    model.novelty_score(X[:1])  # a model without the cells' variances says so first
+    novelty = score == "likelihood"
+    if novelty:
+        model.novelty_score(X[:1])  # a model without the cells' variances says so first
     n = len(X)
     d, e, nov, margin = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     correct = np.ones(n, dtype=bool)
     if Y is None:  # no targets: right and wrong answers unknown, the margin not calibrated
-        _, d[:], e[:], nov[:] = model.assess(X, novelty=True)
+        _, d[:], e[:], nov[:] = _assess(model, X, novelty)
         margin = None
     else:
         if isinstance(cv, bool) or not isinstance(cv, int) or cv < 2:
@@ -373,12 +402,21 @@ def calibrate(model, X, Y=None, *, cv=5, acceptance=0.99, margin_rejection=0.01,
         truth = scene_labels(Y)
         for train, test in KFold(cv, shuffle=True, random_state=random_state).split(X):
             m = clone(model).fit(X[train], Y[train])
-            r, d[test], e[test], nov[test] = m.assess(X[test], novelty=True)
+            r, d[test], e[test], nov[test] = _assess(m, X[test], novelty)
             margin[test] = r.margin
             correct[test] = scene_labels(r.table()) == truth[test]
-    return calibration_from_values(model, d, e, quantile=quantile, slack=slack, novelty=nov,
-                                   margins=margin, correct=correct, acceptance=acceptance,
-                                   margin_rejection=margin_rejection)
+    return calibration_from_values(model, d, e, quantile=quantile, slack=slack,
+                                   novelty=nov if novelty else None, margins=margin,
+                                   correct=correct, acceptance=acceptance,
+                                   margin_rejection=margin_rejection, score=score)
+
+
+def _assess(model, X, novelty):
+    """``model.assess``'s four values, the novelty NaN unless asked for."""
+    if novelty:
+        return model.assess(X, novelty=True)
+    r, d, e = model.assess(X)
+    return r, d, e, np.full(len(X), np.nan)
 
 
 def _margin_threshold(margins, correct, margin_rejection):
@@ -425,7 +463,7 @@ def _check_acceptance(acceptance, margin_rejection):
 
 def calibration_from_values(model, distances, errors, *, quantile=0.99, slack=1.25,
                             novelty=None, margins=None, correct=None, acceptance=0.99,
-                            margin_rejection=0.01):
+                            margin_rejection=0.01, score=None):
     """The :class:`Calibration` of ``model`` from values of windows it should accept,
     measured by models that had not seen them.
 
@@ -453,11 +491,19 @@ def calibration_from_values(model, distances, errors, *, quantile=0.99, slack=1.
         worth rejecting: threshold 0).
     acceptance, margin_rejection : float
         As in :func:`calibrate`.
+    score : {"error", "likelihood"} or None
+        ``"error"``: the rule rejects by the reconstruction error, at the ``acceptance``
+        quantile of ``errors``; None: by ``novelty`` when it is given (``"likelihood"``
+        needs it), else by distance and error (the old rule).
 
     Returns
     -------
     Calibration
     """
+    if score not in (None, "error", "likelihood"):
+        raise ValueError(f"score={score!r} should be 'error', 'likelihood' or None")
+    if score == "likelihood" and novelty is None:
+        raise ValueError("score='likelihood' needs the novelty scores (novelty=)")
     d = np.asarray(distances, dtype=np.float64).ravel()
     e = np.asarray(errors, dtype=np.float64).ravel()
     if len(d) != len(e) or len(d) < 10 or not (np.isfinite(d).all() and np.isfinite(e).all()):
@@ -471,8 +517,13 @@ def calibration_from_values(model, distances, errors, *, quantile=0.99, slack=1.
         if len(v) != len(d) or not np.isfinite(v).all():
             raise ValueError(f"novelty ({len(v)}) should be {len(d)} finite values, one per "
                              "distance")
-        extra = {"novelty_threshold": float(np.quantile(v, acceptance)),
-                 "acceptance": float(acceptance)}
+        if score != "error":
+            extra = {"novelty_threshold": float(np.quantile(v, acceptance)),
+                     "acceptance": float(acceptance)}
+    error_threshold = float(slack * np.quantile(e, quantile))
+    if score == "error":
+        error_threshold = float(np.quantile(e, acceptance))
+        extra = {"acceptance": float(acceptance), "score": "error"}
     if margins is not None:
         m = np.asarray(margins, dtype=np.float64).ravel()
         ok = np.ones(len(m), dtype=bool) if correct is None else np.asarray(correct,
@@ -482,9 +533,8 @@ def calibration_from_values(model, distances, errors, *, quantile=0.99, slack=1.
                              "values each, one per distance, and margins not NaN")
         extra.update(margin_threshold=_margin_threshold(m, ok, margin_rejection),
                      margin_rejection=float(margin_rejection))
-    return Calibration(float(slack * np.quantile(d, quantile)),
-                       float(slack * np.quantile(e, quantile)), float(quantile), float(slack),
-                       len(d), model_key(model), **extra)
+    return Calibration(float(slack * np.quantile(d, quantile)), error_threshold,
+                       float(quantile), float(slack), len(d), model_key(model), **extra)
 
 
 def _check_novelty(model, calibration):
@@ -711,6 +761,10 @@ class Decider:
                 if not v <= cal.novelty_threshold:
                     reason = (f"unlike the training data: novelty {v:.3f} > "
                               f"{cal.novelty_threshold:.3f}")
+            elif cal is not None and cal.method == "error":
+                if not e <= cal.error_threshold:
+                    reason = (f"unlike the training data: reconstruction error {e:.3g} > "
+                              f"{cal.error_threshold:.3g}")
             elif cal is not None and d > cal.distance_threshold:
                 reason = (f"far from the training data: distance {d:.2f} > "
                           f"{cal.distance_threshold:.2f}")

@@ -336,7 +336,8 @@ def refit_on_set(model_path, set_folder, *, n_rows, out_path, trained_rows=0, n_
     final = None
     if accepted:
         final = clone(current).fit(X, Y)
-        cal = calibration_from_values(final, dist, err, quantile=quantile, slack=slack)
+        cal = calibration_from_values(final, dist, err, quantile=quantile, slack=slack,
+                                  score="error")
         cal_file = calibration_path(out_path)
         teach = {"set": str(folder.resolve()), "rows": n_rows,
                  "set_checksum": data_checksum(X, Y), "protocol": protocol,
@@ -408,7 +409,8 @@ def rehearse_refit(model_path, *, n_rows, trained_rows, n_splits=5, random_state
         random_state=random_state, max_folds=1)
     final = clone(current).fit(X, Y)
     rows = scored if scored.any() else slice(None)
-    cal = calibration_from_values(final, dist[rows], err[rows], quantile=quantile, slack=slack)
+    cal = calibration_from_values(final, dist[rows], err[rows], quantile=quantile, slack=slack,
+                                  score="error")
     with tempfile.TemporaryDirectory(prefix="vplnet-teach-warm-") as tmp:
         out = Path(tmp) / "rehearsal.npz"
         cal.save(calibration_path(out))

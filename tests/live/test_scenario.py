@@ -131,3 +131,50 @@ def test_the_simulated_camera_adds_its_noise_to_every_frame(sim):
     assert np.array_equal(camera_noise(clean, 1.5, np.random.default_rng(0)), a)
     with pytest.raises(ValueError, match=r"noise_sd=-1 should be a number in \[0, 64\]"):
         SimSource(None, noise_sd=-1)
+
+
+def test_train_conditions_share_the_frames_out_and_are_checked(sim, monkeypatch, capsys):
+    """--train-conditions renders the training frames under each SPEC in turn (the
+    gestures, grasps and views without a hand shared out evenly); the default trains in
+    the paper's conditions only, as before."""
+    from vplnet.live import _scenario
+
+    made, scenes = [], []
+    real_generate, real_scene = _scenario.generate_set, _scenario.HandCameraScene
+
+    def generate(out, n_gestures, n_grasps, *, conditions=None, **kw):
+        made.append((n_gestures, n_grasps, conditions))
+        return real_generate(out, n_gestures, n_grasps, conditions=conditions, **kw)
+
+    def scene(*size, **kw):
+        s = real_scene(*size, **kw)
+        scenes.append(s.conditions)
+        return s
+
+    monkeypatch.setattr(_scenario, "generate_set", generate)
+    monkeypatch.setattr(_scenario, "HandCameraScene", scene)
+    model, _, cal = _scenario.train_scenario_model(
+        n_gestures=20, n_grasps=15, n_none=7, train_conditions=["paper", "grain", "light=0.7"])
+    assert [(g, o) for g, o, _ in made] == [(7, 5), (7, 5), (6, 5)]
+    assert [c.texture for _, _, c in made] == ["none", "grain", "none"]
+    assert [c.light for _, _, c in made] == [1.0, 1.0, 0.7]
+    assert [s.texture for s in scenes] == ["none", "grain", "none"]
+    assert int(model.cell_sizes_.sum()) == 20 + 15 + 7 and cal.method == "error"
+    with pytest.raises(ValueError, match=r"n_grasps=12 over 3 train_conditions gives 4 or 5 "
+                                         r"a condition; each needs 0 or at least 5"):
+        _scenario.train_scenario_model(n_gestures=20, n_grasps=12,
+                                       train_conditions=["paper", "grain", "dim"])
+    # the options: checked before training, and only where the scenario trains
+    for argv, words in [
+        (["--train-conditions", "grain", "spot,colour=2"],
+         ["--train-conditions 'spot,colour=2'", "unknown key 'colour'"]),
+        (["--train-conditions", "grain", "grain"], ["--train-conditions grain grain: a SPEC "
+                                                    "is given twice"]),
+    ]:
+        assert main(["live", "--scenario", "approach", "--source", "sim", "--robot", "sim",
+                     *argv]) == 2
+        err = capsys.readouterr().err
+        assert all(w in err for w in words) and "Traceback" not in err, err
+    assert main(["live", "m.npz", "--scenario", "approach", "--source", "sim", "--robot",
+                 "sim", "--train-conditions", "grain"]) == 2
+    assert "--train-conditions sets the scene of the model" in capsys.readouterr().err

@@ -229,8 +229,9 @@ def add(subparsers) -> None:
                    help="the configuration of the model the scenario trains without a "
                         "MODEL (see vplnet train --help). recommended: 95 %% of 20 episodes "
                         "reach their object in the paper's conditions, 100 %% under dim "
-                        "light, no motion in a wrong direction; paper: 100 %%, 57 of 1,705 "
-                        "motions in a wrong direction (seed 0; docs/sim.md) "
+                        "light, no motion in a wrong direction; paper: 100 %% and 100 %%, 42 of "
+                        "1,699 and 56 of 1,675 motions in a wrong direction; neither works "
+                        "under a spotlight or on a checkered table (seed 0; docs/sim.md) "
                         "(default: recommended)")
     s.add_argument("--conditions", nargs="+", default=None, metavar="SPEC",
                    help="with --scenario: the background and light of the scene the episodes "
@@ -240,6 +241,11 @@ def add(subparsers) -> None:
                         "light=SCALE, lights=1..4, spot=0|1, shadows=0|1, jitter=SD); "
                         "several SPECs run the episodes under each in turn, the model "
                         "trained once, in the paper's conditions (default: paper)")
+    s.add_argument("--train-conditions", nargs="+", default=None, metavar="SPEC",
+                   help="with --scenario and no MODEL: render the model's training frames "
+                        "under each SPEC in turn (as --conditions takes them), shared out "
+                        "evenly, so that it has seen those lights and backgrounds "
+                        "(default: paper)")
     p.add_argument("--features", default=None, metavar="SPEC",
                    help="with a MODEL: refuse it unless it was trained on these features "
                         "(raw, hog[:PARAM=VALUE,...]); with --scenario and no MODEL: the "
@@ -332,7 +338,8 @@ def _recorder(args, source):
     if not args.record:
         return None
     config = {"model_file": None if args.model is None else str(args.model),
-              "model_sha256": None if args.model is None else file_sha256(args.model, expected='a model file'),
+              "model_sha256": (None if args.model is None
+                               else file_sha256(args.model, expected="a model file")),
               "source_spec": args.source, "robot_spec": args.robot}
     if args.scenario is not None:
         config["scenario"] = {"name": args.scenario, "episodes": args.episodes,
@@ -560,6 +567,10 @@ def _run(args) -> int:
         raise UsageError("--teach runs with a MODEL and --source (not --scenario)")
     if args.bind is not None and args.view is None and args.teach is None:
         raise UsageError("--bind is the view's address: it needs --view or --teach")
+    if args.train_conditions is not None and (args.scenario is None
+                                              or args.model is not None):
+        raise UsageError("--train-conditions sets the scene of the model --scenario approach "
+                         "trains (without a MODEL)")
     if args.conditions is not None and args.scenario is None:
         raise UsageError("--conditions sets the scene of --scenario approach (the simulator's "
                          "background and light); it needs --scenario")
@@ -701,16 +712,18 @@ def _view(args, log, teaching):
         raise UsageError(f"--bind {host}: {exc}") from None
 
 
-def _scenario_conditions(args):
-    """``--conditions``' SPECs, each checked by the simulator's own parser (before training)."""
-    specs = args.conditions or ["paper"]
+def _scenario_conditions(args, option="--conditions"):
+    """``--conditions``' (or ``--train-conditions``') SPECs, each checked by the simulator's
+    own parser (before training)."""
+    given = args.conditions if option == "--conditions" else args.train_conditions
+    specs = given or ["paper"]
     for spec in specs:
         try:
             parse_conditions(spec)
         except ValueError as exc:
-            raise UsageError(f"--conditions {spec!r}: {exc}") from None
+            raise UsageError(f"{option} {spec!r}: {exc}") from None
     if len(set(specs)) < len(specs):
-        raise UsageError(f"--conditions {' '.join(specs)}: a SPEC is given twice")
+        raise UsageError(f"{option} {' '.join(specs)}: a SPEC is given twice")
     return specs
 
 
@@ -719,6 +732,7 @@ def _run_scenario(args) -> int:
         raise UsageError("--scenario approach runs on the simulator: --source sim --robot sim")
     log = _safe_log
     specs = _scenario_conditions(args)
+    trained_in = _scenario_conditions(args, "--train-conditions")
     reports = []
     try:
         if args.model is None:
@@ -728,8 +742,9 @@ def _run_scenario(args) -> int:
                                  "frames, z-scored")
             log("training a model on simulated frames (no MODEL given)")
             estimator = classifier(args, Window(normalize="zscore"))
-            model, window, cal = train_scenario_model(seed=args.seed, log=log,
-                                                      estimator=estimator)
+            model, window, cal = train_scenario_model(
+                seed=args.seed, log=log, estimator=estimator,
+                train_conditions=None if args.train_conditions is None else trained_in)
         else:
             model, window = _load(args)
             cal = _calibration(args, model, window)
@@ -763,8 +778,9 @@ def _run_scenario(args) -> int:
     if len(reports) > 1:
         print(_conditions_table(reports))
     if args.stats_json:
-        runs = [{"conditions": r.conditions, "summary": r.summary(), "episodes": r.episodes}
-                for r in reports]
+        runs = [{"conditions": r.conditions,
+                 "train_conditions": None if args.model is not None else trained_in,
+                 "summary": r.summary(), "episodes": r.episodes} for r in reports]
         # one run: its figures at the top, as before; several: one entry per SPEC
         _write_json(args.stats_json, runs[0] if len(runs) == 1 else {"conditions": runs})
     return 0

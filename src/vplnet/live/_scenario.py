@@ -94,37 +94,63 @@ def _noisy_windows(data, window, rng):
 
 
 def train_scenario_model(*, n_gestures=360, n_grasps=60, n_none=60, seed=0, size=(162, 118),
-                         log=None, estimator=None):
+                         log=None, estimator=None, train_conditions=None):
     """Train and calibrate a HandCameraClassifier on simulated frames for the scenario.
 
     ``estimator`` (unfitted, cloned) is the classifier to train; default
     ``HandCameraClassifier(12, 8, 20, random_state=seed)``, the paper's.
+    ``train_conditions`` (a list of condition specs, as
+    :func:`~vplnet.sim.parse_conditions` reads them; default the paper's only): the
+    gestures, grasps and views without a hand are rendered in each in turn, shared out
+    evenly, so the model and its calibration have seen those lights and backgrounds
+    (domain randomisation; every set of a spec is one :func:`~vplnet.sim.generate_set`).
 
     Returns
     -------
     model, window, calibration
     """
     log = log or (lambda msg: None)
+    specs = list(train_conditions) if train_conditions else [None]
     window = Window(normalize="zscore")
     t = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="vplnet-approach-") as tmp:
-        generate_set(Path(tmp) / "set", n_gestures, n_grasps, seed=seed, size=size)
-        # the stability channels learn the physical outcome of lifting and shaking: what
-        # the re-grasp decision must foresee, and what an episode's success is judged by
-        data = load_image_set(Path(tmp) / "set", columns={"stability": "outcome"})
-        X = _noisy_windows(data, window, np.random.default_rng([seed, 2]))
-        Y = np.asarray(data.targets, dtype=object)
-    with HandCameraScene(*size) as scene:
-        Xn = _none_views(scene, n_none, np.random.default_rng([seed, 1]), window,
-                         np.random.default_rng([seed, 3]))
-    X = np.vstack([X, Xn]).astype(np.float32)
-    Y = np.vstack([Y, np.array([["none", "", ""]] * len(Xn), dtype=object)])
+    for name, n, least in (("n_gestures", n_gestures, 6), ("n_grasps", n_grasps, 5)):
+        part = n // len(specs)
+        if 0 < part < least or (part == 0 and n):
+            raise ValueError(f"{name}={n} over {len(specs)} train_conditions gives {part} "
+                             f"or {part + 1} a condition; each needs 0 or at least {least}")
+    Xs, Ys = [], []
+    for i, spec in enumerate(specs):
+        def share(n, i=i):  # spec i's part of n
+            return n // len(specs) + (i < n % len(specs))
+
+        def key(k, i=i):  # the noise's seeds (the first spec's as with one: the same set)
+            return [seed, k] if i == 0 else [seed, k, i]
+
+        cond = None if spec is None else parse_conditions(spec)
+        with tempfile.TemporaryDirectory(prefix="vplnet-approach-") as tmp:
+            # the stability channels learn the physical outcome of lifting and shaking:
+            # what the re-grasp decision must foresee, and what an episode's success is
+            # judged by
+            generate_set(Path(tmp) / "set", share(n_gestures), share(n_grasps),
+                         seed=seed if i == 0 else seed + 1000 * i, size=size,
+                         conditions=cond)
+            data = load_image_set(Path(tmp) / "set", columns={"stability": "outcome"})
+            Xs.append(_noisy_windows(data, window, np.random.default_rng(key(2))))
+            Ys.append(np.asarray(data.targets, dtype=object))
+        with HandCameraScene(*size, **({} if cond is None else {"conditions": cond})) as scene:
+            Xn = _none_views(scene, share(n_none), np.random.default_rng(key(1)), window,
+                             np.random.default_rng(key(3)))
+        Xs.append(Xn)
+        Ys.append(np.array([["none", "", ""]] * len(Xn), dtype=object))
+    X = np.vstack(Xs).astype(np.float32)
+    Y = np.vstack(Ys)
     if estimator is None:
         estimator = HandCameraClassifier(12, 8, 20, random_state=seed)
     model = clone(estimator).fit(X, Y)
     cal = calibrate(model, X, Y)
+    where = "" if specs == [None] else f" in {len(specs)} conditions"
     log(f"scenario model: {len(X)} simulated windows ({n_gestures} gestures, {n_grasps} "
-        f"grasps, {len(Xn)} without a hand) in {time.perf_counter() - t:.1f} s")
+        f"grasps, {n_none} without a hand{where}) in {time.perf_counter() - t:.1f} s")
     return model, window, cal
 
 

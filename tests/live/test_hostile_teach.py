@@ -8,17 +8,14 @@ import errno
 import io
 import os
 import re
-import shutil
 import signal
 import time
 
-import numpy as np
 import pytest
 from hostile import probe
+from taught import KNOWN, NEW, Frame, copy_of, four_gestures
 
-from vplnet import HandCameraClassifier
-from vplnet.data import SetAppender, Window, load_image_set, make_hand_camera_set
-from vplnet.io import save_model
+from vplnet.data import SetAppender, Window, load_image_set
 from vplnet.live import (
     ArraySource,
     Decider,
@@ -28,47 +25,23 @@ from vplnet.live import (
     McapRecorder,
     MotionController,
     Teacher,
+    _teach,
     refit_on_set,
 )
-from vplnet.live import _teach
 from vplnet.live._teach_view import TeachControls
 
-KNOWN = ["left", "right", "come", "away"]
-NEW = "up"
 POLL_S = 0.1  # the most one poll may take (a frame at 30 fps is 33 ms; the dead-man 0.5 s)
-
-
-class _Frame:
-    def __init__(self, image, index):
-        self.image, self.index, self.t_ns = image, index, index * 33_000_000
 
 
 @pytest.fixture(scope="module")
 def known(tmp_path_factory):
     """A small set of four gestures (59 x 81 frames: the window is the frame), a model
     trained on it, and frames of a fifth gesture to teach."""
-    root = tmp_path_factory.mktemp("hostile-teach")
-    d = make_hand_camera_set(60, 0, random_state=0)
-    frames = np.round(d.images * 255).astype(np.uint8)
-    with SetAppender(root / "set", window=Window()) as app:
-        for im, g in zip(frames, d.targets[:, 0]):
-            if g in KNOWN:
-                app.append(im, gesture=g)
-        n0 = app.n_rows
-    data = load_image_set(root / "set")
-    model = HandCameraClassifier(12, 8, 20, random_state=0).fit(data.windows(Window()),
-                                                                 data.targets)
-    save_model(model, root / "hands.npz", window=Window())
-    d1 = make_hand_camera_set(60, 0, random_state=1)
-    ups = np.round(d1.images[d1.targets[:, 0] == NEW] * 255).astype(np.uint8)
-    return root, n0, ups
+    return four_gestures(tmp_path_factory.mktemp("hostile-teach"), 60)
 
 
 def _copy(known, tmp_path):
-    root, n0, ups = known
-    shutil.copytree(root / "set", tmp_path / "set")
-    shutil.copy(root / "hands.npz", tmp_path / "hands.npz")
-    return n0, ups
+    return copy_of(known, tmp_path)
 
 
 class _Timed:
@@ -165,7 +138,7 @@ def test_a_refit_past_its_timeout_is_killed_and_the_next_one_runs(tmp_path, know
                     refit_timeout_s=2.0, log=logs.append) as teacher:
         poll = _Timed(teacher)
         for i, im in enumerate(ups[:6]):
-            teacher.frame(_Frame(im, i), None, None)
+            teacher.frame(Frame(im, i), None, None)
             teacher.label(gesture=NEW)
         teacher.request_refit()
         assert poll() is None and teacher.refitting
@@ -218,7 +191,7 @@ def test_poll_never_waits_for_a_worker_that_is_still_exiting(tmp_path, known, mo
             Teacher(tmp_path / "hands.npz", app, every=0, trained_rows=n0, warm_up=False,
                     log=logs.append) as teacher:
         poll = _Timed(teacher)
-        teacher.frame(_Frame(ups[0], 0), None, None)
+        teacher.frame(Frame(ups[0], 0), None, None)
         teacher.label(gesture=NEW)
         teacher.request_refit()
         assert poll() is None and teacher.refitting
@@ -244,7 +217,7 @@ def test_a_capture_the_full_disk_refuses_is_one_line_naming_the_file_and_teachin
                     warm_up=False) as teacher:
         teach = TeachControls(teacher, [f"gesture:{g}" for g in KNOWN + [NEW]],
                               log=logs.append)
-        teacher.frame(_Frame(ups[0], 0), None, None)
+        teacher.frame(Frame(ups[0], 0), None, None)
         real_write, real_fsync = os.write, os.fsync
         with monkeypatch.context() as m:
             if where == "labels.csv":  # the row's write on the set's labels.csv

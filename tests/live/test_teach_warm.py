@@ -4,57 +4,29 @@ kernel it runs is in the worker's memory already.  Checked with numba's own acco
 (the worker reports, per refit, the ``numba:compile`` events and the overloads its
 dispatchers gained: ``RefitResult.jit``), not with a clock."""
 
-import shutil
 import time
 
-import numpy as np
 import pytest
+from taught import NEW, Frame, copy_of, four_gestures
 
-from vplnet import HandCameraClassifier
-from vplnet.data import SetAppender, Window, load_image_set, make_hand_camera_set
-from vplnet.io import save_model
+from vplnet.data import SetAppender, Window
 from vplnet.live import Teacher
-
-KNOWN = ["left", "right", "come", "away"]
-NEW = "up"
-
-
-class _Frame:
-    def __init__(self, image, index):
-        self.image, self.index, self.t_ns = image, index, index * 33_000_000
 
 
 @pytest.fixture(scope="module")
 def known(tmp_path_factory):
     """A set of four gestures (59 x 81 frames: the window is the frame), the paper's model
     trained on it, and frames of a fifth gesture to teach."""
-    root = tmp_path_factory.mktemp("warm")
-    d = make_hand_camera_set(120, 0, random_state=0)
-    frames = np.round(d.images * 255).astype(np.uint8)
-    with SetAppender(root / "set", window=Window()) as app:
-        for im, g in zip(frames, d.targets[:, 0]):
-            if g in KNOWN:
-                app.append(im, gesture=g)
-        n0 = app.n_rows
-    data = load_image_set(root / "set")
-    model = HandCameraClassifier(12, 8, 20, random_state=0).fit(data.windows(Window()),
-                                                                 data.targets)
-    save_model(model, root / "hands.npz", window=Window())
-    d1 = make_hand_camera_set(120, 0, random_state=1)
-    ups = np.round(d1.images[d1.targets[:, 0] == NEW] * 255).astype(np.uint8)
-    return root, n0, ups
+    return four_gestures(tmp_path_factory.mktemp("warm"), 120)
 
 
 def _copy(known, tmp_path):
-    root, n0, ups = known
-    shutil.copytree(root / "set", tmp_path / "set")
-    shutil.copy(root / "hands.npz", tmp_path / "hands.npz")
-    return n0, ups
+    return copy_of(known, tmp_path)
 
 
 def _label(teacher, images, start=0):
     for i, im in enumerate(images, start):
-        teacher.frame(_Frame(im, i), None, None)
+        teacher.frame(Frame(im, i), None, None)
         teacher.label(gesture=NEW)
 
 

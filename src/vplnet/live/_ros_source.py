@@ -52,7 +52,7 @@ from vplnet.data import (
 )
 
 from ._robots import _roslibpy, _TransportLog, abort_pending, open_rosbridge
-from ._sources import CameraSource, FolderSource, FrameSource, VideoSource
+from ._sources import CameraSource, FolderSource, FrameSource, StampedReplay, VideoSource
 
 __all__ = ["FRAMES_TOPIC", "FrameTimeoutError", "McapSource", "RosImageSource", "open_source"]
 
@@ -263,7 +263,7 @@ class RosImageSource(FrameSource):
         return self._stamp_ns
 
 
-class McapSource(FrameSource):
+class McapSource(StampedReplay):
     """The frames of a ROS 2 bag's image topic, at the recorded speed or as fast as possible.
 
     The bag and the topic are checked when the source is made (one pass over the bag);
@@ -318,27 +318,6 @@ class McapSource(FrameSource):
         self.name = f"bag {self.path} {self.topic}"
         self._t_ns = 0
         self._first = None
-
-    def _read(self):
-        try:
-            frame = next(self._frames)
-        except StopIteration:
-            self.end_reason = f"{self.name}: all {self.frames_read} frames shown"
-            return None
-        except ValueError as exc:
-            raise OSError(str(exc)) from None
-        if self._first is None:
-            self._first = (frame.stamp_ns, time.perf_counter_ns())
-        elif self.realtime:
-            due = self._first[1] + (frame.stamp_ns - self._first[0])
-            wait = (due - time.perf_counter_ns()) / 1e9
-            if wait > 0:
-                time.sleep(wait)
-        self._t_ns = frame.stamp_ns
-        return frame.image
-
-    def _timestamp(self):
-        return self._t_ns
 
 
 SOURCE_SPECS = ("camera:INDEX", "video:PATH", "folder:PATH", "ros:ws://HOST:PORT/TOPIC",

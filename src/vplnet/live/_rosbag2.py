@@ -17,13 +17,12 @@ import json
 import os
 import re
 import tempfile
-import time
 import warnings
 from pathlib import Path
 
 from vplnet.data import TruncatedBagWarning, bag_topics, read_bag_frames
 
-from ._sources import FrameSource
+from ._sources import StampedReplay
 
 __all__ = ["METADATA", "SplitMcapSource", "bag_files", "write_metadata"]
 
@@ -67,7 +66,8 @@ def write_metadata(folder, files, topics):
     for topic, ty in topics.items():
         lines += ["    - topic_metadata:", f"        name: {_q(topic)}",
                   f"        type: {_q(ty)}", "        serialization_format: cdr",
-                  '        offered_qos_profiles: ""', f"      message_count: {counts.get(topic, 0)}"]
+                  '        offered_qos_profiles: ""',
+                  f"      message_count: {counts.get(topic, 0)}"]
     lines += ['  compression_format: ""', '  compression_mode: ""', "  relative_file_paths:"]
     lines += [f"    - {_q(f['path'])}" for f in files]
     lines.append("  files:")
@@ -159,7 +159,7 @@ def bag_files(folder):
     return sorted(files, key=key)
 
 
-class SplitMcapSource(FrameSource):
+class SplitMcapSource(StampedReplay):
     """The frames of a split recording (a rosbag2 folder of several MCAP files), file after
     file in the folder's order (:func:`bag_files`), at the recorded speed or as fast as
     possible -- as :class:`~vplnet.live.McapSource` delivers one file's.
@@ -215,24 +215,5 @@ class SplitMcapSource(FrameSource):
                 warnings.simplefilter("ignore", TruncatedBagWarning)  # (said at the start)
                 yield from read_bag_frames(f, self.topic)
 
-    def _read(self):
-        try:
-            frame = next(self._frames)
-        except StopIteration:
-            self.end_reason = (f"{self.name}: all {self.frames_read} frames shown "
-                               f"({len(self.files)} files)")
-            return None
-        except ValueError as exc:
-            raise OSError(str(exc)) from None
-        if self._first is None:
-            self._first = (frame.stamp_ns, time.perf_counter_ns())
-        elif self.realtime:
-            due = self._first[1] + (frame.stamp_ns - self._first[0])
-            wait = (due - time.perf_counter_ns()) / 1e9
-            if wait > 0:
-                time.sleep(wait)
-        self._t_ns = frame.stamp_ns
-        return frame.image
-
-    def _timestamp(self):
-        return self._t_ns
+    def _all_shown(self):
+        return f"{self.name}: all {self.frames_read} frames shown ({len(self.files)} files)"

@@ -323,3 +323,36 @@ class FolderSource(FrameSource):
             return read_grey_image(path)
         except ImageReadError as e:
             raise OSError(f"{self.name}: {e}") from None
+
+
+class StampedReplay(FrameSource):
+    """A replay of stamped frames (a bag's or a split recording's): the next frame of
+    ``self._frames`` (an iterator of frames with ``image`` and ``stamp_ns``), at the
+    recorded pace when ``self.realtime``, stamped with its recorded stamp.  A subclass sets
+    ``_frames``, ``realtime`` and ``_first = None``, and says in :meth:`_all_shown` how the
+    replay ended."""
+
+    def _all_shown(self):
+        return f"{self.name}: all {self.frames_read} frames shown"
+
+    def _read(self):
+        try:
+            frame = next(self._frames)
+        except StopIteration:
+            self.end_reason = self._all_shown()
+            return None
+        except ValueError as exc:  # a bag found corrupt as it is read
+            raise OSError(str(exc)) from None
+        if self._first is None:
+            self._first = (frame.stamp_ns, time.perf_counter_ns())
+        elif self.realtime:
+            due = self._first[1] + (frame.stamp_ns - self._first[0])
+            wait = (due - time.perf_counter_ns()) / 1e9
+            if wait > 0:
+                time.sleep(wait)
+        self._t_ns = frame.stamp_ns
+        return frame.image
+
+    def _timestamp(self):
+        return self._t_ns
+

@@ -168,12 +168,12 @@ def test_an_interrupt_during_the_rows_fsync_keeps_the_png_the_row_lists(tmp_path
 def test_a_set_refuses_a_class_label_that_is_not_printable_text(tmp_path, label):
     """Item 15: the set's own rule (SetAppender's classes and labels, which
     ``live --teach-classes`` goes through) refuses what collect --classes refuses."""
-    with pytest.raises(ValueError, match=r"label .* holds U\+[0-9A-F]{4}, which is not "
-                                         r"printable text"):
+    with pytest.raises(ValueError, match=r"label .* has U\+[0-9A-F]{4}, not a printable "
+                                         r"character"):
         SetAppender(tmp_path / "set", window=WIN, classes=[f"gesture:{label}"])
     with SetAppender(tmp_path / "ok", window=WIN, classes=["gesture:Ärger links"]) as app:
         app.append(frame(), gesture="Ärger links")
-        with pytest.raises(ValueError, match=r"holds U\+"):
+        with pytest.raises(ValueError, match=r"has U\+"):
             app.append(frame(), object=label)
 
 

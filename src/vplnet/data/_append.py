@@ -144,9 +144,9 @@ def _check_label_text(label, where):
                          "commas, quotes, control characters or surrounding blanks")
     odd = next((ch for ch in label if not ch.isprintable()), None)
     if odd is not None:  # U+009B (a terminal's CSI), U+202E (bidi override), U+2028, ...
-        raise ValueError(f"{where}: label {label!r} holds U+{ord(odd):04X}, which is not "
-                         "printable text; expected letters, digits, blanks and punctuation "
-                         "(a label reaches terminals, pages and CSV files)")
+        raise ValueError(f"{where}: label {label!r} has U+{ord(odd):04X}, not a printable "
+                         "character; expected letters, digits, blanks and punctuation (a "
+                         "label reaches terminals, pages and CSV files)")
 
 
 def _png_bytes(image):

@@ -65,7 +65,7 @@ _OUR_COLUMNS = ("file",) + TASKS + ("group", "pose")
 # nanoseconds, in the sets vplnet.data.bag_to_image_set writes)
 _KNOWN_EXTRA_COLUMNS = ("outcome", "stamp")
 # Bounds of what an image set may hold (see docs/security.md, "Files vplnet reads").
-_MAX_LABELS_BYTES = 256 * 2**20  # labels.csv
+MAX_LABELS_BYTES = 256 * 2**20  # labels.csv
 #: The most lines a labels.csv may have (its rows and header; counted before parsing, so
 #: that a 170 MB file of tiny rows is refused at once instead of parsed into gigabytes).
 MAX_LABEL_LINES = 1_000_001
@@ -299,7 +299,7 @@ def _check_columns(columns, header, labels_path):
 
 def _read_csv(labels_path, columns):
     try:  # a regular file of bounded size: never a FIFO, /dev/zero or a link to one
-        data = read_bounded(labels_path, max_bytes=_MAX_LABELS_BYTES,
+        data = read_bounded(labels_path, max_bytes=MAX_LABELS_BYTES,
                             expected="a label CSV file")
     except FileRefused as e:
         if e.kind == "missing":

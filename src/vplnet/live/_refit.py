@@ -84,7 +84,7 @@ from threadpoolctl import threadpool_limits
 from vplnet._files import FileRefused, read_bounded
 from vplnet.data import Window, data_checksum, load_image_set
 from vplnet.data._imageset import MAX_LABEL_LINES
-from vplnet.data._imageset import _MAX_LABELS_BYTES as MAX_LABELS_BYTES
+from vplnet.data._imageset import MAX_LABELS_BYTES
 from vplnet.evaluation import make_splitter, scene_labels
 from vplnet.io import load_model, model_info, save_model
 from vplnet.nets._warmup import JitActivity

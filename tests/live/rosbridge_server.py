@@ -142,7 +142,10 @@ class RosbridgeServer:
 
     def send_raw(self, text):
         """Send ``text`` (a str: one WebSocket text message) to every connected client, as
-        a hostile or buggy peer would: any op, any topic, any size."""
+        a hostile or buggy peer would: any op, any topic, any size.  Waits (up to 5 s) for
+        a client first: a client's handshake can be done before the server's handler has
+        registered it, and a message sent then would reach no one."""
+        self.wait_for(lambda: bool(self._clients), timeout=5.0)
 
         async def go():
             for ws in list(self._clients):

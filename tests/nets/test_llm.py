@@ -88,7 +88,8 @@ def test_the_soft_width_ignores_centres_that_coincide_up_to_rounding():
 
     rng = np.random.default_rng(0)
     base = rng.normal(size=(2, 5)) * 10
-    centres = np.vstack([base[0], base[0] + 1e-15, base[1], base[1] + 1e-15, base[0] + np.r_[3.0, 0, 0, 0, 0]])
+    centres = np.vstack([base[0], base[0] + 1e-15, base[1], base[1] + 1e-15,
+                         base[0] + np.r_[3.0, 0, 0, 0, 0]])
     sigma = auto_sigma(centres)
     assert sigma == pytest.approx(3.0)  # the one distinct nearest distance (|3| in 5-d)
     # distinct centres: the median nearest distance, as before

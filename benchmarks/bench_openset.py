@@ -235,7 +235,10 @@ def scores_of(model, cal, F_train, X):
     prior = np.log(model.cell_sizes_ / model.cell_sizes_.sum())
     dist = model._reference_distance(F)
     err = np.asarray(model._reconstruction_error(F), dtype=np.float64)
-    t_d, t_e = cal.distance_threshold / cal.slack, cal.error_threshold / cal.slack
+    # both the 99 % quantiles of the out-of-fold values (the error rule's threshold is the
+    # acceptance quantile itself, 0.99 by default; the old rule's is slack x the quantile)
+    t_d = cal.distance_threshold / cal.slack
+    t_e = cal.error_threshold if cal.method == "error" else cal.error_threshold / cal.slack
     return {"likelihood": model._novelty_score(F),
             "best cell": -(L + prior).max(axis=1) / F.shape[1],
             "dist+err": np.maximum(dist / t_d, err / t_e),

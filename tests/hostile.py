@@ -1,13 +1,35 @@
 """Helpers of the hostile-input suites (tests/test_hostile_files.py,
-tests/io/test_model_file_hostile.py): a time and memory bound around a block, and a probe
-interpreter in which readers that hang or eat memory cannot hang or exhaust the test run."""
+tests/io/test_model_file_hostile.py, the output-path tests): a time and memory bound around
+a block, a probe interpreter in which readers that hang or eat memory cannot hang or
+exhaust the test run, and a hash of a folder tree (to show an input left unchanged)."""
 
+import hashlib
 import json
+import os
 import subprocess
 import sys
 import time
 import tracemalloc
 from contextlib import contextmanager
+from pathlib import Path
+
+
+def tree_hash(root):
+    """Every path under ``root`` with its kind and bytes (links by their target)."""
+    h = hashlib.sha256()
+    root = Path(root)
+    for dirpath, dirnames, filenames in os.walk(root):
+        dirnames.sort()
+        for name in sorted(dirnames + filenames):
+            p = Path(dirpath) / name
+            rel = str(p.relative_to(root)).encode()
+            if p.is_symlink():
+                h.update(b"L" + rel + os.readlink(p).encode())
+            elif p.is_file():
+                h.update(b"F" + rel + p.read_bytes())
+            else:
+                h.update(b"D" + rel)
+    return h.hexdigest()
 
 
 @contextmanager

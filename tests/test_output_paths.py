@@ -6,35 +6,15 @@ work, and every input is byte for byte what it was (the tree is hashed before an
 """
 
 import csv
-import hashlib
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
+from hostile import tree_hash
 from PIL import Image
 
 from vplnet.cli import main
 from vplnet.data import Window, make_hand_camera_set
 from vplnet._atomic import OutputOverlapError, check_not_input
-
-
-def tree_hash(root):
-    """Every file's path, kind and bytes under ``root`` (links by their target)."""
-    h = hashlib.sha256()
-    root = Path(root)
-    for dirpath, dirnames, filenames in os.walk(root):
-        dirnames.sort()
-        for name in sorted(dirnames + filenames):
-            p = Path(dirpath) / name
-            rel = str(p.relative_to(root)).encode()
-            if p.is_symlink():
-                h.update(b"L" + rel + os.readlink(p).encode())
-            elif p.is_file():
-                h.update(b"F" + rel + p.read_bytes())
-            else:
-                h.update(b"D" + rel)
-    return h.hexdigest()
 
 
 @pytest.fixture()

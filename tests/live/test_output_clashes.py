@@ -4,13 +4,11 @@ rosbag2 folder or the frame folder being read.  Each is refused with one line na
 options, exit 2, before any output is opened: nothing is created, every input byte for
 byte as it was."""
 
-import hashlib
 import json
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
+from hostile import tree_hash
 from PIL import Image
 
 from vplnet.cli import main
@@ -22,23 +20,6 @@ from ros_bags import COMPRESSED_TYPE, write_bag  # noqa: E402 (needs mcap_ros2)
 
 T0 = 1_700_000_000_000_000_000
 MS = 1_000_000
-
-
-def tree_hash(root):
-    """Every path under ``root`` with its kind and bytes (links by their target)."""
-    h = hashlib.sha256()
-    for dirpath, dirnames, filenames in os.walk(root):
-        dirnames.sort()
-        for name in sorted(dirnames + filenames):
-            p = Path(dirpath) / name
-            rel = str(p.relative_to(root)).encode()
-            if p.is_symlink():
-                h.update(b"L" + rel + os.readlink(p).encode())
-            elif p.is_file():
-                h.update(b"F" + rel + p.read_bytes())
-            else:
-                h.update(b"D" + rel)
-    return h.hexdigest()
 
 
 @pytest.fixture

@@ -14,7 +14,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/browser.py
 
 from test_view import request  # noqa: E402
-from test_view_controls import Events, controls, login, post  # noqa: E402
+from test_view_controls import Events, _wait, controls, login, post  # noqa: E402
 from vplnet.live import LiveView  # noqa: E402
 
 PRESS = {"action": "press", "label": "gesture:left"}
@@ -122,15 +122,6 @@ def _ws(view, cookie=None):
                  additional_headers=extra).__enter__()
     ws.recv(timeout=5)
     return ws
-
-
-def _wait(pred, timeout=5.0):
-    deadline = time.monotonic() + timeout
-    while not pred():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.02)
-    return True
 
 
 def test_a_press_is_released_when_the_logged_in_page_goes_even_with_other_sockets_open():

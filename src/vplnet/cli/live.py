@@ -229,8 +229,9 @@ def add(subparsers) -> None:
                    help="the configuration of the model the scenario trains without a "
                         "MODEL (see vplnet train --help). recommended: 95 %% of 20 episodes "
                         "reach their object in the paper's conditions, 100 %% under dim "
-                        "light, no motion in a wrong direction; paper: 100 %% and 100 %%, 42 of "
-                        "1,699 and 56 of 1,675 motions in a wrong direction; neither works "
+                        "light, 0 and 1 motions in a wrong direction; paper: 100 %% and "
+                        "100 %%, 42 of 1,699 and 56 of 1,675 motions in a wrong direction; "
+                        "neither works "
                         "under a spotlight or on a checkered table (seed 0; docs/sim.md) "
                         "(default: recommended)")
     s.add_argument("--conditions", nargs="+", default=None, metavar="SPEC",

@@ -271,30 +271,47 @@ def open_rosbridge(url, protocols, *, reconnect_initial, reconnect_max, on_ready
     caller (``ros.factory.on_ready``); ``on_ready`` must accept the same one twice.  Every
     WebSocket message (and frame) is at most :data:`MAX_ROS_MESSAGE` bytes: a bigger one
     closes the connection (1009) before it is kept whole in memory."""
-    ros = _roslibpy().Ros(url, transport="asyncio")
-    f = ros.factory
-    make = f.protocol
-    f.protocol = lambda: protocols.append(make()) or protocols[-1]
-    f.initialDelay, f.maxDelay, f.factor = reconnect_initial, reconnect_max, 2.0
-    f.setProtocolOptions(maxMessagePayloadSize=MAX_ROS_MESSAGE,
-                         maxFramePayloadSize=MAX_ROS_MESSAGE)
-    ready, lost = f.ready, f.connection_lost
+    def configure(f):
+        make = f.protocol
+        f.protocol = lambda: protocols.append(make()) or protocols[-1]
+        f.initialDelay, f.maxDelay, f.factor = reconnect_initial, reconnect_max, 2.0
+        f.setProtocolOptions(maxMessagePayloadSize=MAX_ROS_MESSAGE,
+                             maxFramePayloadSize=MAX_ROS_MESSAGE)
+        ready, lost = f.ready, f.connection_lost
 
-    def hooked_ready(proto):
-        ready(proto)
-        if on_ready is not None:
-            on_ready(proto)
+        def hooked_ready(proto):
+            ready(proto)
+            if on_ready is not None:
+                on_ready(proto)
 
-    def hooked_lost(proto):
-        if on_close is not None:
-            try:
-                on_close(proto)
-            except Exception:  # noqa: BLE001 - the reconnection must still be scheduled
-                pass
-        lost(proto)
+        def hooked_lost(proto):
+            if on_close is not None:
+                try:
+                    on_close(proto)
+                except Exception:  # noqa: BLE001 - the reconnection must still be scheduled
+                    pass
+            lost(proto)
 
-    f.ready, f.connection_lost = hooked_ready, hooked_lost
-    return ros
+        f.ready, f.connection_lost = hooked_ready, hooked_lost
+
+    return _configured_ros(url, configure)
+
+
+def _configured_ros(url, configure):
+    """``roslibpy.Ros(url)`` (asyncio transport) with ``configure(factory)`` run before its
+    first connection: ``Ros.__init__`` schedules the connection itself, on the transport's
+    own loop thread, so a factory set up after it raced the first protocol (made without
+    the payload limits and the hooks, about one run in two of the payload-bound tests)."""
+    base = _roslibpy().Ros
+
+    class _Ros(base):
+        def connect(self):
+            if configure is not None and not getattr(self, "_configured", False):
+                self._configured = True
+                configure(self.factory)
+            super().connect()
+
+    return _Ros(url, transport="asyncio")
 
 
 def abort_pending(ros, protocols):
